@@ -1,0 +1,129 @@
+//! The command line: `isac run`, `isac check`, `isac bench`.
+
+use std::path::PathBuf;
+
+use clap::{Args, Parser, Subcommand};
+
+use crate::error::{Error, Result};
+use crate::{bench, config, runner, sweep};
+
+/// Observation compression in rate-limited closed-loop distributed ISAC:
+/// simulate, compress, filter, control, and measure the three error levels.
+#[derive(Debug, Parser)]
+#[command(name = "isac", version, about, long_about = None)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+    /// Worker threads (default: all cores; also RAYON_NUM_THREADS).
+    #[arg(long, global = true, value_name = "N")]
+    pub threads: Option<usize>,
+    /// Print nothing but errors.
+    #[arg(long, short, global = true)]
+    pub quiet: bool,
+}
+
+/// Subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Run experiments: writes OUT/<name>.csv (one row per point) and OUT/<name>.json (manifest).
+    Run(RunArgs),
+    /// Validate configs and print their expanded sweep points; runs nothing.
+    Check(ConfigArgs),
+    /// Print closed-loop throughput (round-steps per second).
+    Bench(BenchArgs),
+}
+
+/// Config files and overrides.
+#[derive(Debug, Args)]
+pub struct ConfigArgs {
+    /// Experiment config files (TOML).
+    #[arg(required = true, value_name = "CONFIG")]
+    pub configs: Vec<PathBuf>,
+    /// Override a config key, e.g. --set plant.q_goal=1.0 or --set sensors.0.noise=10 (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+}
+
+/// Arguments of `isac run`.
+#[derive(Debug, Args)]
+pub struct RunArgs {
+    /// Configs and overrides.
+    #[command(flatten)]
+    pub config: ConfigArgs,
+    /// Output folder.
+    #[arg(long, default_value = "results", value_name = "DIR")]
+    pub out: PathBuf,
+}
+
+/// Arguments of `isac bench`.
+#[derive(Debug, Args)]
+pub struct BenchArgs {
+    /// Rounds per point.
+    #[arg(long, default_value_t = 1000)]
+    pub rounds: usize,
+    /// Steps per round.
+    #[arg(long, default_value_t = 200)]
+    pub steps: usize,
+    /// Observation dimension.
+    #[arg(long, default_value_t = 20)]
+    pub obs_dim: usize,
+    /// Timed repeats after one warm-up; the best is reported.
+    #[arg(long, default_value_t = 5)]
+    pub repeat: usize,
+}
+
+/// Executes a parsed command line.
+pub fn execute(cli: Cli) -> Result<()> {
+    if let Some(n) = cli.threads {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build_global()
+            .map_err(|e| Error::config("--threads", "threads", e.to_string()))?;
+    }
+    let quiet = cli.quiet;
+    let log = move |msg: &str| {
+        if !quiet {
+            eprintln!("{msg}");
+        }
+    };
+    match cli.command {
+        Command::Run(args) => {
+            // Validate every config before running any, so a typo in the
+            // last one does not cost the first one's run.
+            let exps = load_all(&args.config)?;
+            for exp in &exps {
+                let report = runner::run(exp, &args.out, &log)?;
+                log(&format!(
+                    "{}: {} points in {:.2} s -> {}, {}",
+                    exp.name(),
+                    report.results.len(),
+                    report.total_seconds,
+                    report.csv_path.display(),
+                    report.manifest_path.display()
+                ));
+            }
+            Ok(())
+        }
+        Command::Check(args) => {
+            for exp in load_all(&args)? {
+                let points = sweep::points(&exp);
+                println!("{} ({}): {} points", exp.name(), exp.source, points.len());
+                for (i, p) in points.iter().enumerate() {
+                    println!("  {i:>4}  {}", p.label());
+                }
+            }
+            Ok(())
+        }
+        Command::Bench(args) => bench::run(&bench::BenchOptions {
+            rounds: args.rounds,
+            steps: args.steps,
+            obs_dim: args.obs_dim,
+            repeat: args.repeat.max(1),
+        }),
+    }
+}
+
+fn load_all(args: &ConfigArgs) -> Result<Vec<config::Experiment>> {
+    args.configs.iter().map(|p| config::load(p, &args.set)).collect()
+}

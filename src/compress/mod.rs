@@ -1,0 +1,64 @@
+//! Observation compressors (Sec. III-A): each sensor encodes its observation
+//! y^s into z^s = F_comp(y^s) of dimension dim(z^s), and the fusion centre
+//! reconstructs y^^s = F_rec(z^s).
+//!
+//! A batch is a `dim x rounds` matrix with one column per round; its memory
+//! is therefore row-major `rounds x dim`, the layout a neural network wants.
+//! Compressors map whole batches, one call per time step for all rounds.
+
+pub mod identity;
+pub mod pca;
+
+use nalgebra::DMatrix;
+
+pub use identity::Identity;
+pub use pca::Pca;
+
+/// A batch of vectors, one column per round.
+pub type Batch = DMatrix<f64>;
+
+/// An encoder/decoder pair fitted to one sensor's observations.
+pub trait Compressor: Send + Sync {
+    /// Observation dimension N_y^s it accepts.
+    fn obs_dim(&self) -> usize;
+    /// Compression (latent) dimension dim(z^s).
+    fn latent_dim(&self) -> usize;
+    /// z = F_comp(y) for every column of `y` (`obs_dim x n` -> `latent_dim x n`).
+    fn encode(&self, y: &Batch) -> Batch;
+    /// y^ = F_rec(z) for every column of `z` (`latent_dim x n` -> `obs_dim x n`).
+    fn decode(&self, z: &Batch) -> Batch;
+    /// y^ = F_rec(F_comp(y)), written into `out` (same shape as `y`).
+    fn reconstruct(&self, y: &Batch, out: &mut Batch) {
+        *out = self.decode(&self.encode(y));
+    }
+    /// True for the uncompressed case, which the closed loop skips entirely.
+    fn is_identity(&self) -> bool {
+        false
+    }
+    /// How many rounds the closed loop should hand over per call: small
+    /// chunks spread linear compressors over the cores; a neural network
+    /// prefers the whole batch in one forward pass.
+    fn preferred_chunk(&self) -> usize {
+        crate::closed_loop::DEFAULT_CHUNK
+    }
+}
+
+/// The compression methods a sweep can evaluate (`[sweep] methods`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Method {
+    /// Uncompressed: z = y, comp dim = obs dim.
+    Uc,
+    /// Principal component analysis.
+    Pca,
+}
+
+impl Method {
+    /// The name used in configs and CSV files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Uc => "uc",
+            Method::Pca => "pca",
+        }
+    }
+}

@@ -1,0 +1,512 @@
+//! Experiment configs: raw TOML structs (serde, unknown keys rejected) and
+//! their validation into an [`Experiment`] whose invariants hold by
+//! construction, so later code never re-checks them.
+//!
+//! Command-line overrides (`--set plant.q_goal=1.0`) are applied to the
+//! parsed TOML tree before it is deserialised, so they are validated like
+//! the file and recorded in the manifest's resolved config.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::closed_loop::Mode;
+use crate::compress::Method;
+use crate::error::{Error, Result};
+use crate::system::NX;
+
+/// The config as written, with every default filled in (recorded in the manifest).
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawConfig {
+    /// Experiment name: output files are `OUT/<name>.csv` and `OUT/<name>.json`.
+    #[serde(default)]
+    pub name: String,
+    /// Master seed of every random stream.
+    #[serde(default = "default_seed")]
+    pub seed: u64,
+    /// `[plant]`.
+    #[serde(default)]
+    pub plant: RawPlant,
+    /// `[[sensors]]`.
+    #[serde(default)]
+    pub sensors: Vec<RawSensor>,
+    /// `[simulation]`.
+    #[serde(default)]
+    pub simulation: RawSimulation,
+    /// `[sweep]` or `[[sweep]]` (normalised to a list).
+    #[serde(default)]
+    pub sweep: Vec<RawSweep>,
+}
+
+fn default_seed() -> u64 {
+    1
+}
+
+/// `[plant]`: the double integrator, its noise and the LQR weights.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RawPlant {
+    /// Sampling period Delta t.
+    pub dt: f64,
+    /// Process-noise variance q (Q = q I).
+    pub process_noise: f64,
+    /// State weight q_goal (Q_goal = q_goal I).
+    pub q_goal: f64,
+    /// Control weight r_goal (R_goal = r_goal I).
+    pub r_goal: f64,
+    /// Initial state x_0 (also x^_{0|0}).
+    pub initial_state: Vec<f64>,
+    /// Target state x_desired.
+    pub x_desired: Vec<f64>,
+    /// Initial error covariance scale (Sigma_{0|0} = s I).
+    pub initial_covariance: f64,
+}
+
+impl Default for RawPlant {
+    fn default() -> Self {
+        RawPlant {
+            dt: 0.1,
+            process_noise: 1.0,
+            q_goal: 0.1,
+            r_goal: 1.0,
+            initial_state: vec![0.0; NX],
+            x_desired: vec![0.0; NX],
+            initial_covariance: 1e-4,
+        }
+    }
+}
+
+/// `[[sensors]]`: one sensor.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawSensor {
+    /// Rows of C^s drawn (the largest observation dimension it is used at).
+    pub obs_dim: usize,
+    /// Noise variance r_s (R^s = r_s I).
+    #[serde(default = "one")]
+    pub noise: f64,
+    /// Variance of the entries of a drawn C^s (the paper: 1/50).
+    #[serde(default = "default_c_variance")]
+    pub c_variance: f64,
+    /// An explicit C^s (`obs_dim` rows of N_x numbers) instead of a draw.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub c: Option<Vec<Vec<f64>>>,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+fn default_c_variance() -> f64 {
+    1.0 / 50.0
+}
+
+/// `[simulation]`: data-set sizes and the divergence rule.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RawSimulation {
+    /// Rounds of the uncompressed loop recorded for fitting compressors.
+    pub train_rounds: usize,
+    /// Rounds evaluated per point.
+    pub test_rounds: usize,
+    /// Steps per round T.
+    pub steps: usize,
+    /// A round with |x_i| or |x^_i| above this has diverged.
+    pub divergence_bound: f64,
+}
+
+impl Default for RawSimulation {
+    fn default() -> Self {
+        RawSimulation {
+            train_rounds: 1000,
+            test_rounds: 1000,
+            steps: 200,
+            divergence_bound: 1e12,
+        }
+    }
+}
+
+/// `[sweep]`: the points to evaluate (the product of its lists).
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawSweep {
+    /// Compression methods: `uc`, `pca`.
+    pub methods: Vec<Method>,
+    /// `online` and/or `offline` (UC is always evaluated online only).
+    #[serde(default = "default_modes")]
+    pub modes: Vec<Mode>,
+    /// Observation dims, applied to every sensor; absent: each sensor's `obs_dim`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub obs_dims: Option<Vec<usize>>,
+    /// Compression dims per sensor (ignored by `uc`, whose comp dim is its obs dim).
+    #[serde(default)]
+    pub comp_dims: Vec<usize>,
+}
+
+fn default_modes() -> Vec<Mode> {
+    vec![Mode::Online]
+}
+
+/// One sensor after validation.
+#[derive(Clone, Debug)]
+pub struct SensorSpec {
+    /// Rows of C^s.
+    pub obs_dim: usize,
+    /// r_s.
+    pub noise: f64,
+    /// Entry variance of a drawn C^s.
+    pub c_variance: f64,
+    /// Explicit C^s, row-major (`obs_dim x N_x`).
+    pub c: Option<Vec<f64>>,
+}
+
+/// One validated sweep.
+#[derive(Clone, Debug)]
+pub struct Sweep {
+    /// Methods.
+    pub methods: Vec<Method>,
+    /// Modes.
+    pub modes: Vec<Mode>,
+    /// Observation dims per point, one entry per sensor.
+    pub obs_dims: Vec<Vec<usize>>,
+    /// Compression dims.
+    pub comp_dims: Vec<usize>,
+}
+
+/// A validated experiment.
+#[derive(Clone, Debug)]
+pub struct Experiment {
+    /// The config file it came from.
+    pub source: String,
+    /// The resolved config (defaults and overrides applied).
+    pub raw: RawConfig,
+    /// The overrides given on the command line.
+    pub overrides: Vec<String>,
+    /// Sensors.
+    pub sensors: Vec<SensorSpec>,
+    /// Sweeps.
+    pub sweeps: Vec<Sweep>,
+}
+
+impl Experiment {
+    /// Experiment name.
+    pub fn name(&self) -> &str {
+        &self.raw.name
+    }
+    /// Master seed.
+    pub fn seed(&self) -> u64 {
+        self.raw.seed
+    }
+    /// Plant settings.
+    pub fn plant(&self) -> &RawPlant {
+        &self.raw.plant
+    }
+    /// Simulation settings.
+    pub fn simulation(&self) -> &RawSimulation {
+        &self.raw.simulation
+    }
+    /// x_0 as an array.
+    pub fn x0(&self) -> [f64; NX] {
+        to_state(&self.raw.plant.initial_state)
+    }
+    /// x_desired as an array.
+    pub fn x_desired(&self) -> [f64; NX] {
+        to_state(&self.raw.plant.x_desired)
+    }
+}
+
+fn to_state(v: &[f64]) -> [f64; NX] {
+    let mut x = [0.0; NX];
+    x.copy_from_slice(v);
+    x
+}
+
+/// Reads, overrides and validates a config file.
+pub fn load(path: &Path, overrides: &[String]) -> Result<Experiment> {
+    let file = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, "cannot read config", e))?;
+    let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    parse(&text, &file, &stem, overrides)
+}
+
+/// Parses config text; `file` names it in errors, `default_name` is used when `name` is absent.
+pub fn parse(text: &str, file: &str, default_name: &str, overrides: &[String]) -> Result<Experiment> {
+    let mut table: toml::Table = toml::from_str(text).map_err(|e| syntax_error(file, text, &e))?;
+    for ov in overrides {
+        apply_override(&mut table, ov)?;
+    }
+    let sweep_was_table = matches!(table.get("sweep"), Some(toml::Value::Table(_)));
+    if let Some(toml::Value::Table(t)) = table.get("sweep").cloned() {
+        table.insert("sweep".into(), toml::Value::Array(vec![toml::Value::Table(t)]));
+    }
+    let raw: RawConfig = serde_path_to_error::deserialize(toml::Value::Table(table)).map_err(|e| {
+        let mut key = e.path().to_string();
+        if sweep_was_table {
+            key = key.replacen("sweep[0]", "sweep", 1);
+        }
+        let message = e.inner().message().to_string();
+        let key = if key == "." { "(top level)".to_string() } else { key };
+        Error::config(file, key, message)
+    })?;
+    validate(raw, file, default_name, overrides)
+}
+
+fn syntax_error(file: &str, text: &str, e: &toml::de::Error) -> Error {
+    let message = e.message().trim().replace('\n', " ");
+    match e.span() {
+        Some(span) => {
+            let before = &text[..span.start.min(text.len())];
+            let line = before.matches('\n').count() + 1;
+            let col = before.len() - before.rfind('\n').map_or(0, |i| i + 1) + 1;
+            Error::config(file, format!("line {line}, column {col}"), format!("invalid TOML: {message}"))
+        }
+        None => Error::config(file, "(syntax)", format!("invalid TOML: {message}")),
+    }
+}
+
+/// Applies `KEY=VALUE` to the TOML tree: KEY is dotted (`plant.q_goal`,
+/// `sensors.0.noise`), VALUE is a TOML value (`1.0`, `[1, 2]`, `"x"`) or,
+/// failing that, a bare string.
+fn apply_override(table: &mut toml::Table, ov: &str) -> Result<()> {
+    let bad = |msg: &str| Error::config("--set", ov, msg);
+    let (key, value) = ov
+        .split_once('=')
+        .ok_or_else(|| bad("expected KEY=VALUE, e.g. plant.q_goal=1.0"))?;
+    let key = key.trim();
+    let value_text = value.trim();
+    let value = match toml::from_str::<toml::Table>(&format!("v = {value_text}")) {
+        Ok(mut t) => t.remove("v").expect("parsed table has v"),
+        Err(_) => toml::Value::String(value_text.to_string()),
+    };
+    let parts: Vec<&str> = key.split('.').collect();
+    if parts.iter().any(|p| p.is_empty()) {
+        return Err(bad("empty key segment"));
+    }
+    let mut node: &mut toml::Value = table
+        .entry(parts[0].to_string())
+        .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+    for part in &parts[1..] {
+        node = match node {
+            toml::Value::Table(t) => t.entry(part.to_string()).or_insert_with(|| toml::Value::Table(toml::Table::new())),
+            toml::Value::Array(a) => {
+                let i: usize = part
+                    .parse()
+                    .map_err(|_| bad(&format!("`{part}` indexes a list: use a number")))?;
+                let len = a.len();
+                a.get_mut(i)
+                    .ok_or_else(|| bad(&format!("index {i} out of range (the list has {len} entries)")))?
+            }
+            _ => return Err(bad(&format!("cannot descend into `{part}`: not a table or list"))),
+        };
+    }
+    *node = value;
+    Ok(())
+}
+
+fn validate(mut raw: RawConfig, file: &str, default_name: &str, overrides: &[String]) -> Result<Experiment> {
+    let err = |key: &str, msg: String| Error::config(file, key, msg);
+    if raw.name.is_empty() {
+        raw.name = default_name.to_string();
+    }
+    if raw.name.is_empty() || !raw.name.chars().all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c)) || raw.name.starts_with('.') {
+        return Err(err("name", format!("`{}` is not a usable file name: use letters, digits, `-`, `_`, `.`", raw.name)));
+    }
+    let p = &raw.plant;
+    positive(file, "plant.dt", p.dt)?;
+    positive(file, "plant.process_noise", p.process_noise)?;
+    positive(file, "plant.q_goal", p.q_goal)?;
+    positive(file, "plant.r_goal", p.r_goal)?;
+    positive(file, "plant.initial_covariance", p.initial_covariance)?;
+    for (key, v) in [("plant.initial_state", &p.initial_state), ("plant.x_desired", &p.x_desired)] {
+        if v.len() != NX || v.iter().any(|x| !x.is_finite()) {
+            return Err(err(key, format!("expected {NX} finite numbers, got {v:?}")));
+        }
+    }
+    let s = &raw.simulation;
+    for (key, v) in [
+        ("simulation.train_rounds", s.train_rounds),
+        ("simulation.test_rounds", s.test_rounds),
+        ("simulation.steps", s.steps),
+    ] {
+        if v == 0 {
+            return Err(err(key, "must be at least 1".into()));
+        }
+    }
+    positive(file, "simulation.divergence_bound", s.divergence_bound)?;
+
+    if raw.sensors.is_empty() {
+        return Err(err("sensors", "no sensor: add at least one [[sensors]] table with obs_dim".into()));
+    }
+    let mut sensors = Vec::new();
+    for (i, rs) in raw.sensors.iter().enumerate() {
+        let key = |k: &str| format!("sensors[{i}].{k}");
+        if rs.obs_dim == 0 {
+            return Err(err(&key("obs_dim"), "must be at least 1".into()));
+        }
+        positive(file, &key("noise"), rs.noise)?;
+        positive(file, &key("c_variance"), rs.c_variance)?;
+        let c = match &rs.c {
+            None => None,
+            Some(rows) => {
+                if rows.len() != rs.obs_dim {
+                    return Err(err(&key("c"), format!("has {} rows, obs_dim is {}", rows.len(), rs.obs_dim)));
+                }
+                if let Some((r, row)) = rows.iter().enumerate().find(|(_, r)| r.len() != NX) {
+                    return Err(err(&key("c"), format!("row {r} has {} entries, expected {NX}", row.len())));
+                }
+                if rows.iter().flatten().any(|v| !v.is_finite()) {
+                    return Err(err(&key("c"), "entries must be finite".into()));
+                }
+                Some(rows.iter().flatten().copied().collect())
+            }
+        };
+        sensors.push(SensorSpec {
+            obs_dim: rs.obs_dim,
+            noise: rs.noise,
+            c_variance: rs.c_variance,
+            c,
+        });
+    }
+
+    if raw.sweep.is_empty() {
+        return Err(err("sweep", "no sweep: add a [sweep] table with methods = [...]".into()));
+    }
+    let multi = raw.sweep.len() > 1;
+    let mut sweeps = Vec::new();
+    for (i, rw) in raw.sweep.iter().enumerate() {
+        let key = |k: &str| if multi { format!("sweep[{i}].{k}") } else { format!("sweep.{k}") };
+        if rw.methods.is_empty() {
+            return Err(err(&key("methods"), "is empty: list at least one of uc, pca".into()));
+        }
+        if rw.modes.is_empty() {
+            return Err(err(&key("modes"), "is empty: list online and/or offline".into()));
+        }
+        let obs_dims: Vec<Vec<usize>> = match &rw.obs_dims {
+            None => vec![sensors.iter().map(|s| s.obs_dim).collect()],
+            Some(list) => {
+                if list.is_empty() {
+                    return Err(err(&key("obs_dims"), "is empty".into()));
+                }
+                let mut out = Vec::new();
+                for &o in list {
+                    if o == 0 {
+                        return Err(err(&key("obs_dims"), "observation dims must be at least 1".into()));
+                    }
+                    if let Some((si, s)) = sensors.iter().enumerate().find(|(_, s)| s.obs_dim < o) {
+                        return Err(err(
+                            &key("obs_dims"),
+                            format!("obs dim {o} exceeds sensors[{si}].obs_dim = {} (the rows of C drawn)", s.obs_dim),
+                        ));
+                    }
+                    out.push(vec![o; sensors.len()]);
+                }
+                out
+            }
+        };
+        let compressing = rw.methods.iter().any(|m| *m != Method::Uc);
+        if compressing {
+            if rw.comp_dims.is_empty() {
+                return Err(err(&key("comp_dims"), "is empty: methods other than uc need compression dims".into()));
+            }
+            for &k in &rw.comp_dims {
+                if k == 0 {
+                    return Err(err(&key("comp_dims"), "compression dims must be at least 1".into()));
+                }
+                if let Some(o) = obs_dims.iter().flatten().find(|&&o| k > o) {
+                    return Err(err(&key("comp_dims"), format!("comp dim {k} exceeds obs dim {o}")));
+                }
+            }
+            if rw.methods.contains(&Method::Pca) && s.train_rounds * s.steps < 2 {
+                return Err(err("simulation.train_rounds", "PCA needs at least 2 training samples".into()));
+            }
+        }
+        sweeps.push(Sweep {
+            methods: rw.methods.clone(),
+            modes: rw.modes.clone(),
+            obs_dims,
+            comp_dims: rw.comp_dims.clone(),
+        });
+    }
+    Ok(Experiment {
+        source: file.to_string(),
+        raw,
+        overrides: overrides.to_vec(),
+        sensors,
+        sweeps,
+    })
+}
+
+fn positive(file: &str, key: &str, v: f64) -> Result<()> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(Error::config(file, key, format!("must be a positive finite number, got {v}")))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const BASE: &str = r#"
+        [[sensors]]
+        obs_dim = 20
+        [sweep]
+        methods = ["uc", "pca"]
+        obs_dims = [20]
+        comp_dims = [1, 2]
+    "#;
+
+    fn err_of(text: &str, overrides: &[&str]) -> String {
+        let ov: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+        parse(text, "x.toml", "x", &ov).unwrap_err().to_string()
+    }
+
+    #[test]
+    fn defaults_are_the_papers() {
+        let e = parse(BASE, "x.toml", "x", &[]).unwrap();
+        assert_eq!(e.name(), "x");
+        assert_eq!(e.plant().dt, 0.1);
+        assert_eq!(e.plant().q_goal, 0.1);
+        assert_eq!(e.plant().r_goal, 1.0);
+        assert_eq!(e.simulation().train_rounds, 1000);
+        assert_eq!(e.simulation().steps, 200);
+        assert_eq!(e.sensors[0].c_variance, 0.02);
+        assert_eq!(e.sweeps[0].modes, vec![Mode::Online]);
+    }
+
+    #[test]
+    fn overrides_reach_nested_keys_and_lists() {
+        let ov = ["plant.q_goal=1.0", "sensors.0.noise=10", "sweep.comp_dims=[3]", "name=other"];
+        let ov: Vec<String> = ov.iter().map(|s| s.to_string()).collect();
+        let e = parse(BASE, "x.toml", "x", &ov).unwrap();
+        assert_eq!(e.plant().q_goal, 1.0);
+        assert_eq!(e.sensors[0].noise, 10.0);
+        assert_eq!(e.sweeps[0].comp_dims, vec![3]);
+        assert_eq!(e.name(), "other");
+    }
+
+    #[test]
+    fn errors_name_file_and_key() {
+        let e = err_of(BASE, &["plant.q_goal=-1"]);
+        assert!(e.starts_with("x.toml: plant.q_goal: must be a positive"), "{e}");
+        let e = err_of(&BASE.replace("obs_dim = 20", "obs_dim = 20\nfoo = 1"), &[]);
+        assert!(e.contains("sensors[0]") && e.contains("foo"), "{e}");
+        let e = err_of(BASE, &["sweep.comp_dims=[25]"]);
+        assert!(e.contains("sweep.comp_dims") && e.contains("exceeds"), "{e}");
+        let e = err_of(BASE, &["sweep.obs_dims=[30]"]);
+        assert!(e.contains("sweep.obs_dims"), "{e}");
+        let e = err_of(BASE, &["sweep.methods=[\"zip\"]"]);
+        assert!(e.contains("sweep.methods"), "{e}");
+        let e = err_of("a = [", &[]);
+        assert!(e.starts_with("x.toml: line 1"), "{e}");
+        let e = err_of(BASE, &["plant.dt"]);
+        assert!(e.starts_with("--set: plant.dt:"), "{e}");
+        let e = err_of(BASE, &["sensors.3.noise=1"]);
+        assert!(e.contains("out of range"), "{e}");
+        for msg in [err_of("", &[]), err_of(BASE, &["plant.dt=0"]), err_of(BASE, &["simulation.steps=0"])] {
+            assert!(!msg.contains('\n'), "{msg}");
+        }
+    }
+}

@@ -1,0 +1,60 @@
+//! Typed errors of the library, with messages a user can act on.
+//!
+//! Every error caused by what the user gave (a config file, a `--set`
+//! override, an output folder) is an input error: `main` maps it to exit
+//! code 2. Anything else is a failed run (exit code 1).
+
+use std::path::PathBuf;
+
+/// The library's error type.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// A config value is missing, malformed or out of range.
+    #[error("{file}: {key}: {message}")]
+    Config {
+        /// The config file (or `--set` for command-line overrides).
+        file: String,
+        /// The dotted key, e.g. `sweep.comp_dims`.
+        key: String,
+        /// What is wrong and what is allowed.
+        message: String,
+    },
+    /// A file or folder could not be read or written.
+    #[error("{}: {message}", path.display())]
+    Io {
+        /// The path concerned.
+        path: PathBuf,
+        /// What failed, with the operating system's reason.
+        message: String,
+    },
+    /// A numerical routine failed (e.g. a Riccati equation without a stabilising solution).
+    #[error("numerical failure: {0}")]
+    Numerical(String),
+}
+
+impl Error {
+    /// Builds a [`Error::Config`].
+    pub fn config(file: impl Into<String>, key: impl Into<String>, message: impl Into<String>) -> Self {
+        Error::Config {
+            file: file.into(),
+            key: key.into(),
+            message: message.into(),
+        }
+    }
+
+    /// Builds an [`Error::Io`] from an [`std::io::Error`].
+    pub fn io(path: impl Into<PathBuf>, what: &str, err: std::io::Error) -> Self {
+        Error::Io {
+            path: path.into(),
+            message: format!("{what}: {err}"),
+        }
+    }
+
+    /// True when the error is the user's input (exit code 2), false for a failed run.
+    pub fn is_input(&self) -> bool {
+        matches!(self, Error::Config { .. } | Error::Io { .. })
+    }
+}
+
+/// The library's result type.
+pub type Result<T> = std::result::Result<T, Error>;

@@ -1,0 +1,27 @@
+//! `isac`: observation compression in rate-limited closed-loop distributed
+//! ISAC systems, after Pan et al., "Observation Compression in Rate-Limited
+//! Closed-Loop Distributed ISAC Systems: From Signal Reconstruction to Control".
+//!
+//! The data flow, one module per stage:
+//! [`config`] (TOML -> validated experiment) -> [`sweep`] (points) ->
+//! [`system`] (plant, sensors, Kalman filter, LQR) -> [`compress`] (UC, PCA) ->
+//! [`closed_loop`] (all rounds in lockstep) -> [`metrics`] (L1, L2, L3) ->
+//! [`results`] (CSV and manifest). [`runner`] wires them together;
+//! [`streams`] gives every consumer its own random stream.
+
+#![warn(missing_docs)]
+
+pub mod bench;
+pub mod cli;
+pub mod closed_loop;
+pub mod compress;
+pub mod config;
+pub mod error;
+pub mod metrics;
+pub mod results;
+pub mod runner;
+pub mod streams;
+pub mod sweep;
+pub mod system;
+
+pub use error::{Error, Result};

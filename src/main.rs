@@ -1,0 +1,12 @@
+//! The `isac` binary: parse the command line, run, map errors to exit codes
+//! (2 for bad input, 1 for a failed run).
+
+use clap::Parser;
+
+fn main() {
+    let cli = isac::cli::Cli::parse();
+    if let Err(err) = isac::cli::execute(cli) {
+        eprintln!("isac: error: {err}");
+        std::process::exit(if err.is_input() { 2 } else { 1 });
+    }
+}

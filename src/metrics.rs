@@ -1,0 +1,129 @@
+//! The three error levels of Sec. III-B, accumulated per round and averaged.
+//!
+//! - L1 `recon_mse` (per sensor): mean over steps, rounds and observation
+//!   components of (y^ - y)^2.
+//! - L2 `state_mse`: mean over steps, rounds and the N_x state components of
+//!   (x^_{t|t} - x_t)^2.
+//! - L3 `lqr_cost`: (1/T) sum_t (x~_t' Q_goal x~_t + u_t' R_goal u_t), averaged
+//!   over rounds (eq. (4), per step rather than summed to infinity).
+//!
+//! Divergence rule: a round whose state or estimate leaves the divergence
+//! bound (or turns non-finite) is counted in `diverged_rounds` and left out
+//! of every mean; the means are over the rounds that stayed bounded. When
+//! every round diverged, the means are empty.
+
+use crate::system::NX;
+
+/// Sums over the steps of one round.
+#[derive(Clone, Debug)]
+pub struct RoundSums {
+    /// Per sensor, sum over steps and components of (y^ - y)^2.
+    pub recon: Vec<f64>,
+    /// Sum over steps and components of (x^ - x)^2.
+    pub state: f64,
+    /// Sum over steps of the stage cost.
+    pub cost: f64,
+    /// The round left the divergence bound.
+    pub diverged: bool,
+}
+
+impl RoundSums {
+    /// Zero sums for `sensors` sensors.
+    pub fn new(sensors: usize) -> Self {
+        RoundSums {
+            recon: vec![0.0; sensors],
+            state: 0.0,
+            cost: 0.0,
+            diverged: false,
+        }
+    }
+}
+
+/// A mean over rounds with its standard error.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct Estimate {
+    /// Mean over the bounded rounds.
+    pub mean: f64,
+    /// Standard error of that mean (sample standard deviation / sqrt(rounds)).
+    pub std_err: f64,
+}
+
+/// The error levels of one evaluated point.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct PointMetrics {
+    /// L1 per sensor.
+    pub recon_mse: Vec<Option<Estimate>>,
+    /// L2.
+    pub state_mse: Option<Estimate>,
+    /// L3 (`None` offline, where the loop is not affected).
+    pub lqr_cost: Option<Estimate>,
+    /// Rounds left out of the means.
+    pub diverged_rounds: usize,
+}
+
+fn estimate(values: impl Iterator<Item = f64> + Clone) -> Option<Estimate> {
+    let n = values.clone().count();
+    if n == 0 {
+        return None;
+    }
+    let mean = values.clone().sum::<f64>() / n as f64;
+    let var = if n > 1 {
+        values.map(|v| (v - mean) * (v - mean)).sum::<f64>() / (n - 1) as f64
+    } else {
+        0.0
+    };
+    Some(Estimate {
+        mean,
+        std_err: (var / n as f64).sqrt(),
+    })
+}
+
+impl PointMetrics {
+    /// Averages per-round sums of a run with `steps` steps; `obs_dims[s]` is
+    /// sensor s's observation dimension; `with_cost` is false offline.
+    pub fn from_rounds(rounds: &[RoundSums], steps: usize, obs_dims: &[usize], with_cost: bool) -> Self {
+        let ok: Vec<&RoundSums> = rounds.iter().filter(|r| !r.diverged).collect();
+        let t = steps as f64;
+        let recon_mse = obs_dims
+            .iter()
+            .enumerate()
+            .map(|(s, &o)| estimate(ok.iter().map(move |r| r.recon[s] / (t * o as f64))))
+            .collect();
+        PointMetrics {
+            recon_mse,
+            state_mse: estimate(ok.iter().map(|r| r.state / (t * NX as f64))),
+            lqr_cost: if with_cost {
+                estimate(ok.iter().map(|r| r.cost / t))
+            } else {
+                None
+            },
+            diverged_rounds: rounds.len() - ok.len(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn diverged_rounds_are_left_out() {
+        let mut a = RoundSums::new(1);
+        a.recon[0] = 20.0;
+        a.state = 8.0;
+        a.cost = 10.0;
+        let mut b = a.clone();
+        b.state = 16.0;
+        let mut c = a.clone();
+        c.diverged = true;
+        c.state = 1e300;
+        let m = PointMetrics::from_rounds(&[a, b, c], 10, &[2], true);
+        assert_eq!(m.diverged_rounds, 1);
+        assert_eq!(m.recon_mse[0].unwrap().mean, 1.0);
+        assert_eq!(m.state_mse.unwrap().mean, 0.3);
+        assert_eq!(m.lqr_cost.unwrap().mean, 1.0);
+        assert!((m.state_mse.unwrap().std_err - 0.1).abs() < 1e-12);
+        let all_bad = PointMetrics::from_rounds(&[RoundSums { diverged: true, ..RoundSums::new(1) }], 10, &[2], true);
+        assert_eq!(all_bad.state_mse, None);
+    }
+}

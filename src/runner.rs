@@ -1,0 +1,306 @@
+//! Runs an experiment end to end: system -> training recordings ->
+//! compressor fits -> every point of the sweep in parallel -> results.
+//!
+//! The data flow is one direction: nothing here is known to the closed loop
+//! but the links it is handed, and the compressors never see the filter.
+
+use std::collections::{BTreeMap, HashMap};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::Instant;
+
+use nalgebra::DMatrix;
+use rayon::prelude::*;
+
+use crate::closed_loop::{self, DataSet, Link, LoopSpec, Mode};
+use crate::compress::{Compressor, Identity, Method, Pca};
+use crate::config::Experiment;
+use crate::error::{Error, Result};
+use crate::metrics::PointMetrics;
+use crate::results::{self, PointResult, MANIFEST_VERSION};
+use crate::sweep::{self, Point};
+use crate::system::kalman::GainSchedule;
+use crate::system::lqr::Lqr;
+use crate::system::sensor::Sensor;
+use crate::system::Plant;
+
+/// The plant, controller and sensors of an experiment.
+pub struct System {
+    /// The plant.
+    pub plant: Plant,
+    /// The LQR controller.
+    pub lqr: Lqr,
+    /// The sensors (C^s drawn from the seed or given).
+    pub sensors: Vec<Sensor>,
+}
+
+impl System {
+    /// Builds the system of `exp`: solves the control DARE and draws every C^s.
+    pub fn build(exp: &Experiment) -> Result<Self> {
+        let p = exp.plant();
+        let plant = Plant::double_integrator(p.dt, p.process_noise);
+        let lqr = Lqr::new(&plant, p.q_goal, p.r_goal)?;
+        let sensors = exp
+            .sensors
+            .iter()
+            .enumerate()
+            .map(|(i, s)| match &s.c {
+                Some(rows) => Sensor {
+                    c: DMatrix::from_row_slice(s.obs_dim, crate::system::NX, rows),
+                    noise: s.noise,
+                },
+                None => Sensor::draw(exp.seed(), i, s.obs_dim, s.c_variance, s.noise),
+            })
+            .collect();
+        Ok(System { plant, lqr, sensors })
+    }
+
+    /// The links of a point: sensor s at `obs_dims[s]` rows with `compressors[s]`.
+    pub fn links<'a>(&self, obs_dims: &[usize], compressors: &[&'a dyn Compressor]) -> Vec<Link<'a>> {
+        self.sensors
+            .iter()
+            .enumerate()
+            .zip(obs_dims.iter().zip(compressors))
+            .map(|((i, s), (&o, &c))| Link {
+                sensor_index: i,
+                c: s.c_rows(o),
+                noise_std: s.noise.sqrt(),
+                drawn_rows: s.rows(),
+                compressor: c,
+            })
+            .collect()
+    }
+
+    /// Runs the closed loop on `links` for `rounds` rounds of `exp`'s horizon.
+    pub fn simulate(&self, exp: &Experiment, links: Vec<Link<'_>>, data: DataSet, mode: Mode, record: bool) -> Result<closed_loop::LoopOutput> {
+        let sim = exp.simulation();
+        let model = LoopSpec::measurement_model(&links, |s| self.sensors[s].noise);
+        let gains = GainSchedule::new(&self.plant, &model, exp.plant().initial_covariance, sim.steps)?;
+        let spec = LoopSpec {
+            plant: &self.plant,
+            lqr: &self.lqr,
+            gains: &gains,
+            links,
+            x0: exp.x0(),
+            x_desired: exp.x_desired(),
+            rounds: match data {
+                DataSet::Train => sim.train_rounds,
+                DataSet::Test => sim.test_rounds,
+            },
+            steps: sim.steps,
+            seed: exp.seed(),
+            data,
+            mode,
+            divergence_bound: sim.divergence_bound,
+            record,
+        };
+        Ok(closed_loop::run(&spec))
+    }
+}
+
+/// What fitting one compressor cost.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct FitReport {
+    /// Observation dims of the recorded sensor set.
+    pub obs_dims: Vec<usize>,
+    /// Sensor index.
+    pub sensor: usize,
+    /// Method.
+    pub method: Method,
+    /// Compression dim.
+    pub comp_dim: usize,
+    /// Wall time of the fit, seconds.
+    pub seconds: f64,
+}
+
+/// Key of a fitted compressor: sensor set, sensor, method, comp dim.
+type FitKey = (Vec<usize>, usize, Method, usize);
+
+/// The outcome of a run.
+pub struct RunReport {
+    /// One result per point, in sweep order.
+    pub results: Vec<PointResult>,
+    /// The compressor fits.
+    pub fits: Vec<FitReport>,
+    /// Seconds spent recording training data, per sensor set.
+    pub recording_seconds: f64,
+    /// Total wall time.
+    pub total_seconds: f64,
+    /// The CSV written.
+    pub csv_path: PathBuf,
+    /// The manifest written.
+    pub manifest_path: PathBuf,
+}
+
+/// Records the uncompressed training loop for every sensor set the
+/// compressing points need and fits their compressors.
+fn fit_compressors(
+    exp: &Experiment,
+    system: &System,
+    points: &[Point],
+    log: &(dyn Fn(&str) + Sync),
+) -> Result<(HashMap<FitKey, Arc<dyn Compressor>>, Vec<FitReport>, f64)> {
+    let mut needed: BTreeMap<Vec<usize>, Vec<(usize, Method, usize)>> = BTreeMap::new();
+    for p in points.iter().filter(|p| p.method != Method::Uc) {
+        let list = needed.entry(p.obs_dims.clone()).or_default();
+        for (s, &k) in p.comp_dims.iter().enumerate() {
+            if !list.contains(&(s, p.method, k)) {
+                list.push((s, p.method, k));
+            }
+        }
+    }
+    let sets: Vec<(Vec<usize>, Vec<(usize, Method, usize)>)> = needed.into_iter().collect();
+    type SetOutcome = (Vec<(FitKey, Arc<dyn Compressor>, FitReport)>, f64);
+    let per_set: Vec<Result<SetOutcome>> = sets
+        .par_iter()
+        .map(|(obs_dims, fits)| {
+            let started = Instant::now();
+            let ids: Vec<Identity> = obs_dims.iter().map(|&o| Identity::new(o)).collect();
+            let refs: Vec<&dyn Compressor> = ids.iter().map(|c| c as &dyn Compressor).collect();
+            let out = system.simulate(exp, system.links(obs_dims, &refs), DataSet::Train, Mode::Online, true)?;
+            let recs = out.recordings.expect("recording was requested");
+            let recording = started.elapsed().as_secs_f64();
+            log(&format!("recorded training set obs={} in {recording:.2} s", sweep::join(obs_dims)));
+            let fitted = fits
+                .par_iter()
+                .map(|&(s, method, k)| {
+                    let t = Instant::now();
+                    let c: Arc<dyn Compressor> = match method {
+                        Method::Pca => Arc::new(Pca::fit(&recs[s], k)?),
+                        Method::Uc => Arc::new(Identity::new(obs_dims[s])),
+                    };
+                    let report = FitReport {
+                        obs_dims: obs_dims.clone(),
+                        sensor: s,
+                        method,
+                        comp_dim: k,
+                        seconds: t.elapsed().as_secs_f64(),
+                    };
+                    Ok(((obs_dims.clone(), s, method, k), c, report))
+                })
+                .collect::<Result<Vec<_>>>()?;
+            Ok((fitted, recording))
+        })
+        .collect();
+    let mut map = HashMap::new();
+    let mut reports = Vec::new();
+    let mut recording_seconds = 0.0;
+    for set in per_set {
+        let (fitted, rec) = set?;
+        recording_seconds += rec;
+        for (key, c, report) in fitted {
+            map.insert(key, c);
+            reports.push(report);
+        }
+    }
+    Ok((map, reports, recording_seconds))
+}
+
+/// Evaluates one point on the test rounds.
+fn evaluate(exp: &Experiment, system: &System, fitted: &HashMap<FitKey, Arc<dyn Compressor>>, point: &Point) -> Result<PointResult> {
+    let started = Instant::now();
+    let identities: Vec<Identity> = point.obs_dims.iter().map(|&o| Identity::new(o)).collect();
+    let compressors: Vec<&dyn Compressor> = (0..point.obs_dims.len())
+        .map(|s| match point.method {
+            Method::Uc => &identities[s] as &dyn Compressor,
+            m => fitted[&(point.obs_dims.clone(), s, m, point.comp_dims[s])].as_ref(),
+        })
+        .collect();
+    let links = system.links(&point.obs_dims, &compressors);
+    let out = system.simulate(exp, links, DataSet::Test, point.mode, false)?;
+    let metrics = PointMetrics::from_rounds(&out.rounds, exp.simulation().steps, &point.obs_dims, point.mode == Mode::Online);
+    Ok(PointResult {
+        point: point.clone(),
+        metrics,
+        seconds: started.elapsed().as_secs_f64(),
+    })
+}
+
+/// Runs `exp` and writes `OUT/<name>.csv` and `OUT/<name>.json`.
+pub fn run(exp: &Experiment, out_dir: &Path, log: &(dyn Fn(&str) + Sync)) -> Result<RunReport> {
+    let started = Instant::now();
+    results::prepare_dir(out_dir)?;
+    let system = System::build(exp)?;
+    let points = sweep::points(exp);
+    let (fitted, fits, recording_seconds) = fit_compressors(exp, &system, &points, log)?;
+    let done = std::sync::atomic::AtomicUsize::new(0);
+    let results: Vec<PointResult> = points
+        .par_iter()
+        .map(|p| {
+            let r = evaluate(exp, &system, &fitted, p)?;
+            let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+            log(&format!("[{n}/{}] {} ({:.2} s)", points.len(), p.label(), r.seconds));
+            Ok(r)
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let sim = exp.simulation();
+    let records: Vec<Vec<String>> = results
+        .iter()
+        .map(|r| results::csv_record(exp.name(), exp.seed(), sim.test_rounds, sim.steps, r))
+        .collect();
+    let csv_path = out_dir.join(format!("{}.csv", exp.name()));
+    let manifest_path = out_dir.join(format!("{}.json", exp.name()));
+    let total_seconds = started.elapsed().as_secs_f64();
+    let manifest = manifest(exp, &system, &results, &fits, recording_seconds, total_seconds);
+    let json = serde_json::to_vec_pretty(&manifest).map_err(|e| Error::Numerical(format!("manifest encoding: {e}")))?;
+    results::write_atomic(&csv_path, &results::csv_bytes(&records)?)?;
+    results::write_atomic(&manifest_path, &json)?;
+    Ok(RunReport {
+        results,
+        fits,
+        recording_seconds,
+        total_seconds,
+        csv_path,
+        manifest_path,
+    })
+}
+
+fn rows(m: &DMatrix<f64>) -> Vec<Vec<f64>> {
+    m.row_iter().map(|r| r.iter().copied().collect()).collect()
+}
+
+fn rows_of<const R: usize, const C: usize>(m: &nalgebra::SMatrix<f64, R, C>) -> Vec<Vec<f64>> {
+    m.row_iter().map(|r| r.iter().copied().collect()).collect()
+}
+
+/// The manifest: everything needed to reproduce or audit any row.
+fn manifest(
+    exp: &Experiment,
+    system: &System,
+    results: &[PointResult],
+    fits: &[FitReport],
+    recording_seconds: f64,
+    total_seconds: f64,
+) -> serde_json::Value {
+    serde_json::json!({
+        "format": "isac-manifest",
+        "format_version": MANIFEST_VERSION,
+        "isac_version": env!("CARGO_PKG_VERSION"),
+        "git_commit": env!("ISAC_GIT_COMMIT"),
+        "config_file": exp.source,
+        "overrides": exp.overrides,
+        "config": exp.raw,
+        "seed": exp.seed(),
+        "plant": { "A": rows_of(&system.plant.a), "B": rows_of(&system.plant.b) },
+        "controller": { "K": rows_of(&system.lqr.k), "P": rows_of(&system.lqr.p) },
+        "sensors": system.sensors.iter().enumerate().map(|(i, s)| serde_json::json!({
+            "index": i, "noise": s.noise, "C": rows(&s.c),
+        })).collect::<Vec<_>>(),
+        "columns": results::COLUMNS,
+        "points": results.iter().enumerate().map(|(i, r)| serde_json::json!({
+            "row": i,
+            "method": r.point.method,
+            "mode": r.point.mode,
+            "obs_dims": r.point.obs_dims,
+            "comp_dims": r.point.comp_dims,
+            "seconds": r.seconds,
+            "recon_mse": r.metrics.recon_mse,
+            "state_mse": r.metrics.state_mse,
+            "lqr_cost": r.metrics.lqr_cost,
+            "diverged_rounds": r.metrics.diverged_rounds,
+        })).collect::<Vec<_>>(),
+        "fits": fits,
+        "recording_seconds": recording_seconds,
+        "total_seconds": total_seconds,
+    })
+}

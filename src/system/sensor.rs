@@ -1,0 +1,60 @@
+//! Sensors: y_t^s = C^s x_t + w_t^s, w_t^s ~ N(0, r_s I) (eq. (2), Sec. IV-A).
+
+use nalgebra::DMatrix;
+
+use crate::streams::{self, Purpose};
+use crate::system::NX;
+
+/// One sensor: its full observation matrix and its noise variance.
+///
+/// `c` has as many rows as the largest observation dimension the sensor is
+/// used at; a point with observation dimension o uses its first o rows, so
+/// sweeps over o are nested.
+#[derive(Clone, Debug)]
+pub struct Sensor {
+    /// Observation matrix C^s, `rows x N_x`.
+    pub c: DMatrix<f64>,
+    /// Noise variance r_s: R^s = r_s I.
+    pub noise: f64,
+}
+
+impl Sensor {
+    /// Draws C^s with i.i.d. N(0, `variance`) entries (the paper: 1/50),
+    /// row by row from the stream of sensor `index`, so its first o rows do
+    /// not depend on how many rows are drawn.
+    pub fn draw(seed: u64, index: usize, rows: usize, variance: f64, noise: f64) -> Self {
+        let mut rng = streams::stream(seed, Purpose::ObservationMatrix, &[index as u64]);
+        let mut row_major = vec![0.0; rows * NX];
+        streams::fill_normal(&mut rng, variance.sqrt(), &mut row_major);
+        Sensor {
+            c: DMatrix::from_row_slice(rows, NX, &row_major),
+            noise,
+        }
+    }
+
+    /// Number of rows drawn (the largest usable observation dimension).
+    pub fn rows(&self) -> usize {
+        self.c.nrows()
+    }
+
+    /// The first `obs_dim` rows of C^s.
+    pub fn c_rows(&self, obs_dim: usize) -> DMatrix<f64> {
+        self.c.rows(0, obs_dim).into_owned()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn draws_are_nested_and_seeded() {
+        let a = Sensor::draw(3, 0, 20, 1.0 / 50.0, 1.0);
+        let b = Sensor::draw(3, 0, 50, 1.0 / 50.0, 1.0);
+        assert_eq!(a.c, b.c_rows(20));
+        let other = Sensor::draw(3, 1, 20, 1.0 / 50.0, 1.0);
+        assert_ne!(a.c, other.c);
+        let var = b.c.iter().map(|v| v * v).sum::<f64>() / b.c.len() as f64;
+        assert!((var - 0.02).abs() < 0.006, "entry variance {var}");
+    }
+}
