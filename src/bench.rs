@@ -37,7 +37,13 @@ pub fn run(opts: &BenchOptions) -> Result<()> {
     let system = System::build(&exp)?;
     let id = Identity::new(opts.obs_dim);
     let rec = system
-        .simulate(&exp, system.links(&[opts.obs_dim], &[&id]), DataSet::Train, Mode::Online, true)?
+        .simulate(
+            &exp,
+            system.links(&[opts.obs_dim], &[&id]),
+            DataSet::Train,
+            Mode::Online,
+            true,
+        )?
         .recordings
         .expect("recorded");
     let pca = Pca::fit(&rec[0], 4.min(opts.obs_dim))?;

@@ -17,10 +17,14 @@
 //! rayon; every round draws from its own random streams, so the result of
 //! a round does not depend on the chunking or the thread count.
 
+// Index loops over rounds (`for j in 0..n`) mirror the equations and vectorise.
+#![allow(clippy::needless_range_loop)]
+
 use nalgebra::DMatrix;
 use rayon::prelude::*;
 
 use crate::compress::{Batch, Compressor};
+use crate::kernels::{self, lincomb};
 use crate::metrics::RoundSums;
 use crate::streams::{self, Purpose, Stream};
 use crate::system::kalman::{GainSchedule, MeasurementModel};
@@ -28,7 +32,7 @@ use crate::system::lqr::Lqr;
 use crate::system::{Plant, NU, NX};
 
 /// Rounds per chunk for compressors without a preference.
-pub const DEFAULT_CHUNK: usize = 64;
+pub const DEFAULT_CHUNK: usize = 128;
 
 /// Where the compressor sits (Sec. IV-C, "Evaluated Methods").
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize, serde::Deserialize)]
@@ -130,7 +134,7 @@ impl LoopSpec<'_> {
 pub struct LoopOutput {
     /// Per-round sums of the three error levels.
     pub rounds: Vec<RoundSums>,
-    /// Per link, every observation (`obs_dim x rounds*steps`), chunk by chunk, step-major within a chunk.
+    /// Per link, every observation (`rounds*steps x obs_dim`), chunk by chunk, step-major within a chunk.
     pub recordings: Option<Vec<Batch>>,
 }
 
@@ -152,13 +156,13 @@ pub fn run(spec: &LoopSpec<'_>) -> LoopOutput {
     let mut recordings: Option<Vec<Batch>> = None;
     if spec.record {
         let total = spec.rounds * spec.steps;
-        let mut recs: Vec<Batch> = spec.links.iter().map(|l| Batch::zeros(l.obs_dim(), total)).collect();
-        let mut col = 0;
+        let mut recs: Vec<Batch> = spec.links.iter().map(|l| Batch::zeros(total, l.obs_dim())).collect();
+        let mut row = 0;
         for out in &outs {
             for (rec, part) in recs.iter_mut().zip(&out.recordings) {
-                rec.columns_mut(col, part.ncols()).copy_from(part);
+                rec.rows_mut(row, part.nrows()).copy_from(part);
             }
-            col += out.recordings.first().map_or(0, |p| p.ncols());
+            row += out.recordings.first().map_or(0, |p| p.nrows());
         }
         recordings = Some(recs);
     }
@@ -168,38 +172,44 @@ pub fn run(spec: &LoopSpec<'_>) -> LoopOutput {
     LoopOutput { rounds, recordings }
 }
 
-/// False when `ISAC_PORTABLE=1` asks for the portable code path (to check
-/// that both paths give the same rows).
-pub fn simd_allowed() -> bool {
-    std::env::var_os("ISAC_PORTABLE").is_none_or(|v| v != "1")
-}
-
 struct ChunkOutput {
     rounds: Vec<RoundSums>,
     recordings: Vec<Batch>,
 }
 
-/// The state of `n` rounds advancing together.
+/// The state of `n` rounds advancing together, structure of arrays: every
+/// quantity is stored component by component, each component a contiguous
+/// run of `n` values (one per round), so every operation below is a loop
+/// over rounds that the compiler vectorises.
 struct Chunk {
     n: usize,
-    /// True states, `N_x x n`.
+    /// True states x_t (component i at `[i*n..(i+1)*n]`).
     x: Vec<f64>,
-    /// Estimates x^_{t|t} of the filter fed y^ (`N_x x n`).
+    /// Estimates x^_{t|t} of the filter fed y^.
     xh: Vec<f64>,
     /// Offline only: estimates of the uncompressed filter that drives the loop.
     xh_ref: Vec<f64>,
-    /// Controls u_t, `N_u x n`.
+    /// Controls u_t.
     u: Vec<f64>,
+    /// Scratch: next state / predictions.
+    tmp: Vec<f64>,
+    /// Per link, observations y_t^s (`n x o_s`).
     y: Vec<Batch>,
+    /// Per link, reconstructions y^_t^s.
     yh: Vec<Batch>,
+    /// Stacked innovations (`m` components of `n`).
+    innov: Vec<f64>,
     process_rng: Vec<Stream>,
     sensor_rng: Vec<Vec<Stream>>,
-    sums: Vec<RoundSums>,
+    /// Per-round accumulators.
+    recon: Vec<Vec<f64>>,
+    state: Vec<f64>,
+    cost: Vec<f64>,
+    diverged: Vec<bool>,
     recordings: Vec<Batch>,
     /// Per link: is its compressor the identity (then y^ is y itself)?
     identity: Vec<bool>,
     noise: Vec<f64>,
-    innov: Vec<f64>,
 }
 
 impl Chunk {
@@ -220,60 +230,67 @@ impl Chunk {
                     .collect()
             })
             .collect();
-        let x: Vec<f64> = spec.x0.iter().copied().cycle().take(NX * n).collect();
+        let x: Vec<f64> = spec.x0.iter().flat_map(|&v| std::iter::repeat_n(v, n)).collect();
+        let m: usize = spec.links.iter().map(|l| l.obs_dim()).sum();
         let mut chunk = Chunk {
             n,
             xh: x.clone(),
-            xh_ref: if spec.mode == Mode::Offline { x.clone() } else { Vec::new() },
+            xh_ref: if spec.mode == Mode::Offline {
+                x.clone()
+            } else {
+                Vec::new()
+            },
             x,
             u: vec![0.0; NU * n],
-            y: spec.links.iter().map(|l| Batch::zeros(l.obs_dim(), n)).collect(),
-            yh: spec.links.iter().map(|l| Batch::zeros(l.obs_dim(), n)).collect(),
+            tmp: vec![0.0; NX * n],
+            y: spec.links.iter().map(|l| Batch::zeros(n, l.obs_dim())).collect(),
+            yh: spec.links.iter().map(|l| Batch::zeros(n, l.obs_dim())).collect(),
+            innov: vec![0.0; m * n],
             process_rng,
             sensor_rng,
-            sums: vec![RoundSums::new(spec.links.len()); n],
+            recon: vec![vec![0.0; n]; spec.links.len()],
+            state: vec![0.0; n],
+            cost: vec![0.0; n],
+            diverged: vec![false; n],
             recordings: if spec.record {
-                spec.links.iter().map(|l| Batch::zeros(l.obs_dim(), n * spec.steps)).collect()
+                spec.links
+                    .iter()
+                    .map(|l| Batch::zeros(n * spec.steps, l.obs_dim()))
+                    .collect()
             } else {
                 Vec::new()
             },
             identity: spec.links.iter().map(|l| l.compressor.is_identity()).collect(),
             noise: vec![0.0; spec.links.iter().map(|l| l.drawn_rows).max().unwrap_or(0).max(NX)],
-            innov: vec![0.0; spec.links.iter().map(|l| l.obs_dim()).sum()],
         };
         // u_0 = -K (x^_{0|0} - x_desired)
-        for j in 0..n {
-            let xh0 = col4(&chunk.xh, j);
-            control(spec.lqr, &xh0, &spec.x_desired, &mut chunk.u[NU * j..NU * j + NU]);
-        }
+        control(spec.lqr, &chunk.xh, &spec.x_desired, &mut chunk.u, n);
         chunk
     }
 
-    /// Runs all steps, with AVX2 code where the CPU has it. AVX2 without FMA
-    /// only widens the vectors: every operation and its order stay the same,
-    /// so the rows are bit-identical to the portable path.
+    /// Runs all steps, with AVX2 code where the CPU has it (see [`kernels`]).
     fn run(self, spec: &LoopSpec<'_>) -> ChunkOutput {
         #[cfg(target_arch = "x86_64")]
-        if simd_allowed() && std::is_x86_feature_detected!("avx2") {
+        if kernels::avx2_available() {
             // SAFETY: the CPU supports AVX2, checked just above.
             return unsafe { self.run_avx2(spec) };
         }
-        self.run_portable(spec)
+        self.run_steps(spec)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     unsafe fn run_avx2(self, spec: &LoopSpec<'_>) -> ChunkOutput {
-        self.run_portable(spec)
+        self.run_steps(spec)
     }
 
     #[inline(always)]
-    fn run_portable(mut self, spec: &LoopSpec<'_>) -> ChunkOutput {
+    fn run_steps(mut self, spec: &LoopSpec<'_>) -> ChunkOutput {
         for t in 1..=spec.steps {
             self.sense(spec);
             if spec.record {
                 for (rec, y) in self.recordings.iter_mut().zip(&self.y) {
-                    rec.columns_mut((t - 1) * self.n, self.n).copy_from(y);
+                    rec.rows_mut((t - 1) * self.n, self.n).copy_from(y);
                 }
             }
             for (s, link) in spec.links.iter().enumerate() {
@@ -283,8 +300,16 @@ impl Chunk {
             }
             self.track_and_control(spec, t);
         }
+        let rounds = (0..self.n)
+            .map(|j| RoundSums {
+                recon: self.recon.iter().map(|r| r[j]).collect(),
+                state: self.state[j],
+                cost: self.cost[j],
+                diverged: self.diverged[j],
+            })
+            .collect();
         ChunkOutput {
-            rounds: self.sums,
+            rounds,
             recordings: self.recordings,
         }
     }
@@ -292,180 +317,211 @@ impl Chunk {
     /// Steps 1-2: advance the plant and observe it.
     #[inline(always)]
     fn sense(&mut self, spec: &LoopSpec<'_>) {
+        let n = self.n;
         let plant = spec.plant;
+        // Noise, round by round from each round's own streams.
         let q_std = plant.process_noise.sqrt();
         let noise = &mut self.noise;
-        for j in 0..self.n {
-            let x = col4(&self.x, j);
-            let u = [self.u[NU * j], self.u[NU * j + 1]];
+        for j in 0..n {
             streams::fill_normal(&mut self.process_rng[j], q_std, &mut noise[..NX]);
-            let mut next = [0.0; NX];
-            for (i, v) in next.iter_mut().enumerate() {
-                *v = plant.a[(i, 0)] * x[0]
-                    + plant.a[(i, 1)] * x[1]
-                    + plant.a[(i, 2)] * x[2]
-                    + plant.a[(i, 3)] * x[3]
-                    + plant.b[(i, 0)] * u[0]
-                    + plant.b[(i, 1)] * u[1]
-                    + noise[i];
+            for i in 0..NX {
+                self.tmp[i * n + j] = noise[i];
             }
-            self.x[NX * j..NX * j + NX].copy_from_slice(&next);
             for (s, link) in spec.links.iter().enumerate() {
                 let o = link.obs_dim();
-                streams::fill_normal(&mut self.sensor_rng[s][j], link.noise_std, &mut noise[..link.drawn_rows]);
-                let y = &mut self.y[s].as_mut_slice()[o * j..o * j + o];
-                y.copy_from_slice(&noise[..o]);
-                add_c_times(&link.c, &next, y);
+                streams::fill_normal(
+                    &mut self.sensor_rng[s][j],
+                    link.noise_std,
+                    &mut noise[..link.drawn_rows],
+                );
+                let y = self.y[s].as_mut_slice();
+                for r in 0..o {
+                    y[r * n + j] = noise[r];
+                }
             }
+        }
+        // x_t = A x_{t-1} + B u_{t-1} + v_{t-1}
+        predict(plant, &self.x, &self.u, &mut self.tmp, n);
+        std::mem::swap(&mut self.x, &mut self.tmp);
+        // y_t = C x_t + w_t
+        for (s, link) in spec.links.iter().enumerate() {
+            add_c_times(&link.c, &self.x, self.y[s].as_mut_slice(), n, 1.0);
         }
     }
 
     /// Steps 4-6: Kalman update, control, error accumulation, divergence check.
     #[inline(always)]
     fn track_and_control(&mut self, spec: &LoopSpec<'_>, t: usize) {
-        let plant = spec.plant;
+        let n = self.n;
         let gain = spec.gains.gain(t);
-        let innov = &mut self.innov;
-        let identity = &self.identity;
+        // L1 per sensor
+        for (s, acc) in self.recon.iter_mut().enumerate() {
+            if self.identity[s] {
+                continue;
+            }
+            for (yc, hc) in self.y[s]
+                .as_slice()
+                .chunks_exact(n)
+                .zip(self.yh[s].as_slice().chunks_exact(n))
+            {
+                for j in 0..n {
+                    acc[j] += (hc[j] - yc[j]) * (hc[j] - yc[j]);
+                }
+            }
+        }
+        // The filter fed the reconstructions.
+        let received: Vec<&Batch> = (0..spec.links.len())
+            .map(|s| if self.identity[s] { &self.y[s] } else { &self.yh[s] })
+            .collect();
+        kalman_update(
+            spec,
+            gain,
+            &mut self.xh,
+            &self.u,
+            &received,
+            &mut self.tmp,
+            &mut self.innov,
+            n,
+        );
         let offline = spec.mode == Mode::Offline;
-        let bound = spec.divergence_bound;
-        for j in 0..self.n {
-            let u_prev = [self.u[NU * j], self.u[NU * j + 1]];
-            let sums = &mut self.sums[j];
-            // L1 per sensor
-            for (s, link) in spec.links.iter().enumerate() {
-                if identity[s] {
-                    continue;
-                }
-                let o = link.obs_dim();
-                let y = &self.y[s].as_slice()[o * j..o * j + o];
-                let yh = &self.yh[s].as_slice()[o * j..o * j + o];
-                sums.recon[s] += y.iter().zip(yh).map(|(a, b)| (a - b) * (a - b)).sum::<f64>();
-            }
-            // The filter fed the reconstructions.
-            let received = |s: usize| if identity[s] { &self.y[s] } else { &self.yh[s] };
-            let xh = kalman_update(plant, spec, gain, &col4(&self.xh, j), &u_prev, j, received, innov);
-            self.xh[NX * j..NX * j + NX].copy_from_slice(&xh);
-            let drive = if offline {
-                let xr = kalman_update(plant, spec, gain, &col4(&self.xh_ref, j), &u_prev, j, |s| &self.y[s], innov);
-                self.xh_ref[NX * j..NX * j + NX].copy_from_slice(&xr);
-                xr
-            } else {
-                xh
-            };
-            let mut u = [0.0; NU];
-            control(spec.lqr, &drive, &spec.x_desired, &mut u);
-            self.u[NU * j..NU * j + NU].copy_from_slice(&u);
+        if offline {
+            let measured: Vec<&Batch> = self.y.iter().collect();
+            kalman_update(
+                spec,
+                gain,
+                &mut self.xh_ref,
+                &self.u,
+                &measured,
+                &mut self.tmp,
+                &mut self.innov,
+                n,
+            );
+        }
+        let drive = if offline { &self.xh_ref } else { &self.xh };
+        control(spec.lqr, drive, &spec.x_desired, &mut self.u, n);
 
-            let x = col4(&self.x, j);
-            let mut est = 0.0;
-            let mut dev = 0.0;
-            for i in 0..NX {
-                est += (xh[i] - x[i]) * (xh[i] - x[i]);
-                dev += (x[i] - spec.x_desired[i]) * (x[i] - spec.x_desired[i]);
+        let xd = &spec.x_desired;
+        for i in 0..NX {
+            let (x, xh) = (&self.x[i * n..(i + 1) * n], &self.xh[i * n..(i + 1) * n]);
+            for j in 0..n {
+                self.state[j] += (xh[j] - x[j]) * (xh[j] - x[j]);
+                self.cost[j] += spec.lqr.q_goal * ((x[j] - xd[i]) * (x[j] - xd[i]));
             }
-            sums.state += est;
-            sums.cost += spec.lqr.q_goal * dev + spec.lqr.r_goal * (u[0] * u[0] + u[1] * u[1]);
+        }
+        for i in 0..NU {
+            let u = &self.u[i * n..(i + 1) * n];
+            for j in 0..n {
+                self.cost[j] += spec.lqr.r_goal * (u[j] * u[j]);
+            }
+        }
+        self.check_divergence(spec.divergence_bound, offline);
+    }
 
-            let blown = x.iter().chain(&xh).chain(&drive).any(|v| !(v.abs() <= bound));
-            let recon_bad = sums.recon.iter().any(|v| !v.is_finite());
-            if blown || recon_bad || !sums.cost.is_finite() || !sums.state.is_finite() {
-                // Counted in `diverged_rounds`, left out of the means; its
-                // state is reset so that the numbers stay finite.
-                sums.diverged = true;
-                for v in self.x[NX * j..NX * j + NX]
-                    .iter_mut()
-                    .chain(&mut self.xh[NX * j..NX * j + NX])
-                    .chain(&mut self.u[NU * j..NU * j + NU])
-                {
-                    *v = 0.0;
+    /// A round whose state or estimate leaves the bound, or whose sums turn
+    /// non-finite, is marked diverged (left out of the means) and reset so
+    /// that its numbers stay finite.
+    #[inline(always)]
+    fn check_divergence(&mut self, bound: f64, offline: bool) {
+        let n = self.n;
+        let mut bad = vec![false; n];
+        let buffers: [&[f64]; 3] = [&self.x, &self.xh, if offline { &self.xh_ref } else { &[] }];
+        for buf in buffers {
+            for col in buf.chunks_exact(n) {
+                for j in 0..n {
+                    // Written so that NaN counts as out of bounds.
+                    bad[j] |=
+                        col[j].abs().partial_cmp(&bound) != Some(std::cmp::Ordering::Less) && col[j].abs() != bound;
                 }
-                if offline {
-                    self.xh_ref[NX * j..NX * j + NX].fill(0.0);
-                }
-                sums.recon.iter_mut().for_each(|v| *v = 0.0);
-                sums.state = 0.0;
-                sums.cost = 0.0;
             }
+        }
+        for j in 0..n {
+            bad[j] |= !(self.state[j].is_finite() && self.cost[j].is_finite());
+        }
+        for acc in &self.recon {
+            for j in 0..n {
+                bad[j] |= !acc[j].is_finite();
+            }
+        }
+        for (j, _) in bad.iter().enumerate().filter(|(_, b)| **b) {
+            self.diverged[j] = true;
+            for buf in [&mut self.x, &mut self.xh, &mut self.xh_ref, &mut self.u] {
+                for col in buf.chunks_exact_mut(n) {
+                    col[j] = 0.0;
+                }
+            }
+            for acc in &mut self.recon {
+                acc[j] = 0.0;
+            }
+            self.state[j] = 0.0;
+            self.cost[j] = 0.0;
         }
     }
 }
 
-/// One Kalman measurement update for round `j`: predicts from `prev` and
-/// `u_prev`, then corrects with the stacked observations of `received(s)`.
+/// out = A x + B u (+ out, which holds the process noise or zeros), all rounds.
+#[inline(always)]
+fn predict(plant: &Plant, x: &[f64], u: &[f64], out: &mut [f64], n: usize) {
+    for i in 0..NX {
+        let o = &mut out[i * n..(i + 1) * n];
+        let a = [plant.a[(i, 0)], plant.a[(i, 1)], plant.a[(i, 2)], plant.a[(i, 3)]];
+        lincomb(o, &a, x, n);
+        lincomb(o, &[plant.b[(i, 0)], plant.b[(i, 1)]], u, n);
+    }
+}
+
+/// One Kalman measurement update for all rounds: predicts x^_{t|t-1} from
+/// `xh` and `u`, then corrects with the stacked `received` observations.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn kalman_update<'b>(
-    plant: &Plant,
+fn kalman_update(
     spec: &LoopSpec<'_>,
     gain: &[f64],
-    prev: &[f64; NX],
-    u_prev: &[f64; NU],
-    j: usize,
-    received: impl Fn(usize) -> &'b Batch,
+    xh: &mut [f64],
+    u: &[f64],
+    received: &[&Batch],
+    pred: &mut [f64],
     innov: &mut [f64],
-) -> [f64; NX] {
-    let mut pred = [0.0; NX];
-    for (i, v) in pred.iter_mut().enumerate() {
-        *v = plant.a[(i, 0)] * prev[0]
-            + plant.a[(i, 1)] * prev[1]
-            + plant.a[(i, 2)] * prev[2]
-            + plant.a[(i, 3)] * prev[3]
-            + plant.b[(i, 0)] * u_prev[0]
-            + plant.b[(i, 1)] * u_prev[1];
-    }
+    n: usize,
+) {
+    pred.fill(0.0);
+    predict(spec.plant, xh, u, pred, n);
     let mut row = 0;
-    for (s, link) in spec.links.iter().enumerate() {
+    for (link, y) in spec.links.iter().zip(received) {
         let o = link.obs_dim();
-        let e = &mut innov[row..row + o];
-        e.copy_from_slice(&received(s).as_slice()[o * j..o * j + o]);
-        sub_c_times(&link.c, &pred, e);
+        let e = &mut innov[row * n..(row + o) * n];
+        e.copy_from_slice(y.as_slice());
+        add_c_times(&link.c, pred, e, n, -1.0);
         row += o;
     }
-    let mut xh = pred;
-    for (k, row) in gain.chunks_exact(innov.len()).enumerate() {
-        xh[k] += crate::compress::pca::dot(row, innov);
-    }
-    xh
-}
-
-/// u = -K (xh - x_desired).
-#[inline(always)]
-fn control(lqr: &Lqr, xh: &[f64; NX], xd: &[f64; NX], u: &mut [f64]) {
-    for (i, v) in u.iter_mut().enumerate().take(NU) {
-        let mut acc = 0.0;
-        for k in 0..NX {
-            acc -= lqr.k[(i, k)] * (xh[k] - xd[k]);
-        }
-        *v = acc;
+    let m = row;
+    xh.copy_from_slice(pred);
+    for k in 0..NX {
+        lincomb(
+            &mut xh[k * n..(k + 1) * n],
+            &gain[k * m..(k + 1) * m],
+            &innov[..m * n],
+            n,
+        );
     }
 }
 
+/// u = -K (xh - x_desired), all rounds.
 #[inline(always)]
-fn col4(buf: &[f64], j: usize) -> [f64; NX] {
-    [buf[NX * j], buf[NX * j + 1], buf[NX * j + 2], buf[NX * j + 3]]
-}
-
-/// y += C x, with C column-major (`o x N_x`): vectorises over the rows.
-#[inline(always)]
-fn add_c_times(c: &DMatrix<f64>, x: &[f64; NX], y: &mut [f64]) {
-    let o = y.len();
-    let cs = c.as_slice();
-    for (k, &xk) in x.iter().enumerate() {
-        for (yi, ci) in y.iter_mut().zip(&cs[k * o..(k + 1) * o]) {
-            *yi += ci * xk;
-        }
+fn control(lqr: &Lqr, xh: &[f64], xd: &[f64; NX], u: &mut [f64], n: usize) {
+    for i in 0..NU {
+        let neg_k = [-lqr.k[(i, 0)], -lqr.k[(i, 1)], -lqr.k[(i, 2)], -lqr.k[(i, 3)]];
+        let offset: f64 = (0..NX).map(|k| lqr.k[(i, k)] * xd[k]).sum();
+        let ui = &mut u[i * n..(i + 1) * n];
+        ui.fill(offset);
+        lincomb(ui, &neg_k, xh, n);
     }
 }
 
-/// e -= C x, with C column-major (`o x N_x`).
+/// y += sign * C x for all rounds (C is `o x N_x`; y has `o` components of `n`).
 #[inline(always)]
-fn sub_c_times(c: &DMatrix<f64>, x: &[f64; NX], e: &mut [f64]) {
-    let o = e.len();
-    let cs = c.as_slice();
-    for (k, &xk) in x.iter().enumerate() {
-        for (ei, ci) in e.iter_mut().zip(&cs[k * o..(k + 1) * o]) {
-            *ei -= ci * xk;
-        }
+fn add_c_times(c: &DMatrix<f64>, x: &[f64], y: &mut [f64], n: usize, sign: f64) {
+    for r in 0..c.nrows() {
+        let coeffs = [sign * c[(r, 0)], sign * c[(r, 1)], sign * c[(r, 2)], sign * c[(r, 3)]];
+        lincomb(&mut y[r * n..(r + 1) * n], &coeffs, x, n);
     }
 }

@@ -226,7 +226,10 @@ fn to_state(v: &[f64]) -> [f64; NX] {
 pub fn load(path: &Path, overrides: &[String]) -> Result<Experiment> {
     let file = path.display().to_string();
     let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, "cannot read config", e))?;
-    let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    let stem = path
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
     parse(&text, &file, &stem, overrides)
 }
 
@@ -259,7 +262,11 @@ fn syntax_error(file: &str, text: &str, e: &toml::de::Error) -> Error {
             let before = &text[..span.start.min(text.len())];
             let line = before.matches('\n').count() + 1;
             let col = before.len() - before.rfind('\n').map_or(0, |i| i + 1) + 1;
-            Error::config(file, format!("line {line}, column {col}"), format!("invalid TOML: {message}"))
+            Error::config(
+                file,
+                format!("line {line}, column {col}"),
+                format!("invalid TOML: {message}"),
+            )
         }
         None => Error::config(file, "(syntax)", format!("invalid TOML: {message}")),
     }
@@ -288,7 +295,9 @@ fn apply_override(table: &mut toml::Table, ov: &str) -> Result<()> {
         .or_insert_with(|| toml::Value::Table(toml::Table::new()));
     for part in &parts[1..] {
         node = match node {
-            toml::Value::Table(t) => t.entry(part.to_string()).or_insert_with(|| toml::Value::Table(toml::Table::new())),
+            toml::Value::Table(t) => t
+                .entry(part.to_string())
+                .or_insert_with(|| toml::Value::Table(toml::Table::new())),
             toml::Value::Array(a) => {
                 let i: usize = part
                     .parse()
@@ -309,8 +318,17 @@ fn validate(mut raw: RawConfig, file: &str, default_name: &str, overrides: &[Str
     if raw.name.is_empty() {
         raw.name = default_name.to_string();
     }
-    if raw.name.is_empty() || !raw.name.chars().all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c)) || raw.name.starts_with('.') {
-        return Err(err("name", format!("`{}` is not a usable file name: use letters, digits, `-`, `_`, `.`", raw.name)));
+    if raw.name.is_empty()
+        || !raw.name.chars().all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c))
+        || raw.name.starts_with('.')
+    {
+        return Err(err(
+            "name",
+            format!(
+                "`{}` is not a usable file name: use letters, digits, `-`, `_`, `.`",
+                raw.name
+            ),
+        ));
     }
     let p = &raw.plant;
     positive(file, "plant.dt", p.dt)?;
@@ -318,7 +336,10 @@ fn validate(mut raw: RawConfig, file: &str, default_name: &str, overrides: &[Str
     positive(file, "plant.q_goal", p.q_goal)?;
     positive(file, "plant.r_goal", p.r_goal)?;
     positive(file, "plant.initial_covariance", p.initial_covariance)?;
-    for (key, v) in [("plant.initial_state", &p.initial_state), ("plant.x_desired", &p.x_desired)] {
+    for (key, v) in [
+        ("plant.initial_state", &p.initial_state),
+        ("plant.x_desired", &p.x_desired),
+    ] {
         if v.len() != NX || v.iter().any(|x| !x.is_finite()) {
             return Err(err(key, format!("expected {NX} finite numbers, got {v:?}")));
         }
@@ -336,7 +357,10 @@ fn validate(mut raw: RawConfig, file: &str, default_name: &str, overrides: &[Str
     positive(file, "simulation.divergence_bound", s.divergence_bound)?;
 
     if raw.sensors.is_empty() {
-        return Err(err("sensors", "no sensor: add at least one [[sensors]] table with obs_dim".into()));
+        return Err(err(
+            "sensors",
+            "no sensor: add at least one [[sensors]] table with obs_dim".into(),
+        ));
     }
     let mut sensors = Vec::new();
     for (i, rs) in raw.sensors.iter().enumerate() {
@@ -350,10 +374,16 @@ fn validate(mut raw: RawConfig, file: &str, default_name: &str, overrides: &[Str
             None => None,
             Some(rows) => {
                 if rows.len() != rs.obs_dim {
-                    return Err(err(&key("c"), format!("has {} rows, obs_dim is {}", rows.len(), rs.obs_dim)));
+                    return Err(err(
+                        &key("c"),
+                        format!("has {} rows, obs_dim is {}", rows.len(), rs.obs_dim),
+                    ));
                 }
                 if let Some((r, row)) = rows.iter().enumerate().find(|(_, r)| r.len() != NX) {
-                    return Err(err(&key("c"), format!("row {r} has {} entries, expected {NX}", row.len())));
+                    return Err(err(
+                        &key("c"),
+                        format!("row {r} has {} entries, expected {NX}", row.len()),
+                    ));
                 }
                 if rows.iter().flatten().any(|v| !v.is_finite()) {
                     return Err(err(&key("c"), "entries must be finite".into()));
@@ -370,12 +400,21 @@ fn validate(mut raw: RawConfig, file: &str, default_name: &str, overrides: &[Str
     }
 
     if raw.sweep.is_empty() {
-        return Err(err("sweep", "no sweep: add a [sweep] table with methods = [...]".into()));
+        return Err(err(
+            "sweep",
+            "no sweep: add a [sweep] table with methods = [...]".into(),
+        ));
     }
     let multi = raw.sweep.len() > 1;
     let mut sweeps = Vec::new();
     for (i, rw) in raw.sweep.iter().enumerate() {
-        let key = |k: &str| if multi { format!("sweep[{i}].{k}") } else { format!("sweep.{k}") };
+        let key = |k: &str| {
+            if multi {
+                format!("sweep[{i}].{k}")
+            } else {
+                format!("sweep.{k}")
+            }
+        };
         if rw.methods.is_empty() {
             return Err(err(&key("methods"), "is empty: list at least one of uc, pca".into()));
         }
@@ -396,7 +435,10 @@ fn validate(mut raw: RawConfig, file: &str, default_name: &str, overrides: &[Str
                     if let Some((si, s)) = sensors.iter().enumerate().find(|(_, s)| s.obs_dim < o) {
                         return Err(err(
                             &key("obs_dims"),
-                            format!("obs dim {o} exceeds sensors[{si}].obs_dim = {} (the rows of C drawn)", s.obs_dim),
+                            format!(
+                                "obs dim {o} exceeds sensors[{si}].obs_dim = {} (the rows of C drawn)",
+                                s.obs_dim
+                            ),
                         ));
                     }
                     out.push(vec![o; sensors.len()]);
@@ -407,7 +449,10 @@ fn validate(mut raw: RawConfig, file: &str, default_name: &str, overrides: &[Str
         let compressing = rw.methods.iter().any(|m| *m != Method::Uc);
         if compressing {
             if rw.comp_dims.is_empty() {
-                return Err(err(&key("comp_dims"), "is empty: methods other than uc need compression dims".into()));
+                return Err(err(
+                    &key("comp_dims"),
+                    "is empty: methods other than uc need compression dims".into(),
+                ));
             }
             for &k in &rw.comp_dims {
                 if k == 0 {
@@ -418,7 +463,10 @@ fn validate(mut raw: RawConfig, file: &str, default_name: &str, overrides: &[Str
                 }
             }
             if rw.methods.contains(&Method::Pca) && s.train_rounds * s.steps < 2 {
-                return Err(err("simulation.train_rounds", "PCA needs at least 2 training samples".into()));
+                return Err(err(
+                    "simulation.train_rounds",
+                    "PCA needs at least 2 training samples".into(),
+                ));
             }
         }
         sweeps.push(Sweep {
@@ -441,7 +489,11 @@ fn positive(file: &str, key: &str, v: f64) -> Result<()> {
     if v.is_finite() && v > 0.0 {
         Ok(())
     } else {
-        Err(Error::config(file, key, format!("must be a positive finite number, got {v}")))
+        Err(Error::config(
+            file,
+            key,
+            format!("must be a positive finite number, got {v}"),
+        ))
     }
 }
 
@@ -478,7 +530,12 @@ mod tests {
 
     #[test]
     fn overrides_reach_nested_keys_and_lists() {
-        let ov = ["plant.q_goal=1.0", "sensors.0.noise=10", "sweep.comp_dims=[3]", "name=other"];
+        let ov = [
+            "plant.q_goal=1.0",
+            "sensors.0.noise=10",
+            "sweep.comp_dims=[3]",
+            "name=other",
+        ];
         let ov: Vec<String> = ov.iter().map(|s| s.to_string()).collect();
         let e = parse(BASE, "x.toml", "x", &ov).unwrap();
         assert_eq!(e.plant().q_goal, 1.0);
@@ -505,7 +562,11 @@ mod tests {
         assert!(e.starts_with("--set: plant.dt:"), "{e}");
         let e = err_of(BASE, &["sensors.3.noise=1"]);
         assert!(e.contains("out of range"), "{e}");
-        for msg in [err_of("", &[]), err_of(BASE, &["plant.dt=0"]), err_of(BASE, &["simulation.steps=0"])] {
+        for msg in [
+            err_of("", &[]),
+            err_of(BASE, &["plant.dt=0"]),
+            err_of(BASE, &["simulation.steps=0"]),
+        ] {
             assert!(!msg.contains('\n'), "{msg}");
         }
     }

@@ -17,6 +17,7 @@ pub mod closed_loop;
 pub mod compress;
 pub mod config;
 pub mod error;
+pub mod kernels;
 pub mod metrics;
 pub mod results;
 pub mod runner;

@@ -120,10 +120,18 @@ mod tests {
         let m = PointMetrics::from_rounds(&[a, b, c], 10, &[2], true);
         assert_eq!(m.diverged_rounds, 1);
         assert_eq!(m.recon_mse[0].unwrap().mean, 1.0);
-        assert_eq!(m.state_mse.unwrap().mean, 0.3);
+        assert!((m.state_mse.unwrap().mean - 0.3).abs() < 1e-15);
         assert_eq!(m.lqr_cost.unwrap().mean, 1.0);
         assert!((m.state_mse.unwrap().std_err - 0.1).abs() < 1e-12);
-        let all_bad = PointMetrics::from_rounds(&[RoundSums { diverged: true, ..RoundSums::new(1) }], 10, &[2], true);
+        let all_bad = PointMetrics::from_rounds(
+            &[RoundSums {
+                diverged: true,
+                ..RoundSums::new(1)
+            }],
+            10,
+            &[2],
+            true,
+        );
         assert_eq!(all_bad.state_mse, None);
     }
 }

@@ -63,7 +63,11 @@ pub fn csv_record(experiment: &str, seed: u64, rounds: usize, steps: usize, r: &
         seed.to_string(),
         rounds.to_string(),
         steps.to_string(),
-        if recon.iter().all(|s| s.is_empty()) { String::new() } else { recon.join(";") },
+        if recon.iter().all(|s| s.is_empty()) {
+            String::new()
+        } else {
+            recon.join(";")
+        },
         fmt_opt(r.metrics.state_mse),
         fmt_opt(r.metrics.lqr_cost),
         r.metrics.diverged_rounds.to_string(),
@@ -95,8 +99,14 @@ pub fn prepare_dir(dir: &Path) -> Result<()> {
 /// Writes `bytes` to `path` through a temporary file in the same folder
 /// and a rename, so readers see the old file or the new one, never a mix.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
     let tmp: PathBuf = dir.join(format!(".{name}.tmp-{}", std::process::id()));
     let result = (|| {
         let mut f = std::fs::File::create(&tmp)?;
@@ -126,8 +136,20 @@ mod tests {
                 comp_dims: vec![4, 2],
             },
             metrics: PointMetrics {
-                recon_mse: vec![Some(Estimate { mean: 0.5, std_err: 0.0 }), Some(Estimate { mean: 1.25, std_err: 0.0 })],
-                state_mse: Some(Estimate { mean: 1.5, std_err: 0.1 }),
+                recon_mse: vec![
+                    Some(Estimate {
+                        mean: 0.5,
+                        std_err: 0.0,
+                    }),
+                    Some(Estimate {
+                        mean: 1.25,
+                        std_err: 0.0,
+                    }),
+                ],
+                state_mse: Some(Estimate {
+                    mean: 1.5,
+                    std_err: 0.1,
+                }),
                 lqr_cost: None,
                 diverged_rounds: 0,
             },

@@ -72,7 +72,14 @@ impl System {
     }
 
     /// Runs the closed loop on `links` for `rounds` rounds of `exp`'s horizon.
-    pub fn simulate(&self, exp: &Experiment, links: Vec<Link<'_>>, data: DataSet, mode: Mode, record: bool) -> Result<closed_loop::LoopOutput> {
+    pub fn simulate(
+        &self,
+        exp: &Experiment,
+        links: Vec<Link<'_>>,
+        data: DataSet,
+        mode: Mode,
+        record: bool,
+    ) -> Result<closed_loop::LoopOutput> {
         let sim = exp.simulation();
         let model = LoopSpec::measurement_model(&links, |s| self.sensors[s].noise);
         let gains = GainSchedule::new(&self.plant, &model, exp.plant().initial_covariance, sim.steps)?;
@@ -116,6 +123,12 @@ pub struct FitReport {
 /// Key of a fitted compressor: sensor set, sensor, method, comp dim.
 type FitKey = (Vec<usize>, usize, Method, usize);
 
+/// The fitted compressors of a run.
+type Fitted = HashMap<FitKey, Arc<dyn Compressor>>;
+
+/// Per sensor set (obs dims), the (sensor, method, comp dim) fits it needs.
+type FitPlan = Vec<(Vec<usize>, Vec<(usize, Method, usize)>)>;
+
 /// The outcome of a run.
 pub struct RunReport {
     /// One result per point, in sweep order.
@@ -139,7 +152,7 @@ fn fit_compressors(
     system: &System,
     points: &[Point],
     log: &(dyn Fn(&str) + Sync),
-) -> Result<(HashMap<FitKey, Arc<dyn Compressor>>, Vec<FitReport>, f64)> {
+) -> Result<(Fitted, Vec<FitReport>, f64)> {
     let mut needed: BTreeMap<Vec<usize>, Vec<(usize, Method, usize)>> = BTreeMap::new();
     for p in points.iter().filter(|p| p.method != Method::Uc) {
         let list = needed.entry(p.obs_dims.clone()).or_default();
@@ -149,7 +162,7 @@ fn fit_compressors(
             }
         }
     }
-    let sets: Vec<(Vec<usize>, Vec<(usize, Method, usize)>)> = needed.into_iter().collect();
+    let sets: FitPlan = needed.into_iter().collect();
     type SetOutcome = (Vec<(FitKey, Arc<dyn Compressor>, FitReport)>, f64);
     let per_set: Vec<Result<SetOutcome>> = sets
         .par_iter()
@@ -160,7 +173,10 @@ fn fit_compressors(
             let out = system.simulate(exp, system.links(obs_dims, &refs), DataSet::Train, Mode::Online, true)?;
             let recs = out.recordings.expect("recording was requested");
             let recording = started.elapsed().as_secs_f64();
-            log(&format!("recorded training set obs={} in {recording:.2} s", sweep::join(obs_dims)));
+            log(&format!(
+                "recorded training set obs={} in {recording:.2} s",
+                sweep::join(obs_dims)
+            ));
             let fitted = fits
                 .par_iter()
                 .map(|&(s, method, k)| {
@@ -197,7 +213,12 @@ fn fit_compressors(
 }
 
 /// Evaluates one point on the test rounds.
-fn evaluate(exp: &Experiment, system: &System, fitted: &HashMap<FitKey, Arc<dyn Compressor>>, point: &Point) -> Result<PointResult> {
+fn evaluate(
+    exp: &Experiment,
+    system: &System,
+    fitted: &HashMap<FitKey, Arc<dyn Compressor>>,
+    point: &Point,
+) -> Result<PointResult> {
     let started = Instant::now();
     let identities: Vec<Identity> = point.obs_dims.iter().map(|&o| Identity::new(o)).collect();
     let compressors: Vec<&dyn Compressor> = (0..point.obs_dims.len())
@@ -208,7 +229,12 @@ fn evaluate(exp: &Experiment, system: &System, fitted: &HashMap<FitKey, Arc<dyn 
         .collect();
     let links = system.links(&point.obs_dims, &compressors);
     let out = system.simulate(exp, links, DataSet::Test, point.mode, false)?;
-    let metrics = PointMetrics::from_rounds(&out.rounds, exp.simulation().steps, &point.obs_dims, point.mode == Mode::Online);
+    let metrics = PointMetrics::from_rounds(
+        &out.rounds,
+        exp.simulation().steps,
+        &point.obs_dims,
+        point.mode == Mode::Online,
+    );
     Ok(PointResult {
         point: point.clone(),
         metrics,

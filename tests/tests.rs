@@ -1,1 +1,332 @@
-//! Integration tests.
+//! Integration tests: the library on small experiments, and the binary end to end.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use isac::closed_loop::{DataSet, Mode};
+use isac::compress::{Compressor, Identity, Pca};
+use isac::config;
+use isac::metrics::PointMetrics;
+use isac::runner::System;
+use isac::system::kalman;
+
+/// A single-sensor experiment with the paper's model and a small data set.
+fn small(obs_dim: usize, rounds: usize, steps: usize, extra: &str) -> config::Experiment {
+    let text = format!(
+        "name = \"t\"\nseed = 5\n[[sensors]]\nobs_dim = {obs_dim}\n[simulation]\ntrain_rounds = {rounds}\ntest_rounds = {rounds}\nsteps = {steps}\n[sweep]\nmethods = [\"uc\"]\n{extra}"
+    );
+    config::parse(&text, "test.toml", "t", &[]).unwrap()
+}
+
+/// Evaluates one compressor per sensor on the test rounds.
+fn evaluate(exp: &config::Experiment, system: &System, obs: usize, comp: &dyn Compressor, mode: Mode) -> PointMetrics {
+    let out = system
+        .simulate(exp, system.links(&[obs], &[comp]), DataSet::Test, mode, false)
+        .unwrap();
+    PointMetrics::from_rounds(&out.rounds, exp.simulation().steps, &[obs], mode == Mode::Online)
+}
+
+fn fit_pca(exp: &config::Experiment, system: &System, obs: usize, k: usize) -> Pca {
+    let id = Identity::new(obs);
+    let rec = system
+        .simulate(exp, system.links(&[obs], &[&id]), DataSet::Train, Mode::Online, true)
+        .unwrap()
+        .recordings
+        .unwrap();
+    Pca::fit(&rec[0], k).unwrap()
+}
+
+#[test]
+fn uc_converges_to_the_steady_state_riccati_predictions() {
+    // Long horizon: the start-up transient (tens of steps) weighs < 0.5% of T.
+    let exp = small(20, 100, 20_000, "");
+    let system = System::build(&exp).unwrap();
+    let m = evaluate(&exp, &system, 20, &Identity::new(20), Mode::Online);
+    let model = kalman::MeasurementModel {
+        c: system.sensors[0].c.clone(),
+        r_diag: vec![1.0; 20],
+    };
+    let (_, post) = kalman::steady_state(&system.plant, &model).unwrap();
+    let want_l2 = post.trace() / 4.0;
+    let want_l3 = system.lqr.stationary_cost(&system.plant, &post);
+    let l2 = m.state_mse.unwrap();
+    let l3 = m.lqr_cost.unwrap();
+    // Tolerance: 4 standard errors of the simulated mean, plus 0.5% for the transient.
+    assert!(
+        (l2.mean - want_l2).abs() < 4.0 * l2.std_err + 0.005 * want_l2,
+        "L2 {l2:?} vs {want_l2}"
+    );
+    assert!(
+        (l3.mean - want_l3).abs() < 4.0 * l3.std_err + 0.005 * want_l3,
+        "L3 {l3:?} vs {want_l3}"
+    );
+    assert_eq!(m.diverged_rounds, 0);
+}
+
+#[test]
+fn pca_is_lossless_for_control_at_the_state_dimension_and_lossy_below() {
+    let exp = small(20, 200, 200, "");
+    let system = System::build(&exp).unwrap();
+    let uc = evaluate(&exp, &system, 20, &Identity::new(20), Mode::Online);
+    let (uc2, uc3) = (uc.state_mse.unwrap().mean, uc.lqr_cost.unwrap().mean);
+    let at4 = evaluate(&exp, &system, 20, &fit_pca(&exp, &system, 20, 4), Mode::Online);
+    let (l2, l3) = (at4.state_mse.unwrap().mean, at4.lqr_cost.unwrap().mean);
+    assert!((l2 / uc2 - 1.0).abs() < 0.01, "state_mse {l2} vs UC {uc2}");
+    assert!((l3 / uc3 - 1.0).abs() < 0.01, "lqr_cost {l3} vs UC {uc3}");
+    let at2 = evaluate(&exp, &system, 20, &fit_pca(&exp, &system, 20, 2), Mode::Online);
+    assert!(at2.state_mse.unwrap().mean > 3.0 * uc2, "{at2:?}");
+    assert!(at2.lqr_cost.unwrap().mean > 1.5 * uc3, "{at2:?}");
+}
+
+#[test]
+fn full_rank_pca_reproduces_uc_exactly_on_common_random_numbers() {
+    // Same noise in every round whichever method runs: a lossless
+    // compressor gives UC's numbers up to rounding.
+    let exp = small(6, 50, 100, "");
+    let system = System::build(&exp).unwrap();
+    let uc = evaluate(&exp, &system, 6, &Identity::new(6), Mode::Online);
+    let pca = evaluate(&exp, &system, 6, &fit_pca(&exp, &system, 6, 6), Mode::Online);
+    assert!(pca.recon_mse[0].unwrap().mean < 1e-20);
+    let rel = |a: f64, b: f64| (a - b).abs() / b;
+    assert!(rel(pca.state_mse.unwrap().mean, uc.state_mse.unwrap().mean) < 1e-9);
+    assert!(rel(pca.lqr_cost.unwrap().mean, uc.lqr_cost.unwrap().mean) < 1e-9);
+    // Offline leaves the loop alone: its estimate is the compressed filter's.
+    let off = evaluate(&exp, &system, 6, &fit_pca(&exp, &system, 6, 2), Mode::Offline);
+    assert!(off.lqr_cost.is_none());
+    assert!(off.state_mse.unwrap().mean > uc.state_mse.unwrap().mean);
+}
+
+#[test]
+fn divergence_is_counted_and_kept_out_of_the_means() {
+    // A tiny bound makes every round "diverge" at once.
+    let exp = small(6, 20, 50, "");
+    let mut raw = exp.raw.clone();
+    raw.simulation.divergence_bound = 1e-9;
+    let exp = config::Experiment { raw, ..exp };
+    let system = System::build(&exp).unwrap();
+    let m = evaluate(&exp, &system, 6, &Identity::new(6), Mode::Online);
+    assert_eq!(m.diverged_rounds, 20);
+    assert_eq!(m.state_mse, None);
+    assert_eq!(m.lqr_cost, None);
+}
+
+// ---------------------------------------------------------------- the binary
+
+fn isac(args: &[&str], dir: &Path, env: &[(&str, &str)]) -> Output {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_isac"));
+    cmd.args(args).current_dir(dir);
+    for (k, v) in env {
+        cmd.env(k, v);
+    }
+    cmd.output().unwrap()
+}
+
+const SMALL: &str = r#"
+name = "small"
+seed = 3
+[[sensors]]
+obs_dim = 8
+[simulation]
+train_rounds = 40
+test_rounds = 30
+steps = 60
+[[sweep]]
+methods = ["uc"]
+obs_dims = [2, 8]
+[[sweep]]
+methods = ["pca"]
+modes = ["online", "offline"]
+obs_dims = [8]
+comp_dims = [2, 4]
+"#;
+
+fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+/// CSV rows without the `seconds` column.
+fn rows_without_time(path: &Path) -> Vec<String> {
+    std::fs::read_to_string(path)
+        .unwrap()
+        .lines()
+        .map(|l| l.rsplit_once(',').unwrap().0.to_string())
+        .collect()
+}
+
+#[test]
+fn run_writes_csv_and_manifest_and_is_deterministic() {
+    let dir = tempfile::tempdir().unwrap();
+    write(dir.path(), "small.toml", SMALL);
+    let out = isac(&["run", "small.toml", "--out", "a", "--threads", "1"], dir.path(), &[]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let csv = dir.path().join("a/small.csv");
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(
+        lines.next().unwrap(),
+        "experiment,method,mode,obs_dims,comp_dims,budget,seed,rounds,steps,recon_mse,state_mse,lqr_cost,diverged_rounds,seconds"
+    );
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 6);
+    assert_eq!(&rows[0][..9], ["small", "uc", "online", "2", "2", "2", "3", "30", "60"]);
+    assert_eq!(rows[0][9], "0");
+    assert_eq!(&rows[4][1..5], ["pca", "offline", "8", "2"]);
+    assert_eq!(rows[4][11], "", "offline rows have no lqr_cost");
+    for r in &rows {
+        assert_eq!(r.len(), 14);
+        assert!(r[10].parse::<f64>().unwrap() > 0.0);
+    }
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("a/small.json")).unwrap()).unwrap();
+    assert_eq!(manifest["format_version"], 1);
+    assert_eq!(manifest["config"]["plant"]["q_goal"], 0.1);
+    assert_eq!(manifest["sensors"][0]["C"].as_array().unwrap().len(), 8);
+    assert_eq!(manifest["points"].as_array().unwrap().len(), 6);
+    assert!(manifest["controller"]["K"].is_array());
+
+    // Same rows with two threads, and on the portable (non-AVX2) code path.
+    let out = isac(
+        &["run", "small.toml", "--out", "b", "--threads", "2", "-q"],
+        dir.path(),
+        &[],
+    );
+    assert!(out.status.success());
+    assert!(out.stderr.is_empty(), "--quiet prints nothing");
+    let out = isac(
+        &["run", "small.toml", "--out", "c"],
+        dir.path(),
+        &[("ISAC_PORTABLE", "1")],
+    );
+    assert!(out.status.success());
+    let a = rows_without_time(&csv);
+    assert_eq!(a, rows_without_time(&dir.path().join("b/small.csv")));
+    assert_eq!(a, rows_without_time(&dir.path().join("c/small.csv")));
+}
+
+#[test]
+fn set_overrides_are_applied_and_recorded() {
+    let dir = tempfile::tempdir().unwrap();
+    write(dir.path(), "small.toml", SMALL);
+    let out = isac(
+        &[
+            "run",
+            "small.toml",
+            "--out",
+            "o",
+            "--set",
+            "plant.q_goal=1.0",
+            "--set",
+            "sweep.1.comp_dims=[3]",
+        ],
+        dir.path(),
+        &[],
+    );
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("o/small.json")).unwrap()).unwrap();
+    assert_eq!(manifest["config"]["plant"]["q_goal"], 1.0);
+    assert_eq!(manifest["overrides"][0], "plant.q_goal=1.0");
+    let text = std::fs::read_to_string(dir.path().join("o/small.csv")).unwrap();
+    assert!(
+        text.lines()
+            .skip(3)
+            .all(|l| l.contains(",pca,") && l.contains(",8,3,3,")),
+        "{text}"
+    );
+}
+
+#[test]
+fn check_prints_points_and_runs_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    write(dir.path(), "small.toml", SMALL);
+    let out = isac(&["check", "small.toml"], dir.path(), &[]);
+    assert!(out.status.success());
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(text.starts_with("small (small.toml): 6 points"), "{text}");
+    assert!(text.contains("pca offline obs=8 comp=4"));
+    assert!(!dir.path().join("results").exists());
+}
+
+#[test]
+fn bad_input_is_one_line_exit_2_and_damages_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    std::fs::create_dir(d.join("out")).unwrap();
+    std::fs::write(d.join("out/small.csv"), "precious").unwrap();
+    std::fs::write(d.join("blocker"), "a file, not a folder").unwrap();
+    let cases: Vec<(&str, String, Vec<&str>, &str)> = vec![
+        ("malformed", "name = \"x\"\n[[sensors]".into(), vec![], "line 2, column"),
+        (
+            "unknown key",
+            SMALL.replace("seed = 3", "seed = 3\nsede = 4"),
+            vec![],
+            "sede",
+        ),
+        (
+            "unknown key in table",
+            SMALL.replace("steps = 60", "steps = 60\nsteps_ = 1"),
+            vec![],
+            "simulation",
+        ),
+        (
+            "comp above obs",
+            SMALL.replace("comp_dims = [2, 4]", "comp_dims = [9]"),
+            vec![],
+            "sweep[1].comp_dims",
+        ),
+        (
+            "zero noise",
+            SMALL.replace("obs_dim = 8", "obs_dim = 8\nnoise = 0"),
+            vec![],
+            "sensors[0].noise",
+        ),
+        (
+            "negative dt",
+            SMALL.replace("seed = 3", "seed = 3\n[plant]\ndt = -0.1"),
+            vec![],
+            "plant.dt",
+        ),
+        (
+            "empty methods",
+            SMALL.replace("methods = [\"uc\"]", "methods = []"),
+            vec![],
+            "sweep[0].methods",
+        ),
+        ("no sweep", "[[sensors]]\nobs_dim = 3\n".into(), vec![], "sweep"),
+        (
+            "obs above rows",
+            SMALL.replace("obs_dims = [2, 8]", "obs_dims = [9]"),
+            vec![],
+            "sweep[0].obs_dims",
+        ),
+        ("bad override", SMALL.into(), vec!["--set", "plant.dt"], "--set"),
+        ("unwritable out", SMALL.into(), vec!["--out", "blocker/sub"], "blocker"),
+    ];
+    for (what, text, extra, needle) in cases {
+        let cfg = write(d, "small.toml", &text);
+        let mut args = vec!["run", cfg.to_str().unwrap()];
+        if !extra.contains(&"--out") {
+            args.extend(["--out", "out"]);
+        }
+        args.extend(extra.iter().copied());
+        let out = isac(&args, d, &[]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{what}: {err}");
+        assert_eq!(err.trim_end().lines().count(), 1, "{what}: one line: {err}");
+        assert!(err.contains(needle), "{what}: `{needle}` not in {err}");
+        assert!(!err.contains("panicked"), "{what}: {err}");
+        if needle != "--set" && needle != "blocker" {
+            assert!(err.contains("small.toml"), "{what}: names the file: {err}");
+        }
+        assert_eq!(
+            std::fs::read_to_string(d.join("out/small.csv")).unwrap(),
+            "precious",
+            "{what}"
+        );
+    }
+    let out = isac(&["run", "missing.toml"], d, &[]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("missing.toml"));
+}

@@ -2,9 +2,10 @@
 //! y^s into z^s = F_comp(y^s) of dimension dim(z^s), and the fusion centre
 //! reconstructs y^^s = F_rec(z^s).
 //!
-//! A batch is a `dim x rounds` matrix with one column per round; its memory
-//! is therefore row-major `rounds x dim`, the layout a neural network wants.
-//! Compressors map whole batches, one call per time step for all rounds.
+//! A batch is a `rounds x dim` matrix, one row per round, stored
+//! column-major: each component is a contiguous run over the rounds, so the
+//! closed loop and PCA vectorise over rounds. Compressors map whole
+//! batches, one call per time step for all rounds.
 
 pub mod identity;
 pub mod pca;
@@ -14,7 +15,7 @@ use nalgebra::DMatrix;
 pub use identity::Identity;
 pub use pca::Pca;
 
-/// A batch of vectors, one column per round.
+/// A batch of vectors, one row per round (`rounds x dim`).
 pub type Batch = DMatrix<f64>;
 
 /// An encoder/decoder pair fitted to one sensor's observations.
@@ -23,9 +24,9 @@ pub trait Compressor: Send + Sync {
     fn obs_dim(&self) -> usize;
     /// Compression (latent) dimension dim(z^s).
     fn latent_dim(&self) -> usize;
-    /// z = F_comp(y) for every column of `y` (`obs_dim x n` -> `latent_dim x n`).
+    /// z = F_comp(y) for every row of `y` (`n x obs_dim` -> `n x latent_dim`).
     fn encode(&self, y: &Batch) -> Batch;
-    /// y^ = F_rec(z) for every column of `z` (`latent_dim x n` -> `obs_dim x n`).
+    /// y^ = F_rec(z) for every row of `z` (`n x latent_dim` -> `n x obs_dim`).
     fn decode(&self, z: &Batch) -> Batch;
     /// y^ = F_rec(F_comp(y)), written into `out` (same shape as `y`).
     fn reconstruct(&self, y: &Batch, out: &mut Batch) {
