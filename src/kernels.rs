@@ -1,9 +1,9 @@
 //! Vectorised kernels over rounds, and AVX2 dispatch.
 //!
 //! Batches store each component as a contiguous run over the rounds, so the
-//! closed loop and PCA are sums of scaled rows. [`with_simd`] runs a body
-//! compiled with AVX2 where the CPU has it (runtime detection, so the
-//! binary stays portable). AVX2 without FMA only widens the vectors: every
+//! closed loop and PCA are sums of scaled rows. Their hot paths are compiled
+//! twice, once with AVX2, and [`avx2_available`] picks one at run time, so
+//! the binary stays portable. AVX2 without FMA only widens the vectors: every
 //! operation and its order stay the same, so the results are bit-identical
 //! to the portable path (`ISAC_PORTABLE=1` forces it; a test compares them).
 
@@ -25,23 +25,6 @@ pub fn avx2_available() -> bool {
     {
         false
     }
-}
-
-/// Runs `body`, compiled with AVX2 when the CPU supports it.
-#[inline(always)]
-pub fn with_simd<R>(body: impl FnOnce() -> R) -> R {
-    #[cfg(target_arch = "x86_64")]
-    if avx2_available() {
-        // SAFETY: the CPU supports AVX2, checked just above.
-        return unsafe { avx2(body) };
-    }
-    body()
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn avx2<R>(body: impl FnOnce() -> R) -> R {
-    body()
 }
 
 /// out[j] += sum_r coeffs[r] * rows[r*n + j] for every round j, summed in

@@ -100,21 +100,37 @@ impl Compressor for Pca {
         y
     }
     fn reconstruct(&self, y: &Batch, out: &mut Batch) {
-        // Component by component over all rounds: z_j = sum_r V[r,j] y_r - (V'mu)_j,
-        // y^_r = mu_r + sum_j V[r,j] z_j.
-        kernels::with_simd(|| {
-            let n = y.nrows();
-            let k = self.latent_dim();
-            let mut z = vec![0.0; k * n];
-            for (j, zj) in z.chunks_exact_mut(n).enumerate() {
-                zj.fill(-self.projected_mean[j]);
-                lincomb(zj, self.basis.column(j).as_slice(), y.as_slice(), n);
-            }
-            for (r, outr) in out.as_mut_slice().chunks_exact_mut(n).enumerate() {
-                outr.fill(self.mean[r]);
-                lincomb(outr, &self.basis_rows[r * k..(r + 1) * k], &z, n);
-            }
-        })
+        #[cfg(target_arch = "x86_64")]
+        if kernels::avx2_available() {
+            // SAFETY: the CPU supports AVX2, checked just above.
+            return unsafe { self.reconstruct_avx2(y, out) };
+        }
+        self.reconstruct_rounds(y, out)
+    }
+}
+
+impl Pca {
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn reconstruct_avx2(&self, y: &Batch, out: &mut Batch) {
+        self.reconstruct_rounds(y, out)
+    }
+
+    /// Component by component over all rounds: z_j = sum_r V[r,j] y_r - (V'mu)_j,
+    /// y^_r = mu_r + sum_j V[r,j] z_j.
+    #[inline(always)]
+    fn reconstruct_rounds(&self, y: &Batch, out: &mut Batch) {
+        let n = y.nrows();
+        let k = self.latent_dim();
+        let mut z = vec![0.0; k * n];
+        for (j, zj) in z.chunks_exact_mut(n).enumerate() {
+            zj.fill(-self.projected_mean[j]);
+            lincomb(zj, self.basis.column(j).as_slice(), y.as_slice(), n);
+        }
+        for (r, outr) in out.as_mut_slice().chunks_exact_mut(n).enumerate() {
+            outr.fill(self.mean[r]);
+            lincomb(outr, &self.basis_rows[r * k..(r + 1) * k], &z, n);
+        }
     }
 }
 
