@@ -11,7 +11,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use crate::closed_loop::Mode;
-use crate::compress::Method;
+use crate::compress::{AeSettings, Method};
 use crate::error::{Error, Result};
 use crate::system::NX;
 
@@ -34,6 +34,9 @@ pub struct RawConfig {
     /// `[simulation]`.
     #[serde(default)]
     pub simulation: RawSimulation,
+    /// `[autoencoder]`: architecture and training settings.
+    #[serde(default)]
+    pub autoencoder: AeSettings,
     /// `[sweep]` or `[[sweep]]` (normalised to a list).
     #[serde(default)]
     pub sweep: Vec<RawSweep>,
@@ -131,7 +134,7 @@ impl Default for RawSimulation {
 #[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct RawSweep {
-    /// Compression methods: `uc`, `pca`.
+    /// Compression methods: `uc`, `pca`, `ae`.
     pub methods: Vec<Method>,
     /// `online` and/or `offline` (UC is always evaluated online only).
     #[serde(default = "default_modes")]
@@ -355,6 +358,32 @@ fn validate(mut raw: RawConfig, file: &str, default_name: &str, overrides: &[Str
         }
     }
     positive(file, "simulation.divergence_bound", s.divergence_bound)?;
+    let ae = &raw.autoencoder;
+    if ae.hidden.contains(&0) {
+        return Err(err("autoencoder.hidden", "widths must be at least 1".into()));
+    }
+    positive(file, "autoencoder.learning_rate", ae.learning_rate)?;
+    for (key, v) in [
+        ("autoencoder.batch_size", ae.batch_size),
+        ("autoencoder.epochs", ae.epochs),
+        ("autoencoder.patience", ae.patience),
+    ] {
+        if v == 0 {
+            return Err(err(key, "must be at least 1".into()));
+        }
+    }
+    if !(ae.weight_decay.is_finite() && ae.weight_decay >= 0.0) {
+        return Err(err(
+            "autoencoder.weight_decay",
+            format!("must be >= 0, got {}", ae.weight_decay),
+        ));
+    }
+    if !(ae.validation_fraction > 0.0 && ae.validation_fraction < 1.0) {
+        return Err(err(
+            "autoencoder.validation_fraction",
+            format!("must be strictly between 0 and 1, got {}", ae.validation_fraction),
+        ));
+    }
 
     if raw.sensors.is_empty() {
         return Err(err(
@@ -416,7 +445,10 @@ fn validate(mut raw: RawConfig, file: &str, default_name: &str, overrides: &[Str
             }
         };
         if rw.methods.is_empty() {
-            return Err(err(&key("methods"), "is empty: list at least one of uc, pca".into()));
+            return Err(err(
+                &key("methods"),
+                "is empty: list at least one of uc, pca, ae".into(),
+            ));
         }
         if rw.modes.is_empty() {
             return Err(err(&key("modes"), "is empty: list online and/or offline".into()));

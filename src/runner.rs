@@ -13,11 +13,13 @@ use nalgebra::DMatrix;
 use rayon::prelude::*;
 
 use crate::closed_loop::{self, DataSet, Link, LoopSpec, Mode};
-use crate::compress::{Compressor, Identity, Method, Pca};
+use crate::compress::autoencoder::TrainReport;
+use crate::compress::{Autoencoder, Compressor, Identity, Method, Pca};
 use crate::config::Experiment;
 use crate::error::{Error, Result};
 use crate::metrics::PointMetrics;
 use crate::results::{self, PointResult, MANIFEST_VERSION};
+use crate::streams::{self, Purpose};
 use crate::sweep::{self, Point};
 use crate::system::kalman::GainSchedule;
 use crate::system::lqr::Lqr;
@@ -118,6 +120,9 @@ pub struct FitReport {
     pub comp_dim: usize,
     /// Wall time of the fit, seconds.
     pub seconds: f64,
+    /// For trained models: epochs run, best validation loss, throughput.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub training: Option<TrainReport>,
 }
 
 /// Key of a fitted compressor: sensor set, sensor, method, comp dim.
@@ -181,9 +186,24 @@ fn fit_compressors(
                 .par_iter()
                 .map(|&(s, method, k)| {
                     let t = Instant::now();
+                    let mut training = None;
                     let c: Arc<dyn Compressor> = match method {
                         Method::Pca => Arc::new(Pca::fit(&recs[s], k)?),
                         Method::Uc => Arc::new(Identity::new(obs_dims[s])),
+                        Method::Ae => {
+                            let mut owners = vec![s as u64, k as u64];
+                            owners.extend(obs_dims.iter().map(|&o| o as u64));
+                            let seed = streams::derive_seed(exp.seed(), Purpose::ModelInit, &owners);
+                            let label = format!("ae sensor={s} obs={} comp={k}", sweep::join(obs_dims));
+                            let epoch_log = |m: &str| log(&format!("{label}:{m}"));
+                            let (ae, report) = Autoencoder::train(&recs[s], k, &exp.raw.autoencoder, seed, &epoch_log)?;
+                            log(&format!(
+                                "trained {label}: {} epochs, best validation mse {:.5} at epoch {}, {:.1} s ({:.0} samples/s)",
+                                report.epochs_run, report.best_validation_mse, report.best_epoch, report.seconds, report.samples_per_second
+                            ));
+                            training = Some(report);
+                            Arc::new(ae)
+                        }
                     };
                     let report = FitReport {
                         obs_dims: obs_dims.clone(),
@@ -191,6 +211,7 @@ fn fit_compressors(
                         method,
                         comp_dim: k,
                         seconds: t.elapsed().as_secs_f64(),
+                        training,
                     };
                     Ok(((obs_dims.clone(), s, method, k), c, report))
                 })

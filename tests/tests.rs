@@ -330,3 +330,71 @@ fn bad_input_is_one_line_exit_2_and_damages_nothing() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("missing.toml"));
 }
+
+// ------------------------------------------------------------ the autoencoder
+
+fn ae_settings() -> isac::compress::AeSettings {
+    isac::compress::AeSettings {
+        hidden: vec![64, 64],
+        epochs: 30,
+        patience: 5,
+        ..Default::default()
+    }
+}
+
+fn train_ae(
+    exp: &config::Experiment,
+    system: &System,
+    obs: usize,
+    k: usize,
+    seed: u64,
+) -> (isac::compress::Autoencoder, f64, f64) {
+    let id = Identity::new(obs);
+    let rec = system
+        .simulate(exp, system.links(&[obs], &[&id]), DataSet::Train, Mode::Online, true)
+        .unwrap()
+        .recordings
+        .unwrap();
+    let variance: f64 = rec[0].column_iter().map(|c| c.variance()).sum::<f64>() / obs as f64;
+    let (ae, report) = isac::compress::Autoencoder::train(&rec[0], k, &ae_settings(), seed, &|_| {}).unwrap();
+    (ae, report.best_validation_mse, variance)
+}
+
+#[test]
+fn autoencoder_learns_and_is_lossless_for_control_at_the_state_dimension() {
+    let exp = small(20, 100, 200, "");
+    let system = System::build(&exp).unwrap();
+    let (ae, val_mse, variance) = train_ae(&exp, &system, 20, 4, 11);
+    // The sensor noise (variance 1 per component, a third of the data
+    // variance here) cannot be coded in k = 4 numbers: PCA's floor is ~0.27.
+    assert!(
+        val_mse < 0.35 * variance,
+        "validation mse {val_mse} vs data variance {variance}"
+    );
+    let uc = evaluate(&exp, &system, 20, &Identity::new(20), Mode::Online);
+    let online = evaluate(&exp, &system, 20, &ae, Mode::Online);
+    let (l3, uc3) = (online.lqr_cost.unwrap().mean, uc.lqr_cost.unwrap().mean);
+    assert!((l3 / uc3 - 1.0).abs() < 0.03, "AE-online lqr_cost {l3} vs UC {uc3}");
+    let offline = evaluate(&exp, &system, 20, &ae, Mode::Offline);
+    let pca = evaluate(&exp, &system, 20, &fit_pca(&exp, &system, 20, 4), Mode::Offline);
+    let (ae1, pca1) = (offline.recon_mse[0].unwrap().mean, pca.recon_mse[0].unwrap().mean);
+    assert!(ae1 < 1.06 * pca1, "AE-offline recon {ae1} vs PCA {pca1}");
+}
+
+#[test]
+fn autoencoder_training_is_deterministic_for_a_seed() {
+    let exp = small(8, 20, 100, "");
+    let system = System::build(&exp).unwrap();
+    let (a, va, _) = train_ae(&exp, &system, 8, 2, 3);
+    let (b, vb, _) = train_ae(&exp, &system, 8, 2, 3);
+    let (c, _, _) = train_ae(&exp, &system, 8, 2, 4);
+    assert_eq!(va, vb);
+    let probe = isac::compress::Batch::from_fn(16, 8, |i, j| ((i * 8 + j) as f64 * 0.1).sin());
+    let (mut ya, mut yb, mut yc) = (probe.clone(), probe.clone(), probe.clone());
+    a.reconstruct(&probe, &mut ya);
+    b.reconstruct(&probe, &mut yb);
+    c.reconstruct(&probe, &mut yc);
+    assert_eq!(ya, yb, "same seed, same model");
+    assert_ne!(ya, yc, "another seed, another model");
+    assert_eq!(a.encode(&probe).shape(), (16, 2));
+}

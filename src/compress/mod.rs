@@ -7,11 +7,13 @@
 //! closed loop and PCA vectorise over rounds. Compressors map whole
 //! batches, one call per time step for all rounds.
 
+pub mod autoencoder;
 pub mod identity;
 pub mod pca;
 
 use nalgebra::DMatrix;
 
+pub use autoencoder::{AeSettings, Autoencoder};
 pub use identity::Identity;
 pub use pca::Pca;
 
@@ -52,6 +54,8 @@ pub enum Method {
     Uc,
     /// Principal component analysis.
     Pca,
+    /// The autoencoder (Sec. III-C).
+    Ae,
 }
 
 impl Method {
@@ -60,6 +64,7 @@ impl Method {
         match self {
             Method::Uc => "uc",
             Method::Pca => "pca",
+            Method::Ae => "ae",
         }
     }
 }

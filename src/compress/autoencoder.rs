@@ -1,0 +1,331 @@
+//! The autoencoder compressor of Sec. III-C and IV-B: an MLP encoder
+//! obs_dim -> hidden... -> k with ReLUs and its mirror as decoder, trained
+//! with Adam to minimise the reconstruction MSE (eq. (3)) on standardised
+//! observations. Trained with burn on the CPU (f32 inside the network; the
+//! plant and filter stay f64).
+//!
+//! Weights are initialised from `isac`'s own random stream (PyTorch's
+//! default, U(-1/sqrt(fan_in), 1/sqrt(fan_in))) rather than burn's global
+//! RNG, so concurrent trainings cannot disturb each other's seeds.
+
+use std::time::Instant;
+
+use burn::module::Param;
+use burn::nn::loss::{MseLoss, Reduction};
+use burn::nn::{Linear, Relu};
+use burn::optim::decay::WeightDecayConfig;
+use burn::optim::{AdamConfig, GradientsParams};
+use burn::prelude::*;
+use rand::seq::SliceRandom;
+use rand_distr::{Distribution, Uniform};
+
+use super::{Batch, Compressor};
+use crate::error::{Error, Result};
+use crate::streams::{self, Purpose};
+
+/// The CPU backend's device; the one place the backend is named.
+pub fn cpu_device() -> Device {
+    Device::flex()
+}
+
+/// Training settings (`[autoencoder]` in the config).
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AeSettings {
+    /// Hidden widths of the encoder (the decoder mirrors them).
+    pub hidden: Vec<usize>,
+    /// Adam learning rate.
+    pub learning_rate: f64,
+    /// Samples per gradient step.
+    pub batch_size: usize,
+    /// Maximum number of epochs.
+    pub epochs: usize,
+    /// L2 weight decay added to the gradient (0: none).
+    pub weight_decay: f64,
+    /// Share of the training samples held out for validation and early stopping.
+    pub validation_fraction: f64,
+    /// Stop after this many epochs without a better validation loss.
+    pub patience: usize,
+}
+
+impl Default for AeSettings {
+    fn default() -> Self {
+        AeSettings {
+            hidden: vec![512, 1024, 512],
+            learning_rate: 1e-3,
+            batch_size: 256,
+            epochs: 30,
+            weight_decay: 0.0,
+            validation_fraction: 0.1,
+            patience: 5,
+        }
+    }
+}
+
+/// The MLP: encoder layers then decoder layers, ReLU between layers except
+/// after the latent layer and after the output layer.
+#[derive(Module, Debug)]
+struct Net {
+    layers: Vec<Linear>,
+    act: Relu,
+    encoder_layers: usize,
+}
+
+impl Net {
+    /// Layer widths obs, h1..hn, k, hn..h1, obs; weights drawn from `rng`.
+    fn new(obs_dim: usize, k: usize, hidden: &[usize], rng: &mut streams::Stream, device: &Device) -> Self {
+        let mut dims = vec![obs_dim];
+        dims.extend_from_slice(hidden);
+        dims.push(k);
+        dims.extend(hidden.iter().rev());
+        dims.push(obs_dim);
+        let layers = dims
+            .windows(2)
+            .map(|w| {
+                let (din, dout) = (w[0], w[1]);
+                let bound = 1.0 / (din as f32).sqrt();
+                let u = Uniform::new(-bound, bound).expect("valid bounds");
+                let weight: Vec<f32> = (0..din * dout).map(|_| u.sample(rng)).collect();
+                let bias: Vec<f32> = (0..dout).map(|_| u.sample(rng)).collect();
+                Linear {
+                    weight: Param::from_tensor(Tensor::<2>::from_data(TensorData::new(weight, [din, dout]), device)),
+                    bias: Some(Param::from_tensor(Tensor::<1>::from_data(
+                        TensorData::new(bias, [dout]),
+                        device,
+                    ))),
+                }
+            })
+            .collect();
+        Net {
+            layers,
+            act: Relu::new(),
+            encoder_layers: hidden.len() + 1,
+        }
+    }
+
+    fn run(&self, mut x: Tensor<2>, layers: std::ops::Range<usize>, last_linear: usize) -> Tensor<2> {
+        for i in layers {
+            x = self.layers[i].forward(x);
+            if i != last_linear {
+                x = self.act.forward(x);
+            }
+        }
+        x
+    }
+
+    fn encode(&self, x: Tensor<2>) -> Tensor<2> {
+        self.run(x, 0..self.encoder_layers, self.encoder_layers - 1)
+    }
+
+    fn decode(&self, z: Tensor<2>) -> Tensor<2> {
+        let n = self.layers.len();
+        self.run(z, self.encoder_layers..n, n - 1)
+    }
+
+    fn forward(&self, x: Tensor<2>) -> Tensor<2> {
+        self.decode(self.encode(x))
+    }
+}
+
+/// What training one model cost and reached.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct TrainReport {
+    /// Epochs run (early stopping may end before the maximum).
+    pub epochs_run: usize,
+    /// The epoch (from 1) whose weights are kept.
+    pub best_epoch: usize,
+    /// Validation reconstruction MSE of the kept weights, in observation units.
+    pub best_validation_mse: f64,
+    /// Wall time, seconds.
+    pub seconds: f64,
+    /// Training throughput, samples per second.
+    pub samples_per_second: f64,
+}
+
+/// A trained autoencoder.
+#[derive(Debug)]
+pub struct Autoencoder {
+    net: Net,
+    device: Device,
+    mean: Vec<f64>,
+    scale: Vec<f64>,
+    k: usize,
+}
+
+/// Converts a `n x o` batch (column-major) to standardised row-major f32.
+fn standardise(y: &Batch, mean: &[f64], scale: &[f64]) -> Vec<f32> {
+    let (n, o) = y.shape();
+    let mut out = vec![0.0f32; n * o];
+    for (r, col) in y.column_iter().enumerate() {
+        for (j, &v) in col.iter().enumerate() {
+            out[j * o + r] = ((v - mean[r]) / scale[r]) as f32;
+        }
+    }
+    out
+}
+
+impl Autoencoder {
+    /// Trains on the rows of `train` (`N x obs_dim`) with latent dim `k`.
+    /// `seed` fixes the initialisation, the validation split and the shuffles.
+    pub fn train(
+        train: &Batch,
+        k: usize,
+        settings: &AeSettings,
+        seed: u64,
+        log: &dyn Fn(&str),
+    ) -> Result<(Self, TrainReport)> {
+        let started = Instant::now();
+        let (n, o) = train.shape();
+        let n_val = ((n as f64 * settings.validation_fraction).round() as usize).clamp(1, n.saturating_sub(1));
+        if n < 2 || k == 0 || k > o {
+            return Err(Error::Numerical(format!(
+                "autoencoder needs 1 <= k <= obs dim and at least 2 samples (k = {k}, obs dim = {o}, samples = {n})"
+            )));
+        }
+        let mean: Vec<f64> = train.column_iter().map(|c| c.mean()).collect();
+        let scale: Vec<f64> = train
+            .column_iter()
+            .zip(&mean)
+            .map(|(c, m)| {
+                (c.iter().map(|v| (v - m) * (v - m)).sum::<f64>() / (n - 1) as f64)
+                    .sqrt()
+                    .max(1e-12)
+            })
+            .collect();
+        let data = standardise(train, &mean, &scale);
+        let mut order: Vec<usize> = (0..n).collect();
+        let mut shuffle_rng = streams::stream(seed, Purpose::ModelShuffle, &[]);
+        order.shuffle(&mut shuffle_rng);
+        let (val_idx, train_idx) = order.split_at(n_val);
+        let mut train_idx = train_idx.to_vec();
+        let gather = |idx: &[usize]| -> Vec<f32> {
+            idx.iter()
+                .flat_map(|&i| data[i * o..(i + 1) * o].iter().copied())
+                .collect()
+        };
+        let val_data = gather(val_idx);
+
+        let device = cpu_device();
+        let ad = device.clone().autodiff();
+        let mut init_rng = streams::stream(seed, Purpose::ModelInit, &[]);
+        let mut model = Net::new(o, k, &settings.hidden, &mut init_rng, &ad);
+        let mut optim = AdamConfig::new()
+            .with_epsilon(1e-8)
+            .with_weight_decay(
+                (settings.weight_decay > 0.0).then(|| WeightDecayConfig::new(settings.weight_decay as f32)),
+            )
+            .init();
+        let mse = MseLoss::new();
+        let mut best: Option<(Net, f64, usize)> = None;
+        let mut epochs_run = 0;
+        let bs = settings.batch_size.max(1);
+        for epoch in 1..=settings.epochs {
+            epochs_run = epoch;
+            train_idx.shuffle(&mut shuffle_rng);
+            for batch in train_idx.chunks(bs) {
+                let x = Tensor::<2>::from_data(TensorData::new(gather(batch), [batch.len(), o]), &ad);
+                let y = model.forward(x.clone());
+                let loss = mse.forward(y, x, Reduction::Mean);
+                let grads = GradientsParams::from_grads(loss.backward(), &model);
+                model = optim.step(settings.learning_rate, model, grads);
+            }
+            let plain = model.valid();
+            let val = validation_mse(&plain, &val_data, o, &scale, &device);
+            log(&format!("  epoch {epoch}: validation mse {val:.5}"));
+            if !val.is_finite() {
+                return Err(Error::Numerical(format!(
+                    "autoencoder training diverged at epoch {epoch}"
+                )));
+            }
+            let improved = best.as_ref().is_none_or(|(_, b, _)| val < *b);
+            if improved {
+                best = Some((plain, val, epoch));
+            } else if epoch - best.as_ref().map_or(0, |b| b.2) >= settings.patience.max(1) {
+                break;
+            }
+        }
+        let (net, best_val, best_epoch) =
+            best.ok_or_else(|| Error::Numerical("autoencoder: no epoch was run".into()))?;
+        let seconds = started.elapsed().as_secs_f64();
+        let report = TrainReport {
+            epochs_run,
+            best_epoch,
+            best_validation_mse: best_val,
+            seconds,
+            samples_per_second: (epochs_run * train_idx.len()) as f64 / seconds,
+        };
+        Ok((
+            Autoencoder {
+                net,
+                device,
+                mean,
+                scale,
+                k,
+            },
+            report,
+        ))
+    }
+
+    fn forward_rows(
+        &self,
+        rows: Vec<f32>,
+        n: usize,
+        f: impl Fn(&Net, Tensor<2>) -> Tensor<2>,
+        width: usize,
+    ) -> Vec<f32> {
+        let x = Tensor::<2>::from_data(TensorData::new(rows, [n, width]), &self.device);
+        f(&self.net, x).into_data().try_into_vec::<f32>().expect("f32 output")
+    }
+}
+
+/// Validation MSE in observation units (standardised error times scale^2).
+fn validation_mse(net: &Net, val: &[f32], o: usize, scale: &[f64], device: &Device) -> f64 {
+    let n = val.len() / o;
+    let mut total = 0.0f64;
+    for start in (0..n).step_by(8192) {
+        let len = 8192.min(n - start);
+        let rows = val[start * o..(start + len) * o].to_vec();
+        let x = Tensor::<2>::from_data(TensorData::new(rows.clone(), [len, o]), device);
+        let y: Vec<f32> = net.forward(x).into_data().try_into_vec::<f32>().expect("f32 output");
+        for (i, (a, b)) in y.iter().zip(&rows).enumerate() {
+            let d = (*a as f64 - *b as f64) * scale[i % o];
+            total += d * d;
+        }
+    }
+    total / (n * o) as f64
+}
+
+impl Compressor for Autoencoder {
+    fn obs_dim(&self) -> usize {
+        self.mean.len()
+    }
+    fn latent_dim(&self) -> usize {
+        self.k
+    }
+    fn encode(&self, y: &Batch) -> Batch {
+        let (n, o) = y.shape();
+        let z = self.forward_rows(standardise(y, &self.mean, &self.scale), n, |net, x| net.encode(x), o);
+        Batch::from_row_iterator(n, self.k, z.iter().map(|&v| v as f64))
+    }
+    fn decode(&self, z: &Batch) -> Batch {
+        let n = z.nrows();
+        let rows: Vec<f32> = (0..n)
+            .flat_map(|j| z.row(j).iter().map(|&v| v as f32).collect::<Vec<_>>())
+            .collect();
+        let y = self.forward_rows(rows, n, |net, x| net.decode(x), self.k);
+        let o = self.obs_dim();
+        Batch::from_fn(n, o, |j, r| y[j * o + r] as f64 * self.scale[r] + self.mean[r])
+    }
+    fn reconstruct(&self, y: &Batch, out: &mut Batch) {
+        let (n, o) = y.shape();
+        let yh = self.forward_rows(standardise(y, &self.mean, &self.scale), n, |net, x| net.forward(x), o);
+        for (r, col) in out.column_iter_mut().enumerate() {
+            for (j, v) in col.into_iter().enumerate() {
+                *v = yh[j * o + r] as f64 * self.scale[r] + self.mean[r];
+            }
+        }
+    }
+    fn preferred_chunk(&self) -> usize {
+        usize::MAX
+    }
+}
