@@ -348,22 +348,11 @@ fn validate(mut raw: RawConfig, file: &str, default_name: &str, overrides: &[Str
         }
     }
     let s = &raw.simulation;
+    let ae = &raw.autoencoder;
     for (key, v) in [
         ("simulation.train_rounds", s.train_rounds),
         ("simulation.test_rounds", s.test_rounds),
         ("simulation.steps", s.steps),
-    ] {
-        if v == 0 {
-            return Err(err(key, "must be at least 1".into()));
-        }
-    }
-    positive(file, "simulation.divergence_bound", s.divergence_bound)?;
-    let ae = &raw.autoencoder;
-    if ae.hidden.contains(&0) {
-        return Err(err("autoencoder.hidden", "widths must be at least 1".into()));
-    }
-    positive(file, "autoencoder.learning_rate", ae.learning_rate)?;
-    for (key, v) in [
         ("autoencoder.batch_size", ae.batch_size),
         ("autoencoder.epochs", ae.epochs),
         ("autoencoder.patience", ae.patience),
@@ -372,6 +361,11 @@ fn validate(mut raw: RawConfig, file: &str, default_name: &str, overrides: &[Str
             return Err(err(key, "must be at least 1".into()));
         }
     }
+    positive(file, "simulation.divergence_bound", s.divergence_bound)?;
+    if ae.hidden.contains(&0) {
+        return Err(err("autoencoder.hidden", "widths must be at least 1".into()));
+    }
+    positive(file, "autoencoder.learning_rate", ae.learning_rate)?;
     if !(ae.weight_decay.is_finite() && ae.weight_decay >= 0.0) {
         return Err(err(
             "autoencoder.weight_decay",
@@ -592,6 +586,10 @@ mod tests {
         assert!(e.starts_with("x.toml: line 1"), "{e}");
         let e = err_of(BASE, &["plant.dt"]);
         assert!(e.starts_with("--set: plant.dt:"), "{e}");
+        let e = err_of(BASE, &["autoencoder.validation_fraction=1.5"]);
+        assert!(e.starts_with("x.toml: autoencoder.validation_fraction:"), "{e}");
+        let e = err_of(BASE, &["autoencoder.epochs=0"]);
+        assert!(e.starts_with("x.toml: autoencoder.epochs:"), "{e}");
         let e = err_of(BASE, &["sensors.3.noise=1"]);
         assert!(e.contains("out of range"), "{e}");
         for msg in [

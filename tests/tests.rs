@@ -398,3 +398,35 @@ fn autoencoder_training_is_deterministic_for_a_seed() {
     assert_ne!(ya, yc, "another seed, another model");
     assert_eq!(a.encode(&probe).shape(), (16, 2));
 }
+
+// ------------------------------------------------- committed results regression
+
+#[test]
+fn committed_results_are_what_the_committed_configs_produce() {
+    // Every committed results/<name>.csv is rerun from configs/<name>.toml at
+    // full scale and must match row by row, exactly (timing column aside):
+    // the simulation is deterministic for a config and seed.
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let out = tempfile::tempdir().unwrap();
+    for name in ["fig3", "fig4", "fig5"] {
+        let cfg = root.join("configs").join(format!("{name}.toml"));
+        let run = isac(
+            &[
+                "run",
+                cfg.to_str().unwrap(),
+                "--out",
+                out.path().to_str().unwrap(),
+                "-q",
+            ],
+            root,
+            &[],
+        );
+        assert!(run.status.success(), "{name}: {}", String::from_utf8_lossy(&run.stderr));
+        let committed = rows_without_time(&root.join("results").join(format!("{name}.csv")));
+        let fresh = rows_without_time(&out.path().join(format!("{name}.csv")));
+        assert_eq!(committed.len(), fresh.len(), "{name}: row count");
+        for (a, b) in committed.iter().zip(&fresh) {
+            assert_eq!(a, b, "{name}: committed row differs from a rerun");
+        }
+    }
+}
