@@ -23,6 +23,8 @@ pub struct BenchOptions {
     pub obs_dim: usize,
     /// Repeats (the best is reported).
     pub repeat: usize,
+    /// Also measure autoencoder training and inference (tens of seconds).
+    pub autoencoder: bool,
 }
 
 /// Runs the benchmarks and prints one line per case.
@@ -75,5 +77,54 @@ pub fn run(opts: &BenchOptions) -> Result<()> {
             rs / 1e6
         );
     }
+    if opts.autoencoder {
+        autoencoder_cases(&rec[0], opts.obs_dim)?;
+    }
+    Ok(())
+}
+
+/// Training throughput of the paper's network (k = 4) at batch 256 and
+/// 1024, inference of a 1000-row batch, and the GEMM peak, in one run.
+fn autoencoder_cases(train: &crate::compress::Batch, obs_dim: usize) -> Result<()> {
+    use crate::compress::autoencoder::{self, AeSettings, Autoencoder};
+    let k = 4.min(obs_dim);
+    let settings = AeSettings::default();
+    let fwd = autoencoder::forward_flops(obs_dim, k, &settings.hidden);
+    let peak = autoencoder::gemm_gflops(1024, 5);
+    println!("gemm f32 1024^3 (burn flex)      {peak:>7.1} GFLOP/s  (peak)");
+    let mut last = None;
+    for batch in [settings.batch_size, 1024] {
+        let s = AeSettings {
+            batch_size: batch,
+            epochs: 1,
+            validation_fraction: 0.01,
+            ..settings.clone()
+        };
+        let (ae, report) = Autoencoder::train(train, k, &s, 1, &|_| {})?;
+        let gflops = report.samples_per_second * 3.0 * fwd / 1e9;
+        println!(
+            "ae train batch {batch:<5}            {:>7.0} samples/s  {gflops:>6.1} GFLOP/s  {:.0}% of peak",
+            report.samples_per_second,
+            100.0 * gflops / peak
+        );
+        last = Some(ae);
+    }
+    let ae = last.expect("trained");
+    let probe = train.rows(0, 1000.min(train.nrows())).into_owned();
+    let mut out = probe.clone();
+    let mut best = f64::INFINITY;
+    for i in 0..=10 {
+        let t = Instant::now();
+        ae.reconstruct(&probe, &mut out);
+        if i > 0 {
+            best = best.min(t.elapsed().as_secs_f64());
+        }
+    }
+    let sps = probe.nrows() as f64 / best;
+    println!(
+        "ae inference batch {:<5}        {sps:>7.0} samples/s  {:>6.1} GFLOP/s",
+        probe.nrows(),
+        sps * fwd / 1e9
+    );
     Ok(())
 }

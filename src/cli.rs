@@ -71,6 +71,9 @@ pub struct BenchArgs {
     /// Timed repeats after one warm-up; the best is reported.
     #[arg(long, default_value_t = 5)]
     pub repeat: usize,
+    /// Also measure autoencoder training (batch 256 and 1024), inference and the GEMM peak.
+    #[arg(long)]
+    pub ae: bool,
 }
 
 /// Executes a parsed command line.
@@ -120,6 +123,7 @@ pub fn execute(cli: Cli) -> Result<()> {
             steps: args.steps,
             obs_dim: args.obs_dim,
             repeat: args.repeat.max(1),
+            autoencoder: args.ae,
         }),
     }
 }

@@ -329,3 +329,32 @@ impl Compressor for Autoencoder {
         usize::MAX
     }
 }
+
+/// Floating-point operations of one forward pass per sample: 2 * sum of d_in * d_out.
+pub fn forward_flops(obs_dim: usize, k: usize, hidden: &[usize]) -> f64 {
+    let mut dims = vec![obs_dim];
+    dims.extend_from_slice(hidden);
+    dims.push(k);
+    dims.extend(hidden.iter().rev());
+    dims.push(obs_dim);
+    dims.windows(2).map(|w| 2.0 * (w[0] * w[1]) as f64).sum()
+}
+
+/// Achieved GFLOP/s of a square f32 matrix product of side `n` on the CPU
+/// backend, best of `reps` (the peak the training throughput is compared to).
+pub fn gemm_gflops(n: usize, reps: usize) -> f64 {
+    let device = cpu_device();
+    let a: Vec<f32> = (0..n * n).map(|i| ((i % 97) as f32) * 0.01).collect();
+    let x = Tensor::<2>::from_data(TensorData::new(a.clone(), [n, n]), &device);
+    let y = Tensor::<2>::from_data(TensorData::new(a, [n, n]), &device);
+    let mut best = f64::INFINITY;
+    for i in 0..=reps {
+        let t = Instant::now();
+        let z = x.clone().matmul(y.clone());
+        let _ = z.into_data();
+        if i > 0 {
+            best = best.min(t.elapsed().as_secs_f64());
+        }
+    }
+    2.0 * (n as f64).powi(3) / best / 1e9
+}
