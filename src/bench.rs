@@ -38,16 +38,7 @@ pub fn run(opts: &BenchOptions) -> Result<()> {
     let exp = config::parse(&text, "bench", "bench", &[])?;
     let system = System::build(&exp)?;
     let id = Identity::new(opts.obs_dim);
-    let rec = system
-        .simulate(
-            &exp,
-            system.links(&[opts.obs_dim], &[&id]),
-            DataSet::Train,
-            Mode::Online,
-            true,
-        )?
-        .recordings
-        .expect("recorded");
+    let rec = system.record_training(&exp, &[opts.obs_dim])?;
     let pca = Pca::fit(&rec[0], 4.min(opts.obs_dim))?;
     let threads = rayon::current_num_threads();
     println!(

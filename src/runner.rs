@@ -73,6 +73,16 @@ impl System {
             .collect()
     }
 
+    /// Records the uncompressed closed loop on the training streams at
+    /// `obs_dims`: per sensor, every observation (`train_rounds*steps x obs_dim`),
+    /// the data compressors are fitted on.
+    pub fn record_training(&self, exp: &Experiment, obs_dims: &[usize]) -> Result<Vec<crate::compress::Batch>> {
+        let ids: Vec<Identity> = obs_dims.iter().map(|&o| Identity::new(o)).collect();
+        let refs: Vec<&dyn Compressor> = ids.iter().map(|c| c as &dyn Compressor).collect();
+        let out = self.simulate(exp, self.links(obs_dims, &refs), DataSet::Train, Mode::Online, true)?;
+        Ok(out.recordings.expect("recording was requested"))
+    }
+
     /// Runs the closed loop on `links` for `rounds` rounds of `exp`'s horizon.
     pub fn simulate(
         &self,
@@ -173,10 +183,7 @@ fn fit_compressors(
         .par_iter()
         .map(|(obs_dims, fits)| {
             let started = Instant::now();
-            let ids: Vec<Identity> = obs_dims.iter().map(|&o| Identity::new(o)).collect();
-            let refs: Vec<&dyn Compressor> = ids.iter().map(|c| c as &dyn Compressor).collect();
-            let out = system.simulate(exp, system.links(obs_dims, &refs), DataSet::Train, Mode::Online, true)?;
-            let recs = out.recordings.expect("recording was requested");
+            let recs = system.record_training(exp, obs_dims)?;
             let recording = started.elapsed().as_secs_f64();
             log(&format!(
                 "recorded training set obs={} in {recording:.2} s",

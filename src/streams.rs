@@ -71,15 +71,6 @@ pub fn fill_normal(rng: &mut Stream, scale: f64, out: &mut [f64]) {
     }
 }
 
-/// Draws `n` standard normals and throws them away (keeps a stream aligned
-/// when only a prefix of a draw is needed).
-#[inline(always)]
-pub fn skip_normal(rng: &mut Stream, n: usize) {
-    for _ in 0..n {
-        let _: f64 = StandardNormal.sample(rng);
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -27,12 +27,7 @@ fn evaluate(exp: &config::Experiment, system: &System, obs: usize, comp: &dyn Co
 }
 
 fn fit_pca(exp: &config::Experiment, system: &System, obs: usize, k: usize) -> Pca {
-    let id = Identity::new(obs);
-    let rec = system
-        .simulate(exp, system.links(&[obs], &[&id]), DataSet::Train, Mode::Online, true)
-        .unwrap()
-        .recordings
-        .unwrap();
+    let rec = system.record_training(exp, &[obs]).unwrap();
     Pca::fit(&rec[0], k).unwrap()
 }
 
@@ -349,12 +344,7 @@ fn train_ae(
     k: usize,
     seed: u64,
 ) -> (isac::compress::Autoencoder, f64, f64) {
-    let id = Identity::new(obs);
-    let rec = system
-        .simulate(exp, system.links(&[obs], &[&id]), DataSet::Train, Mode::Online, true)
-        .unwrap()
-        .recordings
-        .unwrap();
+    let rec = system.record_training(exp, &[obs]).unwrap();
     let variance: f64 = rec[0].column_iter().map(|c| c.variance()).sum::<f64>() / obs as f64;
     let (ae, report) = isac::compress::Autoencoder::train(&rec[0], k, &ae_settings(), seed, &|_| {}).unwrap();
     (ae, report.best_validation_mse, variance)

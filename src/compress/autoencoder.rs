@@ -176,12 +176,13 @@ impl Autoencoder {
     ) -> Result<(Self, TrainReport)> {
         let started = Instant::now();
         let (n, o) = train.shape();
-        let n_val = ((n as f64 * settings.validation_fraction).round() as usize).clamp(1, n.saturating_sub(1));
         if n < 2 || k == 0 || k > o {
             return Err(Error::Numerical(format!(
                 "autoencoder needs 1 <= k <= obs dim and at least 2 samples (k = {k}, obs dim = {o}, samples = {n})"
             )));
         }
+        // At least one validation and one training sample.
+        let n_val = ((n as f64 * settings.validation_fraction).round() as usize).clamp(1, n - 1);
         let mean: Vec<f64> = train.column_iter().map(|c| c.mean()).collect();
         let scale: Vec<f64> = train
             .column_iter()
