@@ -82,9 +82,17 @@ fn autoencoder_cases(train: &crate::compress::Batch, obs_dim: usize) -> Result<(
     let settings = AeSettings::default();
     let fwd = autoencoder::forward_flops(obs_dim, k, &settings.hidden);
     let peak = autoencoder::gemm_gflops(1024, 5);
-    println!("gemm f32 1024^3 (burn flex)      {peak:>7.1} GFLOP/s  (peak)");
+    println!(
+        "gemm f32 1024^3 (burn {:<7})   {peak:>7.1} GFLOP/s  (peak; allocator {})",
+        autoencoder::BACKEND,
+        if cfg!(feature = "mimalloc") {
+            "mimalloc"
+        } else {
+            "system"
+        }
+    );
     let mut last = None;
-    for batch in [settings.batch_size, 1024] {
+    for batch in [256, 1024] {
         let s = AeSettings {
             batch_size: batch,
             epochs: 1,

@@ -4,7 +4,9 @@ use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand};
 
+use crate::compress::cache::ModelCache;
 use crate::error::{Error, Result};
+use crate::progress::Progress;
 use crate::{bench, config, runner, sweep};
 
 /// Observation compression in rate-limited closed-loop distributed ISAC:
@@ -43,6 +45,9 @@ pub struct ConfigArgs {
     /// Override a config key, e.g. --set plant.q_goal=1.0 or --set sensors.0.noise=10 (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
+    /// Only the points of these methods, e.g. --methods uc,pca (the others are left out).
+    #[arg(long, value_delimiter = ',', value_name = "LIST")]
+    pub methods: Vec<crate::compress::Method>,
 }
 
 /// Arguments of `isac run`.
@@ -54,6 +59,12 @@ pub struct RunArgs {
     /// Output folder.
     #[arg(long, default_value = "results", value_name = "DIR")]
     pub out: PathBuf,
+    /// Folder of trained models (default: $ISAC_CACHE, else .isac-cache).
+    #[arg(long, value_name = "DIR", conflicts_with = "no_cache")]
+    pub cache: Option<PathBuf>,
+    /// Train every model, read and write no cache.
+    #[arg(long)]
+    pub no_cache: bool,
 }
 
 /// Arguments of `isac bench`.
@@ -84,20 +95,20 @@ pub fn execute(cli: Cli) -> Result<()> {
             .build_global()
             .map_err(|e| Error::config("--threads", "threads", e.to_string()))?;
     }
-    let quiet = cli.quiet;
-    let log = move |msg: &str| {
-        if !quiet {
-            eprintln!("{msg}");
-        }
-    };
+    let progress = Progress::new(cli.quiet);
     match cli.command {
         Command::Run(args) => {
             // Validate every config before running any, so a typo in the
             // last one does not cost the first one's run.
             let exps = load_all(&args.config)?;
+            let cache = (!args.no_cache).then(|| ModelCache::resolve(args.cache.as_deref()));
+            let env = runner::RunEnv {
+                progress: &progress,
+                cache: cache.as_ref(),
+            };
             for exp in &exps {
-                let report = runner::run(exp, &args.out, &log)?;
-                log(&format!(
+                let report = runner::run(exp, &args.out, env)?;
+                progress.log(&format!(
                     "{}: {} points in {:.2} s -> {}, {}",
                     exp.name(),
                     report.results.len(),
@@ -129,5 +140,17 @@ pub fn execute(cli: Cli) -> Result<()> {
 }
 
 fn load_all(args: &ConfigArgs) -> Result<Vec<config::Experiment>> {
-    args.configs.iter().map(|p| config::load(p, &args.set)).collect()
+    let mut exps = args
+        .configs
+        .iter()
+        .map(|p| config::load(p, &args.set))
+        .collect::<Result<Vec<_>>>()?;
+    if !args.methods.is_empty() {
+        let names: Vec<&str> = args.methods.iter().map(|m| m.name()).collect();
+        for exp in &mut exps {
+            exp.keep_methods(&args.methods);
+            exp.overrides.push(format!("--methods {}", names.join(",")));
+        }
+    }
+    Ok(exps)
 }

@@ -193,6 +193,13 @@ pub struct Experiment {
 }
 
 impl Experiment {
+    /// Leaves out every point whose method is not in `methods` (`--methods`).
+    pub fn keep_methods(&mut self, methods: &[Method]) {
+        for sw in &mut self.sweeps {
+            sw.methods.retain(|m| methods.contains(m));
+        }
+    }
+
     /// Experiment name.
     pub fn name(&self) -> &str {
         &self.raw.name

@@ -4,10 +4,12 @@
 //!
 //! The data flow, one module per stage:
 //! [`config`] (TOML -> validated experiment) -> [`sweep`] (points) ->
-//! [`system`] (plant, sensors, Kalman filter, LQR) -> [`compress`] (UC, PCA) ->
+//! [`system`] (plant, sensors, Kalman filter, LQR) -> [`compress`] (UC, PCA, AE,
+//! and the model cache) ->
 //! [`closed_loop`] (all rounds in lockstep) -> [`metrics`] (L1, L2, L3) ->
 //! [`results`] (CSV and manifest). [`runner`] wires them together;
-//! [`streams`] gives every consumer its own random stream.
+//! [`streams`] gives every consumer its own random stream; [`progress`]
+//! tells the user how far a run is.
 
 #![warn(missing_docs)]
 
@@ -19,6 +21,7 @@ pub mod config;
 pub mod error;
 pub mod kernels;
 pub mod metrics;
+pub mod progress;
 pub mod results;
 pub mod runner;
 pub mod streams;

@@ -3,6 +3,10 @@
 
 use clap::Parser;
 
+#[cfg(feature = "mimalloc")]
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 fn main() {
     let cli = isac::cli::Cli::parse();
     if let Err(err) = isac::cli::execute(cli) {

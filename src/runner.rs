@@ -13,11 +13,13 @@ use nalgebra::DMatrix;
 use rayon::prelude::*;
 
 use crate::closed_loop::{self, DataSet, Link, LoopSpec, Mode};
-use crate::compress::autoencoder::TrainReport;
-use crate::compress::{Autoencoder, Compressor, Identity, Method, Pca};
+use crate::compress::autoencoder::{self, TrainEvent, TrainReport};
+use crate::compress::cache::{Lookup, ModelCache};
+use crate::compress::{Autoencoder, Batch, Compressor, Identity, Method, Pca};
 use crate::config::Experiment;
 use crate::error::{Error, Result};
 use crate::metrics::PointMetrics;
+use crate::progress::Progress;
 use crate::results::{self, PointResult, MANIFEST_VERSION};
 use crate::streams::{self, Purpose};
 use crate::sweep::{self, Point};
@@ -130,9 +132,31 @@ pub struct FitReport {
     pub comp_dim: usize,
     /// Wall time of the fit, seconds.
     pub seconds: f64,
-    /// For trained models: epochs run, best validation loss, throughput.
+    /// For trained models: epochs run, best validation loss, throughput
+    /// (of the training that made the model, also when it was loaded).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub training: Option<TrainReport>,
+    /// For trained models: where the model came from.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cache: Option<CacheUse>,
+}
+
+/// How a trained model was obtained.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct CacheUse {
+    /// `trained` (not cached before), `loaded`, `retrained` (the cached file
+    /// was damaged), or `disabled` (no cache).
+    pub status: &'static str,
+    /// The cache file read or written.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub file: Option<PathBuf>,
+}
+
+impl CacheUse {
+    /// True when the model was loaded rather than trained in this run.
+    pub fn loaded(&self) -> bool {
+        self.status == "loaded"
+    }
 }
 
 /// Key of a fitted compressor: sensor set, sensor, method, comp dim.
@@ -160,13 +184,105 @@ pub struct RunReport {
     pub manifest_path: PathBuf,
 }
 
+/// Where a run reports progress and keeps its trained models.
+#[derive(Clone, Copy)]
+pub struct RunEnv<'a> {
+    /// Progress bars and log lines.
+    pub progress: &'a Progress,
+    /// The model cache (`None`: train every model, store nothing).
+    pub cache: Option<&'a ModelCache>,
+}
+
+/// Loads the autoencoder for (`train`, `k`, settings, `seed`) from the cache,
+/// or trains it (and stores it) when it is missing or its file is damaged.
+fn fit_autoencoder(
+    exp: &Experiment,
+    train: &Batch,
+    k: usize,
+    seed: u64,
+    label: &str,
+    env: RunEnv<'_>,
+) -> Result<(Autoencoder, TrainReport, CacheUse)> {
+    let settings = &exp.raw.autoencoder;
+    let key = Autoencoder::cache_key(train, k, settings, seed);
+    let kind = autoencoder::CACHE_KIND;
+    let mut status = "disabled";
+    if let Some(cache) = env.cache {
+        let file = cache.path(kind, &key);
+        let found = match cache.load(kind, &key) {
+            Lookup::Hit(bytes) => Some(Autoencoder::from_bytes(&bytes)),
+            Lookup::Damaged(why) => Some(Err(why)),
+            Lookup::Miss => None,
+        };
+        status = match found {
+            Some(Ok((ae, report))) => {
+                env.progress.log(&format!("loaded {label} from {}", file.display()));
+                let used = CacheUse {
+                    status: "loaded",
+                    file: Some(file),
+                };
+                return Ok((ae, report, used));
+            }
+            Some(Err(why)) => {
+                env.progress
+                    .log(&format!("{}: damaged ({why}); retraining {label}", file.display()));
+                "retrained"
+            }
+            None => "trained",
+        };
+    }
+    let bar = env.progress.bar(0, label.to_string(), "steps");
+    let started = Instant::now();
+    let observe = |e: TrainEvent| match e {
+        TrainEvent::Step {
+            epoch,
+            step,
+            steps,
+            loss,
+        } => {
+            if epoch == 1 && step == 1 {
+                bar.set_length((steps * settings.epochs) as u64);
+            }
+            bar.inc(1);
+            if step % 16 == 0 {
+                bar.set_message(format!("epoch {epoch} loss {loss:.4}"));
+            }
+        }
+        TrainEvent::Epoch {
+            epoch,
+            epochs,
+            train_loss,
+            validation_mse,
+            samples_per_second,
+        } => {
+            let msg = format!(
+                "epoch {epoch}/{epochs} loss {train_loss:.4} val mse {validation_mse:.4} {samples_per_second:.0} samples/s t={:.1}s",
+                started.elapsed().as_secs_f64()
+            );
+            env.progress.detail(&format!("{label}: {msg}"));
+            bar.set_message(msg);
+        }
+    };
+    let (ae, report) = Autoencoder::train(train, k, settings, seed, &observe)?;
+    bar.finish_and_clear();
+    env.progress.log(&format!(
+        "trained {label}: {} epochs, best validation mse {:.5} at epoch {}, {:.1} s ({:.0} samples/s)",
+        report.epochs_run, report.best_validation_mse, report.best_epoch, report.seconds, report.samples_per_second
+    ));
+    let mut file = None;
+    if let Some(cache) = env.cache {
+        file = Some(cache.store(kind, &key, &ae.to_bytes(&report))?);
+    }
+    Ok((ae, report, CacheUse { status, file }))
+}
+
 /// Records the uncompressed training loop for every sensor set the
 /// compressing points need and fits their compressors.
 fn fit_compressors(
     exp: &Experiment,
     system: &System,
     points: &[Point],
-    log: &(dyn Fn(&str) + Sync),
+    env: RunEnv<'_>,
 ) -> Result<(Fitted, Vec<FitReport>, f64)> {
     let mut needed: BTreeMap<Vec<usize>, Vec<(usize, Method, usize)>> = BTreeMap::new();
     for p in points.iter().filter(|p| p.method != Method::Uc) {
@@ -185,7 +301,7 @@ fn fit_compressors(
             let started = Instant::now();
             let recs = system.record_training(exp, obs_dims)?;
             let recording = started.elapsed().as_secs_f64();
-            log(&format!(
+            env.progress.log(&format!(
                 "recorded training set obs={} in {recording:.2} s",
                 sweep::join(obs_dims)
             ));
@@ -194,6 +310,7 @@ fn fit_compressors(
                 .map(|&(s, method, k)| {
                     let t = Instant::now();
                     let mut training = None;
+                    let mut cache_use = None;
                     let c: Arc<dyn Compressor> = match method {
                         Method::Pca => Arc::new(Pca::fit(&recs[s], k)?),
                         Method::Uc => Arc::new(Identity::new(obs_dims[s])),
@@ -202,13 +319,9 @@ fn fit_compressors(
                             owners.extend(obs_dims.iter().map(|&o| o as u64));
                             let seed = streams::derive_seed(exp.seed(), Purpose::ModelInit, &owners);
                             let label = format!("ae sensor={s} obs={} comp={k}", sweep::join(obs_dims));
-                            let epoch_log = |m: &str| log(&format!("{label}:{m}"));
-                            let (ae, report) = Autoencoder::train(&recs[s], k, &exp.raw.autoencoder, seed, &epoch_log)?;
-                            log(&format!(
-                                "trained {label}: {} epochs, best validation mse {:.5} at epoch {}, {:.1} s ({:.0} samples/s)",
-                                report.epochs_run, report.best_validation_mse, report.best_epoch, report.seconds, report.samples_per_second
-                            ));
+                            let (ae, report, used) = fit_autoencoder(exp, &recs[s], k, seed, &label, env)?;
                             training = Some(report);
+                            cache_use = Some(used);
                             Arc::new(ae)
                         }
                     };
@@ -219,6 +332,7 @@ fn fit_compressors(
                         comp_dim: k,
                         seconds: t.elapsed().as_secs_f64(),
                         training,
+                        cache: cache_use,
                     };
                     Ok(((obs_dims.clone(), s, method, k), c, report))
                 })
@@ -271,22 +385,28 @@ fn evaluate(
 }
 
 /// Runs `exp` and writes `OUT/<name>.csv` and `OUT/<name>.json`.
-pub fn run(exp: &Experiment, out_dir: &Path, log: &(dyn Fn(&str) + Sync)) -> Result<RunReport> {
+pub fn run(exp: &Experiment, out_dir: &Path, env: RunEnv<'_>) -> Result<RunReport> {
     let started = Instant::now();
     results::prepare_dir(out_dir)?;
     let system = System::build(exp)?;
     let points = sweep::points(exp);
-    let (fitted, fits, recording_seconds) = fit_compressors(exp, &system, &points, log)?;
+    let (fitted, fits, recording_seconds) = fit_compressors(exp, &system, &points, env)?;
     let done = std::sync::atomic::AtomicUsize::new(0);
+    let bar = env
+        .progress
+        .bar(points.len() as u64, format!("{} sweep", exp.name()), "points");
     let results: Vec<PointResult> = points
         .par_iter()
         .map(|p| {
             let r = evaluate(exp, &system, &fitted, p)?;
             let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
-            log(&format!("[{n}/{}] {} ({:.2} s)", points.len(), p.label(), r.seconds));
+            env.progress
+                .detail(&format!("[{n}/{}] {} ({:.2} s)", points.len(), p.label(), r.seconds));
+            bar.inc(1);
             Ok(r)
         })
         .collect::<Result<Vec<_>>>()?;
+    bar.finish_and_clear();
     let sim = exp.simulation();
     let records: Vec<Vec<String>> = results
         .iter()

@@ -331,6 +331,8 @@ fn bad_input_is_one_line_exit_2_and_damages_nothing() {
 fn ae_settings() -> isac::compress::AeSettings {
     isac::compress::AeSettings {
         hidden: vec![64, 64],
+        learning_rate: 1e-3,
+        batch_size: 256,
         epochs: 30,
         patience: 5,
         ..Default::default()
@@ -389,13 +391,99 @@ fn autoencoder_training_is_deterministic_for_a_seed() {
     assert_eq!(a.encode(&probe).shape(), (16, 2));
 }
 
+const SMALL_AE: &str = r#"
+name = "small_ae"
+seed = 5
+[[sensors]]
+obs_dim = 8
+[simulation]
+train_rounds = 20
+test_rounds = 10
+steps = 50
+[autoencoder]
+hidden = [16]
+epochs = 3
+[[sweep]]
+methods = ["ae"]
+modes = ["online", "offline"]
+obs_dims = [8]
+comp_dims = [2, 4]
+"#;
+
+/// The cache statuses of the manifest's fits, in order.
+fn cache_statuses(manifest: &Path) -> Vec<String> {
+    let m: serde_json::Value = serde_json::from_slice(&std::fs::read(manifest).unwrap()).unwrap();
+    m["fits"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| f["cache"]["status"].as_str().unwrap().to_string())
+        .collect()
+}
+
+#[test]
+fn cached_models_are_reused_and_damaged_ones_retrained() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    write(d, "ae.toml", SMALL_AE);
+    let run = |env: &[(&str, &str)]| {
+        let out = isac(&["run", "ae.toml", "--out", "out"], d, env);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        (
+            rows_without_time(&d.join("out/small_ae.csv")),
+            cache_statuses(&d.join("out/small_ae.json")),
+            String::from_utf8_lossy(&out.stderr).into_owned(),
+        )
+    };
+    let env = [("ISAC_CACHE", "models")];
+    let (first, status, _) = run(&env);
+    assert_eq!(first.len(), 5, "header and four points");
+    assert_eq!(status, ["trained", "trained"]);
+    let files: Vec<PathBuf> = std::fs::read_dir(d.join("models"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    assert_eq!(files.len(), 2, "one file per model: {files:?}");
+
+    let (second, status, log) = run(&env);
+    assert_eq!(status, ["loaded", "loaded"], "second run trains nothing");
+    assert!(!log.contains("trained ae"), "{log}");
+    assert_eq!(first, second, "a loaded model gives the same rows");
+
+    // Truncate one file and flip a byte in the other: both are retrained.
+    let bytes = std::fs::read(&files[0]).unwrap();
+    std::fs::write(&files[0], &bytes[..bytes.len() / 2]).unwrap();
+    let mut bytes = std::fs::read(&files[1]).unwrap();
+    let mid = bytes.len() / 2;
+    bytes[mid] ^= 0x10;
+    std::fs::write(&files[1], &bytes).unwrap();
+    let (third, status, log) = run(&env);
+    assert_eq!(status, ["retrained", "retrained"]);
+    assert_eq!(log.matches("damaged").count(), 2, "{log}");
+    assert_eq!(first, third, "retraining gives the same model");
+    let (_, status, _) = run(&env);
+    assert_eq!(status, ["loaded", "loaded"], "the retrained files are sound");
+
+    // --cache wins over ISAC_CACHE; --no-cache touches no cache.
+    let out = isac(&["run", "ae.toml", "--out", "out2", "--cache", "other", "-q"], d, &env);
+    assert!(out.status.success());
+    assert_eq!(std::fs::read_dir(d.join("other")).unwrap().count(), 2);
+    let out = isac(&["run", "ae.toml", "--out", "out3", "--no-cache", "-q"], d, &[]);
+    assert!(out.status.success());
+    assert_eq!(cache_statuses(&d.join("out3/small_ae.json")), ["disabled", "disabled"]);
+    assert!(!d.join(".isac-cache").exists());
+    assert_eq!(rows_without_time(&d.join("out3/small_ae.csv")), first);
+}
+
 // ------------------------------------------------- committed results regression
 
 #[test]
 fn committed_results_are_what_the_committed_configs_produce() {
-    // Every committed results/<name>.csv is rerun from configs/<name>.toml at
-    // full scale and must match row by row, exactly (timing column aside):
-    // the simulation is deterministic for a config and seed.
+    // Every UC and PCA row of the committed results/<name>.csv is rerun from
+    // configs/<name>.toml at full scale (`--methods uc,pca`: the AE rows need
+    // paper-scale training) and must match exactly, timing column aside: the
+    // simulation is deterministic for a config and seed, and a point's row
+    // does not depend on which other points run.
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let out = tempfile::tempdir().unwrap();
     for name in ["fig3", "fig4", "fig5"] {
@@ -406,14 +494,24 @@ fn committed_results_are_what_the_committed_configs_produce() {
                 cfg.to_str().unwrap(),
                 "--out",
                 out.path().to_str().unwrap(),
+                "--methods",
+                "uc,pca",
                 "-q",
             ],
             root,
             &[],
         );
         assert!(run.status.success(), "{name}: {}", String::from_utf8_lossy(&run.stderr));
-        let committed = rows_without_time(&root.join("results").join(format!("{name}.csv")));
+        let is_cheap = |row: &String| {
+            let method = row.split(',').nth(1).unwrap();
+            method == "method" || method == "uc" || method == "pca"
+        };
+        let committed: Vec<String> = rows_without_time(&root.join("results").join(format!("{name}.csv")))
+            .into_iter()
+            .filter(is_cheap)
+            .collect();
         let fresh = rows_without_time(&out.path().join(format!("{name}.csv")));
+        assert!(fresh.iter().all(is_cheap));
         assert_eq!(committed.len(), fresh.len(), "{name}: row count");
         for (a, b) in committed.iter().zip(&fresh) {
             assert_eq!(a, b, "{name}: committed row differs from a rerun");

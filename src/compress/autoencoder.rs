@@ -19,14 +19,25 @@ use burn::prelude::*;
 use rand::seq::SliceRandom;
 use rand_distr::{Distribution, Uniform};
 
-use super::{Batch, Compressor};
+use super::{cache, Batch, Compressor};
 use crate::error::{Error, Result};
 use crate::streams::{self, Purpose};
 
-/// The CPU backend's device; the one place the backend is named.
+/// The CPU backend's device; the one place the backend is named (flex; the
+/// `ndarray` feature switches to the deprecated burn-ndarray for comparison).
 pub fn cpu_device() -> Device {
+    #[cfg(feature = "ndarray")]
+    #[allow(deprecated)]
+    return Device::ndarray();
+    #[cfg(not(feature = "ndarray"))]
     Device::flex()
 }
+
+/// Name of the backend `cpu_device` returns.
+pub const BACKEND: &str = if cfg!(feature = "ndarray") { "ndarray" } else { "flex" };
+
+/// The cache kind of autoencoder models (file prefix).
+pub const CACHE_KIND: &str = "ae";
 
 /// Training settings (`[autoencoder]` in the config).
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -48,16 +59,18 @@ pub struct AeSettings {
     pub patience: usize,
 }
 
+/// The defaults were chosen for the validation loss reached per second of
+/// training at paper scale (README, "Autoencoder"; `results/tuning/`).
 impl Default for AeSettings {
     fn default() -> Self {
         AeSettings {
             hidden: vec![512, 1024, 512],
-            learning_rate: 1e-3,
-            batch_size: 256,
-            epochs: 30,
+            learning_rate: 3e-3,
+            batch_size: 1024,
+            epochs: 12,
             weight_decay: 0.0,
             validation_fraction: 0.1,
-            patience: 5,
+            patience: 3,
         }
     }
 }
@@ -71,15 +84,23 @@ struct Net {
     encoder_layers: usize,
 }
 
+/// Layer widths of the network: obs, h1..hn, k, hn..h1, obs.
+fn widths(obs_dim: usize, k: usize, hidden: &[usize]) -> Vec<usize> {
+    let mut dims = vec![obs_dim];
+    dims.extend_from_slice(hidden);
+    dims.push(k);
+    dims.extend(hidden.iter().rev());
+    dims.push(obs_dim);
+    dims
+}
+
+/// One layer's parameters, row-major: weight `[d_in, d_out]`, bias `[d_out]`.
+type LayerParams = (Vec<f32>, Vec<f32>);
+
 impl Net {
-    /// Layer widths obs, h1..hn, k, hn..h1, obs; weights drawn from `rng`.
-    fn new(obs_dim: usize, k: usize, hidden: &[usize], rng: &mut streams::Stream, device: &Device) -> Self {
-        let mut dims = vec![obs_dim];
-        dims.extend_from_slice(hidden);
-        dims.push(k);
-        dims.extend(hidden.iter().rev());
-        dims.push(obs_dim);
-        let layers = dims
+    /// A fresh network for `widths`, weights drawn from `rng`.
+    fn new(widths: &[usize], rng: &mut streams::Stream, device: &Device) -> Self {
+        let params = widths
             .windows(2)
             .map(|w| {
                 let (din, dout) = (w[0], w[1]);
@@ -87,20 +108,45 @@ impl Net {
                 let u = Uniform::new(-bound, bound).expect("valid bounds");
                 let weight: Vec<f32> = (0..din * dout).map(|_| u.sample(rng)).collect();
                 let bias: Vec<f32> = (0..dout).map(|_| u.sample(rng)).collect();
-                Linear {
-                    weight: Param::from_tensor(Tensor::<2>::from_data(TensorData::new(weight, [din, dout]), device)),
-                    bias: Some(Param::from_tensor(Tensor::<1>::from_data(
-                        TensorData::new(bias, [dout]),
-                        device,
-                    ))),
-                }
+                (weight, bias)
+            })
+            .collect();
+        Net::from_params(widths, params, device)
+    }
+
+    /// The network for `widths` with the given parameters.
+    fn from_params(widths: &[usize], params: Vec<LayerParams>, device: &Device) -> Self {
+        let layers = widths
+            .windows(2)
+            .zip(params)
+            .map(|(w, (weight, bias))| Linear {
+                weight: Param::from_tensor(Tensor::<2>::from_data(TensorData::new(weight, [w[0], w[1]]), device)),
+                bias: Some(Param::from_tensor(Tensor::<1>::from_data(
+                    TensorData::new(bias, [w[1]]),
+                    device,
+                ))),
             })
             .collect();
         Net {
             layers,
             act: Relu::new(),
-            encoder_layers: hidden.len() + 1,
+            encoder_layers: widths.len() / 2,
         }
+    }
+
+    /// The parameters of every layer.
+    fn params(&self) -> Vec<LayerParams> {
+        let vec = |t: Tensor<2>| t.into_data().try_into_vec::<f32>().expect("f32 weights");
+        self.layers
+            .iter()
+            .map(|l| {
+                let bias = l.bias.as_ref().expect("layers have a bias").val();
+                (
+                    vec(l.weight.val()),
+                    bias.into_data().try_into_vec::<f32>().expect("f32 bias"),
+                )
+            })
+            .collect()
     }
 
     fn run(&self, mut x: Tensor<2>, layers: std::ops::Range<usize>, last_linear: usize) -> Tensor<2> {
@@ -127,8 +173,37 @@ impl Net {
     }
 }
 
+/// What training reports while it runs (progress bars, logs).
+#[derive(Clone, Copy, Debug)]
+pub enum TrainEvent {
+    /// A gradient step finished.
+    Step {
+        /// Epoch, from 1.
+        epoch: usize,
+        /// Step within the epoch, from 1.
+        step: usize,
+        /// Steps per epoch.
+        steps: usize,
+        /// The step's loss (MSE of the standardised observations).
+        loss: f64,
+    },
+    /// An epoch finished and was validated.
+    Epoch {
+        /// Epoch, from 1.
+        epoch: usize,
+        /// Maximum number of epochs.
+        epochs: usize,
+        /// Mean training loss of the epoch (standardised units).
+        train_loss: f64,
+        /// Validation reconstruction MSE (observation units).
+        validation_mse: f64,
+        /// Training samples per second in this epoch.
+        samples_per_second: f64,
+    },
+}
+
 /// What training one model cost and reached.
-#[derive(Clone, Debug, serde::Serialize)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct TrainReport {
     /// Epochs run (early stopping may end before the maximum).
     pub epochs_run: usize,
@@ -172,7 +247,7 @@ impl Autoencoder {
         k: usize,
         settings: &AeSettings,
         seed: u64,
-        log: &dyn Fn(&str),
+        observe: &dyn Fn(TrainEvent),
     ) -> Result<(Self, TrainReport)> {
         let started = Instant::now();
         let (n, o) = train.shape();
@@ -209,7 +284,7 @@ impl Autoencoder {
         let device = cpu_device();
         let ad = device.clone().autodiff();
         let mut init_rng = streams::stream(seed, Purpose::ModelInit, &[]);
-        let mut model = Net::new(o, k, &settings.hidden, &mut init_rng, &ad);
+        let mut model = Net::new(&widths(o, k, &settings.hidden), &mut init_rng, &ad);
         let mut optim = AdamConfig::new()
             .with_epsilon(1e-8)
             .with_weight_decay(
@@ -220,19 +295,37 @@ impl Autoencoder {
         let mut best: Option<(Net, f64, usize)> = None;
         let mut epochs_run = 0;
         let bs = settings.batch_size.max(1);
+        let steps = train_idx.len().div_ceil(bs);
         for epoch in 1..=settings.epochs {
             epochs_run = epoch;
+            let epoch_started = Instant::now();
+            let mut loss_sum = 0.0;
             train_idx.shuffle(&mut shuffle_rng);
-            for batch in train_idx.chunks(bs) {
+            for (step, batch) in train_idx.chunks(bs).enumerate() {
                 let x = Tensor::<2>::from_data(TensorData::new(gather(batch), [batch.len(), o]), &ad);
                 let y = model.forward(x.clone());
                 let loss = mse.forward(y, x, Reduction::Mean);
+                let value = loss.clone().into_scalar::<f32>() as f64;
+                loss_sum += value * batch.len() as f64;
                 let grads = GradientsParams::from_grads(loss.backward(), &model);
                 model = optim.step(settings.learning_rate, model, grads);
+                observe(TrainEvent::Step {
+                    epoch,
+                    step: step + 1,
+                    steps,
+                    loss: value,
+                });
             }
+            let samples_per_second = train_idx.len() as f64 / epoch_started.elapsed().as_secs_f64();
             let plain = model.valid();
             let val = validation_mse(&plain, &val_data, o, &scale, &device);
-            log(&format!("  epoch {epoch}: validation mse {val:.5}"));
+            observe(TrainEvent::Epoch {
+                epoch,
+                epochs: settings.epochs,
+                train_loss: loss_sum / train_idx.len() as f64,
+                validation_mse: val,
+                samples_per_second,
+            });
             if !val.is_finite() {
                 return Err(Error::Numerical(format!(
                     "autoencoder training diverged at epoch {epoch}"
@@ -265,6 +358,112 @@ impl Autoencoder {
             },
             report,
         ))
+    }
+
+    /// The key a model trained by `train(train, k, settings, seed)` is cached
+    /// under: the backend, the training data (exact bits, which carry the
+    /// sensor matrix, noise, plant, weights, data seed, rounds and steps),
+    /// `k`, the settings (architecture included) and the seed.
+    pub fn cache_key(train: &Batch, k: usize, settings: &AeSettings, seed: u64) -> cache::Key {
+        let settings = serde_json::to_vec(settings).expect("settings serialise");
+        cache::KeyBuilder::new(CACHE_KIND)
+            .bytes(BACKEND.as_bytes())
+            .u64(k as u64)
+            .u64(seed)
+            .bytes(&settings)
+            .u64(train.nrows() as u64)
+            .u64(train.ncols() as u64)
+            .f64s(train.iter().copied())
+            .finish()
+    }
+
+    /// The model and its training report as bytes (for the cache): a JSON
+    /// header, then the f64 standardisation statistics, then the f32 layers.
+    pub fn to_bytes(&self, report: &TrainReport) -> Vec<u8> {
+        let header = serde_json::json!({
+            "obs_dim": self.obs_dim(),
+            "k": self.k,
+            "hidden": self.hidden(),
+            "report": report,
+        });
+        let header = serde_json::to_vec(&header).expect("header serialises");
+        let mut out = Vec::new();
+        out.extend_from_slice(&(header.len() as u64).to_le_bytes());
+        out.extend_from_slice(&header);
+        for v in self.mean.iter().chain(&self.scale) {
+            out.extend_from_slice(&v.to_le_bytes());
+        }
+        for (w, b) in self.net.params() {
+            for v in w.iter().chain(&b) {
+                out.extend_from_slice(&v.to_le_bytes());
+            }
+        }
+        out
+    }
+
+    /// Reads what [`Autoencoder::to_bytes`] wrote.
+    pub fn from_bytes(bytes: &[u8]) -> std::result::Result<(Self, TrainReport), String> {
+        #[derive(serde::Deserialize)]
+        struct Header {
+            obs_dim: usize,
+            k: usize,
+            hidden: Vec<usize>,
+            report: TrainReport,
+        }
+        let mut rest = bytes;
+        let mut take = |n: usize| -> std::result::Result<&[u8], String> {
+            if rest.len() < n {
+                return Err("model payload is truncated".into());
+            }
+            let (a, b) = rest.split_at(n);
+            rest = b;
+            Ok(a)
+        };
+        let len = u64::from_le_bytes(take(8)?.try_into().expect("8 bytes")) as usize;
+        let h: Header = serde_json::from_slice(take(len)?).map_err(|e| format!("model header: {e}"))?;
+        let f64s = |b: &[u8]| -> Vec<f64> {
+            b.chunks_exact(8)
+                .map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes")))
+                .collect()
+        };
+        let f32s = |b: &[u8]| -> Vec<f32> {
+            b.chunks_exact(4)
+                .map(|c| f32::from_le_bytes(c.try_into().expect("4 bytes")))
+                .collect()
+        };
+        let mean = f64s(take(8 * h.obs_dim)?);
+        let scale = f64s(take(8 * h.obs_dim)?);
+        let dims = widths(h.obs_dim, h.k, &h.hidden);
+        let mut params = Vec::new();
+        for w in dims.windows(2) {
+            let weight = f32s(take(4 * w[0] * w[1])?);
+            let bias = f32s(take(4 * w[1])?);
+            params.push((weight, bias));
+        }
+        if !rest.is_empty() {
+            return Err(format!("model payload has {} trailing bytes", rest.len()));
+        }
+        let device = cpu_device();
+        let net = Net::from_params(&dims, params, &device);
+        Ok((
+            Autoencoder {
+                net,
+                device,
+                mean,
+                scale,
+                k: h.k,
+            },
+            h.report,
+        ))
+    }
+
+    /// Hidden widths of the encoder.
+    fn hidden(&self) -> Vec<usize> {
+        let enc = self.net.encoder_layers;
+        self.net.layers[..enc - 1]
+            .iter()
+            .map(|l| l.weight.val().dims()[1])
+            .collect()
     }
 
     fn forward_rows(
@@ -333,12 +532,10 @@ impl Compressor for Autoencoder {
 
 /// Floating-point operations of one forward pass per sample: 2 * sum of d_in * d_out.
 pub fn forward_flops(obs_dim: usize, k: usize, hidden: &[usize]) -> f64 {
-    let mut dims = vec![obs_dim];
-    dims.extend_from_slice(hidden);
-    dims.push(k);
-    dims.extend(hidden.iter().rev());
-    dims.push(obs_dim);
-    dims.windows(2).map(|w| 2.0 * (w[0] * w[1]) as f64).sum()
+    widths(obs_dim, k, hidden)
+        .windows(2)
+        .map(|w| 2.0 * (w[0] * w[1]) as f64)
+        .sum()
 }
 
 /// Achieved GFLOP/s of a square f32 matrix product of side `n` on the CPU

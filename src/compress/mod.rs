@@ -8,6 +8,7 @@
 //! batches, one call per time step for all rounds.
 
 pub mod autoencoder;
+pub mod cache;
 pub mod identity;
 pub mod pca;
 
@@ -56,6 +57,18 @@ pub enum Method {
     Pca,
     /// The autoencoder (Sec. III-C).
     Ae,
+}
+
+impl std::str::FromStr for Method {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s {
+            "uc" => Ok(Method::Uc),
+            "pca" => Ok(Method::Pca),
+            "ae" => Ok(Method::Ae),
+            _ => Err(format!("unknown method `{s}` (expected uc, pca or ae)")),
+        }
+    }
 }
 
 impl Method {
