@@ -120,11 +120,26 @@ pub fn execute(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::Check(args) => {
+            use std::io::Write;
+            let mut out = std::io::stdout().lock();
             for exp in load_all(&args)? {
                 let points = sweep::points(&exp);
-                println!("{} ({}): {} points", exp.name(), exp.source, points.len());
+                let mut text = format!("{} ({}): {} points\n", exp.name(), exp.source, points.len());
                 for (i, p) in points.iter().enumerate() {
-                    println!("  {i:>4}  {}", p.label());
+                    text.push_str(&format!("  {i:>4}  {}\n", p.label()));
+                }
+                for g in sweep::greedy_searches(&exp) {
+                    text.push_str(&format!(
+                        "  greedy {} {} obs={} budgets={}\n",
+                        g.method.name(),
+                        g.mode.name(),
+                        sweep::join(&g.obs_dims),
+                        sweep::join(&g.budgets)
+                    ));
+                }
+                // A closed pipe (`isac check ... | head`) is not an error.
+                if out.write_all(text.as_bytes()).is_err() {
+                    return Ok(());
                 }
             }
             Ok(())

@@ -142,9 +142,45 @@ pub struct RawSweep {
     /// Observation dims, applied to every sensor; absent: each sensor's `obs_dim`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub obs_dims: Option<Vec<usize>>,
-    /// Compression dims per sensor (ignored by `uc`, whose comp dim is its obs dim).
-    #[serde(default)]
+    /// Compression dims, the same for every sensor (ignored by `uc`, whose
+    /// comp dim is its obs dim).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub comp_dims: Vec<usize>,
+    /// Explicit splits: one comp dim per sensor, 0 = the sensor sends nothing.
+    /// For `uc` an entry is 0 or the sensor's obs dim.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub allocations: Vec<Vec<usize>>,
+    /// Total budgets r: every split with sum_s dim(z^s) = r is evaluated
+    /// (or the greedy path, see `search`), and the best is marked.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub budgets: Vec<usize>,
+    /// How `budgets` are searched: `exhaustive` (every split) or `greedy`
+    /// (one dimension at a time to the sensor that lowers the cost most).
+    #[serde(default)]
+    pub search: Search,
+}
+
+/// The allocation search over a budget (`[sweep] search`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Deserialize, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Search {
+    /// Every split of the budget.
+    #[default]
+    Exhaustive,
+    /// Marginal gain: from the best split of r - 1, add one dimension to
+    /// each sensor in turn and keep the best.
+    Greedy,
+}
+
+/// How a sweep assigns compression dims to sensors.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Allocation {
+    /// The same comp dim for every sensor (`comp_dims`).
+    Uniform(Vec<usize>),
+    /// Explicit splits (`allocations`).
+    Explicit(Vec<Vec<usize>>),
+    /// Budgets and their search (`budgets`, `search`).
+    Budgets(Vec<usize>, Search),
 }
 
 fn default_modes() -> Vec<Mode> {
@@ -173,8 +209,8 @@ pub struct Sweep {
     pub modes: Vec<Mode>,
     /// Observation dims per point, one entry per sensor.
     pub obs_dims: Vec<Vec<usize>>,
-    /// Compression dims.
-    pub comp_dims: Vec<usize>,
+    /// Compression dims per sensor.
+    pub allocation: Allocation,
 }
 
 /// A validated experiment.
@@ -480,11 +516,48 @@ fn validate(mut raw: RawConfig, file: &str, default_name: &str, overrides: &[Str
             }
         };
         let compressing = rw.methods.iter().any(|m| *m != Method::Uc);
-        if compressing {
-            if rw.comp_dims.is_empty() {
+        let given = [
+            ("comp_dims", !rw.comp_dims.is_empty()),
+            ("allocations", !rw.allocations.is_empty()),
+            ("budgets", !rw.budgets.is_empty()),
+        ];
+        let named: Vec<&str> = given.iter().filter(|g| g.1).map(|g| g.0).collect();
+        if named.len() > 1 {
+            return Err(err(
+                &key(named[1]),
+                format!(
+                    "give one of comp_dims, allocations and budgets, not {}",
+                    named.join(" and ")
+                ),
+            ));
+        }
+        let allocation = if !rw.allocations.is_empty() {
+            for a in &rw.allocations {
+                check_split(a, &obs_dims, &rw.methods, &|m| err(&key("allocations"), m))?;
+            }
+            Allocation::Explicit(rw.allocations.clone())
+        } else if !rw.budgets.is_empty() {
+            if rw.methods.contains(&Method::Uc) {
+                return Err(err(
+                    &key("budgets"),
+                    "uc sends every dimension: list its splits under allocations instead".into(),
+                ));
+            }
+            for &r in &rw.budgets {
+                let most = obs_dims.iter().map(|o| o.iter().sum::<usize>()).min().unwrap_or(0);
+                if r == 0 || r > most {
+                    return Err(err(
+                        &key("budgets"),
+                        format!("no split meets budget {r}: it must be between 1 and the sum of the obs dims ({most})"),
+                    ));
+                }
+            }
+            Allocation::Budgets(rw.budgets.clone(), rw.search)
+        } else {
+            if compressing && rw.comp_dims.is_empty() {
                 return Err(err(
                     &key("comp_dims"),
-                    "is empty: methods other than uc need compression dims".into(),
+                    "is empty: methods other than uc need comp_dims, allocations or budgets".into(),
                 ));
             }
             for &k in &rw.comp_dims {
@@ -495,18 +568,22 @@ fn validate(mut raw: RawConfig, file: &str, default_name: &str, overrides: &[Str
                     return Err(err(&key("comp_dims"), format!("comp dim {k} exceeds obs dim {o}")));
                 }
             }
-            if rw.methods.contains(&Method::Pca) && s.train_rounds * s.steps < 2 {
-                return Err(err(
-                    "simulation.train_rounds",
-                    "PCA needs at least 2 training samples".into(),
-                ));
-            }
+            Allocation::Uniform(rw.comp_dims.clone())
+        };
+        if rw.search != Search::Exhaustive && rw.budgets.is_empty() {
+            return Err(err(&key("search"), "applies to budgets only".into()));
+        }
+        if compressing && s.train_rounds * s.steps < 2 {
+            return Err(err(
+                "simulation.train_rounds",
+                "fitting a compressor needs at least 2 training samples".into(),
+            ));
         }
         sweeps.push(Sweep {
             methods: rw.methods.clone(),
             modes: rw.modes.clone(),
             obs_dims,
-            comp_dims: rw.comp_dims.clone(),
+            allocation,
         });
     }
     Ok(Experiment {
@@ -516,6 +593,38 @@ fn validate(mut raw: RawConfig, file: &str, default_name: &str, overrides: &[Str
         sensors,
         sweeps,
     })
+}
+
+/// Checks one explicit split against every obs-dims setting of its sweep.
+fn check_split(
+    split: &[usize],
+    obs_dims: &[Vec<usize>],
+    methods: &[Method],
+    err: &dyn Fn(String) -> Error,
+) -> Result<()> {
+    for obs in obs_dims {
+        if split.len() != obs.len() {
+            return Err(err(format!(
+                "{split:?} has {} entries, there are {} sensors",
+                split.len(),
+                obs.len()
+            )));
+        }
+        if split.iter().all(|&d| d == 0) {
+            return Err(err(format!("{split:?}: at least one sensor must send something")));
+        }
+        for (s, (&d, &o)) in split.iter().zip(obs).enumerate() {
+            if d > o {
+                return Err(err(format!("{split:?}: sensor {s} gets {d} dims, its obs dim is {o}")));
+            }
+            if methods.contains(&Method::Uc) && d != 0 && d != o {
+                return Err(err(format!(
+                    "{split:?}: uc sends all {o} dims of sensor {s} or nothing (0)"
+                )));
+            }
+        }
+    }
+    Ok(())
 }
 
 fn positive(file: &str, key: &str, v: f64) -> Result<()> {
@@ -573,7 +682,7 @@ mod tests {
         let e = parse(BASE, "x.toml", "x", &ov).unwrap();
         assert_eq!(e.plant().q_goal, 1.0);
         assert_eq!(e.sensors[0].noise, 10.0);
-        assert_eq!(e.sweeps[0].comp_dims, vec![3]);
+        assert_eq!(e.sweeps[0].allocation, Allocation::Uniform(vec![3]));
         assert_eq!(e.name(), "other");
     }
 

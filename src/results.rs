@@ -3,9 +3,12 @@
 //! leaves a torn or half-overwritten file.
 //!
 //! CSV columns, in this order (documented in the README):
-//! `experiment,method,mode,obs_dims,comp_dims,budget,seed,rounds,steps,recon_mse,state_mse,lqr_cost,diverged_rounds,seconds`.
+//! `experiment,method,mode,obs_dims,comp_dims,budget,seed,rounds,steps,recon_mse,state_mse,lqr_cost,diverged_rounds,seconds,best`.
 //! Per-sensor fields are `;`-joined in sensor order; an empty field means
-//! "not defined" (e.g. `lqr_cost` offline, or every round diverged).
+//! "not defined" (e.g. `lqr_cost` offline, or every round diverged, or the
+//! recon MSE of a sensor that sends nothing). `best` names the metrics
+//! (`lqr_cost`, `state_mse`, `;`-joined) by which the row is the best split
+//! of its budget.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -15,7 +18,7 @@ use crate::metrics::{Estimate, PointMetrics};
 use crate::sweep::{join, Point};
 
 /// The CSV header.
-pub const COLUMNS: [&str; 14] = [
+pub const COLUMNS: [&str; 15] = [
     "experiment",
     "method",
     "mode",
@@ -30,6 +33,7 @@ pub const COLUMNS: [&str; 14] = [
     "lqr_cost",
     "diverged_rounds",
     "seconds",
+    "best",
 ];
 
 /// Version of the manifest layout; bumped on any incompatible change.
@@ -44,6 +48,8 @@ pub struct PointResult {
     pub metrics: PointMetrics,
     /// Wall time of its evaluation (test rounds only; fitting is reported separately).
     pub seconds: f64,
+    /// The metrics by which it is the best split of its budget (`lqr_cost`, `state_mse`).
+    pub best: Vec<&'static str>,
 }
 
 fn fmt_opt(e: Option<Estimate>) -> String {
@@ -72,6 +78,7 @@ pub fn csv_record(experiment: &str, seed: u64, rounds: usize, steps: usize, r: &
         fmt_opt(r.metrics.lqr_cost),
         r.metrics.diverged_rounds.to_string(),
         format!("{:.3}", r.seconds),
+        r.best.join(";"),
     ]
 }
 
@@ -154,10 +161,14 @@ mod tests {
                 diverged_rounds: 0,
             },
             seconds: 0.1234,
+            best: vec!["state_mse"],
         };
         let rec = csv_record("e", 7, 10, 20, &r);
         assert_eq!(rec.len(), COLUMNS.len());
-        assert_eq!(rec.join(","), "e,pca,offline,20;20,4;2,6,7,10,20,0.5;1.25,1.5,,0,0.123");
+        assert_eq!(
+            rec.join(","),
+            "e,pca,offline,20;20,4;2,6,7,10,20,0.5;1.25,1.5,,0,0.123,state_mse"
+        );
         let bytes = csv_bytes(&[rec]).unwrap();
         let text = String::from_utf8(bytes).unwrap();
         assert!(text.starts_with("experiment,method,mode,obs_dims,comp_dims,budget,seed,"));

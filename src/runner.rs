@@ -22,7 +22,7 @@ use crate::metrics::PointMetrics;
 use crate::progress::Progress;
 use crate::results::{self, PointResult, MANIFEST_VERSION};
 use crate::streams::{self, Purpose};
-use crate::sweep::{self, Point};
+use crate::sweep::{self, GreedySearch, Point};
 use crate::system::kalman::GainSchedule;
 use crate::system::lqr::Lqr;
 use crate::system::sensor::Sensor;
@@ -276,28 +276,49 @@ fn fit_autoencoder(
     Ok((ae, report, CacheUse { status, file }))
 }
 
-/// Records the uncompressed training loop for every sensor set the
-/// compressing points need and fits their compressors.
+/// The compressors (sensor set, sensor, method, comp dim) that `points` and
+/// the `greedy` searches need, in order, with repeats.
+fn fit_needs(points: &[Point], greedy: &[GreedySearch]) -> Vec<FitKey> {
+    let mut out = Vec::new();
+    for p in points.iter().filter(|p| p.method != Method::Uc) {
+        for (s, &k) in p.comp_dims.iter().enumerate().filter(|(_, &k)| k > 0) {
+            out.push((p.obs_dims.clone(), s, p.method, k));
+        }
+    }
+    for g in greedy {
+        let most = g.budgets.iter().copied().max().unwrap_or(0);
+        for (s, &o) in g.obs_dims.iter().enumerate() {
+            for k in 1..=most.min(o) {
+                out.push((g.obs_dims.clone(), s, g.method, k));
+            }
+        }
+    }
+    out
+}
+
+/// Records the uncompressed training loop (all sensors) for every sensor
+/// set the compressing points need and fits their compressors.
 fn fit_compressors(
     exp: &Experiment,
     system: &System,
     points: &[Point],
+    greedy: &[GreedySearch],
     env: RunEnv<'_>,
 ) -> Result<(Fitted, Vec<FitReport>, f64)> {
     let mut needed: BTreeMap<Vec<usize>, Vec<(usize, Method, usize)>> = BTreeMap::new();
-    for p in points.iter().filter(|p| p.method != Method::Uc) {
-        let list = needed.entry(p.obs_dims.clone()).or_default();
-        for (s, &k) in p.comp_dims.iter().enumerate() {
-            if !list.contains(&(s, p.method, k)) {
-                list.push((s, p.method, k));
-            }
+    for (obs_dims, s, method, k) in fit_needs(points, greedy) {
+        let list = needed.entry(obs_dims).or_default();
+        if !list.contains(&(s, method, k)) {
+            list.push((s, method, k));
         }
     }
     let sets: FitPlan = needed.into_iter().collect();
-    type SetOutcome = (Vec<(FitKey, Arc<dyn Compressor>, FitReport)>, f64);
-    let per_set: Vec<Result<SetOutcome>> = sets
+    /// A fit: (sensor set index, sensor, method, comp dim).
+    type Job = (usize, usize, Method, usize);
+    // Every sensor set's recording, in parallel.
+    let recorded = sets
         .par_iter()
-        .map(|(obs_dims, fits)| {
+        .map(|(obs_dims, _)| {
             let started = Instant::now();
             let recs = system.record_training(exp, obs_dims)?;
             let recording = started.elapsed().as_secs_f64();
@@ -305,83 +326,192 @@ fn fit_compressors(
                 "recorded training set obs={} in {recording:.2} s",
                 sweep::join(obs_dims)
             ));
-            let fitted = fits
-                .par_iter()
-                .map(|&(s, method, k)| {
-                    let t = Instant::now();
-                    let mut training = None;
-                    let mut cache_use = None;
-                    let c: Arc<dyn Compressor> = match method {
-                        Method::Pca => Arc::new(Pca::fit(&recs[s], k)?),
-                        Method::Uc => Arc::new(Identity::new(obs_dims[s])),
-                        Method::Ae => {
-                            let mut owners = vec![s as u64, k as u64];
-                            owners.extend(obs_dims.iter().map(|&o| o as u64));
-                            let seed = streams::derive_seed(exp.seed(), Purpose::ModelInit, &owners);
-                            let label = format!("ae sensor={s} obs={} comp={k}", sweep::join(obs_dims));
-                            let (ae, report, used) = fit_autoencoder(exp, &recs[s], k, seed, &label, env)?;
-                            training = Some(report);
-                            cache_use = Some(used);
-                            Arc::new(ae)
-                        }
-                    };
-                    let report = FitReport {
-                        obs_dims: obs_dims.clone(),
-                        sensor: s,
-                        method,
-                        comp_dim: k,
-                        seconds: t.elapsed().as_secs_f64(),
-                        training,
-                        cache: cache_use,
-                    };
-                    Ok(((obs_dims.clone(), s, method, k), c, report))
-                })
-                .collect::<Result<Vec<_>>>()?;
-            Ok((fitted, recording))
+            Ok((recs, recording))
         })
+        .collect::<Result<Vec<_>>>()?;
+    let fit_one = |&(i, s, method, k): &Job| -> Result<(FitKey, Arc<dyn Compressor>, FitReport)> {
+        let obs_dims = &sets[i].0;
+        let recs = &recorded[i].0;
+        let t = Instant::now();
+        let mut training = None;
+        let mut cache_use = None;
+        let c: Arc<dyn Compressor> = match method {
+            Method::Pca => Arc::new(Pca::fit(&recs[s], k)?),
+            Method::Uc => Arc::new(Identity::new(obs_dims[s])),
+            Method::Ae => {
+                let mut owners = vec![s as u64, k as u64];
+                owners.extend(obs_dims.iter().map(|&o| o as u64));
+                let seed = streams::derive_seed(exp.seed(), Purpose::ModelInit, &owners);
+                let label = format!("ae sensor={s} obs={} comp={k}", sweep::join(obs_dims));
+                let (ae, report, used) = fit_autoencoder(exp, &recs[s], k, seed, &label, env)?;
+                training = Some(report);
+                cache_use = Some(used);
+                Arc::new(ae)
+            }
+        };
+        let report = FitReport {
+            obs_dims: obs_dims.clone(),
+            sensor: s,
+            method,
+            comp_dim: k,
+            seconds: t.elapsed().as_secs_f64(),
+            training,
+            cache: cache_use,
+        };
+        Ok(((obs_dims.clone(), s, method, k), c, report))
+    };
+    let jobs: Vec<Job> = sets
+        .iter()
+        .enumerate()
+        .flat_map(|(i, (_, fits))| fits.iter().map(move |&(s, m, k)| (i, s, m, k)))
         .collect();
+    // Cheap fits run in parallel; trainings run one after another, each on
+    // every core (two trainings side by side run ~35% slower in total).
+    let (trained, cheap): (Vec<&Job>, Vec<&Job>) = jobs.iter().partition(|j| j.2 == Method::Ae);
+    let mut fitted = cheap.par_iter().map(|j| fit_one(j)).collect::<Result<Vec<_>>>()?;
+    for j in trained {
+        fitted.push(fit_one(j)?);
+    }
+    // Reports in plan order, whatever order the fits ran in.
+    let order = |key: &FitKey| {
+        jobs.iter()
+            .position(|j| (&sets[j.0].0, j.1, j.2, j.3) == (&key.0, key.1, key.2, key.3))
+    };
+    fitted.sort_by_key(|(key, _, _)| order(key));
+    let recording_seconds = recorded.iter().map(|r| r.1).sum();
     let mut map = HashMap::new();
     let mut reports = Vec::new();
-    let mut recording_seconds = 0.0;
-    for set in per_set {
-        let (fitted, rec) = set?;
-        recording_seconds += rec;
-        for (key, c, report) in fitted {
-            map.insert(key, c);
-            reports.push(report);
-        }
+    for (key, c, report) in fitted {
+        map.insert(key, c);
+        reports.push(report);
     }
     Ok((map, reports, recording_seconds))
 }
 
-/// Evaluates one point on the test rounds.
-fn evaluate(
-    exp: &Experiment,
-    system: &System,
-    fitted: &HashMap<FitKey, Arc<dyn Compressor>>,
-    point: &Point,
-) -> Result<PointResult> {
+/// Evaluates one point on the test rounds. A sensor allocated 0 dims sends
+/// nothing: it is left out of the filter's measurement model, and its
+/// recon MSE is empty.
+fn evaluate(exp: &Experiment, system: &System, fitted: &Fitted, point: &Point) -> Result<PointResult> {
     let started = Instant::now();
     let identities: Vec<Identity> = point.obs_dims.iter().map(|&o| Identity::new(o)).collect();
+    let sends = |s: usize| point.comp_dims[s] > 0;
     let compressors: Vec<&dyn Compressor> = (0..point.obs_dims.len())
         .map(|s| match point.method {
-            Method::Uc => &identities[s] as &dyn Compressor,
-            m => fitted[&(point.obs_dims.clone(), s, m, point.comp_dims[s])].as_ref(),
+            m if m != Method::Uc && sends(s) => fitted[&(point.obs_dims.clone(), s, m, point.comp_dims[s])].as_ref(),
+            _ => &identities[s] as &dyn Compressor,
         })
         .collect();
-    let links = system.links(&point.obs_dims, &compressors);
+    let links: Vec<Link<'_>> = system
+        .links(&point.obs_dims, &compressors)
+        .into_iter()
+        .filter(|l| sends(l.sensor_index))
+        .collect();
+    let active: Vec<usize> = links.iter().map(|l| l.sensor_index).collect();
+    let active_obs: Vec<usize> = active.iter().map(|&s| point.obs_dims[s]).collect();
     let out = system.simulate(exp, links, DataSet::Test, point.mode, false)?;
-    let metrics = PointMetrics::from_rounds(
+    let mut metrics = PointMetrics::from_rounds(
         &out.rounds,
         exp.simulation().steps,
-        &point.obs_dims,
+        &active_obs,
         point.mode == Mode::Online,
     );
+    let mut recon = vec![None; point.obs_dims.len()];
+    for (i, &s) in active.iter().enumerate() {
+        recon[s] = metrics.recon_mse[i];
+    }
+    metrics.recon_mse = recon;
     Ok(PointResult {
         point: point.clone(),
         metrics,
         seconds: started.elapsed().as_secs_f64(),
+        best: Vec::new(),
     })
+}
+
+/// The value a split is judged by: `lqr_cost` online, `state_mse` offline
+/// (an offline loop has no cost of its own); infinite when undefined.
+fn objective(r: &PointResult) -> f64 {
+    let e = match r.point.mode {
+        Mode::Online => r.metrics.lqr_cost,
+        Mode::Offline => r.metrics.state_mse,
+    };
+    e.map_or(f64::INFINITY, |e| e.mean)
+}
+
+/// Index of the smallest finite `value` (the first on ties).
+fn argmin<T>(items: &[T], value: impl Fn(&T) -> Option<f64>) -> Option<usize> {
+    let mut best: Option<(usize, f64)> = None;
+    for (i, v) in items.iter().enumerate().filter_map(|(i, t)| value(t).map(|v| (i, v))) {
+        if v.is_finite() && best.is_none_or(|(_, b)| v < b) {
+            best = Some((i, v));
+        }
+    }
+    best.map(|b| b.0)
+}
+
+/// Marks, in every budget group, the split with the lowest `lqr_cost` and
+/// the one with the lowest `state_mse`.
+fn mark_best(results: &mut [PointResult], groups: &[Vec<Point>]) {
+    for group in groups {
+        let idx: Vec<usize> = (0..results.len())
+            .filter(|&i| group.contains(&results[i].point))
+            .collect();
+        let members: Vec<&PointResult> = idx.iter().map(|&i| &results[i]).collect();
+        let winners = [
+            ("lqr_cost", argmin(&members, |r| r.metrics.lqr_cost.map(|e| e.mean))),
+            ("state_mse", argmin(&members, |r| r.metrics.state_mse.map(|e| e.mean))),
+        ];
+        for (name, w) in winners {
+            if let Some(w) = w {
+                let best = &mut results[idx[w]].best;
+                if !best.contains(&name) {
+                    best.push(name);
+                }
+            }
+        }
+    }
+}
+
+/// The greedy marginal-gain allocator: from nothing sent, add one dimension
+/// at a time to the sensor whose extra dimension lowers the objective most
+/// (`lqr_cost` online, `state_mse` offline). Returns every candidate
+/// evaluated at a listed budget; the chosen one is marked best.
+fn greedy(exp: &Experiment, system: &System, fitted: &Fitted, search: &GreedySearch) -> Result<Vec<PointResult>> {
+    let obs = &search.obs_dims;
+    let mut current = vec![0; obs.len()];
+    let most = search.budgets.iter().copied().max().unwrap_or(0);
+    let mut rows = Vec::new();
+    for r in 1..=most {
+        let candidates: Vec<Point> = (0..obs.len())
+            .filter(|&s| current[s] < obs[s])
+            .map(|s| {
+                let mut comp_dims = current.clone();
+                comp_dims[s] += 1;
+                Point {
+                    method: search.method,
+                    mode: search.mode,
+                    obs_dims: obs.clone(),
+                    comp_dims,
+                }
+            })
+            .collect();
+        let mut evaluated = candidates
+            .par_iter()
+            .map(|p| evaluate(exp, system, fitted, p))
+            .collect::<Result<Vec<_>>>()?;
+        let Some(w) = argmin(&evaluated, |r| Some(objective(r))).or((!evaluated.is_empty()).then_some(0)) else {
+            break;
+        };
+        current = evaluated[w].point.comp_dims.clone();
+        if search.budgets.contains(&r) {
+            evaluated[w].best.push(match search.mode {
+                Mode::Online => "lqr_cost",
+                Mode::Offline => "state_mse",
+            });
+            rows.extend(evaluated);
+        }
+    }
+    Ok(rows)
 }
 
 /// Runs `exp` and writes `OUT/<name>.csv` and `OUT/<name>.json`.
@@ -390,12 +520,13 @@ pub fn run(exp: &Experiment, out_dir: &Path, env: RunEnv<'_>) -> Result<RunRepor
     results::prepare_dir(out_dir)?;
     let system = System::build(exp)?;
     let points = sweep::points(exp);
-    let (fitted, fits, recording_seconds) = fit_compressors(exp, &system, &points, env)?;
+    let searches = sweep::greedy_searches(exp);
+    let (fitted, fits, recording_seconds) = fit_compressors(exp, &system, &points, &searches, env)?;
     let done = std::sync::atomic::AtomicUsize::new(0);
     let bar = env
         .progress
         .bar(points.len() as u64, format!("{} sweep", exp.name()), "points");
-    let results: Vec<PointResult> = points
+    let mut results: Vec<PointResult> = points
         .par_iter()
         .map(|p| {
             let r = evaluate(exp, &system, &fitted, p)?;
@@ -407,6 +538,16 @@ pub fn run(exp: &Experiment, out_dir: &Path, env: RunEnv<'_>) -> Result<RunRepor
         })
         .collect::<Result<Vec<_>>>()?;
     bar.finish_and_clear();
+    mark_best(&mut results, &sweep::budget_groups(exp));
+    for search in &searches {
+        env.progress.log(&format!(
+            "greedy allocation: {} {} obs={}",
+            search.method.name(),
+            search.mode.name(),
+            sweep::join(&search.obs_dims)
+        ));
+        results.extend(greedy(exp, &system, &fitted, search)?);
+    }
     let sim = exp.simulation();
     let records: Vec<Vec<String>> = results
         .iter()
@@ -472,6 +613,7 @@ fn manifest(
             "state_mse": r.metrics.state_mse,
             "lqr_cost": r.metrics.lqr_cost,
             "diverged_rounds": r.metrics.diverged_rounds,
+            "best": r.best,
         })).collect::<Vec<_>>(),
         "fits": fits,
         "recording_seconds": recording_seconds,

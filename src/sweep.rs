@@ -7,7 +7,7 @@
 
 use crate::closed_loop::Mode;
 use crate::compress::Method;
-use crate::config::Experiment;
+use crate::config::{Allocation, Experiment, Search, Sweep};
 
 /// One evaluated configuration.
 #[derive(Clone, Debug, PartialEq, Eq, Hash, serde::Serialize)]
@@ -45,38 +45,136 @@ pub fn join<T: ToString>(v: &[T]) -> String {
     v.iter().map(|x| x.to_string()).collect::<Vec<_>>().join(";")
 }
 
-/// Expands every sweep of `exp` into points, in config order, without repeats.
+/// Every split of budget `r` over sensors with at most `obs[s]` dims each,
+/// in lexicographic order of (dim(z^1), dim(z^2), ...).
+pub fn splits(r: usize, obs: &[usize]) -> Vec<Vec<usize>> {
+    fn rec(r: usize, obs: &[usize], prefix: &mut Vec<usize>, out: &mut Vec<Vec<usize>>) {
+        match obs {
+            [] => {
+                if r == 0 {
+                    out.push(prefix.clone());
+                }
+            }
+            [o, rest @ ..] => {
+                let room: usize = rest.iter().sum();
+                for d in r.saturating_sub(room)..=r.min(*o) {
+                    prefix.push(d);
+                    rec(r - d, rest, prefix, out);
+                    prefix.pop();
+                }
+            }
+        }
+    }
+    let mut out = Vec::new();
+    rec(r, obs, &mut Vec::new(), &mut out);
+    out
+}
+
+/// The comp dims per sensor a sweep gives at `obs` (`None` for budgets
+/// searched greedily: their points are found while the search runs).
+fn allocations(sw: &Sweep, method: Method, obs: &[usize]) -> Option<Vec<Vec<usize>>> {
+    Some(match (&sw.allocation, method) {
+        (Allocation::Explicit(list), _) => list.clone(),
+        (_, Method::Uc) => vec![obs.to_vec()],
+        (Allocation::Uniform(ks), _) => ks.iter().map(|&k| vec![k; obs.len()]).collect(),
+        (Allocation::Budgets(budgets, Search::Exhaustive), _) => budgets.iter().flat_map(|&r| splits(r, obs)).collect(),
+        (Allocation::Budgets(_, Search::Greedy), _) => return None,
+    })
+}
+
+/// The (method, mode) pairs of a sweep: UC is evaluated online only.
+fn method_modes(sw: &Sweep) -> impl Iterator<Item = (Method, Mode)> + '_ {
+    sw.methods.iter().flat_map(move |&method| {
+        let modes: &[Mode] = if method == Method::Uc {
+            &[Mode::Online]
+        } else {
+            &sw.modes
+        };
+        modes.iter().map(move |&mode| (method, mode))
+    })
+}
+
+/// Expands every sweep of `exp` into points, in config order, without repeats
+/// (greedy searches excluded: see [`greedy_searches`]).
 pub fn points(exp: &Experiment) -> Vec<Point> {
     let mut out: Vec<Point> = Vec::new();
-    let mut push = |p: Point| {
-        if !out.contains(&p) {
-            out.push(p);
-        }
-    };
     for sw in &exp.sweeps {
-        for &method in &sw.methods {
-            if method == Method::Uc {
-                for obs in &sw.obs_dims {
-                    push(Point {
+        for (method, mode) in method_modes(sw) {
+            for obs in &sw.obs_dims {
+                for comp_dims in allocations(sw, method, obs).unwrap_or_default() {
+                    let p = Point {
                         method,
-                        mode: Mode::Online,
+                        mode,
                         obs_dims: obs.clone(),
-                        comp_dims: obs.clone(),
-                    });
+                        comp_dims,
+                    };
+                    if !out.contains(&p) {
+                        out.push(p);
+                    }
                 }
-                continue;
             }
-            for &mode in &sw.modes {
-                for obs in &sw.obs_dims {
-                    for &k in &sw.comp_dims {
-                        push(Point {
+        }
+    }
+    out
+}
+
+/// The points among which a best split is marked: the splits of one
+/// budget, for one method, mode and obs-dims setting of an exhaustive sweep.
+pub fn budget_groups(exp: &Experiment) -> Vec<Vec<Point>> {
+    let mut out = Vec::new();
+    for sw in &exp.sweeps {
+        let Allocation::Budgets(budgets, Search::Exhaustive) = &sw.allocation else {
+            continue;
+        };
+        for (method, mode) in method_modes(sw) {
+            for obs in &sw.obs_dims {
+                for &r in budgets {
+                    let group = splits(r, obs)
+                        .into_iter()
+                        .map(|comp_dims| Point {
                             method,
                             mode,
                             obs_dims: obs.clone(),
-                            comp_dims: vec![k; obs.len()],
-                        });
-                    }
+                            comp_dims,
+                        })
+                        .collect();
+                    out.push(group);
                 }
+            }
+        }
+    }
+    out
+}
+
+/// One greedy allocation search: budgets 1..=max(budgets) are walked one
+/// dimension at a time; rows are reported for the listed budgets.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GreedySearch {
+    /// Method.
+    pub method: Method,
+    /// Mode.
+    pub mode: Mode,
+    /// Observation dims per sensor.
+    pub obs_dims: Vec<usize>,
+    /// The budgets to report.
+    pub budgets: Vec<usize>,
+}
+
+/// The greedy searches of `exp`, in config order.
+pub fn greedy_searches(exp: &Experiment) -> Vec<GreedySearch> {
+    let mut out = Vec::new();
+    for sw in &exp.sweeps {
+        let Allocation::Budgets(budgets, Search::Greedy) = &sw.allocation else {
+            continue;
+        };
+        for (method, mode) in method_modes(sw) {
+            for obs in &sw.obs_dims {
+                out.push(GreedySearch {
+                    method,
+                    mode,
+                    obs_dims: obs.clone(),
+                    budgets: budgets.clone(),
+                });
             }
         }
     }
@@ -118,5 +216,67 @@ mod tests {
             ]
         );
         assert_eq!(pts[4].budget(), 2);
+    }
+
+    #[test]
+    fn splits_are_every_allocation_of_the_budget() {
+        assert_eq!(splits(2, &[1, 2]), vec![vec![0, 2], vec![1, 1]]);
+        assert_eq!(splits(6, &[20, 20]).len(), 7);
+        assert_eq!(splits(6, &[20, 20])[1], vec![1, 5]);
+        // Three sensors of dims 2, 1, 3, budget 3: C(5,2) = 10 unconstrained,
+        // minus those with d1 = 3 (1) or d2 >= 2 (3): 6, each summing to 3.
+        let s = splits(3, &[2, 1, 3]);
+        assert_eq!(s.len(), 6, "{s:?}");
+        assert!(s
+            .iter()
+            .all(|d| d.iter().sum::<usize>() == 3 && d[0] <= 2 && d[1] <= 1 && d[2] <= 3));
+        let mut sorted = s.clone();
+        sorted.sort();
+        sorted.dedup();
+        assert_eq!(sorted, s, "lexicographic and without repeats");
+        assert!(splits(9, &[2, 3]).is_empty());
+    }
+
+    #[test]
+    fn allocations_and_budgets_expand_per_sensor() {
+        let text = r#"
+            [[sensors]]
+            obs_dim = 3
+            [[sensors]]
+            obs_dim = 3
+            noise = 10
+            [[sweep]]
+            methods = ["uc"]
+            allocations = [[3, 0], [0, 3], [3, 3]]
+            [[sweep]]
+            methods = ["pca"]
+            budgets = [2]
+        "#;
+        let exp = parse(text, "t.toml", "t", &[]).unwrap();
+        let labels: Vec<String> = points(&exp).iter().map(|p| p.label()).collect();
+        assert_eq!(
+            labels,
+            [
+                "uc online obs=3;3 comp=3;0",
+                "uc online obs=3;3 comp=0;3",
+                "uc online obs=3;3 comp=3;3",
+                "pca online obs=3;3 comp=0;2",
+                "pca online obs=3;3 comp=1;1",
+                "pca online obs=3;3 comp=2;0",
+            ]
+        );
+        let groups = budget_groups(&exp);
+        assert_eq!(groups.len(), 1);
+        assert_eq!(groups[0].len(), 3);
+        assert!(greedy_searches(&exp).is_empty());
+        let greedy = parse(
+            &text.replace("budgets = [2]", "budgets = [2]\nsearch = \"greedy\""),
+            "t.toml",
+            "t",
+            &[],
+        )
+        .unwrap();
+        assert_eq!(points(&greedy).len(), 3, "greedy points are found while searching");
+        assert_eq!(greedy_searches(&greedy)[0].budgets, [2]);
     }
 }

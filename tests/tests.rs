@@ -142,11 +142,23 @@ fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
 }
 
 /// CSV rows without the `seconds` column.
+/// The lines of a CSV file without the `seconds` column (the only one that
+/// varies between runs of the same config).
 fn rows_without_time(path: &Path) -> Vec<String> {
-    std::fs::read_to_string(path)
-        .unwrap()
+    let text = std::fs::read_to_string(path).unwrap();
+    let at = text
         .lines()
-        .map(|l| l.rsplit_once(',').unwrap().0.to_string())
+        .next()
+        .unwrap()
+        .split(',')
+        .position(|c| c == "seconds")
+        .unwrap();
+    text.lines()
+        .map(|l| {
+            let mut fields: Vec<&str> = l.split(',').collect();
+            fields.remove(at);
+            fields.join(",")
+        })
         .collect()
 }
 
@@ -161,7 +173,7 @@ fn run_writes_csv_and_manifest_and_is_deterministic() {
     let mut lines = text.lines();
     assert_eq!(
         lines.next().unwrap(),
-        "experiment,method,mode,obs_dims,comp_dims,budget,seed,rounds,steps,recon_mse,state_mse,lqr_cost,diverged_rounds,seconds"
+        "experiment,method,mode,obs_dims,comp_dims,budget,seed,rounds,steps,recon_mse,state_mse,lqr_cost,diverged_rounds,seconds,best"
     );
     let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
     assert_eq!(rows.len(), 6);
@@ -170,7 +182,7 @@ fn run_writes_csv_and_manifest_and_is_deterministic() {
     assert_eq!(&rows[4][1..5], ["pca", "offline", "8", "2"]);
     assert_eq!(rows[4][11], "", "offline rows have no lqr_cost");
     for r in &rows {
-        assert_eq!(r.len(), 14);
+        assert_eq!(r.len(), 15);
         assert!(r[10].parse::<f64>().unwrap() > 0.0);
     }
     let manifest: serde_json::Value =
@@ -324,6 +336,220 @@ fn bad_input_is_one_line_exit_2_and_damages_nothing() {
     let out = isac(&["run", "missing.toml"], d, &[]);
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("missing.toml"));
+}
+
+// ------------------------------------------------ several sensors and budgets
+
+/// The CSV rows of a results file as column -> value maps.
+fn csv_rows(path: &Path) -> Vec<std::collections::HashMap<String, String>> {
+    let mut r = csv::Reader::from_path(path).unwrap();
+    let header: Vec<String> = r.headers().unwrap().iter().map(String::from).collect();
+    r.records()
+        .map(|rec| {
+            let rec = rec.unwrap();
+            header.iter().cloned().zip(rec.iter().map(String::from)).collect()
+        })
+        .collect()
+}
+
+fn num(row: &std::collections::HashMap<String, String>, col: &str) -> f64 {
+    row[col].parse().unwrap_or_else(|_| panic!("{col} = {:?}", row[col]))
+}
+
+/// The standard error of a row's metric, from the manifest's points.
+fn std_err(manifest: &Path, row: usize, col: &str) -> f64 {
+    let m: serde_json::Value = serde_json::from_slice(&std::fs::read(manifest).unwrap()).unwrap();
+    m["points"][row][col]["std_err"].as_f64().unwrap()
+}
+
+#[test]
+fn two_identical_sensors_fuse_like_one_sensor_with_both_sets_of_rows() {
+    let rows = "[[0.3, -0.1, 0.2, 0.05], [0.1, 0.25, -0.2, 0.1], [-0.2, 0.1, 0.15, 0.3]]";
+    let stacked = "[[0.3, -0.1, 0.2, 0.05], [0.1, 0.25, -0.2, 0.1], [-0.2, 0.1, 0.15, 0.3], \
+                    [0.3, -0.1, 0.2, 0.05], [0.1, 0.25, -0.2, 0.1], [-0.2, 0.1, 0.15, 0.3]]";
+    let common = "seed = 2\n[simulation]\ntrain_rounds = 10\ntest_rounds = 2000\nsteps = 100\n";
+    let two = format!(
+        "name = \"two\"\n{common}[[sensors]]\nobs_dim = 3\nc = {rows}\n[[sensors]]\nobs_dim = 3\nc = {rows}\n\
+         [sweep]\nmethods = [\"uc\"]\nallocations = [[3, 3], [3, 0]]\n"
+    );
+    let one = format!("name = \"one\"\n{common}[[sensors]]\nobs_dim = 6\nc = {stacked}\n[sweep]\nmethods = [\"uc\"]\n");
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    write(d, "two.toml", &two);
+    write(d, "one.toml", &one);
+    let out = isac(&["run", "two.toml", "one.toml", "--out", "o", "-q"], d, &[]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let two = csv_rows(&d.join("o/two.csv"));
+    let one = csv_rows(&d.join("o/one.csv"));
+    assert_eq!(two[0]["comp_dims"], "3;3");
+    assert_eq!(two[1]["comp_dims"], "3;0");
+    assert_eq!(two[1]["recon_mse"], "0;", "a silent sensor has no recon MSE");
+    // Same filter, different noise draws (sensor 2 has its own stream):
+    // equal within 4 standard errors of the difference.
+    for col in ["state_mse", "lqr_cost"] {
+        let (a, b) = (num(&two[0], col), num(&one[0], col));
+        let se = std_err(&d.join("o/two.json"), 0, col).hypot(std_err(&d.join("o/one.json"), 0, col));
+        assert!(
+            (a - b).abs() < 4.0 * se,
+            "{col}: two sensors {a}, one stacked {b}, se {se}"
+        );
+    }
+    // And fusing the second sensor is visible: one sensor alone estimates worse.
+    let se = std_err(&d.join("o/two.json"), 1, "state_mse");
+    assert!(num(&two[1], "state_mse") > num(&two[0], "state_mse") + 4.0 * se);
+}
+
+const TWO_SENSORS: &str = r#"
+name = "split"
+seed = 4
+[plant]
+q_goal = 1.0
+r_goal = 0.01
+[[sensors]]
+obs_dim = 12
+noise = 1.0
+[[sensors]]
+obs_dim = 12
+noise = 10.0
+[simulation]
+train_rounds = 100
+test_rounds = 400
+steps = 100
+[[sweep]]
+methods = ["uc"]
+allocations = [[12, 0], [0, 12], [12, 12]]
+[[sweep]]
+methods = ["pca"]
+budgets = [3, 6]
+"#;
+
+#[test]
+fn budget_search_marks_the_best_split_and_gives_the_low_noise_sensor_the_state_dimension() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    write(d, "split.toml", TWO_SENSORS);
+    let out = isac(&["run", "split.toml", "--out", "o", "-q"], d, &[]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let rows = csv_rows(&d.join("o/split.csv"));
+    assert_eq!(rows.len(), 3 + 4 + 7, "3 UC rows, 4 splits of 3, 7 splits of 6");
+    for budget in ["3", "6"] {
+        let group: Vec<_> = rows
+            .iter()
+            .filter(|r| r["method"] == "pca" && r["budget"] == budget)
+            .collect();
+        for col in ["lqr_cost", "state_mse"] {
+            let winners: Vec<_> = group
+                .iter()
+                .filter(|r| r["best"].split(';').any(|b| b == col))
+                .collect();
+            assert_eq!(winners.len(), 1, "budget {budget}: one best by {col}");
+            let min = group.iter().map(|r| num(r, col)).fold(f64::INFINITY, f64::min);
+            assert_eq!(
+                num(winners[0], col),
+                min,
+                "budget {budget}: best by {col} is the minimum"
+            );
+        }
+    }
+    let best6 = rows
+        .iter()
+        .find(|r| r["budget"] == "6" && r["best"].contains("lqr_cost"))
+        .unwrap();
+    let split: Vec<usize> = best6["comp_dims"].split(';').map(|v| v.parse().unwrap()).collect();
+    assert!(split[0] >= 4, "the low-noise sensor gets at least N_x dims: {split:?}");
+    let uc = |c: &str| {
+        rows.iter()
+            .find(|r| r["method"] == "uc" && r["comp_dims"] == c)
+            .unwrap()
+    };
+    let (best, uc1, uc2) = (
+        num(best6, "lqr_cost"),
+        num(uc("12;0"), "lqr_cost"),
+        num(uc("0;12"), "lqr_cost"),
+    );
+    assert!(best < 0.9 * uc2, "best split {best} vs UC (sensor 2) {uc2}");
+    // Same seed, common random numbers: within sampling noise of UC (sensor 1) or better.
+    let se = std_err(&d.join("o/split.json"), 0, "lqr_cost");
+    assert!(
+        best < uc1 + 4.0 * se,
+        "best split {best} vs UC (sensor 1) {uc1} (se {se})"
+    );
+}
+
+#[test]
+fn greedy_allocation_walks_one_dimension_at_a_time() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    write(
+        d,
+        "g.toml",
+        &TWO_SENSORS.replace("budgets = [3, 6]", "budgets = [3, 6]\nsearch = \"greedy\""),
+    );
+    let out = isac(&["run", "g.toml", "--out", "o", "-q"], d, &[]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let rows = csv_rows(&d.join("o/split.csv"));
+    let pca: Vec<_> = rows.iter().filter(|r| r["method"] == "pca").collect();
+    // Two candidates (one more dim to either sensor) at each listed budget.
+    assert_eq!(pca.len(), 4);
+    let chosen: Vec<_> = pca.iter().filter(|r| r["best"] == "lqr_cost").collect();
+    assert_eq!(chosen.len(), 2);
+    for (c, budget) in chosen.iter().zip(["3", "6"]) {
+        assert_eq!(c["budget"], budget);
+        let group = pca.iter().filter(|r| r["budget"] == budget);
+        let min = group.map(|r| num(r, "lqr_cost")).fold(f64::INFINITY, f64::min);
+        assert_eq!(num(c, "lqr_cost"), min);
+    }
+}
+
+#[test]
+fn bad_allocations_and_budgets_are_input_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    for (what, from, to, key) in [
+        (
+            "wrong length",
+            "allocations = [[12, 0], [0, 12], [12, 12]]",
+            "allocations = [[12]]",
+            "sweep[0].allocations",
+        ),
+        (
+            "above obs dim",
+            "budgets = [3, 6]",
+            "allocations = [[13, 1]]",
+            "sweep[1].allocations",
+        ),
+        (
+            "uc partial",
+            "allocations = [[12, 0], [0, 12], [12, 12]]",
+            "allocations = [[5, 0]]",
+            "sweep[0].allocations",
+        ),
+        (
+            "unmeetable budget",
+            "budgets = [3, 6]",
+            "budgets = [25]",
+            "sweep[1].budgets",
+        ),
+        (
+            "two kinds",
+            "budgets = [3, 6]",
+            "budgets = [3]\ncomp_dims = [2]",
+            "sweep[1].",
+        ),
+        (
+            "greedy without budgets",
+            "budgets = [3, 6]",
+            "comp_dims = [2]\nsearch = \"greedy\"",
+            "sweep[1].search",
+        ),
+    ] {
+        write(d, "bad.toml", &TWO_SENSORS.replace(from, to));
+        let out = isac(&["run", "bad.toml", "--out", "o"], d, &[]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{what}: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "{what}: {err}");
+        assert!(err.contains("bad.toml") && err.contains(key), "{what}: {err}");
+    }
 }
 
 // ------------------------------------------------------------ the autoencoder
