@@ -1,13 +1,13 @@
 //! The command line: `isac run`, `isac check`, `isac bench`.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use clap::{Args, Parser, Subcommand};
 
 use crate::compress::cache::ModelCache;
 use crate::error::{Error, Result};
 use crate::progress::Progress;
-use crate::{bench, config, runner, sweep};
+use crate::{bench, config, plot, runner, sweep};
 
 /// Observation compression in rate-limited closed-loop distributed ISAC:
 /// simulate, compress, filter, control, and measure the three error levels.
@@ -34,6 +34,46 @@ pub enum Command {
     Check(ConfigArgs),
     /// Print closed-loop throughput (round-steps per second).
     Bench(BenchArgs),
+    /// Draw the paper's figures from results CSVs, with the paper's values overlaid.
+    Plot(PlotArgs),
+    /// Regenerate everything: run every config in a folder, then draw the figures; prints the wall time.
+    Reproduce(ReproduceArgs),
+}
+
+/// Where trained models are kept.
+#[derive(Debug, Args)]
+pub struct ModelArgs {
+    /// Folder of trained models (default: $ISAC_CACHE, else .isac-cache).
+    #[arg(long, value_name = "DIR", conflicts_with = "no_cache")]
+    pub cache: Option<PathBuf>,
+    /// Train every model, read and write no cache.
+    #[arg(long)]
+    pub no_cache: bool,
+}
+
+/// Arguments of `isac reproduce`.
+#[derive(Debug, Args)]
+pub struct ReproduceArgs {
+    /// Folder of configs: every `*.toml` in it is run, in name order.
+    #[arg(long, default_value = "configs", value_name = "DIR")]
+    pub configs: PathBuf,
+    /// Output folder (figures go to DIR/figures).
+    #[arg(long, default_value = "results", value_name = "DIR")]
+    pub out: PathBuf,
+    /// The model cache.
+    #[command(flatten)]
+    pub models: ModelArgs,
+}
+
+/// Arguments of `isac plot`.
+#[derive(Debug, Args)]
+pub struct PlotArgs {
+    /// Folder with fig3.csv ... fig7.csv.
+    #[arg(default_value = "results", value_name = "RESULTS_DIR")]
+    pub results: PathBuf,
+    /// Output folder (default: RESULTS_DIR/figures).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
 }
 
 /// Config files and overrides.
@@ -59,12 +99,9 @@ pub struct RunArgs {
     /// Output folder.
     #[arg(long, default_value = "results", value_name = "DIR")]
     pub out: PathBuf,
-    /// Folder of trained models (default: $ISAC_CACHE, else .isac-cache).
-    #[arg(long, value_name = "DIR", conflicts_with = "no_cache")]
-    pub cache: Option<PathBuf>,
-    /// Train every model, read and write no cache.
-    #[arg(long)]
-    pub no_cache: bool,
+    /// The model cache.
+    #[command(flatten)]
+    pub models: ModelArgs,
 }
 
 /// Arguments of `isac bench`.
@@ -101,22 +138,39 @@ pub fn execute(cli: Cli) -> Result<()> {
             // Validate every config before running any, so a typo in the
             // last one does not cost the first one's run.
             let exps = load_all(&args.config)?;
-            let cache = (!args.no_cache).then(|| ModelCache::resolve(args.cache.as_deref()));
-            let env = runner::RunEnv {
-                progress: &progress,
-                cache: cache.as_ref(),
-            };
-            for exp in &exps {
-                let report = runner::run(exp, &args.out, env)?;
-                progress.log(&format!(
-                    "{}: {} points in {:.2} s -> {}, {}",
-                    exp.name(),
-                    report.results.len(),
-                    report.total_seconds,
-                    report.csv_path.display(),
-                    report.manifest_path.display()
-                ));
-            }
+            run_all(&exps, &args.out, &args.models, &progress)?;
+            Ok(())
+        }
+        Command::Reproduce(args) => {
+            let started = std::time::Instant::now();
+            let dir = &args.configs;
+            let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
+                .map_err(|e| Error::io(dir, "cannot list configs", e))?
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+                .collect();
+            files.sort();
+            let exps = files.iter().map(|p| config::load(p, &[])).collect::<Result<Vec<_>>>()?;
+            let reports = run_all(&exps, &args.out, &args.models, &progress)?;
+            let figures = args.out.join("figures");
+            plot::run(&args.out, &figures, &|m| progress.log(m))?;
+            let total = started.elapsed().as_secs_f64();
+            let trained: Vec<f64> = reports
+                .iter()
+                .flat_map(|r| &r.fits)
+                .filter(|f| f.cache.as_ref().is_some_and(|c| !c.loaded()))
+                .filter_map(|f| f.training.as_ref().map(|t| t.seconds))
+                .collect();
+            let recording: f64 = reports.iter().map(|r| r.recording_seconds).sum();
+            let evaluating: f64 = reports.iter().flat_map(|r| &r.results).map(|r| r.seconds).sum();
+            println!(
+                "reproduced {} configs in {total:.1} s: {} models trained in {:.1} s, recordings {recording:.1} s, \
+                 point evaluations {evaluating:.1} s (summed over threads); figures in {}",
+                exps.len(),
+                trained.len(),
+                trained.iter().fold(0.0, |a, b| a + b),
+                figures.display()
+            );
             Ok(())
         }
         Command::Check(args) => {
@@ -144,6 +198,11 @@ pub fn execute(cli: Cli) -> Result<()> {
             }
             Ok(())
         }
+        Command::Plot(args) => {
+            let out = args.out.unwrap_or_else(|| args.results.join("figures"));
+            plot::run(&args.results, &out, &|m| progress.log(m))?;
+            Ok(())
+        }
         Command::Bench(args) => bench::run(&bench::BenchOptions {
             rounds: args.rounds,
             steps: args.steps,
@@ -152,6 +211,34 @@ pub fn execute(cli: Cli) -> Result<()> {
             autoencoder: args.ae,
         }),
     }
+}
+
+/// Runs `exps` in order, logging one line per experiment.
+fn run_all(
+    exps: &[config::Experiment],
+    out: &Path,
+    models: &ModelArgs,
+    progress: &Progress,
+) -> Result<Vec<runner::RunReport>> {
+    let cache = (!models.no_cache).then(|| ModelCache::resolve(models.cache.as_deref()));
+    let env = runner::RunEnv {
+        progress,
+        cache: cache.as_ref(),
+    };
+    let mut reports = Vec::new();
+    for exp in exps {
+        let report = runner::run(exp, out, env)?;
+        progress.log(&format!(
+            "{}: {} points in {:.2} s -> {}, {}",
+            exp.name(),
+            report.results.len(),
+            report.total_seconds,
+            report.csv_path.display(),
+            report.manifest_path.display()
+        ));
+        reports.push(report);
+    }
+    Ok(reports)
 }
 
 fn load_all(args: &ConfigArgs) -> Result<Vec<config::Experiment>> {

@@ -9,7 +9,7 @@
 //! [`closed_loop`] (all rounds in lockstep) -> [`metrics`] (L1, L2, L3) ->
 //! [`results`] (CSV and manifest). [`runner`] wires them together;
 //! [`streams`] gives every consumer its own random stream; [`progress`]
-//! tells the user how far a run is.
+//! tells the user how far a run is; [`plot`] draws the paper's figures.
 
 #![warn(missing_docs)]
 
@@ -21,6 +21,7 @@ pub mod config;
 pub mod error;
 pub mod kernels;
 pub mod metrics;
+pub mod plot;
 pub mod progress;
 pub mod results;
 pub mod runner;

@@ -552,6 +552,45 @@ fn bad_allocations_and_budgets_are_input_errors() {
     }
 }
 
+// ------------------------------------------------------------ figures
+
+#[test]
+fn reproduce_runs_every_config_then_draws_the_figures() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    std::fs::create_dir(d.join("cfg")).unwrap();
+    // A small Fig. 3 (one sensor, comp dims 1..5) and a small Fig. 6.
+    let fig3 = SMALL
+        .replace("name = \"small\"", "name = \"fig3\"")
+        .replace("obs_dims = [2, 8]", "obs_dims = [1, 2, 3, 4, 5, 6, 8]")
+        .replace("comp_dims = [2, 4]", "comp_dims = [1, 2, 3, 4, 5]");
+    write(&d.join("cfg"), "fig3.toml", &fig3);
+    let fig6 = TWO_SENSORS.replace("name = \"split\"", "name = \"fig6\"").replace(
+        "budgets = [3, 6]",
+        "allocations = [[1, 5], [2, 4], [3, 3], [4, 2], [5, 1]]",
+    );
+    write(&d.join("cfg"), "fig6.toml", &fig6);
+    let out = isac(&["reproduce", "--configs", "cfg", "--out", "res", "--no-cache"], d, &[]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(stdout.starts_with("reproduced 2 configs in "), "{stdout}");
+    assert_eq!(csv_rows(&d.join("res/fig3.csv")).len(), 7 + 10);
+    for fig in ["fig3", "fig6"] {
+        let png = std::fs::read(d.join(format!("res/figures/{fig}.png"))).unwrap();
+        assert_eq!(&png[1..4], b"PNG", "{fig}.png is a PNG");
+        let svg = std::fs::read_to_string(d.join(format!("res/figures/{fig}.svg"))).unwrap();
+        assert!(svg.starts_with("<svg"), "{fig}.svg");
+        // Our series and the paper's both appear, told apart in the legend.
+        assert!(svg.contains("pca-online (isac)") || svg.contains("pca (isac)"), "{fig}");
+        assert!(svg.contains("(paper)"), "{fig}: the paper's values are overlaid");
+    }
+    assert!(!d.join("res/figures/fig4.png").exists(), "no fig4.csv, no fig4");
+    // A missing results folder skips every figure, saying which file is missing.
+    let out = isac(&["plot", "nowhere"], d, &[]);
+    assert!(out.status.success(), "missing figures are skipped, not fatal");
+    assert!(String::from_utf8_lossy(&out.stderr).contains("nowhere/fig3.csv: not found"));
+}
+
 // ------------------------------------------------------------ the autoencoder
 
 fn ae_settings() -> isac::compress::AeSettings {
@@ -705,28 +744,40 @@ fn cached_models_are_reused_and_damaged_ones_retrained() {
 
 #[test]
 fn committed_results_are_what_the_committed_configs_produce() {
-    // Every UC and PCA row of the committed results/<name>.csv is rerun from
-    // configs/<name>.toml at full scale (`--methods uc,pca`: the AE rows need
-    // paper-scale training) and must match exactly, timing column aside: the
-    // simulation is deterministic for a config and seed, and a point's row
-    // does not depend on which other points run.
+    // Every committed results/<name>.json names the config and overrides
+    // its CSV came from. Each UC and PCA row is rerun from them at full scale
+    // (`--methods uc,pca`: AE rows need paper-scale training, and a point's
+    // row does not depend on which other points run) and must match
+    // exactly, timing column aside: the simulation is deterministic.
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let out = tempfile::tempdir().unwrap();
-    for name in ["fig3", "fig4", "fig5"] {
-        let cfg = root.join("configs").join(format!("{name}.toml"));
-        let run = isac(
-            &[
-                "run",
-                cfg.to_str().unwrap(),
-                "--out",
-                out.path().to_str().unwrap(),
-                "--methods",
-                "uc,pca",
-                "-q",
-            ],
-            root,
-            &[],
-        );
+    let mut manifests: Vec<PathBuf> = std::fs::read_dir(root.join("results"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "json"))
+        .collect();
+    manifests.sort();
+    assert!(manifests.len() >= 3, "{manifests:?}");
+    for manifest in manifests {
+        let m: serde_json::Value = serde_json::from_slice(&std::fs::read(&manifest).unwrap()).unwrap();
+        let name = m["config"]["name"].as_str().unwrap().to_string();
+        let mut args: Vec<String> = vec![
+            "run".into(),
+            m["config_file"].as_str().unwrap().into(),
+            "--out".into(),
+            out.path().to_str().unwrap().into(),
+            "--methods".into(),
+            "uc,pca".into(),
+            "-q".into(),
+        ];
+        for ov in m["overrides"].as_array().unwrap() {
+            let ov = ov.as_str().unwrap();
+            if !ov.starts_with("--methods") {
+                args.extend(["--set".to_string(), ov.to_string()]);
+            }
+        }
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        let run = isac(&args, root, &[]);
         assert!(run.status.success(), "{name}: {}", String::from_utf8_lossy(&run.stderr));
         let is_cheap = |row: &String| {
             let method = row.split(',').nth(1).unwrap();

@@ -1,0 +1,529 @@
+//! `isac plot`: one figure per figure of the paper (Figs. 3-7), same panels,
+//! axes and log scales, drawn from the CSVs `isac run` wrote. Our series are
+//! lines with filled markers; the paper's values (`results/paper/values.csv`)
+//! are hollow markers of the same colour. SVG and PNG; text is rendered
+//! from a bundled DejaVu Sans, so no system font is needed.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use crate::error::{Error, Result};
+
+/// The paper's values, extracted from its figures and Table I (a copy is
+/// compiled in, so `isac plot` works on any results folder).
+const PAPER_VALUES: &str = include_str!("../../results/paper/values.csv");
+
+/// The font every label is drawn with.
+const FONT: &[u8] = include_bytes!("DejaVuSans.ttf");
+
+/// Pixel size of one panel.
+const PANEL: (u32, u32) = (520, 440);
+
+/// One row of a results CSV, as the plots need it.
+#[derive(Clone, Debug)]
+struct Row {
+    method: String,
+    mode: String,
+    obs: Vec<usize>,
+    comp: Vec<usize>,
+    budget: usize,
+    recon: Vec<Option<f64>>,
+    state: Option<f64>,
+    lqr: Option<f64>,
+    best: String,
+}
+
+fn parse_dims(s: &str) -> Vec<usize> {
+    s.split(';').filter_map(|v| v.parse().ok()).collect()
+}
+
+fn parse_opt(s: &str) -> Option<f64> {
+    s.parse().ok()
+}
+
+/// Reads the rows of `path`; errors name the file.
+fn read_rows(path: &Path) -> Result<Vec<Row>> {
+    let bad = |msg: String| Error::io(path, "cannot read results", std::io::Error::other(msg));
+    let mut reader = csv::Reader::from_path(path).map_err(|e| bad(e.to_string()))?;
+    let header: Vec<String> = reader
+        .headers()
+        .map_err(|e| bad(e.to_string()))?
+        .iter()
+        .map(String::from)
+        .collect();
+    let col = |name: &str| {
+        header
+            .iter()
+            .position(|h| h == name)
+            .ok_or_else(|| bad(format!("no column `{name}`")))
+    };
+    let cols = [
+        "method",
+        "mode",
+        "obs_dims",
+        "comp_dims",
+        "budget",
+        "recon_mse",
+        "state_mse",
+        "lqr_cost",
+        "best",
+    ]
+    .map(col);
+    let mut idx = [0usize; 9];
+    for (i, c) in cols.into_iter().enumerate() {
+        idx[i] = c?;
+    }
+    let mut rows = Vec::new();
+    for rec in reader.records() {
+        let rec = rec.map_err(|e| bad(e.to_string()))?;
+        let f = |i: usize| rec.get(idx[i]).unwrap_or("");
+        rows.push(Row {
+            method: f(0).to_string(),
+            mode: f(1).to_string(),
+            obs: parse_dims(f(2)),
+            comp: parse_dims(f(3)),
+            budget: f(4).parse().unwrap_or(0),
+            recon: f(5).split(';').map(parse_opt).collect(),
+            state: parse_opt(f(6)),
+            lqr: parse_opt(f(7)),
+            best: f(8).to_string(),
+        });
+    }
+    Ok(rows)
+}
+
+/// A named series of (x, y) points; `level` draws it as a dashed horizontal
+/// line across the panel (a reference such as UC(20)).
+#[derive(Clone, Debug, Default)]
+struct Series {
+    name: String,
+    points: Vec<(f64, f64)>,
+    level: bool,
+}
+
+/// One panel: its metric (for the paper's values), axis labels and series.
+struct Panel {
+    title: String,
+    metric: &'static str,
+    x_label: &'static str,
+    y_label: &'static str,
+    series: Vec<Series>,
+}
+
+/// Builds a series from the rows `keep` selects, with `xy` giving each point.
+fn series(
+    name: impl Into<String>,
+    rows: &[Row],
+    keep: impl Fn(&Row) -> bool,
+    xy: impl Fn(&Row) -> Option<(f64, f64)>,
+) -> Series {
+    let mut points: Vec<(f64, f64)> = rows.iter().filter(|r| keep(r)).filter_map(xy).collect();
+    points.sort_by(|a, b| a.0.total_cmp(&b.0));
+    Series {
+        name: name.into(),
+        points,
+        level: false,
+    }
+}
+
+/// A reference level (one row's value, drawn across the panel).
+fn level(name: &str, rows: &[Row], keep: impl Fn(&Row) -> bool, y: impl Fn(&Row) -> Option<f64>) -> Series {
+    let points = rows
+        .iter()
+        .find(|r| keep(r))
+        .and_then(y)
+        .map(|v| vec![(0.0, v)])
+        .unwrap_or_default();
+    Series {
+        name: name.to_string(),
+        points,
+        level: true,
+    }
+}
+
+fn is(r: &Row, method: &str, mode: &str) -> bool {
+    r.method == method && r.mode == mode
+}
+
+/// What each metric of a row is.
+fn metric(r: &Row, m: &str, sensor: usize) -> Option<f64> {
+    match m {
+        "recon_mse" => r.recon.get(sensor).copied().flatten(),
+        "state_mse" => r.state,
+        _ => r.lqr,
+    }
+}
+
+const METRICS: [(&str, &str, &str); 3] = [
+    ("recon_mse", "(a) reconstruction MSE", "L1 recon MSE"),
+    ("state_mse", "(b) state estimation MSE", "L2 state MSE"),
+    ("lqr_cost", "(c) LQR cost per step", "L3 LQR cost"),
+];
+
+/// Figs. 3-5: one sensor; x is the comp dim (Fig. 3) or the obs dim (Figs. 4, 5).
+fn single_sensor(fig: &str, rows: &[Row]) -> Vec<Panel> {
+    let by_comp = fig == "fig3";
+    let k = rows.iter().find(|r| r.method != "uc").map_or(0, |r| r.comp[0]);
+    let x_of = move |r: &Row| (if by_comp { r.comp[0] } else { r.obs[0] }) as f64;
+    METRICS
+        .iter()
+        .map(|&(m, title, y_label)| {
+            let modes: &[&str] = if m == "recon_mse" && !by_comp {
+                &["online", "offline"]
+            } else {
+                &["online"]
+            };
+            let mut list = Vec::new();
+            for method in ["pca", "ae"] {
+                for &mode in modes {
+                    list.push(series(
+                        format!("{method}-{mode}"),
+                        rows,
+                        |r| is(r, method, mode),
+                        |r| metric(r, m, 0).map(|y| (x_of(r), y)),
+                    ));
+                }
+            }
+            if m != "recon_mse" {
+                if by_comp {
+                    list.push(series(
+                        "uc",
+                        rows,
+                        |r| r.method == "uc" && r.obs[0] <= 6,
+                        |r| metric(r, m, 0).map(|y| (r.obs[0] as f64, y)),
+                    ));
+                    list.push(level(
+                        "uc-20",
+                        rows,
+                        |r| r.method == "uc" && r.obs[0] == 20,
+                        |r| metric(r, m, 0),
+                    ));
+                } else {
+                    list.push(series(
+                        "uc",
+                        rows,
+                        |r| r.method == "uc" && r.obs[0] >= 10,
+                        |r| metric(r, m, 0).map(|y| (r.obs[0] as f64, y)),
+                    ));
+                    let name = format!("uc-{k}");
+                    list.push(level(
+                        &name,
+                        rows,
+                        |r| r.method == "uc" && r.obs[0] == k,
+                        |r| metric(r, m, 0),
+                    ));
+                }
+            }
+            Panel {
+                title: title.to_string(),
+                metric: m,
+                x_label: if by_comp { "compression dim" } else { "observation dim" },
+                y_label,
+                series: list,
+            }
+        })
+        .collect()
+}
+
+/// Fig. 6: two sensors, budget 6; x is sensor 1's comp dim.
+fn fig6(rows: &[Row]) -> Vec<Panel> {
+    let split = |r: &Row| r.comp.len() == 2 && r.budget == 6 && r.comp[0] >= 1 && r.comp[1] >= 1;
+    METRICS
+        .iter()
+        .map(|&(m, title, y_label)| {
+            let mut list = Vec::new();
+            for method in ["ae", "pca"] {
+                if m == "recon_mse" {
+                    for s in 0..2 {
+                        list.push(series(
+                            format!("{method}-sensor{}", s + 1),
+                            rows,
+                            |r| is(r, method, "online") && split(r),
+                            |r| metric(r, m, s).map(|y| (r.comp[0] as f64, y)),
+                        ));
+                    }
+                } else {
+                    list.push(series(
+                        method,
+                        rows,
+                        |r| is(r, method, "online") && split(r),
+                        |r| metric(r, m, 0).map(|y| (r.comp[0] as f64, y)),
+                    ));
+                }
+            }
+            Panel {
+                title: title.to_string(),
+                metric: m,
+                x_label: "comp dim of sensor 1 (total 6)",
+                y_label,
+                series: list,
+            }
+        })
+        .collect()
+}
+
+/// Fig. 7: (a) each sensor's recon MSE at the splits (k, k); (b, c) the
+/// best split of each budget by LQR cost, against UC(20) with both sensors.
+fn fig7(rows: &[Row]) -> Vec<Panel> {
+    METRICS
+        .iter()
+        .map(|&(m, title, y_label)| {
+            let mut list = Vec::new();
+            for method in ["ae", "pca"] {
+                if m == "recon_mse" {
+                    for s in 0..2 {
+                        list.push(series(
+                            format!("{method}-sensor{}", s + 1),
+                            rows,
+                            |r| is(r, method, "online") && r.comp.len() == 2 && r.comp[0] == r.comp[1],
+                            |r| metric(r, m, s).map(|y| (r.comp[0] as f64, y)),
+                        ));
+                    }
+                } else {
+                    list.push(series(
+                        format!("{method}-optimal"),
+                        rows,
+                        |r| is(r, method, "online") && r.best.split(';').any(|b| b == "lqr_cost"),
+                        |r| metric(r, m, 0).map(|y| (r.budget as f64, y)),
+                    ));
+                }
+            }
+            if m != "recon_mse" {
+                list.push(level(
+                    "uc-20-both",
+                    rows,
+                    |r| r.method == "uc" && r.comp.len() == 2 && r.comp == r.obs,
+                    |r| metric(r, m, 0),
+                ));
+            }
+            Panel {
+                title: title.to_string(),
+                metric: m,
+                x_label: if m == "recon_mse" {
+                    "comp dim per sensor"
+                } else {
+                    "total transmission dim"
+                },
+                y_label,
+                series: list,
+            }
+        })
+        .collect()
+}
+
+/// The paper's values of one figure: metric -> series -> points.
+fn paper_values(fig: &str) -> BTreeMap<(String, String), Vec<(f64, f64)>> {
+    let mut out: BTreeMap<(String, String), Vec<(f64, f64)>> = BTreeMap::new();
+    let mut reader = csv::Reader::from_reader(PAPER_VALUES.as_bytes());
+    for rec in reader.records().flatten() {
+        if rec.get(0) != Some(fig) {
+            continue;
+        }
+        let (Some(m), Some(s), Some(x), Some(y)) = (rec.get(2), rec.get(3), rec.get(4), rec.get(5)) else {
+            continue;
+        };
+        if let (Ok(x), Ok(y)) = (x.parse::<f64>(), y.parse::<f64>()) {
+            out.entry((m.to_string(), s.to_string())).or_default().push((x, y));
+        }
+    }
+    out
+}
+
+/// A log-axis tick label: `1e6` for large and small values, `0.8`, `32` otherwise.
+fn tick(y: f64) -> String {
+    if !(1e-2..1e4).contains(&y) {
+        format!("{y:.0e}")
+    } else {
+        let t = format!("{y:.2}");
+        t.trim_end_matches('0').trim_end_matches('.').to_string()
+    }
+}
+
+/// The colour of the i-th series name of a figure.
+fn colour(i: usize) -> RGBColor {
+    const PALETTE: [RGBColor; 8] = [
+        RGBColor(31, 119, 180),
+        RGBColor(214, 39, 40),
+        RGBColor(44, 160, 44),
+        RGBColor(255, 127, 14),
+        RGBColor(148, 103, 189),
+        RGBColor(140, 86, 75),
+        RGBColor(227, 119, 194),
+        RGBColor(23, 190, 207),
+    ];
+    PALETTE[i % PALETTE.len()]
+}
+
+type DrawResult<T, DB> = std::result::Result<T, DrawingAreaErrorKind<<DB as DrawingBackend>::ErrorType>>;
+
+/// Draws `panels` side by side on `root`, with the paper's values of `fig`.
+fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, fig: &str, panels: &[Panel]) -> DrawResult<(), DB> {
+    root.fill(&WHITE)?;
+    let paper = paper_values(fig);
+    let mut names: Vec<String> = Vec::new();
+    for p in panels {
+        for s in &p.series {
+            if !names.contains(&s.name) {
+                names.push(s.name.clone());
+            }
+        }
+    }
+    let colour_of = |name: &str| colour(names.iter().position(|n| n == name).unwrap_or(0));
+    let areas = root.split_evenly((1, panels.len()));
+    for (area, panel) in areas.iter().zip(panels) {
+        let theirs: Vec<(&String, &Vec<(f64, f64)>)> = paper
+            .iter()
+            .filter(|((m, s), _)| m == panel.metric && names.contains(s))
+            .map(|((_, s), v)| (s, v))
+            .collect();
+        let xs = panel
+            .series
+            .iter()
+            .filter(|s| !s.level)
+            .flat_map(|s| s.points.iter().map(|p| p.0))
+            .chain(theirs.iter().flat_map(|(_, v)| v.iter().map(|p| p.0)));
+        let (x0, x1) = xs.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(x), b.max(x)));
+        let (x0, x1) = if x0.is_finite() {
+            (x0 - 0.5, x1 + 0.5)
+        } else {
+            (0.0, 1.0)
+        };
+        let ys = panel
+            .series
+            .iter()
+            .flat_map(|s| s.points.iter().map(|p| p.1))
+            .chain(theirs.iter().flat_map(|(_, v)| v.iter().map(|p| p.1)))
+            .filter(|y| *y > 0.0 && y.is_finite());
+        let (y0, y1) = ys.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), y| (a.min(y), b.max(y)));
+        let (y0, y1) = if y0.is_finite() {
+            (y0 / 2.0, y1 * 3.0)
+        } else {
+            (0.1, 10.0)
+        };
+        let mut chart = ChartBuilder::on(area)
+            .caption(&panel.title, ("sans-serif", 18))
+            .margin(10)
+            .x_label_area_size(40)
+            .y_label_area_size(70)
+            .build_cartesian_2d(x0..x1, (y0..y1).log_scale())?;
+        chart
+            .configure_mesh()
+            .x_desc(panel.x_label)
+            .y_desc(panel.y_label)
+            .label_style(("sans-serif", 13))
+            .x_label_formatter(&|x| {
+                if (x - x.round()).abs() < 1e-6 {
+                    format!("{x:.0}")
+                } else {
+                    String::new()
+                }
+            })
+            .y_label_formatter(&|y| tick(*y))
+            .draw()?;
+        for s in panel.series.iter().filter(|s| !s.points.is_empty()) {
+            let c = colour_of(&s.name);
+            let positive: Vec<(f64, f64)> = s.points.iter().copied().filter(|p| p.1 > 0.0).collect();
+            if s.level {
+                let y = positive.first().map_or(y0, |p| p.1);
+                chart
+                    .draw_series(DashedLineSeries::new(vec![(x0, y), (x1, y)], 8, 5, c.stroke_width(2)))?
+                    .label(format!("{} (isac)", s.name))
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2)));
+            } else {
+                chart
+                    .draw_series(LineSeries::new(positive.clone(), c.stroke_width(2)))?
+                    .label(format!("{} (isac)", s.name))
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2)));
+                chart.draw_series(positive.iter().map(|&p| Circle::new(p, 4, c.filled())))?;
+            }
+        }
+        for (name, points) in &theirs {
+            let c = colour_of(name);
+            let inside: Vec<(f64, f64)> = points.iter().copied().filter(|p| p.1 > 0.0).collect();
+            chart
+                .draw_series(inside.iter().map(|&p| Circle::new(p, 6, c.stroke_width(2))))?
+                .label(format!("{name} (paper)"))
+                .legend(move |(x, y)| Circle::new((x + 9, y), 5, c.stroke_width(2)));
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 11))
+            .position(SeriesLabelPosition::UpperRight)
+            .draw()?;
+    }
+    root.present()?;
+    Ok(())
+}
+
+/// The panels of figure `fig` from its rows.
+fn panels(fig: &str, rows: &[Row]) -> Vec<Panel> {
+    match fig {
+        "fig6" => fig6(rows),
+        "fig7" => fig7(rows),
+        _ => single_sensor(fig, rows),
+    }
+}
+
+/// Renders every figure whose CSV is in `results` to `out` as
+/// `<fig>.svg` and `<fig>.png`; returns the files written.
+pub fn run(results: &Path, out: &Path, log: &dyn Fn(&str)) -> Result<Vec<PathBuf>> {
+    // Registering twice (a second call in one process) is harmless.
+    plotters::style::register_font("sans-serif", FontStyle::Normal, FONT)
+        .map_err(|_| Error::Numerical("the bundled font does not load".into()))?;
+    std::fs::create_dir_all(out).map_err(|e| Error::io(out, "cannot create the figure folder", e))?;
+    let mut written = Vec::new();
+    for fig in ["fig3", "fig4", "fig5", "fig6", "fig7"] {
+        let csv = results.join(format!("{fig}.csv"));
+        if !csv.exists() {
+            log(&format!("{}: not found, {fig} skipped", csv.display()));
+            continue;
+        }
+        let panels = panels(fig, &read_rows(&csv)?);
+        let size = (PANEL.0 * panels.len() as u32, PANEL.1);
+        let svg = out.join(format!("{fig}.svg"));
+        let png = out.join(format!("{fig}.png"));
+        let fail = |path: &Path, e: String| Error::io(path, "cannot draw the figure", std::io::Error::other(e));
+        // Both drawn aside and moved into place, so an old figure is replaced whole.
+        let mut text = String::new();
+        draw(
+            &SVGBackend::with_string(&mut text, size).into_drawing_area(),
+            fig,
+            &panels,
+        )
+        .map_err(|e| fail(&svg, e.to_string()))?;
+        crate::results::write_atomic(&svg, text.as_bytes())?;
+        let tmp = out.join(format!(".{fig}.tmp.png"));
+        draw(&BitMapBackend::new(&tmp, size).into_drawing_area(), fig, &panels)
+            .map_err(|e| fail(&png, e.to_string()))?;
+        std::fs::rename(&tmp, &png).map_err(|e| Error::io(&png, "cannot write the figure", e))?;
+        log(&format!("{fig}: {} and {}", svg.display(), png.display()));
+        written.push(svg);
+        written.push(png);
+    }
+    Ok(written)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ticks_are_short() {
+        assert_eq!(tick(1e6), "1e6");
+        assert_eq!(tick(0.8), "0.8");
+        assert_eq!(tick(32.0), "32");
+        assert_eq!(tick(1.25), "1.25");
+    }
+
+    #[test]
+    fn paper_values_are_compiled_in() {
+        let v = paper_values("fig3");
+        assert_eq!(v[&("recon_mse".to_string(), "pca-online".to_string())].len(), 5);
+        assert!(paper_values("fig7").contains_key(&("lqr_cost".to_string(), "ae-optimal".to_string())));
+    }
+}
