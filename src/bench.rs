@@ -108,6 +108,17 @@ fn autoencoder_cases(train: &crate::compress::Batch, obs_dim: usize) -> Result<(
         );
         last = Some(ae);
     }
+    let [fwd_s, bwd_s, upd_s] = autoencoder::step_profile(obs_dim, k, &settings.hidden, 1024, 20);
+    let step = fwd_s + bwd_s + upd_s;
+    println!(
+        "ae step profile batch 1024       forward+loss {:.1} ms ({:.0} GFLOP/s), backward {:.1} ms ({:.0} GFLOP/s), adam {:.1} ms; {:.0} samples/s",
+        fwd_s * 1e3,
+        1024.0 * fwd / fwd_s / 1e9,
+        bwd_s * 1e3,
+        1024.0 * 2.0 * fwd / bwd_s / 1e9,
+        upd_s * 1e3,
+        1024.0 / step
+    );
     let ae = last.expect("trained");
     let probe = train.rows(0, 1000.min(train.nrows())).into_owned();
     let mut out = probe.clone();

@@ -740,6 +740,53 @@ fn cached_models_are_reused_and_damaged_ones_retrained() {
     assert_eq!(rows_without_time(&d.join("out3/small_ae.csv")), first);
 }
 
+#[test]
+fn reduced_autoencoder_config_matches_its_golden_rows() {
+    // tests/golden/ae_small.csv was written by `isac run` from
+    // tests/golden/ae_small.toml. UC and PCA rows must match to 1e-9
+    // (deterministic f64). AE rows must match within 2%: on this machine kind
+    // they reproduce exactly at 1 and 2 threads, but burn's f32 matrix
+    // kernels may sum in another order on a CPU with other vector units.
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let out = tempfile::tempdir().unwrap();
+    let run = isac(
+        &[
+            "run",
+            "tests/golden/ae_small.toml",
+            "--out",
+            out.path().to_str().unwrap(),
+            "--no-cache",
+            "-q",
+        ],
+        root,
+        &[],
+    );
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let golden = csv_rows(&root.join("tests/golden/ae_small.csv"));
+    let fresh = csv_rows(&out.path().join("ae_small.csv"));
+    assert_eq!(golden.len(), fresh.len());
+    for (g, f) in golden.iter().zip(&fresh) {
+        assert_eq!(
+            (&g["method"], &g["mode"], &g["comp_dims"]),
+            (&f["method"], &f["mode"], &f["comp_dims"])
+        );
+        let tol = if g["method"] == "ae" { 0.02 } else { 1e-9 };
+        for col in ["recon_mse", "state_mse", "lqr_cost"] {
+            if g[col].is_empty() {
+                assert!(f[col].is_empty(), "{col}");
+                continue;
+            }
+            let (a, b) = (num(g, col), num(f, col));
+            assert!(
+                (a - b).abs() <= tol * a.abs().max(1e-12),
+                "{} {} {col}: golden {a}, now {b}",
+                g["method"],
+                g["comp_dims"]
+            );
+        }
+    }
+}
+
 // ------------------------------------------------- committed results regression
 
 #[test]

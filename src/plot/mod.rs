@@ -228,70 +228,47 @@ fn single_sensor(fig: &str, rows: &[Row]) -> Vec<Panel> {
         .collect()
 }
 
-/// Fig. 6: two sensors, budget 6; x is sensor 1's comp dim.
-fn fig6(rows: &[Row]) -> Vec<Panel> {
-    let split = |r: &Row| r.comp.len() == 2 && r.budget == 6 && r.comp[0] >= 1 && r.comp[1] >= 1;
-    METRICS
-        .iter()
-        .map(|&(m, title, y_label)| {
-            let mut list = Vec::new();
-            for method in ["ae", "pca"] {
-                if m == "recon_mse" {
-                    for s in 0..2 {
-                        list.push(series(
-                            format!("{method}-sensor{}", s + 1),
-                            rows,
-                            |r| is(r, method, "online") && split(r),
-                            |r| metric(r, m, s).map(|y| (r.comp[0] as f64, y)),
-                        ));
-                    }
-                } else {
-                    list.push(series(
-                        method,
-                        rows,
-                        |r| is(r, method, "online") && split(r),
-                        |r| metric(r, m, 0).map(|y| (r.comp[0] as f64, y)),
-                    ));
-                }
-            }
-            Panel {
-                title: title.to_string(),
-                metric: m,
-                x_label: "comp dim of sensor 1 (total 6)",
-                y_label,
-                series: list,
-            }
-        })
-        .collect()
+/// How a two-sensor figure picks and places its rows.
+struct TwoSensor<'a> {
+    /// Rows of panel (a), each sensor's recon MSE, and their x.
+    recon: &'a dyn Fn(&Row) -> Option<f64>,
+    /// Rows of panels (b, c), state MSE and LQR cost, and their x.
+    joint: &'a dyn Fn(&Row) -> Option<f64>,
+    /// Series-name suffix of panels (b, c) (`ae`, `ae-optimal`).
+    suffix: &'a str,
+    /// x-axis labels of panel (a) and of panels (b, c).
+    x_labels: [&'static str; 2],
+    /// Draw UC with both sensors uncompressed as a reference level.
+    reference: bool,
 }
 
-/// Fig. 7: (a) each sensor's recon MSE at the splits (k, k); (b, c) the
-/// best split of each budget by LQR cost, against UC(20) with both sensors.
-fn fig7(rows: &[Row]) -> Vec<Panel> {
+/// The panels of a two-sensor figure (Figs. 6, 7).
+fn two_sensor(rows: &[Row], how: &TwoSensor<'_>) -> Vec<Panel> {
     METRICS
         .iter()
         .map(|&(m, title, y_label)| {
             let mut list = Vec::new();
+            let (pick, sensors): (&dyn Fn(&Row) -> Option<f64>, &[usize]) = if m == "recon_mse" {
+                (how.recon, &[0, 1])
+            } else {
+                (how.joint, &[0])
+            };
             for method in ["ae", "pca"] {
-                if m == "recon_mse" {
-                    for s in 0..2 {
-                        list.push(series(
-                            format!("{method}-sensor{}", s + 1),
-                            rows,
-                            |r| is(r, method, "online") && r.comp.len() == 2 && r.comp[0] == r.comp[1],
-                            |r| metric(r, m, s).map(|y| (r.comp[0] as f64, y)),
-                        ));
-                    }
-                } else {
+                for &s in sensors {
+                    let name = if m == "recon_mse" {
+                        format!("{method}-sensor{}", s + 1)
+                    } else {
+                        format!("{method}{}", how.suffix)
+                    };
                     list.push(series(
-                        format!("{method}-optimal"),
+                        name,
                         rows,
-                        |r| is(r, method, "online") && r.best.split(';').any(|b| b == "lqr_cost"),
-                        |r| metric(r, m, 0).map(|y| (r.budget as f64, y)),
+                        |r| is(r, method, "online") && r.comp.len() == 2 && pick(r).is_some(),
+                        |r| metric(r, m, s).and_then(|y| pick(r).map(|x| (x, y))),
                     ));
                 }
             }
-            if m != "recon_mse" {
+            if how.reference && m != "recon_mse" {
                 list.push(level(
                     "uc-20-both",
                     rows,
@@ -302,16 +279,43 @@ fn fig7(rows: &[Row]) -> Vec<Panel> {
             Panel {
                 title: title.to_string(),
                 metric: m,
-                x_label: if m == "recon_mse" {
-                    "comp dim per sensor"
-                } else {
-                    "total transmission dim"
-                },
+                x_label: how.x_labels[usize::from(m != "recon_mse")],
                 y_label,
                 series: list,
             }
         })
         .collect()
+}
+
+/// Fig. 6: two sensors, budget 6; x is sensor 1's comp dim.
+fn fig6(rows: &[Row]) -> Vec<Panel> {
+    let split = |r: &Row| (r.budget == 6 && r.comp[0] >= 1 && r.comp[1] >= 1).then_some(r.comp[0] as f64);
+    let label = "comp dim of sensor 1 (total 6)";
+    two_sensor(
+        rows,
+        &TwoSensor {
+            recon: &split,
+            joint: &split,
+            suffix: "",
+            x_labels: [label, label],
+            reference: false,
+        },
+    )
+}
+
+/// Fig. 7: (a) each sensor's recon MSE at the splits (k, k); (b, c) the
+/// best split of each budget by LQR cost, against UC(20) with both sensors.
+fn fig7(rows: &[Row]) -> Vec<Panel> {
+    two_sensor(
+        rows,
+        &TwoSensor {
+            recon: &|r| (r.comp[0] == r.comp[1]).then_some(r.comp[0] as f64),
+            joint: &|r| r.best.split(';').any(|b| b == "lqr_cost").then_some(r.budget as f64),
+            suffix: "-optimal",
+            x_labels: ["comp dim per sensor", "total transmission dim"],
+            reference: true,
+        },
+    )
 }
 
 /// The paper's values of one figure: metric -> series -> points.
