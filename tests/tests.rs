@@ -842,3 +842,98 @@ fn committed_results_are_what_the_committed_configs_produce() {
         }
     }
 }
+
+// ------------------------------------------------------ the paper's findings
+
+/// The committed rows of results/<name>.csv.
+fn committed(name: &str) -> Vec<std::collections::HashMap<String, String>> {
+    csv_rows(
+        &Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("results")
+            .join(format!("{name}.csv")),
+    )
+}
+
+/// The value of `col` in the one row with these coordinates.
+fn at(
+    rows: &[std::collections::HashMap<String, String>],
+    method: &str,
+    mode: &str,
+    obs: &str,
+    comp: &str,
+    col: &str,
+) -> f64 {
+    let hits: Vec<_> = rows
+        .iter()
+        .filter(|r| r["method"] == method && r["mode"] == mode && r["obs_dims"] == obs && r["comp_dims"] == comp)
+        .collect();
+    assert_eq!(hits.len(), 1, "{method} {mode} obs={obs} comp={comp}");
+    num(hits[0], col)
+}
+
+#[test]
+fn committed_results_show_the_single_sensor_findings() {
+    // Findings (1)-(4) of the paper as they hold in our committed data; the
+    // README says where they do not (our AE is not lossless at k = 4).
+    let fig3 = committed("fig3");
+    let fig4 = committed("fig4");
+    let fig5 = committed("fig5");
+    // (1) PCA at comp dim >= N_x is lossless for control.
+    for (rows, obs_list, ks) in [
+        (&fig3, vec!["20"], vec!["4", "5"]),
+        (&fig4, vec!["10", "20", "30", "40", "50"], vec!["4"]),
+    ] {
+        for obs in &obs_list {
+            for k in &ks {
+                for col in ["state_mse", "lqr_cost"] {
+                    let (pca, uc) = (
+                        at(rows, "pca", "online", obs, k, col),
+                        at(rows, "uc", "online", obs, obs, col),
+                    );
+                    assert!(
+                        (pca / uc - 1.0).abs() < 1e-3,
+                        "obs {obs} k {k} {col}: PCA {pca} vs UC {uc}"
+                    );
+                }
+            }
+        }
+    }
+    // (2) Below N_x, L2 and L3 rise sharply.
+    for method in ["pca", "ae"] {
+        let state = |k: &str| at(&fig3, method, "online", "20", k, "state_mse");
+        assert!(state("1") > 100.0 * state("4"), "{method}");
+        for (lo, hi) in [("1", "2"), ("2", "3"), ("3", "4")] {
+            assert!(state(lo) > state(hi), "{method}: k = {lo} vs {hi}");
+        }
+    }
+    assert!(
+        at(&fig3, "pca", "online", "20", "3", "state_mse") > 100.0 * at(&fig3, "pca", "online", "20", "4", "state_mse")
+    );
+    // (3) The AE reconstructs at least as well as PCA (within 1% at large obs dims).
+    for k in ["1", "2", "3", "4", "5"] {
+        assert!(at(&fig3, "ae", "online", "20", k, "recon_mse") <= at(&fig3, "pca", "online", "20", k, "recon_mse"));
+    }
+    for (rows, k) in [(&fig4, "4"), (&fig5, "3")] {
+        for obs in ["10", "15", "20", "25", "30", "35", "40", "45", "50"] {
+            for mode in ["online", "offline"] {
+                let (ae, pca) = (
+                    at(rows, "ae", mode, obs, k, "recon_mse"),
+                    at(rows, "pca", mode, obs, k, "recon_mse"),
+                );
+                assert!(ae <= 1.01 * pca, "comp {k} obs {obs} {mode}: AE {ae} vs PCA {pca}");
+            }
+        }
+    }
+    // (4) At comp dim 3, PCA-online degrades with the obs dim; AE-online stays near-stable.
+    let pca = |o: &str| at(&fig5, "pca", "online", o, "3", "state_mse");
+    let ae = |o: &str| at(&fig5, "ae", "online", o, "3", "state_mse");
+    assert!(pca("50") > 100.0 * pca("10"));
+    for obs in ["15", "20", "25", "30", "35", "40", "45", "50"] {
+        assert!(
+            ae(obs) <= 1.5 * ae("10"),
+            "AE-online at obs {obs}: {} vs {}",
+            ae(obs),
+            ae("10")
+        );
+    }
+}
