@@ -228,12 +228,15 @@ fn single_sensor(fig: &str, rows: &[Row]) -> Vec<Panel> {
         .collect()
 }
 
+/// Picks a row for a panel and gives its x (`None`: not on the panel).
+type Pick<'a> = &'a dyn Fn(&Row) -> Option<f64>;
+
 /// How a two-sensor figure picks and places its rows.
 struct TwoSensor<'a> {
     /// Rows of panel (a), each sensor's recon MSE, and their x.
-    recon: &'a dyn Fn(&Row) -> Option<f64>,
+    recon: Pick<'a>,
     /// Rows of panels (b, c), state MSE and LQR cost, and their x.
-    joint: &'a dyn Fn(&Row) -> Option<f64>,
+    joint: Pick<'a>,
     /// Series-name suffix of panels (b, c) (`ae`, `ae-optimal`).
     suffix: &'a str,
     /// x-axis labels of panel (a) and of panels (b, c).
@@ -248,7 +251,7 @@ fn two_sensor(rows: &[Row], how: &TwoSensor<'_>) -> Vec<Panel> {
         .iter()
         .map(|&(m, title, y_label)| {
             let mut list = Vec::new();
-            let (pick, sensors): (&dyn Fn(&Row) -> Option<f64>, &[usize]) = if m == "recon_mse" {
+            let (pick, sensors): (Pick<'_>, &[usize]) = if m == "recon_mse" {
                 (how.recon, &[0, 1])
             } else {
                 (how.joint, &[0])
