@@ -741,7 +741,7 @@ fn cached_models_are_reused_and_damaged_ones_retrained() {
 }
 
 #[test]
-fn reduced_autoencoder_config_matches_its_golden_rows() {
+fn reduced_autoencoder_configs_match_their_golden_rows() {
     // tests/golden/ae_small.csv was written by `isac run` from
     // tests/golden/ae_small.toml. UC and PCA rows must match to 1e-9
     // (deterministic f64). AE rows must match within 2%: on this machine kind
