@@ -937,3 +937,50 @@ fn committed_results_show_the_single_sensor_findings() {
         );
     }
 }
+
+#[test]
+fn committed_results_show_the_two_sensor_findings() {
+    // Findings (5) and (6) as they hold in our committed data: for PCA. Our
+    // AE gives the low-noise sensor more than 4 dims and does not beat UC
+    // (Sensor 1) at budget 6; the README reports that.
+    let fig7 = committed("fig7");
+    let best = |method: &str, budget: &str| -> Vec<usize> {
+        let hits: Vec<_> = fig7
+            .iter()
+            .filter(|r| r["method"] == method && r["budget"] == budget && r["best"].split(';').any(|b| b == "lqr_cost"))
+            .collect();
+        assert_eq!(hits.len(), 1, "{method} budget {budget}");
+        hits[0]["comp_dims"].split(';').map(|v| v.parse().unwrap()).collect()
+    };
+    // (5) Up to N_x dims to the low-noise sensor first, then the rest to the noisy one.
+    for r in [4usize, 5] {
+        assert!(best("pca", &r.to_string())[0] >= 4, "budget {r}");
+    }
+    for r in [6usize, 7, 8] {
+        assert_eq!(best("pca", &r.to_string()), vec![4, r - 4], "budget {r}");
+    }
+    // (6) At budget 6 the best split beats UC (Sensor 2), matches UC (Sensor 1)
+    // within sampling noise, and does not reach UC(20) with both sensors.
+    let table = committed("table1");
+    let lqr = |method: &str, comp: &str| {
+        let r = table
+            .iter()
+            .find(|r| r["method"] == method && r["comp_dims"] == comp)
+            .unwrap();
+        num(r, "lqr_cost")
+    };
+    let manifest = Path::new(env!("CARGO_MANIFEST_DIR")).join("results/table1.json");
+    let se_uc1 = std_err(&manifest, 0, "lqr_cost");
+    for method in ["pca", "ae"] {
+        let winner = table
+            .iter()
+            .find(|r| r["method"] == method && r["best"].split(';').any(|b| b == "lqr_cost"))
+            .unwrap();
+        let b = num(winner, "lqr_cost");
+        assert!(b < 0.9 * lqr("uc", "0;20"), "{method}: best {b} vs UC (Sensor 2)");
+        assert!(b > lqr("uc", "20;20"), "{method}: best {b} vs UC(20) both");
+        if method == "pca" {
+            assert!(b < lqr("uc", "20;0") + 2.0 * se_uc1, "pca: best {b} vs UC (Sensor 1)");
+        }
+    }
+}
