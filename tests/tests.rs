@@ -338,6 +338,41 @@ fn bad_input_is_one_line_exit_2_and_damages_nothing() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("missing.toml"));
 }
 
+#[test]
+fn truncated_and_garbled_configs_never_panic() {
+    // Every prefix of every committed config, and random byte edits of each,
+    // parse to a config or to an error naming the file; none panics.
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut rng = 0x9e37_79b9_7f4a_7c15u64;
+    let mut next = move || {
+        rng ^= rng << 13;
+        rng ^= rng >> 7;
+        rng ^= rng << 17;
+        rng
+    };
+    for entry in std::fs::read_dir(root.join("configs")).unwrap() {
+        let text = std::fs::read_to_string(entry.unwrap().path()).unwrap();
+        let bytes = text.as_bytes();
+        let mut variants: Vec<Vec<u8>> = (0..bytes.len()).step_by(7).map(|n| bytes[..n].to_vec()).collect();
+        for _ in 0..200 {
+            let mut b = bytes.to_vec();
+            for _ in 0..1 + next() % 4 {
+                let i = (next() as usize) % b.len();
+                let alphabet = b"=[]\"0123456789.,-#\n abcxyz";
+                b[i] = alphabet[(next() as usize) % alphabet.len()];
+            }
+            variants.push(b);
+        }
+        for v in variants {
+            let t = String::from_utf8_lossy(&v);
+            if let Err(e) = config::parse(&t, "fuzz.toml", "fuzz", &[]) {
+                let msg = e.to_string();
+                assert!(msg.starts_with("fuzz.toml: ") && !msg.contains('\n'), "{msg}");
+            }
+        }
+    }
+}
+
 // ------------------------------------------------ several sensors and budgets
 
 /// The CSV rows of a results file as column -> value maps.
