@@ -141,12 +141,25 @@ pub struct FitReport {
     pub cache: Option<CacheUse>,
 }
 
+/// Where a trained model came from (manifest `fits[].cache.status`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CacheStatus {
+    /// Not in the cache before: trained and stored.
+    Trained,
+    /// Read from the cache.
+    Loaded,
+    /// Its cache file was damaged: trained again and stored.
+    Retrained,
+    /// No cache: trained, not stored.
+    Disabled,
+}
+
 /// How a trained model was obtained.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct CacheUse {
-    /// `trained` (not cached before), `loaded`, `retrained` (the cached file
-    /// was damaged), or `disabled` (no cache).
-    pub status: &'static str,
+    /// Trained, loaded, retrained or (no cache) disabled.
+    pub status: CacheStatus,
     /// The cache file read or written.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub file: Option<PathBuf>,
@@ -155,7 +168,7 @@ pub struct CacheUse {
 impl CacheUse {
     /// True when the model was loaded rather than trained in this run.
     pub fn loaded(&self) -> bool {
-        self.status == "loaded"
+        self.status == CacheStatus::Loaded
     }
 }
 
@@ -206,7 +219,7 @@ fn fit_autoencoder(
     let settings = &exp.raw.autoencoder;
     let key = Autoencoder::cache_key(train, k, settings, seed);
     let kind = autoencoder::CACHE_KIND;
-    let mut status = "disabled";
+    let mut status = CacheStatus::Disabled;
     if let Some(cache) = env.cache {
         let file = cache.path(kind, &key);
         let found = match cache.load(kind, &key) {
@@ -218,7 +231,7 @@ fn fit_autoencoder(
             Some(Ok((ae, report))) => {
                 env.progress.log(&format!("loaded {label} from {}", file.display()));
                 let used = CacheUse {
-                    status: "loaded",
+                    status: CacheStatus::Loaded,
                     file: Some(file),
                 };
                 return Ok((ae, report, used));
@@ -226,9 +239,9 @@ fn fit_autoencoder(
             Some(Err(why)) => {
                 env.progress
                     .log(&format!("{}: damaged ({why}); retraining {label}", file.display()));
-                "retrained"
+                CacheStatus::Retrained
             }
-            None => "trained",
+            None => CacheStatus::Trained,
         };
     }
     let bar = env.progress.bar(0, label.to_string(), "steps");
@@ -367,21 +380,20 @@ fn fit_compressors(
         .collect();
     // Cheap fits run in parallel; trainings run one after another, each on
     // every core (two trainings side by side run ~35% slower in total).
-    let (trained, cheap): (Vec<&Job>, Vec<&Job>) = jobs.iter().partition(|j| j.2 == Method::Ae);
-    let mut fitted = cheap.par_iter().map(|j| fit_one(j)).collect::<Result<Vec<_>>>()?;
-    for j in trained {
-        fitted.push(fit_one(j)?);
+    let (trained, cheap): (Vec<usize>, Vec<usize>) = (0..jobs.len()).partition(|&n| jobs[n].2 == Method::Ae);
+    let mut fitted = cheap
+        .par_iter()
+        .map(|&n| Ok((n, fit_one(&jobs[n])?)))
+        .collect::<Result<Vec<_>>>()?;
+    for n in trained {
+        fitted.push((n, fit_one(&jobs[n])?));
     }
     // Reports in plan order, whatever order the fits ran in.
-    let order = |key: &FitKey| {
-        jobs.iter()
-            .position(|j| (&sets[j.0].0, j.1, j.2, j.3) == (&key.0, key.1, key.2, key.3))
-    };
-    fitted.sort_by_key(|(key, _, _)| order(key));
+    fitted.sort_by_key(|(n, _)| *n);
     let recording_seconds = recorded.iter().map(|r| r.1).sum();
     let mut map = HashMap::new();
     let mut reports = Vec::new();
-    for (key, c, report) in fitted {
+    for (_, (key, c, report)) in fitted {
         map.insert(key, c);
         reports.push(report);
     }
@@ -428,14 +440,25 @@ fn evaluate(exp: &Experiment, system: &System, fitted: &Fitted, point: &Point) -
     })
 }
 
-/// The value a split is judged by: `lqr_cost` online, `state_mse` offline
-/// (an offline loop has no cost of its own); infinite when undefined.
-fn objective(r: &PointResult) -> f64 {
-    let e = match r.point.mode {
-        Mode::Online => r.metrics.lqr_cost,
-        Mode::Offline => r.metrics.state_mse,
-    };
-    e.map_or(f64::INFINITY, |e| e.mean)
+/// The metrics a split can be judged by, as named in the `best` column.
+const JUDGED_BY: [&str; 2] = ["lqr_cost", "state_mse"];
+
+/// The mean of metric `name` (one of [`JUDGED_BY`]) of a result, if defined.
+fn judged(r: &PointResult, name: &str) -> Option<f64> {
+    match name {
+        "lqr_cost" => r.metrics.lqr_cost,
+        _ => r.metrics.state_mse,
+    }
+    .map(|e| e.mean)
+}
+
+/// The metric a greedy search minimises: `lqr_cost` online, `state_mse`
+/// offline (an offline loop has no cost of its own).
+fn objective(mode: Mode) -> &'static str {
+    match mode {
+        Mode::Online => "lqr_cost",
+        Mode::Offline => "state_mse",
+    }
 }
 
 /// Index of the smallest finite `value` (the first on ties).
@@ -456,13 +479,9 @@ fn mark_best(results: &mut [PointResult], groups: &[Vec<Point>]) {
         let idx: Vec<usize> = (0..results.len())
             .filter(|&i| group.contains(&results[i].point))
             .collect();
-        let members: Vec<&PointResult> = idx.iter().map(|&i| &results[i]).collect();
-        let winners = [
-            ("lqr_cost", argmin(&members, |r| r.metrics.lqr_cost.map(|e| e.mean))),
-            ("state_mse", argmin(&members, |r| r.metrics.state_mse.map(|e| e.mean))),
-        ];
-        for (name, w) in winners {
-            if let Some(w) = w {
+        for name in JUDGED_BY {
+            let members: Vec<&PointResult> = idx.iter().map(|&i| &results[i]).collect();
+            if let Some(w) = argmin(&members, |r| judged(r, name)) {
                 let best = &mut results[idx[w]].best;
                 if !best.contains(&name) {
                     best.push(name);
@@ -499,15 +518,15 @@ fn greedy(exp: &Experiment, system: &System, fitted: &Fitted, search: &GreedySea
             .par_iter()
             .map(|p| evaluate(exp, system, fitted, p))
             .collect::<Result<Vec<_>>>()?;
-        let Some(w) = argmin(&evaluated, |r| Some(objective(r))).or((!evaluated.is_empty()).then_some(0)) else {
+        if evaluated.is_empty() {
             break;
-        };
+        }
+        // Every candidate undefined (all rounds diverged): keep the first.
+        let name = objective(search.mode);
+        let w = argmin(&evaluated, |r| judged(r, name)).unwrap_or(0);
         current = evaluated[w].point.comp_dims.clone();
         if search.budgets.contains(&r) {
-            evaluated[w].best.push(match search.mode {
-                Mode::Online => "lqr_cost",
-                Mode::Offline => "state_mse",
-            });
+            evaluated[w].best.push(name);
             rows.extend(evaluated);
         }
     }

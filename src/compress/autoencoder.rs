@@ -484,10 +484,10 @@ fn validation_mse(net: &Net, val: &[f32], o: usize, scale: &[f64], device: &Devi
     let mut total = 0.0f64;
     for start in (0..n).step_by(8192) {
         let len = 8192.min(n - start);
-        let rows = val[start * o..(start + len) * o].to_vec();
-        let x = Tensor::<2>::from_data(TensorData::new(rows.clone(), [len, o]), device);
+        let rows = &val[start * o..(start + len) * o];
+        let x = Tensor::<2>::from_data(TensorData::new(rows.to_vec(), [len, o]), device);
         let y: Vec<f32> = net.forward(x).into_data().try_into_vec::<f32>().expect("f32 output");
-        for (i, (a, b)) in y.iter().zip(&rows).enumerate() {
+        for (i, (a, b)) in y.iter().zip(rows).enumerate() {
             let d = (*a as f64 - *b as f64) * scale[i % o];
             total += d * d;
         }

@@ -72,10 +72,7 @@ fn read_rows(path: &Path) -> Result<Vec<Row>> {
         "best",
     ]
     .map(col);
-    let mut idx = [0usize; 9];
-    for (i, c) in cols.into_iter().enumerate() {
-        idx[i] = c?;
-    }
+    let idx = cols.into_iter().collect::<Result<Vec<usize>>>()?;
     let mut rows = Vec::new();
     for rec in reader.records() {
         let rec = rec.map_err(|e| bad(e.to_string()))?;
