@@ -161,14 +161,16 @@ pub fn execute(cli: Cli) -> Result<()> {
                 .filter(|f| f.cache.as_ref().is_some_and(|c| !c.loaded()))
                 .filter_map(|f| f.training.as_ref().map(|t| t.seconds))
                 .collect();
-            let recording: f64 = reports.iter().map(|r| r.recording_seconds).sum();
-            let evaluating: f64 = reports.iter().flat_map(|r| &r.results).map(|r| r.seconds).sum();
+            // fold from +0.0: an empty f64 `sum` is -0.0, which would print as "-0.0 s".
+            let total_of = |v: &mut dyn Iterator<Item = f64>| v.fold(0.0, |a, b| a + b);
+            let recording = total_of(&mut reports.iter().map(|r| r.recording_seconds));
+            let evaluating = total_of(&mut reports.iter().flat_map(|r| &r.results).map(|r| r.seconds));
             println!(
                 "reproduced {} configs in {total:.1} s: {} models trained in {:.1} s, recordings {recording:.1} s, \
                  point evaluations {evaluating:.1} s (summed over threads); figures in {}",
                 exps.len(),
                 trained.len(),
-                trained.iter().fold(0.0, |a, b| a + b),
+                total_of(&mut trained.iter().copied()),
                 figures.display()
             );
             Ok(())
