@@ -68,6 +68,33 @@ pub fn run(opts: &BenchOptions) -> Result<()> {
             rs / 1e6
         );
     }
+    // The exact predictor against simulating the same point, in this run.
+    let mut simulate = f64::INFINITY;
+    let mut predict = f64::INFINITY;
+    for i in 0..=opts.repeat {
+        let t = Instant::now();
+        let out = system.simulate(
+            &exp,
+            system.links(&[opts.obs_dim], &[&pca]),
+            DataSet::Test,
+            Mode::Online,
+            false,
+        )?;
+        std::hint::black_box(&out.rounds);
+        let s = t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        let p = system.predict(&exp, &system.links(&[opts.obs_dim], &[&pca]))?;
+        std::hint::black_box(&p);
+        if i > 0 {
+            simulate = simulate.min(s);
+            predict = predict.min(t.elapsed().as_secs_f64());
+        }
+    }
+    println!(
+        "predict     pca k=4  online  {predict:>9.4} s  ({:.0}x faster than simulating {} rounds)",
+        simulate / predict,
+        opts.rounds
+    );
     if opts.autoencoder {
         autoencoder_cases(&rec[0], opts.obs_dim)?;
     }

@@ -1,4 +1,4 @@
-//! The command line: `isac run`, `isac check`, `isac bench`.
+//! The command line: `isac run`, `check`, `merge`, `plot`, `reproduce`, `bench`.
 
 use std::path::{Path, PathBuf};
 
@@ -6,8 +6,9 @@ use clap::{Args, Parser, Subcommand};
 
 use crate::compress::cache::ModelCache;
 use crate::error::{Error, Result};
+use crate::plan::{Plan, Shard};
 use crate::progress::Progress;
-use crate::{bench, config, plot, runner, sweep};
+use crate::{bench, config, merge, plot, runner, sweep};
 
 /// Observation compression in rate-limited closed-loop distributed ISAC:
 /// simulate, compress, filter, control, and measure the three error levels.
@@ -31,13 +32,48 @@ pub enum Command {
     /// Run experiments: writes OUT/<name>.csv (one row per point) and OUT/<name>.json (manifest).
     Run(RunArgs),
     /// Validate configs and print their expanded sweep points; runs nothing.
-    Check(ConfigArgs),
+    Check(CheckArgs),
     /// Print closed-loop throughput (round-steps per second).
     Bench(BenchArgs),
     /// Draw the paper's figures from results CSVs, with the paper's values overlaid.
     Plot(PlotArgs),
     /// Regenerate everything: run every config in a folder, then draw the figures; prints the wall time.
     Reproduce(ReproduceArgs),
+    /// Join the shards OUT/<name>.shard-I-of-N.csv of a sweep into OUT/<name>.csv and OUT/<name>.json.
+    Merge(MergeArgs),
+    /// Exact expected error levels of the linear points (uc, pca, task), no simulation:
+    /// prints them and writes OUT/<name>_predicted.csv and .json (mode = predicted).
+    Predict(PredictArgs),
+}
+
+/// Arguments of `isac predict`.
+#[derive(Debug, Args)]
+pub struct PredictArgs {
+    /// Configs and overrides.
+    #[command(flatten)]
+    pub config: ConfigArgs,
+    /// Output folder.
+    #[arg(long, default_value = "results", value_name = "DIR")]
+    pub out: PathBuf,
+}
+
+/// Arguments of `isac merge`.
+#[derive(Debug, Args)]
+pub struct MergeArgs {
+    /// The results to assemble, as OUT/<name> (the shards are OUT/<name>.shard-I-of-N.csv).
+    #[arg(required = true, value_name = "OUT/NAME")]
+    pub prefixes: Vec<PathBuf>,
+}
+
+/// Arguments of `isac check`.
+#[derive(Debug, Args)]
+pub struct CheckArgs {
+    /// Configs and overrides.
+    #[command(flatten)]
+    pub config: ConfigArgs,
+    /// Also print how the sweep splits into N shards (points and estimated cost per shard).
+    #[arg(long, value_name = "N")]
+    pub shards: Option<usize>,
 }
 
 /// Where trained models are kept.
@@ -54,7 +90,7 @@ pub struct ModelArgs {
 /// Arguments of `isac reproduce`.
 #[derive(Debug, Args)]
 pub struct ReproduceArgs {
-    /// Folder of configs: every `*.toml` in it is run, in name order.
+    /// Folder of configs: every `*.toml` in it and its subfolders is run, in path order.
     #[arg(long, default_value = "configs", value_name = "DIR")]
     pub configs: PathBuf,
     /// Output folder (figures go to DIR/figures).
@@ -63,6 +99,9 @@ pub struct ReproduceArgs {
     /// The model cache.
     #[command(flatten)]
     pub models: ModelArgs,
+    /// Recompute every point (default: keep the rows already in the results files).
+    #[arg(long)]
+    pub fresh: bool,
 }
 
 /// Arguments of `isac plot`.
@@ -102,6 +141,14 @@ pub struct RunArgs {
     /// The model cache.
     #[command(flatten)]
     pub models: ModelArgs,
+    /// Run one shard of the sweep: I/N (1 <= I <= N), or `slurm` to take I and N from the
+    /// job array (SLURM_ARRAY_TASK_ID, _COUNT, _MIN). Writes OUT/<name>.shard-I-of-N.csv.
+    #[arg(long, value_name = "I/N|slurm")]
+    pub shard: Option<String>,
+    /// Recompute every point, replacing the results file (default: keep the rows already in
+    /// it and compute only the missing ones).
+    #[arg(long)]
+    pub fresh: bool,
 }
 
 /// Arguments of `isac bench`.
@@ -138,20 +185,23 @@ pub fn execute(cli: Cli) -> Result<()> {
             // Validate every config before running any, so a typo in the
             // last one does not cost the first one's run.
             let exps = load_all(&args.config)?;
-            run_all(&exps, &args.out, &args.models, &progress)?;
+            let opts = runner::RunOptions {
+                shard: args.shard.as_deref().map(Shard::parse).transpose()?,
+                fresh: args.fresh,
+            };
+            run_all(&exps, &args.out, &args.models, opts, &progress)?;
             Ok(())
         }
         Command::Reproduce(args) => {
             let started = std::time::Instant::now();
             let dir = &args.configs;
-            let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
-                .map_err(|e| Error::io(dir, "cannot list configs", e))?
-                .filter_map(|e| e.ok().map(|e| e.path()))
-                .filter(|p| p.extension().is_some_and(|x| x == "toml"))
-                .collect();
-            files.sort();
+            let files = config_files(dir)?;
             let exps = files.iter().map(|p| config::load(p, &[])).collect::<Result<Vec<_>>>()?;
-            let reports = run_all(&exps, &args.out, &args.models, &progress)?;
+            let opts = runner::RunOptions {
+                shard: None,
+                fresh: args.fresh,
+            };
+            let reports = run_all(&exps, &args.out, &args.models, opts, &progress)?;
             let figures = args.out.join("figures");
             plot::run(&args.out, &figures, &|m| progress.log(m))?;
             let total = started.elapsed().as_secs_f64();
@@ -175,10 +225,69 @@ pub fn execute(cli: Cli) -> Result<()> {
             );
             Ok(())
         }
+        Command::Predict(args) => {
+            use std::io::Write;
+            let exps: Vec<config::Experiment> = load_all(&args.config)?.iter().map(|e| e.predicted()).collect();
+            let opts = runner::RunOptions {
+                shard: None,
+                fresh: true,
+            };
+            let models = ModelArgs {
+                cache: None,
+                no_cache: true,
+            };
+            let reports = run_all(&exps, &args.out, &models, opts, &progress)?;
+            let mut out = std::io::stdout().lock();
+            for (exp, report) in exps.iter().zip(&reports) {
+                let mut text = format!(
+                    "{}: {} predicted points\n  {:<36} {:>14} {:>14} {:>9} {:>8}\n",
+                    exp.name(),
+                    report.results.len(),
+                    "point",
+                    "state_mse",
+                    "lqr_cost",
+                    "diverged",
+                    "radius"
+                );
+                let show =
+                    |e: Option<crate::metrics::Estimate>| e.map_or("-".to_string(), |e| format!("{:.6e}", e.mean));
+                for r in &report.results {
+                    let radius = r.outlook.as_ref().map_or(f64::NAN, |o| o.spectral_radius);
+                    text.push_str(&format!(
+                        "  {:<36} {:>14} {:>14} {:>9} {:>8.4}\n",
+                        r.point.label(),
+                        show(r.metrics.state_mse),
+                        show(r.metrics.lqr_cost),
+                        r.metrics.diverged_rounds,
+                        radius
+                    ));
+                }
+                if out.write_all(text.as_bytes()).is_err() {
+                    return Ok(());
+                }
+            }
+            Ok(())
+        }
+        Command::Merge(args) => {
+            for prefix in &args.prefixes {
+                let r = merge::merge(prefix)?;
+                progress.log(&format!(
+                    "merged {} shards: {} rows -> {}, {}",
+                    r.shards,
+                    r.rows,
+                    r.csv_path.display(),
+                    r.manifest_path.display()
+                ));
+            }
+            Ok(())
+        }
         Command::Check(args) => {
             use std::io::Write;
             let mut out = std::io::stdout().lock();
-            for exp in load_all(&args)? {
+            if args.shards == Some(0) {
+                return Err(Error::config("--shards", "shards", "must be at least 1"));
+            }
+            for exp in load_all(&args.config)? {
                 let points = sweep::points(&exp);
                 let mut text = format!("{} ({}): {} points\n", exp.name(), exp.source, points.len());
                 for (i, p) in points.iter().enumerate() {
@@ -192,6 +301,9 @@ pub fn execute(cli: Cli) -> Result<()> {
                         sweep::join(&g.obs_dims),
                         sweep::join(&g.budgets)
                     ));
+                }
+                if let Some(n) = args.shards {
+                    text.push_str(&shard_summary(&exp, n));
                 }
                 // A closed pipe (`isac check ... | head`) is not an error.
                 if out.write_all(text.as_bytes()).is_err() {
@@ -215,11 +327,60 @@ pub fn execute(cli: Cli) -> Result<()> {
     }
 }
 
+/// How `exp`'s units split into `n` shards: per shard, its units, the
+/// autoencoders it trains, and its share of the estimated work.
+fn shard_summary(exp: &config::Experiment, n: usize) -> String {
+    let plan = Plan::new(exp);
+    let (shard_of, load, models) = plan.split(exp, n);
+    let total: f64 = load.iter().sum();
+    let longest = load.iter().copied().fold(0.0, f64::max);
+    let mut text = format!(
+        "  {n} shards (--shard I/{n}); the longest has {:.0}% of the estimated work (ideal {:.0}%):\n",
+        100.0 * longest / total.max(f64::MIN_POSITIVE),
+        100.0 / n as f64
+    );
+    for s in 0..n {
+        let units = shard_of.iter().filter(|&&t| t == s).count();
+        text.push_str(&format!(
+            "    shard {}/{n}: {units} units, {} autoencoders to train, {:.1}% of the work\n",
+            s + 1,
+            models[s],
+            100.0 * load[s] / total.max(f64::MIN_POSITIVE)
+        ));
+    }
+    text
+}
+
+/// Every `*.toml` in `dir` and in its subfolders (one level), in path order.
+fn config_files(dir: &Path) -> Result<Vec<PathBuf>> {
+    let list = |d: &Path| -> Result<Vec<PathBuf>> {
+        Ok(std::fs::read_dir(d)
+            .map_err(|e| Error::io(d, "cannot list configs", e))?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .collect())
+    };
+    let mut files = Vec::new();
+    for p in list(dir)? {
+        if p.is_dir() {
+            files.extend(
+                list(&p)?
+                    .into_iter()
+                    .filter(|q| q.extension().is_some_and(|x| x == "toml")),
+            );
+        } else if p.extension().is_some_and(|x| x == "toml") {
+            files.push(p);
+        }
+    }
+    files.sort();
+    Ok(files)
+}
+
 /// Runs `exps` in order, logging one line per experiment.
 fn run_all(
     exps: &[config::Experiment],
     out: &Path,
     models: &ModelArgs,
+    opts: runner::RunOptions,
     progress: &Progress,
 ) -> Result<Vec<runner::RunReport>> {
     let cache = (!models.no_cache).then(|| ModelCache::resolve(models.cache.as_deref()));
@@ -229,7 +390,7 @@ fn run_all(
     };
     let mut reports = Vec::new();
     for exp in exps {
-        let report = runner::run(exp, out, env)?;
+        let report = runner::run(exp, out, env, opts)?;
         progress.log(&format!(
             "{}: {} points in {:.2} s -> {}, {}",
             exp.name(),

@@ -27,7 +27,7 @@ use crate::compress::{Batch, Compressor};
 use crate::kernels::{self, lincomb};
 use crate::metrics::RoundSums;
 use crate::streams::{self, Purpose, Stream};
-use crate::system::kalman::{GainSchedule, MeasurementModel};
+use crate::system::kalman::{FilterModel, GainSchedule, MeasurementModel};
 use crate::system::lqr::Lqr;
 use crate::system::{Plant, NU, NX};
 
@@ -42,6 +42,9 @@ pub enum Mode {
     Online,
     /// Compression of the recordings of an uncompressed loop: the loop is unaffected.
     Offline,
+    /// Online, but computed exactly rather than simulated: the expected
+    /// error levels of the linear-Gaussian loop ([`crate::predict`]).
+    Predicted,
 }
 
 impl Mode {
@@ -50,7 +53,15 @@ impl Mode {
         match self {
             Mode::Online => "online",
             Mode::Offline => "offline",
+            Mode::Predicted => "predicted",
         }
+    }
+
+    /// The mode named `name` ([`Mode::name`]'s inverse).
+    pub fn parse(name: &str) -> Option<Mode> {
+        [Mode::Online, Mode::Offline, Mode::Predicted]
+            .into_iter()
+            .find(|m| m.name() == name)
     }
 }
 
@@ -116,17 +127,56 @@ pub struct LoopSpec<'a> {
 
 impl LoopSpec<'_> {
     /// The stacked measurement model the filter uses for these links.
-    pub fn measurement_model(links: &[Link<'_>], noise_var: impl Fn(usize) -> f64) -> MeasurementModel {
+    ///
+    /// Nominal: the stacked C and the block-diagonal R, whatever the
+    /// compressors. Distortion-aware: a linear compressor's rows are
+    /// processed as z = E y^ (projection E, so H = E C and R_z = E R E'); a
+    /// nonlinear one's noise block is R + its measured reconstruction-error
+    /// covariance.
+    pub fn measurement_model(
+        links: &[Link<'_>],
+        noise_var: impl Fn(usize) -> f64,
+        filter: FilterModel,
+    ) -> MeasurementModel {
         let m: usize = links.iter().map(|l| l.obs_dim()).sum();
         let mut c = DMatrix::<f64>::zeros(m, NX);
-        let mut r_diag = Vec::with_capacity(m);
+        let mut r = DMatrix::<f64>::zeros(m, m);
+        let mut encoders: Vec<Option<DMatrix<f64>>> = Vec::new();
         let mut row = 0;
         for l in links {
-            c.rows_mut(row, l.obs_dim()).copy_from(&l.c);
-            r_diag.extend(std::iter::repeat_n(noise_var(l.sensor_index), l.obs_dim()));
-            row += l.obs_dim();
+            let o = l.obs_dim();
+            c.rows_mut(row, o).copy_from(&l.c);
+            let mut block = DMatrix::<f64>::identity(o, o) * noise_var(l.sensor_index);
+            let mut encoder = None;
+            if filter == FilterModel::DistortionAware && !l.compressor.is_identity() {
+                match (l.compressor.linear(), l.compressor.residual_covariance()) {
+                    (Some(map), _) => encoder = Some(map.encoder),
+                    (None, Some(cov)) => block += cov,
+                    (None, None) => {}
+                }
+            }
+            r.view_mut((row, row), (o, o)).copy_from(&block);
+            encoders.push(encoder);
+            row += o;
         }
-        MeasurementModel { c, r_diag }
+        let project = encoders.iter().any(Option::is_some).then(|| {
+            let rows: usize = links
+                .iter()
+                .zip(&encoders)
+                .map(|(l, e)| e.as_ref().map_or(l.obs_dim(), |e| e.nrows()))
+                .sum();
+            let mut t = DMatrix::<f64>::zeros(rows, m);
+            let (mut at, mut col) = (0, 0);
+            for (l, e) in links.iter().zip(&encoders) {
+                let o = l.obs_dim();
+                let block = e.clone().unwrap_or_else(|| DMatrix::identity(o, o));
+                t.view_mut((at, col), (block.nrows(), o)).copy_from(&block);
+                at += block.nrows();
+                col += o;
+            }
+            t
+        });
+        MeasurementModel { c, r, project }
     }
 }
 

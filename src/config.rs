@@ -37,6 +37,12 @@ pub struct RawConfig {
     /// `[autoencoder]`: architecture and training settings.
     #[serde(default)]
     pub autoencoder: AeSettings,
+    /// `[filter]`: what the Kalman filter is told about compression.
+    #[serde(default)]
+    pub filter: RawFilter,
+    /// `[task]`: the task-aware encoder's objective.
+    #[serde(default)]
+    pub task: RawTask,
     /// `[sweep]` or `[[sweep]]` (normalised to a list).
     #[serde(default)]
     pub sweep: Vec<RawSweep>,
@@ -80,6 +86,22 @@ impl Default for RawPlant {
     }
 }
 
+/// `[filter]`: the fusion centre's Kalman filter.
+#[derive(Clone, Debug, Default, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RawFilter {
+    /// `nominal` (the paper) or `distortion-aware`.
+    pub model: crate::system::kalman::FilterModel,
+}
+
+/// `[task]`: the task-aware encoder (`method = "task"`).
+#[derive(Clone, Debug, Default, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RawTask {
+    /// `state` (minimise L2) or `control` (minimise L3).
+    pub objective: crate::compress::task::Objective,
+}
+
 /// `[[sensors]]`: one sensor.
 #[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
@@ -117,6 +139,10 @@ pub struct RawSimulation {
     pub steps: usize,
     /// A round with |x_i| or |x^_i| above this has diverged.
     pub divergence_bound: f64,
+    /// Every point sees the same test noise (common random numbers, for
+    /// paired comparisons); `false`: each point draws its own, from a seed
+    /// derived from the run seed and the point's identity.
+    pub common_noise: bool,
 }
 
 impl Default for RawSimulation {
@@ -126,6 +152,7 @@ impl Default for RawSimulation {
             test_rounds: 1000,
             steps: 200,
             divergence_bound: 1e12,
+            common_noise: true,
         }
     }
 }
@@ -234,6 +261,24 @@ impl Experiment {
         for sw in &mut self.sweeps {
             sw.methods.retain(|m| methods.contains(m));
         }
+    }
+
+    /// The experiment `isac predict` runs: every sweep's linear methods in
+    /// mode `predicted` only (the autoencoder left out), named `<name>_predicted`.
+    pub fn predicted(&self) -> Experiment {
+        let mut exp = self.clone();
+        exp.raw.name = format!("{}_predicted", self.raw.name);
+        for rw in &mut exp.raw.sweep {
+            rw.methods.retain(|m| m.is_linear());
+            rw.modes = vec![Mode::Predicted];
+        }
+        for sw in &mut exp.sweeps {
+            sw.methods.retain(|m| m.is_linear());
+            sw.modes = vec![Mode::Predicted];
+        }
+        exp.raw.sweep.retain(|rw| !rw.methods.is_empty());
+        exp.sweeps.retain(|sw| !sw.methods.is_empty());
+        exp
     }
 
     /// Experiment name.
@@ -484,11 +529,21 @@ fn validate(mut raw: RawConfig, file: &str, default_name: &str, overrides: &[Str
         if rw.methods.is_empty() {
             return Err(err(
                 &key("methods"),
-                "is empty: list at least one of uc, pca, ae".into(),
+                "is empty: list at least one of uc, pca, ae, task".into(),
             ));
         }
         if rw.modes.is_empty() {
-            return Err(err(&key("modes"), "is empty: list online and/or offline".into()));
+            return Err(err(
+                &key("modes"),
+                "is empty: list online, offline and/or predicted".into(),
+            ));
+        }
+        if rw.modes.contains(&Mode::Predicted) && rw.methods.contains(&Method::Ae) {
+            return Err(err(
+                &key("modes"),
+                "predicted needs linear compressors (uc, pca, task): the autoencoder's loop is not linear-Gaussian"
+                    .into(),
+            ));
         }
         let obs_dims: Vec<Vec<usize>> = match &rw.obs_dims {
             None => vec![sensors.iter().map(|s| s.obs_dim).collect()],
@@ -573,7 +628,8 @@ fn validate(mut raw: RawConfig, file: &str, default_name: &str, overrides: &[Str
         if rw.search != Search::Exhaustive && rw.budgets.is_empty() {
             return Err(err(&key("search"), "applies to budgets only".into()));
         }
-        if compressing && s.train_rounds * s.steps < 2 {
+        let trained = rw.methods.iter().any(|m| matches!(m, Method::Pca | Method::Ae));
+        if trained && s.train_rounds * s.steps < 2 {
             return Err(err(
                 "simulation.train_rounds",
                 "fitting a compressor needs at least 2 training samples".into(),

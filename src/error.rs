@@ -2,7 +2,8 @@
 //!
 //! Every error caused by what the user gave (a config file, a `--set`
 //! override, an output folder) is an input error: `main` maps it to exit
-//! code 2. Anything else is a failed run (exit code 1).
+//! code 2. A run stopped by Ctrl-C exits with 130; anything else is a
+//! failed run (exit code 1).
 
 use std::path::PathBuf;
 
@@ -27,6 +28,9 @@ pub enum Error {
         /// What failed, with the operating system's reason.
         message: String,
     },
+    /// The run was stopped (Ctrl-C) before it finished; the message says how to resume.
+    #[error("interrupted: {0}")]
+    Interrupted(String),
     /// A numerical routine failed (e.g. a Riccati equation without a stabilising solution).
     #[error("numerical failure: {0}")]
     Numerical(String),
@@ -53,6 +57,15 @@ impl Error {
     /// True when the error is the user's input (exit code 2), false for a failed run.
     pub fn is_input(&self) -> bool {
         matches!(self, Error::Config { .. } | Error::Io { .. })
+    }
+
+    /// The process exit code: 2 for bad input, 130 when interrupted, 1 otherwise.
+    pub fn exit_code(&self) -> i32 {
+        match self {
+            Error::Interrupted(_) => 130,
+            e if e.is_input() => 2,
+            _ => 1,
+        }
     }
 }
 

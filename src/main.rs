@@ -1,5 +1,5 @@
 //! The `isac` binary: parse the command line, run, map errors to exit codes
-//! (2 for bad input, 1 for a failed run).
+//! (2 for bad input, 130 when interrupted, 1 for a failed run).
 
 use clap::Parser;
 
@@ -9,8 +9,9 @@ static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 fn main() {
     let cli = isac::cli::Cli::parse();
+    isac::interrupt::install();
     if let Err(err) = isac::cli::execute(cli) {
         eprintln!("isac: error: {err}");
-        std::process::exit(if err.is_input() { 2 } else { 1 });
+        std::process::exit(err.exit_code());
     }
 }

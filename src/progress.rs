@@ -53,6 +53,11 @@ impl Progress {
         }
     }
 
+    /// A warning: something was found and handled that the user should know of.
+    pub fn warn(&self, msg: &str) {
+        self.log(&format!("isac: warning: {msg}"));
+    }
+
     /// A line only worth printing when no bar shows the same thing
     /// (e.g. every epoch of a training).
     pub fn detail(&self, msg: &str) {

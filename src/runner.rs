@@ -15,15 +15,20 @@ use rayon::prelude::*;
 use crate::closed_loop::{self, DataSet, Link, LoopSpec, Mode};
 use crate::compress::autoencoder::{self, TrainEvent, TrainReport};
 use crate::compress::cache::{Lookup, ModelCache};
-use crate::compress::{Autoencoder, Batch, Compressor, Identity, Method, Pca};
+use crate::compress::task::{self, TaskSensor};
+use crate::compress::{Autoencoder, Batch, Compressor, Identity, Method, Pca, TaskEncoder};
 use crate::config::Experiment;
 use crate::error::{Error, Result};
+use crate::interrupt;
+use crate::journal::{self, Journal};
 use crate::metrics::PointMetrics;
+use crate::plan::{Plan, Shard, Unit};
+use crate::predict::{self, Outlook, PredictSpec};
 use crate::progress::Progress;
-use crate::results::{self, PointResult, MANIFEST_VERSION};
+use crate::results::{self, PointResult, RowContext, JUDGED_BY, MANIFEST_VERSION};
 use crate::streams::{self, Purpose};
 use crate::sweep::{self, GreedySearch, Point};
-use crate::system::kalman::GainSchedule;
+use crate::system::kalman::{self, FilterModel, GainSchedule};
 use crate::system::lqr::Lqr;
 use crate::system::sensor::Sensor;
 use crate::system::Plant;
@@ -85,7 +90,8 @@ impl System {
         Ok(out.recordings.expect("recording was requested"))
     }
 
-    /// Runs the closed loop on `links` for `rounds` rounds of `exp`'s horizon.
+    /// Runs the closed loop on `links` for `rounds` rounds of `exp`'s
+    /// horizon, every stream seeded from the run seed.
     pub fn simulate(
         &self,
         exp: &Experiment,
@@ -94,8 +100,25 @@ impl System {
         mode: Mode,
         record: bool,
     ) -> Result<closed_loop::LoopOutput> {
+        self.simulate_seeded(exp, links, data, mode, record, exp.seed())
+    }
+
+    /// [`System::simulate`] with the streams seeded from `seed`.
+    pub fn simulate_seeded(
+        &self,
+        exp: &Experiment,
+        links: Vec<Link<'_>>,
+        data: DataSet,
+        mode: Mode,
+        record: bool,
+        seed: u64,
+    ) -> Result<closed_loop::LoopOutput> {
         let sim = exp.simulation();
-        let model = LoopSpec::measurement_model(&links, |s| self.sensors[s].noise);
+        let filter = match data {
+            DataSet::Train => FilterModel::Nominal,
+            DataSet::Test => exp.raw.filter.model,
+        };
+        let model = LoopSpec::measurement_model(&links, |s| self.sensors[s].noise, filter);
         let gains = GainSchedule::new(&self.plant, &model, exp.plant().initial_covariance, sim.steps)?;
         let spec = LoopSpec {
             plant: &self.plant,
@@ -109,13 +132,59 @@ impl System {
                 DataSet::Test => sim.test_rounds,
             },
             steps: sim.steps,
-            seed: exp.seed(),
+            seed,
             data,
             mode,
             divergence_bound: sim.divergence_bound,
             record,
         };
         Ok(closed_loop::run(&spec))
+    }
+}
+
+impl System {
+    /// The task-aware encoders of a point (`None` for sensors that send nothing).
+    pub fn task_encoders(&self, exp: &Experiment, point: &Point) -> Result<Vec<Option<TaskEncoder>>> {
+        let rows: Vec<DMatrix<f64>> = self
+            .sensors
+            .iter()
+            .zip(&point.obs_dims)
+            .map(|(s, &o)| s.c_rows(o))
+            .collect();
+        let sensors: Vec<TaskSensor<'_>> = rows
+            .iter()
+            .zip(&self.sensors)
+            .zip(&point.comp_dims)
+            .map(|((c, s), &k)| TaskSensor { c, noise: s.noise, k })
+            .collect();
+        let w = exp.raw.task.objective.weight(&self.plant, &self.lqr);
+        let (sigma0, steps) = (exp.plant().initial_covariance, exp.simulation().steps);
+        Ok(task::design(&self.plant, &w, &sensors, sigma0, steps)?.0)
+    }
+
+    /// The exact expected error levels of the loop on `links` (linear
+    /// compressors only), with the filter the simulation would use.
+    pub fn predict(&self, exp: &Experiment, links: &[Link<'_>]) -> Result<(PointMetrics, Outlook)> {
+        let sim = exp.simulation();
+        let model = LoopSpec::measurement_model(links, |s| self.sensors[s].noise, exp.raw.filter.model);
+        let gains = GainSchedule::new(&self.plant, &model, exp.plant().initial_covariance, sim.steps)?;
+        // Without a steady state (too few rows to make the plant detectable)
+        // the outlook uses the horizon's last gain.
+        let steady_gain = kalman::steady(&self.plant, &model)
+            .map(|s| s.gain)
+            .unwrap_or_else(|_| gains.gain_matrix(sim.steps));
+        predict::predict(&PredictSpec {
+            plant: &self.plant,
+            lqr: &self.lqr,
+            links,
+            gains: &gains,
+            steady_gain: &steady_gain,
+            x0: exp.x0(),
+            x_desired: exp.x_desired(),
+            steps: sim.steps,
+            rounds: sim.test_rounds,
+            divergence_bound: sim.divergence_bound,
+        })
     }
 }
 
@@ -195,6 +264,8 @@ pub struct RunReport {
     pub csv_path: PathBuf,
     /// The manifest written.
     pub manifest_path: PathBuf,
+    /// Rows kept from an earlier, interrupted run of the same config.
+    pub reused: usize,
 }
 
 /// Where a run reports progress and keeps its trained models.
@@ -293,12 +364,12 @@ fn fit_autoencoder(
 /// the `greedy` searches need, in order, with repeats.
 fn fit_needs(points: &[Point], greedy: &[GreedySearch]) -> Vec<FitKey> {
     let mut out = Vec::new();
-    for p in points.iter().filter(|p| p.method != Method::Uc) {
+    for p in points.iter().filter(|p| p.method.is_fitted()) {
         for (s, &k) in p.comp_dims.iter().enumerate().filter(|(_, &k)| k > 0) {
             out.push((p.obs_dims.clone(), s, p.method, k));
         }
     }
-    for g in greedy {
+    for g in greedy.iter().filter(|g| g.method.is_fitted()) {
         let most = g.budgets.iter().copied().max().unwrap_or(0);
         for (s, &o) in g.obs_dims.iter().enumerate() {
             for k in 1..=most.min(o) {
@@ -350,13 +421,16 @@ fn fit_compressors(
         let mut cache_use = None;
         let c: Arc<dyn Compressor> = match method {
             Method::Pca => Arc::new(Pca::fit(&recs[s], k)?),
-            Method::Uc => Arc::new(Identity::new(obs_dims[s])),
+            Method::Uc | Method::Task => unreachable!("{} is not fitted to recordings", method.name()),
             Method::Ae => {
                 let mut owners = vec![s as u64, k as u64];
                 owners.extend(obs_dims.iter().map(|&o| o as u64));
                 let seed = streams::derive_seed(exp.seed(), Purpose::ModelInit, &owners);
                 let label = format!("ae sensor={s} obs={} comp={k}", sweep::join(obs_dims));
-                let (ae, report, used) = fit_autoencoder(exp, &recs[s], k, seed, &label, env)?;
+                let (mut ae, report, used) = fit_autoencoder(exp, &recs[s], k, seed, &label, env)?;
+                if exp.raw.filter.model == FilterModel::DistortionAware {
+                    ae.measure_residuals(&recs[s]);
+                }
                 training = Some(report);
                 cache_use = Some(used);
                 Arc::new(ae)
@@ -400,16 +474,40 @@ fn fit_compressors(
     Ok((map, reports, recording_seconds))
 }
 
+/// Where a point's test streams come from: the run seed (common random
+/// numbers, the default) or the point's own seed (`common_noise = false`).
+struct Seeds<'a> {
+    exp: &'a Experiment,
+    plan: &'a Plan,
+}
+
+impl Seeds<'_> {
+    fn of(&self, point: &Point, greedy: bool) -> u64 {
+        if self.exp.simulation().common_noise {
+            self.exp.seed()
+        } else {
+            self.plan.point_seed(self.exp.seed(), point, greedy)
+        }
+    }
+}
+
 /// Evaluates one point on the test rounds. A sensor allocated 0 dims sends
 /// nothing: it is left out of the filter's measurement model, and its
 /// recon MSE is empty.
-fn evaluate(exp: &Experiment, system: &System, fitted: &Fitted, point: &Point) -> Result<PointResult> {
+fn evaluate(exp: &Experiment, system: &System, fitted: &Fitted, point: &Point, seed: u64) -> Result<PointResult> {
     let started = Instant::now();
     let identities: Vec<Identity> = point.obs_dims.iter().map(|&o| Identity::new(o)).collect();
     let sends = |s: usize| point.comp_dims[s] > 0;
+    let designed = match point.method {
+        Method::Task => system.task_encoders(exp, point)?,
+        _ => Vec::new(),
+    };
     let compressors: Vec<&dyn Compressor> = (0..point.obs_dims.len())
         .map(|s| match point.method {
-            m if m != Method::Uc && sends(s) => fitted[&(point.obs_dims.clone(), s, m, point.comp_dims[s])].as_ref(),
+            Method::Task if sends(s) => {
+                designed[s].as_ref().expect("a sending sensor has an encoder") as &dyn Compressor
+            }
+            m if m.is_fitted() && sends(s) => fitted[&(point.obs_dims.clone(), s, m, point.comp_dims[s])].as_ref(),
             _ => &identities[s] as &dyn Compressor,
         })
         .collect();
@@ -420,13 +518,19 @@ fn evaluate(exp: &Experiment, system: &System, fitted: &Fitted, point: &Point) -
         .collect();
     let active: Vec<usize> = links.iter().map(|l| l.sensor_index).collect();
     let active_obs: Vec<usize> = active.iter().map(|&s| point.obs_dims[s]).collect();
-    let out = system.simulate(exp, links, DataSet::Test, point.mode, false)?;
-    let mut metrics = PointMetrics::from_rounds(
-        &out.rounds,
-        exp.simulation().steps,
-        &active_obs,
-        point.mode == Mode::Online,
-    );
+    let (mut metrics, outlook) = if point.mode == Mode::Predicted {
+        let (m, o) = system.predict(exp, &links)?;
+        (m, Some(o))
+    } else {
+        let out = system.simulate_seeded(exp, links, DataSet::Test, point.mode, false, seed)?;
+        let m = PointMetrics::from_rounds(
+            &out.rounds,
+            exp.simulation().steps,
+            &active_obs,
+            point.mode == Mode::Online,
+        );
+        (m, None)
+    };
     let mut recon = vec![None; point.obs_dims.len()];
     for (i, &s) in active.iter().enumerate() {
         recon[s] = metrics.recon_mse[i];
@@ -437,11 +541,10 @@ fn evaluate(exp: &Experiment, system: &System, fitted: &Fitted, point: &Point) -
         metrics,
         seconds: started.elapsed().as_secs_f64(),
         best: Vec::new(),
+        greedy: false,
+        outlook,
     })
 }
-
-/// The metrics a split can be judged by, as named in the `best` column.
-const JUDGED_BY: [&str; 2] = ["lqr_cost", "state_mse"];
 
 /// The mean of metric `name` (one of [`JUDGED_BY`]) of a result, if defined.
 fn judged(r: &PointResult, name: &str) -> Option<f64> {
@@ -456,7 +559,7 @@ fn judged(r: &PointResult, name: &str) -> Option<f64> {
 /// offline (an offline loop has no cost of its own).
 fn objective(mode: Mode) -> &'static str {
     match mode {
-        Mode::Online => "lqr_cost",
+        Mode::Online | Mode::Predicted => "lqr_cost",
         Mode::Offline => "state_mse",
     }
 }
@@ -472,35 +575,26 @@ fn argmin<T>(items: &[T], value: impl Fn(&T) -> Option<f64>) -> Option<usize> {
     best.map(|b| b.0)
 }
 
-/// Marks, in every budget group, the split with the lowest `lqr_cost` and
-/// the one with the lowest `state_mse`.
-fn mark_best(results: &mut [PointResult], groups: &[Vec<Point>]) {
-    for group in groups {
-        let idx: Vec<usize> = (0..results.len())
-            .filter(|&i| group.contains(&results[i].point))
-            .collect();
-        for name in JUDGED_BY {
-            let members: Vec<&PointResult> = idx.iter().map(|&i| &results[i]).collect();
-            if let Some(w) = argmin(&members, |r| judged(r, name)) {
-                let best = &mut results[idx[w]].best;
-                if !best.contains(&name) {
-                    best.push(name);
-                }
-            }
-        }
-    }
-}
-
 /// The greedy marginal-gain allocator: from nothing sent, add one dimension
 /// at a time to the sensor whose extra dimension lowers the objective most
 /// (`lqr_cost` online, `state_mse` offline). Returns every candidate
-/// evaluated at a listed budget; the chosen one is marked best.
-fn greedy(exp: &Experiment, system: &System, fitted: &Fitted, search: &GreedySearch) -> Result<Vec<PointResult>> {
+/// evaluated at a listed budget; the chosen one is marked best. `None`
+/// when a stop was asked for before the search finished.
+fn greedy(
+    exp: &Experiment,
+    system: &System,
+    fitted: &Fitted,
+    search: &GreedySearch,
+    seeds: &Seeds<'_>,
+) -> Result<Option<Vec<PointResult>>> {
     let obs = &search.obs_dims;
     let mut current = vec![0; obs.len()];
     let most = search.budgets.iter().copied().max().unwrap_or(0);
     let mut rows = Vec::new();
     for r in 1..=most {
+        if interrupt::requested() {
+            return Ok(None);
+        }
         let candidates: Vec<Point> = (0..obs.len())
             .filter(|&s| current[s] < obs[s])
             .map(|s| {
@@ -516,7 +610,11 @@ fn greedy(exp: &Experiment, system: &System, fitted: &Fitted, search: &GreedySea
             .collect();
         let mut evaluated = candidates
             .par_iter()
-            .map(|p| evaluate(exp, system, fitted, p))
+            .map(|p| {
+                let mut r = evaluate(exp, system, fitted, p, seeds.of(p, true))?;
+                r.greedy = true;
+                Ok(r)
+            })
             .collect::<Result<Vec<_>>>()?;
         if evaluated.is_empty() {
             break;
@@ -530,63 +628,215 @@ fn greedy(exp: &Experiment, system: &System, fitted: &Fitted, search: &GreedySea
             rows.extend(evaluated);
         }
     }
-    Ok(rows)
+    Ok(Some(rows))
 }
 
-/// Runs `exp` and writes `OUT/<name>.csv` and `OUT/<name>.json`.
-pub fn run(exp: &Experiment, out_dir: &Path, env: RunEnv<'_>) -> Result<RunReport> {
+/// How a run is split over machines and whether it resumes.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct RunOptions {
+    /// Run only this shard of the sweep (`--shard`).
+    pub shard: Option<Shard>,
+    /// Recompute every point, replacing the results file (`--fresh`).
+    pub fresh: bool,
+}
+
+/// The rows of `plan`'s units that `mine` selects, in plan order (a greedy
+/// search's rows in the order it found them), with the best split of every
+/// budget group marked when `mark` (a shard cannot: its groups may be split).
+pub fn assemble(plan: &Plan, mut rows_of: Vec<Vec<PointResult>>, mine: &[bool], mark: bool) -> Vec<PointResult> {
+    let mut groups: BTreeMap<usize, Vec<(usize, usize)>> = BTreeMap::new();
+    for (u, unit) in plan.units.iter().enumerate() {
+        if let Unit::Point { group, .. } = unit {
+            for (i, r) in rows_of[u].iter_mut().enumerate() {
+                r.best.clear();
+                if let (Some(g), true) = (group, mark) {
+                    groups.entry(*g).or_default().push((u, i));
+                }
+            }
+        }
+    }
+    for members in groups.values() {
+        for name in JUDGED_BY {
+            let rows: Vec<&PointResult> = members.iter().map(|&(u, i)| &rows_of[u][i]).collect();
+            if let Some(w) = argmin(&rows, |r| judged(r, name)) {
+                let (u, i) = members[w];
+                rows_of[u][i].best.push(name);
+            }
+        }
+    }
+    rows_of
+        .into_iter()
+        .enumerate()
+        .filter(|(u, _)| mine[*u])
+        .flat_map(|(_, rows)| rows)
+        .collect()
+}
+
+/// The final bytes of a results file: header and every row.
+pub fn final_csv(ctx: &RowContext, plan: &Plan, results: &[PointResult]) -> Result<Vec<u8>> {
+    let records: Vec<Vec<String>> = results
+        .iter()
+        .map(|r| results::csv_record(ctx, r, &plan.row_id(&r.point, r.greedy)))
+        .collect();
+    results::csv_bytes(&records)
+}
+
+/// Runs `exp` (or one shard of it) and writes `OUT/<name>.csv` and
+/// `OUT/<name>.json` (`OUT/<name>.shard-I-of-N.*` for a shard). Points
+/// already in the results file are kept and not recomputed, unless
+/// `opts.fresh`; each point is appended to the file as it finishes.
+pub fn run(exp: &Experiment, out_dir: &Path, env: RunEnv<'_>, opts: RunOptions) -> Result<RunReport> {
     let started = Instant::now();
     results::prepare_dir(out_dir)?;
+    let plan = Plan::new(exp);
+    let n = plan.units.len();
+    let shard_of = opts.shard.map(|s| plan.assign(exp, s.count));
+    let mine: Vec<bool> = (0..n)
+        .map(|u| match (&shard_of, opts.shard) {
+            (Some(of), Some(s)) => of[u] + 1 == s.index,
+            _ => true,
+        })
+        .collect();
+    let ctx = RowContext::of(exp);
+    let stem = opts
+        .shard
+        .map_or_else(|| exp.name().to_string(), |s| s.stem(exp.name()));
+    let csv_path = out_dir.join(format!("{stem}.csv"));
+    let manifest_path = out_dir.join(format!("{stem}.json"));
+    let existing = if opts.fresh {
+        journal::Existing {
+            complete: vec![false; n],
+            ..Default::default()
+        }
+    } else {
+        journal::read(&csv_path, &plan, &mine, &ctx)?
+    };
+    for w in &existing.warnings {
+        env.progress.warn(w);
+    }
+    let todo: Vec<usize> = (0..n).filter(|&u| mine[u] && !existing.complete[u]).collect();
+    let reused = existing.rows.len();
     let system = System::build(exp)?;
-    let points = sweep::points(exp);
-    let searches = sweep::greedy_searches(exp);
+    let mut rows_of: Vec<Vec<PointResult>> = vec![Vec::new(); n];
+    let mut kept = Vec::new();
+    for (u, r, fields) in existing.rows {
+        rows_of[u].push(r);
+        kept.push(fields);
+    }
+    let report = |results: Vec<PointResult>, fits: Vec<FitReport>, recording_seconds: f64| RunReport {
+        results,
+        fits,
+        recording_seconds,
+        total_seconds: started.elapsed().as_secs_f64(),
+        csv_path: csv_path.clone(),
+        manifest_path: manifest_path.clone(),
+        reused,
+    };
+    if todo.is_empty() {
+        let results = assemble(&plan, rows_of.clone(), &mine, opts.shard.is_none());
+        if final_csv(&ctx, &plan, &results)? == existing.bytes && manifest_path.exists() {
+            env.progress.log(&format!(
+                "{}: all {} rows already in {} (--fresh recomputes them)",
+                exp.name(),
+                results.len(),
+                csv_path.display()
+            ));
+            return Ok(report(results, Vec::new(), 0.0));
+        }
+    } else if reused > 0 {
+        env.progress.log(&format!(
+            "{}: resuming: {reused} rows kept from {}, {} units to compute",
+            exp.name(),
+            csv_path.display(),
+            todo.len()
+        ));
+    }
+    let points: Vec<Point> = todo
+        .iter()
+        .filter_map(|&u| match &plan.units[u] {
+            Unit::Point { point, .. } => Some(point.clone()),
+            Unit::Greedy { .. } => None,
+        })
+        .collect();
+    let searches: Vec<GreedySearch> = todo
+        .iter()
+        .filter_map(|&u| match &plan.units[u] {
+            Unit::Greedy { search } => Some(search.clone()),
+            Unit::Point { .. } => None,
+        })
+        .collect();
     let (fitted, fits, recording_seconds) = fit_compressors(exp, &system, &points, &searches, env)?;
+    let journal = Journal::start(&csv_path, &kept)?;
+    let record = |r: &PointResult| results::csv_record(&ctx, r, &plan.row_id(&r.point, r.greedy));
+    let seeds = Seeds { exp, plan: &plan };
     let done = std::sync::atomic::AtomicUsize::new(0);
     let bar = env
         .progress
         .bar(points.len() as u64, format!("{} sweep", exp.name()), "points");
-    let mut results: Vec<PointResult> = points
+    let point_units: Vec<usize> = todo
+        .iter()
+        .copied()
+        .filter(|&u| matches!(plan.units[u], Unit::Point { .. }))
+        .collect();
+    let computed = point_units
         .par_iter()
-        .map(|p| {
-            let r = evaluate(exp, &system, &fitted, p)?;
-            let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+        .map(|&u| {
+            let Unit::Point { point: p, .. } = &plan.units[u] else {
+                unreachable!("point units only")
+            };
+            if interrupt::requested() {
+                return Ok(None);
+            }
+            let r = evaluate(exp, &system, &fitted, p, seeds.of(p, false))?;
+            journal.append(&[record(&r)])?;
+            let k = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
             env.progress
-                .detail(&format!("[{n}/{}] {} ({:.2} s)", points.len(), p.label(), r.seconds));
+                .detail(&format!("[{k}/{}] {} ({:.2} s)", points.len(), p.label(), r.seconds));
             bar.inc(1);
-            Ok(r)
+            Ok(Some((u, r)))
         })
         .collect::<Result<Vec<_>>>()?;
     bar.finish_and_clear();
-    mark_best(&mut results, &sweep::budget_groups(exp));
-    for search in &searches {
-        env.progress.log(&format!(
-            "greedy allocation: {} {} obs={}",
-            search.method.name(),
-            search.mode.name(),
-            sweep::join(&search.obs_dims)
-        ));
-        results.extend(greedy(exp, &system, &fitted, search)?);
+    for (u, r) in computed.into_iter().flatten() {
+        rows_of[u].push(r);
     }
-    let sim = exp.simulation();
-    let records: Vec<Vec<String>> = results
-        .iter()
-        .map(|r| results::csv_record(exp.name(), exp.seed(), sim.test_rounds, sim.steps, r))
-        .collect();
-    let csv_path = out_dir.join(format!("{}.csv", exp.name()));
-    let manifest_path = out_dir.join(format!("{}.json", exp.name()));
+    for &u in &todo {
+        let Unit::Greedy { search } = &plan.units[u] else {
+            continue;
+        };
+        env.progress.log(&format!("{}: {}", exp.name(), plan.units[u].label()));
+        let Some(rows) = greedy(exp, &system, &fitted, search, &seeds)? else {
+            break;
+        };
+        journal.append(&rows.iter().map(record).collect::<Vec<_>>())?;
+        rows_of[u] = rows;
+    }
+    if interrupt::requested() {
+        let have: usize = rows_of.iter().map(Vec::len).sum();
+        return Err(Error::Interrupted(format!(
+            "{have} rows of {} are in {}; rerun the same command to compute the rest",
+            exp.name(),
+            csv_path.display()
+        )));
+    }
+    let results = assemble(&plan, rows_of, &mine, opts.shard.is_none());
+    let csv = final_csv(&ctx, &plan, &results)?;
     let total_seconds = started.elapsed().as_secs_f64();
-    let manifest = manifest(exp, &system, &results, &fits, recording_seconds, total_seconds);
-    let json = serde_json::to_vec_pretty(&manifest).map_err(|e| Error::Numerical(format!("manifest encoding: {e}")))?;
-    results::write_atomic(&csv_path, &results::csv_bytes(&records)?)?;
-    results::write_atomic(&manifest_path, &json)?;
-    Ok(RunReport {
-        results,
-        fits,
+    let shard = opts.shard.map(|s| {
+        let units: Vec<usize> = (0..n).filter(|&u| mine[u]).collect();
+        serde_json::json!({ "index": s.index, "count": s.count, "units": units })
+    });
+    let runs = Runs {
+        fits: &fits,
         recording_seconds,
         total_seconds,
-        csv_path,
-        manifest_path,
-    })
+        reused,
+    };
+    let manifest = manifest(exp, &system, &plan, shard, &results, &runs);
+    let json = serde_json::to_vec_pretty(&manifest).map_err(|e| Error::Numerical(format!("manifest encoding: {e}")))?;
+    results::write_atomic(&csv_path, &csv)?;
+    results::write_atomic(&manifest_path, &json)?;
+    Ok(report(results, fits, recording_seconds))
 }
 
 fn rows(m: &DMatrix<f64>) -> Vec<Vec<f64>> {
@@ -597,14 +847,48 @@ fn rows_of<const R: usize, const C: usize>(m: &nalgebra::SMatrix<f64, R, C>) -> 
     m.row_iter().map(|r| r.iter().copied().collect()).collect()
 }
 
+/// What this invocation did, for the manifest.
+struct Runs<'a> {
+    fits: &'a [FitReport],
+    recording_seconds: f64,
+    total_seconds: f64,
+    reused: usize,
+}
+
+/// The `points` entries of a manifest: one per row, in row order.
+pub fn manifest_points(results: &[PointResult], plan: &Plan) -> Vec<serde_json::Value> {
+    results
+        .iter()
+        .enumerate()
+        .map(|(i, r)| {
+            serde_json::json!({
+                "row": i,
+                "point_id": plan.row_id(&r.point, r.greedy),
+                "method": r.point.method,
+                "mode": r.point.mode,
+                "greedy": r.greedy,
+                "obs_dims": r.point.obs_dims,
+                "comp_dims": r.point.comp_dims,
+                "seconds": r.seconds,
+                "recon_mse": r.metrics.recon_mse,
+                "state_mse": r.metrics.state_mse,
+                "lqr_cost": r.metrics.lqr_cost,
+                "diverged_rounds": r.metrics.diverged_rounds,
+                "best": r.best,
+                "outlook": r.outlook,
+            })
+        })
+        .collect()
+}
+
 /// The manifest: everything needed to reproduce or audit any row.
 fn manifest(
     exp: &Experiment,
     system: &System,
+    plan: &Plan,
+    shard: Option<serde_json::Value>,
     results: &[PointResult],
-    fits: &[FitReport],
-    recording_seconds: f64,
-    total_seconds: f64,
+    runs: &Runs<'_>,
 ) -> serde_json::Value {
     serde_json::json!({
         "format": "isac-manifest",
@@ -621,21 +905,12 @@ fn manifest(
             "index": i, "noise": s.noise, "C": rows(&s.c),
         })).collect::<Vec<_>>(),
         "columns": results::COLUMNS,
-        "points": results.iter().enumerate().map(|(i, r)| serde_json::json!({
-            "row": i,
-            "method": r.point.method,
-            "mode": r.point.mode,
-            "obs_dims": r.point.obs_dims,
-            "comp_dims": r.point.comp_dims,
-            "seconds": r.seconds,
-            "recon_mse": r.metrics.recon_mse,
-            "state_mse": r.metrics.state_mse,
-            "lqr_cost": r.metrics.lqr_cost,
-            "diverged_rounds": r.metrics.diverged_rounds,
-            "best": r.best,
-        })).collect::<Vec<_>>(),
-        "fits": fits,
-        "recording_seconds": recording_seconds,
-        "total_seconds": total_seconds,
+        "plan": plan,
+        "shard": shard,
+        "points": manifest_points(results, plan),
+        "reused_rows": runs.reused,
+        "fits": runs.fits,
+        "recording_seconds": runs.recording_seconds,
+        "total_seconds": runs.total_seconds,
     })
 }

@@ -38,6 +38,9 @@ pub enum Purpose {
     ModelInit = 6,
     /// Training-set shuffling and validation split (owner: model key hash).
     ModelShuffle = 7,
+    /// Master seed of one point's test streams when `[simulation]
+    /// common_noise = false` (owner: hash of the point's identity).
+    PointStreams = 8,
 }
 
 /// SplitMix64 finaliser: a bijective mixer with good avalanche.

@@ -10,7 +10,7 @@ use crate::compress::Method;
 use crate::config::{Allocation, Experiment, Search, Sweep};
 
 /// One evaluated configuration.
-#[derive(Clone, Debug, PartialEq, Eq, Hash, serde::Serialize)]
+#[derive(Clone, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
 pub struct Point {
     /// Compression method.
     pub method: Method,
@@ -82,15 +82,22 @@ fn allocations(sw: &Sweep, method: Method, obs: &[usize]) -> Option<Vec<Vec<usiz
     })
 }
 
-/// The (method, mode) pairs of a sweep: UC is evaluated online only.
+/// The (method, mode) pairs of a sweep. UC has no offline mode (its
+/// offline loop is its online loop): it is simulated online once if the
+/// sweep simulates at all, and predicted if the sweep predicts.
 fn method_modes(sw: &Sweep) -> impl Iterator<Item = (Method, Mode)> + '_ {
     sw.methods.iter().flat_map(move |&method| {
-        let modes: &[Mode] = if method == Method::Uc {
-            &[Mode::Online]
+        let modes: Vec<Mode> = if method == Method::Uc {
+            let simulated = sw.modes.iter().any(|m| *m != Mode::Predicted);
+            let predicted = sw.modes.contains(&Mode::Predicted);
+            [(simulated, Mode::Online), (predicted, Mode::Predicted)]
+                .into_iter()
+                .filter_map(|(on, m)| on.then_some(m))
+                .collect()
         } else {
-            &sw.modes
+            sw.modes.clone()
         };
-        modes.iter().map(move |&mode| (method, mode))
+        modes.into_iter().map(move |mode| (method, mode))
     })
 }
 
@@ -148,7 +155,7 @@ pub fn budget_groups(exp: &Experiment) -> Vec<Vec<Point>> {
 
 /// One greedy allocation search: budgets 1..=max(budgets) are walked one
 /// dimension at a time; rows are reported for the listed budgets.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct GreedySearch {
     /// Method.
     pub method: Method,

@@ -37,10 +37,7 @@ fn uc_converges_to_the_steady_state_riccati_predictions() {
     let exp = small(20, 100, 20_000, "");
     let system = System::build(&exp).unwrap();
     let m = evaluate(&exp, &system, 20, &Identity::new(20), Mode::Online);
-    let model = kalman::MeasurementModel {
-        c: system.sensors[0].c.clone(),
-        r_diag: vec![1.0; 20],
-    };
+    let model = kalman::MeasurementModel::diagonal(system.sensors[0].c.clone(), &[1.0; 20]);
     let (_, post) = kalman::steady_state(&system.plant, &model).unwrap();
     let want_l2 = post.trace() / 4.0;
     let want_l3 = system.lqr.stationary_cost(&system.plant, &post);
@@ -173,17 +170,24 @@ fn run_writes_csv_and_manifest_and_is_deterministic() {
     let mut lines = text.lines();
     assert_eq!(
         lines.next().unwrap(),
-        "experiment,method,mode,obs_dims,comp_dims,budget,seed,rounds,steps,recon_mse,state_mse,lqr_cost,diverged_rounds,seconds,best"
+        "experiment,method,mode,search,obs_dims,comp_dims,budget,seed,rounds,steps,\
+         recon_mse,state_mse,lqr_cost,recon_mse_se,state_mse_se,lqr_cost_se,\
+         diverged_rounds,seconds,best,point_id,check"
     );
     let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
     assert_eq!(rows.len(), 6);
-    assert_eq!(&rows[0][..9], ["small", "uc", "online", "2", "2", "2", "3", "30", "60"]);
-    assert_eq!(rows[0][9], "0");
-    assert_eq!(&rows[4][1..5], ["pca", "offline", "8", "2"]);
-    assert_eq!(rows[4][11], "", "offline rows have no lqr_cost");
+    assert_eq!(
+        &rows[0][..10],
+        ["small", "uc", "online", "", "2", "2", "2", "3", "30", "60"]
+    );
+    assert_eq!(rows[0][10], "0");
+    assert_eq!(&rows[4][1..6], ["pca", "offline", "", "8", "2"]);
+    assert_eq!(rows[4][12], "", "offline rows have no lqr_cost");
     for r in &rows {
-        assert_eq!(r.len(), 15);
-        assert!(r[10].parse::<f64>().unwrap() > 0.0);
+        assert_eq!(r.len(), 21);
+        assert!(r[11].parse::<f64>().unwrap() > 0.0);
+        assert!(r[14].parse::<f64>().unwrap() > 0.0, "state_mse_se");
+        assert_eq!(r[19].len(), 16, "point_id");
     }
     let manifest: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.path().join("a/small.json")).unwrap()).unwrap();
@@ -350,8 +354,12 @@ fn truncated_and_garbled_configs_never_panic() {
         rng ^= rng << 17;
         rng
     };
-    for entry in std::fs::read_dir(root.join("configs")).unwrap() {
-        let text = std::fs::read_to_string(entry.unwrap().path()).unwrap();
+    let configs = std::fs::read_dir(root.join("configs"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "toml"));
+    for path in configs {
+        let text = std::fs::read_to_string(path).unwrap();
         let bytes = text.as_bytes();
         let mut variants: Vec<Vec<u8>> = (0..bytes.len()).step_by(7).map(|n| bytes[..n].to_vec()).collect();
         for _ in 0..200 {
@@ -727,7 +735,7 @@ fn cached_models_are_reused_and_damaged_ones_retrained() {
     let d = dir.path();
     write(d, "ae.toml", SMALL_AE);
     let run = |env: &[(&str, &str)]| {
-        let out = isac(&["run", "ae.toml", "--out", "out"], d, env);
+        let out = isac(&["run", "ae.toml", "--out", "out", "--fresh"], d, env);
         assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
         (
             rows_without_time(&d.join("out/small_ae.csv")),
@@ -827,8 +835,8 @@ fn reduced_autoencoder_configs_match_their_golden_rows() {
 #[test]
 fn committed_results_are_what_the_committed_configs_produce() {
     // Every committed results/<name>.json names the config and overrides
-    // its CSV came from. Each UC and PCA row is rerun from them at full scale
-    // (`--methods uc,pca`: AE rows need paper-scale training, and a point's
+    // its CSV came from. Each UC, PCA and task row is rerun from them at full
+    // scale (`--methods uc,pca,task`: AE rows need paper-scale training, and a point's
     // row does not depend on which other points run) and must match
     // exactly, timing column aside: the simulation is deterministic.
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
@@ -849,7 +857,7 @@ fn committed_results_are_what_the_committed_configs_produce() {
             "--out".into(),
             out.path().to_str().unwrap().into(),
             "--methods".into(),
-            "uc,pca".into(),
+            "uc,pca,task".into(),
             "-q".into(),
         ];
         for ov in m["overrides"].as_array().unwrap() {
@@ -863,7 +871,7 @@ fn committed_results_are_what_the_committed_configs_produce() {
         assert!(run.status.success(), "{name}: {}", String::from_utf8_lossy(&run.stderr));
         let is_cheap = |row: &String| {
             let method = row.split(',').nth(1).unwrap();
-            method == "method" || method == "uc" || method == "pca"
+            method == "method" || method == "uc" || method == "pca" || method == "task"
         };
         let committed: Vec<String> = rows_without_time(&root.join("results").join(format!("{name}.csv")))
             .into_iter()
@@ -1016,6 +1024,740 @@ fn committed_results_show_the_two_sensor_findings() {
         assert!(b > lqr("uc", "20;20"), "{method}: best {b} vs UC(20) both");
         if method == "pca" {
             assert!(b < lqr("uc", "20;0") + 2.0 * se_uc1, "pca: best {b} vs UC (Sensor 1)");
+        }
+    }
+}
+
+// ------------------------------------- shards, merge, resume, interruptions
+
+/// A sweep with every kind of unit: UC and PCA points, an exhaustive budget
+/// search (best splits marked across shards) and a greedy search.
+const SHARDED: &str = r#"
+name = "sharded"
+seed = 6
+[[sensors]]
+obs_dim = 8
+[[sensors]]
+obs_dim = 8
+noise = 5.0
+[simulation]
+train_rounds = 40
+test_rounds = 40
+steps = 50
+[[sweep]]
+methods = ["uc"]
+allocations = [[8, 0], [0, 8], [8, 8]]
+[[sweep]]
+methods = ["pca"]
+modes = ["online", "offline"]
+comp_dims = [1, 3]
+[[sweep]]
+methods = ["pca"]
+budgets = [3, 5]
+[[sweep]]
+methods = ["pca"]
+budgets = [2, 4]
+search = "greedy"
+"#;
+
+fn ok(out: &Output) -> String {
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+#[test]
+fn shards_merge_into_the_unsharded_rows_and_missing_shards_are_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    write(d, "sharded.toml", SHARDED);
+    for noise in ["true", "false"] {
+        let set = format!("simulation.common_noise={noise}");
+        let run = |extra: &[&str], env: &[(&str, &str)]| {
+            let mut args = vec!["run", "sharded.toml", "--set", &set, "-q"];
+            args.extend(extra);
+            isac(&args, d, env)
+        };
+        ok(&run(&["--out", "whole", "--fresh"], &[]));
+        let whole = rows_without_time(&d.join("whole/sharded.csv"));
+        assert!(whole.len() > 20, "{}", whole.len());
+        assert!(whole.iter().any(|r| r.contains(",greedy,")));
+        assert!(
+            whole.iter().filter(|r| r.contains(",lqr_cost")).count() >= 4,
+            "best splits marked"
+        );
+        // Shards 1/3 and 3/3 by I/N, shard 2/3 as a SLURM task of --array=5-7.
+        let _ = std::fs::remove_dir_all(d.join("parts"));
+        ok(&run(&["--out", "parts", "--shard", "1/3", "--threads", "1"], &[]));
+        ok(&run(
+            &["--out", "parts", "--shard", "slurm"],
+            &[
+                ("SLURM_ARRAY_TASK_ID", "6"),
+                ("SLURM_ARRAY_TASK_MIN", "5"),
+                ("SLURM_ARRAY_TASK_COUNT", "3"),
+            ],
+        ));
+        ok(&run(&["--out", "parts", "--shard", "3/3"], &[]));
+        let sizes: Vec<usize> = (1..=3)
+            .map(|i| rows_without_time(&d.join(format!("parts/sharded.shard-{i}-of-3.csv"))).len() - 1)
+            .collect();
+        assert!(sizes.iter().all(|&n| n > 0), "every shard has work: {sizes:?}");
+        ok(&isac(&["merge", "parts/sharded"], d, &[]));
+        assert_eq!(
+            rows_without_time(&d.join("parts/sharded.csv")),
+            whole,
+            "common_noise={noise}"
+        );
+        let merged: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(d.join("parts/sharded.json")).unwrap()).unwrap();
+        assert_eq!(merged["points"].as_array().unwrap().len(), whole.len() - 1);
+    }
+    // Points draw their own noise when common_noise = false: rows differ.
+    let own_noise = rows_without_time(&d.join("whole/sharded.csv"));
+    ok(&isac(&["run", "sharded.toml", "--out", "c", "-q"], d, &[]));
+    assert_ne!(rows_without_time(&d.join("c/sharded.csv"))[1], own_noise[1]);
+
+    // A missing shard, and its points, are named; nothing is written.
+    std::fs::remove_file(d.join("parts/sharded.csv")).unwrap();
+    std::fs::rename(
+        d.join("parts/sharded.shard-2-of-3.csv"),
+        d.join("sharded.shard-2-of-3.csv"),
+    )
+    .unwrap();
+    let out = isac(&["merge", "parts/sharded"], d, &[]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    assert!(err.contains("missing shards: sharded.shard-2-of-3"), "{err}");
+    assert!(err.contains("pca "), "names the missing points: {err}");
+    assert!(!d.join("parts/sharded.csv").exists());
+    // A shard of another config is refused.
+    let out = isac(
+        &[
+            "run",
+            "sharded.toml",
+            "--out",
+            "parts",
+            "--shard",
+            "2/3",
+            "--set",
+            "seed=7",
+            "-q",
+        ],
+        d,
+        &[],
+    );
+    ok(&out);
+    let out = isac(&["merge", "parts/sharded"], d, &[]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("different config"), "{err}");
+    // A bad --shard is an input error.
+    let out = isac(&["run", "sharded.toml", "--shard", "4/3"], d, &[]);
+    assert_eq!(out.status.code(), Some(2));
+    let out = isac(&["run", "sharded.toml", "--shard", "slurm"], d, &[]);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("SLURM_ARRAY_TASK_ID: is not set"));
+}
+
+#[test]
+fn the_committed_sbatch_scripts_run_a_sharded_sweep_and_merge_it() {
+    // configs/slurm/*.sbatch run under bash as SLURM would run them: one
+    // process per array task with the array's variables set.
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    write(d, "sharded.toml", SHARDED);
+    let bin = env!("CARGO_BIN_EXE_isac");
+    for task in 0..4 {
+        let out = Command::new("bash")
+            .arg(root.join("configs/slurm/sweep.sbatch"))
+            .args(["sharded.toml", "out"])
+            .current_dir(d)
+            .env("ISAC", bin)
+            .env("ISAC_CACHE", d.join("cache"))
+            .env("SLURM_ARRAY_TASK_ID", task.to_string())
+            .env("SLURM_ARRAY_TASK_MIN", "0")
+            .env("SLURM_ARRAY_TASK_COUNT", "4")
+            .env("SLURM_CPUS_PER_TASK", "1")
+            .output()
+            .unwrap();
+        ok(&out);
+    }
+    let out = Command::new("bash")
+        .arg(root.join("configs/slurm/merge.sbatch"))
+        .arg("out/sharded")
+        .current_dir(d)
+        .env("ISAC", bin)
+        .output()
+        .unwrap();
+    ok(&out);
+    ok(&isac(&["run", "sharded.toml", "--out", "whole", "-q"], d, &[]));
+    assert_eq!(
+        rows_without_time(&d.join("out/sharded.csv")),
+        rows_without_time(&d.join("whole/sharded.csv"))
+    );
+}
+
+/// Lines in a file (0 when absent).
+fn line_count(path: &Path) -> usize {
+    std::fs::read(path).map_or(0, |b| b.iter().filter(|&&c| c == b'\n').count())
+}
+
+/// A sweep of many cheap points, one thread: a few seconds end to end.
+const MANY: &str = r#"
+name = "many"
+seed = 8
+[[sensors]]
+obs_dim = 30
+[simulation]
+train_rounds = 50
+test_rounds = 300
+steps = 100
+[[sweep]]
+methods = ["uc"]
+obs_dims = [2, 4, 6, 8, 10, 12, 14, 16, 18, 20, 22, 24, 26, 28, 30]
+[[sweep]]
+methods = ["pca"]
+modes = ["online", "offline"]
+obs_dims = [10, 20, 30]
+comp_dims = [1, 2, 3, 4, 5, 6, 7, 8]
+"#;
+
+#[test]
+fn a_sweep_killed_at_any_moment_resumes_to_the_uninterrupted_rows() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    write(d, "many.toml", MANY);
+    let args = ["run", "many.toml", "--out", "out", "--threads", "1", "-q"];
+    ok(&isac(&["run", "many.toml", "--out", "whole", "-q"], d, &[]));
+    let whole = rows_without_time(&d.join("whole/many.csv"));
+    assert_eq!(whole.len(), 1 + 15 + 48);
+    let csv = d.join("out/many.csv");
+    // Kill before any row, then after 5, 20 and 50 rows are in the file.
+    for rows in [0, 5, 20, 50] {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_isac"))
+            .args(args)
+            .current_dir(d)
+            .spawn()
+            .unwrap();
+        let started = std::time::Instant::now();
+        while line_count(&csv) < rows + 1 && started.elapsed().as_secs() < 60 {
+            if rows == 0 && started.elapsed().as_millis() > 30 {
+                break;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(1));
+        }
+        child.kill().unwrap(); // SIGKILL
+        let status = child.wait().unwrap();
+        let kept = line_count(&csv);
+        if status.success() {
+            continue; // finished before the kill landed
+        }
+        assert!(kept <= whole.len(), "{kept}");
+        // Every line in the file is whole: it parses back on resume.
+        let out = isac(&args, d, &[]);
+        let log = ok(&out);
+        assert!(!log.contains("panicked"), "{log}");
+        assert_eq!(rows_without_time(&csv), whole, "killed after {rows} rows");
+        std::fs::remove_file(&csv).unwrap();
+    }
+    // A completed file is left alone by a rerun.
+    ok(&isac(&args, d, &[]));
+    let before = std::fs::read(&csv).unwrap();
+    let out = isac(&["run", "many.toml", "--out", "out", "--threads", "1"], d, &[]);
+    assert!(ok(&out).contains("already in"), "nothing to do");
+    assert_eq!(std::fs::read(&csv).unwrap(), before);
+}
+
+#[test]
+fn edited_truncated_and_foreign_results_files_are_detected() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    write(d, "small.toml", SMALL);
+    ok(&isac(&["run", "small.toml", "--out", "o", "-q"], d, &[]));
+    let csv = d.join("o/small.csv");
+    let good = std::fs::read_to_string(&csv).unwrap();
+    let expect_refused = |text: &str, needle: &str| {
+        std::fs::write(&csv, text).unwrap();
+        let out = isac(&["run", "small.toml", "--out", "o"], d, &[]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{needle}: {err}");
+        assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+        assert!(
+            err.contains("o/small.csv: line") && err.contains(needle),
+            "{needle}: {err}"
+        );
+        assert_eq!(
+            std::fs::read_to_string(&csv).unwrap(),
+            text,
+            "the file is left as it was"
+        );
+    };
+    // A metric edited by hand.
+    let lines: Vec<&str> = good.lines().collect();
+    let mut fields: Vec<String> = lines[3].split(',').map(String::from).collect();
+    fields[11] = format!("{}1", fields[11]);
+    let mut edited: Vec<String> = lines.iter().map(|l| l.to_string()).collect();
+    edited[3] = fields.join(",");
+    expect_refused(&(edited.join("\n") + "\n"), "edited by hand");
+    // A row that does not parse.
+    expect_refused(&good.replacen("\nsmall,", "\nsmall,x,", 1), "line 2");
+    // A row repeated.
+    expect_refused(&format!("{good}{}\n", lines[1]), "repeats line 2");
+    // Rows of another config: refused, --fresh replaces them.
+    std::fs::write(&csv, &good).unwrap();
+    let out = isac(&["run", "small.toml", "--out", "o", "--set", "seed=4"], d, &[]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("another config"), "{err}");
+    assert_eq!(std::fs::read_to_string(&csv).unwrap(), good);
+    ok(&isac(
+        &["run", "small.toml", "--out", "o", "--set", "seed=4", "--fresh", "-q"],
+        d,
+        &[],
+    ));
+    assert_ne!(std::fs::read_to_string(&csv).unwrap(), good);
+    // A file cut mid-row: reported, and its points recomputed.
+    ok(&isac(&["run", "small.toml", "--out", "o", "--fresh", "-q"], d, &[]));
+    let cut = &good[..good.len() - 40];
+    std::fs::write(&csv, cut).unwrap();
+    let log = ok(&isac(&["run", "small.toml", "--out", "o"], d, &[]));
+    assert!(log.contains("was cut off"), "{log}");
+    assert_eq!(rows_without_time(&csv), {
+        std::fs::write(d.join("good.csv"), &good).unwrap();
+        rows_without_time(&d.join("good.csv"))
+    });
+    // Not a results file at all.
+    std::fs::write(&csv, "precious").unwrap();
+    let out = isac(&["run", "small.toml", "--out", "o"], d, &[]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("header differs"));
+    assert_eq!(std::fs::read_to_string(&csv).unwrap(), "precious");
+}
+
+#[test]
+fn ctrl_c_stops_after_the_points_in_flight_and_says_how_to_resume() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    write(d, "many.toml", MANY);
+    ok(&isac(&["run", "many.toml", "--out", "whole", "-q"], d, &[]));
+    let csv = d.join("out/many.csv");
+    let child = Command::new(env!("CARGO_BIN_EXE_isac"))
+        .args(["run", "many.toml", "--out", "out", "--threads", "1"])
+        .current_dir(d)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let started = std::time::Instant::now();
+    while line_count(&csv) < 6 && started.elapsed().as_secs() < 60 {
+        std::thread::sleep(std::time::Duration::from_millis(1));
+    }
+    let sent = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(sent.success());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(130), "{err}");
+    assert!(err.contains("rerun the same command"), "{err}");
+    let kept = line_count(&csv);
+    assert!(kept < 1 + 63, "stopped early: {kept} lines");
+    ok(&isac(&["run", "many.toml", "--out", "out", "-q"], d, &[]));
+    assert_eq!(rows_without_time(&csv), rows_without_time(&d.join("whole/many.csv")));
+}
+
+#[test]
+fn two_processes_training_the_same_model_into_one_cache_both_finish() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    // Trainings of about a second, so the two processes overlap.
+    let slower = SMALL_AE
+        .replace("train_rounds = 20", "train_rounds = 1000")
+        .replace("hidden = [16]", "hidden = [256]")
+        .replace("epochs = 3", "epochs = 20\npatience = 20");
+    write(d, "ae.toml", &slower);
+    let spawn = |out: &str| {
+        Command::new(env!("CARGO_BIN_EXE_isac"))
+            .args([
+                "run",
+                "ae.toml",
+                "--out",
+                out,
+                "--cache",
+                "shared",
+                "--threads",
+                "1",
+                "-q",
+            ])
+            .current_dir(d)
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap()
+    };
+    let (a, b) = (spawn("a"), spawn("b"));
+    ok(&a.wait_with_output().unwrap());
+    ok(&b.wait_with_output().unwrap());
+    // Both looked up the first model at once, found nothing and trained it;
+    // nobody ever read a torn file (that would say "retrained").
+    for out in ["a", "b"] {
+        let status = cache_statuses(&d.join(out).join("small_ae.json"));
+        assert_eq!(status[0], "trained", "{out}: {status:?}");
+        assert!(
+            status.iter().all(|s| s == "trained" || s == "loaded"),
+            "{out}: {status:?}"
+        );
+    }
+    let rows = rows_without_time(&d.join("a/small_ae.csv"));
+    assert_eq!(rows, rows_without_time(&d.join("b/small_ae.csv")));
+    let names: Vec<String> = std::fs::read_dir(d.join("shared"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(names.len(), 2, "one whole file per model, no temporary left: {names:?}");
+    // Both files are valid: a third run loads them and gives the same rows.
+    ok(&isac(
+        &["run", "ae.toml", "--out", "c", "--cache", "shared", "-q"],
+        d,
+        &[],
+    ));
+    assert_eq!(cache_statuses(&d.join("c/small_ae.json")), ["loaded", "loaded"]);
+    assert_eq!(rows_without_time(&d.join("c/small_ae.csv")), rows);
+}
+
+#[test]
+fn check_never_panics_on_random_or_truncated_configs() {
+    // The binary, not only the parser: every outcome is a listing (exit 0)
+    // or one error line naming the file (exit 2).
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let mut rng = 0x2545_f491_4f6c_dd1du64;
+    let mut next = move || {
+        rng ^= rng << 13;
+        rng ^= rng >> 7;
+        rng ^= rng << 17;
+        rng
+    };
+    let base = SHARDED.as_bytes();
+    for case in 0..40 {
+        let mut v: Vec<u8> = if case % 2 == 0 {
+            base[..(next() as usize) % base.len()].to_vec()
+        } else {
+            let mut b = base.to_vec();
+            for _ in 0..1 + next() % 6 {
+                let i = (next() as usize) % b.len();
+                b[i] = (next() % 256) as u8;
+            }
+            b
+        };
+        if case % 10 == 9 {
+            v = (0..next() % 300).map(|_| (next() % 256) as u8).collect();
+        }
+        std::fs::write(d.join("fuzz.toml"), &v).unwrap();
+        let out = isac(&["check", "fuzz.toml"], d, &[]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!err.contains("panicked"), "case {case}: {err}");
+        match out.status.code() {
+            Some(0) => {}
+            Some(2) => {
+                assert_eq!(err.trim_end().lines().count(), 1, "case {case}: {err}");
+                assert!(err.contains("fuzz.toml"), "case {case}: {err}");
+            }
+            other => panic!("case {case}: exit {other:?}: {err}"),
+        }
+    }
+}
+
+// ------------------------------------------------------- beyond the paper
+
+/// UC, PCA and the task-aware encoder, simulated and predicted.
+const LINEAR: &str = r#"
+name = "linear"
+seed = 9
+[plant]
+q_goal = 1.0
+r_goal = 0.01
+[[sensors]]
+obs_dim = 12
+[simulation]
+train_rounds = 200
+test_rounds = 400
+steps = 100
+[[sweep]]
+methods = ["uc"]
+modes = ["online", "predicted"]
+obs_dims = [12]
+[[sweep]]
+methods = ["pca", "task"]
+modes = ["online", "predicted"]
+obs_dims = [12]
+comp_dims = [1, 2, 3, 4, 5]
+"#;
+
+#[test]
+fn predicted_rows_agree_with_simulated_rows_within_their_standard_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    write(d, "linear.toml", LINEAR);
+    for filter in ["nominal", "distortion-aware"] {
+        for objective in ["control", "state"] {
+            let sets = [format!("filter.model={filter}"), format!("task.objective={objective}")];
+            let out = isac(
+                &[
+                    "run",
+                    "linear.toml",
+                    "--out",
+                    "o",
+                    "--fresh",
+                    "-q",
+                    "--set",
+                    &sets[0],
+                    "--set",
+                    &sets[1],
+                ],
+                d,
+                &[],
+            );
+            ok(&out);
+            let rows = csv_rows(&d.join("o/linear.csv"));
+            let mut compared = 0;
+            for sim in rows.iter().filter(|r| r["mode"] == "online") {
+                let pred = rows
+                    .iter()
+                    .find(|r| {
+                        r["mode"] == "predicted" && r["method"] == sim["method"] && r["comp_dims"] == sim["comp_dims"]
+                    })
+                    .unwrap();
+                assert_eq!(sim["diverged_rounds"], "0");
+                assert_eq!(num(pred, "state_mse_se"), 0.0, "a prediction has no sampling error");
+                for col in ["state_mse", "lqr_cost", "recon_mse"] {
+                    let se = num(sim, &format!("{col}_se"));
+                    let (s, p) = (num(sim, col), num(pred, col));
+                    if sim["method"] == "uc" && col == "recon_mse" {
+                        assert_eq!((s, p), (0.0, 0.0));
+                        continue;
+                    }
+                    assert!(
+                        (s - p).abs() <= 4.0 * se,
+                        "{filter} {objective} {} comp={} {col}: simulated {s} +- {se}, predicted {p}",
+                        sim["method"],
+                        sim["comp_dims"]
+                    );
+                    compared += 1;
+                }
+            }
+            assert_eq!(compared, 2 + 15 + 15, "{filter}");
+        }
+    }
+    // The manifest carries each predicted point's outlook.
+    let m: serde_json::Value = serde_json::from_slice(&std::fs::read(d.join("o/linear.json")).unwrap()).unwrap();
+    let points = m["points"].as_array().unwrap();
+    let uc = points
+        .iter()
+        .find(|p| p["mode"] == "predicted" && p["method"] == "uc")
+        .unwrap();
+    let radius = uc["outlook"]["spectral_radius"].as_f64().unwrap();
+    assert!(radius > 0.5 && radius < 1.0, "UC's loop is stable: {radius}");
+    assert!(uc["outlook"]["stationary"]["lqr_cost"].as_f64().unwrap() > 0.0);
+}
+
+#[test]
+fn predicted_divergence_matches_the_simulation_for_pca() {
+    // PCA online at comp dims 1..5 and obs dims 10..50 (Fig. 3-5's grid).
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let text = r#"
+name = "dv"
+seed = 1
+[plant]
+q_goal = 1.0
+r_goal = 0.01
+[[sensors]]
+obs_dim = 50
+[simulation]
+train_rounds = 200
+test_rounds = 300
+steps = 200
+[[sweep]]
+methods = ["pca"]
+modes = ["online", "predicted"]
+obs_dims = [10, 20, 30, 40, 50]
+comp_dims = [1, 2, 3, 4, 5]
+"#;
+    write(d, "dv.toml", text);
+    // The default bound (nothing leaves 1e12 within 200 steps, though k <= 3
+    // is unstable), and a bound that many rounds of k <= 3 leave.
+    for bound in ["1e12", "1e3"] {
+        let set = format!("simulation.divergence_bound={bound}");
+        ok(&isac(
+            &["run", "dv.toml", "--out", "o", "--fresh", "-q", "--set", &set],
+            d,
+            &[],
+        ));
+        let rows = csv_rows(&d.join("o/dv.csv"));
+        let m: serde_json::Value = serde_json::from_slice(&std::fs::read(d.join("o/dv.json")).unwrap()).unwrap();
+        let mut diverging = 0;
+        for sim in rows.iter().filter(|r| r["mode"] == "online") {
+            let (i, pred) = rows
+                .iter()
+                .enumerate()
+                .find(|(_, r)| {
+                    r["mode"] == "predicted" && r["obs_dims"] == sim["obs_dims"] && r["comp_dims"] == sim["comp_dims"]
+                })
+                .unwrap();
+            let (s, p) = (num(sim, "diverged_rounds"), num(pred, "diverged_rounds"));
+            assert_eq!(
+                s > 0.0,
+                p > 0.0,
+                "bound {bound} obs={} comp={}: simulated {s}, predicted {p}",
+                sim["obs_dims"],
+                sim["comp_dims"]
+            );
+            diverging += (s > 0.0) as usize;
+            // From the state dimension on, the loop is UC's: stable.
+            let radius = m["points"][i]["outlook"]["spectral_radius"].as_f64().unwrap();
+            let k: usize = sim["comp_dims"].parse().unwrap();
+            if k >= 4 {
+                assert!(
+                    radius < 1.0,
+                    "obs={} comp={k}: spectral radius {radius}",
+                    sim["obs_dims"]
+                );
+            }
+        }
+        if bound == "1e3" {
+            assert!(diverging >= 10, "{diverging} points diverge at bound {bound}");
+        }
+    }
+}
+
+#[test]
+fn the_task_aware_encoder_is_lossless_at_the_state_dimension_and_beats_pca_below_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    write(d, "linear.toml", LINEAR);
+    for filter in ["nominal", "distortion-aware"] {
+        for (objective, col) in [("control", "lqr_cost"), ("state", "state_mse")] {
+            let sets = [format!("filter.model={filter}"), format!("task.objective={objective}")];
+            let out = isac(
+                &[
+                    "predict",
+                    "linear.toml",
+                    "--out",
+                    "p",
+                    "-q",
+                    "--set",
+                    &sets[0],
+                    "--set",
+                    &sets[1],
+                ],
+                d,
+                &[],
+            );
+            ok(&out);
+            let listing = String::from_utf8_lossy(&out.stdout).into_owned();
+            assert!(listing.contains("task predicted obs=12 comp=3"), "{listing}");
+            let rows = csv_rows(&d.join("p/linear_predicted.csv"));
+            assert!(rows.iter().all(|r| r["mode"] == "predicted"));
+            let value = |method: &str, k: &str| {
+                let r = rows
+                    .iter()
+                    .find(|r| r["method"] == method && r["comp_dims"] == k)
+                    .unwrap();
+                num(r, col)
+            };
+            let uc = value("uc", "12");
+            for k in 1..=5 {
+                let (task, pca) = (value("task", &k.to_string()), value("pca", &k.to_string()));
+                if k >= 4 {
+                    assert!(
+                        (task - uc).abs() <= 1e-9 * uc,
+                        "{filter} {objective} k={k}: task {task} vs uc {uc}"
+                    );
+                } else {
+                    assert!(task < pca, "{filter} {objective} k={k}: task {task} vs pca {pca}");
+                    assert!(task > uc, "{filter} {objective} k={k}: lossy below N_x");
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn committed_results_show_the_task_aware_findings() {
+    // README, "Beyond the paper": the numbers it quotes, from results/.
+    let threshold = |rows: &[std::collections::HashMap<String, String>], method: &str, obs: &str| {
+        let uc = num(
+            rows.iter()
+                .find(|r| r["method"] == "uc" && r["obs_dims"] == obs)
+                .unwrap(),
+            "lqr_cost",
+        );
+        rows.iter()
+            .filter(|r| r["method"] == method && r["obs_dims"] == obs && !r["lqr_cost"].is_empty())
+            .filter(|r| num(r, "lqr_cost") <= 1.01 * uc)
+            .map(|r| r["comp_dims"].parse::<usize>().unwrap())
+            .min()
+            .unwrap()
+    };
+    for weights in ["fig", "stated"] {
+        for filter in ["nominal", "aware"] {
+            let control = committed(&format!("lossless_{weights}_{filter}_control"));
+            let state = committed(&format!("lossless_{weights}_{filter}_state"));
+            for obs in ["10", "20", "50"] {
+                let case = format!("{weights} {filter} obs {obs}");
+                assert_eq!(threshold(&control, "pca", obs), 4, "{case}: PCA needs N_x");
+                let exception = weights == "stated" && filter == "nominal" && obs == "10";
+                let want = if exception { 3 } else { 2 };
+                assert_eq!(threshold(&control, "task", obs), want, "{case}: task (control)");
+                assert_eq!(threshold(&state, "task", obs), 4, "{case}: task (state)");
+            }
+        }
+    }
+    // Comp 3 (Fig. 5's setting): the task encoder beats PCA and the AE on L3
+    // at every obs dim, with either filter; the aware filter rescues PCA.
+    let (nominal, aware) = (committed("task"), committed("task_aware"));
+    for obs in ["10", "15", "20", "25", "30", "35", "40", "45", "50"] {
+        for rows in [&nominal, &aware] {
+            let task = at(rows, "task", "online", obs, "3", "lqr_cost");
+            assert!(task < at(rows, "ae", "online", obs, "3", "lqr_cost"), "obs {obs}");
+            assert!(task < at(rows, "pca", "online", obs, "3", "lqr_cost"), "obs {obs}");
+        }
+        let (pn, pa) = (
+            at(&nominal, "pca", "online", obs, "3", "lqr_cost"),
+            at(&aware, "pca", "online", obs, "3", "lqr_cost"),
+        );
+        assert!(pa < pn, "obs {obs}: aware {pa} vs nominal {pn}");
+        if obs.parse::<usize>().unwrap() >= 20 {
+            assert!(pn / pa > 500.0, "obs {obs}: aware {pa} vs nominal {pn}");
+        }
+    }
+    // ... but on L2 the AE beats the best linear encoder found below N_x.
+    let state = committed("lossless_fig_aware_state");
+    let linear_best = num(
+        state
+            .iter()
+            .find(|r| r["method"] == "task" && r["obs_dims"] == "20" && r["comp_dims"] == "3")
+            .unwrap(),
+        "state_mse",
+    );
+    assert!(at(&nominal, "ae", "online", "20", "3", "state_mse") < linear_best);
+    // Allocation by the predictor picks exhaustive simulation's split.
+    let alloc = committed("alloc_predicted");
+    for method in ["pca", "task"] {
+        for budget in 2..=8 {
+            let pick = |mode: &str| {
+                alloc
+                    .iter()
+                    .find(|r| {
+                        r["method"] == method
+                            && r["mode"] == mode
+                            && r["budget"] == budget.to_string()
+                            && r["best"].split(';').any(|b| b == "lqr_cost")
+                    })
+                    .unwrap()["comp_dims"]
+                    .clone()
+            };
+            assert_eq!(pick("online"), pick("predicted"), "{method} budget {budget}");
         }
     }
 }

@@ -22,6 +22,7 @@ use rand_distr::{Distribution, Uniform};
 use super::{cache, Batch, Compressor};
 use crate::error::{Error, Result};
 use crate::streams::{self, Purpose};
+use nalgebra::DMatrix;
 
 /// The CPU backend's device; the one place the backend is named (flex; the
 /// `ndarray` feature switches to the deprecated burn-ndarray for comparison).
@@ -225,6 +226,7 @@ pub struct Autoencoder {
     mean: Vec<f64>,
     scale: Vec<f64>,
     k: usize,
+    residual_cov: Option<DMatrix<f64>>,
 }
 
 /// Converts a `n x o` batch (column-major) to standardised row-major f32.
@@ -302,6 +304,9 @@ impl Autoencoder {
             let mut loss_sum = 0.0;
             train_idx.shuffle(&mut shuffle_rng);
             for (step, batch) in train_idx.chunks(bs).enumerate() {
+                if crate::interrupt::requested() {
+                    return Err(Error::Interrupted("training stopped before it finished".into()));
+                }
                 let x = Tensor::<2>::from_data(TensorData::new(gather(batch), [batch.len(), o]), &ad);
                 let y = model.forward(x.clone());
                 let loss = mse.forward(y, x, Reduction::Mean);
@@ -355,6 +360,7 @@ impl Autoencoder {
                 mean,
                 scale,
                 k,
+                residual_cov: None,
             },
             report,
         ))
@@ -452,6 +458,7 @@ impl Autoencoder {
                 mean,
                 scale,
                 k: h.k,
+                residual_cov: None,
             },
             h.report,
         ))
@@ -527,6 +534,20 @@ impl Compressor for Autoencoder {
     }
     fn preferred_chunk(&self) -> usize {
         usize::MAX
+    }
+    fn residual_covariance(&self) -> Option<&DMatrix<f64>> {
+        self.residual_cov.as_ref()
+    }
+}
+
+impl Autoencoder {
+    /// Measures the covariance of the reconstruction error y^ - y over the
+    /// rows of `train` (for the distortion-aware filter).
+    pub fn measure_residuals(&mut self, train: &Batch) {
+        let mut err = Batch::zeros(train.nrows(), train.ncols());
+        self.reconstruct(train, &mut err);
+        err -= train;
+        self.residual_cov = Some(crate::compress::covariance(&err));
     }
 }
 

@@ -10,7 +10,6 @@
 //! a crash or a concurrent writer never leaves a half-written model behind.
 
 use std::fmt;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use crate::error::{Error, Result};
@@ -158,21 +157,8 @@ impl ModelCache {
     pub fn store(&self, kind: &str, key: &Key, payload: &[u8]) -> Result<PathBuf> {
         let path = self.path(kind, key);
         std::fs::create_dir_all(&self.dir).map_err(|e| Error::io(&self.dir, "cannot create the cache folder", e))?;
-        let tmp = self.dir.join(format!(
-            ".tmp-{kind}-{key}-{}-{:?}",
-            std::process::id(),
-            std::thread::current().id()
-        ));
-        let write = || -> std::io::Result<()> {
-            let mut f = std::fs::File::create(&tmp)?;
-            f.write_all(&pack(key, payload))?;
-            f.sync_all()?;
-            std::fs::rename(&tmp, &path)
-        };
-        write().map_err(|e| {
-            let _ = std::fs::remove_file(&tmp);
-            Error::io(&path, "cannot write the cache file", e)
-        })?;
+        crate::atomic::write(&path, &pack(key, payload))
+            .map_err(|e| Error::io(&path, "cannot write the cache file", e))?;
         Ok(path)
     }
 }
@@ -273,6 +259,6 @@ mod tests {
             .unwrap()
             .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
             .collect();
-        assert!(names.iter().all(|n| !n.starts_with(".tmp")), "{names:?}");
+        assert!(names.iter().all(|n| !n.contains(".tmp-")), "{names:?}");
     }
 }

@@ -1,6 +1,8 @@
 //! UC: the uncompressed case, z = y (its comp dim equals its obs dim).
 
-use super::{Batch, Compressor};
+use nalgebra::{DMatrix, DVector};
+
+use super::{Batch, Compressor, LinearMap};
 
 /// The identity compressor.
 #[derive(Clone, Debug)]
@@ -33,5 +35,12 @@ impl Compressor for Identity {
     }
     fn is_identity(&self) -> bool {
         true
+    }
+    fn linear(&self) -> Option<LinearMap> {
+        Some(LinearMap {
+            encoder: DMatrix::identity(self.dim, self.dim),
+            decoder: DMatrix::identity(self.dim, self.dim),
+            mean: DVector::zeros(self.dim),
+        })
     }
 }

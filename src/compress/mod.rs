@@ -11,12 +11,14 @@ pub mod autoencoder;
 pub mod cache;
 pub mod identity;
 pub mod pca;
+pub mod task;
 
-use nalgebra::DMatrix;
+use nalgebra::{DMatrix, DVector};
 
 pub use autoencoder::{AeSettings, Autoencoder};
 pub use identity::Identity;
 pub use pca::Pca;
+pub use task::TaskEncoder;
 
 /// A batch of vectors, one row per round (`rounds x dim`).
 pub type Batch = DMatrix<f64>;
@@ -45,6 +47,51 @@ pub trait Compressor: Send + Sync {
     fn preferred_chunk(&self) -> usize {
         crate::closed_loop::DEFAULT_CHUNK
     }
+    /// For linear compressors, their maps (what the exact predictor and the
+    /// distortion-aware filter use); `None` for nonlinear ones.
+    fn linear(&self) -> Option<LinearMap> {
+        None
+    }
+    /// The covariance of the reconstruction error y^ - y on the training
+    /// set, when it was measured (the distortion-aware filter of a nonlinear
+    /// compressor adds it to R).
+    fn residual_covariance(&self) -> Option<&DMatrix<f64>> {
+        None
+    }
+}
+
+/// The sample covariance of the rows of `x` (`n x d`), n >= 2.
+pub fn covariance(x: &Batch) -> DMatrix<f64> {
+    let (n, d) = x.shape();
+    let mean = x.row_mean();
+    let mut centred = x.clone();
+    for r in 0..d {
+        let m = mean[r];
+        centred.column_mut(r).add_scalar_mut(-m);
+    }
+    let mut cov = centred.transpose() * &centred / (n.max(2) - 1) as f64;
+    cov = (&cov + cov.transpose()) * 0.5;
+    cov
+}
+
+/// A linear compressor: z = E (y - mu) and y^ = mu + D z.
+#[derive(Clone, Debug)]
+pub struct LinearMap {
+    /// Encoder E (`k x o`).
+    pub encoder: DMatrix<f64>,
+    /// Decoder D (`o x k`).
+    pub decoder: DMatrix<f64>,
+    /// Centre mu (`o`).
+    pub mean: DVector<f64>,
+}
+
+impl LinearMap {
+    /// y^ = P y + c, with P = D E and c = mu - P mu.
+    pub fn affine(&self) -> (DMatrix<f64>, DVector<f64>) {
+        let p = &self.decoder * &self.encoder;
+        let c = &self.mean - &p * &self.mean;
+        (p, c)
+    }
 }
 
 /// The compression methods a sweep can evaluate (`[sweep] methods`).
@@ -57,6 +104,9 @@ pub enum Method {
     Pca,
     /// The autoencoder (Sec. III-C).
     Ae,
+    /// The task-aware linear encoder: designed for the estimation error the
+    /// controller weighs (`[task] objective`), not for reconstruction.
+    Task,
 }
 
 impl std::str::FromStr for Method {
@@ -66,7 +116,8 @@ impl std::str::FromStr for Method {
             "uc" => Ok(Method::Uc),
             "pca" => Ok(Method::Pca),
             "ae" => Ok(Method::Ae),
-            _ => Err(format!("unknown method `{s}` (expected uc, pca or ae)")),
+            "task" => Ok(Method::Task),
+            _ => Err(format!("unknown method `{s}` (expected uc, pca, ae or task)")),
         }
     }
 }
@@ -78,6 +129,19 @@ impl Method {
             Method::Uc => "uc",
             Method::Pca => "pca",
             Method::Ae => "ae",
+            Method::Task => "task",
         }
+    }
+
+    /// True for compressors that are linear maps (UC, PCA, task): the
+    /// closed loop is then linear-Gaussian and the predictor is exact.
+    pub fn is_linear(self) -> bool {
+        self != Method::Ae
+    }
+
+    /// True for compressors fitted to training recordings (PCA, AE); UC
+    /// needs nothing, the task encoder is designed from the model.
+    pub fn is_fitted(self) -> bool {
+        matches!(self, Method::Pca | Method::Ae)
     }
 }

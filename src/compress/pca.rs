@@ -3,7 +3,7 @@
 
 use nalgebra::{DMatrix, DVector, SymmetricEigen};
 
-use super::{Batch, Compressor};
+use super::{Batch, Compressor, LinearMap};
 use crate::error::{Error, Result};
 use crate::kernels::{self, lincomb};
 
@@ -106,6 +106,13 @@ impl Compressor for Pca {
             return unsafe { self.reconstruct_avx2(y, out) };
         }
         self.reconstruct_rounds(y, out)
+    }
+    fn linear(&self) -> Option<LinearMap> {
+        Some(LinearMap {
+            encoder: self.basis.transpose(),
+            decoder: self.basis.clone(),
+            mean: self.mean.clone(),
+        })
     }
 }
 

@@ -1,5 +1,6 @@
 //! `isac plot`: one figure per figure of the paper (Figs. 3-7), same panels,
-//! axes and log scales, drawn from the CSVs `isac run` wrote. Our series are
+//! axes and log scales, drawn from the CSVs `isac run` wrote, and the
+//! task-aware comparison (`task.png`, from `task.csv` and `task_aware.csv`). Our series are
 //! lines with filled markers; the paper's values (`results/paper/values.csv`)
 //! are hollow markers of the same colour. SVG and PNG; text is rendered
 //! from a bundled DejaVu Sans, so no system font is needed.
@@ -464,6 +465,63 @@ fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, fig: &str, panels: &[
     Ok(())
 }
 
+/// Beyond the paper (`task.png`): L3 and L2 of UC, PCA, the autoencoder
+/// and the task-aware encoder, simulated online, with the nominal filter
+/// (`task.csv`) and the distortion-aware one (`task_aware.csv`); against the
+/// comp dim at obs 20, and against the obs dim at comp 3.
+fn task_figure(nominal: &[Row], aware: &[Row]) -> Vec<Panel> {
+    let mut panels = Vec::new();
+    for (m, y_label) in [("lqr_cost", "L3 LQR cost"), ("state_mse", "L2 state MSE")] {
+        for by_comp in [true, false] {
+            let mut list = Vec::new();
+            let on_panel = move |r: &Row| {
+                if by_comp {
+                    (r.obs[0] == 20).then_some(r.comp[0] as f64)
+                } else {
+                    (r.comp[0] == 3).then_some(r.obs[0] as f64)
+                }
+            };
+            for method in ["pca", "ae", "task"] {
+                for (filter, rows) in [("nominal", nominal), ("aware", aware)] {
+                    list.push(series(
+                        format!("{method}-{filter}"),
+                        rows,
+                        |r| is(r, method, "online") && on_panel(r).is_some(),
+                        |r| metric(r, m, 0).and_then(|y| on_panel(r).map(|x| (x, y))),
+                    ));
+                }
+            }
+            if by_comp {
+                list.push(level(
+                    "uc-20",
+                    nominal,
+                    |r| is(r, "uc", "online") && r.obs[0] == 20,
+                    |r| metric(r, m, 0),
+                ));
+            } else {
+                list.push(series(
+                    "uc",
+                    nominal,
+                    |r| is(r, "uc", "online"),
+                    |r| metric(r, m, 0).map(|y| (r.obs[0] as f64, y)),
+                ));
+            }
+            panels.push(Panel {
+                title: format!(
+                    "{} {}",
+                    if m == "lqr_cost" { "L3" } else { "L2" },
+                    if by_comp { "at obs 20" } else { "at comp 3" }
+                ),
+                metric: m,
+                x_label: if by_comp { "compression dim" } else { "observation dim" },
+                y_label,
+                series: list,
+            });
+        }
+    }
+    panels
+}
+
 /// The panels of figure `fig` from its rows.
 fn panels(fig: &str, rows: &[Row]) -> Vec<Panel> {
     match fig {
@@ -481,13 +539,20 @@ pub fn run(results: &Path, out: &Path, log: &dyn Fn(&str)) -> Result<Vec<PathBuf
         .map_err(|_| Error::Numerical("the bundled font does not load".into()))?;
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, "cannot create the figure folder", e))?;
     let mut written = Vec::new();
+    let mut figures: Vec<(&str, Vec<Panel>)> = Vec::new();
     for fig in ["fig3", "fig4", "fig5", "fig6", "fig7"] {
         let csv = results.join(format!("{fig}.csv"));
         if !csv.exists() {
             log(&format!("{}: not found, {fig} skipped", csv.display()));
             continue;
         }
-        let panels = panels(fig, &read_rows(&csv)?);
+        figures.push((fig, panels(fig, &read_rows(&csv)?)));
+    }
+    let (nominal, aware) = (results.join("task.csv"), results.join("task_aware.csv"));
+    if nominal.exists() && aware.exists() {
+        figures.push(("task", task_figure(&read_rows(&nominal)?, &read_rows(&aware)?)));
+    }
+    for (fig, panels) in figures {
         let size = (PANEL.0 * panels.len() as u32, PANEL.1);
         let svg = out.join(format!("{fig}.svg"));
         let png = out.join(format!("{fig}.png"));

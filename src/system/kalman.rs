@@ -1,5 +1,6 @@
 //! The state tracker at the fusion centre: a Kalman filter fed the
-//! reconstructed observations y^ with the nominal C and R (Sec. IV-A.2).
+//! reconstructed observations y^, with the nominal C and R (Sec. IV-A.2) or,
+//! distortion-aware, with a model of what compression does to them.
 //!
 //! For this linear-Gaussian model the covariance recursion does not depend
 //! on the data, so the gain sequence L_1..L_T is computed once per point
@@ -11,24 +12,64 @@ use nalgebra::{DMatrix, Matrix4};
 use crate::error::{Error, Result};
 use crate::system::{lqr, Plant, NX};
 
-/// The stacked measurement model the filter assumes: C (m x N_x) and the
-/// diagonal of R (m), the sensors' rows one after another.
+/// What the filter is told about compression (`[filter] model`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FilterModel {
+    /// Nothing: y^ is treated as y, with the nominal C and R (the paper).
+    #[default]
+    Nominal,
+    /// A linear compressor's exact model (the filter processes z = E y^,
+    /// H = E C, R_z = E R E'); for a nonlinear one, R plus the
+    /// reconstruction-error covariance measured on the training set.
+    DistortionAware,
+}
+
+/// The stacked measurement model the filter assumes: y = C x + w, w ~ N(0, R),
+/// the sensors' rows one after another. With a projection T the filter
+/// processes z = T y instead (the distortion-aware filter of a linear
+/// compressor: H = T C, R_z = T R T'); its gains are mapped back to act on
+/// y, L_y = L_z T, so the closed loop is the same code either way.
 #[derive(Clone, Debug)]
 pub struct MeasurementModel {
-    /// Stacked observation matrix.
+    /// Stacked observation matrix C (`m x N_x`).
     pub c: DMatrix<f64>,
-    /// Diagonal of the block-diagonal noise covariance R.
-    pub r_diag: Vec<f64>,
+    /// Noise covariance R (`m x m`, block-diagonal over sensors).
+    pub r: DMatrix<f64>,
+    /// Optional projection T (`m_z x m`): what the filter processes.
+    pub project: Option<DMatrix<f64>>,
 }
 
 impl MeasurementModel {
-    /// Number of stacked measurement rows m.
+    /// The model of `c` with independent noise of variances `r_diag`.
+    pub fn diagonal(c: DMatrix<f64>, r_diag: &[f64]) -> Self {
+        MeasurementModel {
+            r: DMatrix::from_diagonal(&nalgebra::DVector::from_column_slice(r_diag)),
+            c,
+            project: None,
+        }
+    }
+
+    /// Number of stacked measurement rows m (of y, whatever is processed).
     pub fn rows(&self) -> usize {
         self.c.nrows()
     }
 
-    fn r_matrix(&self) -> DMatrix<f64> {
-        DMatrix::from_diagonal(&nalgebra::DVector::from_column_slice(&self.r_diag))
+    /// (H, R_z): the observation matrix and noise covariance of what the
+    /// filter processes, (T C, T R T') or (C, R).
+    pub fn processed(&self) -> (DMatrix<f64>, DMatrix<f64>) {
+        match &self.project {
+            Some(t) => (t * &self.c, t * &self.r * t.transpose()),
+            None => (self.c.clone(), self.r.clone()),
+        }
+    }
+
+    /// Maps a gain on the processed measurement (`N_x x m_z`) to one on y (`N_x x m`).
+    fn on_y(&self, l: DMatrix<f64>) -> DMatrix<f64> {
+        match &self.project {
+            Some(t) => l * t,
+            None => l,
+        }
     }
 }
 
@@ -47,8 +88,7 @@ impl GainSchedule {
     /// steps, with the Joseph-form update (stays symmetric positive definite).
     pub fn new(plant: &Plant, model: &MeasurementModel, sigma0: f64, steps: usize) -> Result<Self> {
         let m = model.rows();
-        let c = &model.c;
-        let r = model.r_matrix();
+        let (c, r) = model.processed();
         let a = plant.a_dyn();
         let q = DMatrix::from_column_slice(NX, NX, plant.q_matrix().as_slice());
         let eye = DMatrix::<f64>::identity(NX, NX);
@@ -56,23 +96,27 @@ impl GainSchedule {
         let mut gains = Vec::with_capacity(steps * NX * m);
         for _ in 0..steps {
             let prior = &a * &sigma * a.transpose() + &q;
-            let s = c * &prior * c.transpose() + &r;
+            let s = &c * &prior * c.transpose() + &r;
             let chol = s
                 .cholesky()
                 .ok_or_else(|| Error::Numerical("Kalman: innovation covariance is not positive definite".into()))?;
-            // L' = S^{-1} C Sigma_prior  (m x N_x)
-            let lt = chol.solve(&(c * &prior));
-            let l = lt.transpose();
-            let ilc = &eye - &l * c;
+            // L' = S^{-1} H Sigma_prior  (m_z x N_x)
+            let l = chol.solve(&(&c * &prior)).transpose();
+            let ilc = &eye - &l * &c;
             let post = &ilc * &prior * ilc.transpose() + &l * &r * l.transpose();
             sigma = (&post + post.transpose()) * 0.5;
-            gains.extend_from_slice(lt.as_slice());
+            gains.extend_from_slice(model.on_y(l).transpose().as_slice());
         }
         Ok(GainSchedule {
             rows: m,
             gains,
             final_posterior: Matrix4::from_column_slice(sigma.as_slice()),
         })
+    }
+
+    /// The gain L_t (`N_x x m`, acting on y), t counted from 1.
+    pub fn gain_matrix(&self, t: usize) -> DMatrix<f64> {
+        DMatrix::from_row_slice(NX, self.rows, self.gain(t))
     }
 
     /// The gain L_t (t counted from 1) as its N_x rows of `m` entries, one after another.
@@ -83,23 +127,39 @@ impl GainSchedule {
     }
 }
 
-/// Steady-state filter covariances: the prior Sigma_{t|t-1} from the filter
-/// DARE for (A', C', Q, R), and the posterior Sigma_{t|t}.
-pub fn steady_state(plant: &Plant, model: &MeasurementModel) -> Result<(Matrix4<f64>, Matrix4<f64>)> {
+/// The steady state of the filter: the prior Sigma_{t|t-1} from the filter
+/// DARE for (A', H', Q, R_z), the posterior Sigma_{t|t}, and the gain on y.
+pub struct SteadyState {
+    /// Prior covariance.
+    pub prior: Matrix4<f64>,
+    /// Posterior covariance.
+    pub posterior: Matrix4<f64>,
+    /// Steady-state gain L (`N_x x m`, acting on y).
+    pub gain: DMatrix<f64>,
+}
+
+/// Steady-state filter covariances and gain of `model`.
+pub fn steady(plant: &Plant, model: &MeasurementModel) -> Result<SteadyState> {
     let a = plant.a_dyn();
     let q = DMatrix::from_column_slice(NX, NX, plant.q_matrix().as_slice());
-    let r = model.r_matrix();
-    let prior = lqr::dare(&a.transpose(), &model.c.transpose(), &q, &r)?;
-    let c = &model.c;
-    let s = c * &prior * c.transpose() + &r;
+    let (c, r) = model.processed();
+    let prior = lqr::dare(&a.transpose(), &c.transpose(), &q, &r)?;
+    let s = &c * &prior * c.transpose() + &r;
     let inv = s
         .try_inverse()
         .ok_or_else(|| Error::Numerical("Kalman: singular innovation covariance".into()))?;
-    let post = &prior - &prior * c.transpose() * inv * c * &prior;
-    Ok((
-        Matrix4::from_column_slice(prior.as_slice()),
-        Matrix4::from_column_slice(post.as_slice()),
-    ))
+    let l = &prior * c.transpose() * inv;
+    let post = &prior - &l * &c * &prior;
+    Ok(SteadyState {
+        prior: Matrix4::from_column_slice(prior.as_slice()),
+        posterior: Matrix4::from_column_slice(post.as_slice()),
+        gain: model.on_y(l),
+    })
+}
+
+/// Steady-state filter covariances: the prior Sigma_{t|t-1} and the posterior Sigma_{t|t}.
+pub fn steady_state(plant: &Plant, model: &MeasurementModel) -> Result<(Matrix4<f64>, Matrix4<f64>)> {
+    steady(plant, model).map(|s| (s.prior, s.posterior))
 }
 
 #[cfg(test)]
@@ -111,10 +171,7 @@ mod tests {
     fn schedule_converges_to_the_filter_riccati_solution() {
         let plant = Plant::double_integrator(0.1, 1.0);
         let s = Sensor::draw(1, 0, 20, 0.02, 1.0);
-        let model = MeasurementModel {
-            c: s.c.clone(),
-            r_diag: vec![1.0; 20],
-        };
+        let model = MeasurementModel::diagonal(s.c.clone(), &[1.0; 20]);
         let sched = GainSchedule::new(&plant, &model, 1e-4, 2000).unwrap();
         let (_, post) = steady_state(&plant, &model).unwrap();
         let diff = (sched.final_posterior - post).norm() / post.norm();

@@ -1,0 +1,208 @@
+//! The results file as a journal: while a sweep runs, every finished point
+//! is appended to its CSV at once (one `write` of whole lines, never a
+//! partial row); a rerun reads the file back, checks every row, and
+//! computes only what is missing. When the sweep completes, the file is
+//! replaced atomically by its final form (rows in sweep order, best splits
+//! marked), so an interrupted and resumed run ends with the same file as an
+//! uninterrupted one.
+//!
+//! Reading back refuses, with the file and line named, a row that does not
+//! parse, whose `check` does not match its fields (edited by hand), whose
+//! `point_id` is not what this config and isac version give its coordinates
+//! (a file of another config or version), that is not a point of this sweep
+//! or shard, or that repeats another. The one damage a crash can leave, a
+//! last line without its newline, is reported and recomputed.
+
+use std::collections::HashMap;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+
+use crate::error::{Error, Result};
+use crate::plan::{Plan, Unit};
+use crate::results::{self, PointResult, RowContext};
+
+/// What a results file already holds.
+#[derive(Debug, Default)]
+pub struct Existing {
+    /// Rows kept, with their unit and CSV fields, in file order.
+    pub rows: Vec<(usize, PointResult, Vec<String>)>,
+    /// Per unit of the plan: all its rows are present.
+    pub complete: Vec<bool>,
+    /// The file's bytes as read (empty when absent).
+    pub bytes: Vec<u8>,
+    /// Things worth telling the user (a cut-off last line, an incomplete search dropped).
+    pub warnings: Vec<String>,
+}
+
+/// A row that is not what this config gives: the file is another run's.
+fn foreign(path: &Path, line: u64, why: &str) -> Error {
+    Error::Io {
+        path: path.to_path_buf(),
+        message: format!(
+            "line {line}: {why}: the file holds results of another config, sweep or isac version; \
+             rerun with --fresh to replace it, or write elsewhere with --out"
+        ),
+    }
+}
+
+/// A row that is damaged: it does not parse, or was edited.
+fn damaged(path: &Path, line: u64, why: &str) -> Error {
+    Error::Io {
+        path: path.to_path_buf(),
+        message: format!("line {line}: {why}; fix or delete that line, or rerun with --fresh to recompute every point"),
+    }
+}
+
+/// Reads the results file at `path` (absent: nothing done yet) and checks
+/// every row against `plan`; `mine[u]` says whether unit `u` belongs to this
+/// run (its shard), `ctx` holds the fields every row must carry.
+pub fn read(path: &Path, plan: &Plan, mine: &[bool], ctx: &RowContext) -> Result<Existing> {
+    let mut out = Existing {
+        complete: vec![false; plan.units.len()],
+        ..Existing::default()
+    };
+    let mut bytes = match std::fs::read(path) {
+        Ok(b) => b,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(out),
+        Err(e) => return Err(Error::io(path, "cannot read the results file", e)),
+    };
+    out.bytes = bytes.clone();
+    if bytes.is_empty() {
+        return Ok(out);
+    }
+    // The header is written atomically with the file: anything else first
+    // means the file is not a results file of this isac version.
+    let header = results::csv_bytes(&[])?;
+    if !bytes.starts_with(&header) {
+        return Err(Error::Io {
+            path: path.to_path_buf(),
+            message: "not a results file of this isac version (its header differs); move it away, \
+                      or rerun with --fresh to replace it"
+                .into(),
+        });
+    }
+    if bytes.last() != Some(&b'\n') {
+        let keep = bytes.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
+        let line = bytes[..keep].iter().filter(|&&b| b == b'\n').count() + 1;
+        out.warnings.push(format!(
+            "{}: line {line} was cut off (an interrupted write, or truncated by hand): left out, its point is recomputed",
+            path.display()
+        ));
+        bytes.truncate(keep);
+    }
+    let mut reader = csv::ReaderBuilder::new()
+        .has_headers(true)
+        .flexible(true)
+        .from_reader(bytes.as_slice());
+    let records = reader.records();
+    let mut seen: HashMap<String, u64> = HashMap::new();
+    for rec in records {
+        let rec = rec.map_err(|e| {
+            let line = e.position().map_or(0, |p| p.line());
+            damaged(path, line, &format!("not a CSV row ({e})"))
+        })?;
+        let line = rec.position().map_or(0, |p| p.line());
+        let fields: Vec<String> = rec.iter().map(str::to_string).collect();
+        let row = results::parse_record(&fields).map_err(|why| damaged(path, line, &why))?;
+        let r = &row.result;
+        let label = r.point.label();
+        if row.context != *ctx {
+            let c = &row.context;
+            return Err(foreign(
+                path,
+                line,
+                &format!(
+                    "is a row of experiment `{}` (seed {}, {} rounds of {} steps), not of `{}` (seed {}, {} rounds of {} steps)",
+                    c.experiment, c.seed, c.rounds, c.steps, ctx.experiment, ctx.seed, ctx.rounds, ctx.steps
+                ),
+            ));
+        }
+        if plan.row_id(&r.point, r.greedy) != row.id {
+            return Err(foreign(
+                path,
+                line,
+                &format!("{label}: its point_id is not this config's"),
+            ));
+        }
+        let Some(unit) = plan.unit_of(&r.point, r.greedy, &row.id) else {
+            return Err(foreign(path, line, &format!("{label} is not a point of this sweep")));
+        };
+        if !mine.get(unit).copied().unwrap_or(false) {
+            return Err(foreign(path, line, &format!("{label} belongs to another shard")));
+        }
+        if let Some(first) = seen.insert(row.id.clone(), line) {
+            return Err(damaged(path, line, &format!("{label} repeats line {first}")));
+        }
+        out.rows.push((unit, row.result, fields));
+    }
+    for (u, unit) in plan.units.iter().enumerate() {
+        let rows = || out.rows.iter().filter(move |(v, ..)| *v == u);
+        out.complete[u] = match unit {
+            Unit::Point { .. } => rows().next().is_some(),
+            // A search marks one row best per listed budget.
+            Unit::Greedy { search } => search
+                .budgets
+                .iter()
+                .all(|&b| rows().any(|(_, r, _)| r.point.budget() == b && !r.best.is_empty())),
+        };
+    }
+    let partial: Vec<usize> = (0..plan.units.len())
+        .filter(|&u| !out.complete[u] && out.rows.iter().any(|(v, ..)| *v == u))
+        .collect();
+    for &u in &partial {
+        out.warnings.push(format!(
+            "{}: {} was cut short: its rows are recomputed",
+            path.display(),
+            plan.units[u].label()
+        ));
+    }
+    out.rows.retain(|(u, ..)| !partial.contains(u));
+    Ok(out)
+}
+
+/// An open results journal: appends whole rows, one `write` per batch.
+pub struct Journal {
+    path: PathBuf,
+    file: Mutex<std::fs::File>,
+}
+
+/// The CSV lines of `records`, without a header.
+fn lines(records: &[Vec<String>]) -> Result<Vec<u8>> {
+    let mut w = csv::WriterBuilder::new().has_headers(false).from_writer(Vec::new());
+    for r in records {
+        w.write_record(r)
+            .map_err(|e| Error::Numerical(format!("CSV encoding failed: {e}")))?;
+    }
+    w.into_inner()
+        .map_err(|e| Error::Numerical(format!("CSV encoding failed: {e}")))
+}
+
+impl Journal {
+    /// Starts the journal at `path`: atomically writes the header and the
+    /// `kept` rows (the valid rows of a previous run, or none), then opens
+    /// the file for appending.
+    pub fn start(path: &Path, kept: &[Vec<String>]) -> Result<Journal> {
+        let mut bytes = results::csv_bytes(&[])?;
+        bytes.extend(lines(kept)?);
+        results::write_atomic(path, &bytes)?;
+        let file = std::fs::OpenOptions::new()
+            .append(true)
+            .open(path)
+            .map_err(|e| Error::io(path, "cannot open the results file for appending", e))?;
+        Ok(Journal {
+            path: path.to_path_buf(),
+            file: Mutex::new(file),
+        })
+    }
+
+    /// Appends `records` in one write (they land together or, after a crash
+    /// mid-write, as whole lines and at most one cut-off last line).
+    pub fn append(&self, records: &[Vec<String>]) -> Result<()> {
+        let bytes = lines(records)?;
+        let mut f = self.file.lock().unwrap_or_else(|p| p.into_inner());
+        f.write_all(&bytes)
+            .and_then(|_| f.flush())
+            .map_err(|e| Error::io(&self.path, "cannot append to the results file", e))
+    }
+}

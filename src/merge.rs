@@ -1,0 +1,268 @@
+//! `isac merge OUT/<name>`: joins the shards `OUT/<name>.shard-I-of-N.csv`
+//! of a sweep into `OUT/<name>.csv` and `OUT/<name>.json`, the files an
+//! unsharded run writes (rows in sweep order, best splits marked; only the
+//! `seconds` column differs).
+//!
+//! Every shard is checked before anything is written: all shards of one
+//! split (the same N), each finished (its manifest written), of the same
+//! config and isac version as the others and as this binary, every row
+//! valid (see [`crate::journal`]), and every point of the sweep in exactly
+//! one shard. A failure names the shards and points concerned.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use crate::error::{Error, Result};
+use crate::journal;
+use crate::plan::{Plan, Shard};
+use crate::results::{self, PointResult, RowContext};
+use crate::runner;
+
+/// What a merge wrote.
+#[derive(Debug)]
+pub struct MergeReport {
+    /// The merged CSV.
+    pub csv_path: PathBuf,
+    /// The merged manifest.
+    pub manifest_path: PathBuf,
+    /// Rows written.
+    pub rows: usize,
+    /// Shards merged.
+    pub shards: usize,
+}
+
+/// A shard's files and manifest.
+struct ShardFiles {
+    shard: Shard,
+    csv: PathBuf,
+    json: PathBuf,
+}
+
+fn fail(path: &Path, message: String) -> Error {
+    Error::Io {
+        path: path.to_path_buf(),
+        message,
+    }
+}
+
+/// The shard files of `<dir>/<name>.shard-I-of-N.csv`, by (N, I).
+fn find_shards(dir: &Path, name: &str) -> Result<Vec<ShardFiles>> {
+    let entries = std::fs::read_dir(dir).map_err(|e| Error::io(dir, "cannot list the results folder", e))?;
+    let prefix = format!("{name}.shard-");
+    let mut out = Vec::new();
+    for entry in entries.filter_map(|e| e.ok()) {
+        let file = entry.file_name().to_string_lossy().into_owned();
+        let Some(rest) = file.strip_prefix(&prefix).and_then(|r| r.strip_suffix(".csv")) else {
+            continue;
+        };
+        let Some((i, n)) = rest.split_once("-of-") else {
+            continue;
+        };
+        if let (Ok(index), Ok(count)) = (i.parse(), n.parse()) {
+            let shard = Shard { index, count };
+            out.push(ShardFiles {
+                shard,
+                csv: dir.join(&file),
+                json: dir.join(format!("{}.json", shard.stem(name))),
+            });
+        }
+    }
+    out.sort_by_key(|s| (s.shard.count, s.shard.index));
+    Ok(out)
+}
+
+/// Merges the shards of `prefix` (`OUT/<name>`, or `OUT/<name>.csv`).
+pub fn merge(prefix: &Path) -> Result<MergeReport> {
+    let dir = prefix
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let file = prefix
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let name = file.strip_suffix(".csv").unwrap_or(&file).to_string();
+    let shards = find_shards(dir, &name)?;
+    let Some(first) = shards.first() else {
+        return Err(fail(
+            prefix,
+            format!("no shard files {name}.shard-I-of-N.csv in {}", dir.display()),
+        ));
+    };
+    let count = first.shard.count;
+    if let Some(other) = shards.iter().find(|s| s.shard.count != count) {
+        return Err(fail(
+            &other.csv,
+            format!(
+                "shards of different splits in one folder ({} and {}): merge needs the shards of one --shard I/N",
+                first.csv.display(),
+                other.csv.display()
+            ),
+        ));
+    }
+    // Manifests: every shard's, of one plan, written by this isac version.
+    let mut manifests: BTreeMap<usize, serde_json::Value> = BTreeMap::new();
+    let mut unfinished = Vec::new();
+    for s in &shards {
+        match std::fs::read(&s.json) {
+            Ok(bytes) => {
+                let v: serde_json::Value =
+                    serde_json::from_slice(&bytes).map_err(|e| fail(&s.json, format!("not a manifest ({e})")))?;
+                manifests.insert(s.shard.index, v);
+            }
+            Err(_) => unfinished.push(s.shard.index),
+        }
+    }
+    let (&ref_index, reference) = manifests.iter().next().ok_or_else(|| {
+        fail(
+            &first.json,
+            "no shard has finished (no shard manifest): run the shards first".into(),
+        )
+    })?;
+    let plan_of = |i: usize, v: &serde_json::Value| -> Result<Plan> {
+        let path = &shards.iter().find(|s| s.shard.index == i).expect("a listed shard").json;
+        serde_json::from_value(v["plan"].clone()).map_err(|e| {
+            fail(
+                path,
+                format!("has no usable plan ({e}): written by another isac version?"),
+            )
+        })
+    };
+    let plan = plan_of(ref_index, reference)?;
+    let ours = env!("CARGO_PKG_VERSION");
+    let mut owner: Vec<Vec<usize>> = vec![Vec::new(); plan.units.len()];
+    for (&i, v) in &manifests {
+        let path = &shards.iter().find(|s| s.shard.index == i).expect("a listed shard").json;
+        let p = plan_of(i, v)?;
+        if p.isac_version != ours {
+            return Err(fail(
+                path,
+                format!(
+                    "written by isac {}, this is isac {ours}: rerun the shards with one version",
+                    p.isac_version
+                ),
+            ));
+        }
+        if p.fingerprint != plan.fingerprint || p.units != plan.units {
+            return Err(fail(
+                path,
+                format!(
+                    "a shard of a different config than shard {ref_index} (config fingerprint {} vs {})",
+                    &p.fingerprint[..12],
+                    &plan.fingerprint[..12]
+                ),
+            ));
+        }
+        let units: Vec<usize> = serde_json::from_value(v["shard"]["units"].clone())
+            .map_err(|_| fail(path, "is not a shard manifest (no shard.units)".into()))?;
+        for u in units {
+            if let Some(o) = owner.get_mut(u) {
+                o.push(i);
+            }
+        }
+    }
+    let absent: Vec<usize> = (1..=count)
+        .filter(|i| !shards.iter().any(|s| s.shard.index == *i))
+        .chain(unfinished.iter().copied())
+        .collect();
+    let orphans: Vec<String> = (0..plan.units.len())
+        .filter(|&u| owner[u].is_empty())
+        .map(|u| plan.units[u].label())
+        .collect();
+    if !absent.is_empty() {
+        let names: Vec<String> = absent
+            .iter()
+            .map(|&index| {
+                let stem = Shard { index, count }.stem(&name);
+                if unfinished.contains(&index) {
+                    format!("{stem} (not finished: no {stem}.json)")
+                } else {
+                    format!("{stem} (no {stem}.csv)")
+                }
+            })
+            .collect();
+        return Err(fail(
+            prefix,
+            format!(
+                "missing shards: {}; their {} points are missing: {}",
+                names.join(", "),
+                orphans.len(),
+                orphans.join(", ")
+            ),
+        ));
+    }
+    let repeated: Vec<String> = (0..plan.units.len())
+        .filter(|&u| owner[u].len() > 1)
+        .map(|u| format!("{} (shards {:?})", plan.units[u].label(), owner[u]))
+        .collect();
+    if !orphans.is_empty() || !repeated.is_empty() {
+        return Err(fail(
+            prefix,
+            format!(
+                "the shards do not cover the sweep once: missing points: [{}]; duplicated points: [{}]",
+                orphans.join(", "),
+                repeated.join(", ")
+            ),
+        ));
+    }
+    let config = &reference["config"];
+    let ctx = RowContext {
+        experiment: config["name"].as_str().unwrap_or(&name).to_string(),
+        seed: config["seed"].as_u64().unwrap_or_default(),
+        rounds: config["simulation"]["test_rounds"].as_u64().unwrap_or_default() as usize,
+        steps: config["simulation"]["steps"].as_u64().unwrap_or_default() as usize,
+    };
+    let mut rows_of: Vec<Vec<PointResult>> = vec![Vec::new(); plan.units.len()];
+    for s in &shards {
+        let mine: Vec<bool> = owner.iter().map(|o| o.contains(&s.shard.index)).collect();
+        let existing = journal::read(&s.csv, &plan, &mine, &ctx)?;
+        let missing: Vec<String> = (0..plan.units.len())
+            .filter(|&u| mine[u] && !existing.complete[u])
+            .map(|u| plan.units[u].label())
+            .collect();
+        if !missing.is_empty() || !existing.warnings.is_empty() {
+            return Err(fail(
+                &s.csv,
+                format!(
+                    "incomplete shard: missing points: {}; rerun it with --shard {}/{count}",
+                    missing.join(", "),
+                    s.shard.index
+                ),
+            ));
+        }
+        for (u, r, _) in existing.rows {
+            rows_of[u].push(r);
+        }
+    }
+    let all = vec![true; plan.units.len()];
+    let rows = runner::assemble(&plan, rows_of, &all, true);
+    let csv = runner::final_csv(&ctx, &plan, &rows)?;
+    let mut merged = reference.clone();
+    let sum = |key: &str| manifests.values().filter_map(|m| m[key].as_f64()).sum::<f64>();
+    let fits: Vec<serde_json::Value> = manifests
+        .values()
+        .flat_map(|m| m["fits"].as_array().cloned().unwrap_or_default())
+        .collect();
+    merged["shard"] = serde_json::Value::Null;
+    merged["points"] = serde_json::Value::Array(runner::manifest_points(&rows, &plan));
+    merged["fits"] = serde_json::Value::Array(fits);
+    merged["recording_seconds"] = sum("recording_seconds").into();
+    merged["total_seconds"] = sum("total_seconds").into();
+    merged["reused_rows"] = (sum("reused_rows") as u64).into();
+    merged["merged_from"] = shards
+        .iter()
+        .map(|s| s.csv.display().to_string())
+        .collect::<Vec<_>>()
+        .into();
+    let json = serde_json::to_vec_pretty(&merged).map_err(|e| Error::Numerical(format!("manifest encoding: {e}")))?;
+    let csv_path = dir.join(format!("{name}.csv"));
+    let manifest_path = dir.join(format!("{name}.json"));
+    results::write_atomic(&csv_path, &csv)?;
+    results::write_atomic(&manifest_path, &json)?;
+    Ok(MergeReport {
+        csv_path,
+        manifest_path,
+        rows: rows.len(),
+        shards: count,
+    })
+}

@@ -1,0 +1,578 @@
+//! The run plan: every unit of work of an experiment (one sweep point, or a
+//! whole greedy search) with its stable identity, an estimate of its cost,
+//! and, when a sweep is split over machines, the shard it belongs to.
+//!
+//! A point's identity (`point_id`) is a BLAKE3 hash of the resolved config
+//! (everything but its `name` and `[sweep]` lists, which decide which points
+//! run, not what a point's row is), the isac version, and the point's
+//! coordinates (method, mode, obs dims, comp dims, and whether a greedy
+//! search found it). Its row depends on nothing else: not on the order,
+//! shard or thread count it runs in, so shards merge into exactly the rows
+//! of an unsharded run and a resumed run into those of an uninterrupted one.
+
+use std::collections::{BTreeSet, HashMap};
+
+use serde::{Deserialize, Serialize};
+
+use crate::compress::{autoencoder, Method};
+use crate::config::Experiment;
+use crate::error::{Error, Result};
+use crate::streams::{self, Purpose};
+use crate::sweep::{self, GreedySearch, Point};
+use crate::system::NX;
+
+/// Version of the row identity; bumped whenever what a row means changes.
+pub const ROW_FORMAT: u32 = 1;
+
+/// One unit of work: a point, or a greedy search (its rows are found one
+/// budget after another, so it runs as one piece).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase", tag = "kind")]
+pub enum Unit {
+    /// One sweep point.
+    Point {
+        /// The point.
+        point: Point,
+        /// Its identity.
+        id: String,
+        /// Index of the budget group it competes in for `best`, if any.
+        #[serde(skip_serializing_if = "Option::is_none", default)]
+        group: Option<usize>,
+    },
+    /// A greedy allocation search.
+    Greedy {
+        /// The search.
+        search: GreedySearch,
+    },
+}
+
+impl Unit {
+    /// A short label, e.g. `pca online obs=20 comp=4` or `greedy pca online obs=20;20`.
+    pub fn label(&self) -> String {
+        match self {
+            Unit::Point { point, .. } => point.label(),
+            Unit::Greedy { search } => format!(
+                "greedy {} {} obs={} budgets={}",
+                search.method.name(),
+                search.mode.name(),
+                sweep::join(&search.obs_dims),
+                sweep::join(&search.budgets)
+            ),
+        }
+    }
+}
+
+/// Everything the rows of an experiment depend on, and its units in sweep order.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Plan {
+    /// The isac version whose rows these are.
+    pub isac_version: String,
+    /// BLAKE3 of the resolved config without `name` and `[sweep]` (hex).
+    pub fingerprint: String,
+    /// Units, points first (in sweep order), then greedy searches.
+    pub units: Vec<Unit>,
+    /// Estimated cost of each unit on its own (arbitrary units, ~flops).
+    pub costs: Vec<f64>,
+}
+
+/// A resource several units may share: a training recording or a fitted
+/// compressor (obs dims of the sensor set, sensor, method, comp dim).
+#[derive(Clone, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+enum Resource {
+    Recording(Vec<usize>),
+    Fit(Vec<usize>, usize, Method, usize),
+}
+
+/// Flop-equivalents of one standard normal draw (the loop's main cost).
+const NORMAL_DRAW: f64 = 30.0;
+/// Flop-equivalents of the per-step work that does not scale with the sensors.
+const STEP_BASE: f64 = 200.0;
+
+/// Cost model of an experiment: per-step cost of links, and of fits.
+struct CostModel<'a> {
+    exp: &'a Experiment,
+}
+
+impl CostModel<'_> {
+    /// One step of one link: the noise draws, y = Cx, the gain, and the compressor.
+    fn link(&self, o: usize, k: usize, method: Method) -> f64 {
+        let base = o as f64 * (NORMAL_DRAW + 4.0 * NX as f64);
+        base + match method {
+            Method::Uc => 0.0,
+            Method::Pca | Method::Task => 4.0 * (o * k) as f64,
+            Method::Ae => autoencoder::forward_flops(o, k, &self.exp.raw.autoencoder.hidden),
+        }
+    }
+
+    /// Evaluating a point on the test rounds (or predicting it: a few
+    /// small matrix products per step).
+    fn evaluate(&self, p: &Point) -> f64 {
+        let sim = self.exp.simulation();
+        if p.mode == crate::closed_loop::Mode::Predicted {
+            let m: usize = p.obs_dims.iter().sum();
+            return sim.steps as f64 * (4.0 * (m * m) as f64 + 2000.0);
+        }
+        let per_step: f64 = STEP_BASE
+            + p.obs_dims
+                .iter()
+                .zip(&p.comp_dims)
+                .filter(|(_, &k)| k > 0)
+                .map(|(&o, &k)| self.link(o, k, p.method))
+                .sum::<f64>();
+        (sim.test_rounds * sim.steps) as f64 * per_step
+    }
+
+    fn resource(&self, r: &Resource) -> f64 {
+        let sim = self.exp.simulation();
+        let samples = (sim.train_rounds * sim.steps) as f64;
+        match r {
+            Resource::Recording(obs) => {
+                samples * (STEP_BASE + obs.iter().map(|&o| self.link(o, 0, Method::Uc)).sum::<f64>())
+            }
+            Resource::Fit(obs, s, Method::Ae, k) => {
+                let ae = &self.exp.raw.autoencoder;
+                let flops = autoencoder::forward_flops(obs[*s], *k, &ae.hidden);
+                3.0 * flops * samples * (1.0 - ae.validation_fraction) * ae.epochs as f64
+            }
+            Resource::Fit(obs, s, _, _) => samples * (obs[*s] * obs[*s]) as f64,
+        }
+    }
+}
+
+/// The shared resources a unit needs.
+fn resources(unit: &Unit) -> Vec<Resource> {
+    let mut out = BTreeSet::new();
+    let mut fit = |obs: &[usize], s: usize, m: Method, k: usize| {
+        out.insert(Resource::Recording(obs.to_vec()));
+        out.insert(Resource::Fit(obs.to_vec(), s, m, k));
+    };
+    match unit {
+        Unit::Point { point: p, .. } if p.method.is_fitted() => {
+            for (s, &k) in p.comp_dims.iter().enumerate().filter(|(_, &k)| k > 0) {
+                fit(&p.obs_dims, s, p.method, k);
+            }
+        }
+        Unit::Point { .. } => {}
+        Unit::Greedy { search: g } if g.method.is_fitted() => {
+            let most = g.budgets.iter().copied().max().unwrap_or(0);
+            for (s, &o) in g.obs_dims.iter().enumerate() {
+                for k in 1..=most.min(o) {
+                    fit(&g.obs_dims, s, g.method, k);
+                }
+            }
+        }
+        Unit::Greedy { .. } => {}
+    }
+    out.into_iter().collect()
+}
+
+/// Hashes `parts`, each length-prefixed, to a 32-byte digest.
+fn digest(parts: &[&[u8]]) -> blake3::Hash {
+    let mut h = blake3::Hasher::new();
+    for p in parts {
+        h.update(&(p.len() as u64).to_le_bytes());
+        h.update(p);
+    }
+    h.finalize()
+}
+
+/// The bytes of a point's coordinates (and whether a greedy search found it).
+fn coordinates(point: &Point, greedy: bool) -> Vec<u8> {
+    let text = format!(
+        "{}|{}|{}|{}|{}",
+        point.method.name(),
+        point.mode.name(),
+        sweep::join(&point.obs_dims),
+        sweep::join(&point.comp_dims),
+        if greedy { "greedy" } else { "" }
+    );
+    text.into_bytes()
+}
+
+/// BLAKE3 of the resolved config without `name` and `[sweep]`.
+pub fn fingerprint(exp: &Experiment) -> String {
+    let mut v = serde_json::to_value(&exp.raw).expect("a config always encodes");
+    if let Some(map) = v.as_object_mut() {
+        map.remove("name");
+        map.remove("sweep");
+    }
+    // serde_json's maps are sorted by key: the encoding is canonical.
+    let bytes = serde_json::to_vec(&v).expect("a config always encodes");
+    digest(&[b"isac-config", &bytes]).to_hex().to_string()
+}
+
+impl Plan {
+    /// The plan of `exp`: its points, then its greedy searches.
+    pub fn new(exp: &Experiment) -> Plan {
+        let fingerprint = fingerprint(exp);
+        let version = env!("CARGO_PKG_VERSION").to_string();
+        let mut group_of: HashMap<Point, usize> = HashMap::new();
+        for (g, members) in sweep::budget_groups(exp).into_iter().enumerate() {
+            for p in members {
+                group_of.entry(p).or_insert(g);
+            }
+        }
+        let mut units: Vec<Unit> = sweep::points(exp)
+            .into_iter()
+            .map(|point| Unit::Point {
+                id: row_id(&version, &fingerprint, &point, false),
+                group: group_of.get(&point).copied(),
+                point,
+            })
+            .collect();
+        units.extend(
+            sweep::greedy_searches(exp)
+                .into_iter()
+                .map(|search| Unit::Greedy { search }),
+        );
+        Plan {
+            isac_version: version,
+            fingerprint,
+            units,
+            costs: Vec::new(),
+        }
+        .with_costs(exp)
+    }
+
+    /// Fills in `costs` from the cost model of `exp`.
+    fn with_costs(mut self, exp: &Experiment) -> Plan {
+        let model = CostModel { exp };
+        self.costs = self
+            .units
+            .iter()
+            .map(|u| {
+                let eval = match u {
+                    Unit::Point { point, .. } => model.evaluate(point),
+                    Unit::Greedy { search } => greedy_evaluations(search).iter().map(|p| model.evaluate(p)).sum(),
+                };
+                eval + resources(u).iter().map(|r| model.resource(r)).sum::<f64>()
+            })
+            .collect();
+        self
+    }
+
+    /// The identity of a row of this plan's config with these coordinates.
+    pub fn row_id(&self, point: &Point, greedy: bool) -> String {
+        row_id(&self.isac_version, &self.fingerprint, point, greedy)
+    }
+
+    /// The unit a row belongs to: a point unit by identity, a greedy row by
+    /// its search (method, mode, obs dims).
+    pub fn unit_of(&self, point: &Point, greedy: bool, id: &str) -> Option<usize> {
+        self.units.iter().position(|u| match u {
+            Unit::Point { id: uid, .. } => !greedy && uid == id,
+            Unit::Greedy { search } => {
+                greedy
+                    && search.method == point.method
+                    && search.mode == point.mode
+                    && search.obs_dims == point.obs_dims
+            }
+        })
+    }
+
+    /// The shard (0-based) of every unit when the plan is split into `count`
+    /// shards. A recording or trained model costs once per shard that needs
+    /// it, so units sharing one should share a shard: units are placed
+    /// longest first, each on the shard where it adds the least work (what
+    /// the shard does not hold yet), least loaded first among equals, as long
+    /// as that keeps the shard within 5% of the ideal share (all the work,
+    /// every resource counted once, over `count`); otherwise on the shard
+    /// whose load grows least. Deterministic.
+    pub fn assign(&self, exp: &Experiment, count: usize) -> Vec<usize> {
+        self.split(exp, count).0
+    }
+
+    /// [`Plan::assign`], with the estimated work of every shard (resources
+    /// counted once per shard that needs them) and the number of models each trains.
+    pub fn split(&self, exp: &Experiment, count: usize) -> (Vec<usize>, Vec<f64>, Vec<usize>) {
+        let model = CostModel { exp };
+        let count = count.max(1);
+        let needs: Vec<Vec<(Resource, f64)>> = self
+            .units
+            .iter()
+            .map(|u| {
+                resources(u)
+                    .into_iter()
+                    .map(|r| {
+                        let c = model.resource(&r);
+                        (r, c)
+                    })
+                    .collect()
+            })
+            .collect();
+        let own: Vec<f64> = (0..self.units.len())
+            .map(|u| self.costs[u] - needs[u].iter().map(|(_, c)| c).sum::<f64>())
+            .collect();
+        let distinct: BTreeSet<&Resource> = needs.iter().flatten().map(|(r, _)| r).collect();
+        let shared_total: f64 = distinct.iter().map(|r| model.resource(r)).sum();
+        let ideal = (own.iter().sum::<f64>() + shared_total) / count as f64;
+        let mut order: Vec<usize> = (0..self.units.len()).collect();
+        order.sort_by(|&a, &b| self.costs[b].total_cmp(&self.costs[a]).then(a.cmp(&b)));
+        let mut load = vec![0.0; count];
+        let mut held: Vec<BTreeSet<Resource>> = vec![BTreeSet::new(); count];
+        let mut shard_of = vec![0; self.units.len()];
+        for u in order {
+            let added: Vec<f64> = (0..count)
+                .map(|s| {
+                    own[u]
+                        + needs[u]
+                            .iter()
+                            .filter(|(r, _)| !held[s].contains(r))
+                            .map(|(_, c)| c)
+                            .sum::<f64>()
+                })
+                .collect();
+            let fits = |s: &usize| load[*s] + added[*s] <= 1.05 * ideal;
+            let best = (0..count)
+                .filter(fits)
+                .min_by(|&a, &b| added[a].total_cmp(&added[b]).then(load[a].total_cmp(&load[b])))
+                .or_else(|| (0..count).min_by(|&a, &b| (load[a] + added[a]).total_cmp(&(load[b] + added[b]))))
+                .expect("at least one shard");
+            load[best] += added[best];
+            held[best].extend(needs[u].iter().map(|(r, _)| r.clone()));
+            shard_of[u] = best;
+        }
+        let models = held
+            .iter()
+            .map(|h| {
+                h.iter()
+                    .filter(|r| matches!(r, Resource::Fit(_, _, Method::Ae, _)))
+                    .count()
+            })
+            .collect();
+        (shard_of, load, models)
+    }
+
+    /// The master seed of a point's test streams when `[simulation]
+    /// common_noise = false`: derived from the run seed and its identity.
+    pub fn point_seed(&self, seed: u64, point: &Point, greedy: bool) -> u64 {
+        let h = digest(&[self.fingerprint.as_bytes(), &coordinates(point, greedy)]);
+        let owner = u64::from_le_bytes(h.as_bytes()[..8].try_into().expect("8 bytes"));
+        streams::derive_seed(seed, Purpose::PointStreams, &[owner])
+    }
+}
+
+fn row_id(version: &str, fingerprint: &str, point: &Point, greedy: bool) -> String {
+    let h = digest(&[
+        b"isac-row",
+        &ROW_FORMAT.to_le_bytes(),
+        version.as_bytes(),
+        fingerprint.as_bytes(),
+        &coordinates(point, greedy),
+    ]);
+    h.to_hex()[..16].to_string()
+}
+
+/// Upper bound of the points a greedy search evaluates (one per sensor per budget step).
+fn greedy_evaluations(g: &GreedySearch) -> Vec<Point> {
+    let most = g.budgets.iter().copied().max().unwrap_or(0);
+    let mut out = Vec::new();
+    for r in 1..=most {
+        for s in 0..g.obs_dims.len() {
+            let mut comp_dims = vec![0; g.obs_dims.len()];
+            comp_dims[s] = r.min(g.obs_dims[s]);
+            out.push(Point {
+                method: g.method,
+                mode: g.mode,
+                obs_dims: g.obs_dims.clone(),
+                comp_dims,
+            });
+        }
+    }
+    out
+}
+
+/// One shard of a split sweep: `index` of `count`, 1-based.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Shard {
+    /// Which shard, 1..=count.
+    pub index: usize,
+    /// How many shards.
+    pub count: usize,
+}
+
+impl Shard {
+    /// Parses `I/N` (1 <= I <= N), or `slurm` (read from the job array's
+    /// environment, see [`Shard::from_slurm`]).
+    pub fn parse(spec: &str) -> Result<Shard> {
+        if spec == "slurm" {
+            return Shard::from_slurm(|k| std::env::var(k).ok());
+        }
+        let bad = |m: String| Error::config("--shard", "shard", m);
+        let (i, n) = spec
+            .split_once('/')
+            .ok_or_else(|| bad(format!("`{spec}`: expected I/N (e.g. 2/8) or slurm")))?;
+        let num = |s: &str| {
+            s.trim()
+                .parse::<usize>()
+                .map_err(|_| bad(format!("`{spec}`: `{s}` is not a whole number")))
+        };
+        let (index, count) = (num(i)?, num(n)?);
+        if count == 0 || index == 0 || index > count {
+            return Err(bad(format!("`{spec}`: need 1 <= I <= N")));
+        }
+        Ok(Shard { index, count })
+    }
+
+    /// The shard of a SLURM job-array task: `SLURM_ARRAY_TASK_ID` counted
+    /// from `SLURM_ARRAY_TASK_MIN` (0 when unset) in steps of
+    /// `SLURM_ARRAY_TASK_STEP` (1 when unset), of `SLURM_ARRAY_TASK_COUNT`.
+    pub fn from_slurm(var: impl Fn(&str) -> Option<String>) -> Result<Shard> {
+        let get = |name: &str, default: Option<usize>| -> Result<usize> {
+            match var(name) {
+                Some(v) => v
+                    .trim()
+                    .parse()
+                    .map_err(|_| Error::config("--shard slurm", name, format!("`{v}` is not a whole number"))),
+                None => default.ok_or_else(|| {
+                    Error::config(
+                        "--shard slurm",
+                        name,
+                        "is not set: run inside a SLURM job array (sbatch --array=...)".to_string(),
+                    )
+                }),
+            }
+        };
+        let id = get("SLURM_ARRAY_TASK_ID", None)?;
+        let count = get("SLURM_ARRAY_TASK_COUNT", None)?;
+        let min = get("SLURM_ARRAY_TASK_MIN", Some(0))?;
+        let step = get("SLURM_ARRAY_TASK_STEP", Some(1))?.max(1);
+        let bad = |m: String| Error::config("--shard slurm", "SLURM_ARRAY_TASK_ID", m);
+        if id < min || (id - min) % step != 0 {
+            return Err(bad(format!(
+                "task {id} is not on the array's grid (min {min}, step {step})"
+            )));
+        }
+        let index = (id - min) / step + 1;
+        if count == 0 || index > count {
+            return Err(bad(format!(
+                "task {id} is shard {index} but the array has {count} tasks: use a contiguous --array (e.g. 1-{count})"
+            )));
+        }
+        Ok(Shard { index, count })
+    }
+
+    /// The file stem of this shard's results: `<name>.shard-I-of-N`.
+    pub fn stem(&self, name: &str) -> String {
+        format!("{name}.shard-{}-of-{}", self.index, self.count)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::parse;
+
+    const TEXT: &str = r#"
+        [[sensors]]
+        obs_dim = 20
+        [simulation]
+        train_rounds = 10
+        test_rounds = 10
+        steps = 10
+        [[sweep]]
+        methods = ["uc"]
+        obs_dims = [1, 10, 20]
+        [[sweep]]
+        methods = ["pca", "ae"]
+        modes = ["online", "offline"]
+        obs_dims = [10, 20]
+        comp_dims = [1, 2, 3]
+    "#;
+
+    #[test]
+    fn identity_ignores_name_and_sweep_but_not_the_rest() {
+        let a = Plan::new(&parse(TEXT, "a.toml", "a", &[]).unwrap());
+        let renamed = Plan::new(&parse(TEXT, "b.toml", "b", &["sweep.1.comp_dims=[3]".into()]).unwrap());
+        let id_of = |p: &Plan, label: &str| {
+            p.units
+                .iter()
+                .find(|u| u.label() == label)
+                .map(|u| match u {
+                    Unit::Point { id, .. } => id.clone(),
+                    Unit::Greedy { .. } => unreachable!(),
+                })
+                .unwrap()
+        };
+        let label = "pca online obs=20 comp=3";
+        assert_eq!(id_of(&a, label), id_of(&renamed, label));
+        let reseeded = Plan::new(&parse(TEXT, "a.toml", "a", &["seed=2".into()]).unwrap());
+        assert_ne!(id_of(&a, label), id_of(&reseeded, label));
+        let ids: BTreeSet<String> = a
+            .units
+            .iter()
+            .map(|u| match u {
+                Unit::Point { id, .. } => id.clone(),
+                Unit::Greedy { .. } => unreachable!(),
+            })
+            .collect();
+        assert_eq!(ids.len(), a.units.len(), "identities are unique");
+    }
+
+    #[test]
+    fn shards_cover_every_unit_once_and_balance_cost() {
+        let exp = parse(TEXT, "a.toml", "a", &[]).unwrap();
+        let plan = Plan::new(&exp);
+        for count in 1..=5 {
+            let shard_of = plan.assign(&exp, count);
+            assert_eq!(shard_of.len(), plan.units.len());
+            assert!(shard_of.iter().all(|&s| s < count));
+        }
+        // AE points cost far more than UC ones: 3 shards each get AE work.
+        let shard_of = plan.assign(&exp, 3);
+        for s in 0..3 {
+            let has_ae = plan
+                .units
+                .iter()
+                .zip(&shard_of)
+                .any(|(u, &t)| t == s && matches!(u, Unit::Point { point, .. } if point.method == Method::Ae));
+            assert!(has_ae, "shard {s} has no AE point: {shard_of:?}");
+        }
+        // Online and offline points of one AE model share a shard.
+        let shard_by_label: HashMap<String, usize> = plan.units.iter().map(|u| u.label()).zip(shard_of).collect();
+        assert_eq!(
+            shard_by_label["ae online obs=20 comp=3"],
+            shard_by_label["ae offline obs=20 comp=3"]
+        );
+    }
+
+    #[test]
+    fn shard_specs_and_slurm_arrays() {
+        assert_eq!(Shard::parse("2/3").unwrap(), Shard { index: 2, count: 3 });
+        for bad in ["0/3", "4/3", "1/0", "x/3", "3", ""] {
+            let e = Shard::parse(bad).unwrap_err().to_string();
+            assert!(e.starts_with("--shard: shard:"), "{e}");
+        }
+        let env = |pairs: &'static [(&'static str, &'static str)]| {
+            move |k: &str| pairs.iter().find(|(n, _)| *n == k).map(|(_, v)| v.to_string())
+        };
+        let s = Shard::from_slurm(env(&[
+            ("SLURM_ARRAY_TASK_ID", "0"),
+            ("SLURM_ARRAY_TASK_COUNT", "4"),
+            ("SLURM_ARRAY_TASK_MIN", "0"),
+        ]));
+        assert_eq!(s.unwrap(), Shard { index: 1, count: 4 });
+        let s = Shard::from_slurm(env(&[
+            ("SLURM_ARRAY_TASK_ID", "7"),
+            ("SLURM_ARRAY_TASK_COUNT", "3"),
+            ("SLURM_ARRAY_TASK_MIN", "5"),
+        ]));
+        assert_eq!(s.unwrap(), Shard { index: 3, count: 3 });
+        let s = Shard::from_slurm(env(&[
+            ("SLURM_ARRAY_TASK_ID", "14"),
+            ("SLURM_ARRAY_TASK_COUNT", "3"),
+            ("SLURM_ARRAY_TASK_MIN", "10"),
+            ("SLURM_ARRAY_TASK_STEP", "2"),
+        ]));
+        assert_eq!(s.unwrap(), Shard { index: 3, count: 3 });
+        let e = Shard::from_slurm(env(&[("SLURM_ARRAY_TASK_COUNT", "3")])).unwrap_err();
+        assert!(e.to_string().contains("SLURM_ARRAY_TASK_ID: is not set"), "{e}");
+        let e = Shard::from_slurm(env(&[
+            ("SLURM_ARRAY_TASK_ID", "9"),
+            ("SLURM_ARRAY_TASK_COUNT", "3"),
+            ("SLURM_ARRAY_TASK_MIN", "1"),
+        ]))
+        .unwrap_err();
+        assert!(e.to_string().contains("contiguous"), "{e}");
+    }
+}

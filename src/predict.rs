@@ -1,0 +1,334 @@
+//! The exact predictor (the paper's "digital twin", Sec. II): with UC or a
+//! linear compressor on every link, the closed loop is a linear system
+//! driven by Gaussian noise, so the expected error levels follow from the
+//! mean and covariance of the stacked state xi_t = [x_t; x^_{t|t}], with no
+//! Monte-Carlo noise.
+//!
+//! With y^_t = P (C x_t + w_t) + c (P = D E, c = (I - P) mu, per sensor),
+//! u_t = -K (x^_{t|t} - x_d) and the filter's gain L_t:
+//!
+//! - x_t = A x_{t-1} - B K x^_{t-1} + B K x_d + v
+//! - x^_t = (I - L C) p_t + L P C x_t + L P w_t + L c, p_t = (A - B K) x^_{t-1} + B K x_d
+//!
+//! so xi_t = F_t xi_{t-1} + g_t + G_t [v; w]. Mean and covariance are
+//! propagated for the configured steps from x_0 = x^_{0|0} = x0 (no
+//! spread), and the metrics are the expectations of the simulation's
+//! per-step sums, averaged the same way. With the steady-state gain the
+//! transition F is constant: its spectral radius says whether the loop is
+//! stable (< 1) and how fast it diverges otherwise; when stable, the
+//! stationary covariance solves the discrete Lyapunov equation
+//! S = F S F' + G N G' (by doubling) and gives the stationary error levels.
+//!
+//! Divergence: the simulation drops a round once a component of x or x^
+//! leaves the bound. The predicted `diverged_rounds` is rounds times the
+//! largest probability, over steps and components, that the Gaussian
+//! component lies outside the bound: a lower bound of the expected count,
+//! and a sharp one when the loop grows exponentially.
+
+use nalgebra::{DMatrix, DVector, SMatrix, SVector};
+
+use crate::closed_loop::Link;
+use crate::error::{Error, Result};
+use crate::metrics::{Estimate, PointMetrics};
+use crate::system::kalman::GainSchedule;
+use crate::system::lqr::Lqr;
+use crate::system::{Plant, NX};
+
+type M8 = SMatrix<f64, 8, 8>;
+type V8 = SVector<f64, 8>;
+
+/// The stacked links of a point as one linear measurement: y = C x + w,
+/// y^ = P y + c.
+struct Stacked {
+    c: DMatrix<f64>,
+    p: DMatrix<f64>,
+    offset: DVector<f64>,
+    r: DMatrix<f64>,
+    /// Per link: first row and row count.
+    blocks: Vec<(usize, usize)>,
+    /// Per link: is the compressor the identity (no recon error).
+    identity: Vec<bool>,
+}
+
+impl Stacked {
+    fn new(links: &[Link<'_>]) -> Result<Self> {
+        let m: usize = links.iter().map(|l| l.c.nrows()).sum();
+        let mut c = DMatrix::zeros(m, NX);
+        let mut p = DMatrix::zeros(m, m);
+        let mut offset = DVector::zeros(m);
+        let mut r = DMatrix::zeros(m, m);
+        let mut blocks = Vec::new();
+        let mut at = 0;
+        for l in links {
+            let o = l.c.nrows();
+            let map = l
+                .compressor
+                .linear()
+                .ok_or_else(|| Error::Numerical("the predictor needs linear compressors (uc, pca, task)".into()))?;
+            let (pl, cl) = map.affine();
+            c.rows_mut(at, o).copy_from(&l.c);
+            p.view_mut((at, at), (o, o)).copy_from(&pl);
+            offset.rows_mut(at, o).copy_from(&cl);
+            r.view_mut((at, at), (o, o))
+                .copy_from(&(DMatrix::<f64>::identity(o, o) * (l.noise_std * l.noise_std)));
+            blocks.push((at, o));
+            at += o;
+        }
+        Ok(Stacked {
+            c,
+            p,
+            offset,
+            r,
+            blocks,
+            identity: links.iter().map(|l| l.compressor.is_identity()).collect(),
+        })
+    }
+}
+
+/// Embeds a 4x4 block at (row, col) of an 8x8 matrix.
+fn put(m: &mut M8, row: usize, col: usize, block: &SMatrix<f64, 4, 4>) {
+    m.fixed_view_mut::<4, 4>(row, col).copy_from(block);
+}
+
+fn to4(m: &DMatrix<f64>) -> SMatrix<f64, 4, 4> {
+    SMatrix::<f64, 4, 4>::from_iterator(m.iter().copied())
+}
+
+/// One step's transition (F, g, G N G') for the gain `l` (`N_x x m`).
+fn transition(plant: &Plant, lqr: &Lqr, xd: &SVector<f64, 4>, st: &Stacked, l: &DMatrix<f64>) -> (M8, V8, M8) {
+    let a = plant.a;
+    let bk = plant.b * lqr.k;
+    let lp = l * &st.p; // N_x x m
+    let lpc = to4(&(&lp * &st.c));
+    let lc = to4(&(l * &st.c));
+    let eye = SMatrix::<f64, 4, 4>::identity();
+    let mut f = M8::zeros();
+    put(&mut f, 0, 0, &a);
+    put(&mut f, 0, 4, &(-bk));
+    put(&mut f, 4, 0, &(lpc * a));
+    put(&mut f, 4, 4, &((eye - lc) * (a - bk) - lpc * bk));
+    let lcoff = l * &st.offset;
+    let mut g = V8::zeros();
+    let bkxd = bk * xd;
+    g.fixed_rows_mut::<4>(0).copy_from(&bkxd);
+    let est = (eye - lc) * bkxd + lpc * bkxd + SVector::<f64, 4>::from_iterator(lcoff.iter().copied());
+    g.fixed_rows_mut::<4>(4).copy_from(&est);
+    let q = plant.q_matrix();
+    let lprl = to4(&(&lp * &st.r * lp.transpose()));
+    let mut noise = M8::zeros();
+    put(&mut noise, 0, 0, &q);
+    put(&mut noise, 0, 4, &(q * lpc.transpose()));
+    put(&mut noise, 4, 0, &(lpc * q));
+    put(&mut noise, 4, 4, &(lpc * q * lpc.transpose() + lprl));
+    (f, g, noise)
+}
+
+/// The expected per-step sums at moments (m, S) of xi_t: (state, cost, recon per link).
+fn step_errors(lqr: &Lqr, xd: &SVector<f64, 4>, st: &Stacked, m: &V8, s: &M8) -> (f64, f64, Vec<f64>) {
+    let mx: SVector<f64, 4> = m.fixed_rows::<4>(0).into_owned();
+    let mh: SVector<f64, 4> = m.fixed_rows::<4>(4).into_owned();
+    let sxx: SMatrix<f64, 4, 4> = s.fixed_view::<4, 4>(0, 0).into_owned();
+    let shh: SMatrix<f64, 4, 4> = s.fixed_view::<4, 4>(4, 4).into_owned();
+    let sxh: SMatrix<f64, 4, 4> = s.fixed_view::<4, 4>(0, 4).into_owned();
+    let e = mh - mx;
+    let state = (sxx + shh - sxh - sxh.transpose()).trace() + e.norm_squared();
+    let dx = mx - xd;
+    let du = lqr.k * (mh - xd);
+    let cost = lqr.q_goal * (sxx.trace() + dx.norm_squared())
+        + lqr.r_goal * ((lqr.k * shh * lqr.k.transpose()).trace() + du.norm_squared());
+    let sxx_d = DMatrix::from_column_slice(NX, NX, sxx.as_slice());
+    let mx_d = DVector::from_column_slice(mx.as_slice());
+    let recon = st
+        .blocks
+        .iter()
+        .zip(&st.identity)
+        .map(|(&(at, o), &id)| {
+            if id {
+                return 0.0;
+            }
+            let c = st.c.rows(at, o);
+            let p = st.p.view((at, at), (o, o));
+            let d = p - DMatrix::<f64>::identity(o, o); // y^ - y = D y + offset
+            let cov = c * &sxx_d * c.transpose() + st.r.view((at, at), (o, o));
+            let mean = &d * (c * &mx_d) + st.offset.rows(at, o);
+            (&d * cov * d.transpose()).trace() + mean.norm_squared()
+        })
+        .collect();
+    (state, cost, recon)
+}
+
+/// P(|N(mean, var)| >= bound).
+fn outside(mean: f64, var: f64, bound: f64) -> f64 {
+    if !(mean.is_finite() && var.is_finite()) {
+        return 1.0;
+    }
+    if var <= 0.0 {
+        return if mean.abs() >= bound { 1.0 } else { 0.0 };
+    }
+    let sd = var.sqrt() * std::f64::consts::SQRT_2;
+    0.5 * (erfc((bound - mean) / sd) + erfc((bound + mean) / sd))
+}
+
+/// The complementary error function (W. J. Cody's rational Chebyshev
+/// approximation as in Numerical Recipes' `erfcc`: relative error < 1.2e-7).
+fn erfc(x: f64) -> f64 {
+    let z = x.abs();
+    let t = 1.0 / (1.0 + 0.5 * z);
+    let r = t
+        * (-z * z - 1.265_512_23
+            + t * (1.000_023_68
+                + t * (0.374_091_96
+                    + t * (0.096_784_18
+                        + t * (-0.186_288_06
+                            + t * (0.278_868_07
+                                + t * (-1.135_203_98
+                                    + t * (1.488_515_87 + t * (-0.822_152_23 + t * 0.170_872_77)))))))))
+            .exp();
+    if x >= 0.0 {
+        r
+    } else {
+        2.0 - r
+    }
+}
+
+/// What the predictor says about a point beyond its row.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Outlook {
+    /// Spectral radius of the steady-state transition F: < 1 stable.
+    pub spectral_radius: f64,
+    /// Stationary error levels (`None` when unstable).
+    pub stationary: Option<Stationary>,
+}
+
+/// Stationary expected error levels (per step, t -> infinity).
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Stationary {
+    /// L1 per link.
+    pub recon_mse: Vec<f64>,
+    /// L2.
+    pub state_mse: f64,
+    /// L3.
+    pub lqr_cost: f64,
+}
+
+/// Everything the predictor needs about a point.
+pub struct PredictSpec<'a> {
+    /// The plant.
+    pub plant: &'a Plant,
+    /// The controller.
+    pub lqr: &'a Lqr,
+    /// The transmitting links (linear compressors).
+    pub links: &'a [Link<'a>],
+    /// The filter's gains, as the simulation uses them.
+    pub gains: &'a GainSchedule,
+    /// The filter's steady-state gain (`N_x x m`); the horizon's last gain
+    /// when the filter has no steady state.
+    pub steady_gain: &'a DMatrix<f64>,
+    /// x_0 = x^_{0|0}.
+    pub x0: [f64; NX],
+    /// x_desired.
+    pub x_desired: [f64; NX],
+    /// Steps T.
+    pub steps: usize,
+    /// Rounds the simulation would run (scales the divergence estimate).
+    pub rounds: usize,
+    /// The divergence bound.
+    pub divergence_bound: f64,
+}
+
+/// The exact expected error levels of a point (standard errors 0) and its outlook.
+pub fn predict(spec: &PredictSpec<'_>) -> Result<(PointMetrics, Outlook)> {
+    let st = Stacked::new(spec.links)?;
+    let xd = SVector::<f64, 4>::from(spec.x_desired);
+    let mut m = V8::zeros();
+    m.fixed_rows_mut::<4>(0).copy_from(&SVector::<f64, 4>::from(spec.x0));
+    m.fixed_rows_mut::<4>(4).copy_from(&SVector::<f64, 4>::from(spec.x0));
+    let mut s = M8::zeros();
+    let (mut state, mut cost) = (0.0, 0.0);
+    let mut recon = vec![0.0; spec.links.len()];
+    let mut p_out: f64 = 0.0;
+    for t in 1..=spec.steps {
+        let (f, g, noise) = transition(spec.plant, spec.lqr, &xd, &st, &spec.gains.gain_matrix(t));
+        m = f * m + g;
+        s = f * s * f.transpose() + noise;
+        s = (s + s.transpose()) * 0.5;
+        let (e, c, r) = step_errors(spec.lqr, &xd, &st, &m, &s);
+        state += e;
+        cost += c;
+        for (acc, v) in recon.iter_mut().zip(r) {
+            *acc += v;
+        }
+        for i in 0..8 {
+            p_out = p_out.max(outside(m[i], s[(i, i)], spec.divergence_bound));
+        }
+    }
+    let steps = spec.steps as f64;
+    let diverged = ((spec.rounds as f64) * p_out.min(1.0)).round() as usize;
+    let exact = |v: f64| (v.is_finite() && diverged < spec.rounds).then_some(Estimate { mean: v, std_err: 0.0 });
+    let metrics = PointMetrics {
+        recon_mse: recon
+            .iter()
+            .zip(&st.blocks)
+            .map(|(v, &(_, o))| exact(v / (steps * o as f64)))
+            .collect(),
+        state_mse: exact(state / (steps * NX as f64)),
+        lqr_cost: exact(cost / steps),
+        diverged_rounds: diverged.min(spec.rounds),
+    };
+    Ok((metrics, outlook(spec, &st, &xd)))
+}
+
+/// Spectral radius of the steady-state loop and, if stable, its stationary levels.
+fn outlook(spec: &PredictSpec<'_>, st: &Stacked, xd: &SVector<f64, 4>) -> Outlook {
+    let (f, g, noise) = transition(spec.plant, spec.lqr, xd, st, spec.steady_gain);
+    let radius = f.complex_eigenvalues().iter().map(|z| z.norm()).fold(0.0, f64::max);
+    let stationary = (radius < 1.0)
+        .then(|| {
+            let mean = (M8::identity() - f).try_inverse()? * g;
+            // Doubling: S = sum_k F^k W F'^k, squared each pass.
+            let (mut s, mut fk) = (noise, f);
+            for _ in 0..64 {
+                let next = s + fk * s * fk.transpose();
+                fk = fk * fk;
+                let done = (next - s).norm() <= 1e-15 * next.norm();
+                s = next;
+                if done {
+                    break;
+                }
+            }
+            let (e, c, r) = step_errors(spec.lqr, xd, st, &mean, &s);
+            Some(Stationary {
+                recon_mse: r.iter().zip(&st.blocks).map(|(v, &(_, o))| v / o as f64).collect(),
+                state_mse: e / NX as f64,
+                lqr_cost: c,
+            })
+        })
+        .flatten();
+    Outlook {
+        spectral_radius: radius,
+        stationary,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn erfc_matches_known_values() {
+        for (x, want) in [
+            (0.0, 1.0),
+            (0.5, 0.479_500_122),
+            (1.0, 0.157_299_207),
+            (2.0, 0.004_677_735),
+            (-1.0, 1.842_700_793),
+        ] {
+            assert!(
+                (erfc(x) - want).abs() < 2e-7 * want.max(1e-3),
+                "erfc({x}) = {}",
+                erfc(x)
+            );
+        }
+        assert!((outside(0.0, 1.0, 1.96) - 0.05).abs() < 1e-3);
+    }
+}
