@@ -185,6 +185,7 @@ pub fn execute(cli: Cli) -> Result<()> {
             // Validate every config before running any, so a typo in the
             // last one does not cost the first one's run.
             let exps = load_all(&args.config)?;
+            crate::interrupt::install();
             let opts = runner::RunOptions {
                 shard: args.shard.as_deref().map(Shard::parse).transpose()?,
                 fresh: args.fresh,
@@ -193,6 +194,7 @@ pub fn execute(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::Reproduce(args) => {
+            crate::interrupt::install();
             let started = std::time::Instant::now();
             let dir = &args.configs;
             let files = config_files(dir)?;

@@ -8,6 +8,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 static STOP: AtomicBool = AtomicBool::new(false);
 
 /// Installs the Ctrl-C handler (once per process; later calls do nothing).
+/// Only the commands that check [`requested`] (run, reproduce) install it;
+/// the others keep the default, immediate, Ctrl-C.
 pub fn install() {
     let _ = ctrlc::set_handler(|| {
         if STOP.swap(true, Ordering::SeqCst) {

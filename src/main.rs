@@ -9,7 +9,6 @@ static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 fn main() {
     let cli = isac::cli::Cli::parse();
-    isac::interrupt::install();
     if let Err(err) = isac::cli::execute(cli) {
         eprintln!("isac: error: {err}");
         std::process::exit(err.exit_code());

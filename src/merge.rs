@@ -73,14 +73,7 @@ fn find_shards(dir: &Path, name: &str) -> Result<Vec<ShardFiles>> {
 
 /// Merges the shards of `prefix` (`OUT/<name>`, or `OUT/<name>.csv`).
 pub fn merge(prefix: &Path) -> Result<MergeReport> {
-    let dir = prefix
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let file = prefix
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
+    let (dir, file) = crate::atomic::folder_and_name(prefix);
     let name = file.strip_suffix(".csv").unwrap_or(&file).to_string();
     let shards = find_shards(dir, &name)?;
     let Some(first) = shards.first() else {

@@ -765,7 +765,16 @@ pub fn run(exp: &Experiment, out_dir: &Path, env: RunEnv<'_>, opts: RunOptions) 
             Unit::Point { .. } => None,
         })
         .collect();
-    let (fitted, fits, recording_seconds) = fit_compressors(exp, &system, &points, &searches, env)?;
+    let (fitted, fits, recording_seconds) =
+        fit_compressors(exp, &system, &points, &searches, env).map_err(|e| match e {
+            Error::Interrupted(_) => Error::Interrupted(format!(
+                "stopped while fitting the compressors of {} ({reused} rows in {}); the models trained so far are \
+                 in the cache: rerun the same command to continue",
+                exp.name(),
+                csv_path.display()
+            )),
+            e => e,
+        })?;
     let journal = Journal::start(&csv_path, &kept)?;
     let record = |r: &PointResult| results::csv_record(&ctx, r, &plan.row_id(&r.point, r.greedy));
     let seeds = Seeds { exp, plan: &plan };

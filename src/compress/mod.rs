@@ -60,6 +60,20 @@ pub trait Compressor: Send + Sync {
     }
 }
 
+/// `v` with its sign fixed so that its largest-magnitude entry is positive
+/// (eigenvectors are defined up to sign; this keeps results from flipping
+/// between builds).
+pub fn sign_fixed(mut v: DVector<f64>) -> DVector<f64> {
+    let pivot = v
+        .iter()
+        .copied()
+        .fold(0.0f64, |p, x| if x.abs() > p.abs() { x } else { p });
+    if pivot < 0.0 {
+        v = -v;
+    }
+    v
+}
+
 /// The sample covariance of the rows of `x` (`n x d`), n >= 2.
 pub fn covariance(x: &Batch) -> DMatrix<f64> {
     let (n, d) = x.shape();

@@ -3,7 +3,7 @@
 
 use nalgebra::{DMatrix, DVector, SymmetricEigen};
 
-use super::{Batch, Compressor, LinearMap};
+use super::{sign_fixed, Batch, Compressor, LinearMap};
 use crate::error::{Error, Result};
 use crate::kernels::{self, lincomb};
 
@@ -54,15 +54,7 @@ impl Pca {
         let mut basis = DMatrix::<f64>::zeros(o, k);
         let mut variances = Vec::with_capacity(k);
         for (j, &idx) in order.iter().take(k).enumerate() {
-            let mut v = eig.eigenvectors.column(idx).into_owned();
-            let pivot = v
-                .iter()
-                .copied()
-                .fold(0.0f64, |m, x| if x.abs() > m.abs() { x } else { m });
-            if pivot < 0.0 {
-                v = -v;
-            }
-            basis.set_column(j, &v);
+            basis.set_column(j, &sign_fixed(eig.eigenvectors.column(idx).into_owned()));
             variances.push(eig.eigenvalues[idx]);
         }
         let projected_mean = basis.transpose() * &mean;

@@ -39,7 +39,7 @@
 use nalgebra::{DMatrix, DVector, Matrix4, SymmetricEigen};
 use serde::{Deserialize, Serialize};
 
-use super::{Batch, Compressor, LinearMap};
+use super::{sign_fixed, Batch, Compressor, LinearMap};
 use crate::error::{Error, Result};
 #[cfg(test)]
 use crate::system::kalman::{self, MeasurementModel};
@@ -198,17 +198,6 @@ impl Reduced {
             None => self.basis.columns(0, self.k).transpose().into_owned(),
         }
     }
-}
-
-fn sign_fixed(mut v: DVector<f64>) -> DVector<f64> {
-    let pivot = v
-        .iter()
-        .copied()
-        .fold(0.0f64, |p, x| if x.abs() > p.abs() { x } else { p });
-    if pivot < 0.0 {
-        v = -v;
-    }
-    v
 }
 
 /// Posterior covariance of `prior` after the measurements (H, R).
@@ -553,5 +542,59 @@ mod tests {
                 }
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod search {
+    use super::*;
+    use crate::system::sensor::Sensor;
+
+    #[test]
+    fn the_design_is_no_worse_than_a_grid_over_every_subspace() {
+        // k = 3 of rank 4: a subspace is its unit normal in R^4, so a grid
+        // over the normal's hyperspherical angles covers Gr(3, 4). (A
+        // 40 x 40 x 80 grid gave 11.5820 against the design's 11.5798.)
+        let plant = Plant::double_integrator(0.1, 1.0);
+        let sensor = Sensor::draw(1, 0, 20, 0.02, 1.0);
+        let one = [TaskSensor {
+            c: &sensor.c,
+            noise: 1.0,
+            k: 3,
+        }];
+        let (_, report) = design(&plant, &Matrix4::identity(), &one, 1e-4, 200).unwrap();
+        let reduced = vec![Reduced::new(&one[0])];
+        let problem = Problem {
+            a: plant.a_dyn(),
+            q: DMatrix::from_column_slice(NX, NX, plant.q_matrix().as_slice()),
+            w: DMatrix::identity(NX, NX),
+            sigma0: 1e-4,
+            steps: 200,
+            sensors: &reduced,
+        };
+        let n = 12;
+        let angle = |i: usize, m: usize| std::f64::consts::PI * (i as f64 + 0.5) / m as f64;
+        let mut grid = f64::INFINITY;
+        for i in 0..n {
+            for j in 0..n {
+                for l in 0..2 * n {
+                    let (a, b, c) = (angle(i, n), angle(j, n), angle(l, n));
+                    let normal = [
+                        a.cos(),
+                        a.sin() * b.cos(),
+                        a.sin() * b.sin() * c.cos(),
+                        a.sin() * b.sin() * c.sin(),
+                    ];
+                    let rot = chart(&DMatrix::from_row_slice(1, NX, &normal));
+                    let g = rot.columns(1, 3).transpose().into_owned();
+                    grid = grid.min(problem.objective(&[Some(g)]));
+                }
+            }
+        }
+        assert!(
+            report.objective <= grid * (1.0 + 1e-9),
+            "design {} vs grid {grid}",
+            report.objective
+        );
     }
 }
