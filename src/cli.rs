@@ -286,8 +286,12 @@ pub fn execute(cli: Cli) -> Result<()> {
         Command::Check(args) => {
             use std::io::Write;
             let mut out = std::io::stdout().lock();
-            if args.shards == Some(0) {
-                return Err(Error::config("--shards", "shards", "must be at least 1"));
+            if let Some(n) = args.shards.filter(|&n| n == 0 || n > crate::plan::MAX_SHARDS) {
+                return Err(Error::config(
+                    "--shards",
+                    "shards",
+                    format!("{n}: must be between 1 and {}", crate::plan::MAX_SHARDS),
+                ));
             }
             for exp in load_all(&args.config)? {
                 let points = sweep::points(&exp);

@@ -103,6 +103,9 @@ pub struct LoopSpec<'a> {
     pub lqr: &'a Lqr,
     /// Kalman gains for the stacked model of `links` (in order).
     pub gains: &'a GainSchedule,
+    /// Offline only: the gains of the reference filter fed the raw y, when
+    /// they differ from `gains` (a distortion-aware filter of y^); `None`: `gains`.
+    pub reference_gains: Option<&'a GainSchedule>,
     /// The transmitting sensors, in sensor order.
     pub links: Vec<Link<'a>>,
     /// Initial state x_0 (also x^_{0|0}).
@@ -438,7 +441,7 @@ impl Chunk {
             let measured: Vec<&Batch> = self.y.iter().collect();
             kalman_update(
                 spec,
-                gain,
+                spec.reference_gains.map_or(gain, |g| g.gain(t)),
                 &mut self.xh_ref,
                 &self.u,
                 &measured,

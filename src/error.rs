@@ -28,6 +28,15 @@ pub enum Error {
         /// What failed, with the operating system's reason.
         message: String,
     },
+    /// Writing a result or a model failed after the run had started (a full
+    /// disk, a vanished folder): not the user's input, exit code 1.
+    #[error("{}: {message}", path.display())]
+    Write {
+        /// The path concerned.
+        path: PathBuf,
+        /// What failed, with the operating system's reason.
+        message: String,
+    },
     /// The run was stopped (Ctrl-C) before it finished; the message says how to resume.
     #[error("interrupted: {0}")]
     Interrupted(String),
@@ -49,6 +58,14 @@ impl Error {
     /// Builds an [`Error::Io`] from an [`std::io::Error`].
     pub fn io(path: impl Into<PathBuf>, what: &str, err: std::io::Error) -> Self {
         Error::Io {
+            path: path.into(),
+            message: format!("{what}: {err}"),
+        }
+    }
+
+    /// Builds an [`Error::Write`] from an [`std::io::Error`].
+    pub fn write(path: impl Into<PathBuf>, what: &str, err: std::io::Error) -> Self {
+        Error::Write {
             path: path.into(),
             message: format!("{what}: {err}"),
         }

@@ -21,6 +21,7 @@ use std::sync::Mutex;
 use crate::error::{Error, Result};
 use crate::plan::{Plan, Unit};
 use crate::results::{self, PointResult, RowContext};
+use crate::sweep::GreedySearch;
 
 /// What a results file already holds.
 #[derive(Debug, Default)]
@@ -41,7 +42,7 @@ fn foreign(path: &Path, line: u64, why: &str) -> Error {
         path: path.to_path_buf(),
         message: format!(
             "line {line}: {why}: the file holds results of another config, sweep or isac version; \
-             rerun with --fresh to replace it, or write elsewhere with --out"
+             write elsewhere with --out, or rerun with --fresh to replace it (its rows are then lost)"
         ),
     }
 }
@@ -128,6 +129,15 @@ pub fn read(path: &Path, plan: &Plan, mine: &[bool], ctx: &RowContext) -> Result
         let Some(unit) = plan.unit_of(&r.point, r.greedy, &row.id) else {
             return Err(foreign(path, line, &format!("{label} is not a point of this sweep")));
         };
+        if let Unit::Greedy { search } = &plan.units[unit] {
+            if !search.budgets.contains(&r.point.budget()) {
+                return Err(foreign(
+                    path,
+                    line,
+                    &format!("{label} (greedy) is at a budget this search does not report"),
+                ));
+            }
+        }
         if !mine.get(unit).copied().unwrap_or(false) {
             return Err(foreign(path, line, &format!("{label} belongs to another shard")));
         }
@@ -140,11 +150,10 @@ pub fn read(path: &Path, plan: &Plan, mine: &[bool], ctx: &RowContext) -> Result
         let rows = || out.rows.iter().filter(move |(v, ..)| *v == u);
         out.complete[u] = match unit {
             Unit::Point { .. } => rows().next().is_some(),
-            // A search marks one row best per listed budget.
-            Unit::Greedy { search } => search
-                .budgets
-                .iter()
-                .all(|&b| rows().any(|(_, r, _)| r.point.budget() == b && !r.best.is_empty())),
+            Unit::Greedy { search } => {
+                let found: Vec<&PointResult> = rows().map(|(_, r, _)| r).collect();
+                greedy_complete(search, &found)
+            }
         };
     }
     let partial: Vec<usize> = (0..plan.units.len())
@@ -159,6 +168,47 @@ pub fn read(path: &Path, plan: &Plan, mine: &[bool], ctx: &RowContext) -> Result
     }
     out.rows.retain(|(u, ..)| !partial.contains(u));
     Ok(out)
+}
+
+/// True when `rows` hold every candidate a greedy search reports: at each
+/// listed budget, one marked best, and the whole candidate set, which is
+/// base + e_s for every sensor s not yet at its obs dim (base: the split kept
+/// at the budget before). The rows of a search are appended in one write, so
+/// a file cut inside them may end after the best row of the last budget.
+fn greedy_complete(search: &GreedySearch, rows: &[&PointResult]) -> bool {
+    let obs = &search.obs_dims;
+    search.budgets.iter().all(|&b| {
+        let at: Vec<&Vec<usize>> = rows
+            .iter()
+            .filter(|r| r.point.budget() == b)
+            .map(|r| &r.point.comp_dims)
+            .collect();
+        if !rows.iter().any(|r| r.point.budget() == b && !r.best.is_empty()) {
+            return false;
+        }
+        match at.as_slice() {
+            [] => false,
+            // One candidate: every other sensor was already full.
+            [c] => (0..obs.len()).any(|s| c[s] >= 1 && (0..obs.len()).all(|t| t == s || c[t] == obs[t])),
+            _ => {
+                let base: Vec<usize> = (0..obs.len())
+                    .map(|s| at.iter().map(|c| c[s]).min().unwrap_or(0))
+                    .collect();
+                let mut expected: Vec<Vec<usize>> = (0..obs.len())
+                    .filter(|&s| base[s] < obs[s])
+                    .map(|s| {
+                        let mut c = base.clone();
+                        c[s] += 1;
+                        c
+                    })
+                    .collect();
+                let mut got: Vec<Vec<usize>> = at.iter().map(|c| (*c).clone()).collect();
+                expected.sort();
+                got.sort();
+                got == expected
+            }
+        }
+    })
 }
 
 /// An open results journal: appends whole rows, one `write` per batch.
@@ -189,7 +239,7 @@ impl Journal {
         let file = std::fs::OpenOptions::new()
             .append(true)
             .open(path)
-            .map_err(|e| Error::io(path, "cannot open the results file for appending", e))?;
+            .map_err(|e| Error::write(path, "cannot open the results file for appending", e))?;
         Ok(Journal {
             path: path.to_path_buf(),
             file: Mutex::new(file),
@@ -203,6 +253,6 @@ impl Journal {
         let mut f = self.file.lock().unwrap_or_else(|p| p.into_inner());
         f.write_all(&bytes)
             .and_then(|_| f.flush())
-            .map_err(|e| Error::io(&self.path, "cannot append to the results file", e))
+            .map_err(|e| Error::write(&self.path, "cannot append to the results file", e))
     }
 }

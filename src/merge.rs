@@ -141,8 +141,18 @@ pub fn merge(prefix: &Path) -> Result<MergeReport> {
                 path,
                 format!(
                     "a shard of a different config than shard {ref_index} (config fingerprint {} vs {})",
-                    &p.fingerprint[..12],
-                    &plan.fingerprint[..12]
+                    p.fingerprint.get(..12).unwrap_or(&p.fingerprint),
+                    plan.fingerprint.get(..12).unwrap_or(&plan.fingerprint)
+                ),
+            ));
+        }
+        let claimed = (v["shard"]["index"].as_u64(), v["shard"]["count"].as_u64());
+        if claimed != (Some(i as u64), Some(count as u64)) {
+            return Err(fail(
+                path,
+                format!(
+                    "its manifest says shard {:?} of {:?}, its name {i} of {count}: renamed files?",
+                    claimed.0, claimed.1
                 ),
             ));
         }
@@ -237,7 +247,19 @@ pub fn merge(prefix: &Path) -> Result<MergeReport> {
         .flat_map(|m| m["fits"].as_array().cloned().unwrap_or_default())
         .collect();
     merged["shard"] = serde_json::Value::Null;
-    merged["points"] = serde_json::Value::Array(runner::manifest_points(&rows, &plan));
+    // Predicted points' outlooks live in the shard manifests only (not in the CSV rows).
+    let outlooks: std::collections::HashMap<String, serde_json::Value> = manifests
+        .values()
+        .flat_map(|m| m["points"].as_array().cloned().unwrap_or_default())
+        .filter_map(|p| Some((p["point_id"].as_str()?.to_string(), p["outlook"].clone())))
+        .collect();
+    let mut points = runner::manifest_points(&rows, &plan);
+    for p in &mut points {
+        if let Some(o) = p["point_id"].as_str().and_then(|id| outlooks.get(id)) {
+            p["outlook"] = o.clone();
+        }
+    }
+    merged["points"] = serde_json::Value::Array(points);
     merged["fits"] = serde_json::Value::Array(fits);
     merged["recording_seconds"] = sum("recording_seconds").into();
     merged["total_seconds"] = sum("total_seconds").into();

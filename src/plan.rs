@@ -99,7 +99,8 @@ impl CostModel<'_> {
         let base = o as f64 * (NORMAL_DRAW + 4.0 * NX as f64);
         base + match method {
             Method::Uc => 0.0,
-            Method::Pca | Method::Task => 4.0 * (o * k) as f64,
+            Method::Pca => 4.0 * (o * k) as f64,
+            Method::Task => 4.0 * (o * k) as f64,
             Method::Ae => autoencoder::forward_flops(o, k, &self.exp.raw.autoencoder.hidden),
         }
     }
@@ -108,9 +109,16 @@ impl CostModel<'_> {
     /// small matrix products per step).
     fn evaluate(&self, p: &Point) -> f64 {
         let sim = self.exp.simulation();
+        // The task encoder's design: ~600 filter runs over the horizon per sending sensor.
+        let design = if p.method == Method::Task {
+            let sending = p.comp_dims.iter().filter(|&&k| k > 0).count();
+            sending as f64 * 600.0 * sim.steps as f64 * 500.0
+        } else {
+            0.0
+        };
         if p.mode == crate::closed_loop::Mode::Predicted {
             let m: usize = p.obs_dims.iter().sum();
-            return sim.steps as f64 * (4.0 * (m * m) as f64 + 2000.0);
+            return design + sim.steps as f64 * (4.0 * (m * m) as f64 + 2000.0);
         }
         let per_step: f64 = STEP_BASE
             + p.obs_dims
@@ -119,7 +127,7 @@ impl CostModel<'_> {
                 .filter(|(_, &k)| k > 0)
                 .map(|(&o, &k)| self.link(o, k, p.method))
                 .sum::<f64>();
-        (sim.test_rounds * sim.steps) as f64 * per_step
+        design + (sim.test_rounds * sim.steps) as f64 * per_step
     }
 
     fn resource(&self, r: &Resource) -> f64 {
@@ -382,6 +390,9 @@ fn greedy_evaluations(g: &GreedySearch) -> Vec<Point> {
     out
 }
 
+/// Most shards a sweep can be split into (far more than any sweep has units).
+pub const MAX_SHARDS: usize = 100_000;
+
 /// One shard of a split sweep: `index` of `count`, 1-based.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Shard {
@@ -410,6 +421,9 @@ impl Shard {
         let (index, count) = (num(i)?, num(n)?);
         if count == 0 || index == 0 || index > count {
             return Err(bad(format!("`{spec}`: need 1 <= I <= N")));
+        }
+        if count > MAX_SHARDS {
+            return Err(bad(format!("`{spec}`: at most {MAX_SHARDS} shards")));
         }
         Ok(Shard { index, count })
     }
@@ -444,6 +458,9 @@ impl Shard {
             )));
         }
         let index = (id - min) / step + 1;
+        if count > MAX_SHARDS {
+            return Err(bad(format!("{count} tasks: at most {MAX_SHARDS} shards")));
+        }
         if count == 0 || index > count {
             return Err(bad(format!(
                 "task {id} is shard {index} but the array has {count} tasks: use a contiguous --array (e.g. 1-{count})"

@@ -240,7 +240,8 @@ pub fn parse_record(fields: &[String]) -> std::result::Result<ParsedRow, String>
         obs_dims,
         comp_dims,
     };
-    if num(6)? != point.budget() {
+    let total = point.comp_dims.iter().try_fold(0usize, |a, &k| a.checked_add(k));
+    if total != Some(num(6)?) {
         return Err("budget is not the sum of comp_dims".into());
     }
     let greedy = match f(3) {
@@ -304,7 +305,7 @@ pub fn prepare_dir(dir: &Path) -> Result<()> {
 
 /// Writes `bytes` to `path` atomically (see [`crate::atomic`]).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    crate::atomic::write(path, bytes).map_err(|e| Error::io(path, "cannot write", e))
+    crate::atomic::write(path, bytes).map_err(|e| Error::write(path, "cannot write", e))
 }
 
 #[cfg(test)]

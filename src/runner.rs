@@ -118,12 +118,22 @@ impl System {
             DataSet::Train => FilterModel::Nominal,
             DataSet::Test => exp.raw.filter.model,
         };
-        let model = LoopSpec::measurement_model(&links, |s| self.sensors[s].noise, filter);
-        let gains = GainSchedule::new(&self.plant, &model, exp.plant().initial_covariance, sim.steps)?;
+        let noise = |s: usize| self.sensors[s].noise;
+        let model = LoopSpec::measurement_model(&links, noise, filter);
+        let sigma0 = exp.plant().initial_covariance;
+        let gains = GainSchedule::new(&self.plant, &model, sigma0, sim.steps)?;
+        // Offline, the loop is driven by the uncompressed filter: nominal gains.
+        let reference = (mode == Mode::Offline && filter != FilterModel::Nominal)
+            .then(|| {
+                let nominal = LoopSpec::measurement_model(&links, noise, FilterModel::Nominal);
+                GainSchedule::new(&self.plant, &nominal, sigma0, sim.steps)
+            })
+            .transpose()?;
         let spec = LoopSpec {
             plant: &self.plant,
             lqr: &self.lqr,
             gains: &gains,
+            reference_gains: reference.as_ref(),
             links,
             x0: exp.x0(),
             x_desired: exp.x_desired(),
@@ -714,16 +724,16 @@ pub fn run(exp: &Experiment, out_dir: &Path, env: RunEnv<'_>, opts: RunOptions) 
     for w in &existing.warnings {
         env.progress.warn(w);
     }
-    let todo: Vec<usize> = (0..n).filter(|&u| mine[u] && !existing.complete[u]).collect();
-    let reused = existing.rows.len();
+    let mut todo: Vec<usize> = (0..n).filter(|&u| mine[u] && !existing.complete[u]).collect();
+    let mut reused = existing.rows.len();
     let system = System::build(exp)?;
     let mut rows_of: Vec<Vec<PointResult>> = vec![Vec::new(); n];
-    let mut kept = Vec::new();
+    let mut kept: Vec<(usize, Vec<String>)> = Vec::new();
     for (u, r, fields) in existing.rows {
         rows_of[u].push(r);
-        kept.push(fields);
+        kept.push((u, fields));
     }
-    let report = |results: Vec<PointResult>, fits: Vec<FitReport>, recording_seconds: f64| RunReport {
+    let report = |results: Vec<PointResult>, fits: Vec<FitReport>, recording_seconds: f64, reused: usize| RunReport {
         results,
         fits,
         recording_seconds,
@@ -741,9 +751,25 @@ pub fn run(exp: &Experiment, out_dir: &Path, env: RunEnv<'_>, opts: RunOptions) 
                 results.len(),
                 csv_path.display()
             ));
-            return Ok(report(results, Vec::new(), 0.0));
+            return Ok(report(results, Vec::new(), 0.0, reused));
         }
-    } else if reused > 0 {
+    }
+    // A predicted row read back has lost its outlook (manifest only):
+    // predictions take milliseconds, so they are made again with the rest.
+    let again: Vec<usize> = (0..n)
+        .filter(|&u| mine[u] && existing.complete[u])
+        .filter(|&u| matches!(&plan.units[u], Unit::Point { point, .. } if point.mode == Mode::Predicted))
+        .collect();
+    if !again.is_empty() {
+        kept.retain(|(u, _)| !again.contains(u));
+        for &u in &again {
+            rows_of[u].clear();
+        }
+        reused = kept.len();
+        todo.extend(&again);
+        todo.sort_unstable();
+    }
+    if reused > 0 {
         env.progress.log(&format!(
             "{}: resuming: {reused} rows kept from {}, {} units to compute",
             exp.name(),
@@ -775,6 +801,7 @@ pub fn run(exp: &Experiment, out_dir: &Path, env: RunEnv<'_>, opts: RunOptions) 
             )),
             e => e,
         })?;
+    let kept: Vec<Vec<String>> = kept.into_iter().map(|(_, fields)| fields).collect();
     let journal = Journal::start(&csv_path, &kept)?;
     let record = |r: &PointResult| results::csv_record(&ctx, r, &plan.row_id(&r.point, r.greedy));
     let seeds = Seeds { exp, plan: &plan };
@@ -845,7 +872,7 @@ pub fn run(exp: &Experiment, out_dir: &Path, env: RunEnv<'_>, opts: RunOptions) 
     let json = serde_json::to_vec_pretty(&manifest).map_err(|e| Error::Numerical(format!("manifest encoding: {e}")))?;
     results::write_atomic(&csv_path, &csv)?;
     results::write_atomic(&manifest_path, &json)?;
-    Ok(report(results, fits, recording_seconds))
+    Ok(report(results, fits, recording_seconds, reused))
 }
 
 fn rows(m: &DMatrix<f64>) -> Vec<Vec<f64>> {

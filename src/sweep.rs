@@ -167,7 +167,8 @@ pub struct GreedySearch {
     pub budgets: Vec<usize>,
 }
 
-/// The greedy searches of `exp`, in config order.
+/// The greedy searches of `exp`, in config order; a search repeated (the
+/// same method, mode and obs dims) is run once with the union of its budgets.
 pub fn greedy_searches(exp: &Experiment) -> Vec<GreedySearch> {
     let mut out = Vec::new();
     for sw in &exp.sweeps {
@@ -176,12 +177,23 @@ pub fn greedy_searches(exp: &Experiment) -> Vec<GreedySearch> {
         };
         for (method, mode) in method_modes(sw) {
             for obs in &sw.obs_dims {
-                out.push(GreedySearch {
-                    method,
-                    mode,
-                    obs_dims: obs.clone(),
-                    budgets: budgets.clone(),
-                });
+                // One search per (method, mode, obs dims), reporting every budget asked for.
+                match out
+                    .iter_mut()
+                    .find(|g: &&mut GreedySearch| g.method == method && g.mode == mode && &g.obs_dims == obs)
+                {
+                    Some(g) => {
+                        g.budgets.extend(budgets);
+                        g.budgets.sort_unstable();
+                        g.budgets.dedup();
+                    }
+                    None => out.push(GreedySearch {
+                        method,
+                        mode,
+                        obs_dims: obs.clone(),
+                        budgets: budgets.clone(),
+                    }),
+                }
             }
         }
     }

@@ -1759,3 +1759,91 @@ fn committed_results_show_the_task_aware_findings() {
         }
     }
 }
+
+#[test]
+fn resumed_and_merged_runs_keep_every_row_and_outlook() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    // A greedy search cut inside its rows is run again; a budget it does
+    // not report is refused.
+    write(d, "sharded.toml", SHARDED);
+    ok(&isac(&["run", "sharded.toml", "--out", "w", "-q"], d, &[]));
+    let whole = rows_without_time(&d.join("w/sharded.csv"));
+    let text = std::fs::read_to_string(d.join("w/sharded.csv")).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert!(lines.last().unwrap().contains(",greedy,"), "greedy rows come last");
+    std::fs::write(d.join("w/sharded.csv"), lines[..lines.len() - 1].join("\n") + "\n").unwrap();
+    ok(&isac(&["run", "sharded.toml", "--out", "w", "-q"], d, &[]));
+    assert_eq!(rows_without_time(&d.join("w/sharded.csv")), whole);
+    let out = isac(
+        &["run", "sharded.toml", "--out", "w", "--set", "sweep.3.budgets=[2]"],
+        d,
+        &[],
+    );
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("does not report"));
+
+    // Predicted rows read back are predicted again: the manifest keeps
+    // their outlook after a resume and after a merge.
+    write(d, "linear.toml", LINEAR);
+    let has_outlooks = |manifest: &Path| {
+        let m: serde_json::Value = serde_json::from_slice(&std::fs::read(manifest).unwrap()).unwrap();
+        let points = m["points"].as_array().unwrap().clone();
+        let predicted: Vec<&serde_json::Value> = points.iter().filter(|p| p["mode"] == "predicted").collect();
+        assert_eq!(predicted.len(), 11);
+        predicted.iter().all(|p| p["outlook"]["spectral_radius"].is_number())
+    };
+    ok(&isac(&["run", "linear.toml", "--out", "l", "-q"], d, &[]));
+    let all = rows_without_time(&d.join("l/linear.csv"));
+    let text = std::fs::read_to_string(d.join("l/linear.csv")).unwrap();
+    let head: Vec<&str> = text.lines().take(12).collect();
+    std::fs::write(d.join("l/linear.csv"), head.join("\n") + "\n").unwrap();
+    ok(&isac(&["run", "linear.toml", "--out", "l", "-q"], d, &[]));
+    assert_eq!(rows_without_time(&d.join("l/linear.csv")), all);
+    assert!(has_outlooks(&d.join("l/linear.json")), "after a resume");
+    for i in 1..=2 {
+        let shard = format!("{i}/2");
+        ok(&isac(
+            &["run", "linear.toml", "--out", "s", "--shard", &shard, "-q"],
+            d,
+            &[],
+        ));
+    }
+    ok(&isac(&["merge", "s/linear"], d, &[]));
+    assert_eq!(rows_without_time(&d.join("s/linear.csv")), all);
+    assert!(has_outlooks(&d.join("s/linear.json")), "after a merge");
+}
+
+#[test]
+fn offline_points_are_driven_by_the_uncompressed_filter_whatever_the_filter_model() {
+    // Offline, the loop runs on the uncompressed filter; only the second
+    // filter, fed y^, is told about compression. So the loop, and with it
+    // y and the recon error, is the same under either filter model.
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let text = LINEAR.replace(
+        "modes = [\"online\", \"predicted\"]\nobs_dims = [12]\ncomp_dims",
+        "modes = [\"online\", \"offline\"]\nobs_dims = [12]\ncomp_dims",
+    );
+    write(d, "linear.toml", &text);
+    let recon = |filter: &str| {
+        let set = format!("filter.model={filter}");
+        ok(&isac(
+            &["run", "linear.toml", "--out", filter, "-q", "--set", &set],
+            d,
+            &[],
+        ));
+        let rows = csv_rows(&d.join(filter).join("linear.csv"));
+        (1..=5)
+            .map(|k| at(&rows, "pca", "offline", "12", &k.to_string(), "recon_mse"))
+            .collect::<Vec<f64>>()
+    };
+    let (nominal, aware) = (recon("nominal"), recon("distortion-aware"));
+    assert_eq!(nominal, aware);
+    // Online, the aware filter changes the loop (and stabilises PCA at k = 2).
+    let rows = csv_rows(&d.join("distortion-aware/linear.csv"));
+    let nominal_rows = csv_rows(&d.join("nominal/linear.csv"));
+    assert!(
+        at(&rows, "pca", "online", "12", "2", "lqr_cost") < at(&nominal_rows, "pca", "online", "12", "2", "lqr_cost")
+    );
+}

@@ -158,7 +158,7 @@ impl ModelCache {
         let path = self.path(kind, key);
         std::fs::create_dir_all(&self.dir).map_err(|e| Error::io(&self.dir, "cannot create the cache folder", e))?;
         crate::atomic::write(&path, &pack(key, payload))
-            .map_err(|e| Error::io(&path, "cannot write the cache file", e))?;
+            .map_err(|e| Error::write(&path, "cannot write the cache file", e))?;
         Ok(path)
     }
 }

@@ -78,11 +78,20 @@ fn read_rows(path: &Path) -> Result<Vec<Row>> {
     for rec in reader.records() {
         let rec = rec.map_err(|e| bad(e.to_string()))?;
         let f = |i: usize| rec.get(idx[i]).unwrap_or("");
+        let (obs, comp) = (parse_dims(f(2)), parse_dims(f(3)));
+        if obs.is_empty() || obs.len() != comp.len() {
+            let line = rec.position().map_or(0, |p| p.line());
+            return Err(bad(format!(
+                "line {line}: obs_dims `{}` and comp_dims `{}` do not parse",
+                f(2),
+                f(3)
+            )));
+        }
         rows.push(Row {
             method: f(0).to_string(),
             mode: f(1).to_string(),
-            obs: parse_dims(f(2)),
-            comp: parse_dims(f(3)),
+            obs,
+            comp,
             budget: f(4).parse().unwrap_or(0),
             recon: f(5).split(';').map(parse_opt).collect(),
             state: parse_opt(f(6)),
