@@ -282,10 +282,10 @@ impl Plan {
     /// shards. A recording or trained model costs once per shard that needs
     /// it, so units sharing one should share a shard: units are placed
     /// longest first, each on the shard where it adds the least work (what
-    /// the shard does not hold yet), least loaded first among equals, as long
-    /// as that keeps the shard within 5% of the ideal share (all the work,
-    /// every resource counted once, over `count`); otherwise on the shard
-    /// whose load grows least. Deterministic.
+    /// the shard does not hold yet), least loaded first among equals, among
+    /// the shards whose load would stay within 5% of the larger of the
+    /// smallest reachable load and the ideal share (all the work, every
+    /// resource counted once, over `count`). Deterministic.
     pub fn assign(&self, exp: &Experiment, count: usize) -> Vec<usize> {
         self.split(exp, count).0
     }
@@ -330,12 +330,19 @@ impl Plan {
                             .sum::<f64>()
                 })
                 .collect();
-            let fits = |s: &usize| load[*s] + added[*s] <= 1.05 * ideal;
+            // Among the shards whose load would stay within 5% of the smallest
+            // reachable one (or of the ideal share), the one it adds least to.
+            let least = (0..count).map(|s| load[s] + added[s]).fold(f64::INFINITY, f64::min);
+            let room = 1.05 * least.max(ideal);
             let best = (0..count)
-                .filter(fits)
-                .min_by(|&a, &b| added[a].total_cmp(&added[b]).then(load[a].total_cmp(&load[b])))
-                .or_else(|| (0..count).min_by(|&a, &b| (load[a] + added[a]).total_cmp(&(load[b] + added[b]))))
-                .expect("at least one shard");
+                .filter(|&s| load[s] + added[s] <= room)
+                .min_by(|&a, &b| {
+                    added[a]
+                        .total_cmp(&added[b])
+                        .then(load[a].total_cmp(&load[b]))
+                        .then(a.cmp(&b))
+                })
+                .expect("the least loaded shard is always within room");
             load[best] += added[best];
             held[best].extend(needs[u].iter().map(|(r, _)| r.clone()));
             shard_of[u] = best;
@@ -544,6 +551,12 @@ mod tests {
                 .zip(&shard_of)
                 .any(|(u, &t)| t == s && matches!(u, Unit::Point { point, .. } if point.method == Method::Ae));
             assert!(has_ae, "shard {s} has no AE point: {shard_of:?}");
+        }
+        // No model is trained twice: 6 models (each with an online and an
+        // offline point) over 4 shards go 2, 2, 1, 1 or so, 6 in all.
+        for count in [2, 4, 5, 6] {
+            let (_, _, models) = plan.split(&exp, count);
+            assert_eq!(models.iter().sum::<usize>(), 6, "{count} shards: {models:?}");
         }
         // Online and offline points of one AE model share a shard.
         let shard_by_label: HashMap<String, usize> = plan.units.iter().map(|u| u.label()).zip(shard_of).collect();
