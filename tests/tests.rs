@@ -1711,6 +1711,19 @@ fn committed_results_show_the_task_aware_findings() {
             }
         }
     }
+    // The autoencoder (obs 20, comp 1..8, simulated): no comp dim within 1%
+    // under the figures' weights; 6 the first under the stated ones.
+    for filter in ["nominal", "aware"] {
+        let fig = committed(&format!("lossless_ae_fig_{filter}"));
+        let uc = at(&fig, "uc", "online", "20", "20", "lqr_cost");
+        assert!((1..=8).all(|k| at(&fig, "ae", "online", "20", &k.to_string(), "lqr_cost") > 1.01 * uc));
+        let stated = committed(&format!("lossless_ae_stated_{filter}"));
+        let uc = at(&stated, "uc", "online", "20", "20", "lqr_cost");
+        let within: Vec<usize> = (1..=8)
+            .filter(|k| at(&stated, "ae", "online", "20", &k.to_string(), "lqr_cost") <= 1.01 * uc)
+            .collect();
+        assert_eq!(within.first(), Some(&6), "{filter}: {within:?}");
+    }
     // Comp 3 (Fig. 5's setting): the task encoder beats PCA and the AE on L3
     // at every obs dim, with either filter; the aware filter rescues PCA.
     let (nominal, aware) = (committed("task"), committed("task_aware"));
