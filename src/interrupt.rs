@@ -24,8 +24,3 @@ pub fn install() {
 pub fn requested() -> bool {
     STOP.load(Ordering::Relaxed)
 }
-
-/// Asks for a stop, as Ctrl-C does.
-pub fn request() {
-    STOP.store(true, Ordering::SeqCst);
-}

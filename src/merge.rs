@@ -31,7 +31,14 @@ pub struct MergeReport {
     pub shards: usize,
 }
 
-/// A shard's files and manifest.
+/// A finished shard's manifest and the plan it records.
+struct Finished<'a> {
+    path: &'a Path,
+    manifest: serde_json::Value,
+    plan: Plan,
+}
+
+/// A shard's files.
 struct ShardFiles {
     shard: Shard,
     csv: PathBuf,
@@ -94,17 +101,29 @@ pub fn merge(prefix: &Path) -> Result<MergeReport> {
         ));
     }
     // Manifests: every shard's, of one plan, written by this isac version.
-    let mut manifests: BTreeMap<usize, serde_json::Value> = BTreeMap::new();
+    let mut manifests: BTreeMap<usize, Finished<'_>> = BTreeMap::new();
     let mut unfinished = Vec::new();
     for s in &shards {
-        match std::fs::read(&s.json) {
-            Ok(bytes) => {
-                let v: serde_json::Value =
-                    serde_json::from_slice(&bytes).map_err(|e| fail(&s.json, format!("not a manifest ({e})")))?;
-                manifests.insert(s.shard.index, v);
-            }
-            Err(_) => unfinished.push(s.shard.index),
-        }
+        let Ok(bytes) = std::fs::read(&s.json) else {
+            unfinished.push(s.shard.index);
+            continue;
+        };
+        let manifest: serde_json::Value =
+            serde_json::from_slice(&bytes).map_err(|e| fail(&s.json, format!("not a manifest ({e})")))?;
+        let plan: Plan = serde_json::from_value(manifest["plan"].clone()).map_err(|e| {
+            fail(
+                &s.json,
+                format!("has no usable plan ({e}): written by another isac version?"),
+            )
+        })?;
+        manifests.insert(
+            s.shard.index,
+            Finished {
+                path: &s.json,
+                manifest,
+                plan,
+            },
+        );
     }
     let (&ref_index, reference) = manifests.iter().next().ok_or_else(|| {
         fail(
@@ -112,21 +131,12 @@ pub fn merge(prefix: &Path) -> Result<MergeReport> {
             "no shard has finished (no shard manifest): run the shards first".into(),
         )
     })?;
-    let plan_of = |i: usize, v: &serde_json::Value| -> Result<Plan> {
-        let path = &shards.iter().find(|s| s.shard.index == i).expect("a listed shard").json;
-        serde_json::from_value(v["plan"].clone()).map_err(|e| {
-            fail(
-                path,
-                format!("has no usable plan ({e}): written by another isac version?"),
-            )
-        })
-    };
-    let plan = plan_of(ref_index, reference)?;
+    let plan = reference.plan.clone();
+    let reference = &reference.manifest;
     let ours = env!("CARGO_PKG_VERSION");
     let mut owner: Vec<Vec<usize>> = vec![Vec::new(); plan.units.len()];
-    for (&i, v) in &manifests {
-        let path = &shards.iter().find(|s| s.shard.index == i).expect("a listed shard").json;
-        let p = plan_of(i, v)?;
+    for (&i, f) in &manifests {
+        let (path, v, p) = (f.path, &f.manifest, &f.plan);
         if p.isac_version != ours {
             return Err(fail(
                 path,
@@ -241,15 +251,17 @@ pub fn merge(prefix: &Path) -> Result<MergeReport> {
     let rows = runner::assemble(&plan, rows_of, &all, true);
     let csv = runner::final_csv(&ctx, &plan, &rows)?;
     let mut merged = reference.clone();
-    let sum = |key: &str| manifests.values().filter_map(|m| m[key].as_f64()).sum::<f64>();
+    let sum = |key: &str| manifests.values().filter_map(|f| f.manifest[key].as_f64()).sum::<f64>();
     let fits: Vec<serde_json::Value> = manifests
         .values()
+        .map(|f| &f.manifest)
         .flat_map(|m| m["fits"].as_array().cloned().unwrap_or_default())
         .collect();
     merged["shard"] = serde_json::Value::Null;
     // Predicted points' outlooks live in the shard manifests only (not in the CSV rows).
     let outlooks: std::collections::HashMap<String, serde_json::Value> = manifests
         .values()
+        .map(|f| &f.manifest)
         .flat_map(|m| m["points"].as_array().cloned().unwrap_or_default())
         .filter_map(|p| Some((p["point_id"].as_str()?.to_string(), p["outlook"].clone())))
         .collect();

@@ -130,6 +130,20 @@ impl CostModel<'_> {
         design + (sim.test_rounds * sim.steps) as f64 * per_step
     }
 
+    /// A unit's own work: the points it evaluates (a greedy search: at
+    /// most one per sensor per budget step).
+    fn own(&self, unit: &Unit) -> f64 {
+        match unit {
+            Unit::Point { point, .. } => self.evaluate(point),
+            Unit::Greedy { search } => greedy_evaluations(search).iter().map(|p| self.evaluate(p)).sum(),
+        }
+    }
+
+    /// A unit's work on its own: its evaluations and every resource it needs.
+    fn unit(&self, unit: &Unit) -> f64 {
+        self.own(unit) + resources(unit).iter().map(|r| self.resource(r)).sum::<f64>()
+    }
+
     fn resource(&self, r: &Resource) -> f64 {
         let sim = self.exp.simulation();
         let samples = (sim.train_rounds * sim.steps) as f64;
@@ -233,30 +247,14 @@ impl Plan {
                 .into_iter()
                 .map(|search| Unit::Greedy { search }),
         );
+        let model = CostModel { exp };
+        let costs = units.iter().map(|u| model.unit(u)).collect();
         Plan {
             isac_version: version,
             fingerprint,
             units,
-            costs: Vec::new(),
+            costs,
         }
-        .with_costs(exp)
-    }
-
-    /// Fills in `costs` from the cost model of `exp`.
-    fn with_costs(mut self, exp: &Experiment) -> Plan {
-        let model = CostModel { exp };
-        self.costs = self
-            .units
-            .iter()
-            .map(|u| {
-                let eval = match u {
-                    Unit::Point { point, .. } => model.evaluate(point),
-                    Unit::Greedy { search } => greedy_evaluations(search).iter().map(|p| model.evaluate(p)).sum(),
-                };
-                eval + resources(u).iter().map(|r| model.resource(r)).sum::<f64>()
-            })
-            .collect();
-        self
     }
 
     /// The identity of a row of this plan's config with these coordinates.
@@ -308,9 +306,7 @@ impl Plan {
                     .collect()
             })
             .collect();
-        let own: Vec<f64> = (0..self.units.len())
-            .map(|u| self.costs[u] - needs[u].iter().map(|(_, c)| c).sum::<f64>())
-            .collect();
+        let own: Vec<f64> = self.units.iter().map(|u| model.own(u)).collect();
         let distinct: BTreeSet<&Resource> = needs.iter().flatten().map(|(r, _)| r).collect();
         let shared_total: f64 = distinct.iter().map(|r| model.resource(r)).sum();
         let ideal = (own.iter().sum::<f64>() + shared_total) / count as f64;

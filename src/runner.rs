@@ -28,7 +28,7 @@ use crate::progress::Progress;
 use crate::results::{self, PointResult, RowContext, JUDGED_BY, MANIFEST_VERSION};
 use crate::streams::{self, Purpose};
 use crate::sweep::{self, GreedySearch, Point};
-use crate::system::kalman::{self, FilterModel, GainSchedule};
+use crate::system::kalman::{self, FilterModel, GainSchedule, MeasurementModel};
 use crate::system::lqr::Lqr;
 use crate::system::sensor::Sensor;
 use crate::system::Plant;
@@ -118,16 +118,10 @@ impl System {
             DataSet::Train => FilterModel::Nominal,
             DataSet::Test => exp.raw.filter.model,
         };
-        let noise = |s: usize| self.sensors[s].noise;
-        let model = LoopSpec::measurement_model(&links, noise, filter);
-        let sigma0 = exp.plant().initial_covariance;
-        let gains = GainSchedule::new(&self.plant, &model, sigma0, sim.steps)?;
+        let (_, gains) = self.filter(exp, &links, filter)?;
         // Offline, the loop is driven by the uncompressed filter: nominal gains.
         let reference = (mode == Mode::Offline && filter != FilterModel::Nominal)
-            .then(|| {
-                let nominal = LoopSpec::measurement_model(&links, noise, FilterModel::Nominal);
-                GainSchedule::new(&self.plant, &nominal, sigma0, sim.steps)
-            })
+            .then(|| self.filter(exp, &links, FilterModel::Nominal).map(|(_, g)| g))
             .transpose()?;
         let spec = LoopSpec {
             plant: &self.plant,
@@ -150,9 +144,21 @@ impl System {
         };
         Ok(closed_loop::run(&spec))
     }
-}
 
-impl System {
+    /// The filter's measurement model of `links` under `filter`, and its
+    /// gain schedule over the experiment's horizon.
+    fn filter(
+        &self,
+        exp: &Experiment,
+        links: &[Link<'_>],
+        filter: FilterModel,
+    ) -> Result<(MeasurementModel, GainSchedule)> {
+        let model = LoopSpec::measurement_model(links, |s| self.sensors[s].noise, filter);
+        let sigma0 = exp.plant().initial_covariance;
+        let gains = GainSchedule::new(&self.plant, &model, sigma0, exp.simulation().steps)?;
+        Ok((model, gains))
+    }
+
     /// The task-aware encoders of a point (`None` for sensors that send nothing).
     pub fn task_encoders(&self, exp: &Experiment, point: &Point) -> Result<Vec<Option<TaskEncoder>>> {
         let rows: Vec<DMatrix<f64>> = self
@@ -176,8 +182,7 @@ impl System {
     /// compressors only), with the filter the simulation would use.
     pub fn predict(&self, exp: &Experiment, links: &[Link<'_>]) -> Result<(PointMetrics, Outlook)> {
         let sim = exp.simulation();
-        let model = LoopSpec::measurement_model(links, |s| self.sensors[s].noise, exp.raw.filter.model);
-        let gains = GainSchedule::new(&self.plant, &model, exp.plant().initial_covariance, sim.steps)?;
+        let (model, gains) = self.filter(exp, links, exp.raw.filter.model)?;
         // Without a steady state (too few rows to make the plant detectable)
         // the outlook uses the horizon's last gain.
         let steady_gain = kalman::steady(&self.plant, &model)

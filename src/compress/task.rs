@@ -93,11 +93,6 @@ impl TaskEncoder {
             projector_t,
         })
     }
-
-    /// The encoder E (`k x o`).
-    pub fn encoder(&self) -> &DMatrix<f64> {
-        &self.map.encoder
-    }
 }
 
 impl Compressor for TaskEncoder {
