@@ -6,11 +6,12 @@
 
 use std::time::Instant;
 
-use crate::closed_loop::{DataSet, Mode};
 use crate::compress::{Compressor, Identity, Pca};
-use crate::config;
 use crate::error::Result;
-use crate::runner::System;
+use crate::experiment::config;
+use crate::point::Mode;
+use crate::simulation::closed_loop::DataSet;
+use crate::system::System;
 
 /// Options of `isac bench`.
 #[derive(Clone, Debug)]

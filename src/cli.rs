@@ -4,11 +4,14 @@ use std::path::{Path, PathBuf};
 
 use clap::{Args, Parser, Subcommand};
 
+use crate::bench;
 use crate::compress::cache::ModelCache;
 use crate::error::{Error, Result};
-use crate::plan::{Plan, Shard};
-use crate::progress::Progress;
-use crate::{bench, config, merge, plot, runner, sweep};
+use crate::experiment::plan::{Plan, Shard, MAX_SHARDS};
+use crate::experiment::{config, interrupt, merge, runner, sweep};
+use crate::output::progress::Progress;
+use crate::output::{plot, summary};
+use crate::point::join;
 
 /// Observation compression in rate-limited closed-loop distributed ISAC:
 /// simulate, compress, filter, control, and measure the three error levels.
@@ -52,8 +55,9 @@ pub struct PredictArgs {
     /// Configs and overrides.
     #[command(flatten)]
     pub config: ConfigArgs,
-    /// Output folder.
-    #[arg(long, default_value = "results", value_name = "DIR")]
+    /// Output folder (gitignored by default; the committed reference results in
+    /// results/ are written by `isac reproduce`).
+    #[arg(long, default_value = "out", value_name = "DIR")]
     pub out: PathBuf,
 }
 
@@ -126,7 +130,7 @@ pub struct ConfigArgs {
     pub set: Vec<String>,
     /// Only the points of these methods, e.g. --methods uc,pca (the others are left out).
     #[arg(long, value_delimiter = ',', value_name = "LIST")]
-    pub methods: Vec<crate::compress::Method>,
+    pub methods: Vec<crate::point::Method>,
 }
 
 /// Arguments of `isac run`.
@@ -135,8 +139,9 @@ pub struct RunArgs {
     /// Configs and overrides.
     #[command(flatten)]
     pub config: ConfigArgs,
-    /// Output folder.
-    #[arg(long, default_value = "results", value_name = "DIR")]
+    /// Output folder (gitignored by default; the committed reference results in
+    /// results/ are written by `isac reproduce`).
+    #[arg(long, default_value = "out", value_name = "DIR")]
     pub out: PathBuf,
     /// The model cache.
     #[command(flatten)]
@@ -171,7 +176,7 @@ pub struct BenchArgs {
     pub ae: bool,
 }
 
-/// Executes a parsed command line.
+/// Executes a parsed command line: one function per command.
 pub fn execute(cli: Cli) -> Result<()> {
     if let Some(n) = cli.threads {
         rayon::ThreadPoolBuilder::new()
@@ -181,147 +186,14 @@ pub fn execute(cli: Cli) -> Result<()> {
     }
     let progress = Progress::new(cli.quiet);
     match cli.command {
-        Command::Run(args) => {
-            // Validate every config before running any, so a typo in the
-            // last one does not cost the first one's run.
-            let exps = load_all(&args.config)?;
-            crate::interrupt::install();
-            let opts = runner::RunOptions {
-                shard: args.shard.as_deref().map(Shard::parse).transpose()?,
-                fresh: args.fresh,
-            };
-            run_all(&exps, &args.out, &args.models, opts, &progress)?;
-            Ok(())
-        }
-        Command::Reproduce(args) => {
-            crate::interrupt::install();
-            let started = std::time::Instant::now();
-            let dir = &args.configs;
-            let files = config_files(dir)?;
-            let exps = files.iter().map(|p| config::load(p, &[])).collect::<Result<Vec<_>>>()?;
-            let opts = runner::RunOptions {
-                shard: None,
-                fresh: args.fresh,
-            };
-            let reports = run_all(&exps, &args.out, &args.models, opts, &progress)?;
-            let figures = args.out.join("figures");
-            plot::run(&args.out, &figures, &|m| progress.log(m))?;
-            let total = started.elapsed().as_secs_f64();
-            let trained: Vec<f64> = reports
-                .iter()
-                .flat_map(|r| &r.fits)
-                .filter(|f| f.cache.as_ref().is_some_and(|c| !c.loaded()))
-                .filter_map(|f| f.training.as_ref().map(|t| t.seconds))
-                .collect();
-            // fold from +0.0: an empty f64 `sum` is -0.0, which would print as "-0.0 s".
-            let total_of = |v: &mut dyn Iterator<Item = f64>| v.fold(0.0, |a, b| a + b);
-            let recording = total_of(&mut reports.iter().map(|r| r.recording_seconds));
-            let evaluating = total_of(&mut reports.iter().flat_map(|r| &r.results).map(|r| r.seconds));
-            println!(
-                "reproduced {} configs in {total:.1} s: {} models trained in {:.1} s, recordings {recording:.1} s, \
-                 point evaluations {evaluating:.1} s (summed over threads); figures in {}",
-                exps.len(),
-                trained.len(),
-                total_of(&mut trained.iter().copied()),
-                figures.display()
-            );
-            Ok(())
-        }
-        Command::Predict(args) => {
-            use std::io::Write;
-            let exps: Vec<config::Experiment> = load_all(&args.config)?.iter().map(|e| e.predicted()).collect();
-            let opts = runner::RunOptions {
-                shard: None,
-                fresh: true,
-            };
-            let models = ModelArgs {
-                cache: None,
-                no_cache: true,
-            };
-            let reports = run_all(&exps, &args.out, &models, opts, &progress)?;
-            let mut out = std::io::stdout().lock();
-            for (exp, report) in exps.iter().zip(&reports) {
-                let mut text = format!(
-                    "{}: {} predicted points\n  {:<36} {:>14} {:>14} {:>9} {:>8}\n",
-                    exp.name(),
-                    report.results.len(),
-                    "point",
-                    "state_mse",
-                    "lqr_cost",
-                    "diverged",
-                    "radius"
-                );
-                let show =
-                    |e: Option<crate::metrics::Estimate>| e.map_or("-".to_string(), |e| format!("{:.6e}", e.mean));
-                for r in &report.results {
-                    let radius = r.outlook.as_ref().map_or(f64::NAN, |o| o.spectral_radius);
-                    text.push_str(&format!(
-                        "  {:<36} {:>14} {:>14} {:>9} {:>8.4}\n",
-                        r.point.label(),
-                        show(r.metrics.state_mse),
-                        show(r.metrics.lqr_cost),
-                        r.metrics.diverged_rounds,
-                        radius
-                    ));
-                }
-                if out.write_all(text.as_bytes()).is_err() {
-                    return Ok(());
-                }
-            }
-            Ok(())
-        }
-        Command::Merge(args) => {
-            for prefix in &args.prefixes {
-                let r = merge::merge(prefix)?;
-                progress.log(&format!(
-                    "merged {} shards: {} rows -> {}, {}",
-                    r.shards,
-                    r.rows,
-                    r.csv_path.display(),
-                    r.manifest_path.display()
-                ));
-            }
-            Ok(())
-        }
-        Command::Check(args) => {
-            use std::io::Write;
-            let mut out = std::io::stdout().lock();
-            if let Some(n) = args.shards.filter(|&n| n == 0 || n > crate::plan::MAX_SHARDS) {
-                return Err(Error::config(
-                    "--shards",
-                    "shards",
-                    format!("{n}: must be between 1 and {}", crate::plan::MAX_SHARDS),
-                ));
-            }
-            for exp in load_all(&args.config)? {
-                let points = sweep::points(&exp);
-                let mut text = format!("{} ({}): {} points\n", exp.name(), exp.source, points.len());
-                for (i, p) in points.iter().enumerate() {
-                    text.push_str(&format!("  {i:>4}  {}\n", p.label()));
-                }
-                for g in sweep::greedy_searches(&exp) {
-                    text.push_str(&format!(
-                        "  greedy {} {} obs={} budgets={}\n",
-                        g.method.name(),
-                        g.mode.name(),
-                        sweep::join(&g.obs_dims),
-                        sweep::join(&g.budgets)
-                    ));
-                }
-                if let Some(n) = args.shards {
-                    text.push_str(&shard_summary(&exp, n));
-                }
-                // A closed pipe (`isac check ... | head`) is not an error.
-                if out.write_all(text.as_bytes()).is_err() {
-                    return Ok(());
-                }
-            }
-            Ok(())
-        }
+        Command::Run(args) => run(&args, &progress),
+        Command::Reproduce(args) => reproduce(&args, &progress),
+        Command::Predict(args) => predict(&args, &progress),
+        Command::Merge(args) => merge(&args, &progress),
+        Command::Check(args) => check(&args),
         Command::Plot(args) => {
-            let out = args.out.unwrap_or_else(|| args.results.join("figures"));
-            plot::run(&args.results, &out, &|m| progress.log(m))?;
-            Ok(())
+            let out = args.out.clone().unwrap_or_else(|| args.results.join("figures"));
+            plot::run(&args.results, &out, &|m| progress.log(m)).map(|_| ())
         }
         Command::Bench(args) => bench::run(&bench::BenchOptions {
             rounds: args.rounds,
@@ -331,6 +203,152 @@ pub fn execute(cli: Cli) -> Result<()> {
             autoencoder: args.ae,
         }),
     }
+}
+
+/// Writes `text` to stdout; a closed pipe (`isac check ... | head`) is not an error.
+fn print(text: &str) {
+    use std::io::Write;
+    let _ = std::io::stdout().lock().write_all(text.as_bytes());
+}
+
+/// `isac run`: every config validated first (a typo in the last one does
+/// not cost the first one's run), then each run, then its summary table.
+fn run(args: &RunArgs, progress: &Progress) -> Result<()> {
+    let exps = load_all(&args.config)?;
+    interrupt::install();
+    let opts = runner::RunOptions {
+        shard: args.shard.as_deref().map(Shard::parse).transpose()?,
+        fresh: args.fresh,
+    };
+    for report in run_all(&exps, &args.out, &args.models, opts, progress)? {
+        if !progress.quiet() && !report.computed.is_empty() {
+            print(&summary::table(&report.name, &report.computed));
+        }
+    }
+    Ok(())
+}
+
+/// `isac reproduce`: every config of a folder, then the figures, and the wall time.
+fn reproduce(args: &ReproduceArgs, progress: &Progress) -> Result<()> {
+    interrupt::install();
+    let started = std::time::Instant::now();
+    let files = config_files(&args.configs)?;
+    let exps = files.iter().map(|p| config::load(p, &[])).collect::<Result<Vec<_>>>()?;
+    let opts = runner::RunOptions {
+        shard: None,
+        fresh: args.fresh,
+    };
+    let reports = run_all(&exps, &args.out, &args.models, opts, progress)?;
+    let figures = args.out.join("figures");
+    plot::run(&args.out, &figures, &|m| progress.log(m))?;
+    let total = started.elapsed().as_secs_f64();
+    let trained: Vec<f64> = reports
+        .iter()
+        .flat_map(|r| &r.fits)
+        .filter(|f| f.cache.as_ref().is_some_and(|c| !c.loaded()))
+        .filter_map(|f| f.training.as_ref().map(|t| t.seconds))
+        .collect();
+    // fold from +0.0: an empty f64 `sum` is -0.0, which would print as "-0.0 s".
+    let total_of = |v: &mut dyn Iterator<Item = f64>| v.fold(0.0, |a, b| a + b);
+    let recording = total_of(&mut reports.iter().map(|r| r.recording_seconds));
+    let evaluating = total_of(&mut reports.iter().flat_map(|r| &r.results).map(|r| r.seconds));
+    println!(
+        "reproduced {} configs in {total:.1} s: {} models trained in {:.1} s, recordings {recording:.1} s, \
+         point evaluations {evaluating:.1} s (summed over threads); figures in {}",
+        exps.len(),
+        trained.len(),
+        total_of(&mut trained.iter().copied()),
+        figures.display()
+    );
+    Ok(())
+}
+
+/// `isac predict`: the exact levels of every linear point, printed and written.
+fn predict(args: &PredictArgs, progress: &Progress) -> Result<()> {
+    let exps: Vec<config::Experiment> = load_all(&args.config)?.iter().map(|e| e.predicted()).collect();
+    let opts = runner::RunOptions {
+        shard: None,
+        fresh: true,
+    };
+    let models = ModelArgs {
+        cache: None,
+        no_cache: true,
+    };
+    let reports = run_all(&exps, &args.out, &models, opts, progress)?;
+    for (exp, report) in exps.iter().zip(&reports) {
+        let mut text = format!(
+            "{}: {} predicted points\n  {:<36} {:>14} {:>14} {:>9} {:>8}\n",
+            exp.name(),
+            report.results.len(),
+            "point",
+            "state_mse",
+            "lqr_cost",
+            "diverged",
+            "radius"
+        );
+        let show =
+            |e: Option<crate::simulation::metrics::Estimate>| e.map_or("-".to_string(), |e| format!("{:.6e}", e.mean));
+        for r in &report.results {
+            let radius = r.outlook.as_ref().map_or(f64::NAN, |o| o.spectral_radius);
+            text.push_str(&format!(
+                "  {:<36} {:>14} {:>14} {:>9} {:>8.4}\n",
+                r.point.label(),
+                show(r.metrics.state_mse),
+                show(r.metrics.lqr_cost),
+                r.metrics.diverged_rounds,
+                radius
+            ));
+        }
+        print(&text);
+    }
+    Ok(())
+}
+
+/// `isac merge`: joins each sweep's shards.
+fn merge(args: &MergeArgs, progress: &Progress) -> Result<()> {
+    for prefix in &args.prefixes {
+        let r = merge::merge(prefix)?;
+        progress.log(&format!(
+            "merged {} shards: {} rows -> {}, {}",
+            r.shards,
+            r.rows,
+            r.csv_path.display(),
+            r.manifest_path.display()
+        ));
+    }
+    Ok(())
+}
+
+/// `isac check`: validates the configs and prints their points (and shard split).
+fn check(args: &CheckArgs) -> Result<()> {
+    if let Some(n) = args.shards.filter(|&n| n == 0 || n > MAX_SHARDS) {
+        return Err(Error::config(
+            "--shards",
+            "shards",
+            format!("{n}: must be between 1 and {MAX_SHARDS}"),
+        ));
+    }
+    for exp in load_all(&args.config)? {
+        let points = sweep::points(&exp);
+        let mut text = format!("{} ({}): {} points\n", exp.name(), exp.source, points.len());
+        for (i, p) in points.iter().enumerate() {
+            text.push_str(&format!("  {i:>4}  {}\n", p.label()));
+        }
+        for g in sweep::greedy_searches(&exp) {
+            text.push_str(&format!(
+                "  greedy {} {} obs={} budgets={}\n",
+                g.method.name(),
+                g.mode.name(),
+                join(&g.obs_dims),
+                join(&g.budgets)
+            ));
+        }
+        if let Some(n) = args.shards {
+            text.push_str(&shard_summary(&exp, n));
+        }
+        print(&text);
+    }
+    Ok(())
 }
 
 /// How `exp`'s units split into `n` shards: per shard, its units, the
@@ -390,7 +408,7 @@ fn run_all(
     progress: &Progress,
 ) -> Result<Vec<runner::RunReport>> {
     let cache = (!models.no_cache).then(|| ModelCache::resolve(models.cache.as_deref()));
-    let env = runner::RunEnv {
+    let env = crate::experiment::fit::RunEnv {
         progress,
         cache: cache.as_ref(),
     };

@@ -40,6 +40,15 @@ pub enum Error {
     /// The run was stopped (Ctrl-C) before it finished; the message says how to resume.
     #[error("interrupted: {0}")]
     Interrupted(String),
+    /// Encoding an output (a CSV row, a manifest) failed: a bug, not the
+    /// user's input, exit code 1.
+    #[error("{what} encoding failed: {message}")]
+    Encoding {
+        /// What was being encoded, e.g. `CSV` or `manifest`.
+        what: &'static str,
+        /// The encoder's reason.
+        message: String,
+    },
     /// A numerical routine failed (e.g. a Riccati equation without a stabilising solution).
     #[error("numerical failure: {0}")]
     Numerical(String),
@@ -68,6 +77,14 @@ impl Error {
         Error::Write {
             path: path.into(),
             message: format!("{what}: {err}"),
+        }
+    }
+
+    /// Builds an [`Error::Encoding`] of `what` from the encoder's error.
+    pub fn encoding(what: &'static str, err: impl std::fmt::Display) -> Self {
+        Error::Encoding {
+            what,
+            message: err.to_string(),
         }
     }
 

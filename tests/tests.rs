@@ -3,12 +3,13 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use isac::closed_loop::{DataSet, Mode};
 use isac::compress::{Compressor, Identity, Pca};
-use isac::config;
-use isac::metrics::PointMetrics;
-use isac::runner::System;
+use isac::experiment::config;
+use isac::point::Mode;
+use isac::simulation::closed_loop::DataSet;
+use isac::simulation::metrics::PointMetrics;
 use isac::system::kalman;
+use isac::system::System;
 
 /// A single-sensor experiment with the paper's model and a small data set.
 fn small(obs_dim: usize, rounds: usize, steps: usize, extra: &str) -> config::Experiment {

@@ -21,7 +21,7 @@ use rand_distr::{Distribution, Uniform};
 
 use super::{cache, Batch, Compressor};
 use crate::error::{Error, Result};
-use crate::streams::{self, Purpose};
+use crate::simulation::streams::{self, Purpose};
 use nalgebra::DMatrix;
 
 /// The CPU backend's device; the one place the backend is named (flex; the
@@ -304,7 +304,7 @@ impl Autoencoder {
             let mut loss_sum = 0.0;
             train_idx.shuffle(&mut shuffle_rng);
             for (step, batch) in train_idx.chunks(bs).enumerate() {
-                if crate::interrupt::requested() {
+                if crate::experiment::interrupt::requested() {
                     return Err(Error::Interrupted("training stopped before it finished".into()));
                 }
                 let x = Tensor::<2>::from_data(TensorData::new(gather(batch), [batch.len(), o]), &ad);

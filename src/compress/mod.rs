@@ -20,6 +20,10 @@ pub use identity::Identity;
 pub use pca::Pca;
 pub use task::TaskEncoder;
 
+/// Rounds per call for compressors without a preference (the closed loop's
+/// chunk: small enough to spread linear compressors over the cores).
+pub const DEFAULT_CHUNK: usize = 128;
+
 /// A batch of vectors, one row per round (`rounds x dim`).
 pub type Batch = DMatrix<f64>;
 
@@ -45,7 +49,7 @@ pub trait Compressor: Send + Sync {
     /// chunks spread linear compressors over the cores; a neural network
     /// prefers the whole batch in one forward pass.
     fn preferred_chunk(&self) -> usize {
-        crate::closed_loop::DEFAULT_CHUNK
+        DEFAULT_CHUNK
     }
     /// For linear compressors, their maps (what the exact predictor and the
     /// distortion-aware filter use); `None` for nonlinear ones.
@@ -105,57 +109,5 @@ impl LinearMap {
         let p = &self.decoder * &self.encoder;
         let c = &self.mean - &p * &self.mean;
         (p, c)
-    }
-}
-
-/// The compression methods a sweep can evaluate (`[sweep] methods`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Method {
-    /// Uncompressed: z = y, comp dim = obs dim.
-    Uc,
-    /// Principal component analysis.
-    Pca,
-    /// The autoencoder (Sec. III-C).
-    Ae,
-    /// The task-aware linear encoder: designed for the estimation error the
-    /// controller weighs (`[task] objective`), not for reconstruction.
-    Task,
-}
-
-impl std::str::FromStr for Method {
-    type Err = String;
-    fn from_str(s: &str) -> std::result::Result<Self, String> {
-        match s {
-            "uc" => Ok(Method::Uc),
-            "pca" => Ok(Method::Pca),
-            "ae" => Ok(Method::Ae),
-            "task" => Ok(Method::Task),
-            _ => Err(format!("unknown method `{s}` (expected uc, pca, ae or task)")),
-        }
-    }
-}
-
-impl Method {
-    /// The name used in configs and CSV files.
-    pub fn name(self) -> &'static str {
-        match self {
-            Method::Uc => "uc",
-            Method::Pca => "pca",
-            Method::Ae => "ae",
-            Method::Task => "task",
-        }
-    }
-
-    /// True for compressors that are linear maps (UC, PCA, task): the
-    /// closed loop is then linear-Gaussian and the predictor is exact.
-    pub fn is_linear(self) -> bool {
-        self != Method::Ae
-    }
-
-    /// True for compressors fitted to training recordings (PCA, AE); UC
-    /// needs nothing, the task encoder is designed from the model.
-    pub fn is_fitted(self) -> bool {
-        matches!(self, Method::Pca | Method::Ae)
     }
 }

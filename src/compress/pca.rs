@@ -5,7 +5,7 @@ use nalgebra::{DMatrix, DVector, SymmetricEigen};
 
 use super::{sign_fixed, Batch, Compressor, LinearMap};
 use crate::error::{Error, Result};
-use crate::kernels::{self, lincomb};
+use crate::simulation::kernels::{self, lincomb};
 
 /// A fitted PCA compressor.
 #[derive(Clone, Debug)]
@@ -136,7 +136,7 @@ impl Pca {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::streams::{self, Purpose};
+    use crate::simulation::streams::{self, Purpose};
 
     fn data(o: usize, n: usize) -> Batch {
         let mut rng = streams::stream(9, Purpose::TestSensor, &[0, 0]);

@@ -21,7 +21,7 @@
 //! the horizon's final prior), then refined by Nelder-Mead on a chart of
 //! the Grassmannian, restarted at the best point until it stops improving.
 //! (Iterating the one-step optimum with the filter Riccati equation to a
-//! fixed point, the route the issue suggested, oscillates here: what one
+//! fixed point, the obvious alternative, oscillates here: what one
 //! encoder leaves unmeasured grows, and the next chases it.) With several
 //! sensors, each is refined in turn with the others fixed, twice over.
 //!

@@ -1,4 +1,6 @@
-//! The paper's model (Sec. IV-A and IV-B): plant, sensors, state tracker, controller.
+//! The paper's model (Sec. IV-A and IV-B): plant, sensors, state tracker,
+//! controller, and [`System`], the model of one experiment, which builds the
+//! closed loop of a point, simulates it or predicts it.
 
 pub mod kalman;
 pub mod lqr;
@@ -6,3 +8,187 @@ pub mod plant;
 pub mod sensor;
 
 pub use plant::{Plant, NU, NX};
+
+use nalgebra::DMatrix;
+
+use crate::compress::task::{self, TaskSensor};
+use crate::compress::{Batch, Compressor, Identity, TaskEncoder};
+use crate::error::Result;
+use crate::experiment::config::Experiment;
+use crate::point::{Mode, Point};
+use crate::simulation::closed_loop::{self, DataSet, Link, LoopSpec};
+use crate::simulation::metrics::PointMetrics;
+use crate::simulation::predict::{self, Outlook, PredictSpec};
+use kalman::{FilterModel, GainSchedule, MeasurementModel};
+use lqr::Lqr;
+use sensor::Sensor;
+
+/// The plant, controller and sensors of an experiment.
+pub struct System {
+    /// The plant.
+    pub plant: Plant,
+    /// The LQR controller.
+    pub lqr: Lqr,
+    /// The sensors (C^s drawn from the seed or given).
+    pub sensors: Vec<Sensor>,
+}
+
+impl System {
+    /// Builds the system of `exp`: solves the control DARE and draws every C^s.
+    pub fn build(exp: &Experiment) -> Result<Self> {
+        let p = exp.plant();
+        let plant = Plant::double_integrator(p.dt, p.process_noise);
+        let lqr = Lqr::new(&plant, p.q_goal, p.r_goal)?;
+        let sensors = exp
+            .sensors
+            .iter()
+            .enumerate()
+            .map(|(i, s)| match &s.c {
+                Some(rows) => Sensor {
+                    c: DMatrix::from_row_slice(s.obs_dim, NX, rows),
+                    noise: s.noise,
+                },
+                None => Sensor::draw(exp.seed(), i, s.obs_dim, s.c_variance, s.noise),
+            })
+            .collect();
+        Ok(System { plant, lqr, sensors })
+    }
+
+    /// The links of a point: sensor s at `obs_dims[s]` rows with `compressors[s]`.
+    pub fn links<'a>(&self, obs_dims: &[usize], compressors: &[&'a dyn Compressor]) -> Vec<Link<'a>> {
+        self.sensors
+            .iter()
+            .enumerate()
+            .zip(obs_dims.iter().zip(compressors))
+            .map(|((i, s), (&o, &c))| Link {
+                sensor_index: i,
+                c: s.c_rows(o),
+                noise_std: s.noise.sqrt(),
+                drawn_rows: s.rows(),
+                compressor: c,
+            })
+            .collect()
+    }
+
+    /// Records the uncompressed closed loop on the training streams at
+    /// `obs_dims`: per sensor, every observation (`train_rounds*steps x obs_dim`),
+    /// the data compressors are fitted on.
+    pub fn record_training(&self, exp: &Experiment, obs_dims: &[usize]) -> Result<Vec<Batch>> {
+        let ids: Vec<Identity> = obs_dims.iter().map(|&o| Identity::new(o)).collect();
+        let refs: Vec<&dyn Compressor> = ids.iter().map(|c| c as &dyn Compressor).collect();
+        let out = self.simulate(exp, self.links(obs_dims, &refs), DataSet::Train, Mode::Online, true)?;
+        Ok(out.recordings.expect("recording was requested"))
+    }
+
+    /// Runs the closed loop on `links` for `rounds` rounds of `exp`'s
+    /// horizon, every stream seeded from the run seed.
+    pub fn simulate(
+        &self,
+        exp: &Experiment,
+        links: Vec<Link<'_>>,
+        data: DataSet,
+        mode: Mode,
+        record: bool,
+    ) -> Result<closed_loop::LoopOutput> {
+        self.simulate_seeded(exp, links, data, mode, record, exp.seed())
+    }
+
+    /// [`System::simulate`] with the streams seeded from `seed`.
+    pub fn simulate_seeded(
+        &self,
+        exp: &Experiment,
+        links: Vec<Link<'_>>,
+        data: DataSet,
+        mode: Mode,
+        record: bool,
+        seed: u64,
+    ) -> Result<closed_loop::LoopOutput> {
+        let sim = exp.simulation();
+        let filter = match data {
+            DataSet::Train => FilterModel::Nominal,
+            DataSet::Test => exp.raw.filter.model,
+        };
+        let (_, gains) = self.filter(exp, &links, filter)?;
+        // Offline, the loop is driven by the uncompressed filter: nominal gains.
+        let reference = (mode == Mode::Offline && filter != FilterModel::Nominal)
+            .then(|| self.filter(exp, &links, FilterModel::Nominal).map(|(_, g)| g))
+            .transpose()?;
+        let spec = LoopSpec {
+            plant: &self.plant,
+            lqr: &self.lqr,
+            gains: &gains,
+            reference_gains: reference.as_ref(),
+            links,
+            x0: exp.x0(),
+            x_desired: exp.x_desired(),
+            rounds: match data {
+                DataSet::Train => sim.train_rounds,
+                DataSet::Test => sim.test_rounds,
+            },
+            steps: sim.steps,
+            seed,
+            data,
+            mode,
+            divergence_bound: sim.divergence_bound,
+            record,
+        };
+        Ok(closed_loop::run(&spec))
+    }
+
+    /// The filter's measurement model of `links` under `filter`, and its
+    /// gain schedule over the experiment's horizon.
+    fn filter(
+        &self,
+        exp: &Experiment,
+        links: &[Link<'_>],
+        filter: FilterModel,
+    ) -> Result<(MeasurementModel, GainSchedule)> {
+        let model = LoopSpec::measurement_model(links, |s| self.sensors[s].noise, filter);
+        let sigma0 = exp.plant().initial_covariance;
+        let gains = GainSchedule::new(&self.plant, &model, sigma0, exp.simulation().steps)?;
+        Ok((model, gains))
+    }
+
+    /// The task-aware encoders of a point (`None` for sensors that send nothing).
+    pub fn task_encoders(&self, exp: &Experiment, point: &Point) -> Result<Vec<Option<TaskEncoder>>> {
+        let rows: Vec<DMatrix<f64>> = self
+            .sensors
+            .iter()
+            .zip(&point.obs_dims)
+            .map(|(s, &o)| s.c_rows(o))
+            .collect();
+        let sensors: Vec<TaskSensor<'_>> = rows
+            .iter()
+            .zip(&self.sensors)
+            .zip(&point.comp_dims)
+            .map(|((c, s), &k)| TaskSensor { c, noise: s.noise, k })
+            .collect();
+        let w = exp.raw.task.objective.weight(&self.plant, &self.lqr);
+        let (sigma0, steps) = (exp.plant().initial_covariance, exp.simulation().steps);
+        Ok(task::design(&self.plant, &w, &sensors, sigma0, steps)?.0)
+    }
+
+    /// The exact expected error levels of the loop on `links` (linear
+    /// compressors only), with the filter the simulation would use.
+    pub fn predict(&self, exp: &Experiment, links: &[Link<'_>]) -> Result<(PointMetrics, Outlook)> {
+        let sim = exp.simulation();
+        let (model, gains) = self.filter(exp, links, exp.raw.filter.model)?;
+        // Without a steady state (too few rows to make the plant detectable)
+        // the outlook uses the horizon's last gain.
+        let steady_gain = kalman::steady(&self.plant, &model)
+            .map(|s| s.gain)
+            .unwrap_or_else(|_| gains.gain_matrix(sim.steps));
+        predict::predict(&PredictSpec {
+            plant: &self.plant,
+            lqr: &self.lqr,
+            links,
+            gains: &gains,
+            steady_gain: &steady_gain,
+            x0: exp.x0(),
+            x_desired: exp.x_desired(),
+            steps: sim.steps,
+            rounds: sim.test_rounds,
+            divergence_bound: sim.divergence_bound,
+        })
+    }
+}

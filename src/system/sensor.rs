@@ -2,7 +2,7 @@
 
 use nalgebra::DMatrix;
 
-use crate::streams::{self, Purpose};
+use crate::simulation::streams::{self, Purpose};
 use crate::system::NX;
 
 /// One sensor: its full observation matrix and its noise variance.

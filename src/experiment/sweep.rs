@@ -5,45 +5,8 @@
 //! online point per obs dim (its comp dim is its obs dim). Points repeated
 //! across sweeps are evaluated once, at their first position.
 
-use crate::closed_loop::Mode;
-use crate::compress::Method;
-use crate::config::{Allocation, Experiment, Search, Sweep};
-
-/// One evaluated configuration.
-#[derive(Clone, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
-pub struct Point {
-    /// Compression method.
-    pub method: Method,
-    /// Online or offline.
-    pub mode: Mode,
-    /// Observation dim of each sensor.
-    pub obs_dims: Vec<usize>,
-    /// Compression dim of each sensor.
-    pub comp_dims: Vec<usize>,
-}
-
-impl Point {
-    /// Total transmitted dimension sum_s dim(z^s) (Sec. III-A).
-    pub fn budget(&self) -> usize {
-        self.comp_dims.iter().sum()
-    }
-
-    /// A short human-readable label, e.g. `pca online obs=20 comp=4`.
-    pub fn label(&self) -> String {
-        format!(
-            "{} {} obs={} comp={}",
-            self.method.name(),
-            self.mode.name(),
-            join(&self.obs_dims),
-            join(&self.comp_dims)
-        )
-    }
-}
-
-/// Per-sensor values joined with `;`, the CSV convention.
-pub fn join<T: ToString>(v: &[T]) -> String {
-    v.iter().map(|x| x.to_string()).collect::<Vec<_>>().join(";")
-}
+use crate::experiment::config::{Allocation, Experiment, Search, Sweep};
+use crate::point::{Method, Mode, Point};
 
 /// Every split of budget `r` over sensors with at most `obs[s]` dims each,
 /// in lexicographic order of (dim(z^1), dim(z^2), ...).
@@ -167,6 +130,33 @@ pub struct GreedySearch {
     pub budgets: Vec<usize>,
 }
 
+impl GreedySearch {
+    /// The largest budget it reports (the search walks 1..=most).
+    pub fn most(&self) -> usize {
+        self.budgets.iter().copied().max().unwrap_or(0)
+    }
+
+    /// The candidates of one greedy step from the split `current`:
+    /// `current` plus one dimension for every sensor not yet at its obs dim,
+    /// in sensor order. The search, its cost estimate and the journal's
+    /// completeness rule all use this one list.
+    pub fn candidates(&self, current: &[usize]) -> Vec<Point> {
+        (0..self.obs_dims.len())
+            .filter(|&s| current[s] < self.obs_dims[s])
+            .map(|s| {
+                let mut comp_dims = current.to_vec();
+                comp_dims[s] += 1;
+                Point {
+                    method: self.method,
+                    mode: self.mode,
+                    obs_dims: self.obs_dims.clone(),
+                    comp_dims,
+                }
+            })
+            .collect()
+    }
+}
+
 /// The greedy searches of `exp`, in config order; a search repeated (the
 /// same method, mode and obs dims) is run once with the union of its budgets.
 pub fn greedy_searches(exp: &Experiment) -> Vec<GreedySearch> {
@@ -203,7 +193,7 @@ pub fn greedy_searches(exp: &Experiment) -> Vec<GreedySearch> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::parse;
+    use crate::experiment::config::parse;
 
     #[test]
     fn expands_products_and_uc_once_per_obs_dim() {

@@ -5,7 +5,7 @@
 //! from (master seed, purpose, owner indices). Results therefore depend
 //! neither on rayon's scheduling nor on how rounds are chunked, and round i
 //! of the test set sees the same noise whichever method, comp dim or mode is
-//! evaluated (common random numbers, DESIGN.md).
+//! evaluated (common random numbers, so rows compare as paired differences).
 //!
 //! The generator is xoshiro256++ from `rand_xoshiro`, pinned to an exact
 //! version together with `rand_distr` (the ziggurat normal sampler), so the

@@ -14,11 +14,13 @@ use std::collections::{BTreeSet, HashMap};
 
 use serde::{Deserialize, Serialize};
 
-use crate::compress::{autoencoder, Method};
-use crate::config::Experiment;
+use crate::compress::autoencoder;
 use crate::error::{Error, Result};
-use crate::streams::{self, Purpose};
-use crate::sweep::{self, GreedySearch, Point};
+use crate::experiment::config::Experiment;
+use crate::experiment::fit::FitKey;
+use crate::experiment::sweep::{self, GreedySearch};
+use crate::point::{join, Method, Mode, Point};
+use crate::simulation::streams::{self, Purpose};
 use crate::system::NX;
 
 /// Version of the row identity; bumped whenever what a row means changes.
@@ -47,6 +49,31 @@ pub enum Unit {
 }
 
 impl Unit {
+    /// The compressors this unit needs fitted, in order, without repeats:
+    /// a point's fitted sensors, or a greedy search's every (sensor, comp
+    /// dim) it may reach. The cost model and the fitting both use this.
+    pub fn fits(&self) -> Vec<FitKey> {
+        let key = |obs: &[usize], sensor: usize, method: Method, comp_dim: usize| FitKey {
+            obs_dims: obs.to_vec(),
+            sensor,
+            method,
+            comp_dim,
+        };
+        match self {
+            Unit::Point { point: p, .. } if p.method.is_fitted() => p
+                .comp_dims
+                .iter()
+                .enumerate()
+                .filter(|(_, &k)| k > 0)
+                .map(|(s, &k)| key(&p.obs_dims, s, p.method, k))
+                .collect(),
+            Unit::Greedy { search: g } if g.method.is_fitted() => (0..g.obs_dims.len())
+                .flat_map(|s| (1..=g.most().min(g.obs_dims[s])).map(move |k| key(&g.obs_dims, s, g.method, k)))
+                .collect(),
+            Unit::Point { .. } | Unit::Greedy { .. } => Vec::new(),
+        }
+    }
+
     /// A short label, e.g. `pca online obs=20 comp=4` or `greedy pca online obs=20;20`.
     pub fn label(&self) -> String {
         match self {
@@ -55,8 +82,8 @@ impl Unit {
                 "greedy {} {} obs={} budgets={}",
                 search.method.name(),
                 search.mode.name(),
-                sweep::join(&search.obs_dims),
-                sweep::join(&search.budgets)
+                join(&search.obs_dims),
+                join(&search.budgets)
             ),
         }
     }
@@ -75,12 +102,12 @@ pub struct Plan {
     pub costs: Vec<f64>,
 }
 
-/// A resource several units may share: a training recording or a fitted
-/// compressor (obs dims of the sensor set, sensor, method, comp dim).
+/// A resource several units may share: a training recording (obs dims of
+/// the sensor set) or a fitted compressor.
 #[derive(Clone, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
 enum Resource {
     Recording(Vec<usize>),
-    Fit(Vec<usize>, usize, Method, usize),
+    Fit(FitKey),
 }
 
 /// Flop-equivalents of one standard normal draw (the loop's main cost).
@@ -116,7 +143,7 @@ impl CostModel<'_> {
         } else {
             0.0
         };
-        if p.mode == crate::closed_loop::Mode::Predicted {
+        if p.mode == Mode::Predicted {
             let m: usize = p.obs_dims.iter().sum();
             return design + sim.steps as f64 * (4.0 * (m * m) as f64 + 2000.0);
         }
@@ -151,39 +178,22 @@ impl CostModel<'_> {
             Resource::Recording(obs) => {
                 samples * (STEP_BASE + obs.iter().map(|&o| self.link(o, 0, Method::Uc)).sum::<f64>())
             }
-            Resource::Fit(obs, s, Method::Ae, k) => {
+            Resource::Fit(key) if key.method == Method::Ae => {
                 let ae = &self.exp.raw.autoencoder;
-                let flops = autoencoder::forward_flops(obs[*s], *k, &ae.hidden);
+                let flops = autoencoder::forward_flops(key.obs_dims[key.sensor], key.comp_dim, &ae.hidden);
                 3.0 * flops * samples * (1.0 - ae.validation_fraction) * ae.epochs as f64
             }
-            Resource::Fit(obs, s, _, _) => samples * (obs[*s] * obs[*s]) as f64,
+            Resource::Fit(key) => samples * (key.obs_dims[key.sensor] * key.obs_dims[key.sensor]) as f64,
         }
     }
 }
 
-/// The shared resources a unit needs.
+/// The shared resources a unit needs: its fits and their recordings.
 fn resources(unit: &Unit) -> Vec<Resource> {
     let mut out = BTreeSet::new();
-    let mut fit = |obs: &[usize], s: usize, m: Method, k: usize| {
-        out.insert(Resource::Recording(obs.to_vec()));
-        out.insert(Resource::Fit(obs.to_vec(), s, m, k));
-    };
-    match unit {
-        Unit::Point { point: p, .. } if p.method.is_fitted() => {
-            for (s, &k) in p.comp_dims.iter().enumerate().filter(|(_, &k)| k > 0) {
-                fit(&p.obs_dims, s, p.method, k);
-            }
-        }
-        Unit::Point { .. } => {}
-        Unit::Greedy { search: g } if g.method.is_fitted() => {
-            let most = g.budgets.iter().copied().max().unwrap_or(0);
-            for (s, &o) in g.obs_dims.iter().enumerate() {
-                for k in 1..=most.min(o) {
-                    fit(&g.obs_dims, s, g.method, k);
-                }
-            }
-        }
-        Unit::Greedy { .. } => {}
+    for key in unit.fits() {
+        out.insert(Resource::Recording(key.obs_dims.clone()));
+        out.insert(Resource::Fit(key));
     }
     out.into_iter().collect()
 }
@@ -204,8 +214,8 @@ fn coordinates(point: &Point, greedy: bool) -> Vec<u8> {
         "{}|{}|{}|{}|{}",
         point.method.name(),
         point.mode.name(),
-        sweep::join(&point.obs_dims),
-        sweep::join(&point.comp_dims),
+        join(&point.obs_dims),
+        join(&point.comp_dims),
         if greedy { "greedy" } else { "" }
     );
     text.into_bytes()
@@ -347,7 +357,7 @@ impl Plan {
             .iter()
             .map(|h| {
                 h.iter()
-                    .filter(|r| matches!(r, Resource::Fit(_, _, Method::Ae, _)))
+                    .filter(|r| matches!(r, Resource::Fit(key) if key.method == Method::Ae))
                     .count()
             })
             .collect();
@@ -374,21 +384,17 @@ fn row_id(version: &str, fingerprint: &str, point: &Point, greedy: bool) -> Stri
     h.to_hex()[..16].to_string()
 }
 
-/// Upper bound of the points a greedy search evaluates (one per sensor per budget step).
+/// The points a greedy search evaluates along one path (each step adding
+/// to the first sensor not yet full), for its cost estimate: every path
+/// evaluates the same number of candidates until a sensor fills up.
 fn greedy_evaluations(g: &GreedySearch) -> Vec<Point> {
-    let most = g.budgets.iter().copied().max().unwrap_or(0);
+    let mut current = vec![0; g.obs_dims.len()];
     let mut out = Vec::new();
-    for r in 1..=most {
-        for s in 0..g.obs_dims.len() {
-            let mut comp_dims = vec![0; g.obs_dims.len()];
-            comp_dims[s] = r.min(g.obs_dims[s]);
-            out.push(Point {
-                method: g.method,
-                mode: g.mode,
-                obs_dims: g.obs_dims.clone(),
-                comp_dims,
-            });
-        }
+    for _ in 1..=g.most() {
+        let step = g.candidates(&current);
+        let Some(first) = step.first() else { break };
+        current = first.comp_dims.clone();
+        out.extend(step);
     }
     out
 }
@@ -481,7 +487,7 @@ impl Shard {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::parse;
+    use crate::experiment::config::parse;
 
     const TEXT: &str = r#"
         [[sensors]]

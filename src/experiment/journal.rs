@@ -19,9 +19,9 @@ use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
 use crate::error::{Error, Result};
-use crate::plan::{Plan, Unit};
-use crate::results::{self, PointResult, RowContext};
-use crate::sweep::GreedySearch;
+use crate::experiment::plan::{Plan, Unit};
+use crate::experiment::sweep::GreedySearch;
+use crate::output::results::{self, PointResult, RowContext};
 
 /// What a results file already holds.
 #[derive(Debug, Default)]
@@ -171,43 +171,42 @@ pub fn read(path: &Path, plan: &Plan, mine: &[bool], ctx: &RowContext) -> Result
 }
 
 /// True when `rows` hold every candidate a greedy search reports: at each
-/// listed budget, one marked best, and the whole candidate set, which is
-/// base + e_s for every sensor s not yet at its obs dim (base: the split kept
-/// at the budget before). The rows of a search are appended in one write, so
-/// a file cut inside them may end after the best row of the last budget.
+/// listed budget, one marked best, and the whole candidate set of the step
+/// ([`GreedySearch::candidates`] of the split kept at the budget before,
+/// which is the sensor-wise minimum of the candidates). The rows of a search
+/// are appended in one write, so a file cut inside them may end after the
+/// best row of the last budget.
 fn greedy_complete(search: &GreedySearch, rows: &[&PointResult]) -> bool {
     let obs = &search.obs_dims;
     search.budgets.iter().all(|&b| {
-        let at: Vec<&Vec<usize>> = rows
-            .iter()
-            .filter(|r| r.point.budget() == b)
-            .map(|r| &r.point.comp_dims)
-            .collect();
-        if !rows.iter().any(|r| r.point.budget() == b && !r.best.is_empty()) {
+        let at: Vec<&PointResult> = rows.iter().copied().filter(|r| r.point.budget() == b).collect();
+        if !at.iter().any(|r| !r.best.is_empty()) {
             return false;
         }
-        match at.as_slice() {
-            [] => false,
-            // One candidate: every other sensor was already full.
-            [c] => (0..obs.len()).any(|s| c[s] >= 1 && (0..obs.len()).all(|t| t == s || c[t] == obs[t])),
-            _ => {
-                let base: Vec<usize> = (0..obs.len())
-                    .map(|s| at.iter().map(|c| c[s]).min().unwrap_or(0))
-                    .collect();
-                let mut expected: Vec<Vec<usize>> = (0..obs.len())
-                    .filter(|&s| base[s] < obs[s])
-                    .map(|s| {
-                        let mut c = base.clone();
-                        c[s] += 1;
-                        c
-                    })
-                    .collect();
-                let mut got: Vec<Vec<usize>> = at.iter().map(|c| (*c).clone()).collect();
-                expected.sort();
-                got.sort();
-                got == expected
-            }
-        }
+        let mut got: Vec<&Vec<usize>> = at.iter().map(|r| &r.point.comp_dims).collect();
+        got.sort();
+        // The split before this step: below every candidate by one in one sensor.
+        let bases: Vec<Vec<usize>> = match got.as_slice() {
+            [] => return false,
+            // One candidate: every other sensor was already full; the base
+            // is the candidate less one in any sensor it can have grown in.
+            [c] => (0..obs.len())
+                .filter(|&s| c[s] >= 1)
+                .map(|s| {
+                    let mut base = (*c).clone();
+                    base[s] -= 1;
+                    base
+                })
+                .collect(),
+            _ => vec![(0..obs.len())
+                .map(|s| got.iter().map(|c| c[s]).min().unwrap_or(0))
+                .collect()],
+        };
+        bases.iter().any(|base| {
+            let mut expected: Vec<Vec<usize>> = search.candidates(base).into_iter().map(|p| p.comp_dims).collect();
+            expected.sort();
+            expected.iter().collect::<Vec<_>>() == got
+        })
     })
 }
 
@@ -221,11 +220,9 @@ pub struct Journal {
 fn lines(records: &[Vec<String>]) -> Result<Vec<u8>> {
     let mut w = csv::WriterBuilder::new().has_headers(false).from_writer(Vec::new());
     for r in records {
-        w.write_record(r)
-            .map_err(|e| Error::Numerical(format!("CSV encoding failed: {e}")))?;
+        w.write_record(r).map_err(|e| Error::encoding("CSV", e))?;
     }
-    w.into_inner()
-        .map_err(|e| Error::Numerical(format!("CSV encoding failed: {e}")))
+    w.into_inner().map_err(|e| Error::encoding("CSV", e))
 }
 
 impl Journal {
@@ -254,5 +251,57 @@ impl Journal {
         f.write_all(&bytes)
             .and_then(|_| f.flush())
             .map_err(|e| Error::write(&self.path, "cannot append to the results file", e))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::point::{Method, Metric, Mode, Point};
+    use crate::simulation::metrics::PointMetrics;
+
+    fn row(comp_dims: &[usize], best: bool) -> PointResult {
+        PointResult {
+            point: Point {
+                method: Method::Pca,
+                mode: Mode::Online,
+                obs_dims: vec![1, 3],
+                comp_dims: comp_dims.to_vec(),
+            },
+            metrics: PointMetrics {
+                recon_mse: vec![None; 2],
+                state_mse: None,
+                lqr_cost: None,
+                diverged_rounds: 0,
+            },
+            seconds: 0.0,
+            best: if best { vec![Metric::LqrCost] } else { Vec::new() },
+            greedy: true,
+            outlook: None,
+        }
+    }
+
+    #[test]
+    fn a_greedy_search_is_complete_with_every_candidate_and_a_best_at_each_budget() {
+        let search = GreedySearch {
+            method: Method::Pca,
+            mode: Mode::Online,
+            obs_dims: vec![1, 3],
+            budgets: vec![1, 3],
+        };
+        // Budget 1 from (0,0): (1,0) and (0,1); budget 3 from (1,1): only (1,2),
+        // sensor 0 being full.
+        let rows = [row(&[1, 0], true), row(&[0, 1], false), row(&[1, 2], true)];
+        let all: Vec<&PointResult> = rows.iter().collect();
+        assert!(greedy_complete(&search, &all));
+        // Cut before the last budget, or inside a step, or without its best mark.
+        assert!(!greedy_complete(&search, &all[..2]));
+        assert!(!greedy_complete(&search, &[&rows[0], &rows[2]]));
+        let unmarked = row(&[1, 2], false);
+        assert!(!greedy_complete(&search, &[&rows[0], &rows[1], &unmarked]));
+        // A lone candidate that other sensors' room contradicts: (0,3) at budget 3
+        // would have had (1,2) beside it.
+        let lone = row(&[0, 3], true);
+        assert!(!greedy_complete(&search, &[&rows[0], &rows[1], &lone]));
     }
 }

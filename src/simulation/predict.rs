@@ -27,9 +27,9 @@
 
 use nalgebra::{DMatrix, DVector, SMatrix, SVector};
 
-use crate::closed_loop::Link;
 use crate::error::{Error, Result};
-use crate::metrics::{Estimate, PointMetrics};
+use crate::simulation::closed_loop::Link;
+use crate::simulation::metrics::{Estimate, PointMetrics};
 use crate::system::kalman::GainSchedule;
 use crate::system::lqr::Lqr;
 use crate::system::{Plant, NX};
@@ -192,7 +192,7 @@ fn erfc(x: f64) -> f64 {
 }
 
 /// What the predictor says about a point beyond its row.
-#[derive(Clone, Debug, serde::Serialize)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Outlook {
     /// Spectral radius of the steady-state transition F: < 1 stable.
     pub spectral_radius: f64,
@@ -201,7 +201,7 @@ pub struct Outlook {
 }
 
 /// Stationary expected error levels (per step, t -> infinity).
-#[derive(Clone, Debug, serde::Serialize)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Stationary {
     /// L1 per link.
     pub recon_mse: Vec<f64>,
@@ -330,5 +330,53 @@ mod tests {
             );
         }
         assert!((outside(0.0, 1.0, 1.96) - 0.05).abs() < 1e-3);
+    }
+}
+
+#[cfg(test)]
+mod steady_tests {
+    use crate::compress::{Compressor, Identity};
+    use crate::experiment::config::parse;
+    use crate::system::kalman::{self, FilterModel};
+    use crate::system::{System, NX};
+
+    #[test]
+    fn uc_predictions_reach_the_filter_and_control_riccati_steady_state() {
+        let text = "[[sensors]]\nobs_dim = 6\n[simulation]\nsteps = 4000\n[sweep]\nmethods = [\"uc\"]\n";
+        let exp = parse(text, "t.toml", "t", &[]).unwrap();
+        let system = System::build(&exp).unwrap();
+        let id = Identity::new(6);
+        let links = system.links(&[6], &[&id as &dyn Compressor]);
+        let (metrics, outlook) = system.predict(&exp, &links).unwrap();
+        let model = crate::simulation::closed_loop::LoopSpec::measurement_model(
+            &links,
+            |s| system.sensors[s].noise,
+            FilterModel::Nominal,
+        );
+        let ss = kalman::steady(&system.plant, &model).unwrap();
+        let l2 = ss.posterior.trace() / NX as f64;
+        let stationary = outlook.stationary.expect("UC at obs 6 is stable");
+        assert!(outlook.spectral_radius < 1.0);
+        assert!(
+            (stationary.state_mse - l2).abs() < 1e-9 * l2,
+            "{} vs {l2}",
+            stationary.state_mse
+        );
+        // L3 = tr(P Q) + tr(K'(B'PB + R_goal)K Sigma_{t|t}) (the LQG cost split).
+        let (plant, lqr) = (&system.plant, &system.lqr);
+        let w = lqr.k.transpose()
+            * (plant.b.transpose() * lqr.p * plant.b + nalgebra::Matrix2::identity() * lqr.r_goal)
+            * lqr.k;
+        let l3 = (lqr.p * plant.q_matrix()).trace() + (w * ss.posterior).trace();
+        assert!(
+            (stationary.lqr_cost - l3).abs() < 1e-9 * l3,
+            "{} vs {l3}",
+            stationary.lqr_cost
+        );
+        // Over a long horizon from x_0 = x_desired the finite-horizon means approach them.
+        let got = metrics.state_mse.unwrap().mean;
+        assert!((got - l2).abs() < 0.01 * l2, "{got} vs {l2}");
+        let got = metrics.lqr_cost.unwrap().mean;
+        assert!((got - l3).abs() < 0.01 * l3, "{got} vs {l3}");
     }
 }

@@ -1,4 +1,4 @@
-//! Results: the CSV rows (one per point) and the JSON manifest, written
+//! Results: the CSV rows (one per point), written
 //! atomically (temporary file, then rename) so a crash or a bad run never
 //! leaves a torn or half-overwritten file.
 //!
@@ -12,15 +12,15 @@
 //! of the means over rounds. `search` is `greedy` for rows a greedy
 //! allocation search evaluated. `best` names the metrics (`lqr_cost`,
 //! `state_mse`, `;`-joined) by which the row is the best split of its
-//! budget. `point_id` is the row's identity ([`crate::plan`]); `check` is a
+//! budget. `point_id` is the row's identity ([`crate::experiment::plan`]); `check` is a
 //! BLAKE3 checksum of every other field but `seconds`, so a row edited by
 //! hand is detected when the file is read back (resume, merge).
 
 use std::path::Path;
 
 use crate::error::{Error, Result};
-use crate::metrics::{Estimate, PointMetrics};
-use crate::sweep::{join, Point};
+use crate::point::{join, Metric, Point};
+use crate::simulation::metrics::{Estimate, PointMetrics};
 
 /// The CSV header.
 pub const COLUMNS: [&str; 21] = [
@@ -53,9 +53,6 @@ const SECONDS: usize = 17;
 /// Index of the `check` column.
 const CHECK: usize = 20;
 
-/// Version of the manifest layout; bumped on any incompatible change.
-pub const MANIFEST_VERSION: u32 = 1;
-
 /// One evaluated point with its metrics and wall time.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct PointResult {
@@ -65,17 +62,25 @@ pub struct PointResult {
     pub metrics: PointMetrics,
     /// Wall time of its evaluation (test rounds only; fitting is reported separately).
     pub seconds: f64,
-    /// The metrics by which it is the best split of its budget (`lqr_cost`, `state_mse`).
-    pub best: Vec<&'static str>,
+    /// The metrics by which it is the best split of its budget.
+    pub best: Vec<Metric>,
     /// Found by a greedy allocation search (CSV `search = greedy`).
     pub greedy: bool,
     /// Predicted points: the loop's stability and stationary levels
     /// (manifest only; not kept when a row is read back from a CSV).
-    pub outlook: Option<crate::predict::Outlook>,
+    pub outlook: Option<crate::simulation::predict::Outlook>,
 }
 
-/// The metric names a `best` field may hold.
-pub const JUDGED_BY: [&str; 2] = ["lqr_cost", "state_mse"];
+impl PointResult {
+    /// The mean of `metric`, if defined (not every round diverged; L3 online only).
+    pub fn value(&self, metric: Metric) -> Option<f64> {
+        match metric {
+            Metric::LqrCost => self.metrics.lqr_cost,
+            Metric::StateMse => self.metrics.state_mse,
+        }
+        .map(|e| e.mean)
+    }
+}
 
 fn fmt_opt(e: Option<Estimate>, part: fn(&Estimate) -> f64) -> String {
     // `Display` of an f64 is the shortest text that parses back to the same
@@ -126,14 +131,13 @@ pub struct RowContext {
 }
 
 impl RowContext {
-    /// The context of `exp`'s rows.
-    pub fn of(exp: &crate::config::Experiment) -> Self {
-        let sim = exp.simulation();
+    /// The context of the rows of the (resolved) config `raw`.
+    pub fn of(raw: &crate::experiment::config::RawConfig) -> Self {
         RowContext {
-            experiment: exp.name().to_string(),
-            seed: exp.seed(),
-            rounds: sim.test_rounds,
-            steps: sim.steps,
+            experiment: raw.name.clone(),
+            seed: raw.seed,
+            rounds: raw.simulation.test_rounds,
+            steps: raw.simulation.steps,
         }
     }
 }
@@ -161,7 +165,7 @@ pub fn csv_record(ctx: &RowContext, r: &PointResult, id: &str) -> Vec<String> {
         fmt_opt(m.lqr_cost, std_err),
         m.diverged_rounds.to_string(),
         format!("{:.3}", r.seconds),
-        r.best.join(";"),
+        join(&r.best.iter().map(|m| m.name()).collect::<Vec<_>>()),
         id.to_string(),
         String::new(),
     ];
@@ -236,7 +240,7 @@ pub fn parse_record(fields: &[String]) -> std::result::Result<ParsedRow, String>
         .collect::<std::result::Result<Vec<_>, _>>()?;
     let point = Point {
         method: f(1).parse().map_err(|_| bad(1))?,
-        mode: crate::closed_loop::Mode::parse(f(2)).ok_or_else(|| bad(2))?,
+        mode: crate::point::Mode::parse(f(2)).ok_or_else(|| bad(2))?,
         obs_dims,
         comp_dims,
     };
@@ -254,7 +258,7 @@ pub fn parse_record(fields: &[String]) -> std::result::Result<ParsedRow, String>
     } else {
         f(18)
             .split(';')
-            .map(|b| JUDGED_BY.iter().copied().find(|j| *j == b).ok_or_else(|| bad(18)))
+            .map(|b| Metric::parse(b).ok_or_else(|| bad(18)))
             .collect::<std::result::Result<Vec<_>, _>>()?
     };
     let metrics = PointMetrics {
@@ -285,13 +289,11 @@ pub fn parse_record(fields: &[String]) -> std::result::Result<ParsedRow, String>
 /// The whole CSV file as bytes.
 pub fn csv_bytes(records: &[Vec<String>]) -> Result<Vec<u8>> {
     let mut w = csv::Writer::from_writer(Vec::new());
-    let wrap = |e: csv::Error| Error::Numerical(format!("CSV encoding failed: {e}"));
-    w.write_record(COLUMNS).map_err(wrap)?;
+    w.write_record(COLUMNS).map_err(|e| Error::encoding("CSV", e))?;
     for r in records {
-        w.write_record(r).map_err(wrap)?;
+        w.write_record(r).map_err(|e| Error::encoding("CSV", e))?;
     }
-    w.into_inner()
-        .map_err(|e| Error::Numerical(format!("CSV encoding failed: {e}")))
+    w.into_inner().map_err(|e| Error::encoding("CSV", e))
 }
 
 /// Makes sure `dir` exists and is writable, before any work is done.
@@ -303,16 +305,16 @@ pub fn prepare_dir(dir: &Path) -> Result<()> {
     Ok(())
 }
 
-/// Writes `bytes` to `path` atomically (see [`crate::atomic`]).
+/// Writes `bytes` to `path` atomically (see [`crate::output::atomic`]).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    crate::atomic::write(path, bytes).map_err(|e| Error::write(path, "cannot write", e))
+    crate::output::atomic::write(path, bytes).map_err(|e| Error::write(path, "cannot write", e))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::closed_loop::Mode;
-    use crate::compress::Method;
+    use crate::point::Method;
+    use crate::point::Mode;
 
     #[test]
     fn record_follows_the_documented_columns() {
@@ -342,7 +344,7 @@ mod tests {
                 diverged_rounds: 0,
             },
             seconds: 0.1234,
-            best: vec!["state_mse"],
+            best: vec![Metric::StateMse],
             greedy: false,
             outlook: None,
         };

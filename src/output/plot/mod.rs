@@ -5,17 +5,13 @@
 //! are hollow markers of the same colour. SVG and PNG; text is rendered
 //! from a bundled DejaVu Sans, so no system font is needed.
 
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use crate::error::{Error, Result};
-
-/// The paper's values, extracted from its figures and Table I (a copy is
-/// compiled in, so `isac plot` works on any results folder).
-const PAPER_VALUES: &str = include_str!("../../results/paper/values.csv");
+use crate::output::paper;
 
 /// The font every label is drawn with.
 const FONT: &[u8] = include_bytes!("DejaVuSans.ttf");
@@ -328,24 +324,6 @@ fn fig7(rows: &[Row]) -> Vec<Panel> {
     )
 }
 
-/// The paper's values of one figure: metric -> series -> points.
-fn paper_values(fig: &str) -> BTreeMap<(String, String), Vec<(f64, f64)>> {
-    let mut out: BTreeMap<(String, String), Vec<(f64, f64)>> = BTreeMap::new();
-    let mut reader = csv::Reader::from_reader(PAPER_VALUES.as_bytes());
-    for rec in reader.records().flatten() {
-        if rec.get(0) != Some(fig) {
-            continue;
-        }
-        let (Some(m), Some(s), Some(x), Some(y)) = (rec.get(2), rec.get(3), rec.get(4), rec.get(5)) else {
-            continue;
-        };
-        if let (Ok(x), Ok(y)) = (x.parse::<f64>(), y.parse::<f64>()) {
-            out.entry((m.to_string(), s.to_string())).or_default().push((x, y));
-        }
-    }
-    out
-}
-
 /// A log-axis tick label: `1e6` for large and small values, `0.8`, `32` otherwise.
 fn tick(y: f64) -> String {
     if !(1e-2..1e4).contains(&y) {
@@ -376,7 +354,7 @@ type DrawResult<T, DB> = std::result::Result<T, DrawingAreaErrorKind<<DB as Draw
 /// Draws `panels` side by side on `root`, with the paper's values of `fig`.
 fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, fig: &str, panels: &[Panel]) -> DrawResult<(), DB> {
     root.fill(&WHITE)?;
-    let paper = paper_values(fig);
+    let paper = paper::values(fig);
     let mut names: Vec<String> = Vec::new();
     for p in panels {
         for s in &p.series {
@@ -574,7 +552,7 @@ pub fn run(results: &Path, out: &Path, log: &dyn Fn(&str)) -> Result<Vec<PathBuf
             &panels,
         )
         .map_err(|e| fail(&svg, e.to_string()))?;
-        crate::results::write_atomic(&svg, text.as_bytes())?;
+        crate::output::results::write_atomic(&svg, text.as_bytes())?;
         let tmp = out.join(format!(".{fig}.tmp.png"));
         draw(&BitMapBackend::new(&tmp, size).into_drawing_area(), fig, &panels)
             .map_err(|e| fail(&png, e.to_string()))?;
@@ -600,8 +578,8 @@ mod tests {
 
     #[test]
     fn paper_values_are_compiled_in() {
-        let v = paper_values("fig3");
+        let v = paper::values("fig3");
         assert_eq!(v[&("recon_mse".to_string(), "pca-online".to_string())].len(), 5);
-        assert!(paper_values("fig7").contains_key(&("lqr_cost".to_string(), "ae-optimal".to_string())));
+        assert!(paper::values("fig7").contains_key(&("lqr_cost".to_string(), "ae-optimal".to_string())));
     }
 }

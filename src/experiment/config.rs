@@ -10,9 +10,9 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use crate::closed_loop::Mode;
-use crate::compress::{AeSettings, Method};
+use crate::compress::AeSettings;
 use crate::error::{Error, Result};
+use crate::point::{Method, Mode};
 use crate::system::NX;
 
 /// The config as written, with every default filled in (recorded in the manifest).
@@ -405,23 +405,72 @@ fn apply_override(table: &mut toml::Table, ov: &str) -> Result<()> {
 }
 
 fn validate(mut raw: RawConfig, file: &str, default_name: &str, overrides: &[String]) -> Result<Experiment> {
-    let err = |key: &str, msg: String| Error::config(file, key, msg);
     if raw.name.is_empty() {
         raw.name = default_name.to_string();
     }
-    if raw.name.is_empty()
-        || !raw.name.chars().all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c))
-        || raw.name.starts_with('.')
-    {
-        return Err(err(
-            "name",
-            format!(
-                "`{}` is not a usable file name: use letters, digits, `-`, `_`, `.`",
-                raw.name
-            ),
+    validate_name(&raw.name, file)?;
+    validate_plant(&raw.plant, file)?;
+    validate_settings(&raw.simulation, &raw.autoencoder, file)?;
+    if raw.sensors.is_empty() {
+        return Err(Error::config(
+            file,
+            "sensors",
+            "no sensor: add at least one [[sensors]] table with obs_dim",
         ));
     }
-    let p = &raw.plant;
+    let sensors = raw
+        .sensors
+        .iter()
+        .enumerate()
+        .map(|(i, rs)| validate_sensor(rs, &|k| format!("sensors[{i}].{k}"), file))
+        .collect::<Result<Vec<_>>>()?;
+    if raw.sweep.is_empty() {
+        return Err(Error::config(
+            file,
+            "sweep",
+            "no sweep: add a [sweep] table with methods = [...]",
+        ));
+    }
+    let multi = raw.sweep.len() > 1;
+    let sweeps = raw
+        .sweep
+        .iter()
+        .enumerate()
+        .map(|(i, rw)| {
+            let key = |k: &str| {
+                if multi {
+                    format!("sweep[{i}].{k}")
+                } else {
+                    format!("sweep.{k}")
+                }
+            };
+            validate_sweep(rw, &sensors, &raw.simulation, &key, file)
+        })
+        .collect::<Result<Vec<_>>>()?;
+    Ok(Experiment {
+        source: file.to_string(),
+        raw,
+        overrides: overrides.to_vec(),
+        sensors,
+        sweeps,
+    })
+}
+
+/// The experiment name becomes a file name: letters, digits, `-`, `_`, `.`.
+fn validate_name(name: &str, file: &str) -> Result<()> {
+    if name.is_empty() || !name.chars().all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c)) || name.starts_with('.')
+    {
+        return Err(Error::config(
+            file,
+            "name",
+            format!("`{name}` is not a usable file name: use letters, digits, `-`, `_`, `.`"),
+        ));
+    }
+    Ok(())
+}
+
+/// `[plant]`: positive weights and noise, states of N_x finite numbers.
+fn validate_plant(p: &RawPlant, file: &str) -> Result<()> {
     positive(file, "plant.dt", p.dt)?;
     positive(file, "plant.process_noise", p.process_noise)?;
     positive(file, "plant.q_goal", p.q_goal)?;
@@ -432,11 +481,19 @@ fn validate(mut raw: RawConfig, file: &str, default_name: &str, overrides: &[Str
         ("plant.x_desired", &p.x_desired),
     ] {
         if v.len() != NX || v.iter().any(|x| !x.is_finite()) {
-            return Err(err(key, format!("expected {NX} finite numbers, got {v:?}")));
+            return Err(Error::config(
+                file,
+                key,
+                format!("expected {NX} finite numbers, got {v:?}"),
+            ));
         }
     }
-    let s = &raw.simulation;
-    let ae = &raw.autoencoder;
+    Ok(())
+}
+
+/// `[simulation]` and `[autoencoder]`: counts of at least 1, positive rates,
+/// a validation fraction strictly inside (0, 1).
+fn validate_settings(s: &RawSimulation, ae: &AeSettings, file: &str) -> Result<()> {
     for (key, v) in [
         ("simulation.train_rounds", s.train_rounds),
         ("simulation.test_rounds", s.test_rounds),
@@ -446,209 +503,192 @@ fn validate(mut raw: RawConfig, file: &str, default_name: &str, overrides: &[Str
         ("autoencoder.patience", ae.patience),
     ] {
         if v == 0 {
-            return Err(err(key, "must be at least 1".into()));
+            return Err(Error::config(file, key, "must be at least 1"));
         }
     }
     positive(file, "simulation.divergence_bound", s.divergence_bound)?;
     if ae.hidden.contains(&0) {
-        return Err(err("autoencoder.hidden", "widths must be at least 1".into()));
+        return Err(Error::config(file, "autoencoder.hidden", "widths must be at least 1"));
     }
     positive(file, "autoencoder.learning_rate", ae.learning_rate)?;
     if !(ae.weight_decay.is_finite() && ae.weight_decay >= 0.0) {
-        return Err(err(
+        return Err(Error::config(
+            file,
             "autoencoder.weight_decay",
             format!("must be >= 0, got {}", ae.weight_decay),
         ));
     }
     if !(ae.validation_fraction > 0.0 && ae.validation_fraction < 1.0) {
-        return Err(err(
+        return Err(Error::config(
+            file,
             "autoencoder.validation_fraction",
             format!("must be strictly between 0 and 1, got {}", ae.validation_fraction),
         ));
     }
+    Ok(())
+}
 
-    if raw.sensors.is_empty() {
-        return Err(err(
-            "sensors",
-            "no sensor: add at least one [[sensors]] table with obs_dim".into(),
-        ));
+/// One `[[sensors]]` table; `key` names its keys (`sensors[i].noise`).
+fn validate_sensor(rs: &RawSensor, key: &dyn Fn(&str) -> String, file: &str) -> Result<SensorSpec> {
+    let err = |k: &str, msg: String| Error::config(file, key(k), msg);
+    if rs.obs_dim == 0 {
+        return Err(err("obs_dim", "must be at least 1".into()));
     }
-    let mut sensors = Vec::new();
-    for (i, rs) in raw.sensors.iter().enumerate() {
-        let key = |k: &str| format!("sensors[{i}].{k}");
-        if rs.obs_dim == 0 {
-            return Err(err(&key("obs_dim"), "must be at least 1".into()));
+    positive(file, &key("noise"), rs.noise)?;
+    positive(file, &key("c_variance"), rs.c_variance)?;
+    let c = match &rs.c {
+        None => None,
+        Some(rows) => {
+            if rows.len() != rs.obs_dim {
+                return Err(err("c", format!("has {} rows, obs_dim is {}", rows.len(), rs.obs_dim)));
+            }
+            if let Some((r, row)) = rows.iter().enumerate().find(|(_, r)| r.len() != NX) {
+                return Err(err("c", format!("row {r} has {} entries, expected {NX}", row.len())));
+            }
+            if rows.iter().flatten().any(|v| !v.is_finite()) {
+                return Err(err("c", "entries must be finite".into()));
+            }
+            Some(rows.iter().flatten().copied().collect())
         }
-        positive(file, &key("noise"), rs.noise)?;
-        positive(file, &key("c_variance"), rs.c_variance)?;
-        let c = match &rs.c {
-            None => None,
-            Some(rows) => {
-                if rows.len() != rs.obs_dim {
-                    return Err(err(
-                        &key("c"),
-                        format!("has {} rows, obs_dim is {}", rows.len(), rs.obs_dim),
-                    ));
-                }
-                if let Some((r, row)) = rows.iter().enumerate().find(|(_, r)| r.len() != NX) {
-                    return Err(err(
-                        &key("c"),
-                        format!("row {r} has {} entries, expected {NX}", row.len()),
-                    ));
-                }
-                if rows.iter().flatten().any(|v| !v.is_finite()) {
-                    return Err(err(&key("c"), "entries must be finite".into()));
-                }
-                Some(rows.iter().flatten().copied().collect())
-            }
-        };
-        sensors.push(SensorSpec {
-            obs_dim: rs.obs_dim,
-            noise: rs.noise,
-            c_variance: rs.c_variance,
-            c,
-        });
-    }
-
-    if raw.sweep.is_empty() {
-        return Err(err(
-            "sweep",
-            "no sweep: add a [sweep] table with methods = [...]".into(),
-        ));
-    }
-    let multi = raw.sweep.len() > 1;
-    let mut sweeps = Vec::new();
-    for (i, rw) in raw.sweep.iter().enumerate() {
-        let key = |k: &str| {
-            if multi {
-                format!("sweep[{i}].{k}")
-            } else {
-                format!("sweep.{k}")
-            }
-        };
-        if rw.methods.is_empty() {
-            return Err(err(
-                &key("methods"),
-                "is empty: list at least one of uc, pca, ae, task".into(),
-            ));
-        }
-        if rw.modes.is_empty() {
-            return Err(err(
-                &key("modes"),
-                "is empty: list online, offline and/or predicted".into(),
-            ));
-        }
-        if rw.modes.contains(&Mode::Predicted) && rw.methods.contains(&Method::Ae) {
-            return Err(err(
-                &key("modes"),
-                "predicted needs linear compressors (uc, pca, task): the autoencoder's loop is not linear-Gaussian"
-                    .into(),
-            ));
-        }
-        let obs_dims: Vec<Vec<usize>> = match &rw.obs_dims {
-            None => vec![sensors.iter().map(|s| s.obs_dim).collect()],
-            Some(list) => {
-                if list.is_empty() {
-                    return Err(err(&key("obs_dims"), "is empty".into()));
-                }
-                let mut out = Vec::new();
-                for &o in list {
-                    if o == 0 {
-                        return Err(err(&key("obs_dims"), "observation dims must be at least 1".into()));
-                    }
-                    if let Some((si, s)) = sensors.iter().enumerate().find(|(_, s)| s.obs_dim < o) {
-                        return Err(err(
-                            &key("obs_dims"),
-                            format!(
-                                "obs dim {o} exceeds sensors[{si}].obs_dim = {} (the rows of C drawn)",
-                                s.obs_dim
-                            ),
-                        ));
-                    }
-                    out.push(vec![o; sensors.len()]);
-                }
-                out
-            }
-        };
-        let compressing = rw.methods.iter().any(|m| *m != Method::Uc);
-        let given = [
-            ("comp_dims", !rw.comp_dims.is_empty()),
-            ("allocations", !rw.allocations.is_empty()),
-            ("budgets", !rw.budgets.is_empty()),
-        ];
-        let named: Vec<&str> = given.iter().filter(|g| g.1).map(|g| g.0).collect();
-        if named.len() > 1 {
-            return Err(err(
-                &key(named[1]),
-                format!(
-                    "give one of comp_dims, allocations and budgets, not {}",
-                    named.join(" and ")
-                ),
-            ));
-        }
-        let allocation = if !rw.allocations.is_empty() {
-            for a in &rw.allocations {
-                check_split(a, &obs_dims, &rw.methods, &|m| err(&key("allocations"), m))?;
-            }
-            Allocation::Explicit(rw.allocations.clone())
-        } else if !rw.budgets.is_empty() {
-            if rw.methods.contains(&Method::Uc) {
-                return Err(err(
-                    &key("budgets"),
-                    "uc sends every dimension: list its splits under allocations instead".into(),
-                ));
-            }
-            for &r in &rw.budgets {
-                let most = obs_dims.iter().map(|o| o.iter().sum::<usize>()).min().unwrap_or(0);
-                if r == 0 || r > most {
-                    return Err(err(
-                        &key("budgets"),
-                        format!("no split meets budget {r}: it must be between 1 and the sum of the obs dims ({most})"),
-                    ));
-                }
-            }
-            Allocation::Budgets(rw.budgets.clone(), rw.search)
-        } else {
-            if compressing && rw.comp_dims.is_empty() {
-                return Err(err(
-                    &key("comp_dims"),
-                    "is empty: methods other than uc need comp_dims, allocations or budgets".into(),
-                ));
-            }
-            for &k in &rw.comp_dims {
-                if k == 0 {
-                    return Err(err(&key("comp_dims"), "compression dims must be at least 1".into()));
-                }
-                if let Some(o) = obs_dims.iter().flatten().find(|&&o| k > o) {
-                    return Err(err(&key("comp_dims"), format!("comp dim {k} exceeds obs dim {o}")));
-                }
-            }
-            Allocation::Uniform(rw.comp_dims.clone())
-        };
-        if rw.search != Search::Exhaustive && rw.budgets.is_empty() {
-            return Err(err(&key("search"), "applies to budgets only".into()));
-        }
-        let trained = rw.methods.iter().any(|m| matches!(m, Method::Pca | Method::Ae));
-        if trained && s.train_rounds * s.steps < 2 {
-            return Err(err(
-                "simulation.train_rounds",
-                "fitting a compressor needs at least 2 training samples".into(),
-            ));
-        }
-        sweeps.push(Sweep {
-            methods: rw.methods.clone(),
-            modes: rw.modes.clone(),
-            obs_dims,
-            allocation,
-        });
-    }
-    Ok(Experiment {
-        source: file.to_string(),
-        raw,
-        overrides: overrides.to_vec(),
-        sensors,
-        sweeps,
+    };
+    Ok(SensorSpec {
+        obs_dim: rs.obs_dim,
+        noise: rs.noise,
+        c_variance: rs.c_variance,
+        c,
     })
+}
+
+/// One `[sweep]`: its methods and modes, obs dims within every sensor's
+/// drawn rows, and one allocation rule; `key` names its keys.
+fn validate_sweep(
+    rw: &RawSweep,
+    sensors: &[SensorSpec],
+    sim: &RawSimulation,
+    key: &dyn Fn(&str) -> String,
+    file: &str,
+) -> Result<Sweep> {
+    let err = |k: &str, msg: String| Error::config(file, key(k), msg);
+    if rw.methods.is_empty() {
+        return Err(err(
+            "methods",
+            "is empty: list at least one of uc, pca, ae, task".into(),
+        ));
+    }
+    if rw.modes.is_empty() {
+        return Err(err("modes", "is empty: list online, offline and/or predicted".into()));
+    }
+    if rw.modes.contains(&Mode::Predicted) && rw.methods.contains(&Method::Ae) {
+        return Err(err(
+            "modes",
+            "predicted needs linear compressors (uc, pca, task): the autoencoder's loop is not linear-Gaussian".into(),
+        ));
+    }
+    let obs_dims: Vec<Vec<usize>> = match &rw.obs_dims {
+        None => vec![sensors.iter().map(|s| s.obs_dim).collect()],
+        Some(list) => {
+            if list.is_empty() {
+                return Err(err("obs_dims", "is empty".into()));
+            }
+            let mut out = Vec::new();
+            for &o in list {
+                if o == 0 {
+                    return Err(err("obs_dims", "observation dims must be at least 1".into()));
+                }
+                if let Some((si, s)) = sensors.iter().enumerate().find(|(_, s)| s.obs_dim < o) {
+                    return Err(err(
+                        "obs_dims",
+                        format!(
+                            "obs dim {o} exceeds sensors[{si}].obs_dim = {} (the rows of C drawn)",
+                            s.obs_dim
+                        ),
+                    ));
+                }
+                out.push(vec![o; sensors.len()]);
+            }
+            out
+        }
+    };
+    let allocation = validate_allocation(rw, &obs_dims, &|k, m| err(k, m))?;
+    let trained = rw.methods.iter().any(|m| matches!(m, Method::Pca | Method::Ae));
+    if trained && sim.train_rounds * sim.steps < 2 {
+        return Err(Error::config(
+            file,
+            "simulation.train_rounds",
+            "fitting a compressor needs at least 2 training samples",
+        ));
+    }
+    Ok(Sweep {
+        methods: rw.methods.clone(),
+        modes: rw.modes.clone(),
+        obs_dims,
+        allocation,
+    })
+}
+
+/// A sweep's allocation rule: one of `comp_dims` (every sensor alike),
+/// `allocations` (explicit splits) and `budgets` (with their `search`).
+fn validate_allocation(
+    rw: &RawSweep,
+    obs_dims: &[Vec<usize>],
+    err: &dyn Fn(&str, String) -> Error,
+) -> Result<Allocation> {
+    let given = [
+        ("comp_dims", !rw.comp_dims.is_empty()),
+        ("allocations", !rw.allocations.is_empty()),
+        ("budgets", !rw.budgets.is_empty()),
+    ];
+    let named: Vec<&str> = given.iter().filter(|g| g.1).map(|g| g.0).collect();
+    if named.len() > 1 {
+        return Err(err(
+            named[1],
+            format!(
+                "give one of comp_dims, allocations and budgets, not {}",
+                named.join(" and ")
+            ),
+        ));
+    }
+    if rw.search != Search::Exhaustive && rw.budgets.is_empty() {
+        return Err(err("search", "applies to budgets only".into()));
+    }
+    if !rw.allocations.is_empty() {
+        for a in &rw.allocations {
+            check_split(a, obs_dims, &rw.methods, &|m| err("allocations", m))?;
+        }
+        return Ok(Allocation::Explicit(rw.allocations.clone()));
+    }
+    if !rw.budgets.is_empty() {
+        if rw.methods.contains(&Method::Uc) {
+            return Err(err(
+                "budgets",
+                "uc sends every dimension: list its splits under allocations instead".into(),
+            ));
+        }
+        let most = obs_dims.iter().map(|o| o.iter().sum::<usize>()).min().unwrap_or(0);
+        if let Some(&r) = rw.budgets.iter().find(|&&r| r == 0 || r > most) {
+            return Err(err(
+                "budgets",
+                format!("no split meets budget {r}: it must be between 1 and the sum of the obs dims ({most})"),
+            ));
+        }
+        return Ok(Allocation::Budgets(rw.budgets.clone(), rw.search));
+    }
+    let compressing = rw.methods.iter().any(|m| *m != Method::Uc);
+    if compressing && rw.comp_dims.is_empty() {
+        return Err(err(
+            "comp_dims",
+            "is empty: methods other than uc need comp_dims, allocations or budgets".into(),
+        ));
+    }
+    for &k in &rw.comp_dims {
+        if k == 0 {
+            return Err(err("comp_dims", "compression dims must be at least 1".into()));
+        }
+        if let Some(o) = obs_dims.iter().flatten().find(|&&o| k > o) {
+            return Err(err("comp_dims", format!("comp dim {k} exceeds obs dim {o}")));
+        }
+    }
+    Ok(Allocation::Uniform(rw.comp_dims.clone()))
 }
 
 /// Checks one explicit split against every obs-dims setting of its sweep.
@@ -771,5 +811,168 @@ mod tests {
         ] {
             assert!(!msg.contains('\n'), "{msg}");
         }
+    }
+
+    #[test]
+    fn plant_needs_positive_numbers_and_full_states() {
+        assert!(validate_plant(&RawPlant::default(), "f").is_ok());
+        let e = validate_plant(
+            &RawPlant {
+                dt: f64::INFINITY,
+                ..RawPlant::default()
+            },
+            "f",
+        )
+        .unwrap_err();
+        assert_eq!(e.to_string(), "f: plant.dt: must be a positive finite number, got inf");
+        let short = RawPlant {
+            x_desired: vec![0.0; 3],
+            ..RawPlant::default()
+        };
+        assert!(validate_plant(&short, "f")
+            .unwrap_err()
+            .to_string()
+            .starts_with("f: plant.x_desired: expected 4"));
+    }
+
+    #[test]
+    fn settings_need_counts_of_one_and_a_proper_validation_fraction() {
+        let (s, ae) = (RawSimulation::default(), AeSettings::default());
+        assert!(validate_settings(&s, &ae, "f").is_ok());
+        let none = RawSimulation {
+            test_rounds: 0,
+            ..s.clone()
+        };
+        assert_eq!(
+            validate_settings(&none, &ae, "f").unwrap_err().to_string(),
+            "f: simulation.test_rounds: must be at least 1"
+        );
+        let all = AeSettings {
+            validation_fraction: 1.0,
+            ..ae.clone()
+        };
+        assert!(validate_settings(&s, &all, "f")
+            .unwrap_err()
+            .to_string()
+            .contains("autoencoder.validation_fraction"));
+        let zero_width = AeSettings {
+            hidden: vec![8, 0],
+            ..ae
+        };
+        assert!(validate_settings(&s, &zero_width, "f")
+            .unwrap_err()
+            .to_string()
+            .contains("autoencoder.hidden"));
+    }
+
+    #[test]
+    fn sensors_check_their_rows_and_noise() {
+        let key = |k: &str| format!("sensors[1].{k}");
+        let rs = RawSensor {
+            obs_dim: 2,
+            noise: 1.0,
+            c_variance: 0.02,
+            c: Some(vec![vec![1.0, 0.0, 0.0, 0.0], vec![0.0, 1.0, 0.0, 0.0]]),
+        };
+        let spec = validate_sensor(&rs, &key, "f").unwrap();
+        assert_eq!(spec.c.as_deref(), Some(&[1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0][..]));
+        let short = RawSensor {
+            c: Some(vec![vec![1.0; 4]]),
+            ..rs.clone()
+        };
+        assert_eq!(
+            validate_sensor(&short, &key, "f").unwrap_err().to_string(),
+            "f: sensors[1].c: has 1 rows, obs_dim is 2"
+        );
+        let narrow = RawSensor {
+            c: Some(vec![vec![1.0; 4], vec![1.0; 3]]),
+            ..rs.clone()
+        };
+        assert!(validate_sensor(&narrow, &key, "f")
+            .unwrap_err()
+            .to_string()
+            .contains("row 1 has 3 entries"));
+        let silent = RawSensor { noise: 0.0, ..rs };
+        assert!(validate_sensor(&silent, &key, "f")
+            .unwrap_err()
+            .to_string()
+            .starts_with("f: sensors[1].noise:"));
+    }
+
+    fn sweep_of(text: &str) -> RawSweep {
+        toml::from_str(text).unwrap()
+    }
+
+    #[test]
+    fn one_allocation_rule_per_sweep() {
+        let obs = vec![vec![20, 20]];
+        let err = |k: &str, m: String| Error::config("f", format!("sweep.{k}"), m);
+        let uniform = sweep_of("methods = [\"pca\"]\ncomp_dims = [2, 4]");
+        assert_eq!(
+            validate_allocation(&uniform, &obs, &err).unwrap(),
+            Allocation::Uniform(vec![2, 4])
+        );
+        let budgets = sweep_of("methods = [\"pca\"]\nbudgets = [3]\nsearch = \"greedy\"");
+        assert_eq!(
+            validate_allocation(&budgets, &obs, &err).unwrap(),
+            Allocation::Budgets(vec![3], Search::Greedy)
+        );
+        let both = sweep_of("methods = [\"pca\"]\ncomp_dims = [2]\nbudgets = [3]");
+        assert_eq!(
+            validate_allocation(&both, &obs, &err).unwrap_err().to_string(),
+            "f: sweep.budgets: give one of comp_dims, allocations and budgets, not comp_dims and budgets"
+        );
+        let too_big = sweep_of("methods = [\"pca\"]\nbudgets = [41]");
+        assert!(validate_allocation(&too_big, &obs, &err)
+            .unwrap_err()
+            .to_string()
+            .contains("(40)"));
+        let uc_budget = sweep_of("methods = [\"uc\"]\nbudgets = [3]");
+        assert!(validate_allocation(&uc_budget, &obs, &err)
+            .unwrap_err()
+            .to_string()
+            .contains("uc sends every"));
+        let partial_uc = sweep_of("methods = [\"uc\"]\nallocations = [[20, 3]]");
+        assert!(validate_allocation(&partial_uc, &obs, &err)
+            .unwrap_err()
+            .to_string()
+            .contains("or nothing"));
+        let stray_search = sweep_of("methods = [\"pca\"]\ncomp_dims = [2]\nsearch = \"greedy\"");
+        assert_eq!(
+            validate_allocation(&stray_search, &obs, &err).unwrap_err().to_string(),
+            "f: sweep.search: applies to budgets only"
+        );
+    }
+
+    #[test]
+    fn sweeps_check_modes_and_obs_dims_against_the_sensors() {
+        let sensors = [validate_sensor(
+            &RawSensor {
+                obs_dim: 10,
+                noise: 1.0,
+                c_variance: 0.02,
+                c: None,
+            },
+            &|k| format!("sensors[0].{k}"),
+            "f",
+        )
+        .unwrap()];
+        let sim = RawSimulation::default();
+        let key = |k: &str| format!("sweep.{k}");
+        let ok = sweep_of("methods = [\"uc\"]\nobs_dims = [2, 10]");
+        assert_eq!(
+            validate_sweep(&ok, &sensors, &sim, &key, "f").unwrap().obs_dims,
+            vec![vec![2], vec![10]]
+        );
+        let over = sweep_of("methods = [\"uc\"]\nobs_dims = [11]");
+        assert!(validate_sweep(&over, &sensors, &sim, &key, "f")
+            .unwrap_err()
+            .to_string()
+            .contains("exceeds sensors[0].obs_dim = 10"));
+        let ae_predicted = sweep_of("methods = [\"ae\"]\nmodes = [\"predicted\"]\ncomp_dims = [2]");
+        assert!(validate_sweep(&ae_predicted, &sensors, &sim, &key, "f")
+            .unwrap_err()
+            .to_string()
+            .starts_with("f: sweep.modes: predicted needs linear"));
     }
 }

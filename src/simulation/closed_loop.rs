@@ -6,7 +6,7 @@
 //! 3. compression: y^_t^s = F_rec(F_comp(y_t^s)), one batch call per sensor
 //! 4. Kalman update: x^_{t|t} = x^_{t|t-1} + L_t (y^_t - C x^_{t|t-1})
 //! 5. control: u_t = -K (x^_{t|t} - x_desired)                 (eq. (4))
-//! 6. the three error levels accumulate per round (see [`crate::metrics`]).
+//! 6. the three error levels accumulate per round (see [`crate::simulation::metrics`]).
 //!
 //! `online` closes the loop through the compressor. `offline` runs the
 //! uncompressed loop (its filter drives the controller) and, beside it, a
@@ -24,46 +24,13 @@ use nalgebra::DMatrix;
 use rayon::prelude::*;
 
 use crate::compress::{Batch, Compressor};
-use crate::kernels::{self, lincomb};
-use crate::metrics::RoundSums;
-use crate::streams::{self, Purpose, Stream};
+use crate::point::Mode;
+use crate::simulation::kernels::{self, lincomb};
+use crate::simulation::metrics::RoundSums;
+use crate::simulation::streams::{self, Purpose, Stream};
 use crate::system::kalman::{FilterModel, GainSchedule, MeasurementModel};
 use crate::system::lqr::Lqr;
 use crate::system::{Plant, NU, NX};
-
-/// Rounds per chunk for compressors without a preference.
-pub const DEFAULT_CHUNK: usize = 128;
-
-/// Where the compressor sits (Sec. IV-C, "Evaluated Methods").
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Mode {
-    /// Compression inside the loop: reconstruction errors feed back.
-    Online,
-    /// Compression of the recordings of an uncompressed loop: the loop is unaffected.
-    Offline,
-    /// Online, but computed exactly rather than simulated: the expected
-    /// error levels of the linear-Gaussian loop ([`crate::predict`]).
-    Predicted,
-}
-
-impl Mode {
-    /// The name used in configs and CSV files.
-    pub fn name(self) -> &'static str {
-        match self {
-            Mode::Online => "online",
-            Mode::Offline => "offline",
-            Mode::Predicted => "predicted",
-        }
-    }
-
-    /// The mode named `name` ([`Mode::name`]'s inverse).
-    pub fn parse(name: &str) -> Option<Mode> {
-        [Mode::Online, Mode::Offline, Mode::Predicted]
-            .into_iter()
-            .find(|m| m.name() == name)
-    }
-}
 
 /// Which set of random streams a run draws from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -198,7 +165,7 @@ pub fn run(spec: &LoopSpec<'_>) -> LoopOutput {
         .iter()
         .map(|l| l.compressor.preferred_chunk())
         .min()
-        .unwrap_or(DEFAULT_CHUNK)
+        .unwrap_or(crate::compress::DEFAULT_CHUNK)
         .clamp(1, spec.rounds.max(1));
     let starts: Vec<usize> = (0..spec.rounds).step_by(chunk).collect();
     let outs: Vec<ChunkOutput> = starts
@@ -576,5 +543,161 @@ fn add_c_times(c: &DMatrix<f64>, x: &[f64], y: &mut [f64], n: usize, sign: f64) 
     for r in 0..c.nrows() {
         let coeffs = [sign * c[(r, 0)], sign * c[(r, 1)], sign * c[(r, 2)], sign * c[(r, 3)]];
         lincomb(&mut y[r * n..(r + 1) * n], &coeffs, x, n);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use nalgebra::{DVector, SVector};
+
+    use super::*;
+    use crate::compress::Identity;
+    use crate::system::sensor::Sensor;
+
+    /// The identity map, but reconstructing through `reconstruct` in chunks
+    /// of 3 rounds (so the loop takes its compressed path with another chunking).
+    struct Copy(usize);
+
+    impl Compressor for Copy {
+        fn obs_dim(&self) -> usize {
+            self.0
+        }
+        fn latent_dim(&self) -> usize {
+            self.0
+        }
+        fn encode(&self, y: &Batch) -> Batch {
+            y.clone()
+        }
+        fn decode(&self, z: &Batch) -> Batch {
+            z.clone()
+        }
+        fn preferred_chunk(&self) -> usize {
+            3
+        }
+    }
+
+    struct Setup {
+        plant: Plant,
+        lqr: Lqr,
+        sensor: Sensor,
+        gains: GainSchedule,
+        obs: usize,
+    }
+
+    const STEPS: usize = 4;
+    const SEED: u64 = 11;
+
+    fn setup(obs: usize) -> Setup {
+        let plant = Plant::double_integrator(0.1, 1.0);
+        let lqr = Lqr::new(&plant, 1.0, 0.01).unwrap();
+        let sensor = Sensor::draw(SEED, 0, 6, 0.02, 0.5);
+        let id = Identity::new(obs);
+        let links = [link(&sensor, obs, &id)];
+        let model = LoopSpec::measurement_model(&links, |_| 0.5, FilterModel::Nominal);
+        let gains = GainSchedule::new(&plant, &model, 1e-4, STEPS).unwrap();
+        Setup {
+            plant,
+            lqr,
+            sensor,
+            gains,
+            obs,
+        }
+    }
+
+    fn link<'a>(sensor: &Sensor, obs: usize, c: &'a dyn Compressor) -> Link<'a> {
+        Link {
+            sensor_index: 0,
+            c: sensor.c_rows(obs),
+            noise_std: sensor.noise.sqrt(),
+            drawn_rows: sensor.rows(),
+            compressor: c,
+        }
+    }
+
+    fn run_with(s: &Setup, c: &dyn Compressor, rounds: usize, mode: Mode) -> LoopOutput {
+        run(&LoopSpec {
+            plant: &s.plant,
+            lqr: &s.lqr,
+            gains: &s.gains,
+            reference_gains: None,
+            links: vec![link(&s.sensor, s.obs, c)],
+            x0: [1.0, -0.5, 0.2, 0.0],
+            x_desired: [0.0, 0.0, 0.3, 0.0],
+            rounds,
+            steps: STEPS,
+            seed: SEED,
+            data: DataSet::Test,
+            mode,
+            divergence_bound: 1e12,
+            record: false,
+        })
+    }
+
+    #[test]
+    fn one_round_follows_the_equations_step_by_step() {
+        let s = setup(3);
+        let out = run_with(&s, &Identity::new(3), 2, Mode::Online);
+        // Round 1 by hand from its own streams: x_t = A x + B u + v,
+        // y = C x + w (first 3 of the 6 drawn normals), x^ = pred + L (y - C pred),
+        // u = -K (x^ - x_d).
+        let round = 1u64;
+        let mut prng = streams::stream(SEED, Purpose::TestProcess, &[round]);
+        let mut srng = streams::stream(SEED, Purpose::TestSensor, &[0, round]);
+        let c = s.sensor.c_rows(3);
+        let xd = SVector::<f64, 4>::from([0.0, 0.0, 0.3, 0.0]);
+        let mut x = SVector::<f64, 4>::from([1.0, -0.5, 0.2, 0.0]);
+        let mut xh = x;
+        let mut u = -s.lqr.k * (xh - xd);
+        let (mut state, mut cost) = (0.0, 0.0);
+        for t in 1..=STEPS {
+            let mut v = [0.0; NX];
+            streams::fill_normal(&mut prng, 1.0, &mut v);
+            let mut w = [0.0; 6];
+            streams::fill_normal(&mut srng, 0.5f64.sqrt(), &mut w);
+            x = s.plant.a * x + s.plant.b * u + SVector::<f64, 4>::from(v);
+            let y = &c * DVector::from_column_slice(x.as_slice()) + DVector::from_column_slice(&w[..3]);
+            let pred = s.plant.a * xh + s.plant.b * u;
+            let gain = DMatrix::from_row_slice(NX, 3, s.gains.gain(t));
+            let innov = y - &c * DVector::from_column_slice(pred.as_slice());
+            xh = pred + SVector::<f64, 4>::from_iterator((gain * innov).iter().copied());
+            u = -s.lqr.k * (xh - xd);
+            state += (xh - x).norm_squared();
+            cost += s.lqr.q_goal * (x - xd).norm_squared() + s.lqr.r_goal * u.norm_squared();
+        }
+        let got = &out.rounds[1];
+        assert!((got.state - state).abs() <= 1e-12 * state, "{} vs {state}", got.state);
+        assert!((got.cost - cost).abs() <= 1e-12 * cost, "{} vs {cost}", got.cost);
+        assert!(!got.diverged);
+    }
+
+    #[test]
+    fn rounds_do_not_depend_on_the_chunking_or_the_other_rounds() {
+        let s = setup(4);
+        let whole = run_with(&s, &Identity::new(4), 10, Mode::Online);
+        let chunked = run_with(&s, &Copy(4), 10, Mode::Online);
+        let fewer = run_with(&s, &Identity::new(4), 4, Mode::Online);
+        for j in 0..10 {
+            assert_eq!(whole.rounds[j].state, chunked.rounds[j].state, "round {j}");
+            assert_eq!(whole.rounds[j].cost, chunked.rounds[j].cost, "round {j}");
+            assert_eq!(
+                chunked.rounds[j].recon,
+                vec![0.0],
+                "an exact copy reconstructs without error"
+            );
+        }
+        for j in 0..4 {
+            assert_eq!(whole.rounds[j].state, fewer.rounds[j].state, "round {j}");
+        }
+    }
+
+    #[test]
+    fn offline_with_a_lossless_compressor_is_the_online_loop() {
+        let s = setup(4);
+        let online = run_with(&s, &Copy(4), 6, Mode::Online);
+        let offline = run_with(&s, &Copy(4), 6, Mode::Offline);
+        for (a, b) in online.rounds.iter().zip(&offline.rounds) {
+            assert_eq!(a.state, b.state);
+            assert_eq!(a.cost, b.cost);
+        }
     }
 }

@@ -40,7 +40,7 @@ impl RoundSums {
 }
 
 /// A mean over rounds with its standard error.
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Estimate {
     /// Mean over the bounded rounds.
     pub mean: f64,

@@ -6,17 +6,17 @@
 //! Every shard is checked before anything is written: all shards of one
 //! split (the same N), each finished (its manifest written), of the same
 //! config and isac version as the others and as this binary, every row
-//! valid (see [`crate::journal`]), and every point of the sweep in exactly
+//! valid (see [`crate::experiment::journal`]), and every point of the sweep in exactly
 //! one shard. A failure names the shards and points concerned.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
 
 use crate::error::{Error, Result};
-use crate::journal;
-use crate::plan::{Plan, Shard};
-use crate::results::{self, PointResult, RowContext};
-use crate::runner;
+use crate::experiment::plan::Shard;
+use crate::experiment::{journal, runner, search};
+use crate::output::manifest::{self, Manifest};
+use crate::output::results::{self, PointResult};
 
 /// What a merge wrote.
 #[derive(Debug)]
@@ -31,11 +31,10 @@ pub struct MergeReport {
     pub shards: usize,
 }
 
-/// A finished shard's manifest and the plan it records.
+/// A finished shard's manifest.
 struct Finished<'a> {
     path: &'a Path,
-    manifest: serde_json::Value,
-    plan: Plan,
+    manifest: Manifest,
 }
 
 /// A shard's files.
@@ -80,7 +79,7 @@ fn find_shards(dir: &Path, name: &str) -> Result<Vec<ShardFiles>> {
 
 /// Merges the shards of `prefix` (`OUT/<name>`, or `OUT/<name>.csv`).
 pub fn merge(prefix: &Path) -> Result<MergeReport> {
-    let (dir, file) = crate::atomic::folder_and_name(prefix);
+    let (dir, file) = crate::output::atomic::folder_and_name(prefix);
     let name = file.strip_suffix(".csv").unwrap_or(&file).to_string();
     let shards = find_shards(dir, &name)?;
     let Some(first) = shards.first() else {
@@ -108,12 +107,10 @@ pub fn merge(prefix: &Path) -> Result<MergeReport> {
             unfinished.push(s.shard.index);
             continue;
         };
-        let manifest: serde_json::Value =
-            serde_json::from_slice(&bytes).map_err(|e| fail(&s.json, format!("not a manifest ({e})")))?;
-        let plan: Plan = serde_json::from_value(manifest["plan"].clone()).map_err(|e| {
+        let manifest: Manifest = serde_json::from_slice(&bytes).map_err(|e| {
             fail(
                 &s.json,
-                format!("has no usable plan ({e}): written by another isac version?"),
+                format!("is not a manifest of this isac version ({e}): written by another isac version?"),
             )
         })?;
         manifests.insert(
@@ -121,7 +118,6 @@ pub fn merge(prefix: &Path) -> Result<MergeReport> {
             Finished {
                 path: &s.json,
                 manifest,
-                plan,
             },
         );
     }
@@ -131,12 +127,13 @@ pub fn merge(prefix: &Path) -> Result<MergeReport> {
             "no shard has finished (no shard manifest): run the shards first".into(),
         )
     })?;
-    let plan = reference.plan.clone();
     let reference = &reference.manifest;
+    let plan = reference.plan.clone();
     let ours = env!("CARGO_PKG_VERSION");
     let mut owner: Vec<Vec<usize>> = vec![Vec::new(); plan.units.len()];
     for (&i, f) in &manifests {
-        let (path, v, p) = (f.path, &f.manifest, &f.plan);
+        let (path, v) = (f.path, &f.manifest);
+        let p = &v.plan;
         if p.isac_version != ours {
             return Err(fail(
                 path,
@@ -156,19 +153,19 @@ pub fn merge(prefix: &Path) -> Result<MergeReport> {
                 ),
             ));
         }
-        let claimed = (v["shard"]["index"].as_u64(), v["shard"]["count"].as_u64());
-        if claimed != (Some(i as u64), Some(count as u64)) {
+        let Some(claimed) = &v.shard else {
+            return Err(fail(path, "is not a shard manifest (no shard)".into()));
+        };
+        if (claimed.index, claimed.count) != (i, count) {
             return Err(fail(
                 path,
                 format!(
-                    "its manifest says shard {:?} of {:?}, its name {i} of {count}: renamed files?",
-                    claimed.0, claimed.1
+                    "its manifest says shard {} of {}, its name {i} of {count}: renamed files?",
+                    claimed.index, claimed.count
                 ),
             ));
         }
-        let units: Vec<usize> = serde_json::from_value(v["shard"]["units"].clone())
-            .map_err(|_| fail(path, "is not a shard manifest (no shard.units)".into()))?;
-        for u in units {
+        for &u in &claimed.units {
             if let Some(o) = owner.get_mut(u) {
                 o.push(i);
             }
@@ -218,13 +215,7 @@ pub fn merge(prefix: &Path) -> Result<MergeReport> {
             ),
         ));
     }
-    let config = &reference["config"];
-    let ctx = RowContext {
-        experiment: config["name"].as_str().unwrap_or(&name).to_string(),
-        seed: config["seed"].as_u64().unwrap_or_default(),
-        rounds: config["simulation"]["test_rounds"].as_u64().unwrap_or_default() as usize,
-        steps: config["simulation"]["steps"].as_u64().unwrap_or_default() as usize,
-    };
+    let ctx = reference.row_context();
     let mut rows_of: Vec<Vec<PointResult>> = vec![Vec::new(); plan.units.len()];
     for s in &shards {
         let mine: Vec<bool> = owner.iter().map(|o| o.contains(&s.shard.index)).collect();
@@ -248,44 +239,34 @@ pub fn merge(prefix: &Path) -> Result<MergeReport> {
         }
     }
     let all = vec![true; plan.units.len()];
-    let rows = runner::assemble(&plan, rows_of, &all, true);
+    let rows = search::assemble(&plan, rows_of, &all, true);
     let csv = runner::final_csv(&ctx, &plan, &rows)?;
-    let mut merged = reference.clone();
-    let sum = |key: &str| manifests.values().filter_map(|f| f.manifest[key].as_f64()).sum::<f64>();
-    let fits: Vec<serde_json::Value> = manifests
-        .values()
-        .map(|f| &f.manifest)
-        .flat_map(|m| m["fits"].as_array().cloned().unwrap_or_default())
-        .collect();
-    merged["shard"] = serde_json::Value::Null;
+    let finished = || manifests.values().map(|f| &f.manifest);
     // Predicted points' outlooks live in the shard manifests only (not in the CSV rows).
-    let outlooks: std::collections::HashMap<String, serde_json::Value> = manifests
-        .values()
-        .map(|f| &f.manifest)
-        .flat_map(|m| m["points"].as_array().cloned().unwrap_or_default())
-        .filter_map(|p| Some((p["point_id"].as_str()?.to_string(), p["outlook"].clone())))
+    let outlooks: HashMap<&str, &manifest::PointRecord> = finished()
+        .flat_map(|m| &m.points)
+        .map(|p| (p.point_id.as_str(), p))
         .collect();
-    let mut points = runner::manifest_points(&rows, &plan);
+    let mut points = manifest::points(&rows, &plan);
     for p in &mut points {
-        if let Some(o) = p["point_id"].as_str().and_then(|id| outlooks.get(id)) {
-            p["outlook"] = o.clone();
+        if let Some(shard_point) = outlooks.get(p.point_id.as_str()) {
+            p.outlook = shard_point.outlook.clone();
         }
     }
-    merged["points"] = serde_json::Value::Array(points);
-    merged["fits"] = serde_json::Value::Array(fits);
-    merged["recording_seconds"] = sum("recording_seconds").into();
-    merged["total_seconds"] = sum("total_seconds").into();
-    merged["reused_rows"] = (sum("reused_rows") as u64).into();
-    merged["merged_from"] = shards
-        .iter()
-        .map(|s| s.csv.display().to_string())
-        .collect::<Vec<_>>()
-        .into();
-    let json = serde_json::to_vec_pretty(&merged).map_err(|e| Error::Numerical(format!("manifest encoding: {e}")))?;
+    let merged = Manifest {
+        shard: None,
+        points,
+        fits: finished().flat_map(|m| m.fits.iter().cloned()).collect(),
+        recording_seconds: finished().map(|m| m.recording_seconds).sum(),
+        total_seconds: finished().map(|m| m.total_seconds).sum(),
+        reused_rows: finished().map(|m| m.reused_rows).sum(),
+        merged_from: shards.iter().map(|s| s.csv.display().to_string()).collect(),
+        ..reference.clone()
+    };
     let csv_path = dir.join(format!("{name}.csv"));
     let manifest_path = dir.join(format!("{name}.json"));
     results::write_atomic(&csv_path, &csv)?;
-    results::write_atomic(&manifest_path, &json)?;
+    merged.write(&manifest_path)?;
     Ok(MergeReport {
         csv_path,
         manifest_path,

@@ -18,6 +18,11 @@ pub struct Progress {
 }
 
 impl Progress {
+    /// True under `--quiet`: print nothing but errors.
+    pub fn quiet(&self) -> bool {
+        self.quiet
+    }
+
     /// Bars if stderr is a terminal and not `quiet`, log lines otherwise.
     pub fn new(quiet: bool) -> Self {
         let bars = !quiet && std::io::stderr().is_terminal();

@@ -1,0 +1,298 @@
+//! Fitting the compressors a sweep needs: one training recording per sensor
+//! set (the uncompressed closed loop on the training streams), then every
+//! PCA fitted and every autoencoder trained on it or loaded from the model
+//! cache. The fits a unit needs are enumerated once, by
+//! [`crate::experiment::plan::Unit::fits`], for the cost model and for this.
+
+use std::collections::{BTreeMap, HashMap};
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::Instant;
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::compress::autoencoder::{self, TrainEvent, TrainReport};
+use crate::compress::cache::{Lookup, ModelCache};
+use crate::compress::{Autoencoder, Batch, Compressor, Pca};
+use crate::error::{Error, Result};
+use crate::experiment::config::Experiment;
+use crate::output::progress::Progress;
+use crate::point::{join, Method};
+use crate::simulation::streams::{self, Purpose};
+use crate::system::kalman::FilterModel;
+use crate::system::System;
+
+/// One compressor to fit: the sensor set it is recorded in (obs dims of
+/// every sensor), the sensor, the method and the comp dim.
+#[derive(Clone, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+pub struct FitKey {
+    /// Observation dims of the recorded sensor set.
+    pub obs_dims: Vec<usize>,
+    /// Sensor index.
+    pub sensor: usize,
+    /// Method (PCA or AE: the fitted ones).
+    pub method: Method,
+    /// Compression dim.
+    pub comp_dim: usize,
+}
+
+/// The fitted compressors of a run.
+pub type Fitted = HashMap<FitKey, Arc<dyn Compressor>>;
+
+/// What fitting one compressor cost.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct FitReport {
+    /// What was fitted.
+    #[serde(flatten)]
+    pub key: FitKey,
+    /// Wall time of the fit, seconds.
+    pub seconds: f64,
+    /// For trained models: epochs run, best validation loss, throughput
+    /// (of the training that made the model, also when it was loaded).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub training: Option<TrainReport>,
+    /// For trained models: where the model came from.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cache: Option<CacheUse>,
+}
+
+/// Where a trained model came from (manifest `fits[].cache.status`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CacheStatus {
+    /// Not in the cache before: trained and stored.
+    Trained,
+    /// Read from the cache.
+    Loaded,
+    /// Its cache file was damaged: trained again and stored.
+    Retrained,
+    /// No cache: trained, not stored.
+    Disabled,
+}
+
+/// How a trained model was obtained.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct CacheUse {
+    /// Trained, loaded, retrained or (no cache) disabled.
+    pub status: CacheStatus,
+    /// The cache file read or written.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub file: Option<PathBuf>,
+}
+
+impl CacheUse {
+    /// True when the model was loaded rather than trained in this run.
+    pub fn loaded(&self) -> bool {
+        self.status == CacheStatus::Loaded
+    }
+}
+
+/// Where a run reports progress and keeps its trained models.
+#[derive(Clone, Copy)]
+pub struct RunEnv<'a> {
+    /// Progress bars and log lines.
+    pub progress: &'a Progress,
+    /// The model cache (`None`: train every model, store nothing).
+    pub cache: Option<&'a ModelCache>,
+}
+
+/// The compressors fitted for a run, what each cost, and the time spent
+/// recording the training sets.
+pub struct Fits {
+    /// Every fitted compressor by its key.
+    pub fitted: Fitted,
+    /// One report per fit, in the order of the sensor sets, then of need.
+    pub reports: Vec<FitReport>,
+    /// Seconds spent recording the training sets (summed over sensor sets).
+    pub recording_seconds: f64,
+}
+
+/// Loads the autoencoder for (`train`, `k`, settings, `seed`) from the cache,
+/// or trains it (and stores it) when it is missing or its file is damaged.
+fn fit_autoencoder(
+    exp: &Experiment,
+    train: &Batch,
+    k: usize,
+    seed: u64,
+    label: &str,
+    env: RunEnv<'_>,
+) -> Result<(Autoencoder, TrainReport, CacheUse)> {
+    let settings = &exp.raw.autoencoder;
+    let key = Autoencoder::cache_key(train, k, settings, seed);
+    let kind = autoencoder::CACHE_KIND;
+    let mut status = CacheStatus::Disabled;
+    if let Some(cache) = env.cache {
+        let file = cache.path(kind, &key);
+        let found = match cache.load(kind, &key) {
+            Lookup::Hit(bytes) => Some(Autoencoder::from_bytes(&bytes)),
+            Lookup::Damaged(why) => Some(Err(why)),
+            Lookup::Miss => None,
+        };
+        status = match found {
+            Some(Ok((ae, report))) => {
+                env.progress.log(&format!("loaded {label} from {}", file.display()));
+                let used = CacheUse {
+                    status: CacheStatus::Loaded,
+                    file: Some(file),
+                };
+                return Ok((ae, report, used));
+            }
+            Some(Err(why)) => {
+                env.progress
+                    .log(&format!("{}: damaged ({why}); retraining {label}", file.display()));
+                CacheStatus::Retrained
+            }
+            None => CacheStatus::Trained,
+        };
+    }
+    let bar = env.progress.bar(0, label.to_string(), "steps");
+    let started = Instant::now();
+    let observe = |e: TrainEvent| match e {
+        TrainEvent::Step {
+            epoch,
+            step,
+            steps,
+            loss,
+        } => {
+            if epoch == 1 && step == 1 {
+                bar.set_length((steps * settings.epochs) as u64);
+            }
+            bar.inc(1);
+            if step % 16 == 0 {
+                bar.set_message(format!("epoch {epoch} loss {loss:.4}"));
+            }
+        }
+        TrainEvent::Epoch {
+            epoch,
+            epochs,
+            train_loss,
+            validation_mse,
+            samples_per_second,
+        } => {
+            let msg = format!(
+                "epoch {epoch}/{epochs} loss {train_loss:.4} val mse {validation_mse:.4} {samples_per_second:.0} samples/s t={:.1}s",
+                started.elapsed().as_secs_f64()
+            );
+            env.progress.detail(&format!("{label}: {msg}"));
+            bar.set_message(msg);
+        }
+    };
+    let (ae, report) = Autoencoder::train(train, k, settings, seed, &observe)?;
+    bar.finish_and_clear();
+    env.progress.log(&format!(
+        "trained {label}: {} epochs, best validation mse {:.5} at epoch {}, {:.1} s ({:.0} samples/s)",
+        report.epochs_run, report.best_validation_mse, report.best_epoch, report.seconds, report.samples_per_second
+    ));
+    let mut file = None;
+    if let Some(cache) = env.cache {
+        file = Some(cache.store(kind, &key, &ae.to_bytes(&report))?);
+    }
+    Ok((ae, report, CacheUse { status, file }))
+}
+
+/// Fits one compressor on the recording `recs` of its sensor set.
+fn fit_one(
+    exp: &Experiment,
+    key: &FitKey,
+    recs: &[Batch],
+    env: RunEnv<'_>,
+) -> Result<(Arc<dyn Compressor>, FitReport)> {
+    let (s, k) = (key.sensor, key.comp_dim);
+    let t = Instant::now();
+    let mut training = None;
+    let mut cache = None;
+    let c: Arc<dyn Compressor> = match key.method {
+        Method::Pca => Arc::new(Pca::fit(&recs[s], k)?),
+        Method::Uc | Method::Task => unreachable!("{} is not fitted to recordings", key.method.name()),
+        Method::Ae => {
+            let mut owners = vec![s as u64, k as u64];
+            owners.extend(key.obs_dims.iter().map(|&o| o as u64));
+            let seed = streams::derive_seed(exp.seed(), Purpose::ModelInit, &owners);
+            let label = format!("ae sensor={s} obs={} comp={k}", join(&key.obs_dims));
+            let (mut ae, report, used) = fit_autoencoder(exp, &recs[s], k, seed, &label, env)?;
+            if exp.raw.filter.model == FilterModel::DistortionAware {
+                ae.measure_residuals(&recs[s]);
+            }
+            training = Some(report);
+            cache = Some(used);
+            Arc::new(ae)
+        }
+    };
+    let report = FitReport {
+        key: key.clone(),
+        seconds: t.elapsed().as_secs_f64(),
+        training,
+        cache,
+    };
+    Ok((c, report))
+}
+
+/// Records the uncompressed training loop (all sensors) of every sensor set
+/// among `keys` and fits each key's compressor (repeats fitted once).
+/// Cheap fits run in parallel; trainings run one after another, each on
+/// every core (two trainings side by side run ~35% slower in total).
+pub fn fit_all(exp: &Experiment, system: &System, keys: &[FitKey], env: RunEnv<'_>) -> Result<Fits> {
+    let mut sets: BTreeMap<&[usize], Vec<&FitKey>> = BTreeMap::new();
+    for key in keys {
+        let list = sets.entry(&key.obs_dims).or_default();
+        if !list.contains(&key) {
+            list.push(key);
+        }
+    }
+    let sets: Vec<(&[usize], Vec<&FitKey>)> = sets.into_iter().collect();
+    // Every sensor set's recording, in parallel.
+    let recorded = sets
+        .par_iter()
+        .map(|(obs_dims, _)| {
+            let started = Instant::now();
+            let recs = system.record_training(exp, obs_dims)?;
+            let recording = started.elapsed().as_secs_f64();
+            env.progress.log(&format!(
+                "recorded training set obs={} in {recording:.2} s",
+                join(obs_dims)
+            ));
+            Ok((recs, recording))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let jobs: Vec<(usize, &FitKey)> = sets
+        .iter()
+        .enumerate()
+        .flat_map(|(i, (_, keys))| keys.iter().map(move |&k| (i, k)))
+        .collect();
+    let run = |&(i, key): &(usize, &FitKey)| fit_one(exp, key, &recorded[i].0, env);
+    let (trained, cheap): (Vec<usize>, Vec<usize>) = (0..jobs.len()).partition(|&n| jobs[n].1.method == Method::Ae);
+    let mut done = cheap
+        .par_iter()
+        .map(|&n| Ok((n, run(&jobs[n])?)))
+        .collect::<Result<Vec<_>>>()?;
+    for n in trained {
+        done.push((n, run(&jobs[n])?));
+    }
+    // Reports in job order, whatever order the fits ran in.
+    done.sort_by_key(|(n, _)| *n);
+    let mut fits = Fits {
+        fitted: HashMap::new(),
+        reports: Vec::new(),
+        recording_seconds: recorded.iter().map(|r| r.1).sum(),
+    };
+    for (_, (c, report)) in done {
+        fits.fitted.insert(report.key.clone(), c);
+        fits.reports.push(report);
+    }
+    Ok(fits)
+}
+
+/// An interrupted fit's error, told how to resume (the models trained so
+/// far are in the cache).
+pub fn resumable(e: Error, exp: &Experiment, kept: usize, csv: &std::path::Path) -> Error {
+    match e {
+        Error::Interrupted(_) => Error::Interrupted(format!(
+            "stopped while fitting the compressors of {} ({kept} rows in {}); the models trained so far are \
+             in the cache: rerun the same command to continue",
+            exp.name(),
+            csv.display()
+        )),
+        e => e,
+    }
+}

@@ -1,0 +1,337 @@
+//! Runs an experiment end to end, in named steps: the resume state (what
+//! the results file already holds), the fits (training recordings and
+//! compressors), the evaluation of every point in parallel, the greedy
+//! searches, and the outputs (the final CSV and the manifest).
+//!
+//! The data flow is one direction: nothing here is known to the closed loop
+//! but the links it is handed, and the compressors never see the filter.
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::Instant;
+
+use rayon::prelude::*;
+
+use crate::error::{Error, Result};
+use crate::experiment::config::Experiment;
+use crate::experiment::evaluate::Evaluator;
+use crate::experiment::fit::{self, FitKey, FitReport, RunEnv};
+use crate::experiment::interrupt;
+use crate::experiment::journal::{self, Journal};
+use crate::experiment::plan::{Plan, Shard, Unit};
+use crate::experiment::search;
+use crate::output::manifest::{Manifest, Runs, ShardRecord};
+use crate::output::results::{self, PointResult, RowContext};
+use crate::point::Mode;
+use crate::system::System;
+
+/// The outcome of a run.
+pub struct RunReport {
+    /// One result per point, in sweep order.
+    pub results: Vec<PointResult>,
+    /// The compressor fits.
+    pub fits: Vec<FitReport>,
+    /// Seconds spent recording training data, per sensor set.
+    pub recording_seconds: f64,
+    /// Total wall time.
+    pub total_seconds: f64,
+    /// The CSV written.
+    pub csv_path: PathBuf,
+    /// The manifest written.
+    pub manifest_path: PathBuf,
+    /// Rows kept from an earlier, interrupted run of the same config.
+    pub reused: usize,
+    /// The experiment's name.
+    pub name: String,
+    /// The rows computed by this invocation, in sweep order (none when
+    /// every row was kept).
+    pub computed: Vec<PointResult>,
+}
+
+/// How a run is split over machines and whether it resumes.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct RunOptions {
+    /// Run only this shard of the sweep (`--shard`).
+    pub shard: Option<Shard>,
+    /// Recompute every point, replacing the results file (`--fresh`).
+    pub fresh: bool,
+}
+
+/// The final bytes of a results file: header and every row.
+pub fn final_csv(ctx: &RowContext, plan: &Plan, results: &[PointResult]) -> Result<Vec<u8>> {
+    let records: Vec<Vec<String>> = results
+        .iter()
+        .map(|r| results::csv_record(ctx, r, &plan.row_id(&r.point, r.greedy)))
+        .collect();
+    results::csv_bytes(&records)
+}
+
+/// Where a run starts: the rows an earlier run left, and the units to compute.
+struct Resume {
+    /// Per unit, the rows already known.
+    rows_of: Vec<Vec<PointResult>>,
+    /// The CSV records of the kept rows, in file order.
+    kept: Vec<Vec<String>>,
+    /// The units to compute, in plan order.
+    todo: Vec<usize>,
+    /// Every row is there, the file is in its final form and the manifest
+    /// written: nothing to do.
+    finished: bool,
+}
+
+impl Resume {
+    /// Reads the results file (unless `fresh`) and decides what to compute:
+    /// every unit of this run without all its rows and, unless the file is
+    /// finished, the predicted units too (a predicted row read back has lost
+    /// its outlook, which lives in the manifest only; predictions take
+    /// milliseconds, so they are made again).
+    fn read(
+        (csv, manifest): (&Path, &Path),
+        plan: &Plan,
+        mine: &[bool],
+        ctx: &RowContext,
+        opts: RunOptions,
+        env: RunEnv<'_>,
+    ) -> Result<Self> {
+        let n = plan.units.len();
+        let existing = if opts.fresh {
+            journal::Existing {
+                complete: vec![false; n],
+                ..Default::default()
+            }
+        } else {
+            journal::read(csv, plan, mine, ctx)?
+        };
+        for w in &existing.warnings {
+            env.progress.warn(w);
+        }
+        let mut resume = Resume {
+            rows_of: vec![Vec::new(); n],
+            kept: Vec::new(),
+            todo: (0..n).filter(|&u| mine[u] && !existing.complete[u]).collect(),
+            finished: false,
+        };
+        let mut units = Vec::new();
+        for (u, r, fields) in existing.rows {
+            resume.rows_of[u].push(r);
+            resume.kept.push(fields);
+            units.push(u);
+        }
+        if resume.todo.is_empty() {
+            let results = search::assemble(plan, resume.rows_of.clone(), mine, opts.shard.is_none());
+            resume.finished = final_csv(ctx, plan, &results)? == existing.bytes && manifest.exists();
+            if resume.finished {
+                return Ok(resume);
+            }
+        }
+        let predicted = |u: usize| matches!(&plan.units[u], Unit::Point { point, .. } if point.mode == Mode::Predicted);
+        let again: Vec<usize> = (0..n)
+            .filter(|&u| mine[u] && existing.complete[u] && predicted(u))
+            .collect();
+        if !again.is_empty() {
+            for &u in &again {
+                resume.rows_of[u].clear();
+            }
+            resume.kept = resume
+                .kept
+                .into_iter()
+                .zip(units)
+                .filter(|(_, u)| !again.contains(u))
+                .map(|(f, _)| f)
+                .collect();
+            resume.todo.extend(again);
+            resume.todo.sort_unstable();
+        }
+        Ok(resume)
+    }
+}
+
+/// What computes a run's units: the evaluator, the plan, the journal the
+/// rows go to (as CSV records), and where progress is told.
+struct Units<'a> {
+    eval: Evaluator<'a>,
+    plan: &'a Plan,
+    journal: Journal,
+    record: &'a (dyn Fn(&PointResult) -> Vec<String> + Sync),
+    env: RunEnv<'a>,
+}
+
+impl Units<'_> {
+    /// Evaluates the point units of `todo` in parallel, appending each row to
+    /// the journal as it finishes. Stops taking new points when a stop is asked for.
+    fn points(&self, todo: &[usize]) -> Result<Vec<(usize, PointResult)>> {
+        let plan = self.plan;
+        let units: Vec<usize> = todo
+            .iter()
+            .copied()
+            .filter(|&u| matches!(plan.units[u], Unit::Point { .. }))
+            .collect();
+        let done = AtomicUsize::new(0);
+        let bar = self
+            .env
+            .progress
+            .bar(units.len() as u64, format!("{} sweep", self.eval.exp.name()), "points");
+        let computed = units
+            .par_iter()
+            .map(|&u| {
+                let Unit::Point { point: p, .. } = &plan.units[u] else {
+                    unreachable!("point units only")
+                };
+                if interrupt::requested() {
+                    return Ok(None);
+                }
+                let r = self.eval.evaluate(p, false)?;
+                self.journal.append(&[(self.record)(&r)])?;
+                let k = done.fetch_add(1, Ordering::Relaxed) + 1;
+                self.env
+                    .progress
+                    .detail(&format!("[{k}/{}] {} ({:.2} s)", units.len(), p.label(), r.seconds));
+                bar.inc(1);
+                Ok(Some((u, r)))
+            })
+            .collect::<Result<Vec<_>>>()?;
+        bar.finish_and_clear();
+        Ok(computed.into_iter().flatten().collect())
+    }
+
+    /// Runs the greedy units of `todo` one after another (each evaluates its
+    /// candidates in parallel), journalling each search's rows in one write.
+    fn searches(&self, todo: &[usize]) -> Result<Vec<(usize, Vec<PointResult>)>> {
+        let mut out = Vec::new();
+        for &u in todo {
+            let Unit::Greedy { search } = &self.plan.units[u] else {
+                continue;
+            };
+            self.env
+                .progress
+                .log(&format!("{}: {}", self.eval.exp.name(), self.plan.units[u].label()));
+            let Some(rows) = search::greedy(&self.eval, search)? else {
+                break;
+            };
+            self.journal.append(&rows.iter().map(self.record).collect::<Vec<_>>())?;
+            out.push((u, rows));
+        }
+        Ok(out)
+    }
+}
+
+/// Runs `exp` (or one shard of it) and writes `OUT/<name>.csv` and
+/// `OUT/<name>.json` (`OUT/<name>.shard-I-of-N.*` for a shard). Points
+/// already in the results file are kept and not recomputed, unless
+/// `opts.fresh`; each point is appended to the file as it finishes.
+pub fn run(exp: &Experiment, out_dir: &Path, env: RunEnv<'_>, opts: RunOptions) -> Result<RunReport> {
+    let started = Instant::now();
+    results::prepare_dir(out_dir)?;
+    let plan = Plan::new(exp);
+    let n = plan.units.len();
+    let shard_of = opts.shard.map(|s| plan.assign(exp, s.count));
+    let mine: Vec<bool> = (0..n)
+        .map(|u| match (&shard_of, opts.shard) {
+            (Some(of), Some(s)) => of[u] + 1 == s.index,
+            _ => true,
+        })
+        .collect();
+    let mark = opts.shard.is_none();
+    let ctx = RowContext::of(&exp.raw);
+    let stem = opts
+        .shard
+        .map_or_else(|| exp.name().to_string(), |s| s.stem(exp.name()));
+    let csv_path = out_dir.join(format!("{stem}.csv"));
+    let manifest_path = out_dir.join(format!("{stem}.json"));
+    let report =
+        |results: Vec<PointResult>, fits: Vec<FitReport>, recording_seconds: f64, reused, computed| RunReport {
+            results,
+            fits,
+            recording_seconds,
+            total_seconds: started.elapsed().as_secs_f64(),
+            csv_path: csv_path.clone(),
+            manifest_path: manifest_path.clone(),
+            reused,
+            name: exp.name().to_string(),
+            computed,
+        };
+
+    // 1. Resume state.
+    let mut resume = Resume::read((&csv_path, &manifest_path), &plan, &mine, &ctx, opts, env)?;
+    let reused = resume.kept.len();
+    if resume.finished {
+        let results = search::assemble(&plan, resume.rows_of, &mine, mark);
+        env.progress.log(&format!(
+            "{}: all {} rows already in {} (--fresh recomputes them)",
+            exp.name(),
+            results.len(),
+            csv_path.display()
+        ));
+        return Ok(report(results, Vec::new(), 0.0, reused, Vec::new()));
+    }
+    if reused > 0 {
+        env.progress.log(&format!(
+            "{}: resuming: {reused} rows kept from {}, {} units to compute",
+            exp.name(),
+            csv_path.display(),
+            resume.todo.len()
+        ));
+    }
+
+    // 2. Fits: every compressor the units to compute need, once.
+    let system = System::build(exp)?;
+    let keys: Vec<FitKey> = resume.todo.iter().flat_map(|&u| plan.units[u].fits()).collect();
+    let fits = fit::fit_all(exp, &system, &keys, env).map_err(|e| fit::resumable(e, exp, reused, &csv_path))?;
+
+    // 3. Evaluations and 4. searches, journalled as they finish.
+    let record = |r: &PointResult| results::csv_record(&ctx, r, &plan.row_id(&r.point, r.greedy));
+    let units = Units {
+        eval: Evaluator {
+            exp,
+            system: &system,
+            fitted: &fits.fitted,
+            plan: &plan,
+        },
+        plan: &plan,
+        journal: Journal::start(&csv_path, &resume.kept)?,
+        record: &record,
+        env,
+    };
+    for (u, r) in units.points(&resume.todo)? {
+        resume.rows_of[u].push(r);
+    }
+    for (u, rows) in units.searches(&resume.todo)? {
+        resume.rows_of[u] = rows;
+    }
+    if interrupt::requested() {
+        let have: usize = resume.rows_of.iter().map(Vec::len).sum();
+        return Err(Error::Interrupted(format!(
+            "{have} rows of {} are in {}; rerun the same command to compute the rest",
+            exp.name(),
+            csv_path.display()
+        )));
+    }
+
+    // 5. Outputs: the final CSV (sweep order, best marked) and the manifest.
+    let results = search::assemble(&plan, resume.rows_of, &mine, mark);
+    let csv = final_csv(&ctx, &plan, &results)?;
+    let shard = opts.shard.map(|s| ShardRecord {
+        index: s.index,
+        count: s.count,
+        units: (0..n).filter(|&u| mine[u]).collect(),
+    });
+    let runs = Runs {
+        fits: &fits.reports,
+        recording_seconds: fits.recording_seconds,
+        total_seconds: started.elapsed().as_secs_f64(),
+        reused,
+    };
+    let manifest = Manifest::new(exp, &system, &plan, shard, &results, &runs);
+    results::write_atomic(&csv_path, &csv)?;
+    manifest.write(&manifest_path)?;
+    let computed = results
+        .iter()
+        .filter(|r| {
+            let id = plan.row_id(&r.point, r.greedy);
+            plan.unit_of(&r.point, r.greedy, &id)
+                .is_some_and(|u| resume.todo.contains(&u))
+        })
+        .cloned()
+        .collect();
+    Ok(report(results, fits.reports, fits.recording_seconds, reused, computed))
+}

@@ -1,0 +1,160 @@
+//! The shared vocabulary of a sweep: a point's coordinates (method, mode,
+//! obs and comp dims per sensor) and the metrics points are judged by.
+//! Every layer speaks it (config, simulation, experiment, outputs), so it
+//! depends on none of them.
+
+/// The compression methods a sweep can evaluate (`[sweep] methods`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Method {
+    /// Uncompressed: z = y, comp dim = obs dim.
+    Uc,
+    /// Principal component analysis.
+    Pca,
+    /// The autoencoder (Sec. III-C).
+    Ae,
+    /// The task-aware linear encoder: designed for the estimation error the
+    /// controller weighs (`[task] objective`), not for reconstruction.
+    Task,
+}
+
+impl std::str::FromStr for Method {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s {
+            "uc" => Ok(Method::Uc),
+            "pca" => Ok(Method::Pca),
+            "ae" => Ok(Method::Ae),
+            "task" => Ok(Method::Task),
+            _ => Err(format!("unknown method `{s}` (expected uc, pca, ae or task)")),
+        }
+    }
+}
+
+impl Method {
+    /// The name used in configs and CSV files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Uc => "uc",
+            Method::Pca => "pca",
+            Method::Ae => "ae",
+            Method::Task => "task",
+        }
+    }
+
+    /// True for compressors that are linear maps (UC, PCA, task): the
+    /// closed loop is then linear-Gaussian and the predictor is exact.
+    pub fn is_linear(self) -> bool {
+        self != Method::Ae
+    }
+
+    /// True for compressors fitted to training recordings (PCA, AE); UC
+    /// needs nothing, the task encoder is designed from the model.
+    pub fn is_fitted(self) -> bool {
+        matches!(self, Method::Pca | Method::Ae)
+    }
+}
+
+/// Where the compressor sits (Sec. IV-C, "Evaluated Methods").
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Mode {
+    /// Compression inside the loop: reconstruction errors feed back.
+    Online,
+    /// Compression of the recordings of an uncompressed loop: the loop is unaffected.
+    Offline,
+    /// Online, but computed exactly rather than simulated: the expected
+    /// error levels of the linear-Gaussian loop ([`crate::simulation::predict`]).
+    Predicted,
+}
+
+impl Mode {
+    /// The name used in configs and CSV files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Mode::Online => "online",
+            Mode::Offline => "offline",
+            Mode::Predicted => "predicted",
+        }
+    }
+
+    /// The mode named `name` ([`Mode::name`]'s inverse).
+    pub fn parse(name: &str) -> Option<Mode> {
+        [Mode::Online, Mode::Offline, Mode::Predicted]
+            .into_iter()
+            .find(|m| m.name() == name)
+    }
+}
+
+/// One evaluated configuration.
+#[derive(Clone, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+pub struct Point {
+    /// Compression method.
+    pub method: Method,
+    /// Online or offline.
+    pub mode: Mode,
+    /// Observation dim of each sensor.
+    pub obs_dims: Vec<usize>,
+    /// Compression dim of each sensor.
+    pub comp_dims: Vec<usize>,
+}
+
+impl Point {
+    /// Total transmitted dimension sum_s dim(z^s) (Sec. III-A).
+    pub fn budget(&self) -> usize {
+        self.comp_dims.iter().sum()
+    }
+
+    /// A short human-readable label, e.g. `pca online obs=20 comp=4`.
+    pub fn label(&self) -> String {
+        format!(
+            "{} {} obs={} comp={}",
+            self.method.name(),
+            self.mode.name(),
+            join(&self.obs_dims),
+            join(&self.comp_dims)
+        )
+    }
+}
+
+/// Per-sensor values joined with `;`, the CSV convention.
+pub fn join<T: ToString>(v: &[T]) -> String {
+    v.iter().map(|x| x.to_string()).collect::<Vec<_>>().join(";")
+}
+
+/// The error levels a best split or a search is judged by (CSV `best`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Metric {
+    /// L3, the mean LQR cost per step (eq. (4)).
+    LqrCost,
+    /// L2, the state-estimation MSE.
+    StateMse,
+}
+
+impl Metric {
+    /// Every metric a `best` field may name, in the order it lists them.
+    pub const ALL: [Metric; 2] = [Metric::LqrCost, Metric::StateMse];
+
+    /// The name used in CSV files (the metric's column).
+    pub fn name(self) -> &'static str {
+        match self {
+            Metric::LqrCost => "lqr_cost",
+            Metric::StateMse => "state_mse",
+        }
+    }
+
+    /// The metric named `name` ([`Metric::name`]'s inverse).
+    pub fn parse(name: &str) -> Option<Metric> {
+        Metric::ALL.into_iter().find(|m| m.name() == name)
+    }
+
+    /// What a search in `mode` minimises: L3 online, L2 offline (an offline
+    /// loop has no cost of its own).
+    pub fn objective(mode: Mode) -> Metric {
+        match mode {
+            Mode::Online | Mode::Predicted => Metric::LqrCost,
+            Mode::Offline => Metric::StateMse,
+        }
+    }
+}
