@@ -1,0 +1,218 @@
+//! The autoencoder: training through the library (learning, losslessness at
+//! the state dimension, determinism), the model cache (reuse, damage,
+//! concurrent trainings) and the reduced configs' golden rows.
+
+use isac::closed_loop::Mode;
+use isac::compress::{Compressor, Identity};
+use isac::config;
+use isac::runner::System;
+
+use crate::util::*;
+
+fn ae_settings() -> isac::compress::AeSettings {
+    isac::compress::AeSettings {
+        hidden: vec![64, 64],
+        learning_rate: 1e-3,
+        batch_size: 256,
+        epochs: 30,
+        patience: 5,
+        ..Default::default()
+    }
+}
+
+fn train_ae(
+    exp: &config::Experiment,
+    system: &System,
+    obs: usize,
+    k: usize,
+    seed: u64,
+) -> (isac::compress::Autoencoder, f64, f64) {
+    let rec = system.record_training(exp, &[obs]).unwrap();
+    let variance: f64 = rec[0].column_iter().map(|c| c.variance()).sum::<f64>() / obs as f64;
+    let (ae, report) = isac::compress::Autoencoder::train(&rec[0], k, &ae_settings(), seed, &|_| {}).unwrap();
+    (ae, report.best_validation_mse, variance)
+}
+
+#[test]
+fn autoencoder_learns_and_is_lossless_for_control_at_the_state_dimension() {
+    let exp = small(20, 100, 200, "");
+    let system = System::build(&exp).unwrap();
+    let (ae, val_mse, variance) = train_ae(&exp, &system, 20, 4, 11);
+    // The sensor noise (variance 1 per component, a third of the data
+    // variance here) cannot be coded in k = 4 numbers: PCA's floor is ~0.27.
+    assert!(
+        val_mse < 0.35 * variance,
+        "validation mse {val_mse} vs data variance {variance}"
+    );
+    let uc = evaluate(&exp, &system, 20, &Identity::new(20), Mode::Online);
+    let online = evaluate(&exp, &system, 20, &ae, Mode::Online);
+    let (l3, uc3) = (online.lqr_cost.unwrap().mean, uc.lqr_cost.unwrap().mean);
+    assert!((l3 / uc3 - 1.0).abs() < 0.03, "AE-online lqr_cost {l3} vs UC {uc3}");
+    let offline = evaluate(&exp, &system, 20, &ae, Mode::Offline);
+    let pca = evaluate(&exp, &system, 20, &fit_pca(&exp, &system, 20, 4), Mode::Offline);
+    let (ae1, pca1) = (offline.recon_mse[0].unwrap().mean, pca.recon_mse[0].unwrap().mean);
+    assert!(ae1 < 1.06 * pca1, "AE-offline recon {ae1} vs PCA {pca1}");
+}
+
+#[test]
+fn autoencoder_training_is_deterministic_for_a_seed() {
+    let exp = small(8, 20, 100, "");
+    let system = System::build(&exp).unwrap();
+    let (a, va, _) = train_ae(&exp, &system, 8, 2, 3);
+    let (b, vb, _) = train_ae(&exp, &system, 8, 2, 3);
+    let (c, _, _) = train_ae(&exp, &system, 8, 2, 4);
+    assert_eq!(va, vb);
+    let probe = isac::compress::Batch::from_fn(16, 8, |i, j| ((i * 8 + j) as f64 * 0.1).sin());
+    let (mut ya, mut yb, mut yc) = (probe.clone(), probe.clone(), probe.clone());
+    a.reconstruct(&probe, &mut ya);
+    b.reconstruct(&probe, &mut yb);
+    c.reconstruct(&probe, &mut yc);
+    assert_eq!(ya, yb, "same seed, same model");
+    assert_ne!(ya, yc, "another seed, another model");
+    assert_eq!(a.encode(&probe).shape(), (16, 2));
+}
+
+#[test]
+fn cached_models_are_reused_and_damaged_ones_retrained() {
+    let d = Dir::new();
+    d.create("ae.toml", SMALL_AE);
+    let run = |env: &[(&str, &str)]| {
+        let out = d.isac(&["run", "ae.toml", "--out", "out", "--fresh"]).envs(env).ok();
+        (
+            d.rows("out/small_ae.csv"),
+            cache_statuses(&d.manifest("out/small_ae.json")),
+            out.stderr,
+        )
+    };
+    let env = [("ISAC_CACHE", "models")];
+    let (first, status, _) = run(&env);
+    assert_eq!(first.len(), 5, "header and four points");
+    assert_eq!(status, ["trained", "trained"]);
+    let files = d.list("models");
+    assert_eq!(files.len(), 2, "one file per model: {files:?}");
+
+    let (second, status, log) = run(&env);
+    assert_eq!(status, ["loaded", "loaded"], "second run trains nothing");
+    assert!(!log.contains("trained ae"), "{log}");
+    assert_eq!(first, second, "a loaded model gives the same rows");
+
+    // Truncate one file and flip a byte in the other: both are retrained.
+    let bytes = std::fs::read(&files[0]).unwrap();
+    std::fs::write(&files[0], &bytes[..bytes.len() / 2]).unwrap();
+    let mut bytes = std::fs::read(&files[1]).unwrap();
+    let mid = bytes.len() / 2;
+    bytes[mid] ^= 0x10;
+    std::fs::write(&files[1], &bytes).unwrap();
+    let (third, status, log) = run(&env);
+    assert_eq!(status, ["retrained", "retrained"]);
+    assert_eq!(log.matches("damaged").count(), 2, "{log}");
+    assert_eq!(first, third, "retraining gives the same model");
+    let (_, status, _) = run(&env);
+    assert_eq!(status, ["loaded", "loaded"], "the retrained files are sound");
+
+    // --cache wins over ISAC_CACHE; --no-cache touches no cache.
+    d.isac(&["run", "ae.toml", "--out", "out2", "--cache", "other", "-q"])
+        .envs(&env)
+        .ok();
+    assert_eq!(d.list("other").len(), 2);
+    d.isac(&["run", "ae.toml", "--out", "out3", "--no-cache", "-q"]).ok();
+    assert_eq!(
+        cache_statuses(&d.manifest("out3/small_ae.json")),
+        ["disabled", "disabled"]
+    );
+    assert!(!d.exists(".isac-cache"));
+    assert_eq!(d.rows("out3/small_ae.csv"), first);
+}
+
+#[test]
+fn two_processes_training_the_same_model_into_one_cache_both_finish() {
+    let d = Dir::new();
+    // Trainings of about a second, so the two processes overlap.
+    let slower = edit(SMALL_AE, "train_rounds = 20", "train_rounds = 1000");
+    let slower = edit(&slower, "hidden = [16]", "hidden = [256]");
+    let slower = edit(&slower, "epochs = 3", "epochs = 20\npatience = 20");
+    d.create("ae.toml", &slower);
+    let spawn = |out: &str| {
+        d.isac(&[
+            "run",
+            "ae.toml",
+            "--out",
+            out,
+            "--cache",
+            "shared",
+            "--threads",
+            "1",
+            "-q",
+        ])
+        .spawn()
+    };
+    let (a, b) = (spawn("a"), spawn("b"));
+    a.ok();
+    b.ok();
+    // Both looked up the first model at once, found nothing and trained it;
+    // nobody ever read a torn file (that would say "retrained").
+    for out in ["a", "b"] {
+        let status = cache_statuses(&d.manifest(&format!("{out}/small_ae.json")));
+        assert_eq!(status[0], "trained", "{out}: {status:?}");
+        assert!(
+            status.iter().all(|s| s == "trained" || s == "loaded"),
+            "{out}: {status:?}"
+        );
+    }
+    let rows = d.rows("a/small_ae.csv");
+    assert_eq!(rows, d.rows("b/small_ae.csv"));
+    let names: Vec<String> = d
+        .list("shared")
+        .iter()
+        .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(names.len(), 2, "one whole file per model, no temporary left: {names:?}");
+    // Both files are valid: a third run loads them and gives the same rows.
+    d.isac(&["run", "ae.toml", "--out", "c", "--cache", "shared", "-q"])
+        .ok();
+    assert_eq!(cache_statuses(&d.manifest("c/small_ae.json")), ["loaded", "loaded"]);
+    assert_eq!(d.rows("c/small_ae.csv"), rows);
+}
+
+#[test]
+fn reduced_autoencoder_configs_match_their_golden_rows() {
+    // tests/golden/ae_small.csv was written by `isac run` from
+    // tests/golden/ae_small.toml. UC and PCA rows must match to 1e-9
+    // (deterministic f64). AE rows must match within 2%: on this machine kind
+    // they reproduce exactly at 1 and 2 threads, but burn's f32 matrix
+    // kernels may sum in another order on a CPU with other vector units.
+    let root = Dir::repo();
+    let out = Dir::new();
+    root.isac(&[
+        "run",
+        "tests/golden/ae_small.toml",
+        "--out",
+        out.path().to_str().unwrap(),
+        "--no-cache",
+        "-q",
+    ])
+    .ok();
+    let golden = root.csv("tests/golden/ae_small.csv");
+    let fresh = out.csv("ae_small.csv");
+    assert_eq!(golden.len(), fresh.len());
+    for (g, f) in golden.iter().zip(&fresh) {
+        assert_eq!(
+            (&g["method"], &g["mode"], &g["comp_dims"]),
+            (&f["method"], &f["mode"], &f["comp_dims"])
+        );
+        let tol = if g["method"] == "ae" { 0.02 } else { 1e-9 };
+        for col in ["recon_mse", "state_mse", "lqr_cost"] {
+            if g[col].is_empty() {
+                assert!(f[col].is_empty(), "{col}");
+                continue;
+            }
+            let (a, b) = (num(g, col), num(f, col));
+            assert!(
+                (a - b).abs() <= tol * a.abs().max(1e-12),
+                "{} {} {col}: golden {a}, now {b}",
+                g["method"],
+                g["comp_dims"]
+            );
+        }
+    }
+}

@@ -1,0 +1,201 @@
+//! Bad input: every error is one line, exit 2, names the file or key, and
+//! damages nothing; truncated, garbled and random configs never panic.
+
+use isac::config;
+use rand::{RngExt, SeedableRng};
+use rand_xoshiro::Xoshiro256PlusPlus;
+
+use crate::util::*;
+
+#[test]
+fn bad_input_is_one_line_exit_2_and_damages_nothing() {
+    let d = Dir::new();
+    d.create("out/small.csv", "precious");
+    d.create("blocker", "a file, not a folder");
+    let cases: Vec<(&str, String, Vec<&str>, &str)> = vec![
+        ("malformed", "name = \"x\"\n[[sensors]".into(), vec![], "line 2, column"),
+        (
+            "unknown key",
+            edit(SMALL, "seed = 3", "seed = 3\nsede = 4"),
+            vec![],
+            "sede",
+        ),
+        (
+            "unknown key in table",
+            edit(SMALL, "steps = 60", "steps = 60\nsteps_ = 1"),
+            vec![],
+            "simulation",
+        ),
+        (
+            "comp above obs",
+            edit(SMALL, "comp_dims = [2, 4]", "comp_dims = [9]"),
+            vec![],
+            "sweep[1].comp_dims",
+        ),
+        (
+            "zero noise",
+            edit(SMALL, "obs_dim = 8", "obs_dim = 8\nnoise = 0"),
+            vec![],
+            "sensors[0].noise",
+        ),
+        (
+            "negative dt",
+            edit(SMALL, "seed = 3", "seed = 3\n[plant]\ndt = -0.1"),
+            vec![],
+            "plant.dt",
+        ),
+        (
+            "empty methods",
+            edit(SMALL, "methods = [\"uc\"]", "methods = []"),
+            vec![],
+            "sweep[0].methods",
+        ),
+        ("no sweep", "[[sensors]]\nobs_dim = 3\n".into(), vec![], "sweep"),
+        (
+            "obs above rows",
+            edit(SMALL, "obs_dims = [2, 8]", "obs_dims = [9]"),
+            vec![],
+            "sweep[0].obs_dims",
+        ),
+        ("bad override", SMALL.into(), vec!["--set", "plant.dt"], "--set"),
+        ("unwritable out", SMALL.into(), vec!["--out", "blocker/sub"], "blocker"),
+    ];
+    for (what, text, extra, needle) in cases {
+        let cfg = d.create("small.toml", &text);
+        let mut args = vec!["run", cfg.to_str().unwrap()];
+        if !extra.contains(&"--out") {
+            args.extend(["--out", "out"]);
+        }
+        args.extend(extra.iter().copied());
+        let out = d.isac(&args).output();
+        let err = &out.stderr;
+        assert_eq!(out.code(), Some(2), "{what}: {out}");
+        assert_eq!(err.trim_end().lines().count(), 1, "{what}: one line: {out}");
+        assert!(err.contains(needle), "{what}: `{needle}` not in {err}");
+        assert!(!err.contains("panicked"), "{what}: {out}");
+        if needle != "--set" && needle != "blocker" {
+            assert!(err.contains("small.toml"), "{what}: names the file: {err}");
+        }
+        assert_eq!(d.read("out/small.csv"), "precious", "{what}");
+    }
+    let out = d.isac(&["run", "missing.toml"]).fails();
+    assert!(out.stderr.contains("missing.toml"), "{out}");
+}
+
+#[test]
+fn bad_allocations_and_budgets_are_input_errors() {
+    let d = Dir::new();
+    for (what, from, to, key) in [
+        (
+            "wrong length",
+            "allocations = [[12, 0], [0, 12], [12, 12]]",
+            "allocations = [[12]]",
+            "sweep[0].allocations",
+        ),
+        (
+            "above obs dim",
+            "budgets = [3, 6]",
+            "allocations = [[13, 1]]",
+            "sweep[1].allocations",
+        ),
+        (
+            "uc partial",
+            "allocations = [[12, 0], [0, 12], [12, 12]]",
+            "allocations = [[5, 0]]",
+            "sweep[0].allocations",
+        ),
+        (
+            "unmeetable budget",
+            "budgets = [3, 6]",
+            "budgets = [25]",
+            "sweep[1].budgets",
+        ),
+        (
+            "two kinds",
+            "budgets = [3, 6]",
+            "budgets = [3]\ncomp_dims = [2]",
+            "sweep[1].",
+        ),
+        (
+            "greedy without budgets",
+            "budgets = [3, 6]",
+            "comp_dims = [2]\nsearch = \"greedy\"",
+            "sweep[1].search",
+        ),
+    ] {
+        d.create("bad.toml", edit(TWO_SENSORS, from, to));
+        let out = d.isac(&["run", "bad.toml", "--out", "o"]).output();
+        let err = &out.stderr;
+        assert_eq!(out.code(), Some(2), "{what}: {out}");
+        assert_eq!(err.trim().lines().count(), 1, "{what}: {out}");
+        assert!(err.contains("bad.toml") && err.contains(key), "{what}: {out}");
+    }
+}
+
+#[test]
+fn truncated_and_garbled_configs_never_panic() {
+    // Every prefix of every committed config, and random byte edits of each,
+    // parse to a config or to an error naming the file; none panics.
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(0x9e37_79b9_7f4a_7c15);
+    let configs = Dir::repo()
+        .list("configs")
+        .into_iter()
+        .filter(|p| p.extension().is_some_and(|e| e == "toml"));
+    for path in configs {
+        let text = std::fs::read_to_string(path).unwrap();
+        let bytes = text.as_bytes();
+        let mut variants: Vec<Vec<u8>> = (0..bytes.len()).step_by(7).map(|n| bytes[..n].to_vec()).collect();
+        for _ in 0..200 {
+            let mut b = bytes.to_vec();
+            for _ in 0..rng.random_range(1..=4) {
+                let i = rng.random_range(0..b.len());
+                let alphabet = b"=[]\"0123456789.,-#\n abcxyz";
+                b[i] = alphabet[rng.random_range(0..alphabet.len())];
+            }
+            variants.push(b);
+        }
+        for v in variants {
+            let t = String::from_utf8_lossy(&v);
+            if let Err(e) = config::parse(&t, "fuzz.toml", "fuzz", &[]) {
+                let msg = e.to_string();
+                assert!(msg.starts_with("fuzz.toml: ") && !msg.contains('\n'), "{msg}");
+            }
+        }
+    }
+}
+
+#[test]
+fn check_never_panics_on_random_or_truncated_configs() {
+    // The binary, not only the parser: every outcome is a listing (exit 0)
+    // or one error line naming the file (exit 2).
+    let d = Dir::new();
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(0x2545_f491_4f6c_dd1d);
+    let base = SHARDED.as_bytes();
+    for case in 0..40 {
+        let mut v: Vec<u8> = if case % 2 == 0 {
+            base[..rng.random_range(0..base.len())].to_vec()
+        } else {
+            let mut b = base.to_vec();
+            for _ in 0..rng.random_range(1..=6) {
+                let i = rng.random_range(0..b.len());
+                b[i] = rng.random::<u8>();
+            }
+            b
+        };
+        if case % 10 == 9 {
+            v = (0..rng.random_range(0..300)).map(|_| rng.random::<u8>()).collect();
+        }
+        d.create("fuzz.toml", &v);
+        let out = d.isac(&["check", "fuzz.toml"]).output();
+        let err = &out.stderr;
+        assert!(!err.contains("panicked"), "case {case}: {out}");
+        match out.code() {
+            Some(0) => {}
+            Some(2) => {
+                assert_eq!(err.trim_end().lines().count(), 1, "case {case}: {out}");
+                assert!(err.contains("fuzz.toml"), "case {case}: {out}");
+            }
+            other => panic!("case {case}: exit {other:?}: {out}"),
+        }
+    }
+}

@@ -1,0 +1,210 @@
+//! The paper's findings, and those beyond it, as they hold in the committed
+//! results (README, "Findings" and "Beyond the paper").
+
+use crate::util::*;
+
+#[test]
+fn committed_results_show_the_single_sensor_findings() {
+    // Findings (1)-(4) of the paper as they hold in our committed data; the
+    // README says where they do not (our AE is not lossless at k = 4).
+    let fig3 = committed("fig3");
+    let fig4 = committed("fig4");
+    let fig5 = committed("fig5");
+    // (1) PCA at comp dim >= N_x is lossless for control.
+    for (rows, obs_list, ks) in [
+        (&fig3, vec!["20"], vec!["4", "5"]),
+        (&fig4, vec!["10", "20", "30", "40", "50"], vec!["4"]),
+    ] {
+        for obs in &obs_list {
+            for k in &ks {
+                for col in ["state_mse", "lqr_cost"] {
+                    let (pca, uc) = (
+                        at(rows, "pca", "online", obs, k, col),
+                        at(rows, "uc", "online", obs, obs, col),
+                    );
+                    assert!(
+                        (pca / uc - 1.0).abs() < 1e-3,
+                        "obs {obs} k {k} {col}: PCA {pca} vs UC {uc}"
+                    );
+                }
+            }
+        }
+    }
+    // (2) Below N_x, L2 and L3 rise sharply.
+    for method in ["pca", "ae"] {
+        let state = |k: &str| at(&fig3, method, "online", "20", k, "state_mse");
+        assert!(state("1") > 100.0 * state("4"), "{method}");
+        for (lo, hi) in [("1", "2"), ("2", "3"), ("3", "4")] {
+            assert!(state(lo) > state(hi), "{method}: k = {lo} vs {hi}");
+        }
+    }
+    assert!(
+        at(&fig3, "pca", "online", "20", "3", "state_mse") > 100.0 * at(&fig3, "pca", "online", "20", "4", "state_mse")
+    );
+    // (3) The AE reconstructs at least as well as PCA (within 1% at large obs dims).
+    for k in ["1", "2", "3", "4", "5"] {
+        assert!(at(&fig3, "ae", "online", "20", k, "recon_mse") <= at(&fig3, "pca", "online", "20", k, "recon_mse"));
+    }
+    for (rows, k) in [(&fig4, "4"), (&fig5, "3")] {
+        for obs in ["10", "15", "20", "25", "30", "35", "40", "45", "50"] {
+            for mode in ["online", "offline"] {
+                let (ae, pca) = (
+                    at(rows, "ae", mode, obs, k, "recon_mse"),
+                    at(rows, "pca", mode, obs, k, "recon_mse"),
+                );
+                assert!(ae <= 1.01 * pca, "comp {k} obs {obs} {mode}: AE {ae} vs PCA {pca}");
+            }
+        }
+    }
+    // (4) At comp dim 3, PCA-online degrades with the obs dim; AE-online stays near-stable.
+    let pca = |o: &str| at(&fig5, "pca", "online", o, "3", "state_mse");
+    let ae = |o: &str| at(&fig5, "ae", "online", o, "3", "state_mse");
+    assert!(pca("50") > 100.0 * pca("10"));
+    for obs in ["15", "20", "25", "30", "35", "40", "45", "50"] {
+        assert!(
+            ae(obs) <= 1.5 * ae("10"),
+            "AE-online at obs {obs}: {} vs {}",
+            ae(obs),
+            ae("10")
+        );
+    }
+}
+
+#[test]
+fn committed_results_show_the_two_sensor_findings() {
+    // Findings (5) and (6) as they hold in our committed data: for PCA. Our
+    // AE gives the low-noise sensor more than 4 dims and does not beat UC
+    // (Sensor 1) at budget 6; the README reports that.
+    let fig7 = committed("fig7");
+    let best = |method: &str, budget: &str| -> Vec<usize> {
+        let hits: Vec<_> = fig7
+            .iter()
+            .filter(|r| r["method"] == method && r["budget"] == budget && r["best"].split(';').any(|b| b == "lqr_cost"))
+            .collect();
+        assert_eq!(hits.len(), 1, "{method} budget {budget}");
+        hits[0]["comp_dims"].split(';').map(|v| v.parse().unwrap()).collect()
+    };
+    // (5) Up to N_x dims to the low-noise sensor first, then the rest to the noisy one.
+    for r in [4usize, 5] {
+        assert!(best("pca", &r.to_string())[0] >= 4, "budget {r}");
+    }
+    for r in [6usize, 7, 8] {
+        assert_eq!(best("pca", &r.to_string()), vec![4, r - 4], "budget {r}");
+    }
+    // (6) At budget 6 the best split beats UC (Sensor 2), matches UC (Sensor 1)
+    // within sampling noise, and does not reach UC(20) with both sensors.
+    let table = committed("table1");
+    let lqr = |method: &str, comp: &str| {
+        let r = table
+            .iter()
+            .find(|r| r["method"] == method && r["comp_dims"] == comp)
+            .unwrap();
+        num(r, "lqr_cost")
+    };
+    let se_uc1 = point_std_err(&Dir::repo().manifest("results/table1.json"), 0, "lqr_cost");
+    for method in ["pca", "ae"] {
+        let winner = table
+            .iter()
+            .find(|r| r["method"] == method && r["best"].split(';').any(|b| b == "lqr_cost"))
+            .unwrap();
+        let b = num(winner, "lqr_cost");
+        assert!(b < 0.9 * lqr("uc", "0;20"), "{method}: best {b} vs UC (Sensor 2)");
+        assert!(b > lqr("uc", "20;20"), "{method}: best {b} vs UC(20) both");
+        if method == "pca" {
+            assert!(b < lqr("uc", "20;0") + 2.0 * se_uc1, "pca: best {b} vs UC (Sensor 1)");
+        }
+    }
+}
+
+#[test]
+fn committed_results_show_the_task_aware_findings() {
+    // README, "Beyond the paper": the numbers it quotes, from results/.
+    let threshold = |rows: &[Row], method: &str, obs: &str| {
+        let uc = num(
+            rows.iter()
+                .find(|r| r["method"] == "uc" && r["obs_dims"] == obs)
+                .unwrap(),
+            "lqr_cost",
+        );
+        rows.iter()
+            .filter(|r| r["method"] == method && r["obs_dims"] == obs && !r["lqr_cost"].is_empty())
+            .filter(|r| num(r, "lqr_cost") <= 1.01 * uc)
+            .map(|r| r["comp_dims"].parse::<usize>().unwrap())
+            .min()
+            .unwrap()
+    };
+    for weights in ["fig", "stated"] {
+        for filter in ["nominal", "aware"] {
+            let control = committed(&format!("lossless_{weights}_{filter}_control"));
+            let state = committed(&format!("lossless_{weights}_{filter}_state"));
+            for obs in ["10", "20", "50"] {
+                let case = format!("{weights} {filter} obs {obs}");
+                assert_eq!(threshold(&control, "pca", obs), 4, "{case}: PCA needs N_x");
+                let exception = weights == "stated" && filter == "nominal" && obs == "10";
+                let want = if exception { 3 } else { 2 };
+                assert_eq!(threshold(&control, "task", obs), want, "{case}: task (control)");
+                assert_eq!(threshold(&state, "task", obs), 4, "{case}: task (state)");
+            }
+        }
+    }
+    // The autoencoder (obs 20, comp 1..8, simulated): no comp dim within 1%
+    // under the figures' weights; 6 the first under the stated ones.
+    for filter in ["nominal", "aware"] {
+        let fig = committed(&format!("lossless_ae_fig_{filter}"));
+        let uc = at(&fig, "uc", "online", "20", "20", "lqr_cost");
+        assert!((1..=8).all(|k| at(&fig, "ae", "online", "20", &k.to_string(), "lqr_cost") > 1.01 * uc));
+        let stated = committed(&format!("lossless_ae_stated_{filter}"));
+        let uc = at(&stated, "uc", "online", "20", "20", "lqr_cost");
+        let within: Vec<usize> = (1..=8)
+            .filter(|k| at(&stated, "ae", "online", "20", &k.to_string(), "lqr_cost") <= 1.01 * uc)
+            .collect();
+        assert_eq!(within.first(), Some(&6), "{filter}: {within:?}");
+    }
+    // Comp 3 (Fig. 5's setting): the task encoder beats PCA and the AE on L3
+    // at every obs dim, with either filter; the aware filter rescues PCA.
+    let (nominal, aware) = (committed("task"), committed("task_aware"));
+    for obs in ["10", "15", "20", "25", "30", "35", "40", "45", "50"] {
+        for rows in [&nominal, &aware] {
+            let task = at(rows, "task", "online", obs, "3", "lqr_cost");
+            assert!(task < at(rows, "ae", "online", obs, "3", "lqr_cost"), "obs {obs}");
+            assert!(task < at(rows, "pca", "online", obs, "3", "lqr_cost"), "obs {obs}");
+        }
+        let (pn, pa) = (
+            at(&nominal, "pca", "online", obs, "3", "lqr_cost"),
+            at(&aware, "pca", "online", obs, "3", "lqr_cost"),
+        );
+        assert!(pa < pn, "obs {obs}: aware {pa} vs nominal {pn}");
+        if obs.parse::<usize>().unwrap() >= 20 {
+            assert!(pn / pa > 500.0, "obs {obs}: aware {pa} vs nominal {pn}");
+        }
+    }
+    // ... but on L2 the AE beats the best linear encoder found below N_x.
+    let state = committed("lossless_fig_aware_state");
+    let linear_best = num(
+        state
+            .iter()
+            .find(|r| r["method"] == "task" && r["obs_dims"] == "20" && r["comp_dims"] == "3")
+            .unwrap(),
+        "state_mse",
+    );
+    assert!(at(&nominal, "ae", "online", "20", "3", "state_mse") < linear_best);
+    // Allocation by the predictor picks exhaustive simulation's split.
+    let alloc = committed("alloc_predicted");
+    for method in ["pca", "task"] {
+        for budget in 2..=8 {
+            let pick = |mode: &str| {
+                alloc
+                    .iter()
+                    .find(|r| {
+                        r["method"] == method
+                            && r["mode"] == mode
+                            && r["budget"] == budget.to_string()
+                            && r["best"].split(';').any(|b| b == "lqr_cost")
+                    })
+                    .unwrap()["comp_dims"]
+                    .clone()
+            };
+            assert_eq!(pick("online"), pick("predicted"), "{method} budget {budget}");
+        }
+    }
+}

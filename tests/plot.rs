@@ -1,0 +1,38 @@
+//! Figures: `isac reproduce` runs every config, then `isac plot` draws them.
+
+use crate::util::*;
+
+#[test]
+fn reproduce_runs_every_config_then_draws_the_figures() {
+    let d = Dir::new();
+    // A small Fig. 3 (one sensor, comp dims 1..5) and a small Fig. 6.
+    let fig3 = edit(SMALL, "name = \"small\"", "name = \"fig3\"");
+    let fig3 = edit(&fig3, "obs_dims = [2, 8]", "obs_dims = [1, 2, 3, 4, 5, 6, 8]");
+    let fig3 = edit(&fig3, "comp_dims = [2, 4]", "comp_dims = [1, 2, 3, 4, 5]");
+    d.create("cfg/fig3.toml", &fig3);
+    let fig6 = edit(TWO_SENSORS, "name = \"split\"", "name = \"fig6\"");
+    let fig6 = edit(
+        &fig6,
+        "budgets = [3, 6]",
+        "allocations = [[1, 5], [2, 4], [3, 3], [4, 2], [5, 1]]",
+    );
+    d.create("cfg/fig6.toml", &fig6);
+    let out = d
+        .isac(&["reproduce", "--configs", "cfg", "--out", "res", "--no-cache"])
+        .ok();
+    assert!(out.stdout.starts_with("reproduced 2 configs in "), "{out}");
+    assert_eq!(d.csv("res/fig3.csv").len(), 7 + 10);
+    for fig in ["fig3", "fig6"] {
+        let png = d.read_bytes(&format!("res/figures/{fig}.png"));
+        assert_eq!(&png[1..4], b"PNG", "{fig}.png is a PNG");
+        let svg = d.read(&format!("res/figures/{fig}.svg"));
+        assert!(svg.starts_with("<svg"), "{fig}.svg");
+        // Our series and the paper's both appear, told apart in the legend.
+        assert!(svg.contains("pca-online (isac)") || svg.contains("pca (isac)"), "{fig}");
+        assert!(svg.contains("(paper)"), "{fig}: the paper's values are overlaid");
+    }
+    assert!(!d.exists("res/figures/fig4.png"), "no fig4.csv, no fig4");
+    // A missing results folder skips every figure, saying which file is missing.
+    let out = d.isac(&["plot", "nowhere"]).ok(); // missing figures are skipped, not fatal
+    assert!(out.stderr.contains("nowhere/fig3.csv: not found"), "{out}");
+}

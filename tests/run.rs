@@ -1,0 +1,89 @@
+//! `isac run` and `isac check` end to end: the CSV and manifest written,
+//! determinism across threads and code paths, `--set` overrides.
+
+use crate::util::*;
+
+#[test]
+fn run_writes_csv_and_manifest_and_is_deterministic() {
+    let d = Dir::new();
+    d.create("small.toml", SMALL);
+    d.isac(&["run", "small.toml", "--out", "a", "--threads", "1"]).ok();
+    let text = d.read("a/small.csv");
+    let mut lines = text.lines();
+    assert_eq!(
+        lines.next().unwrap(),
+        "experiment,method,mode,search,obs_dims,comp_dims,budget,seed,rounds,steps,\
+         recon_mse,state_mse,lqr_cost,recon_mse_se,state_mse_se,lqr_cost_se,\
+         diverged_rounds,seconds,best,point_id,check"
+    );
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 6);
+    assert_eq!(
+        &rows[0][..10],
+        ["small", "uc", "online", "", "2", "2", "2", "3", "30", "60"]
+    );
+    assert_eq!(rows[0][10], "0");
+    assert_eq!(&rows[4][1..6], ["pca", "offline", "", "8", "2"]);
+    assert_eq!(rows[4][12], "", "offline rows have no lqr_cost");
+    for r in &rows {
+        assert_eq!(r.len(), 21);
+        assert!(r[11].parse::<f64>().unwrap() > 0.0);
+        assert!(r[14].parse::<f64>().unwrap() > 0.0, "state_mse_se");
+        assert_eq!(r[19].len(), 16, "point_id");
+    }
+    let m = d.manifest("a/small.json");
+    assert_eq!(format_version(&m), 1);
+    assert_eq!(config_value(&m, "plant.q_goal"), 0.1);
+    assert_eq!(sensor_rows(&m, 0), 8);
+    assert_eq!(point_count(&m), 6);
+    assert!(has_controller_gain(&m));
+
+    // Same rows with two threads, and on the portable (non-AVX2) code path.
+    let out = d
+        .isac(&["run", "small.toml", "--out", "b", "--threads", "2", "-q"])
+        .ok();
+    assert!(out.stderr.is_empty(), "--quiet prints nothing: {out}");
+    d.isac(&["run", "small.toml", "--out", "c"])
+        .env("ISAC_PORTABLE", "1")
+        .ok();
+    let a = d.rows("a/small.csv");
+    assert_eq!(a, d.rows("b/small.csv"));
+    assert_eq!(a, d.rows("c/small.csv"));
+}
+
+#[test]
+fn set_overrides_are_applied_and_recorded() {
+    let d = Dir::new();
+    d.create("small.toml", SMALL);
+    d.isac(&[
+        "run",
+        "small.toml",
+        "--out",
+        "o",
+        "--set",
+        "plant.q_goal=1.0",
+        "--set",
+        "sweep.1.comp_dims=[3]",
+    ])
+    .ok();
+    let m = d.manifest("o/small.json");
+    assert_eq!(config_value(&m, "plant.q_goal"), 1.0);
+    assert_eq!(overrides(&m)[0], "plant.q_goal=1.0");
+    let text = d.read("o/small.csv");
+    assert!(
+        text.lines()
+            .skip(3)
+            .all(|l| l.contains(",pca,") && l.contains(",8,3,3,")),
+        "{text}"
+    );
+}
+
+#[test]
+fn check_prints_points_and_runs_nothing() {
+    let d = Dir::new();
+    d.create("small.toml", SMALL);
+    let text = d.isac(&["check", "small.toml"]).ok().stdout;
+    assert!(text.starts_with("small (small.toml): 6 points"), "{text}");
+    assert!(text.contains("pca offline obs=8 comp=4"));
+    assert!(!d.exists("results"));
+}

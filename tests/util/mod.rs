@@ -1,0 +1,537 @@
+//! What the test modules share: a folder to run in ([`Dir`]), a command builder
+//! for the binary that reports everything on an unexpected outcome
+//! ([`TestCommand`]), config edits that must change the text ([`edit`]), CSV
+//! rows, the one reader of manifests ([`manifest`] and its accessors), and the
+//! library set-up of the model tests.
+
+#![allow(dead_code)] // each test module uses its own part of this
+
+use std::collections::HashMap;
+use std::ffi::{OsStr, OsString};
+use std::fmt;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+
+use isac::closed_loop::{DataSet, Mode};
+use isac::compress::{Compressor, Pca};
+use isac::config;
+use isac::metrics::PointMetrics;
+use isac::runner::System;
+
+mod configs;
+pub use configs::*;
+
+// ------------------------------------------------------------------ folders
+
+/// A folder the binary runs in: a fresh temporary one (deleted on drop), or
+/// the repository's root. Names are relative to the folder.
+pub struct Dir {
+    root: PathBuf,
+    _tmp: Option<tempfile::TempDir>,
+}
+
+impl Dir {
+    /// A new empty temporary folder.
+    pub fn new() -> Dir {
+        let tmp = tempfile::tempdir().expect("a temporary folder");
+        Dir {
+            root: tmp.path().to_path_buf(),
+            _tmp: Some(tmp),
+        }
+    }
+
+    /// The repository's root (committed configs, results and golden rows).
+    /// Tests only read here: whatever they write goes to a [`Dir::new`].
+    pub fn repo() -> Dir {
+        Dir {
+            root: PathBuf::from(env!("CARGO_MANIFEST_DIR")),
+            _tmp: None,
+        }
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.root
+    }
+
+    /// The absolute path of `name`, as a string (for `--out` and the like).
+    pub fn path_str(&self, name: &str) -> String {
+        self.join(name).to_str().expect("a UTF-8 path").to_string()
+    }
+
+    pub fn join(&self, name: impl AsRef<Path>) -> PathBuf {
+        self.root.join(name)
+    }
+
+    /// Writes `name` (creating its folder), returning its path.
+    pub fn create(&self, name: &str, contents: impl AsRef<[u8]>) -> PathBuf {
+        let path = self.join(name);
+        if let Some(parent) = path.parent() {
+            std::fs::create_dir_all(parent).unwrap_or_else(|e| panic!("{}: {e}", parent.display()));
+        }
+        std::fs::write(&path, contents).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        path
+    }
+
+    pub fn mkdir(&self, name: &str) {
+        let path = self.join(name);
+        std::fs::create_dir_all(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    }
+
+    pub fn read(&self, name: &str) -> String {
+        let path = self.join(name);
+        std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+    }
+
+    pub fn read_bytes(&self, name: &str) -> Vec<u8> {
+        let path = self.join(name);
+        std::fs::read(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+    }
+
+    pub fn exists(&self, name: &str) -> bool {
+        self.join(name).exists()
+    }
+
+    pub fn remove(&self, name: &str) {
+        let path = self.join(name);
+        std::fs::remove_file(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    }
+
+    pub fn rename(&self, from: &str, to: &str) {
+        std::fs::rename(self.join(from), self.join(to)).unwrap_or_else(|e| panic!("{from} -> {to}: {e}"));
+    }
+
+    /// The names in folder `name`, in the order the file system lists them.
+    pub fn list(&self, name: &str) -> Vec<PathBuf> {
+        let path = self.join(name);
+        std::fs::read_dir(&path)
+            .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+            .map(|e| e.unwrap().path())
+            .collect()
+    }
+
+    /// Lines in `name` (0 when it does not exist).
+    pub fn line_count(&self, name: &str) -> usize {
+        std::fs::read(self.join(name)).map_or(0, |b| b.iter().filter(|&&c| c == b'\n').count())
+    }
+
+    /// The lines of results file `name` without its `seconds` column.
+    pub fn rows(&self, name: &str) -> Vec<String> {
+        rows_without_time(&self.join(name))
+    }
+
+    /// The rows of results file `name` as column -> value maps.
+    pub fn csv(&self, name: &str) -> Vec<Row> {
+        csv_rows(&self.join(name))
+    }
+
+    /// The manifest `name` (see [`manifest`]).
+    pub fn manifest(&self, name: &str) -> Manifest {
+        manifest(&self.join(name))
+    }
+
+    /// `isac ARGS` run in this folder.
+    pub fn isac(&self, args: &[&str]) -> TestCommand {
+        let mut cmd = self.command(env!("CARGO_BIN_EXE_isac"));
+        cmd.args(args);
+        cmd
+    }
+
+    /// Any other program run in this folder (e.g. `bash` for the sbatch scripts).
+    pub fn command(&self, program: impl AsRef<OsStr>) -> TestCommand {
+        let mut cmd = Command::new(program.as_ref());
+        cmd.current_dir(&self.root);
+        TestCommand {
+            cmd,
+            program: program.as_ref().to_owned(),
+            args: vec![],
+            dir: self.root.clone(),
+        }
+    }
+}
+
+// ---------------------------------------------------------------- commands
+
+/// A command to run in a [`Dir`]. [`ok`](Self::ok), [`fails`](Self::fails) and
+/// [`exits`](Self::exits) panic on any other outcome with the full command
+/// line, the folder, the exit status, stdout and stderr.
+pub struct TestCommand {
+    cmd: Command,
+    program: OsString,
+    args: Vec<OsString>,
+    dir: PathBuf,
+}
+
+impl TestCommand {
+    pub fn arg(&mut self, arg: impl AsRef<OsStr>) -> &mut Self {
+        self.cmd.arg(arg.as_ref());
+        self.args.push(arg.as_ref().to_owned());
+        self
+    }
+
+    pub fn args<I, S>(&mut self, args: I) -> &mut Self
+    where
+        I: IntoIterator<Item = S>,
+        S: AsRef<OsStr>,
+    {
+        for a in args {
+            self.arg(a);
+        }
+        self
+    }
+
+    pub fn env(&mut self, key: &str, value: impl AsRef<OsStr>) -> &mut Self {
+        self.cmd.env(key, value);
+        self
+    }
+
+    pub fn envs(&mut self, vars: &[(&str, &str)]) -> &mut Self {
+        for (k, v) in vars {
+            self.cmd.env(k, v);
+        }
+        self
+    }
+
+    /// The command line, as a shell would take it.
+    pub fn line(&self) -> String {
+        std::iter::once(&self.program)
+            .chain(&self.args)
+            .map(|a| {
+                let a = a.to_string_lossy();
+                if !a.is_empty() && a.chars().all(|c| c.is_ascii_alphanumeric() || "-_./=,:@+".contains(c)) {
+                    a.into_owned()
+                } else {
+                    format!("'{}'", a.replace('\'', r"'\''"))
+                }
+            })
+            .collect::<Vec<_>>()
+            .join(" ")
+    }
+
+    /// Runs to the end, whatever the outcome (it panics only if the program
+    /// cannot be started).
+    pub fn output(&mut self) -> Outcome {
+        let out = self
+            .cmd
+            .output()
+            .unwrap_or_else(|e| panic!("cannot run `{}` in {}: {e}", self.line(), self.dir.display()));
+        Outcome {
+            status: out.status,
+            stdout: String::from_utf8_lossy(&out.stdout).into_owned(),
+            stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
+            line: self.line(),
+            dir: self.dir.clone(),
+        }
+    }
+
+    /// Runs it and expects success (exit 0).
+    #[track_caller]
+    pub fn ok(&mut self) -> Outcome {
+        let out = self.output();
+        if !out.status.success() {
+            panic!("expected success\n{out}");
+        }
+        out
+    }
+
+    /// Runs it and expects an input error: exit 2.
+    #[track_caller]
+    pub fn fails(&mut self) -> Outcome {
+        self.exits(2)
+    }
+
+    /// Runs it and expects exit code `code`.
+    #[track_caller]
+    pub fn exits(&mut self, code: i32) -> Outcome {
+        let out = self.output();
+        if out.status.code() != Some(code) {
+            panic!("expected exit {code}\n{out}");
+        }
+        out
+    }
+
+    /// Starts it with stdout and stderr piped, without waiting.
+    pub fn spawn(&mut self) -> Running {
+        let child = self
+            .cmd
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap_or_else(|e| panic!("cannot start `{}` in {}: {e}", self.line(), self.dir.display()));
+        Running {
+            child,
+            line: self.line(),
+            dir: self.dir.clone(),
+        }
+    }
+}
+
+/// What a finished command did. Its `Display` is the full report.
+pub struct Outcome {
+    pub status: ExitStatus,
+    pub stdout: String,
+    pub stderr: String,
+    line: String,
+    dir: PathBuf,
+}
+
+impl Outcome {
+    pub fn code(&self) -> Option<i32> {
+        self.status.code()
+    }
+}
+
+impl fmt::Display for Outcome {
+    fn fmt(&self, f: &mut fmt::Formatter) -> fmt::Result {
+        write!(
+            f,
+            "command: {}\nfolder: {}\nstatus: {}\n--- stdout ---\n{}\n--- stderr ---\n{}",
+            self.line,
+            self.dir.display(),
+            self.status,
+            self.stdout,
+            self.stderr
+        )
+    }
+}
+
+impl fmt::Debug for Outcome {
+    fn fmt(&self, f: &mut fmt::Formatter) -> fmt::Result {
+        fmt::Display::fmt(self, f)
+    }
+}
+
+/// A started command (see [`TestCommand::spawn`]).
+pub struct Running {
+    child: Child,
+    line: String,
+    dir: PathBuf,
+}
+
+impl Running {
+    pub fn id(&self) -> u32 {
+        self.child.id()
+    }
+
+    /// SIGKILL.
+    pub fn kill(&mut self) {
+        self.child
+            .kill()
+            .unwrap_or_else(|e| panic!("cannot kill `{}`: {e}", self.line));
+    }
+
+    /// Waits for it to end, whatever the outcome.
+    pub fn wait(self) -> Outcome {
+        let out = self
+            .child
+            .wait_with_output()
+            .unwrap_or_else(|e| panic!("waiting for `{}`: {e}", self.line));
+        Outcome {
+            status: out.status,
+            stdout: String::from_utf8_lossy(&out.stdout).into_owned(),
+            stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
+            line: self.line,
+            dir: self.dir,
+        }
+    }
+
+    /// Waits for it and expects success.
+    #[track_caller]
+    pub fn ok(self) -> Outcome {
+        let out = self.wait();
+        if !out.status.success() {
+            panic!("expected success\n{out}");
+        }
+        out
+    }
+}
+
+// ------------------------------------------------------------ config edits
+
+/// `text` with every `from` replaced by `to`; panics, naming `from`, when
+/// `text` has no `from` (an edit that silently did nothing tests nothing).
+#[track_caller]
+pub fn edit(text: &str, from: &str, to: &str) -> String {
+    assert!(text.contains(from), "edit: {from:?} is not in the text:\n{text}");
+    text.replace(from, to)
+}
+
+// -------------------------------------------------------------- CSV rows
+
+/// A results row: column -> value.
+pub type Row = HashMap<String, String>;
+
+/// The rows of a results file as column -> value maps.
+pub fn csv_rows(path: &Path) -> Vec<Row> {
+    let mut r = csv::Reader::from_path(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let header: Vec<String> = r.headers().unwrap().iter().map(String::from).collect();
+    r.records()
+        .map(|rec| {
+            let rec = rec.unwrap();
+            header.iter().cloned().zip(rec.iter().map(String::from)).collect()
+        })
+        .collect()
+}
+
+/// The lines of a CSV file without the `seconds` column (the only one that
+/// varies between runs of the same config).
+pub fn rows_without_time(path: &Path) -> Vec<String> {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let at = text
+        .lines()
+        .next()
+        .unwrap()
+        .split(',')
+        .position(|c| c == "seconds")
+        .unwrap();
+    text.lines()
+        .map(|l| {
+            let mut fields: Vec<&str> = l.split(',').collect();
+            fields.remove(at);
+            fields.join(",")
+        })
+        .collect()
+}
+
+/// Column `col` of a row as a number.
+pub fn num(row: &Row, col: &str) -> f64 {
+    row[col].parse().unwrap_or_else(|_| panic!("{col} = {:?}", row[col]))
+}
+
+/// The value of `col` in the one row with these coordinates.
+pub fn at(rows: &[Row], method: &str, mode: &str, obs: &str, comp: &str, col: &str) -> f64 {
+    let hits: Vec<_> = rows
+        .iter()
+        .filter(|r| r["method"] == method && r["mode"] == mode && r["obs_dims"] == obs && r["comp_dims"] == comp)
+        .collect();
+    assert_eq!(hits.len(), 1, "{method} {mode} obs={obs} comp={comp}");
+    num(hits[0], col)
+}
+
+/// The committed rows of results/<name>.csv.
+pub fn committed(name: &str) -> Vec<Row> {
+    Dir::repo().csv(&format!("results/{name}.csv"))
+}
+
+// --------------------------------------------------------------- manifests
+//
+// The only code that knows the manifest's layout (its key names): every test
+// reads a manifest through `manifest` and the accessors below.
+
+/// A manifest (`<name>.json` beside the results) as the tests read it.
+pub type Manifest = serde_json::Value;
+
+/// Reads and parses the manifest at `path`.
+pub fn manifest(path: &Path) -> Manifest {
+    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_slice(&bytes).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+pub fn format_version(m: &Manifest) -> u64 {
+    m["format_version"].as_u64().expect("format_version")
+}
+
+/// The config file the run read, as it was named on the command line.
+pub fn config_file(m: &Manifest) -> String {
+    m["config_file"].as_str().expect("config_file").to_string()
+}
+
+/// The experiment's name (the results' file stem).
+pub fn config_name(m: &Manifest) -> String {
+    m["config"]["name"].as_str().expect("config.name").to_string()
+}
+
+/// A value of the config the run used, by its dotted config key (e.g. `plant.q_goal`).
+pub fn config_value(m: &Manifest, key: &str) -> serde_json::Value {
+    key.split('.').fold(&m["config"], |v, k| &v[k]).clone()
+}
+
+/// The `--set` overrides of the run, in order.
+pub fn overrides(m: &Manifest) -> Vec<String> {
+    m["overrides"]
+        .as_array()
+        .expect("overrides")
+        .iter()
+        .map(|o| o.as_str().unwrap().to_string())
+        .collect()
+}
+
+/// The number of rows of sensor `s`'s observation matrix C.
+pub fn sensor_rows(m: &Manifest, s: usize) -> usize {
+    m["sensors"][s]["C"].as_array().expect("sensors[].C").len()
+}
+
+/// Whether the manifest records the controller's gain K.
+pub fn has_controller_gain(m: &Manifest) -> bool {
+    m["controller"]["K"].is_array()
+}
+
+/// The number of points (one per results row, in row order).
+pub fn point_count(m: &Manifest) -> usize {
+    m["points"].as_array().expect("points").len()
+}
+
+/// Point `i`'s method and mode.
+pub fn point_kind(m: &Manifest, i: usize) -> (String, String) {
+    let p = &m["points"][i];
+    (
+        p["method"].as_str().expect("method").to_string(),
+        p["mode"].as_str().expect("mode").to_string(),
+    )
+}
+
+/// The standard error of point `i`'s `metric` (`state_mse`, `lqr_cost`).
+pub fn point_std_err(m: &Manifest, i: usize, metric: &str) -> f64 {
+    m["points"][i][metric]["std_err"]
+        .as_f64()
+        .unwrap_or_else(|| panic!("points[{i}].{metric}.std_err"))
+}
+
+/// The spectral radius of predicted point `i`'s closed loop, if it has an outlook.
+pub fn spectral_radius(m: &Manifest, i: usize) -> Option<f64> {
+    m["points"][i]["outlook"]["spectral_radius"].as_f64()
+}
+
+/// Predicted point `i`'s stationary LQR cost, if it has an outlook.
+pub fn stationary_lqr_cost(m: &Manifest, i: usize) -> Option<f64> {
+    m["points"][i]["outlook"]["stationary"]["lqr_cost"].as_f64()
+}
+
+/// The cache statuses of the manifest's fits, in order (`trained`, `loaded`, ...).
+pub fn cache_statuses(m: &Manifest) -> Vec<String> {
+    m["fits"]
+        .as_array()
+        .expect("fits")
+        .iter()
+        .map(|f| f["cache"]["status"].as_str().unwrap().to_string())
+        .collect()
+}
+
+// ------------------------------------------------------------ the library
+
+/// A single-sensor experiment with the paper's model and a small data set.
+pub fn small(obs_dim: usize, rounds: usize, steps: usize, extra: &str) -> config::Experiment {
+    let text = format!(
+        "name = \"t\"\nseed = 5\n[[sensors]]\nobs_dim = {obs_dim}\n[simulation]\ntrain_rounds = {rounds}\ntest_rounds = {rounds}\nsteps = {steps}\n[sweep]\nmethods = [\"uc\"]\n{extra}"
+    );
+    config::parse(&text, "test.toml", "t", &[]).unwrap()
+}
+
+/// Evaluates one compressor per sensor on the test rounds.
+pub fn evaluate(
+    exp: &config::Experiment,
+    system: &System,
+    obs: usize,
+    comp: &dyn Compressor,
+    mode: Mode,
+) -> PointMetrics {
+    let out = system
+        .simulate(exp, system.links(&[obs], &[comp]), DataSet::Test, mode, false)
+        .unwrap();
+    PointMetrics::from_rounds(&out.rounds, exp.simulation().steps, &[obs], mode == Mode::Online)
+}
+
+/// PCA fitted to `k` dims on the training rounds of an `obs`-row sensor.
+pub fn fit_pca(exp: &config::Experiment, system: &System, obs: usize, k: usize) -> Pca {
+    let rec = system.record_training(exp, &[obs]).unwrap();
+    Pca::fit(&rec[0], k).unwrap()
+}
