@@ -1,5 +1,8 @@
 //! Bad input: every error is one line, exit 2, names the file or key, and
-//! damages nothing; truncated, garbled and random configs never panic.
+//! damages nothing; truncated, garbled and random configs never panic. The
+//! error lines a person reads are snapshotted.
+
+use std::fmt::Write;
 
 use isac::config;
 use rand::{RngExt, SeedableRng};
@@ -60,6 +63,7 @@ fn bad_input_is_one_line_exit_2_and_damages_nothing() {
         ("bad override", SMALL.into(), vec!["--set", "plant.dt"], "--set"),
         ("unwritable out", SMALL.into(), vec!["--out", "blocker/sub"], "blocker"),
     ];
+    let mut report = String::new();
     for (what, text, extra, needle) in cases {
         let cfg = d.create("small.toml", &text);
         let mut args = vec!["run", cfg.to_str().unwrap()];
@@ -77,14 +81,31 @@ fn bad_input_is_one_line_exit_2_and_damages_nothing() {
             assert!(err.contains("small.toml"), "{what}: names the file: {err}");
         }
         assert_eq!(d.read("out/small.csv"), "precious", "{what}");
+        writeln!(
+            report,
+            "{what}\n  $ isac {}\n  exit {}: {}",
+            args.join(" "),
+            out.code().unwrap(),
+            err.trim_end()
+        )
+        .unwrap();
     }
     let out = d.isac(&["run", "missing.toml"]).fails();
     assert!(out.stderr.contains("missing.toml"), "{out}");
+    writeln!(
+        report,
+        "missing file\n  $ isac run missing.toml\n  exit {}: {}",
+        out.code().unwrap(),
+        out.stderr.trim_end()
+    )
+    .unwrap();
+    snapshot_settings(&d).bind(|| insta::assert_snapshot!("bad_input_errors", report));
 }
 
 #[test]
 fn bad_allocations_and_budgets_are_input_errors() {
     let d = Dir::new();
+    let mut report = String::new();
     for (what, from, to, key) in [
         (
             "wrong length",
@@ -129,7 +150,15 @@ fn bad_allocations_and_budgets_are_input_errors() {
         assert_eq!(out.code(), Some(2), "{what}: {out}");
         assert_eq!(err.trim().lines().count(), 1, "{what}: {out}");
         assert!(err.contains("bad.toml") && err.contains(key), "{what}: {out}");
+        writeln!(
+            report,
+            "{what}: {from:?} -> {to:?}\n  exit {}: {}",
+            out.code().unwrap(),
+            err.trim_end()
+        )
+        .unwrap();
     }
+    snapshot_settings(&d).bind(|| insta::assert_snapshot!("bad_allocation_errors", report));
 }
 
 #[test]

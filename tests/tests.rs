@@ -14,4 +14,5 @@ mod resume;
 mod run;
 mod sensors;
 mod shards;
+mod snapshots;
 mod task;

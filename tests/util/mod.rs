@@ -506,6 +506,45 @@ pub fn cache_statuses(m: &Manifest) -> Vec<String> {
         .collect()
 }
 
+/// insta settings for a manifest snapshot: timings and the git commit
+/// redacted, and `dir` (where the run wrote) replaced by `[DIR]`.
+pub fn manifest_snapshot_settings(dir: &Dir) -> insta::Settings {
+    let mut s = snapshot_settings(dir);
+    for selector in [
+        ".total_seconds",
+        ".recording_seconds",
+        ".points[].seconds",
+        ".fits[].seconds",
+    ] {
+        s.add_redaction(selector, "[seconds]");
+    }
+    s.add_redaction(".git_commit", "[commit]");
+    s
+}
+
+// --------------------------------------------------------------- snapshots
+
+/// insta settings for a snapshot of what ran in `dir`: its path, which
+/// differs on every run, replaced by `[DIR]`.
+pub fn snapshot_settings(dir: &Dir) -> insta::Settings {
+    let mut s = insta::Settings::clone_current();
+    s.add_filter(&regex_literal(&dir.path().display().to_string()), "[DIR]");
+    s
+}
+
+/// A regex matching `text` literally.
+pub fn regex_literal(text: &str) -> String {
+    text.chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '/' || c == '_' {
+                c.to_string()
+            } else {
+                format!("\\x{{{:x}}}", c as u32)
+            }
+        })
+        .collect()
+}
+
 // ------------------------------------------------------------ the library
 
 /// A single-sensor experiment with the paper's model and a small data set.
