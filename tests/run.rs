@@ -87,3 +87,51 @@ fn check_prints_points_and_runs_nothing() {
     assert!(text.contains("pca offline obs=8 comp=4"));
     assert!(!d.exists("results"));
 }
+
+#[test]
+fn a_first_run_computes_into_out_leaves_results_alone_and_prints_the_papers_numbers() {
+    let d = Dir::new();
+    let fig3 = std::fs::read_to_string(Dir::repo().join("configs/fig3.toml")).unwrap();
+    d.create("configs/fig3.toml", &fig3);
+    // A committed reference result must not be touched by `isac run`.
+    d.create("results/fig3.csv", "reference");
+    let out = d
+        .isac(&[
+            "run",
+            "configs/fig3.toml",
+            "--methods",
+            "uc,pca",
+            "--set",
+            "simulation.test_rounds=40",
+            "--set",
+            "simulation.train_rounds=40",
+        ])
+        .ok();
+    assert_eq!(d.read("results/fig3.csv"), "reference");
+    assert!(d.exists("out/fig3.csv") && d.exists("out/fig3.json"), "{out}");
+    // The summary: a header and one line per row, the paper's UC(20) cost in brackets.
+    let lines: Vec<&str> = out.stdout.lines().collect();
+    assert!(lines[0].starts_with("fig3: 17 rows"), "{out}");
+    let uc20 = lines
+        .iter()
+        .find(|l| l.split_whitespace().take(4).eq(["uc", "online", "20", "20"]))
+        .unwrap_or_else(|| panic!("no UC(20) line\n{out}"));
+    assert!(uc20.ends_with("[32.56]"), "{uc20}");
+    assert!(uc20.contains("[1.41]"), "{uc20}");
+    assert_eq!(lines.len(), 2 + 17, "{out}");
+    // Rerun: nothing computed, no table.
+    let again = d
+        .isac(&[
+            "run",
+            "configs/fig3.toml",
+            "--methods",
+            "uc,pca",
+            "--set",
+            "simulation.test_rounds=40",
+            "--set",
+            "simulation.train_rounds=40",
+        ])
+        .ok();
+    assert!(again.stdout.is_empty(), "{again}");
+    assert!(again.stderr.contains("already in out/fig3.csv"), "{again}");
+}
