@@ -69,6 +69,7 @@ pub fn run(opts: &BenchOptions) -> Result<()> {
             rs / 1e6
         );
     }
+    normals(opts);
     // The exact predictor against simulating the same point, in this run.
     let mut simulate = f64::INFINITY;
     let mut predict = f64::INFINITY;
@@ -165,4 +166,61 @@ fn autoencoder_cases(train: &crate::compress::Batch, obs_dim: usize) -> Result<(
         sps * fwd / 1e9
     );
     Ok(())
+}
+
+/// Normal draws per second on one thread, in the loop's pattern (a chunk of
+/// 128 rounds, `obs_dim + N_x` components per step, component-major): the
+/// per-round xoshiro256++ streams with rand_distr's ziggurat the loop uses
+/// today, against the counter-based Philox4x32-10 ziggurat of
+/// [`crate::simulation::noise`] on the backend this CPU dispatches to.
+fn normals(opts: &BenchOptions) {
+    use crate::simulation::{kernels, noise, streams};
+    const N: usize = 128;
+    let comps = opts.obs_dim + crate::system::NX;
+    let steps = 200;
+    let mut out = vec![0.0; comps * N];
+    let time = |f: &mut dyn FnMut()| {
+        let mut best = f64::INFINITY;
+        for i in 0..=opts.repeat {
+            let t = Instant::now();
+            f();
+            if i > 0 {
+                best = best.min(t.elapsed().as_secs_f64());
+            }
+        }
+        (comps * N * steps) as f64 / best
+    };
+    let mut rngs: Vec<streams::Stream> = (0..N)
+        .map(|r| streams::stream(1, streams::Purpose::TestSensor, &[0, r as u64]))
+        .collect();
+    let mut scratch = vec![0.0; comps];
+    let streams_rate = time(&mut || {
+        for _ in 0..steps {
+            for (j, rng) in rngs.iter_mut().enumerate() {
+                streams::fill_normal(rng, 1.0, &mut scratch);
+                for (c, v) in scratch.iter().enumerate() {
+                    out[c * N + j] = *v;
+                }
+            }
+        }
+        std::hint::black_box(&out);
+    });
+    let backend = noise::Backend::select(!kernels::simd_allowed());
+    let key = noise::Key::from_u64(streams::derive_seed(1, streams::Purpose::TestSensor, &[0]));
+    let philox_rate = time(&mut || {
+        for t in 0..steps {
+            noise::fill(backend, key, t as u32, 0..comps as u32, 0, 1.0, &mut out);
+        }
+        std::hint::black_box(&out);
+    });
+    println!(
+        "normals  xoshiro256++ ziggurat per round   {:>7.1} M/s (1 thread, {comps} components x {N} rounds)",
+        streams_rate / 1e6
+    );
+    println!(
+        "normals  philox4x32-10 ziggurat, {:<8} {:>7.1} M/s ({:.2}x; the counter-based generator, not yet in the loop)",
+        backend.name(),
+        philox_rate / 1e6,
+        philox_rate / streams_rate
+    );
 }

@@ -7,6 +7,7 @@ mod autoencoder;
 mod bad_input;
 mod findings;
 mod model;
+mod noise;
 mod plot;
 mod predict;
 mod regression;

@@ -274,3 +274,73 @@ pub fn merge(prefix: &Path) -> Result<MergeReport> {
         shards: count,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::experiment::config::parse;
+    use crate::experiment::fit::RunEnv;
+    use crate::experiment::runner::{run, RunOptions};
+    use crate::output::progress::Progress;
+
+    const SWEEP: &str = r#"
+        name = "m"
+        [[sensors]]
+        obs_dim = 6
+        [simulation]
+        train_rounds = 8
+        test_rounds = 8
+        steps = 10
+        [sweep]
+        methods = ["uc", "pca"]
+        obs_dims = [3, 6]
+        comp_dims = [1, 2]
+    "#;
+
+    /// The CSV lines of `path` without the `seconds` column.
+    fn rows(path: &Path) -> Vec<String> {
+        let text = std::fs::read_to_string(path).unwrap();
+        text.lines()
+            .map(|l| {
+                let mut f: Vec<&str> = l.split(',').collect();
+                f.remove(17);
+                f.join(",")
+            })
+            .collect()
+    }
+
+    #[test]
+    fn shards_merge_into_the_unsharded_rows_and_a_missing_shard_is_named() {
+        let exp = parse(SWEEP, "m.toml", "m", &[]).unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        let progress = Progress::silent();
+        let env = RunEnv {
+            progress: &progress,
+            cache: None,
+        };
+        let whole = dir.path().join("whole");
+        run(&exp, &whole, env, RunOptions::default()).unwrap();
+        let parts = dir.path().join("parts");
+        for index in 1..=3 {
+            let shard = Some(Shard { index, count: 3 });
+            run(&exp, &parts, env, RunOptions { shard, fresh: false }).unwrap();
+        }
+        // Shard 2 moved away: merge names it and writes nothing.
+        let away = dir.path().join("away.csv");
+        std::fs::rename(parts.join("m.shard-2-of-3.csv"), &away).unwrap();
+        let e = merge(&parts.join("m")).unwrap_err().to_string();
+        assert!(
+            e.contains("missing shards: m.shard-2-of-3 (no m.shard-2-of-3.csv)"),
+            "{e}"
+        );
+        assert!(!parts.join("m.csv").exists());
+        std::fs::rename(&away, parts.join("m.shard-2-of-3.csv")).unwrap();
+        let report = merge(&parts.join("m")).unwrap();
+        assert_eq!(report.shards, 3);
+        assert_eq!(rows(&report.csv_path), rows(&whole.join("m.csv")));
+        let merged = Manifest::read(&report.manifest_path).unwrap();
+        assert!(merged.shard.is_none());
+        assert_eq!(merged.merged_from.len(), 3);
+        assert_eq!(merged.points.len(), report.rows);
+    }
+}

@@ -5,5 +5,6 @@
 pub mod closed_loop;
 pub mod kernels;
 pub mod metrics;
+pub mod noise;
 pub mod predict;
 pub mod streams;
