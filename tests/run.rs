@@ -95,18 +95,17 @@ fn a_first_run_computes_into_out_leaves_results_alone_and_prints_the_papers_numb
     d.create("configs/fig3.toml", &fig3);
     // A committed reference result must not be touched by `isac run`.
     d.create("results/fig3.csv", "reference");
-    let out = d
-        .isac(&[
-            "run",
-            "configs/fig3.toml",
-            "--methods",
-            "uc,pca",
-            "--set",
-            "simulation.test_rounds=40",
-            "--set",
-            "simulation.train_rounds=40",
-        ])
-        .ok();
+    let args = [
+        "run",
+        "configs/fig3.toml",
+        "--methods",
+        "uc,pca",
+        "--set",
+        "simulation.test_rounds=40",
+        "--set",
+        "simulation.train_rounds=40",
+    ];
+    let out = d.isac(&args).ok();
     assert_eq!(d.read("results/fig3.csv"), "reference");
     assert!(d.exists("out/fig3.csv") && d.exists("out/fig3.json"), "{out}");
     // The summary: a header and one line per row, the paper's UC(20) cost in brackets.
@@ -120,18 +119,7 @@ fn a_first_run_computes_into_out_leaves_results_alone_and_prints_the_papers_numb
     assert!(uc20.contains("[1.41]"), "{uc20}");
     assert_eq!(lines.len(), 2 + 17, "{out}");
     // Rerun: nothing computed, no table.
-    let again = d
-        .isac(&[
-            "run",
-            "configs/fig3.toml",
-            "--methods",
-            "uc,pca",
-            "--set",
-            "simulation.test_rounds=40",
-            "--set",
-            "simulation.train_rounds=40",
-        ])
-        .ok();
+    let again = d.isac(&args).ok();
     assert!(again.stdout.is_empty(), "{again}");
     assert!(again.stderr.contains("already in out/fig3.csv"), "{again}");
 }
