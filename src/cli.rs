@@ -7,6 +7,7 @@ use clap::{Args, Parser, Subcommand};
 use crate::bench;
 use crate::compress::cache::ModelCache;
 use crate::error::{Error, Result};
+use crate::experiment::memory::{self, MemoryEstimate};
 use crate::experiment::plan::{Plan, Shard, MAX_SHARDS};
 use crate::experiment::{config, interrupt, merge, runner, sweep};
 use crate::output::progress::Progress;
@@ -343,6 +344,12 @@ fn check(args: &CheckArgs) -> Result<()> {
                 join(&g.budgets)
             ));
         }
+        let plan = Plan::new(&exp);
+        let memory = MemoryEstimate::of(&exp, &plan, rayon::current_num_threads());
+        memory.check(memory::machine_limit(), &exp.source)?;
+        // The model itself: C^s drawn, the control Riccati equation solved.
+        crate::system::System::build(&exp)?;
+        text.push_str(&format!("  {}\n", memory.summary()));
         if let Some(n) = args.shards {
             text.push_str(&shard_summary(&exp, n));
         }

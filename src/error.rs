@@ -103,5 +103,14 @@ impl Error {
     }
 }
 
+/// `v` for an error message: plain when moderate, else scientific (`1e308`).
+pub fn number(v: f64) -> String {
+    if v == 0.0 || (1e-4..1e7).contains(&v.abs()) || !v.is_finite() {
+        format!("{v}")
+    } else {
+        format!("{v:e}")
+    }
+}
+
 /// The library's result type.
 pub type Result<T> = std::result::Result<T, Error>;

@@ -61,6 +61,30 @@ fn bad_input_is_one_line_exit_2_and_damages_nothing() {
             "sweep[0].obs_dims",
         ),
         ("bad override", SMALL.into(), vec!["--set", "plant.dt"], "--set"),
+        (
+            "dt overflows B",
+            SMALL.into(),
+            vec!["--set", "plant.dt=1e308"],
+            "plant.dt: 1e308 is too large",
+        ),
+        (
+            "dt too extreme for the DARE",
+            SMALL.into(),
+            vec!["--set", "plant.dt=1e100"],
+            "plant.dt: 1e100 is too extreme",
+        ),
+        (
+            "rounds beyond memory",
+            SMALL.into(),
+            vec!["--set", "simulation.test_rounds=100000000000"],
+            "simulation.test_rounds: the sweep would need about",
+        ),
+        (
+            "rows beyond memory",
+            SMALL.into(),
+            vec!["--set", "sensors.0.obs_dim=1000000000"],
+            "sensors[0].obs_dim: the sweep would need about",
+        ),
         ("unwritable out", SMALL.into(), vec!["--out", "blocker/sub"], "blocker"),
     ];
     let mut report = String::new();
@@ -71,7 +95,12 @@ fn bad_input_is_one_line_exit_2_and_damages_nothing() {
             args.extend(["--out", "out"]);
         }
         args.extend(extra.iter().copied());
-        let out = d.isac(&args).output();
+        // A fixed memory limit (24 GiB) and thread count: the same refusals on every machine.
+        let out = d
+            .isac(&args)
+            .args(["--threads", "2"])
+            .env("ISAC_MEMORY_LIMIT", "25769803776")
+            .output();
         let err = &out.stderr;
         assert_eq!(out.code(), Some(2), "{what}: {out}");
         assert_eq!(err.trim_end().lines().count(), 1, "{what}: one line: {out}");

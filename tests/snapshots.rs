@@ -7,13 +7,15 @@ use crate::util::*;
 
 #[test]
 fn check_lists_the_points_of_fig3() {
-    let out = Dir::repo().isac(&["check", "configs/fig3.toml"]).ok();
+    let out = Dir::repo().isac(&["check", "configs/fig3.toml", "--threads", "2"]).ok();
     insta::assert_snapshot!("check_fig3", out.stdout);
 }
 
 #[test]
 fn check_lists_the_points_and_shards_of_fig7() {
-    let out = Dir::repo().isac(&["check", "configs/fig7.toml", "--shards", "4"]).ok();
+    let out = Dir::repo()
+        .isac(&["check", "configs/fig7.toml", "--shards", "4", "--threads", "2"])
+        .ok();
     insta::assert_snapshot!("check_fig7_shards_4", out.stdout);
 }
 
@@ -46,6 +48,8 @@ fn the_manifest_of_a_small_run() {
         "simulation.test_rounds=5",
         "--set",
         "simulation.steps=20",
+        "--threads",
+        "2",
     ])
     .ok();
     let m = d.manifest("o/small.json");

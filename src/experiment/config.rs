@@ -11,7 +11,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use crate::compress::AeSettings;
-use crate::error::{Error, Result};
+use crate::error::{number, Error, Result};
 use crate::point::{Method, Mode};
 use crate::system::NX;
 
@@ -472,6 +472,17 @@ fn validate_name(name: &str, file: &str) -> Result<()> {
 /// `[plant]`: positive weights and noise, states of N_x finite numbers.
 fn validate_plant(p: &RawPlant, file: &str) -> Result<()> {
     positive(file, "plant.dt", p.dt)?;
+    // B = [dt^2/2 I; dt I] must be finite.
+    if !(p.dt * p.dt).is_finite() {
+        return Err(Error::config(
+            file,
+            "plant.dt",
+            format!(
+                "{} is too large: dt^2/2 in B overflows (dt must be below 1e150)",
+                number(p.dt)
+            ),
+        ));
+    }
     positive(file, "plant.process_noise", p.process_noise)?;
     positive(file, "plant.q_goal", p.q_goal)?;
     positive(file, "plant.r_goal", p.r_goal)?;

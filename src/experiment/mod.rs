@@ -8,6 +8,7 @@ pub mod evaluate;
 pub mod fit;
 pub mod interrupt;
 pub mod journal;
+pub mod memory;
 pub mod merge;
 pub mod plan;
 pub mod runner;

@@ -18,6 +18,7 @@ use crate::experiment::evaluate::Evaluator;
 use crate::experiment::fit::{self, FitKey, FitReport, RunEnv};
 use crate::experiment::interrupt;
 use crate::experiment::journal::{self, Journal};
+use crate::experiment::memory::{self, MemoryEstimate};
 use crate::experiment::plan::{Plan, Shard, Unit};
 use crate::experiment::search;
 use crate::output::manifest::{Manifest, Runs, ShardRecord};
@@ -223,6 +224,10 @@ pub fn run(exp: &Experiment, out_dir: &Path, env: RunEnv<'_>, opts: RunOptions) 
     let started = Instant::now();
     results::prepare_dir(out_dir)?;
     let plan = Plan::new(exp);
+    let memory = MemoryEstimate::of(exp, &plan, rayon::current_num_threads());
+    memory.check(memory::machine_limit(), &exp.source)?;
+    // The model first: a config it rejects is reported before the results file is read.
+    let system = System::build(exp)?;
     let n = plan.units.len();
     let shard_of = opts.shard.map(|s| plan.assign(exp, s.count));
     let mine: Vec<bool> = (0..n)
@@ -274,7 +279,6 @@ pub fn run(exp: &Experiment, out_dir: &Path, env: RunEnv<'_>, opts: RunOptions) 
     }
 
     // 2. Fits: every compressor the units to compute need, once.
-    let system = System::build(exp)?;
     let keys: Vec<FitKey> = resume.todo.iter().flat_map(|&u| plan.units[u].fits()).collect();
     let fits = fit::fit_all(exp, &system, &keys, env).map_err(|e| fit::resumable(e, exp, reused, &csv_path))?;
 
@@ -316,6 +320,7 @@ pub fn run(exp: &Experiment, out_dir: &Path, env: RunEnv<'_>, opts: RunOptions) 
         units: (0..n).filter(|&u| mine[u]).collect(),
     });
     let runs = Runs {
+        memory,
         fits: &fits.reports,
         recording_seconds: fits.recording_seconds,
         total_seconds: started.elapsed().as_secs_f64(),

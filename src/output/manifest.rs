@@ -12,6 +12,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::{Error, Result};
 use crate::experiment::config::{Experiment, RawConfig};
 use crate::experiment::fit::FitReport;
+use crate::experiment::memory::MemoryEstimate;
 use crate::experiment::plan::Plan;
 use crate::output::results::{self, PointResult, RowContext};
 use crate::point::{Metric, Point};
@@ -60,6 +61,10 @@ pub struct Manifest {
     pub points: Vec<PointRecord>,
     /// Rows kept from an earlier run of the same config (resume).
     pub reused_rows: usize,
+    /// The estimated peak memory of the sweep and its parts (absent in
+    /// manifests written before it was recorded).
+    #[serde(default)]
+    pub memory: Option<MemoryEstimate>,
     /// The compressor fits of this run.
     pub fits: Vec<FitReport>,
     /// Seconds spent recording the training sets.
@@ -174,6 +179,8 @@ pub fn points(results: &[PointResult], plan: &Plan) -> Vec<PointRecord> {
 
 /// What one invocation did, for the manifest.
 pub struct Runs<'a> {
+    /// The sweep's memory estimate.
+    pub memory: MemoryEstimate,
     /// The compressor fits.
     pub fits: &'a [FitReport],
     /// Seconds recording training sets.
@@ -230,6 +237,7 @@ impl Manifest {
             shard,
             points: points(results, plan),
             reused_rows: runs.reused,
+            memory: Some(runs.memory.clone()),
             fits: runs.fits.to_vec(),
             recording_seconds: runs.recording_seconds,
             total_seconds: runs.total_seconds,

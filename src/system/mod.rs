@@ -13,7 +13,7 @@ use nalgebra::DMatrix;
 
 use crate::compress::task::{self, TaskSensor};
 use crate::compress::{Batch, Compressor, Identity, TaskEncoder};
-use crate::error::Result;
+use crate::error::{number, Error, Result};
 use crate::experiment::config::Experiment;
 use crate::point::{Mode, Point};
 use crate::simulation::closed_loop::{self, DataSet, Link, LoopSpec};
@@ -38,7 +38,30 @@ impl System {
     pub fn build(exp: &Experiment) -> Result<Self> {
         let p = exp.plant();
         let plant = Plant::double_integrator(p.dt, p.process_noise);
-        let lqr = Lqr::new(&plant, p.q_goal, p.r_goal)?;
+        // The double integrator is controllable for every dt and the weights
+        // are positive, so a failed Riccati solve means values too extreme for
+        // floating point: bad input, named by the most extreme of them.
+        let lqr = Lqr::new(&plant, p.q_goal, p.r_goal).map_err(|e| {
+            let extreme = [
+                ("plant.dt", p.dt),
+                ("plant.q_goal", p.q_goal),
+                ("plant.r_goal", p.r_goal),
+            ]
+            .into_iter()
+            .max_by(|a, b| a.1.log10().abs().total_cmp(&b.1.log10().abs()))
+            .expect("three candidates");
+            Error::config(
+                &exp.source,
+                extreme.0,
+                format!(
+                    "{} is too extreme for the control Riccati equation with dt = {}, q_goal = {}, r_goal = {} ({e})",
+                    number(extreme.1),
+                    number(p.dt),
+                    number(p.q_goal),
+                    number(p.r_goal)
+                ),
+            )
+        })?;
         let sensors = exp
             .sensors
             .iter()

@@ -1,0 +1,256 @@
+//! What a sweep needs in memory, estimated before anything runs, so that a
+//! sweep that cannot fit is refused with the key to lower instead of
+//! aborting mid-run (`isac check` prints the estimate, the manifest records
+//! it, `isac run` refuses a sweep above the machine's memory).
+//!
+//! How memory scales with the config, part by part:
+//! - the sensors' C^s: `obs_dim x N_x` numbers each, drawn up front;
+//! - the training recordings: every sensor set with a fitted compressor is
+//!   recorded at once and kept while its compressors are fitted, `train_rounds
+//!   x steps x sum of its obs dims` numbers (twice, while a recording is
+//!   assembled from its chunks); it grows with `train_rounds` and `steps`;
+//! - one autoencoder training at a time: its single-precision copy of the data
+//!   (twice, standardised and shuffled) and, at inference, the network's
+//!   activations for all test rounds at once;
+//! - each point being evaluated (one per thread): its per-round sums (`test_rounds`
+//!   of them) and the state of one chunk of 128 rounds, which grows with the
+//!   sensors' obs dims. Steps cost time, not memory.
+
+use crate::error::{Error, Result};
+use crate::experiment::config::Experiment;
+use crate::experiment::plan::{Plan, Unit};
+use crate::point::Method;
+use crate::system::NX;
+
+/// Bytes of one f64.
+const F64: f64 = 8.0;
+/// Bytes of one f32.
+const F32: f64 = 4.0;
+/// Rounds per chunk of a linear compressor's loop.
+const CHUNK: f64 = crate::compress::DEFAULT_CHUNK as f64;
+
+/// The estimated peak memory of a sweep and its parts.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct MemoryEstimate {
+    /// The estimated peak, bytes: the sum of the parts.
+    pub peak_bytes: f64,
+    /// Each part: what it is, the config key that makes it grow, and its bytes.
+    pub parts: Vec<MemoryPart>,
+}
+
+/// One part of a [`MemoryEstimate`].
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct MemoryPart {
+    /// What holds the memory.
+    pub what: String,
+    /// The config key to lower to shrink it.
+    pub key: String,
+    /// Bytes.
+    pub bytes: f64,
+}
+
+/// Bytes as `12.3 MiB` / `4.0 GiB`.
+pub fn human(bytes: f64) -> String {
+    const GIB: f64 = 1024.0 * 1024.0 * 1024.0;
+    if bytes >= GIB {
+        format!("{:.1} GiB", bytes / GIB)
+    } else {
+        format!("{:.1} MiB", bytes / (1024.0 * 1024.0))
+    }
+}
+
+impl MemoryEstimate {
+    /// The estimate for running `plan` of `exp` on `threads` threads.
+    pub fn of(exp: &Experiment, plan: &Plan, threads: usize) -> MemoryEstimate {
+        let sim = exp.simulation();
+        let (train, test, steps) = (sim.train_rounds as f64, sim.test_rounds as f64, sim.steps as f64);
+        let mut parts = Vec::new();
+        let matrices: f64 = exp.sensors.iter().map(|s| s.obs_dim as f64 * NX as f64 * F64).sum();
+        let widest = (0..exp.sensors.len())
+            .max_by_key(|&i| exp.sensors[i].obs_dim)
+            .unwrap_or(0);
+        parts.push(MemoryPart {
+            what: "observation matrices C^s (twice while drawn)".into(),
+            key: format!("sensors[{widest}].obs_dim"),
+            bytes: 2.0 * matrices,
+        });
+        let fits: Vec<_> = plan.units.iter().flat_map(|u| u.fits()).collect();
+        let mut sets: Vec<&Vec<usize>> = fits.iter().map(|k| &k.obs_dims).collect();
+        sets.sort();
+        sets.dedup();
+        let recorded: f64 = sets.iter().map(|o| o.iter().sum::<usize>() as f64).sum();
+        parts.push(MemoryPart {
+            what: "training recordings".into(),
+            key: "simulation.train_rounds".into(),
+            bytes: 2.0 * train * steps * recorded * F64,
+        });
+        let ae = &exp.raw.autoencoder;
+        let trained = fits
+            .iter()
+            .filter(|k| k.method == Method::Ae)
+            .map(|k| k.obs_dims[k.sensor] as f64)
+            .fold(0.0, f64::max);
+        if trained > 0.0 {
+            let hidden: f64 = ae.hidden.iter().map(|&h| h as f64).sum();
+            parts.push(MemoryPart {
+                what: "autoencoder training data".into(),
+                key: "simulation.train_rounds".into(),
+                bytes: 2.0 * train * steps * trained * F32,
+            });
+            parts.push(MemoryPart {
+                what: "autoencoder activations (all test rounds at once)".into(),
+                key: "simulation.test_rounds".into(),
+                bytes: 2.0 * test * (hidden + 2.0 * trained) * F32 * threads as f64,
+            });
+        }
+        let sensors = exp.sensors.len() as f64;
+        parts.push(MemoryPart {
+            what: "per-round sums of the points in evaluation (one per thread)".into(),
+            key: "simulation.test_rounds".into(),
+            bytes: test * (64.0 + 8.0 * sensors) * threads as f64,
+        });
+        // A chunk's state: x, x^, x^_ref, u, scratch, and y, y^ and the
+        // innovations of every row the widest point uses, and the buffer its
+        // noise is drawn into (every drawn row of a sensor, for nesting).
+        let used: f64 = (0..exp.sensors.len())
+            .map(|s| {
+                plan.units
+                    .iter()
+                    .map(|u| match u {
+                        Unit::Point { point, .. } => point.obs_dims[s],
+                        Unit::Greedy { search } => search.obs_dims[s],
+                    })
+                    .max()
+                    .unwrap_or(0) as f64
+            })
+            .sum();
+        let drawn = exp.sensors.iter().map(|s| s.obs_dim).max().unwrap_or(0) as f64;
+        parts.push(MemoryPart {
+            what: "loop state of a chunk of rounds (one per thread)".into(),
+            key: format!("sensors[{widest}].obs_dim"),
+            bytes: (CHUNK.min(test) * (5.0 * NX as f64 + 3.0 * used) + drawn) * F64 * threads as f64,
+        });
+        MemoryEstimate {
+            peak_bytes: parts.iter().map(|p| p.bytes).sum(),
+            parts,
+        }
+    }
+
+    /// The part that holds the most memory.
+    pub fn largest(&self) -> &MemoryPart {
+        self.parts
+            .iter()
+            .max_by(|a, b| a.bytes.total_cmp(&b.bytes))
+            .expect("an estimate has parts")
+    }
+
+    /// One line for `isac check`: the peak and its largest part.
+    pub fn summary(&self) -> String {
+        let big = self.largest();
+        format!(
+            "memory: about {} at peak ({}: {}, grows with {})",
+            human(self.peak_bytes),
+            big.what,
+            human(big.bytes),
+            big.key
+        )
+    }
+
+    /// Refuses the sweep when its peak exceeds `limit` bytes (the machine's
+    /// memory), naming the key to lower; `file` is the config.
+    pub fn check(&self, limit: Option<f64>, file: &str) -> Result<()> {
+        let Some(limit) = limit else { return Ok(()) };
+        if self.peak_bytes <= limit {
+            return Ok(());
+        }
+        let big = self.largest();
+        Err(Error::config(
+            file,
+            big.key.clone(),
+            format!(
+                "the sweep would need about {} of memory ({}: {}), more than this machine's {}: lower {}",
+                human(self.peak_bytes),
+                big.what,
+                human(big.bytes),
+                human(limit),
+                big.key
+            ),
+        ))
+    }
+}
+
+/// This machine's memory in bytes (`MemTotal` of /proc/meminfo), or the
+/// `ISAC_MEMORY_LIMIT` environment variable (bytes) when set; `None` when
+/// neither is known (then nothing is refused).
+pub fn machine_limit() -> Option<f64> {
+    if let Some(v) = std::env::var("ISAC_MEMORY_LIMIT")
+        .ok()
+        .and_then(|v| v.trim().parse::<f64>().ok())
+    {
+        return Some(v);
+    }
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find(|l| l.starts_with("MemTotal:"))?;
+    let kib: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib * 1024.0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::experiment::config::parse;
+
+    const TEXT: &str = r#"
+        [[sensors]]
+        obs_dim = 50
+        [sweep]
+        methods = ["uc", "pca"]
+        obs_dims = [20, 50]
+        comp_dims = [4]
+    "#;
+
+    #[test]
+    fn recordings_dominate_a_paper_scale_sweep_and_scale_with_training_rounds() {
+        let exp = parse(TEXT, "t.toml", "t", &[]).unwrap();
+        let m = MemoryEstimate::of(&exp, &Plan::new(&exp), 2);
+        // Sets obs 20 and 50: 2 x 1000 x 200 x 70 x 8 bytes.
+        let rec = m.parts.iter().find(|p| p.what == "training recordings").unwrap();
+        assert_eq!(rec.bytes, 2.0 * 1000.0 * 200.0 * 70.0 * 8.0);
+        assert_eq!(m.largest().key, "simulation.train_rounds");
+        let more = parse(TEXT, "t.toml", "t", &["simulation.train_rounds=4000".into()]).unwrap();
+        let m4 = MemoryEstimate::of(&more, &Plan::new(&more), 2);
+        let rec4 = m4.parts.iter().find(|p| p.what == "training recordings").unwrap();
+        assert_eq!(rec4.bytes, 4.0 * rec.bytes);
+        // Steps cost time only where nothing is recorded.
+        let uc = parse(
+            &TEXT.replace("\"uc\", \"pca\"", "\"uc\""),
+            "t.toml",
+            "t",
+            &["simulation.steps=100000".into()],
+        )
+        .unwrap();
+        assert!(MemoryEstimate::of(&uc, &Plan::new(&uc), 2).peak_bytes < 1e7);
+    }
+
+    #[test]
+    fn a_sweep_above_the_limit_is_refused_naming_the_key_to_lower() {
+        let exp = parse(TEXT, "t.toml", "t", &["simulation.test_rounds=100000000000".into()]).unwrap();
+        let m = MemoryEstimate::of(&exp, &Plan::new(&exp), 2);
+        let e = m.check(Some(24.0 * 1024.0 * 1024.0 * 1024.0), "t.toml").unwrap_err();
+        let text = e.to_string();
+        assert!(e.is_input());
+        assert!(
+            text.starts_with("t.toml: simulation.test_rounds: the sweep would need about"),
+            "{text}"
+        );
+        assert!(
+            text.ends_with("more than this machine's 24.0 GiB: lower simulation.test_rounds"),
+            "{text}"
+        );
+        assert!(m.check(None, "t.toml").is_ok());
+        let fine = parse(TEXT, "t.toml", "t", &[]).unwrap();
+        assert!(MemoryEstimate::of(&fine, &Plan::new(&fine), 2)
+            .check(Some(24e9), "t.toml")
+            .is_ok());
+    }
+}
