@@ -46,27 +46,51 @@ pub fn run(opts: &BenchOptions) -> Result<()> {
         "# isac bench: obs_dim={} rounds={} steps={} threads={} (best of {})",
         opts.obs_dim, opts.rounds, opts.steps, threads, opts.repeat
     );
-    let cases: [(&str, &dyn Compressor, Mode); 3] = [
-        ("uc", &id, Mode::Online),
-        ("pca k=4", &pca, Mode::Online),
-        ("pca k=4", &pca, Mode::Offline),
-    ];
-    for (name, comp, mode) in cases {
+    println!("# {}", dispatch());
+    let time = |exp: &config::Experiment, system: &System, obs: usize, comp: &dyn Compressor, mode: Mode| {
         let mut best = f64::INFINITY;
         for i in 0..=opts.repeat {
             let t = Instant::now();
-            let out = system.simulate(&exp, system.links(&[opts.obs_dim], &[comp]), DataSet::Test, mode, false)?;
+            let out = system.simulate(exp, system.links(&[obs], &[comp]), DataSet::Test, mode, false)?;
             std::hint::black_box(&out.rounds);
             if i > 0 {
                 best = best.min(t.elapsed().as_secs_f64());
             }
         }
-        let rs = (opts.rounds * opts.steps) as f64 / best;
+        Ok::<f64, crate::Error>(best)
+    };
+    let cases: [(&str, &dyn Compressor, Mode); 3] = [
+        ("uc", &id, Mode::Online),
+        ("pca k=4", &pca, Mode::Online),
+        ("pca k=4", &pca, Mode::Offline),
+    ];
+    for generator in ["xoshiro", "philox"] {
+        let exp = config::parse(&text, "bench", "bench", &[format!("simulation.generator={generator}")])?;
+        for (name, comp, mode) in cases {
+            let best = time(&exp, &system, opts.obs_dim, comp, mode)?;
+            let rs = (opts.rounds * opts.steps) as f64 / best;
+            println!(
+                "closed_loop {name:<8} {:<7} {generator:<7} {:>9.4} s  {:>7.2} M round-steps/s",
+                mode.name(),
+                best,
+                rs / 1e6
+            );
+        }
+        // A point's cost against the rows its sensor draws: UC at obs 10
+        // from a sensor of 50 rows, then of 10 rows.
+        let small = Identity::new(10.min(opts.obs_dim));
+        let o = small.obs_dim();
+        let mut seconds = Vec::new();
+        for rows in [50.max(o), o] {
+            let t = text.replacen(&format!("obs_dim = {}", opts.obs_dim), &format!("obs_dim = {rows}"), 1);
+            let exp = config::parse(&t, "bench", "bench", &[format!("simulation.generator={generator}")])?;
+            seconds.push(time(&exp, &System::build(&exp)?, o, &small, Mode::Online)?);
+        }
         println!(
-            "closed_loop {name:<8} {:<7} {:>9.4} s  {:>7.2} M round-steps/s",
-            mode.name(),
-            best,
-            rs / 1e6
+            "closed_loop uc obs={o} {generator:<7} from 50 rows {:.4} s, from {o} rows {:.4} s: {:.2}x",
+            seconds[0],
+            seconds[1],
+            seconds[0] / seconds[1]
         );
     }
     normals(opts);
@@ -168,6 +192,34 @@ fn autoencoder_cases(train: &crate::compress::Batch, obs_dim: usize) -> Result<(
     Ok(())
 }
 
+/// The CPU features found and the code paths they select.
+fn dispatch() -> String {
+    use crate::simulation::{kernels, noise};
+    #[cfg(target_arch = "x86_64")]
+    let features = ["avx2", "fma", "avx512f"]
+        .iter()
+        .filter(|f| match **f {
+            "avx2" => std::is_x86_feature_detected!("avx2"),
+            "fma" => std::is_x86_feature_detected!("fma"),
+            _ => std::is_x86_feature_detected!("avx512f"),
+        })
+        .copied()
+        .collect::<Vec<_>>()
+        .join(" ");
+    #[cfg(not(target_arch = "x86_64"))]
+    let features = String::new();
+    format!(
+        "cpu features: {features}; loop kernels: {}; counter-based noise: {}{}",
+        if kernels::avx2_available() { "avx2" } else { "portable" },
+        noise::Backend::select(!kernels::simd_allowed()).name(),
+        if kernels::simd_allowed() {
+            ""
+        } else {
+            " (ISAC_PORTABLE=1)"
+        }
+    )
+}
+
 /// Normal draws per second on one thread, in the loop's pattern (a chunk of
 /// 128 rounds, `obs_dim + N_x` components per step, component-major): the
 /// per-round xoshiro256++ streams with rand_distr's ziggurat the loop uses
@@ -218,7 +270,7 @@ fn normals(opts: &BenchOptions) {
         streams_rate / 1e6
     );
     println!(
-        "normals  philox4x32-10 ziggurat, {:<8} {:>7.1} M/s ({:.2}x; the counter-based generator, not yet in the loop)",
+        "normals  philox4x32-10 ziggurat, {:<8} {:>7.1} M/s ({:.2}x; [simulation] generator = philox)",
         backend.name(),
         philox_rate / 1e6,
         philox_rate / streams_rate

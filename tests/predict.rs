@@ -8,51 +8,64 @@ use crate::util::*;
 fn predicted_rows_agree_with_simulated_rows_within_their_standard_errors() {
     let d = Dir::new();
     d.create("linear.toml", LINEAR);
-    for filter in ["nominal", "distortion-aware"] {
-        for objective in ["control", "state"] {
-            let sets = [format!("filter.model={filter}"), format!("task.objective={objective}")];
-            d.isac(&[
-                "run",
-                "linear.toml",
-                "--out",
-                "o",
-                "--fresh",
-                "-q",
-                "--set",
-                &sets[0],
-                "--set",
-                &sets[1],
-            ])
-            .ok();
-            let rows = d.csv("o/linear.csv");
-            let mut compared = 0;
-            for sim in rows.iter().filter(|r| r["mode"] == "online") {
-                let pred = rows
-                    .iter()
-                    .find(|r| {
-                        r["mode"] == "predicted" && r["method"] == sim["method"] && r["comp_dims"] == sim["comp_dims"]
-                    })
-                    .unwrap();
-                assert_eq!(sim["diverged_rounds"], "0");
-                assert_eq!(num(pred, "state_mse_se"), 0.0, "a prediction has no sampling error");
-                for col in ["state_mse", "lqr_cost", "recon_mse"] {
-                    let se = num(sim, &format!("{col}_se"));
-                    let (s, p) = (num(sim, col), num(pred, col));
-                    if sim["method"] == "uc" && col == "recon_mse" {
-                        assert_eq!((s, p), (0.0, 0.0));
-                        continue;
-                    }
-                    assert!(
-                        (s - p).abs() <= 4.0 * se,
-                        "{filter} {objective} {} comp={} {col}: simulated {s} +- {se}, predicted {p}",
-                        sim["method"],
-                        sim["comp_dims"]
-                    );
-                    compared += 1;
+    // Every filter and objective with the default generator, and the
+    // counter-based generator once: its noise is what the model assumes.
+    let cases = [
+        ("nominal", "control", "xoshiro"),
+        ("nominal", "state", "xoshiro"),
+        ("distortion-aware", "control", "xoshiro"),
+        ("distortion-aware", "state", "xoshiro"),
+        ("nominal", "control", "philox"),
+    ];
+    for (filter, objective, generator) in cases {
+        let sets = [
+            format!("filter.model={filter}"),
+            format!("task.objective={objective}"),
+            format!("simulation.generator={generator}"),
+        ];
+        d.isac(&[
+            "run",
+            "linear.toml",
+            "--out",
+            "o",
+            "--fresh",
+            "-q",
+            "--set",
+            &sets[0],
+            "--set",
+            &sets[1],
+            "--set",
+            &sets[2],
+        ])
+        .ok();
+        let rows = d.csv("o/linear.csv");
+        let mut compared = 0;
+        for sim in rows.iter().filter(|r| r["mode"] == "online") {
+            let pred = rows
+                .iter()
+                .find(|r| {
+                    r["mode"] == "predicted" && r["method"] == sim["method"] && r["comp_dims"] == sim["comp_dims"]
+                })
+                .unwrap();
+            assert_eq!(sim["diverged_rounds"], "0");
+            assert_eq!(num(pred, "state_mse_se"), 0.0, "a prediction has no sampling error");
+            for col in ["state_mse", "lqr_cost", "recon_mse"] {
+                let se = num(sim, &format!("{col}_se"));
+                let (s, p) = (num(sim, col), num(pred, col));
+                if sim["method"] == "uc" && col == "recon_mse" {
+                    assert_eq!((s, p), (0.0, 0.0));
+                    continue;
                 }
+                assert!(
+                    (s - p).abs() <= 4.0 * se,
+                    "{filter} {objective} {generator} {} comp={} {col}: simulated {s} +- {se}, predicted {p}",
+                    sim["method"],
+                    sim["comp_dims"]
+                );
+                compared += 1;
             }
-            assert_eq!(compared, 2 + 15 + 15, "{filter}");
         }
+        assert_eq!(compared, 2 + 15 + 15, "{filter}");
     }
     // The manifest carries each predicted point's outlook.
     let m = d.manifest("o/linear.json");

@@ -123,3 +123,33 @@ fn a_first_run_computes_into_out_leaves_results_alone_and_prints_the_papers_numb
     assert!(again.stdout.is_empty(), "{again}");
     assert!(again.stderr.contains("already in out/fig3.csv"), "{again}");
 }
+
+#[test]
+fn the_counter_based_generator_gives_the_same_rows_on_any_thread_count_and_code_path() {
+    let d = Dir::new();
+    d.create("small.toml", SMALL);
+    let philox = ["--set", "simulation.generator=\"philox\""];
+    d.isac(&["run", "small.toml", "--out", "a", "--threads", "1", "-q"])
+        .args(philox)
+        .ok();
+    d.isac(&["run", "small.toml", "--out", "b", "--threads", "2", "-q"])
+        .args(philox)
+        .ok();
+    d.isac(&["run", "small.toml", "--out", "c", "-q"])
+        .args(philox)
+        .env("ISAC_PORTABLE", "1")
+        .ok();
+    d.isac(&["run", "small.toml", "--out", "x", "-q"]).ok();
+    let a = d.rows("a/small.csv");
+    assert_eq!(a, d.rows("b/small.csv"));
+    assert_eq!(a, d.rows("c/small.csv"));
+    // Another generator, other rows and identities (its config differs).
+    let x = d.rows("x/small.csv");
+    assert_eq!(a.len(), x.len());
+    assert!(a.iter().skip(1).zip(x.iter().skip(1)).all(|(p, q)| p != q));
+    assert_eq!(
+        config_value(&d.manifest("a/small.json"), "simulation.generator"),
+        "philox"
+    );
+    assert!(config_value(&d.manifest("x/small.json"), "simulation.generator").is_null());
+}

@@ -143,6 +143,12 @@ pub struct RawSimulation {
     /// paired comparisons); `false`: each point draws its own, from a seed
     /// derived from the run seed and the point's identity.
     pub common_noise: bool,
+    /// The generator of the loop's per-step noise: `xoshiro` (default) or
+    /// `philox` (counter-based, drawn only where used). Left out of the
+    /// resolved config when default, so the identities of xoshiro rows stay
+    /// what they were before the key existed.
+    #[serde(skip_serializing_if = "crate::simulation::streams::Generator::is_default")]
+    pub generator: crate::simulation::streams::Generator,
 }
 
 impl Default for RawSimulation {
@@ -153,6 +159,7 @@ impl Default for RawSimulation {
             steps: 200,
             divergence_bound: 1e12,
             common_noise: true,
+            generator: Default::default(),
         }
     }
 }

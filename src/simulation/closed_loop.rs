@@ -27,7 +27,8 @@ use crate::compress::{Batch, Compressor};
 use crate::point::Mode;
 use crate::simulation::kernels::{self, lincomb};
 use crate::simulation::metrics::RoundSums;
-use crate::simulation::streams::{self, Purpose, Stream};
+use crate::simulation::noise::{self, Backend, Key};
+use crate::simulation::streams::{self, Generator, Purpose, Stream};
 use crate::system::kalman::{FilterModel, GainSchedule, MeasurementModel};
 use crate::system::lqr::Lqr;
 use crate::system::{Plant, NU, NX};
@@ -93,6 +94,8 @@ pub struct LoopSpec<'a> {
     pub divergence_bound: f64,
     /// Keep every observation y_t^s (for fitting compressors).
     pub record: bool,
+    /// The generator of the per-step noise.
+    pub generator: Generator,
 }
 
 impl LoopSpec<'_> {
@@ -192,6 +195,15 @@ pub fn run(spec: &LoopSpec<'_>) -> LoopOutput {
     LoopOutput { rounds, recordings }
 }
 
+/// The counter-based noise of a chunk: the normal of (key, round, step,
+/// component) is a pure function of them.
+struct Counter {
+    process: Key,
+    sensors: Vec<Key>,
+    first_round: u64,
+    backend: Backend,
+}
+
 struct ChunkOutput {
     rounds: Vec<RoundSums>,
     recordings: Vec<Batch>,
@@ -219,8 +231,12 @@ struct Chunk {
     yh: Vec<Batch>,
     /// Stacked innovations (`m` components of `n`).
     innov: Vec<f64>,
+    /// Xoshiro: one stream per round for the process noise, and per link.
     process_rng: Vec<Stream>,
     sensor_rng: Vec<Vec<Stream>>,
+    /// Philox: the keys of the process noise and of every link, the first
+    /// round of the chunk, and the SIMD backend.
+    counter: Option<Counter>,
     /// Per-round accumulators.
     recon: Vec<Vec<f64>>,
     state: Vec<f64>,
@@ -238,7 +254,9 @@ impl Chunk {
             DataSet::Train => (Purpose::TrainProcess, Purpose::TrainSensor),
             DataSet::Test => (Purpose::TestProcess, Purpose::TestSensor),
         };
+        let xoshiro = spec.generator == Generator::Xoshiro;
         let process_rng = (start..start + n)
+            .filter(|_| xoshiro)
             .map(|r| streams::stream(spec.seed, proc_purpose, &[r as u64]))
             .collect();
         let sensor_rng = spec
@@ -246,10 +264,22 @@ impl Chunk {
             .iter()
             .map(|l| {
                 (start..start + n)
+                    .filter(|_| xoshiro)
                     .map(|r| streams::stream(spec.seed, sensor_purpose, &[l.sensor_index as u64, r as u64]))
                     .collect()
             })
             .collect();
+        let key = |purpose: Purpose, owners: &[u64]| Key::from_u64(streams::derive_seed(spec.seed, purpose, owners));
+        let counter = (!xoshiro).then(|| Counter {
+            process: key(proc_purpose, &[]),
+            sensors: spec
+                .links
+                .iter()
+                .map(|l| key(sensor_purpose, &[l.sensor_index as u64]))
+                .collect(),
+            first_round: start as u64,
+            backend: Backend::select(!kernels::simd_allowed()),
+        });
         let x: Vec<f64> = spec.x0.iter().flat_map(|&v| std::iter::repeat_n(v, n)).collect();
         let m: usize = spec.links.iter().map(|l| l.obs_dim()).sum();
         let mut chunk = Chunk {
@@ -268,6 +298,7 @@ impl Chunk {
             innov: vec![0.0; m * n],
             process_rng,
             sensor_rng,
+            counter,
             recon: vec![vec![0.0; n]; spec.links.len()],
             state: vec![0.0; n],
             cost: vec![0.0; n],
@@ -281,7 +312,11 @@ impl Chunk {
                 Vec::new()
             },
             identity: spec.links.iter().map(|l| l.compressor.is_identity()).collect(),
-            noise: vec![0.0; spec.links.iter().map(|l| l.drawn_rows).max().unwrap_or(0).max(NX)],
+            noise: if xoshiro {
+                vec![0.0; spec.links.iter().map(|l| l.drawn_rows).max().unwrap_or(0).max(NX)]
+            } else {
+                Vec::new()
+            },
         };
         // u_0 = -K (x^_{0|0} - x_desired)
         control(spec.lqr, &chunk.xh, &spec.x_desired, &mut chunk.u, n);
@@ -307,7 +342,7 @@ impl Chunk {
     #[inline(always)]
     fn run_steps(mut self, spec: &LoopSpec<'_>) -> ChunkOutput {
         for t in 1..=spec.steps {
-            self.sense(spec);
+            self.sense(spec, t);
             if spec.record {
                 for (rec, y) in self.recordings.iter_mut().zip(&self.y) {
                     rec.rows_mut((t - 1) * self.n, self.n).copy_from(y);
@@ -336,27 +371,49 @@ impl Chunk {
 
     /// Steps 1-2: advance the plant and observe it.
     #[inline(always)]
-    fn sense(&mut self, spec: &LoopSpec<'_>) {
+    fn sense(&mut self, spec: &LoopSpec<'_>, t: usize) {
         let n = self.n;
         let plant = spec.plant;
-        // Noise, round by round from each round's own streams.
         let q_std = plant.process_noise.sqrt();
-        let noise = &mut self.noise;
-        for j in 0..n {
-            streams::fill_normal(&mut self.process_rng[j], q_std, &mut noise[..NX]);
-            for i in 0..NX {
-                self.tmp[i * n + j] = noise[i];
-            }
-            for (s, link) in spec.links.iter().enumerate() {
-                let o = link.obs_dim();
-                streams::fill_normal(
-                    &mut self.sensor_rng[s][j],
-                    link.noise_std,
-                    &mut noise[..link.drawn_rows],
+        match &self.counter {
+            // Noise for all rounds at once, only the components used.
+            Some(c) => {
+                let step = t as u32;
+                noise::fill(
+                    c.backend,
+                    c.process,
+                    step,
+                    0..NX as u32,
+                    c.first_round,
+                    q_std,
+                    &mut self.tmp,
                 );
-                let y = self.y[s].as_mut_slice();
-                for r in 0..o {
-                    y[r * n + j] = noise[r];
+                for (s, link) in spec.links.iter().enumerate() {
+                    let o = link.obs_dim() as u32;
+                    let y = self.y[s].as_mut_slice();
+                    noise::fill(c.backend, c.sensors[s], step, 0..o, c.first_round, link.noise_std, y);
+                }
+            }
+            // Noise round by round from each round's own streams.
+            None => {
+                let noise = &mut self.noise;
+                for j in 0..n {
+                    streams::fill_normal(&mut self.process_rng[j], q_std, &mut noise[..NX]);
+                    for i in 0..NX {
+                        self.tmp[i * n + j] = noise[i];
+                    }
+                    for (s, link) in spec.links.iter().enumerate() {
+                        let o = link.obs_dim();
+                        streams::fill_normal(
+                            &mut self.sensor_rng[s][j],
+                            link.noise_std,
+                            &mut noise[..link.drawn_rows],
+                        );
+                        let y = self.y[s].as_mut_slice();
+                        for r in 0..o {
+                            y[r * n + j] = noise[r];
+                        }
+                    }
                 }
             }
         }
@@ -615,12 +672,16 @@ mod tests {
     }
 
     fn run_with(s: &Setup, c: &dyn Compressor, rounds: usize, mode: Mode) -> LoopOutput {
+        run_on(s, link(&s.sensor, s.obs, c), rounds, mode, Generator::Xoshiro)
+    }
+
+    fn run_on(s: &Setup, link: Link<'_>, rounds: usize, mode: Mode, generator: Generator) -> LoopOutput {
         run(&LoopSpec {
             plant: &s.plant,
             lqr: &s.lqr,
             gains: &s.gains,
             reference_gains: None,
-            links: vec![link(&s.sensor, s.obs, c)],
+            links: vec![link],
             x0: [1.0, -0.5, 0.2, 0.0],
             x_desired: [0.0, 0.0, 0.3, 0.0],
             rounds,
@@ -630,19 +691,17 @@ mod tests {
             mode,
             divergence_bound: 1e12,
             record: false,
+            generator,
         })
     }
 
-    #[test]
-    fn one_round_follows_the_equations_step_by_step() {
+    /// Round 1 of a 2-round run of `generator`, and the same round by hand:
+    /// x_t = A x + B u + v, y = C x + w (the first 3 of 6 rows), x^ = pred +
+    /// L (y - C pred), u = -K (x^ - x_d); `draw(t)` gives step t's (v, w).
+    fn by_hand(generator: Generator, mut draw: impl FnMut(usize) -> ([f64; NX], [f64; 3])) {
         let s = setup(3);
-        let out = run_with(&s, &Identity::new(3), 2, Mode::Online);
-        // Round 1 by hand from its own streams: x_t = A x + B u + v,
-        // y = C x + w (first 3 of the 6 drawn normals), x^ = pred + L (y - C pred),
-        // u = -K (x^ - x_d).
-        let round = 1u64;
-        let mut prng = streams::stream(SEED, Purpose::TestProcess, &[round]);
-        let mut srng = streams::stream(SEED, Purpose::TestSensor, &[0, round]);
+        let id = Identity::new(3);
+        let out = run_on(&s, link(&s.sensor, 3, &id), 2, Mode::Online, generator);
         let c = s.sensor.c_rows(3);
         let xd = SVector::<f64, 4>::from([0.0, 0.0, 0.3, 0.0]);
         let mut x = SVector::<f64, 4>::from([1.0, -0.5, 0.2, 0.0]);
@@ -650,12 +709,9 @@ mod tests {
         let mut u = -s.lqr.k * (xh - xd);
         let (mut state, mut cost) = (0.0, 0.0);
         for t in 1..=STEPS {
-            let mut v = [0.0; NX];
-            streams::fill_normal(&mut prng, 1.0, &mut v);
-            let mut w = [0.0; 6];
-            streams::fill_normal(&mut srng, 0.5f64.sqrt(), &mut w);
+            let (v, w) = draw(t);
             x = s.plant.a * x + s.plant.b * u + SVector::<f64, 4>::from(v);
-            let y = &c * DVector::from_column_slice(x.as_slice()) + DVector::from_column_slice(&w[..3]);
+            let y = &c * DVector::from_column_slice(x.as_slice()) + DVector::from_column_slice(&w);
             let pred = s.plant.a * xh + s.plant.b * u;
             let gain = DMatrix::from_row_slice(NX, 3, s.gains.gain(t));
             let innov = y - &c * DVector::from_column_slice(pred.as_slice());
@@ -671,22 +727,69 @@ mod tests {
     }
 
     #[test]
+    fn one_round_follows_the_equations_step_by_step() {
+        // Xoshiro: the round's own streams, 6 normals per step for the 6 drawn rows.
+        let round = 1u64;
+        let mut prng = streams::stream(SEED, Purpose::TestProcess, &[round]);
+        let mut srng = streams::stream(SEED, Purpose::TestSensor, &[0, round]);
+        by_hand(Generator::Xoshiro, |_| {
+            let mut v = [0.0; NX];
+            streams::fill_normal(&mut prng, 1.0, &mut v);
+            let mut w = [0.0; 6];
+            streams::fill_normal(&mut srng, 0.5f64.sqrt(), &mut w);
+            (v, [w[0], w[1], w[2]])
+        });
+        // Philox: the normal of (key, round, step, component), only the 3 used.
+        let key = |p: Purpose, owners: &[u64]| Key::from_u64(streams::derive_seed(SEED, p, owners));
+        let (pk, sk) = (key(Purpose::TestProcess, &[]), key(Purpose::TestSensor, &[0]));
+        by_hand(Generator::Philox, |t| {
+            let v = std::array::from_fn(|i| noise::normal_at(pk, round, t as u32, i as u32, 1.0));
+            let w = std::array::from_fn(|i| noise::normal_at(sk, round, t as u32, i as u32, 0.5f64.sqrt()));
+            (v, w)
+        });
+    }
+
+    #[test]
+    fn philox_noise_does_not_depend_on_the_rows_drawn_beyond_those_used() {
+        let s = setup(3);
+        let id = Identity::new(3);
+        let six = link(&s.sensor, 3, &id);
+        let mut three = link(&s.sensor, 3, &id);
+        three.drawn_rows = 3;
+        let rounds = |l: Link<'_>, g| {
+            run_on(&s, l, 5, Mode::Online, g)
+                .rounds
+                .iter()
+                .map(|r| r.state)
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(rounds(six, Generator::Philox), rounds(three, Generator::Philox));
+        // Xoshiro draws every drawn row per step: the same point differs.
+        let (six, mut three) = (link(&s.sensor, 3, &id), link(&s.sensor, 3, &id));
+        three.drawn_rows = 3;
+        assert_ne!(rounds(six, Generator::Xoshiro), rounds(three, Generator::Xoshiro));
+    }
+
+    #[test]
     fn rounds_do_not_depend_on_the_chunking_or_the_other_rounds() {
         let s = setup(4);
-        let whole = run_with(&s, &Identity::new(4), 10, Mode::Online);
-        let chunked = run_with(&s, &Copy(4), 10, Mode::Online);
-        let fewer = run_with(&s, &Identity::new(4), 4, Mode::Online);
-        for j in 0..10 {
-            assert_eq!(whole.rounds[j].state, chunked.rounds[j].state, "round {j}");
-            assert_eq!(whole.rounds[j].cost, chunked.rounds[j].cost, "round {j}");
-            assert_eq!(
-                chunked.rounds[j].recon,
-                vec![0.0],
-                "an exact copy reconstructs without error"
-            );
-        }
-        for j in 0..4 {
-            assert_eq!(whole.rounds[j].state, fewer.rounds[j].state, "round {j}");
+        for g in [Generator::Xoshiro, Generator::Philox] {
+            let (id, copy) = (Identity::new(4), Copy(4));
+            let whole = run_on(&s, link(&s.sensor, 4, &id), 10, Mode::Online, g);
+            let chunked = run_on(&s, link(&s.sensor, 4, &copy), 10, Mode::Online, g);
+            let fewer = run_on(&s, link(&s.sensor, 4, &id), 4, Mode::Online, g);
+            for j in 0..10 {
+                assert_eq!(whole.rounds[j].state, chunked.rounds[j].state, "{g:?} round {j}");
+                assert_eq!(whole.rounds[j].cost, chunked.rounds[j].cost, "{g:?} round {j}");
+                assert_eq!(
+                    chunked.rounds[j].recon,
+                    vec![0.0],
+                    "an exact copy reconstructs without error"
+                );
+            }
+            for j in 0..4 {
+                assert_eq!(whole.rounds[j].state, fewer.rounds[j].state, "{g:?} round {j}");
+            }
         }
     }
 

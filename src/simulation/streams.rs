@@ -17,6 +17,29 @@ use rand::SeedableRng;
 use rand_distr::{Distribution, StandardNormal};
 use rand_xoshiro::Xoshiro256PlusPlus;
 
+/// Which generator draws the loop's per-step noise (`[simulation] generator`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Generator {
+    /// One xoshiro256++ stream per round and consumer, rand_distr's
+    /// ziggurat; every step draws each sensor's full row count, so that
+    /// noise is nested across obs dims (the rows of isac up to now).
+    #[default]
+    Xoshiro,
+    /// Counter-based: the normal of (key, round, step, component) is a pure
+    /// function of them ([`crate::simulation::noise`], Philox4x32-10 and a
+    /// ziggurat), drawn for all rounds of a chunk at once in SIMD lanes, and
+    /// only for the components a point uses.
+    Philox,
+}
+
+impl Generator {
+    /// True for the default (`xoshiro`).
+    pub fn is_default(&self) -> bool {
+        *self == Generator::Xoshiro
+    }
+}
+
 /// The generator type used everywhere.
 pub type Stream = Xoshiro256PlusPlus;
 

@@ -154,6 +154,7 @@ impl System {
             mode,
             divergence_bound: sim.divergence_bound,
             record,
+            generator: sim.generator,
         };
         Ok(closed_loop::run(&spec))
     }
