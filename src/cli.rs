@@ -194,7 +194,12 @@ pub fn execute(cli: Cli) -> Result<()> {
         Command::Check(args) => check(&args),
         Command::Plot(args) => {
             let out = args.out.clone().unwrap_or_else(|| args.results.join("figures"));
-            plot::run(&args.results, &out, &|m| progress.log(m)).map(|_| ())
+            let written = plot::run(&args.results, &out, &|m| progress.log(m))?;
+            // Table I is printed as well as written.
+            if let Some(table) = written.iter().find(|p| p.extension().is_some_and(|e| e == "txt")) {
+                print(&std::fs::read_to_string(table).map_err(|e| Error::io(table, "cannot read", e))?);
+            }
+            Ok(())
         }
         Command::Bench(args) => bench::run(&bench::BenchOptions {
             rounds: args.rounds,

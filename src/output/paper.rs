@@ -35,7 +35,7 @@ pub fn values(fig: &str) -> BTreeMap<(String, String), Vec<(f64, f64)>> {
 /// or over the obs dim when `over_obs`); two-sensor rows: UC by which
 /// sensors send (`uc-sensor1`, `uc-20-both`: a level, at any x), a split by its first
 /// sensor's dims (`ae`, Fig. 6), a budget's best split by the budget
-/// (`ae-optimal`, Fig. 7; `ae-optimal-4-2`, Table I).
+/// (`ae-optimal`, Fig. 7), the split the paper found best (`ae-optimal-4-2`, Table I).
 fn keys(r: &PointResult, over_obs: bool) -> Vec<(String, Option<f64>)> {
     let p = &r.point;
     let m = p.method.name();
@@ -66,9 +66,9 @@ fn keys(r: &PointResult, over_obs: bool) -> Vec<(String, Option<f64>)> {
     out.push((m.to_string(), Some(p.comp_dims[0] as f64)));
     if !r.best.is_empty() {
         out.push((format!("{m}-optimal"), Some(budget)));
-        let split: Vec<String> = p.comp_dims.iter().map(|k| k.to_string()).collect();
-        out.push((format!("{m}-optimal-{}", split.join("-")), Some(budget)));
     }
+    let split: Vec<String> = p.comp_dims.iter().map(|k| k.to_string()).collect();
+    out.push((format!("{m}-optimal-{}", split.join("-")), Some(budget)));
     out
 }
 
@@ -81,8 +81,9 @@ pub fn value(
     over_obs: bool,
 ) -> Option<f64> {
     keys(r, over_obs).into_iter().find_map(|(series, x)| {
-        // A best split carries the paper's optimum only for the metric it is best by.
-        if series.contains("-optimal") && !r.best.iter().any(|b: &Metric| b.name() == metric) {
+        // A budget's best split carries the paper's optimum (`ae-optimal`)
+        // only for the metric it is best by; `ae-optimal-4-2` names its split.
+        if series.ends_with("-optimal") && !r.best.iter().any(|b: &Metric| b.name() == metric) {
             return None;
         }
         table

@@ -166,8 +166,16 @@ mod tests {
         r.best = vec![Metric::LqrCost];
         let t = table("table1", std::slice::from_ref(&r));
         assert!(t.contains("32.90 ± 0.2500 [32.41] (best lqr_cost)"), "{t}");
-        // Not best by state_mse: no paper value for L2.
+        // The paper's Table I gives no L2.
         assert!(t.contains("1.500 ± 0.2500  "), "{t}");
+        // Its optimum (4,2) is shown beside our (4,2) whether or not ours is best.
+        r.best.clear();
+        assert!(table("table1", std::slice::from_ref(&r)).contains("32.90 ± 0.2500 [32.41]"));
+        // Fig. 7's optimum at budget 6 belongs to the best split only.
+        let t = table("fig7", std::slice::from_ref(&r));
+        assert!(!t.lines().skip(2).any(|l| l.contains('[')), "{t}");
+        r.best = vec![Metric::LqrCost];
+        assert!(table("fig7", std::slice::from_ref(&r)).contains("[32.41] (best lqr_cost)"));
     }
 
     #[test]

@@ -11,7 +11,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use crate::error::{Error, Result};
-use crate::output::paper;
+use crate::output::{paper, results, summary};
 
 /// The font every label is drawn with.
 const FONT: &[u8] = include_bytes!("DejaVuSans.ttf");
@@ -99,12 +99,14 @@ fn read_rows(path: &Path) -> Result<Vec<Row>> {
 }
 
 /// A named series of (x, y) points; `level` draws it as a dashed horizontal
-/// line across the panel (a reference such as UC(20)).
+/// line across the panel (a reference such as UC(20)); `labels`, when not
+/// empty, are written beside the points (one per point, e.g. a split).
 #[derive(Clone, Debug, Default)]
 struct Series {
     name: String,
     points: Vec<(f64, f64)>,
     level: bool,
+    labels: Vec<String>,
 }
 
 /// One panel: its metric (for the paper's values), axis labels and series.
@@ -128,7 +130,30 @@ fn series(
     Series {
         name: name.into(),
         points,
-        level: false,
+        ..Series::default()
+    }
+}
+
+/// [`series`] with a label beside each point, from `label`.
+fn labelled(
+    name: impl Into<String>,
+    rows: &[Row],
+    keep: impl Fn(&Row) -> bool,
+    xy: impl Fn(&Row) -> Option<(f64, f64)>,
+    label: impl Fn(&Row) -> String,
+) -> Series {
+    let mut points: Vec<((f64, f64), String)> = rows
+        .iter()
+        .filter(|r| keep(r))
+        .filter_map(|r| xy(r).map(|p| (p, label(r))))
+        .collect();
+    points.sort_by(|a, b| a.0 .0.total_cmp(&b.0 .0));
+    let (points, labels) = points.into_iter().unzip();
+    Series {
+        name: name.into(),
+        points,
+        labels,
+        ..Series::default()
     }
 }
 
@@ -144,6 +169,7 @@ fn level(name: &str, rows: &[Row], keep: impl Fn(&Row) -> bool, y: impl Fn(&Row)
         name: name.to_string(),
         points,
         level: true,
+        ..Series::default()
     }
 }
 
@@ -246,6 +272,8 @@ struct TwoSensor<'a> {
     x_labels: [&'static str; 2],
     /// Draw UC with both sensors uncompressed as a reference level.
     reference: bool,
+    /// Label each point of panels (b, c) with its split, e.g. `(4,2)` (Fig. 7(b)).
+    split_labels: bool,
 }
 
 /// The panels of a two-sensor figure (Figs. 6, 7).
@@ -266,12 +294,13 @@ fn two_sensor(rows: &[Row], how: &TwoSensor<'_>) -> Vec<Panel> {
                     } else {
                         format!("{method}{}", how.suffix)
                     };
-                    list.push(series(
-                        name,
-                        rows,
-                        |r| is(r, method, "online") && r.comp.len() == 2 && pick(r).is_some(),
-                        |r| metric(r, m, s).and_then(|y| pick(r).map(|x| (x, y))),
-                    ));
+                    let keep = |r: &Row| is(r, method, "online") && r.comp.len() == 2 && pick(r).is_some();
+                    let xy = |r: &Row| metric(r, m, s).and_then(|y| pick(r).map(|x| (x, y)));
+                    list.push(if how.split_labels && m != "recon_mse" {
+                        labelled(name, rows, keep, xy, |r| format!("({},{})", r.comp[0], r.comp[1]))
+                    } else {
+                        series(name, rows, keep, xy)
+                    });
                 }
             }
             if how.reference && m != "recon_mse" {
@@ -305,6 +334,7 @@ fn fig6(rows: &[Row]) -> Vec<Panel> {
             suffix: "",
             x_labels: [label, label],
             reference: false,
+            split_labels: false,
         },
     )
 }
@@ -320,6 +350,7 @@ fn fig7(rows: &[Row]) -> Vec<Panel> {
             suffix: "-optimal",
             x_labels: ["comp dim per sensor", "total transmission dim"],
             reference: true,
+            split_labels: true,
         },
     )
 }
@@ -415,6 +446,8 @@ fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, fig: &str, panels: &[
             })
             .y_label_formatter(&|y| tick(*y))
             .draw()?;
+        // Labels of the first labelled series go above its points, the next below.
+        let mut labelled = 0;
         for s in panel.series.iter().filter(|s| !s.points.is_empty()) {
             let c = colour_of(&s.name);
             let positive: Vec<(f64, f64)> = s.points.iter().copied().filter(|p| p.1 > 0.0).collect();
@@ -430,6 +463,12 @@ fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, fig: &str, panels: &[
                     .label(format!("{} (isac)", s.name))
                     .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2)));
                 chart.draw_series(positive.iter().map(|&p| Circle::new(p, 4, c.filled())))?;
+                let labels = s.points.iter().zip(&s.labels).filter(|(p, _)| p.1 > 0.0);
+                let offset = if labelled % 2 == 0 { (-12, -18) } else { (-12, 8) };
+                labelled += usize::from(!s.labels.is_empty());
+                chart.draw_series(labels.map(|(&p, text)| {
+                    EmptyElement::at(p) + Text::new(text.clone(), offset, ("sans-serif", 11).into_font().color(&c))
+                }))?;
             }
         }
         for (name, points) in &theirs {
@@ -509,6 +548,22 @@ fn task_figure(nominal: &[Row], aware: &[Row]) -> Vec<Panel> {
     panels
 }
 
+/// Table I as text: every row of `path` (a results CSV, each row checked),
+/// with L2 and L3 and the paper's values beside them ([`summary::table`]).
+fn table(path: &Path) -> Result<String> {
+    let bad = |msg: String| Error::io(path, "cannot read results", std::io::Error::other(msg));
+    let mut reader = csv::Reader::from_path(path).map_err(|e| bad(e.to_string()))?;
+    let mut rows = Vec::new();
+    for rec in reader.records() {
+        let rec = rec.map_err(|e| bad(e.to_string()))?;
+        let fields: Vec<String> = rec.iter().map(str::to_string).collect();
+        let line = rec.position().map_or(0, |p| p.line());
+        let row = results::parse_record(&fields).map_err(|why| bad(format!("line {line}: {why}")))?;
+        rows.push(row.result);
+    }
+    Ok(summary::table("table1", &rows))
+}
+
 /// The panels of figure `fig` from its rows.
 fn panels(fig: &str, rows: &[Row]) -> Vec<Panel> {
     match fig {
@@ -538,6 +593,14 @@ pub fn run(results: &Path, out: &Path, log: &dyn Fn(&str)) -> Result<Vec<PathBuf
     let (nominal, aware) = (results.join("task.csv"), results.join("task_aware.csv"));
     if nominal.exists() && aware.exists() {
         figures.push(("task", task_figure(&read_rows(&nominal)?, &read_rows(&aware)?)));
+    }
+    let table1 = results.join("table1.csv");
+    if table1.exists() {
+        let text = table(&table1)?;
+        let path = out.join("table1.txt");
+        crate::output::results::write_atomic(&path, text.as_bytes())?;
+        log(&format!("table1: {}", path.display()));
+        written.push(path);
     }
     for (fig, panels) in figures {
         let size = (PANEL.0 * panels.len() as u32, PANEL.1);
