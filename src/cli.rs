@@ -228,7 +228,7 @@ fn run(args: &RunArgs, progress: &Progress) -> Result<()> {
     };
     for report in run_all(&exps, &args.out, &args.models, opts, progress)? {
         if !progress.quiet() && !report.computed.is_empty() {
-            print(&summary::table(&report.name, &report.computed));
+            print(&summary::table(&report.name, &report.computed, &report.results));
         }
     }
     Ok(())
@@ -350,8 +350,8 @@ fn check(args: &CheckArgs) -> Result<()> {
             ));
         }
         let plan = Plan::new(&exp);
-        let memory = MemoryEstimate::of(&exp, &plan, rayon::current_num_threads());
-        memory.check(memory::machine_limit(), &exp.source)?;
+        let memory = MemoryEstimate::of(&exp, &plan, &vec![true; plan.units.len()], rayon::current_num_threads());
+        memory.check(memory::machine_limit()?, &exp.source)?;
         // The model itself: C^s drawn, the control Riccati equation solved.
         crate::system::System::build(&exp)?;
         text.push_str(&format!("  {}\n", memory.summary()));

@@ -14,7 +14,8 @@
 //!   activations for all test rounds at once;
 //! - each point being evaluated (one per thread): its per-round sums (`test_rounds`
 //!   of them) and the state of one chunk of 128 rounds, which grows with the
-//!   sensors' obs dims. Steps cost time, not memory.
+//!   sensors' obs dims, and the Kalman gain schedule (a gain per step, twice
+//!   for an offline point's reference filter), which grows with `steps`.
 
 use crate::error::{Error, Result};
 use crate::experiment::config::Experiment;
@@ -60,8 +61,16 @@ pub fn human(bytes: f64) -> String {
 }
 
 impl MemoryEstimate {
-    /// The estimate for running `plan` of `exp` on `threads` threads.
-    pub fn of(exp: &Experiment, plan: &Plan, threads: usize) -> MemoryEstimate {
+    /// The estimate for running the units of `plan` that `mine` selects (a
+    /// shard's, or all) on `threads` threads.
+    pub fn of(exp: &Experiment, plan: &Plan, mine: &[bool], threads: usize) -> MemoryEstimate {
+        let units: Vec<&Unit> = plan
+            .units
+            .iter()
+            .zip(mine)
+            .filter(|(_, &m)| m)
+            .map(|(u, _)| u)
+            .collect();
         let sim = exp.simulation();
         let (train, test, steps) = (sim.train_rounds as f64, sim.test_rounds as f64, sim.steps as f64);
         let mut parts = Vec::new();
@@ -74,7 +83,7 @@ impl MemoryEstimate {
             key: format!("sensors[{widest}].obs_dim"),
             bytes: 2.0 * matrices,
         });
-        let fits: Vec<_> = plan.units.iter().flat_map(|u| u.fits()).collect();
+        let fits: Vec<_> = units.iter().flat_map(|u| u.fits()).collect();
         let mut sets: Vec<&Vec<usize>> = fits.iter().map(|k| &k.obs_dims).collect();
         sets.sort();
         sets.dedup();
@@ -114,7 +123,7 @@ impl MemoryEstimate {
         // noise is drawn into (every drawn row of a sensor, for nesting).
         let used: f64 = (0..exp.sensors.len())
             .map(|s| {
-                plan.units
+                units
                     .iter()
                     .map(|u| match u {
                         Unit::Point { point, .. } => point.obs_dims[s],
@@ -129,6 +138,11 @@ impl MemoryEstimate {
             what: "loop state of a chunk of rounds (one per thread)".into(),
             key: format!("sensors[{widest}].obs_dim"),
             bytes: (CHUNK.min(test) * (5.0 * NX as f64 + 3.0 * used) + drawn) * F64 * threads as f64,
+        });
+        parts.push(MemoryPart {
+            what: "Kalman gain schedules (one per thread, two for offline points)".into(),
+            key: "simulation.steps".into(),
+            bytes: 2.0 * steps * NX as f64 * used * F64 * threads as f64,
         });
         MemoryEstimate {
             peak_bytes: parts.iter().map(|p| p.bytes).sum(),
@@ -156,10 +170,12 @@ impl MemoryEstimate {
         )
     }
 
-    /// Refuses the sweep when its peak exceeds `limit` bytes (the machine's
-    /// memory), naming the key to lower; `file` is the config.
-    pub fn check(&self, limit: Option<f64>, file: &str) -> Result<()> {
-        let Some(limit) = limit else { return Ok(()) };
+    /// Refuses the sweep when its peak exceeds the `limit` (bytes, and what
+    /// set it), naming the key to lower; `file` is the config.
+    pub fn check(&self, limit: Option<Limit>, file: &str) -> Result<()> {
+        let Some(Limit { bytes: limit, source }) = limit else {
+            return Ok(());
+        };
         if self.peak_bytes <= limit {
             return Ok(());
         }
@@ -168,7 +184,7 @@ impl MemoryEstimate {
             file,
             big.key.clone(),
             format!(
-                "the sweep would need about {} of memory ({}: {}), more than this machine's {}: lower {}",
+                "the sweep would need about {} of memory ({}: {}), more than {source}'s {}: lower {}",
                 human(self.peak_bytes),
                 big.what,
                 human(big.bytes),
@@ -179,20 +195,43 @@ impl MemoryEstimate {
     }
 }
 
-/// This machine's memory in bytes (`MemTotal` of /proc/meminfo), or the
-/// `ISAC_MEMORY_LIMIT` environment variable (bytes) when set; `None` when
-/// neither is known (then nothing is refused).
-pub fn machine_limit() -> Option<f64> {
-    if let Some(v) = std::env::var("ISAC_MEMORY_LIMIT")
-        .ok()
-        .and_then(|v| v.trim().parse::<f64>().ok())
-    {
-        return Some(v);
+/// The memory a sweep may use, and what set it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Limit {
+    /// Bytes.
+    pub bytes: f64,
+    /// `this machine` (`MemTotal`) or `ISAC_MEMORY_LIMIT`.
+    pub source: &'static str,
+}
+
+/// The limit: the `ISAC_MEMORY_LIMIT` environment variable (bytes) when set,
+/// else this machine's memory (`MemTotal` of /proc/meminfo), else `None`
+/// (then nothing is refused). A value that is not a number is an input error.
+pub fn machine_limit() -> Result<Option<Limit>> {
+    if let Some(v) = std::env::var_os("ISAC_MEMORY_LIMIT") {
+        let text = v.to_string_lossy();
+        let bytes = text.trim().parse::<f64>().ok().filter(|b| b.is_finite() && *b > 0.0);
+        return match bytes {
+            Some(bytes) => Ok(Some(Limit {
+                bytes,
+                source: "ISAC_MEMORY_LIMIT",
+            })),
+            None => Err(Error::config(
+                "environment",
+                "ISAC_MEMORY_LIMIT",
+                format!("`{text}` is not a positive number of bytes (e.g. 8e9)"),
+            )),
+        };
     }
-    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
-    let line = text.lines().find(|l| l.starts_with("MemTotal:"))?;
-    let kib: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kib * 1024.0)
+    let text = std::fs::read_to_string("/proc/meminfo").ok();
+    let kib = text.as_deref().and_then(|t| {
+        let line = t.lines().find(|l| l.starts_with("MemTotal:"))?;
+        line.split_whitespace().nth(1)?.parse::<f64>().ok()
+    });
+    Ok(kib.map(|k| Limit {
+        bytes: k * 1024.0,
+        source: "this machine",
+    }))
 }
 
 #[cfg(test)]
@@ -212,16 +251,18 @@ mod tests {
     #[test]
     fn recordings_dominate_a_paper_scale_sweep_and_scale_with_training_rounds() {
         let exp = parse(TEXT, "t.toml", "t", &[]).unwrap();
-        let m = MemoryEstimate::of(&exp, &Plan::new(&exp), 2);
+        let all = |e: &Experiment| vec![true; Plan::new(e).units.len()];
+        let m = MemoryEstimate::of(&exp, &Plan::new(&exp), &all(&exp), 2);
         // Sets obs 20 and 50: 2 x 1000 x 200 x 70 x 8 bytes.
         let rec = m.parts.iter().find(|p| p.what == "training recordings").unwrap();
         assert_eq!(rec.bytes, 2.0 * 1000.0 * 200.0 * 70.0 * 8.0);
         assert_eq!(m.largest().key, "simulation.train_rounds");
         let more = parse(TEXT, "t.toml", "t", &["simulation.train_rounds=4000".into()]).unwrap();
-        let m4 = MemoryEstimate::of(&more, &Plan::new(&more), 2);
+        let m4 = MemoryEstimate::of(&more, &Plan::new(&more), &all(&more), 2);
         let rec4 = m4.parts.iter().find(|p| p.what == "training recordings").unwrap();
         assert_eq!(rec4.bytes, 4.0 * rec.bytes);
-        // Steps cost time only where nothing is recorded.
+        // Where nothing is recorded, steps grow the gain schedules only:
+        // 2 threads x 2 schedules x steps x N_x x 50 rows x 8 bytes.
         let uc = parse(
             &TEXT.replace("\"uc\", \"pca\"", "\"uc\""),
             "t.toml",
@@ -229,14 +270,25 @@ mod tests {
             &["simulation.steps=100000".into()],
         )
         .unwrap();
-        assert!(MemoryEstimate::of(&uc, &Plan::new(&uc), 2).peak_bytes < 1e7);
+        let m = MemoryEstimate::of(&uc, &Plan::new(&uc), &all(&uc), 2);
+        assert_eq!(m.largest().key, "simulation.steps");
+        assert_eq!(m.largest().bytes, 2.0 * 2.0 * 1e5 * 4.0 * 50.0 * 8.0);
+        // A shard's estimate counts its own units only.
+        let plan = Plan::new(&exp);
+        let mut first = vec![false; plan.units.len()];
+        first[0] = true;
+        assert!(MemoryEstimate::of(&exp, &plan, &first, 2).peak_bytes < m4.peak_bytes);
     }
 
     #[test]
     fn a_sweep_above_the_limit_is_refused_naming_the_key_to_lower() {
         let exp = parse(TEXT, "t.toml", "t", &["simulation.test_rounds=100000000000".into()]).unwrap();
-        let m = MemoryEstimate::of(&exp, &Plan::new(&exp), 2);
-        let e = m.check(Some(24.0 * 1024.0 * 1024.0 * 1024.0), "t.toml").unwrap_err();
+        let plan = Plan::new(&exp);
+        let m = MemoryEstimate::of(&exp, &plan, &vec![true; plan.units.len()], 2);
+        let limit = |bytes, source| Some(Limit { bytes, source });
+        let e = m
+            .check(limit(24.0 * 1024.0 * 1024.0 * 1024.0, "this machine"), "t.toml")
+            .unwrap_err();
         let text = e.to_string();
         assert!(e.is_input());
         assert!(
@@ -249,8 +301,13 @@ mod tests {
         );
         assert!(m.check(None, "t.toml").is_ok());
         let fine = parse(TEXT, "t.toml", "t", &[]).unwrap();
-        assert!(MemoryEstimate::of(&fine, &Plan::new(&fine), 2)
-            .check(Some(24e9), "t.toml")
-            .is_ok());
+        let plan = Plan::new(&fine);
+        let m = MemoryEstimate::of(&fine, &plan, &vec![true; plan.units.len()], 2);
+        assert!(m.check(limit(24e9, "this machine"), "t.toml").is_ok());
+        let e = m
+            .check(limit(1e6, "ISAC_MEMORY_LIMIT"), "t.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("more than ISAC_MEMORY_LIMIT's 1.0 MiB"), "{e}");
     }
 }

@@ -384,16 +384,22 @@ fn row_id(version: &str, fingerprint: &str, point: &Point, greedy: bool) -> Stri
     h.to_hex()[..16].to_string()
 }
 
-/// The points a greedy search evaluates along one path (each step adding
-/// to the first sensor not yet full), for its cost estimate: every path
-/// evaluates the same number of candidates until a sensor fills up.
+/// The points a greedy search evaluates along the path that keeps the
+/// sensors' dims level (each step grows the sensor with the fewest), for its
+/// cost estimate: the sensors fill up last on that path, so every step has
+/// as many candidates as any path can, and the estimate is an upper bound.
 fn greedy_evaluations(g: &GreedySearch) -> Vec<Point> {
     let mut current = vec![0; g.obs_dims.len()];
     let mut out = Vec::new();
     for _ in 1..=g.most() {
         let step = g.candidates(&current);
-        let Some(first) = step.first() else { break };
-        current = first.comp_dims.clone();
+        let Some(next) = step
+            .iter()
+            .min_by_key(|p| p.comp_dims.iter().zip(&current).find(|(c, o)| c != o).map(|(_, &o)| o))
+        else {
+            break;
+        };
+        current = next.comp_dims.clone();
         out.extend(step);
     }
     out

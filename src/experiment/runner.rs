@@ -32,7 +32,7 @@ pub struct RunReport {
     pub results: Vec<PointResult>,
     /// The compressor fits.
     pub fits: Vec<FitReport>,
-    /// Seconds spent recording training data, per sensor set.
+    /// Seconds spent recording training data, summed over sensor sets.
     pub recording_seconds: f64,
     /// Total wall time.
     pub total_seconds: f64,
@@ -222,12 +222,7 @@ impl Units<'_> {
 /// `opts.fresh`; each point is appended to the file as it finishes.
 pub fn run(exp: &Experiment, out_dir: &Path, env: RunEnv<'_>, opts: RunOptions) -> Result<RunReport> {
     let started = Instant::now();
-    results::prepare_dir(out_dir)?;
     let plan = Plan::new(exp);
-    let memory = MemoryEstimate::of(exp, &plan, rayon::current_num_threads());
-    memory.check(memory::machine_limit(), &exp.source)?;
-    // The model first: a config it rejects is reported before the results file is read.
-    let system = System::build(exp)?;
     let n = plan.units.len();
     let shard_of = opts.shard.map(|s| plan.assign(exp, s.count));
     let mine: Vec<bool> = (0..n)
@@ -236,6 +231,12 @@ pub fn run(exp: &Experiment, out_dir: &Path, env: RunEnv<'_>, opts: RunOptions) 
             _ => true,
         })
         .collect();
+    // Refused before anything is written: a sweep that would not fit, then
+    // a config the model rejects (before the results file is read).
+    let memory = MemoryEstimate::of(exp, &plan, &mine, rayon::current_num_threads());
+    memory.check(memory::machine_limit()?, &exp.source)?;
+    let system = System::build(exp)?;
+    results::prepare_dir(out_dir)?;
     let mark = opts.shard.is_none();
     let ctx = RowContext::of(&exp.raw);
     let stem = opts
@@ -329,12 +330,15 @@ pub fn run(exp: &Experiment, out_dir: &Path, env: RunEnv<'_>, opts: RunOptions) 
     let manifest = Manifest::new(exp, &system, &plan, shard, &results, &runs);
     results::write_atomic(&csv_path, &csv)?;
     manifest.write(&manifest_path)?;
+    let mut computing = vec![false; n];
+    for &u in &resume.todo {
+        computing[u] = true;
+    }
     let computed = results
         .iter()
         .filter(|r| {
             let id = plan.row_id(&r.point, r.greedy);
-            plan.unit_of(&r.point, r.greedy, &id)
-                .is_some_and(|u| resume.todo.contains(&u))
+            plan.unit_of(&r.point, r.greedy, &id).is_some_and(|u| computing[u])
         })
         .cloned()
         .collect();

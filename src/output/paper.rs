@@ -63,7 +63,10 @@ fn keys(r: &PointResult, over_obs: bool) -> Vec<(String, Option<f64>)> {
         }
         return out;
     }
-    out.push((m.to_string(), Some(p.comp_dims[0] as f64)));
+    // Fig. 6: the splits (x, 6 - x) of budget 6, by the first sensor's dims.
+    if p.budget() == 6 {
+        out.push((m.to_string(), Some(p.comp_dims[0] as f64)));
+    }
     if !r.best.is_empty() {
         out.push((format!("{m}-optimal"), Some(budget)));
     }

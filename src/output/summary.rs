@@ -39,12 +39,14 @@ fn as_printed(v: f64) -> String {
     }
 }
 
-/// The summary of `rows` of experiment `name` (the rows this run computed).
-pub fn table(name: &str, rows: &[PointResult]) -> String {
+/// The summary of `rows` of experiment `name` (the rows this run computed),
+/// among `all` the experiment's rows.
+pub fn table(name: &str, rows: &[PointResult], all: &[PointResult]) -> String {
     let figure = paper::values(name);
-    // The compressed series of a figure run over obs dims when their rows
-    // have more than one (Figs. 4 and 5), over comp dims otherwise (Fig. 3).
-    let mut compressed_obs: Vec<&Vec<usize>> = rows
+    // The compressed series of a figure run over obs dims when the
+    // experiment's rows have more than one (Figs. 4 and 5), over comp dims
+    // otherwise (Fig. 3).
+    let mut compressed_obs: Vec<&Vec<usize>> = all
         .iter()
         .filter(|r| r.point.method != Method::Uc)
         .map(|r| &r.point.obs_dims)
@@ -144,7 +146,7 @@ mod tests {
             row(Method::Pca, 20, 4, 31.41),
             row(Method::Pca, 20, 7, 30.0),
         ];
-        let t = table("fig3", &rows);
+        let t = table("fig3", &rows, &rows);
         let lines: Vec<&str> = t.lines().collect();
         assert_eq!(lines.len(), 5, "{t}");
         // The paper's Fig. 3: UC at obs 20 costs 32.56; PCA online at k = 4 reconstructs to 0.799.
@@ -154,7 +156,7 @@ mod tests {
         // k = 7 is not in the paper: no bracket.
         assert!(!lines[4].contains('['), "{t}");
         // Another experiment's rows get no paper values.
-        assert!(!table("mine", &rows).lines().skip(1).any(|l| l.contains('[')));
+        assert!(!table("mine", &rows, &rows).lines().skip(1).any(|l| l.contains('[')));
     }
 
     #[test]
@@ -164,18 +166,18 @@ mod tests {
         r.point.comp_dims = vec![4, 2];
         r.metrics.recon_mse = vec![None, None];
         r.best = vec![Metric::LqrCost];
-        let t = table("table1", std::slice::from_ref(&r));
+        let t = table("table1", std::slice::from_ref(&r), std::slice::from_ref(&r));
         assert!(t.contains("32.90 ± 0.2500 [32.41] (best lqr_cost)"), "{t}");
         // The paper's Table I gives no L2.
         assert!(t.contains("1.500 ± 0.2500  "), "{t}");
         // Its optimum (4,2) is shown beside our (4,2) whether or not ours is best.
         r.best.clear();
-        assert!(table("table1", std::slice::from_ref(&r)).contains("32.90 ± 0.2500 [32.41]"));
+        assert!(table("table1", std::slice::from_ref(&r), std::slice::from_ref(&r)).contains("32.90 ± 0.2500 [32.41]"));
         // Fig. 7's optimum at budget 6 belongs to the best split only.
-        let t = table("fig7", std::slice::from_ref(&r));
+        let t = table("fig7", std::slice::from_ref(&r), std::slice::from_ref(&r));
         assert!(!t.lines().skip(2).any(|l| l.contains('[')), "{t}");
         r.best = vec![Metric::LqrCost];
-        assert!(table("fig7", std::slice::from_ref(&r)).contains("[32.41] (best lqr_cost)"));
+        assert!(table("fig7", std::slice::from_ref(&r), std::slice::from_ref(&r)).contains("[32.41] (best lqr_cost)"));
     }
 
     #[test]

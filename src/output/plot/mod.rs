@@ -561,7 +561,7 @@ fn table(path: &Path) -> Result<String> {
         let row = results::parse_record(&fields).map_err(|why| bad(format!("line {line}: {why}")))?;
         rows.push(row.result);
     }
-    Ok(summary::table("table1", &rows))
+    Ok(summary::table("table1", &rows, &rows))
 }
 
 /// The panels of figure `fig` from its rows.
