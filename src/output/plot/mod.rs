@@ -7,6 +7,8 @@
 
 use std::path::{Path, PathBuf};
 
+use plotters::coord::ranged1d::ValueFormatter;
+use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
@@ -109,9 +111,11 @@ struct Series {
     labels: Vec<String>,
 }
 
-/// One panel: its metric (for the paper's values), axis labels and series.
+/// One panel: its metric (for the paper's values), axis labels and series;
+/// `linear` draws its y axis linear (the paper's Figs. 4(a), 5(a)), else logarithmic.
 struct Panel {
     title: String,
+    linear: bool,
     metric: &'static str,
     x_label: &'static str,
     y_label: &'static str,
@@ -247,6 +251,8 @@ fn single_sensor(fig: &str, rows: &[Row]) -> Vec<Panel> {
                 }
             }
             Panel {
+                // Figs. 4(a), 5(a): the paper draws the recon MSE over obs dims on a linear axis.
+                linear: m == "recon_mse" && !by_comp,
                 title: title.to_string(),
                 metric: m,
                 x_label: if by_comp { "compression dim" } else { "observation dim" },
@@ -312,6 +318,7 @@ fn two_sensor(rows: &[Row], how: &TwoSensor<'_>) -> Vec<Panel> {
                 ));
             }
             Panel {
+                linear: false,
                 title: title.to_string(),
                 metric: m,
                 x_label: how.x_labels[usize::from(m != "recon_mse")],
@@ -357,7 +364,9 @@ fn fig7(rows: &[Row]) -> Vec<Panel> {
 
 /// A log-axis tick label: `1e6` for large and small values, `0.8`, `32` otherwise.
 fn tick(y: f64) -> String {
-    if !(1e-2..1e4).contains(&y) {
+    if y == 0.0 {
+        "0".to_string()
+    } else if !(1e-2..1e4).contains(&y) {
         format!("{y:.0e}")
     } else {
         let t = format!("{y:.2}");
@@ -383,6 +392,88 @@ fn colour(i: usize) -> RGBColor {
 type DrawResult<T, DB> = std::result::Result<T, DrawingAreaErrorKind<<DB as DrawingBackend>::ErrorType>>;
 
 /// Draws `panels` side by side on `root`, with the paper's values of `fig`.
+/// One panel's contents, drawn on a chart of either y scale.
+struct Frame<'a> {
+    panel: &'a Panel,
+    theirs: &'a [(&'a String, &'a Vec<(f64, f64)>)],
+    colour_of: &'a dyn Fn(&str) -> RGBColor,
+    x: (f64, f64),
+    y0: f64,
+}
+
+impl Frame<'_> {
+    /// The mesh, our series (lines, points, labels), the paper's points and the legend.
+    fn draw<'c, DB: DrawingBackend + 'c, Y>(
+        &self,
+        chart: &mut ChartContext<'c, DB, Cartesian2d<RangedCoordf64, Y>>,
+    ) -> DrawResult<(), DB>
+    where
+        Y: Ranged<ValueType = f64> + ValueFormatter<f64>,
+    {
+        let (panel, colour_of, (x0, x1), y0) = (self.panel, self.colour_of, self.x, self.y0);
+        let theirs = self.theirs;
+        chart
+            .configure_mesh()
+            .x_desc(panel.x_label)
+            .y_desc(panel.y_label)
+            .label_style(("sans-serif", 13))
+            .x_label_formatter(&|x| {
+                if (x - x.round()).abs() < 1e-6 {
+                    format!("{x:.0}")
+                } else {
+                    String::new()
+                }
+            })
+            .y_label_formatter(&|y| tick(*y))
+            .draw()?;
+        // Labels of the first labelled series go above its points, the next below.
+        let mut labelled = 0;
+        for s in panel.series.iter().filter(|s| !s.points.is_empty()) {
+            let c = colour_of(&s.name);
+            let positive: Vec<(f64, f64)> = s.points.iter().copied().filter(|p| p.1 > 0.0).collect();
+            if s.level {
+                let y = positive.first().map_or(y0, |p| p.1);
+                chart
+                    .draw_series(DashedLineSeries::new(vec![(x0, y), (x1, y)], 8, 5, c.stroke_width(2)))?
+                    .label(format!("{} (isac)", s.name))
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2)));
+            } else {
+                chart
+                    .draw_series(LineSeries::new(positive.clone(), c.stroke_width(2)))?
+                    .label(format!("{} (isac)", s.name))
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2)));
+                chart.draw_series(positive.iter().map(|&p| Circle::new(p, 4, c.filled())))?;
+                let labels = s.points.iter().zip(&s.labels).filter(|(p, _)| p.1 > 0.0);
+                let offset = if labelled % 2 == 0 { (-12, -18) } else { (-12, 8) };
+                labelled += usize::from(!s.labels.is_empty());
+                chart.draw_series(labels.map(|(&p, text)| {
+                    EmptyElement::at(p) + Text::new(text.clone(), offset, ("sans-serif", 11).into_font().color(&c))
+                }))?;
+            }
+        }
+        for (name, points) in theirs {
+            let c = colour_of(name);
+            let inside: Vec<(f64, f64)> = points.iter().copied().filter(|p| p.1 > 0.0).collect();
+            chart
+                .draw_series(inside.iter().map(|&p| Circle::new(p, 6, c.stroke_width(2))))?
+                .label(format!("{name} (paper)"))
+                .legend(move |(x, y)| Circle::new((x + 9, y), 5, c.stroke_width(2)));
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 11))
+            .position(if panel.linear {
+                SeriesLabelPosition::LowerRight
+            } else {
+                SeriesLabelPosition::UpperRight
+            })
+            .draw()?;
+        Ok(())
+    }
+}
+
 fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, fig: &str, panels: &[Panel]) -> DrawResult<(), DB> {
     root.fill(&WHITE)?;
     let paper = paper::values(fig);
@@ -426,66 +517,29 @@ fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, fig: &str, panels: &[
         } else {
             (0.1, 10.0)
         };
-        let mut chart = ChartBuilder::on(area)
-            .caption(&panel.title, ("sans-serif", 18))
-            .margin(10)
-            .x_label_area_size(40)
-            .y_label_area_size(70)
-            .build_cartesian_2d(x0..x1, (y0..y1).log_scale())?;
-        chart
-            .configure_mesh()
-            .x_desc(panel.x_label)
-            .y_desc(panel.y_label)
-            .label_style(("sans-serif", 13))
-            .x_label_formatter(&|x| {
-                if (x - x.round()).abs() < 1e-6 {
-                    format!("{x:.0}")
-                } else {
-                    String::new()
-                }
-            })
-            .y_label_formatter(&|y| tick(*y))
-            .draw()?;
-        // Labels of the first labelled series go above its points, the next below.
-        let mut labelled = 0;
-        for s in panel.series.iter().filter(|s| !s.points.is_empty()) {
-            let c = colour_of(&s.name);
-            let positive: Vec<(f64, f64)> = s.points.iter().copied().filter(|p| p.1 > 0.0).collect();
-            if s.level {
-                let y = positive.first().map_or(y0, |p| p.1);
-                chart
-                    .draw_series(DashedLineSeries::new(vec![(x0, y), (x1, y)], 8, 5, c.stroke_width(2)))?
-                    .label(format!("{} (isac)", s.name))
-                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2)));
-            } else {
-                chart
-                    .draw_series(LineSeries::new(positive.clone(), c.stroke_width(2)))?
-                    .label(format!("{} (isac)", s.name))
-                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2)));
-                chart.draw_series(positive.iter().map(|&p| Circle::new(p, 4, c.filled())))?;
-                let labels = s.points.iter().zip(&s.labels).filter(|(p, _)| p.1 > 0.0);
-                let offset = if labelled % 2 == 0 { (-12, -18) } else { (-12, 8) };
-                labelled += usize::from(!s.labels.is_empty());
-                chart.draw_series(labels.map(|(&p, text)| {
-                    EmptyElement::at(p) + Text::new(text.clone(), offset, ("sans-serif", 11).into_font().color(&c))
-                }))?;
-            }
+        let builder = || {
+            let mut b = ChartBuilder::on(area);
+            b.caption(&panel.title, ("sans-serif", 18))
+                .margin(10)
+                .x_label_area_size(40)
+                .y_label_area_size(70);
+            b
+        };
+        let frame = Frame {
+            panel,
+            theirs: &theirs,
+            colour_of: &colour_of,
+            x: (x0, x1),
+            y0,
+        };
+        if panel.linear {
+            // A linear axis, as the paper draws this panel, with a margin around the values.
+            let pad = 0.1 * (y1 / 3.0 - y0 * 2.0).max(1e-9);
+            let (lo, hi) = ((y0 * 2.0 - pad).max(0.0), y1 / 3.0 + pad);
+            frame.draw(&mut builder().build_cartesian_2d(x0..x1, lo..hi)?)?;
+        } else {
+            frame.draw(&mut builder().build_cartesian_2d(x0..x1, (y0..y1).log_scale())?)?;
         }
-        for (name, points) in &theirs {
-            let c = colour_of(name);
-            let inside: Vec<(f64, f64)> = points.iter().copied().filter(|p| p.1 > 0.0).collect();
-            chart
-                .draw_series(inside.iter().map(|&p| Circle::new(p, 6, c.stroke_width(2))))?
-                .label(format!("{name} (paper)"))
-                .legend(move |(x, y)| Circle::new((x + 9, y), 5, c.stroke_width(2)));
-        }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 11))
-            .position(SeriesLabelPosition::UpperRight)
-            .draw()?;
     }
     root.present()?;
     Ok(())
@@ -533,6 +587,7 @@ fn task_figure(nominal: &[Row], aware: &[Row]) -> Vec<Panel> {
                 ));
             }
             panels.push(Panel {
+                linear: false,
                 title: format!(
                     "{} {}",
                     if m == "lqr_cost" { "L3" } else { "L2" },
@@ -637,6 +692,7 @@ mod tests {
         assert_eq!(tick(0.8), "0.8");
         assert_eq!(tick(32.0), "32");
         assert_eq!(tick(1.25), "1.25");
+        assert_eq!(tick(0.0), "0");
     }
 
     #[test]
