@@ -1485,20 +1485,9 @@ pub fn box_muller_fill_r<const R: usize>(
     scale: f64,
     out: &mut [f64],
 ) {
-    let nc = comps.len();
-    if nc == 0 {
-        assert!(
-            out.is_empty(),
-            "box_muller_fill: empty component range but non-empty output"
-        );
-        return;
+    if fill_layout("box_muller_fill", &comps, out) {
+        mv_fill::run::<R>(backend, key, step, comps, first_round, scale, out)
     }
-    assert_eq!(
-        out.len() % nc,
-        0,
-        "box_muller_fill: out.len() is not a multiple of the component count"
-    );
-    mv_fill::run::<R>(backend, key, step, comps, first_round, scale, out)
 }
 
 /// Ziggurat normals of components `2 pair` (into `even`) and `2 pair + 1`
@@ -1575,21 +1564,29 @@ pub fn ziggurat_fill_r<const R: usize>(
     scale: f64,
     out: &mut [f64],
 ) {
+    if fill_layout("ziggurat_fill", &comps, out) {
+        assert!(comps.end <= ZIG_MAX_COMPONENTS, "ziggurat_fill: component out of range");
+        mv_zig_fill::run::<R>(backend, key, step, comps, first_round, scale, out)
+    }
+}
+
+/// Checks a fill's layout (`out` holds `comps.len()` components of equal
+/// length); false when there is nothing to fill.
+///
+/// # Panics
+/// If `out.len()` is not a multiple of `comps.len()` (or not 0 when `comps` is empty).
+fn fill_layout(name: &str, comps: &Range<u32>, out: &[f64]) -> bool {
     let nc = comps.len();
     if nc == 0 {
-        assert!(
-            out.is_empty(),
-            "ziggurat_fill: empty component range but non-empty output"
-        );
-        return;
+        assert!(out.is_empty(), "{name}: empty component range but non-empty output");
+        return false;
     }
-    assert!(comps.end <= ZIG_MAX_COMPONENTS, "ziggurat_fill: component out of range");
     assert_eq!(
         out.len() % nc,
         0,
-        "ziggurat_fill: out.len() is not a multiple of the component count"
+        "{name}: out.len() is not a multiple of the component count"
     );
-    mv_zig_fill::run::<R>(backend, key, step, comps, first_round, scale, out)
+    true
 }
 
 /// The uniforms `(u1, u2)` of pair `pair` at step `step` for rounds
