@@ -10,6 +10,7 @@ mod model;
 mod noise;
 mod plot;
 mod predict;
+mod readme;
 mod regression;
 mod resume;
 mod run;

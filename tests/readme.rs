@@ -1,0 +1,94 @@
+//! The README's numbers read back from the committed rows: every isac value
+//! of the Fig. 3-5 tables ("paper / isac") must be its row's value, rounded
+//! as printed, and every paper value the paper's (`results/paper/values.csv`).
+
+use crate::util::*;
+
+/// Half a unit in the last printed place of `text` (`3.5e4` -> 500, `0.801` -> 5e-4).
+fn half_unit(text: &str) -> f64 {
+    let (mantissa, exponent) = match text.split_once('e') {
+        Some((m, e)) => (m, e.parse::<i32>().unwrap()),
+        None => (text, 0),
+    };
+    let decimals = mantissa.split_once('.').map_or(0, |(_, d)| d.len()) as i32;
+    0.5 * 10f64.powi(exponent - decimals)
+}
+
+/// The rows of the README table that follows the line starting with `title`.
+fn table(readme: &str, title: &str) -> Vec<Vec<String>> {
+    let start = readme.find(title).unwrap_or_else(|| panic!("README has no `{title}`"));
+    readme[start..]
+        .lines()
+        .skip_while(|l| !l.starts_with('|'))
+        .take_while(|l| l.starts_with('|'))
+        .skip(2)
+        .map(|l| l.trim_matches('|').split('|').map(|c| c.trim().to_string()).collect())
+        .collect()
+}
+
+#[test]
+fn the_fig3_to_fig5_tables_are_the_committed_rows_and_the_papers_values() {
+    let readme = std::fs::read_to_string(Dir::repo().join("README.md")).unwrap();
+    let paper = std::fs::read_to_string(Dir::repo().join("results/paper/values.csv")).unwrap();
+    let paper_value = |fig: &str, metric: &str, series: &str, x: usize| -> Option<f64> {
+        paper.lines().find_map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            (f[0] == fig && f[2] == metric && f[3] == series && f[4] == x.to_string()).then(|| f[5].parse().unwrap())
+        })
+    };
+    // (figure, README title, what the first column is, the fixed dim).
+    let figures = [
+        ("fig3", "**Fig. 3** (obs 20, online", "comp", 20),
+        ("fig4", "**Fig. 4** (comp 4", "obs", 4),
+        ("fig5", "**Fig. 5** (comp 3", "obs", 3),
+    ];
+    let columns = [
+        ("pca", "recon_mse"),
+        ("ae", "recon_mse"),
+        ("pca", "state_mse"),
+        ("ae", "state_mse"),
+        ("pca", "lqr_cost"),
+        ("ae", "lqr_cost"),
+    ];
+    let mut checked = 0;
+    let mut wrong = Vec::new();
+    for (fig, title, first, fixed) in figures {
+        let rows = committed(fig);
+        let lines = table(&readme, title);
+        assert_eq!(lines.len(), 5, "{fig}: {lines:?}");
+        for line in lines {
+            let x: usize = line[0].parse().unwrap();
+            let (obs, comp) = if first == "comp" { (fixed, x) } else { (x, fixed) };
+            for (cell, (method, metric)) in line[1..].iter().zip(columns) {
+                let (theirs, ours) = cell.split_once(" / ").unwrap_or_else(|| panic!("{fig} {x}: `{cell}`"));
+                let value = at(&rows, method, "online", &obs.to_string(), &comp.to_string(), metric);
+                let printed: f64 = ours.parse().unwrap();
+                if (value - printed).abs() > half_unit(ours) * (1.0 + 1e-9) {
+                    wrong.push(format!(
+                        "{fig} {first} {x} {method} {metric}: README says {ours}, results/{fig}.csv has {value}"
+                    ));
+                }
+                let series = format!("{method}-online");
+                let want = paper_value(fig, metric, &series, x)
+                    .unwrap_or_else(|| panic!("{fig} {series} {metric} at {x} is not in values.csv"));
+                let printed: f64 = theirs.parse().unwrap();
+                if (want - printed).abs() > half_unit(theirs) * (1.0 + 1e-9) {
+                    wrong.push(format!(
+                        "{fig} {first} {x} {series} {metric}: README says the paper has {theirs}, values.csv {want}"
+                    ));
+                }
+                checked += 1;
+            }
+        }
+    }
+    assert!(wrong.is_empty(), "{}", wrong.join("\n"));
+    assert_eq!(checked, 3 * 5 * 6);
+}
+
+#[test]
+fn half_units_follow_the_printed_digits() {
+    assert_eq!(half_unit("0.801"), 0.0005);
+    assert_eq!(half_unit("3.5e4"), 500.0);
+    assert_eq!(half_unit("1466"), 0.5);
+    assert_eq!(half_unit("17.0"), 0.05);
+}
