@@ -76,8 +76,8 @@ struct Resume {
     /// The units to compute, in plan order.
     todo: Vec<usize>,
     /// Every row is there, the file is in its final form and the manifest
-    /// written: nothing to do.
-    finished: bool,
+    /// written: nothing to do, and these are the final rows.
+    finished: Option<Vec<PointResult>>,
 }
 
 impl Resume {
@@ -110,7 +110,7 @@ impl Resume {
             rows_of: vec![Vec::new(); n],
             kept: Vec::new(),
             todo: (0..n).filter(|&u| mine[u] && !existing.complete[u]).collect(),
-            finished: false,
+            finished: None,
         };
         let mut units = Vec::new();
         for (u, r, fields) in existing.rows {
@@ -120,8 +120,8 @@ impl Resume {
         }
         if resume.todo.is_empty() {
             let results = search::assemble(plan, resume.rows_of.clone(), mine, opts.shard.is_none());
-            resume.finished = final_csv(ctx, plan, &results)? == existing.bytes && manifest.exists();
-            if resume.finished {
+            if final_csv(ctx, plan, &results)? == existing.bytes && manifest.exists() {
+                resume.finished = Some(results);
                 return Ok(resume);
             }
         }
@@ -147,11 +147,10 @@ impl Resume {
     }
 }
 
-/// What computes a run's units: the evaluator, the plan, the journal the
+/// What computes a run's units: the evaluator (with the plan), the journal the
 /// rows go to (as CSV records), and where progress is told.
 struct Units<'a> {
     eval: Evaluator<'a>,
-    plan: &'a Plan,
     journal: Journal,
     record: &'a (dyn Fn(&PointResult) -> Vec<String> + Sync),
     env: RunEnv<'a>,
@@ -161,7 +160,7 @@ impl Units<'_> {
     /// Evaluates the point units of `todo` in parallel, appending each row to
     /// the journal as it finishes. Stops taking new points when a stop is asked for.
     fn points(&self, todo: &[usize]) -> Result<Vec<(usize, PointResult)>> {
-        let plan = self.plan;
+        let plan = self.eval.plan;
         let units: Vec<usize> = todo
             .iter()
             .copied()
@@ -200,12 +199,14 @@ impl Units<'_> {
     fn searches(&self, todo: &[usize]) -> Result<Vec<(usize, Vec<PointResult>)>> {
         let mut out = Vec::new();
         for &u in todo {
-            let Unit::Greedy { search } = &self.plan.units[u] else {
+            let Unit::Greedy { search } = &self.eval.plan.units[u] else {
                 continue;
             };
-            self.env
-                .progress
-                .log(&format!("{}: {}", self.eval.exp.name(), self.plan.units[u].label()));
+            self.env.progress.log(&format!(
+                "{}: {}",
+                self.eval.exp.name(),
+                self.eval.plan.units[u].label()
+            ));
             let Some(rows) = search::greedy(&self.eval, search)? else {
                 break;
             };
@@ -260,8 +261,7 @@ pub fn run(exp: &Experiment, out_dir: &Path, env: RunEnv<'_>, opts: RunOptions) 
     // 1. Resume state.
     let mut resume = Resume::read((&csv_path, &manifest_path), &plan, &mine, &ctx, opts, env)?;
     let reused = resume.kept.len();
-    if resume.finished {
-        let results = search::assemble(&plan, resume.rows_of, &mine, mark);
+    if let Some(results) = resume.finished {
         env.progress.log(&format!(
             "{}: all {} rows already in {} (--fresh recomputes them)",
             exp.name(),
@@ -292,7 +292,6 @@ pub fn run(exp: &Experiment, out_dir: &Path, env: RunEnv<'_>, opts: RunOptions) 
             fitted: &fits.fitted,
             plan: &plan,
         },
-        plan: &plan,
         journal: Journal::start(&csv_path, &resume.kept)?,
         record: &record,
         env,
