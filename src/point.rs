@@ -158,3 +158,48 @@ impl Metric {
         }
     }
 }
+
+/// A mark of a row: it is the chosen split of budget `budget` by `metric`
+/// (CSV `best`, written `lqr_cost@4`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize, serde::Deserialize)]
+pub struct Best {
+    /// The metric it is chosen by.
+    pub metric: Metric,
+    /// The budget r it is chosen for.
+    pub budget: usize,
+}
+
+impl std::fmt::Display for Best {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}@{}", self.metric.name(), self.budget)
+    }
+}
+
+impl Best {
+    /// Parses `metric@budget` ([`Best`]'s `Display`).
+    pub fn parse(text: &str) -> Option<Best> {
+        let (m, b) = text.split_once('@')?;
+        Some(Best {
+            metric: Metric::parse(m)?,
+            budget: b.parse().ok()?,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn best_marks_read_back() {
+        let b = Best {
+            metric: Metric::LqrCost,
+            budget: 4,
+        };
+        assert_eq!(b.to_string(), "lqr_cost@4");
+        assert_eq!(Best::parse("lqr_cost@4"), Some(b));
+        for bad in ["lqr_cost", "lqr@4", "lqr_cost@", "state_mse@x"] {
+            assert_eq!(Best::parse(bad), None, "{bad}");
+        }
+    }
+}

@@ -141,7 +141,7 @@ fn resumed_and_merged_runs_keep_every_row_and_outlook() {
     let out = d
         .isac(&["run", "sharded.toml", "--out", "w", "--set", "sweep.3.budgets=[2]"])
         .fails();
-    assert!(out.stderr.contains("does not report"), "{out}");
+    assert!(out.stderr.contains("does not reach"), "{out}");
 
     // Predicted rows read back are predicted again: the manifest keeps
     // their outlook after a resume and after a merge.

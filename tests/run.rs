@@ -14,6 +14,9 @@ fn run_writes_csv_and_manifest_and_is_deterministic() {
         lines.next().unwrap(),
         "experiment,method,mode,search,obs_dims,comp_dims,budget,seed,rounds,steps,\
          recon_mse,state_mse,lqr_cost,recon_mse_se,state_mse_se,lqr_cost_se,\
+         state_mse_vs_uc,state_mse_vs_uc_se,lqr_cost_vs_uc,lqr_cost_vs_uc_se,\
+         state_mse_median,state_mse_p90,lqr_cost_median,lqr_cost_p90,\
+         spectral_radius,selection_state_mse,selection_lqr_cost,\
          diverged_rounds,seconds,best,point_id,check"
     );
     let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
@@ -26,13 +29,13 @@ fn run_writes_csv_and_manifest_and_is_deterministic() {
     assert_eq!(&rows[4][1..6], ["pca", "offline", "", "8", "2"]);
     assert_eq!(rows[4][12], "", "offline rows have no lqr_cost");
     for r in &rows {
-        assert_eq!(r.len(), 21);
+        assert_eq!(r.len(), 32);
         assert!(r[11].parse::<f64>().unwrap() > 0.0);
         assert!(r[14].parse::<f64>().unwrap() > 0.0, "state_mse_se");
-        assert_eq!(r[19].len(), 16, "point_id");
+        assert_eq!(r[30].len(), 16, "point_id");
     }
     let m = d.manifest("a/small.json");
-    assert_eq!(format_version(&m), 1);
+    assert_eq!(format_version(&m), 2);
     assert_eq!(config_value(&m, "plant.q_goal"), 0.1);
     assert_eq!(sensor_rows(&m, 0), 8);
     assert_eq!(point_count(&m), 6);
@@ -128,7 +131,7 @@ fn a_first_run_computes_into_out_leaves_results_alone_and_prints_the_papers_numb
 fn the_counter_based_generator_gives_the_same_rows_on_any_thread_count_and_code_path() {
     let d = Dir::new();
     d.create("small.toml", SMALL);
-    let philox = ["--set", "simulation.generator=\"philox\""];
+    let philox: [&str; 0] = [];
     d.isac(&["run", "small.toml", "--out", "a", "--threads", "1", "-q"])
         .args(philox)
         .ok();
@@ -139,7 +142,9 @@ fn the_counter_based_generator_gives_the_same_rows_on_any_thread_count_and_code_
         .args(philox)
         .env("ISAC_PORTABLE", "1")
         .ok();
-    d.isac(&["run", "small.toml", "--out", "x", "-q"]).ok();
+    d.isac(&["run", "small.toml", "--out", "x", "-q"])
+        .args(["--set", "simulation.generator=\"xoshiro\""])
+        .ok();
     let a = d.rows("a/small.csv");
     assert_eq!(a, d.rows("b/small.csv"));
     assert_eq!(a, d.rows("c/small.csv"));
@@ -151,5 +156,8 @@ fn the_counter_based_generator_gives_the_same_rows_on_any_thread_count_and_code_
         config_value(&d.manifest("a/small.json"), "simulation.generator"),
         "philox"
     );
-    assert!(config_value(&d.manifest("x/small.json"), "simulation.generator").is_null());
+    assert_eq!(
+        config_value(&d.manifest("x/small.json"), "simulation.generator"),
+        "xoshiro"
+    );
 }

@@ -38,38 +38,59 @@ fn two_identical_sensors_fuse_like_one_sensor_with_both_sets_of_rows() {
     assert!(num(&two[1], "state_mse") > num(&two[0], "state_mse") + 4.0 * se);
 }
 
+/// The comp dims of a row.
+fn split(r: &Row) -> Vec<usize> {
+    r["comp_dims"].split(';').map(|v| v.parse().unwrap()).collect()
+}
+
+/// The rows marked as the chosen split of `budget` by `metric`.
+fn chosen<'a>(rows: &'a [Row], metric: &str, budget: usize) -> Vec<&'a Row> {
+    let mark = format!("{metric}@{budget}");
+    rows.iter()
+        .filter(|r| r["best"].split(';').any(|b| b == mark))
+        .collect()
+}
+
 #[test]
 fn budget_search_marks_the_best_split_and_gives_the_low_noise_sensor_the_state_dimension() {
     let d = Dir::new();
     d.create("split.toml", TWO_SENSORS);
     d.isac(&["run", "split.toml", "--out", "o", "-q"]).ok();
     let rows = d.csv("o/split.csv");
-    assert_eq!(rows.len(), 3 + 4 + 7, "3 UC rows, 4 splits of 3, 7 splits of 6");
-    for budget in ["3", "6"] {
-        let group: Vec<_> = rows
+    // At most 6 (the paper's rule): the splits of 1..=6 over two sensors.
+    assert_eq!(
+        rows.len(),
+        3 + (2..=7).sum::<usize>(),
+        "3 UC rows, the splits of 1 to 6"
+    );
+    let mut chosen_value = Vec::new();
+    for budget in [3, 6] {
+        let group: Vec<&Row> = rows
             .iter()
-            .filter(|r| r["method"] == "pca" && r["budget"] == budget)
+            .filter(|r| r["method"] == "pca" && r["budget"].parse::<usize>().unwrap() <= budget)
             .collect();
+        assert!(group.iter().all(|r| !r["selection_lqr_cost"].is_empty()));
         for col in ["lqr_cost", "state_mse"] {
-            let winners: Vec<_> = group
-                .iter()
-                .filter(|r| r["best"].split(';').any(|b| b == col))
-                .collect();
-            assert_eq!(winners.len(), 1, "budget {budget}: one best by {col}");
-            let min = group.iter().map(|r| num(r, col)).fold(f64::INFINITY, f64::min);
-            assert_eq!(
-                num(winners[0], col),
-                min,
-                "budget {budget}: best by {col} is the minimum"
-            );
+            let winners = chosen(&rows, col, budget);
+            assert_eq!(winners.len(), 1, "budget {budget}: one chosen by {col}");
+            // Chosen on the selection rounds, which are not the test rounds.
+            let sel = format!("selection_{col}");
+            let min = group.iter().map(|r| num(r, &sel)).fold(f64::INFINITY, f64::min);
+            assert_eq!(num(winners[0], &sel), min, "budget {budget}: chosen by {col}");
+            assert_ne!(num(winners[0], &sel), num(winners[0], col));
+            if col == "lqr_cost" {
+                chosen_value.push(min);
+            }
         }
     }
-    let best6 = rows
-        .iter()
-        .find(|r| r["budget"] == "6" && r["best"].contains("lqr_cost"))
-        .unwrap();
-    let split: Vec<usize> = best6["comp_dims"].split(';').map(|v| v.parse().unwrap()).collect();
-    assert!(split[0] >= 4, "the low-noise sensor gets at least N_x dims: {split:?}");
+    // A larger budget allows every smaller split: its choice is never worse.
+    assert!(chosen_value[1] <= chosen_value[0]);
+    let best6 = chosen(&rows, "lqr_cost", 6)[0];
+    assert!(
+        split(best6)[0] >= 4,
+        "the low-noise sensor gets at least N_x dims: {:?}",
+        split(best6)
+    );
     let uc = |c: &str| {
         rows.iter()
             .find(|r| r["method"] == "uc" && r["comp_dims"] == c)
@@ -87,6 +108,33 @@ fn budget_search_marks_the_best_split_and_gives_the_low_noise_sensor_the_state_d
         best < uc1 + 4.0 * se,
         "best split {best} vs UC (sensor 1) {uc1} (se {se})"
     );
+    // Paired to UC with both sensors: the column is the row's L3 less UC's, per round.
+    let both = uc("12;12");
+    assert!(
+        both["lqr_cost_vs_uc"].is_empty(),
+        "UC itself has no difference to itself"
+    );
+    let gap = num(best6, "lqr_cost") - num(both, "lqr_cost");
+    assert!((num(best6, "lqr_cost_vs_uc") - gap).abs() < 1e-9 * gap.abs().max(1.0));
+    assert!(
+        num(best6, "lqr_cost_vs_uc_se") < num(best6, "lqr_cost_se"),
+        "pairing removes the shared noise"
+    );
+    // The manifest names each budget's choice and every split's paired difference to it.
+    let m = d.manifest("o/split.json");
+    assert_eq!(m.budget_choices.len(), 2);
+    let six = &m.budget_choices[1];
+    assert_eq!(six.budget, 6);
+    assert_eq!(six.chosen.as_deref(), Some(best6["point_id"].as_str()));
+    assert_eq!(six.splits.len(), (2..=7).sum::<usize>());
+    for s in &six.splits {
+        let d = s.vs_chosen.unwrap().mean;
+        let test = s.test.unwrap();
+        assert!(
+            (d - (test - num(best6, "lqr_cost"))).abs() < 1e-9 * test.abs().max(1.0),
+            "{s:?}"
+        );
+    }
 }
 
 #[test]
@@ -98,15 +146,32 @@ fn greedy_allocation_walks_one_dimension_at_a_time() {
     );
     d.isac(&["run", "g.toml", "--out", "o", "-q"]).ok();
     let rows = d.csv("o/split.csv");
-    let pca: Vec<_> = rows.iter().filter(|r| r["method"] == "pca").collect();
-    // Two candidates (one more dim to either sensor) at each listed budget.
-    assert_eq!(pca.len(), 4);
-    let chosen: Vec<_> = pca.iter().filter(|r| r["best"] == "lqr_cost").collect();
-    assert_eq!(chosen.len(), 2);
-    for (c, budget) in chosen.iter().zip(["3", "6"]) {
-        assert_eq!(c["budget"], budget);
-        let group = pca.iter().filter(|r| r["budget"] == budget);
-        let min = group.map(|r| num(r, "lqr_cost")).fold(f64::INFINITY, f64::min);
-        assert_eq!(num(c, "lqr_cost"), min);
+    let pca: Vec<Row> = rows.iter().filter(|r| r["method"] == "pca").cloned().collect();
+    // Two candidates (one more dim to either sensor) at every budget of the path.
+    assert_eq!(pca.len(), 12);
+    let sel = |r: &Row| num(r, "selection_lqr_cost");
+    let mut current = vec![0, 0];
+    let mut winners = Vec::new();
+    for budget in 1..=6 {
+        let step: Vec<&Row> = pca.iter().filter(|r| r["budget"] == budget.to_string()).collect();
+        let dims: Vec<Vec<usize>> = step.iter().map(|r| split(r)).collect();
+        let grown: Vec<Vec<usize>> = (0..2)
+            .map(|s| {
+                let mut c = current.clone();
+                c[s] += 1;
+                c
+            })
+            .collect();
+        assert_eq!(dims, grown, "budget {budget}: grown from the winner before");
+        let w = if sel(step[1]) < sel(step[0]) { step[1] } else { step[0] };
+        current = split(w);
+        winners.push(w);
+    }
+    // At most b: the best step winner of budgets 1..=b.
+    for budget in [3, 6] {
+        let c = chosen(&pca, "lqr_cost", budget);
+        assert_eq!(c.len(), 1, "budget {budget}");
+        let min = winners[..budget].iter().map(|r| sel(r)).fold(f64::INFINITY, f64::min);
+        assert_eq!(sel(c[0]), min);
     }
 }

@@ -58,6 +58,62 @@ pub struct AeSettings {
     pub validation_fraction: f64,
     /// Stop after this many epochs without a better validation loss.
     pub patience: usize,
+    /// Early stopping never ends training before this epoch (a noisy
+    /// validation curve cannot end it at epoch 1 or 2).
+    pub min_epochs: usize,
+    /// Linear learning-rate warm-up over this many epochs (may be fractional; 0: none).
+    pub warmup_epochs: f64,
+    /// Learning-rate decay after the warm-up: `cosine` (to 0 at `epochs`) or `none`.
+    pub decay: Decay,
+    /// How observations are scaled for training: `global` (one scale for
+    /// every component, so the loss is eq. (2)'s plain MSE up to a constant)
+    /// or `per-component` (each component by its own standard deviation: a
+    /// variance-weighted MSE).
+    pub standardise: Standardise,
+}
+
+/// `[autoencoder] standardise`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Standardise {
+    /// One scale, the root mean variance over components: the training loss
+    /// is the plain reconstruction MSE of eq. (2) divided by a constant.
+    #[default]
+    Global,
+    /// Each component by its own training standard deviation.
+    PerComponent,
+}
+
+/// `[autoencoder] decay`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Decay {
+    /// Half a cosine from the full rate after the warm-up to 0 at the last epoch.
+    #[default]
+    Cosine,
+    /// The full rate after the warm-up.
+    None,
+}
+
+impl AeSettings {
+    /// The learning rate of gradient step `step` (from 0) of `total` steps
+    /// over `epochs` epochs: warm-up, then the decay.
+    pub fn rate_at(&self, step: usize, total: usize) -> f64 {
+        let per_epoch = total as f64 / self.epochs.max(1) as f64;
+        let warm = (self.warmup_epochs * per_epoch).round() as usize;
+        let lr = self.learning_rate;
+        if step < warm {
+            return lr * (step + 1) as f64 / warm as f64;
+        }
+        match self.decay {
+            Decay::None => lr,
+            Decay::Cosine => {
+                let span = total.saturating_sub(warm).max(1) as f64;
+                let t = (step - warm) as f64 / span;
+                lr * 0.5 * (1.0 + (std::f64::consts::PI * t).cos())
+            }
+        }
+    }
 }
 
 /// The defaults were chosen for the validation loss reached per second of
@@ -72,6 +128,10 @@ impl Default for AeSettings {
             weight_decay: 0.0,
             validation_fraction: 0.1,
             patience: 3,
+            min_epochs: 6,
+            warmup_epochs: 0.5,
+            decay: Decay::Cosine,
+            standardise: Standardise::Global,
         }
     }
 }
@@ -212,6 +272,10 @@ pub struct TrainReport {
     pub best_epoch: usize,
     /// Validation reconstruction MSE of the kept weights, in observation units.
     pub best_validation_mse: f64,
+    /// PCA's reconstruction MSE with the same k on the same split (fitted on
+    /// the training part, measured on the validation part): the bar a
+    /// trained model should reach (Sec. IV-B, "at least match PCA").
+    pub pca_validation_mse: f64,
     /// Wall time, seconds.
     pub seconds: f64,
     /// Training throughput, samples per second.
@@ -226,6 +290,7 @@ pub struct Autoencoder {
     mean: Vec<f64>,
     scale: Vec<f64>,
     k: usize,
+    standardise: Standardise,
     residual_cov: Option<DMatrix<f64>>,
 }
 
@@ -261,15 +326,18 @@ impl Autoencoder {
         // At least one validation and one training sample.
         let n_val = ((n as f64 * settings.validation_fraction).round() as usize).clamp(1, n - 1);
         let mean: Vec<f64> = train.column_iter().map(|c| c.mean()).collect();
-        let scale: Vec<f64> = train
+        let variance: Vec<f64> = train
             .column_iter()
             .zip(&mean)
-            .map(|(c, m)| {
-                (c.iter().map(|v| (v - m) * (v - m)).sum::<f64>() / (n - 1) as f64)
-                    .sqrt()
-                    .max(1e-12)
-            })
+            .map(|(c, m)| c.iter().map(|v| (v - m) * (v - m)).sum::<f64>() / (n - 1) as f64)
             .collect();
+        let scale: Vec<f64> = match settings.standardise {
+            Standardise::PerComponent => variance.iter().map(|v| v.sqrt().max(1e-12)).collect(),
+            Standardise::Global => {
+                let s = (variance.iter().sum::<f64>() / o as f64).sqrt().max(1e-12);
+                vec![s; o]
+            }
+        };
         let data = standardise(train, &mean, &scale);
         let mut order: Vec<usize> = (0..n).collect();
         let mut shuffle_rng = streams::stream(seed, Purpose::ModelShuffle, &[]);
@@ -282,6 +350,7 @@ impl Autoencoder {
                 .collect()
         };
         let val_data = gather(val_idx);
+        let pca_validation_mse = pca_validation_mse(train, val_idx, &train_idx, k)?;
 
         let device = cpu_device();
         let ad = device.clone().autodiff();
@@ -298,6 +367,7 @@ impl Autoencoder {
         let mut epochs_run = 0;
         let bs = settings.batch_size.max(1);
         let steps = train_idx.len().div_ceil(bs);
+        let total_steps = steps * settings.epochs;
         for epoch in 1..=settings.epochs {
             epochs_run = epoch;
             let epoch_started = Instant::now();
@@ -313,7 +383,8 @@ impl Autoencoder {
                 let value = loss.clone().into_scalar::<f32>() as f64;
                 loss_sum += value * batch.len() as f64;
                 let grads = GradientsParams::from_grads(loss.backward(), &model);
-                model = optim.step(settings.learning_rate, model, grads);
+                let rate = settings.rate_at((epoch - 1) * steps + step, total_steps);
+                model = optim.step(rate, model, grads);
                 observe(TrainEvent::Step {
                     epoch,
                     step: step + 1,
@@ -339,7 +410,9 @@ impl Autoencoder {
             let improved = best.as_ref().is_none_or(|(_, b, _)| val < *b);
             if improved {
                 best = Some((plain, val, epoch));
-            } else if epoch - best.as_ref().map_or(0, |b| b.2) >= settings.patience.max(1) {
+            } else if epoch >= settings.min_epochs
+                && epoch - best.as_ref().map_or(0, |b| b.2) >= settings.patience.max(1)
+            {
                 break;
             }
         }
@@ -350,6 +423,7 @@ impl Autoencoder {
             epochs_run,
             best_epoch,
             best_validation_mse: best_val,
+            pca_validation_mse,
             seconds,
             samples_per_second: (epochs_run * train_idx.len()) as f64 / seconds,
         };
@@ -360,6 +434,7 @@ impl Autoencoder {
                 mean,
                 scale,
                 k,
+                standardise: settings.standardise,
                 residual_cov: None,
             },
             report,
@@ -388,6 +463,7 @@ impl Autoencoder {
     pub fn to_bytes(&self, report: &TrainReport) -> Vec<u8> {
         let header = serde_json::json!({
             "obs_dim": self.obs_dim(),
+            "standardise": self.standardise,
             "k": self.k,
             "hidden": self.hidden(),
             "report": report,
@@ -413,6 +489,7 @@ impl Autoencoder {
         struct Header {
             obs_dim: usize,
             k: usize,
+            standardise: Standardise,
             hidden: Vec<usize>,
             report: TrainReport,
         }
@@ -458,10 +535,16 @@ impl Autoencoder {
                 mean,
                 scale,
                 k: h.k,
+                standardise: h.standardise,
                 residual_cov: None,
             },
             h.report,
         ))
+    }
+
+    /// How the observations were scaled for training.
+    pub fn standardise(&self) -> Standardise {
+        self.standardise
     }
 
     /// Hidden widths of the encoder.
@@ -483,6 +566,18 @@ impl Autoencoder {
         let x = Tensor::<2>::from_data(TensorData::new(rows, [n, width]), &self.device);
         f(&self.net, x).into_data().try_into_vec::<f32>().expect("f32 output")
     }
+}
+
+/// PCA's validation MSE with `k` components, fitted on the rows `fit` of
+/// `train` and measured on the rows `val`, in observation units.
+fn pca_validation_mse(train: &Batch, val: &[usize], fit: &[usize], k: usize) -> Result<f64> {
+    let rows = |idx: &[usize]| Batch::from_fn(idx.len(), train.ncols(), |i, c| train[(idx[i], c)]);
+    let pca = super::Pca::fit(&rows(fit), k)?;
+    let val = rows(val);
+    let mut rec = Batch::zeros(val.nrows(), val.ncols());
+    pca.reconstruct(&val, &mut rec);
+    rec -= &val;
+    Ok(rec.iter().map(|e| e * e).sum::<f64>() / rec.len() as f64)
 }
 
 /// Validation MSE in observation units (standardised error times scale^2).

@@ -19,7 +19,7 @@ const MAGIC: &[u8; 8] = b"ISACMDL\0";
 
 /// Version of the container and of the key derivation; bump it whenever the
 /// bytes a key covers, or a model's payload layout, change meaning.
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
 
 /// Default cache folder, relative to the working directory.
 pub const DEFAULT_DIR: &str = ".isac-cache";

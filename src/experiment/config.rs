@@ -135,6 +135,12 @@ pub struct RawSimulation {
     pub train_rounds: usize,
     /// Rounds evaluated per point.
     pub test_rounds: usize,
+    /// Rounds, on their own random streams, that a best split of a budget
+    /// and every step of a greedy search are chosen on (the reported values
+    /// come from the test rounds, so the choice does not peek at them);
+    /// absent: as many as `test_rounds`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub selection_rounds: Option<usize>,
     /// Steps per round T.
     pub steps: usize,
     /// A round with |x_i| or |x^_i| above this has diverged.
@@ -143,12 +149,17 @@ pub struct RawSimulation {
     /// paired comparisons); `false`: each point draws its own, from a seed
     /// derived from the run seed and the point's identity.
     pub common_noise: bool,
-    /// The generator of the loop's per-step noise: `xoshiro` (default) or
-    /// `philox` (counter-based, drawn only where used). Left out of the
-    /// resolved config when default, so the identities of xoshiro rows stay
-    /// what they were before the key existed.
-    #[serde(skip_serializing_if = "crate::simulation::streams::Generator::is_default")]
+    /// The generator of the loop's per-step noise: `philox` (default:
+    /// counter-based, drawn only where used) or `xoshiro` (one stream per
+    /// round, every drawn row at every step).
     pub generator: crate::simulation::streams::Generator,
+}
+
+impl RawSimulation {
+    /// The selection rounds: `selection_rounds`, or as many as `test_rounds`.
+    pub fn selection_rounds(&self) -> usize {
+        self.selection_rounds.unwrap_or(self.test_rounds)
+    }
 }
 
 impl Default for RawSimulation {
@@ -156,6 +167,7 @@ impl Default for RawSimulation {
         RawSimulation {
             train_rounds: 1000,
             test_rounds: 1000,
+            selection_rounds: None,
             steps: 200,
             divergence_bound: 1e12,
             common_noise: true,
@@ -184,10 +196,15 @@ pub struct RawSweep {
     /// For `uc` an entry is 0 or the sensor's obs dim.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub allocations: Vec<Vec<usize>>,
-    /// Total budgets r: every split with sum_s dim(z^s) = r is evaluated
-    /// (or the greedy path, see `search`), and the best is marked.
+    /// Total budgets r: every split with sum_s dim(z^s) <= r (or = r, see
+    /// `budget_rule`) is evaluated (or the greedy path, see `search`), and
+    /// the best, chosen on the selection rounds, is marked.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub budgets: Vec<usize>,
+    /// Which splits a budget r allows: `at-most` (sum_s dim(z^s) <= r, the
+    /// paper's constraint, Sec. III-A; the default) or `exact` (= r).
+    #[serde(default)]
+    pub budget_rule: BudgetRule,
     /// How `budgets` are searched: `exhaustive` (every split) or `greedy`
     /// (one dimension at a time to the sensor that lowers the cost most).
     #[serde(default)]
@@ -206,6 +223,17 @@ pub enum Search {
     Greedy,
 }
 
+/// Which splits a budget allows (`[sweep] budget_rule`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Deserialize, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum BudgetRule {
+    /// sum_s dim(z^s) <= r: a budget's best is never worse than a smaller budget's.
+    #[default]
+    AtMost,
+    /// sum_s dim(z^s) = r.
+    Exact,
+}
+
 /// How a sweep assigns compression dims to sensors.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Allocation {
@@ -213,8 +241,8 @@ pub enum Allocation {
     Uniform(Vec<usize>),
     /// Explicit splits (`allocations`).
     Explicit(Vec<Vec<usize>>),
-    /// Budgets and their search (`budgets`, `search`).
-    Budgets(Vec<usize>, Search),
+    /// Budgets, their search and their rule (`budgets`, `search`, `budget_rule`).
+    Budgets(Vec<usize>, Search, BudgetRule),
 }
 
 fn default_modes() -> Vec<Mode> {
@@ -350,6 +378,9 @@ pub fn parse(text: &str, file: &str, default_name: &str, overrides: &[String]) -
         let key = if key == "." { "(top level)".to_string() } else { key };
         Error::config(file, key, message)
     })?;
+    let mut raw = raw;
+    // Resolved, so the manifest records how many rounds the choices were made on.
+    raw.simulation.selection_rounds = Some(raw.simulation.selection_rounds());
     validate(raw, file, default_name, overrides)
 }
 
@@ -515,6 +546,7 @@ fn validate_settings(s: &RawSimulation, ae: &AeSettings, file: &str) -> Result<(
     for (key, v) in [
         ("simulation.train_rounds", s.train_rounds),
         ("simulation.test_rounds", s.test_rounds),
+        ("simulation.selection_rounds", s.selection_rounds()),
         ("simulation.steps", s.steps),
         ("autoencoder.batch_size", ae.batch_size),
         ("autoencoder.epochs", ae.epochs),
@@ -541,6 +573,13 @@ fn validate_settings(s: &RawSimulation, ae: &AeSettings, file: &str) -> Result<(
             file,
             "autoencoder.validation_fraction",
             format!("must be strictly between 0 and 1, got {}", ae.validation_fraction),
+        ));
+    }
+    if !(ae.warmup_epochs.is_finite() && ae.warmup_epochs >= 0.0 && ae.warmup_epochs <= ae.epochs as f64) {
+        return Err(Error::config(
+            file,
+            "autoencoder.warmup_epochs",
+            format!("must be between 0 and epochs ({}), got {}", ae.epochs, ae.warmup_epochs),
         ));
     }
     Ok(())
@@ -689,7 +728,7 @@ fn validate_allocation(
                 format!("no split meets budget {r}: it must be between 1 and the sum of the obs dims ({most})"),
             ));
         }
-        return Ok(Allocation::Budgets(rw.budgets.clone(), rw.search));
+        return Ok(Allocation::Budgets(rw.budgets.clone(), rw.search, rw.budget_rule));
     }
     let compressing = rw.methods.iter().any(|m| *m != Method::Uc);
     if compressing && rw.comp_dims.is_empty() {
@@ -933,7 +972,7 @@ mod tests {
         let budgets = sweep_of("methods = [\"pca\"]\nbudgets = [3]\nsearch = \"greedy\"");
         assert_eq!(
             validate_allocation(&budgets, &obs, &err).unwrap(),
-            Allocation::Budgets(vec![3], Search::Greedy)
+            Allocation::Budgets(vec![3], Search::Greedy, BudgetRule::AtMost)
         );
         let both = sweep_of("methods = [\"pca\"]\ncomp_dims = [2]\nbudgets = [3]");
         assert_eq!(

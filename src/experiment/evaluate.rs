@@ -1,18 +1,24 @@
 //! Evaluating one point: its compressors (fitted, designed or the
 //! identity), its links, then the closed loop on the test rounds (or the
-//! exact predictor, for `mode = predicted`) and its three error levels.
+//! exact predictor, for `mode = predicted`) and its three error levels;
+//! beside them the paired difference to the uncompressed loop on the same
+//! rounds, the steady-state loop's spectral radius (linear rows), and, for
+//! the rows a budget search chooses among, the levels on the selection
+//! rounds.
 
+use std::collections::HashMap;
+use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
-use crate::compress::{Compressor, Identity};
+use crate::compress::{Compressor, Identity, TaskEncoder};
 use crate::error::Result;
 use crate::experiment::config::Experiment;
 use crate::experiment::fit::{FitKey, Fitted};
 use crate::experiment::plan::Plan;
-use crate::output::results::PointResult;
+use crate::output::results::{PointResult, Selection, VersusUc};
 use crate::point::{Method, Mode, Point};
 use crate::simulation::closed_loop::{DataSet, Link};
-use crate::simulation::metrics::PointMetrics;
+use crate::simulation::metrics::{paired, Estimate, PerRound, PointMetrics};
 use crate::system::System;
 
 /// What a point is evaluated with: the experiment, its system, the fitted
@@ -26,9 +32,81 @@ pub struct Evaluator<'a> {
     pub fitted: &'a Fitted,
     /// The run plan (point identities, for per-point seeds).
     pub plan: &'a Plan,
+    /// The uncompressed loops the rows are paired against, computed once per
+    /// obs-dims setting and kind (simulated or predicted).
+    pub uc: UcReferences,
+}
+
+/// The uncompressed loop at one obs-dims setting: its per-round levels on
+/// the test rounds (simulated) or its expected levels (predicted), and the
+/// spectral radius of its steady-state loop.
+#[derive(Debug)]
+struct UcReference {
+    per_round: Option<PerRound>,
+    predicted: Option<PointMetrics>,
+    spectral_radius: Option<f64>,
+}
+
+/// Which uncompressed loop: its obs dims, and whether it is predicted.
+type UcKey = (Vec<usize>, bool);
+
+/// A run's uncompressed references, by (obs dims, predicted).
+#[derive(Debug, Default)]
+pub struct UcReferences(Mutex<HashMap<UcKey, Arc<UcReference>>>);
+
+/// A point's compressors: the task encoders it designs, the identities of
+/// the sensors that send everything or nothing, and the fitted ones.
+struct Compressors<'a> {
+    designed: Vec<Option<TaskEncoder>>,
+    identities: Vec<Identity>,
+    point: &'a Point,
+    fitted: &'a Fitted,
+}
+
+impl Compressors<'_> {
+    fn sends(&self, s: usize) -> bool {
+        self.point.comp_dims[s] > 0
+    }
+
+    fn all(&self) -> Vec<&dyn Compressor> {
+        let p = self.point;
+        (0..p.obs_dims.len())
+            .map(|s| match p.method {
+                Method::Task if self.sends(s) => {
+                    self.designed[s].as_ref().expect("a sending sensor has an encoder") as &dyn Compressor
+                }
+                m if m.is_fitted() && self.sends(s) => {
+                    let key = FitKey {
+                        obs_dims: p.obs_dims.clone(),
+                        sensor: s,
+                        method: m,
+                        comp_dim: p.comp_dims[s],
+                    };
+                    self.fitted[&key].as_ref()
+                }
+                _ => &self.identities[s] as &dyn Compressor,
+            })
+            .collect()
+    }
+}
+
+/// The mean of an estimate.
+fn mean(e: Option<Estimate>) -> Option<f64> {
+    e.map(|e| e.mean)
 }
 
 impl Evaluator<'_> {
+    /// An evaluator of `exp`'s points.
+    pub fn new<'a>(exp: &'a Experiment, system: &'a System, fitted: &'a Fitted, plan: &'a Plan) -> Evaluator<'a> {
+        Evaluator {
+            exp,
+            system,
+            fitted,
+            plan,
+            uc: UcReferences::default(),
+        }
+    }
+
     /// The master seed of a point's test streams: the run seed (common
     /// random numbers, the default) or the point's own seed
     /// (`[simulation] common_noise = false`).
@@ -40,69 +118,151 @@ impl Evaluator<'_> {
         }
     }
 
+    /// The links of the sensors that send, in sensor order.
+    fn links<'c>(&self, point: &Point, compressors: &[&'c dyn Compressor]) -> Vec<Link<'c>> {
+        self.system
+            .links(&point.obs_dims, compressors)
+            .into_iter()
+            .filter(|l| point.comp_dims[l.sensor_index] > 0)
+            .collect()
+    }
+
+    /// The uncompressed loop at `obs_dims` (simulated on the test rounds
+    /// with the run seed, or predicted), once per run.
+    fn uc_reference(&self, obs_dims: &[usize], predicted: bool) -> Result<Arc<UcReference>> {
+        let key = (obs_dims.to_vec(), predicted);
+        if let Some(r) = self.uc.0.lock().expect("uc references").get(&key) {
+            return Ok(r.clone());
+        }
+        let (exp, system) = (self.exp, self.system);
+        let ids: Vec<Identity> = obs_dims.iter().map(|&o| Identity::new(o)).collect();
+        let refs: Vec<&dyn Compressor> = ids.iter().map(|c| c as &dyn Compressor).collect();
+        let prediction = system.predict(exp, &system.links(obs_dims, &refs));
+        let spectral_radius = prediction.as_ref().ok().map(|(_, o)| o.spectral_radius);
+        let reference = if predicted {
+            UcReference {
+                per_round: None,
+                predicted: Some(prediction?.0),
+                spectral_radius,
+            }
+        } else {
+            let out = system.simulate(exp, system.links(obs_dims, &refs), DataSet::Test, Mode::Online, false)?;
+            UcReference {
+                per_round: Some(PerRound::of(&out.rounds, exp.simulation().steps, true)),
+                predicted: None,
+                spectral_radius,
+            }
+        };
+        let reference = Arc::new(reference);
+        self.uc.0.lock().expect("uc references").insert(key, reference.clone());
+        Ok(reference)
+    }
+
+    /// True for the one point the uncompressed reference is: UC with every
+    /// sensor sending all its rows.
+    fn is_reference(point: &Point) -> bool {
+        point.method == Method::Uc && point.comp_dims == point.obs_dims
+    }
+
     /// Evaluates one point on the test rounds (`greedy`: found by a greedy
     /// search, which changes its identity and, without common noise, its
-    /// seed). A sensor allocated 0 dims sends nothing: it is left out of the
-    /// filter's measurement model, and its recon MSE is empty.
-    pub fn evaluate(&self, point: &Point, greedy: bool) -> Result<PointResult> {
+    /// seed), and on the selection rounds too when `selecting`. A sensor
+    /// allocated 0 dims sends nothing: it is left out of the filter's
+    /// measurement model, and its recon MSE is empty.
+    pub fn evaluate(&self, point: &Point, greedy: bool, selecting: bool) -> Result<PointResult> {
         let (exp, system) = (self.exp, self.system);
         let started = Instant::now();
-        let identities: Vec<Identity> = point.obs_dims.iter().map(|&o| Identity::new(o)).collect();
-        let sends = |s: usize| point.comp_dims[s] > 0;
-        let designed = match point.method {
-            Method::Task => system.task_encoders(exp, point)?,
-            _ => Vec::new(),
+        let compressors = Compressors {
+            designed: match point.method {
+                Method::Task => system.task_encoders(exp, point)?,
+                _ => Vec::new(),
+            },
+            identities: point.obs_dims.iter().map(|&o| Identity::new(o)).collect(),
+            point,
+            fitted: self.fitted,
         };
-        let compressors: Vec<&dyn Compressor> = (0..point.obs_dims.len())
-            .map(|s| match point.method {
-                Method::Task if sends(s) => {
-                    designed[s].as_ref().expect("a sending sensor has an encoder") as &dyn Compressor
-                }
-                m if m.is_fitted() && sends(s) => {
-                    let key = FitKey {
-                        obs_dims: point.obs_dims.clone(),
-                        sensor: s,
-                        method: m,
-                        comp_dim: point.comp_dims[s],
-                    };
-                    self.fitted[&key].as_ref()
-                }
-                _ => &identities[s] as &dyn Compressor,
-            })
-            .collect();
-        let links: Vec<Link<'_>> = system
-            .links(&point.obs_dims, &compressors)
-            .into_iter()
-            .filter(|l| sends(l.sensor_index))
-            .collect();
-        let active: Vec<usize> = links.iter().map(|l| l.sensor_index).collect();
+        let all = compressors.all();
+        let links = || self.links(point, &all);
+        let active: Vec<usize> = (0..point.obs_dims.len()).filter(|&s| compressors.sends(s)).collect();
         let active_obs: Vec<usize> = active.iter().map(|&s| point.obs_dims[s]).collect();
-        let (mut metrics, outlook) = if point.mode == Mode::Predicted {
-            let (m, o) = system.predict(exp, &links)?;
-            (m, Some(o))
+        let steps = exp.simulation().steps;
+        let online = point.mode == Mode::Online;
+        let seed = self.seed(point, greedy);
+        let (mut metrics, outlook, per_round) = if point.mode == Mode::Predicted {
+            let (m, o) = system.predict(exp, &links())?;
+            (m, Some(o), None)
         } else {
-            let seed = self.seed(point, greedy);
-            let out = system.simulate_seeded(exp, links, DataSet::Test, point.mode, false, seed)?;
-            let m = PointMetrics::from_rounds(
-                &out.rounds,
-                exp.simulation().steps,
-                &active_obs,
-                point.mode == Mode::Online,
-            );
-            (m, None)
+            let out = system.simulate_seeded(exp, links(), DataSet::Test, point.mode, false, seed)?;
+            let m = PointMetrics::from_rounds(&out.rounds, steps, &active_obs, online);
+            (m, None, Some(Arc::new(PerRound::of(&out.rounds, steps, online))))
         };
         let mut recon = vec![None; point.obs_dims.len()];
         for (i, &s) in active.iter().enumerate() {
             recon[s] = metrics.recon_mse[i];
         }
         metrics.recon_mse = recon;
+        let selection = match (selecting, point.mode) {
+            (false, _) => None,
+            // An exact prediction needs no rounds: it is its own selection value.
+            (true, Mode::Predicted) => Some(Selection {
+                state_mse: mean(metrics.state_mse),
+                lqr_cost: mean(metrics.lqr_cost),
+            }),
+            (true, _) => {
+                let out = system.simulate_seeded(exp, links(), DataSet::Selection, point.mode, false, seed)?;
+                let m = PointMetrics::from_rounds(&out.rounds, steps, &active_obs, online);
+                Some(Selection {
+                    state_mse: mean(m.state_mse),
+                    lqr_cost: mean(m.lqr_cost),
+                })
+            }
+        };
+        let paired_rows = exp.simulation().common_noise && !Self::is_reference(point);
+        let needs_uc = paired_rows || (point.method.is_linear() && point.mode == Mode::Offline);
+        let uc = needs_uc
+            .then(|| self.uc_reference(&point.obs_dims, point.mode == Mode::Predicted))
+            .transpose()?;
+        let vs_uc = match (&uc, paired_rows) {
+            (Some(uc), true) => match (&uc.predicted, &uc.per_round, &per_round) {
+                (Some(pred), _, _) => {
+                    let exact = |a: Option<Estimate>, b: Option<Estimate>| {
+                        Some(Estimate {
+                            mean: a?.mean - b?.mean,
+                            std_err: 0.0,
+                        })
+                    };
+                    VersusUc {
+                        state_mse: exact(metrics.state_mse, pred.state_mse),
+                        lqr_cost: exact(metrics.lqr_cost, pred.lqr_cost),
+                    }
+                }
+                (None, Some(base), Some(own)) => VersusUc {
+                    state_mse: paired(&own.state_mse, &base.state_mse),
+                    lqr_cost: if online {
+                        paired(&own.lqr_cost, &base.lqr_cost)
+                    } else {
+                        None
+                    },
+                },
+                _ => VersusUc::default(),
+            },
+            _ => VersusUc::default(),
+        };
+        let spectral_radius = match (point.method.is_linear(), point.mode) {
+            (false, _) => None,
+            (true, Mode::Predicted) => outlook.as_ref().map(|o| o.spectral_radius),
+            // Offline, the loop that runs is the uncompressed one.
+            (true, Mode::Offline) => uc.as_ref().and_then(|u| u.spectral_radius),
+            (true, Mode::Online) => system.predict(exp, &links()).ok().map(|(_, o)| o.spectral_radius),
+        };
         Ok(PointResult {
-            point: point.clone(),
-            metrics,
-            seconds: started.elapsed().as_secs_f64(),
-            best: Vec::new(),
             greedy,
             outlook,
+            vs_uc,
+            spectral_radius,
+            selection,
+            per_round,
+            ..PointResult::new(point.clone(), metrics, started.elapsed().as_secs_f64())
         })
     }
 }

@@ -130,11 +130,11 @@ pub fn read(path: &Path, plan: &Plan, mine: &[bool], ctx: &RowContext) -> Result
             return Err(foreign(path, line, &format!("{label} is not a point of this sweep")));
         };
         if let Unit::Greedy { search } = &plan.units[unit] {
-            if !search.budgets.contains(&r.point.budget()) {
+            if r.point.budget() == 0 || r.point.budget() > search.most() {
                 return Err(foreign(
                     path,
                     line,
-                    &format!("{label} (greedy) is at a budget this search does not report"),
+                    &format!("{label} (greedy) is at a budget this search does not reach"),
                 ));
             }
         }
@@ -170,44 +170,34 @@ pub fn read(path: &Path, plan: &Plan, mine: &[bool], ctx: &RowContext) -> Result
     Ok(out)
 }
 
-/// True when `rows` hold every candidate a greedy search reports: at each
-/// listed budget, one marked best, and the whole candidate set of the step
-/// ([`GreedySearch::candidates`] of the split kept at the budget before,
-/// which is the sensor-wise minimum of the candidates). The rows of a search
-/// are appended in one write, so a file cut inside them may end after the
-/// best row of the last budget.
+/// True when `rows` hold every candidate of a greedy search: walking the
+/// path from nothing sent, the rows at each budget 1..=most are exactly the
+/// step's candidates ([`GreedySearch::candidates`] of the split kept at the
+/// budget before, the step winner on the selection rounds). The rows of a
+/// search are appended in one write, so a file cut inside them lacks a
+/// later step's candidates.
 fn greedy_complete(search: &GreedySearch, rows: &[&PointResult]) -> bool {
-    let obs = &search.obs_dims;
-    search.budgets.iter().all(|&b| {
-        let at: Vec<&PointResult> = rows.iter().copied().filter(|r| r.point.budget() == b).collect();
-        if !at.iter().any(|r| !r.best.is_empty()) {
+    let objective = crate::point::Metric::objective(search.mode);
+    let mut current = vec![0; search.obs_dims.len()];
+    for budget in 1..=search.most() {
+        let expected = search.candidates(&current);
+        if expected.is_empty() {
+            return true;
+        }
+        let at: Vec<PointResult> = expected
+            .iter()
+            .filter_map(|p| rows.iter().find(|r| r.point == *p).map(|r| (*r).clone()))
+            .collect();
+        let count = rows.iter().filter(|r| r.point.budget() == budget).count();
+        if at.len() != expected.len() || count != expected.len() {
             return false;
         }
-        let mut got: Vec<&Vec<usize>> = at.iter().map(|r| &r.point.comp_dims).collect();
-        got.sort();
-        // The split before this step: below every candidate by one in one sensor.
-        let bases: Vec<Vec<usize>> = match got.as_slice() {
-            [] => return false,
-            // One candidate: every other sensor was already full; the base
-            // is the candidate less one in any sensor it can have grown in.
-            [c] => (0..obs.len())
-                .filter(|&s| c[s] >= 1)
-                .map(|s| {
-                    let mut base = (*c).clone();
-                    base[s] -= 1;
-                    base
-                })
-                .collect(),
-            _ => vec![(0..obs.len())
-                .map(|s| got.iter().map(|c| c[s]).min().unwrap_or(0))
-                .collect()],
-        };
-        bases.iter().any(|base| {
-            let mut expected: Vec<Vec<usize>> = search.candidates(base).into_iter().map(|p| p.comp_dims).collect();
-            expected.sort();
-            expected.iter().collect::<Vec<_>>() == got
-        })
-    })
+        current = at[crate::experiment::search::step_winner(&at, objective)]
+            .point
+            .comp_dims
+            .clone();
+    }
+    true
 }
 
 /// An open results journal: appends whole rows, one `write` per batch.
@@ -257,51 +247,58 @@ impl Journal {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::point::{Method, Metric, Mode, Point};
+    use crate::output::results::Selection;
+    use crate::point::{Method, Mode, Point};
     use crate::simulation::metrics::PointMetrics;
 
-    fn row(comp_dims: &[usize], best: bool) -> PointResult {
+    /// A greedy row with selection L3 `sel`.
+    fn row(comp_dims: &[usize], sel: f64) -> PointResult {
+        let point = Point {
+            method: Method::Pca,
+            mode: Mode::Online,
+            obs_dims: vec![1, 3],
+            comp_dims: comp_dims.to_vec(),
+        };
         PointResult {
-            point: Point {
-                method: Method::Pca,
-                mode: Mode::Online,
-                obs_dims: vec![1, 3],
-                comp_dims: comp_dims.to_vec(),
-            },
-            metrics: PointMetrics {
-                recon_mse: vec![None; 2],
-                state_mse: None,
-                lqr_cost: None,
-                diverged_rounds: 0,
-            },
-            seconds: 0.0,
-            best: if best { vec![Metric::LqrCost] } else { Vec::new() },
             greedy: true,
-            outlook: None,
+            selection: Some(Selection {
+                state_mse: None,
+                lqr_cost: Some(sel),
+            }),
+            ..PointResult::new(point, PointMetrics::default(), 0.0)
         }
     }
 
     #[test]
-    fn a_greedy_search_is_complete_with_every_candidate_and_a_best_at_each_budget() {
+    fn a_greedy_search_is_complete_with_every_step_of_its_path() {
         let search = GreedySearch {
             method: Method::Pca,
             mode: Mode::Online,
             obs_dims: vec![1, 3],
             budgets: vec![1, 3],
+            rule: Default::default(),
         };
-        // Budget 1 from (0,0): (1,0) and (0,1); budget 3 from (1,1): only (1,2),
-        // sensor 0 being full.
-        let rows = [row(&[1, 0], true), row(&[0, 1], false), row(&[1, 2], true)];
+        // Budget 1 from (0,0): (1,0) wins over (0,1); budget 2 from (1,0):
+        // only (1,1), sensor 0 being full; budget 3: only (1,2).
+        let rows = [
+            row(&[1, 0], 1.0),
+            row(&[0, 1], 2.0),
+            row(&[1, 1], 3.0),
+            row(&[1, 2], 4.0),
+        ];
         let all: Vec<&PointResult> = rows.iter().collect();
         assert!(greedy_complete(&search, &all));
-        // Cut before the last budget, or inside a step, or without its best mark.
-        assert!(!greedy_complete(&search, &all[..2]));
-        assert!(!greedy_complete(&search, &[&rows[0], &rows[2]]));
-        let unmarked = row(&[1, 2], false);
-        assert!(!greedy_complete(&search, &[&rows[0], &rows[1], &unmarked]));
-        // A lone candidate that other sensors' room contradicts: (0,3) at budget 3
-        // would have had (1,2) beside it.
-        let lone = row(&[0, 3], true);
-        assert!(!greedy_complete(&search, &[&rows[0], &rows[1], &lone]));
+        // Cut before the last budget, or inside a step.
+        assert!(!greedy_complete(&search, &all[..3]));
+        assert!(!greedy_complete(&search, &[&rows[0], &rows[2], &rows[3]]));
+        // Had (0,1) won the first step, budget 2 would hold (1,1) and (0,2).
+        let other = [row(&[1, 0], 2.0), row(&[0, 1], 1.0)];
+        assert!(!greedy_complete(&search, &[&other[0], &other[1], &rows[2], &rows[3]]));
+        // A row the path never reaches.
+        let stray = row(&[0, 3], 1.0);
+        assert!(!greedy_complete(
+            &search,
+            &[&rows[0], &rows[1], &rows[2], &rows[3], &stray]
+        ));
     }
 }

@@ -15,7 +15,12 @@
 //! - each point being evaluated (one per thread): its per-round sums (`test_rounds`
 //!   of them) and the state of one chunk of 128 rounds, which grows with the
 //!   sensors' obs dims, and the Kalman gain schedule (a gain per step, twice
-//!   for an offline point's reference filter), which grows with `steps`.
+//!   for an offline point's reference filter), which grows with `steps`;
+//!   the selection rounds of a budget search count like the test rounds;
+//! - the splits of budget groups keep their per-round L2 and L3 (`test_rounds`
+//!   of each) until the run ends, for the paired differences to each
+//!   budget's choice in the manifest: it grows with `test_rounds` times the
+//!   number of splits.
 
 use crate::error::{Error, Result};
 use crate::experiment::config::Experiment;
@@ -72,7 +77,14 @@ impl MemoryEstimate {
             .map(|(u, _)| u)
             .collect();
         let sim = exp.simulation();
-        let (train, test, steps) = (sim.train_rounds as f64, sim.test_rounds as f64, sim.steps as f64);
+        let (train, steps) = (sim.train_rounds as f64, sim.steps as f64);
+        // A point is evaluated on the test rounds, then (in a budget search)
+        // on the selection rounds: the larger count sets the peak.
+        let (test, rounds_key) = if sim.selection_rounds() > sim.test_rounds {
+            (sim.selection_rounds() as f64, "simulation.selection_rounds")
+        } else {
+            (sim.test_rounds as f64, "simulation.test_rounds")
+        };
         let mut parts = Vec::new();
         let matrices: f64 = exp.sensors.iter().map(|s| s.obs_dim as f64 * NX as f64 * F64).sum();
         let widest = (0..exp.sensors.len())
@@ -108,15 +120,24 @@ impl MemoryEstimate {
             });
             parts.push(MemoryPart {
                 what: "autoencoder activations (all test rounds at once)".into(),
-                key: "simulation.test_rounds".into(),
+                key: rounds_key.into(),
                 bytes: 2.0 * test * (hidden + 2.0 * trained) * F32 * threads as f64,
             });
         }
         let sensors = exp.sensors.len() as f64;
         parts.push(MemoryPart {
             what: "per-round sums of the points in evaluation (one per thread)".into(),
-            key: "simulation.test_rounds".into(),
+            key: rounds_key.into(),
             bytes: test * (64.0 + 8.0 * sensors) * threads as f64,
+        });
+        let competing = units
+            .iter()
+            .filter(|u| matches!(u, Unit::Point { groups, .. } if !groups.is_empty()))
+            .count();
+        parts.push(MemoryPart {
+            what: "per-round L2 and L3 of the splits of budget groups (for paired differences)".into(),
+            key: "simulation.test_rounds".into(),
+            bytes: sim.test_rounds as f64 * 2.0 * 16.0 * competing as f64,
         });
         // A chunk's state: x, x^, x^_ref, u, scratch, and y, y^ and the
         // innovations of every row the widest point uses, and the buffer its

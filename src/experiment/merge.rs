@@ -255,6 +255,9 @@ pub fn merge(prefix: &Path) -> Result<MergeReport> {
     }
     let merged = Manifest {
         shard: None,
+        // Rows read back from the shards have no per-round values: the
+        // choices are recomputed, their paired differences are not.
+        budget_choices: manifest::budget_choices(&rows, &plan),
         points,
         fits: finished().flat_map(|m| m.fits.iter().cloned()).collect(),
         recording_seconds: finished().map(|m| m.recording_seconds).sum(),

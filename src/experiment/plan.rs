@@ -24,7 +24,7 @@ use crate::simulation::streams::{self, Purpose};
 use crate::system::NX;
 
 /// Version of the row identity; bumped whenever what a row means changes.
-pub const ROW_FORMAT: u32 = 1;
+pub const ROW_FORMAT: u32 = 2;
 
 /// One unit of work: a point, or a greedy search (its rows are found one
 /// budget after another, so it runs as one piece).
@@ -37,9 +37,10 @@ pub enum Unit {
         point: Point,
         /// Its identity.
         id: String,
-        /// Index of the budget group it competes in for `best`, if any.
-        #[serde(skip_serializing_if = "Option::is_none", default)]
-        group: Option<usize>,
+        /// Indices of the budget groups it competes in for `best` (under
+        /// `at-most` a split competes at its own budget and every larger one).
+        #[serde(skip_serializing_if = "Vec::is_empty", default)]
+        groups: Vec<usize>,
     },
     /// A greedy allocation search.
     Greedy {
@@ -98,6 +99,9 @@ pub struct Plan {
     pub fingerprint: String,
     /// Units, points first (in sweep order), then greedy searches.
     pub units: Vec<Unit>,
+    /// The budget of every budget group (indexed as a unit's `groups`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub group_budgets: Vec<usize>,
     /// Estimated cost of each unit on its own (arbitrary units, ~flops).
     pub costs: Vec<f64>,
 }
@@ -132,9 +136,9 @@ impl CostModel<'_> {
         }
     }
 
-    /// Evaluating a point on the test rounds (or predicting it: a few
-    /// small matrix products per step).
-    fn evaluate(&self, p: &Point) -> f64 {
+    /// Evaluating a point on the test rounds, and on the selection rounds
+    /// when `selecting` (or predicting it: a few small matrix products per step).
+    fn evaluate(&self, p: &Point, selecting: bool) -> f64 {
         let sim = self.exp.simulation();
         // The task encoder's design: ~600 filter runs over the horizon per sending sensor.
         let design = if p.method == Method::Task {
@@ -154,15 +158,16 @@ impl CostModel<'_> {
                 .filter(|(_, &k)| k > 0)
                 .map(|(&o, &k)| self.link(o, k, p.method))
                 .sum::<f64>();
-        design + (sim.test_rounds * sim.steps) as f64 * per_step
+        let rounds = sim.test_rounds + if selecting { sim.selection_rounds() } else { 0 };
+        design + (rounds * sim.steps) as f64 * per_step
     }
 
     /// A unit's own work: the points it evaluates (a greedy search: at
     /// most one per sensor per budget step).
     fn own(&self, unit: &Unit) -> f64 {
         match unit {
-            Unit::Point { point, .. } => self.evaluate(point),
-            Unit::Greedy { search } => greedy_evaluations(search).iter().map(|p| self.evaluate(p)).sum(),
+            Unit::Point { point, groups, .. } => self.evaluate(point, !groups.is_empty()),
+            Unit::Greedy { search } => greedy_evaluations(search).iter().map(|p| self.evaluate(p, true)).sum(),
         }
     }
 
@@ -238,17 +243,21 @@ impl Plan {
     pub fn new(exp: &Experiment) -> Plan {
         let fingerprint = fingerprint(exp);
         let version = env!("CARGO_PKG_VERSION").to_string();
-        let mut group_of: HashMap<Point, usize> = HashMap::new();
-        for (g, members) in sweep::budget_groups(exp).into_iter().enumerate() {
-            for p in members {
-                group_of.entry(p).or_insert(g);
+        let groups = sweep::budget_groups(exp);
+        let mut groups_of: HashMap<Point, Vec<usize>> = HashMap::new();
+        for (g, group) in groups.iter().enumerate() {
+            for p in &group.points {
+                let of = groups_of.entry(p.clone()).or_default();
+                if !of.contains(&g) {
+                    of.push(g);
+                }
             }
         }
         let mut units: Vec<Unit> = sweep::points(exp)
             .into_iter()
             .map(|point| Unit::Point {
                 id: row_id(&version, &fingerprint, &point, false),
-                group: group_of.get(&point).copied(),
+                groups: groups_of.remove(&point).unwrap_or_default(),
                 point,
             })
             .collect();
@@ -263,6 +272,7 @@ impl Plan {
             isac_version: version,
             fingerprint,
             units,
+            group_budgets: groups.iter().map(|g| g.budget).collect(),
             costs,
         }
     }

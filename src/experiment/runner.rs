@@ -174,13 +174,18 @@ impl Units<'_> {
         let computed = units
             .par_iter()
             .map(|&u| {
-                let Unit::Point { point: p, .. } = &plan.units[u] else {
+                let Unit::Point { point: p, groups, .. } = &plan.units[u] else {
                     unreachable!("point units only")
                 };
                 if interrupt::requested() {
                     return Ok(None);
                 }
-                let r = self.eval.evaluate(p, false)?;
+                let mut r = self.eval.evaluate(p, false, !groups.is_empty())?;
+                // Per-round values serve the paired differences to a budget's
+                // choice (manifest) only: kept for the rows that compete.
+                if groups.is_empty() {
+                    r.per_round = None;
+                }
                 self.journal.append(&[(self.record)(&r)])?;
                 let k = done.fetch_add(1, Ordering::Relaxed) + 1;
                 self.env
@@ -286,12 +291,7 @@ pub fn run(exp: &Experiment, out_dir: &Path, env: RunEnv<'_>, opts: RunOptions) 
     // 3. Evaluations and 4. searches, journalled as they finish.
     let record = |r: &PointResult| results::csv_record(&ctx, r, &plan.row_id(&r.point, r.greedy));
     let units = Units {
-        eval: Evaluator {
-            exp,
-            system: &system,
-            fitted: &fits.fitted,
-            plan: &plan,
-        },
+        eval: Evaluator::new(exp, &system, &fits.fitted, &plan),
         journal: Journal::start(&csv_path, &resume.kept)?,
         record: &record,
         env,

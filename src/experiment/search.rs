@@ -1,19 +1,22 @@
 //! Choosing splits of a budget (Sec. III-B, the allocation question): the
 //! best split of every budget group of an exhaustive sweep is marked, and
 //! the greedy marginal-gain allocator walks the budgets one dimension at a
-//! time.
+//! time. Every choice is made on the selection rounds (their own random
+//! streams), and the rows report the test rounds, so a choice never peeks
+//! at the values it is reported with.
 
 use std::collections::BTreeMap;
 
 use rayon::prelude::*;
 
 use crate::error::Result;
+use crate::experiment::config::BudgetRule;
 use crate::experiment::evaluate::Evaluator;
 use crate::experiment::interrupt;
 use crate::experiment::plan::{Plan, Unit};
 use crate::experiment::sweep::GreedySearch;
 use crate::output::results::PointResult;
-use crate::point::Metric;
+use crate::point::{Best, Metric};
 
 /// Index of the smallest finite `value` (the first on ties).
 pub fn argmin<T>(items: &[T], value: impl Fn(&T) -> Option<f64>) -> Option<usize> {
@@ -28,58 +31,109 @@ pub fn argmin<T>(items: &[T], value: impl Fn(&T) -> Option<f64>) -> Option<usize
 
 /// The greedy marginal-gain allocator: from nothing sent, add one dimension
 /// at a time to the sensor whose extra dimension lowers the objective most
-/// (`lqr_cost` online, `state_mse` offline). Returns every candidate
-/// evaluated at a listed budget; the chosen one is marked best. `None`
-/// when a stop was asked for before the search finished.
+/// on the selection rounds (`lqr_cost` online, `state_mse` offline).
+/// Returns every candidate of every step, in the order evaluated; the
+/// chosen splits are marked by [`assemble`]. `None` when a stop was asked
+/// for before the search finished.
 pub fn greedy(eval: &Evaluator<'_>, search: &GreedySearch) -> Result<Option<Vec<PointResult>>> {
     let mut current = vec![0; search.obs_dims.len()];
     let objective = Metric::objective(search.mode);
     let mut rows = Vec::new();
-    for r in 1..=search.most() {
+    for _ in 1..=search.most() {
         if interrupt::requested() {
             return Ok(None);
         }
-        let mut evaluated = search
+        let evaluated = search
             .candidates(&current)
             .par_iter()
-            .map(|p| eval.evaluate(p, true))
+            .map(|p| eval.evaluate(p, true, true))
             .collect::<Result<Vec<_>>>()?;
         if evaluated.is_empty() {
             break;
         }
-        // Every candidate undefined (all rounds diverged): keep the first.
-        let w = argmin(&evaluated, |r| r.value(objective)).unwrap_or(0);
-        current = evaluated[w].point.comp_dims.clone();
-        if search.budgets.contains(&r) {
-            evaluated[w].best.push(objective);
-            rows.extend(evaluated);
-        }
+        current = evaluated[step_winner(&evaluated, objective)].point.comp_dims.clone();
+        rows.extend(evaluated.into_iter().map(|r| PointResult { per_round: None, ..r }));
     }
     Ok(Some(rows))
 }
 
+/// The candidate a greedy step keeps: the smallest selection value of
+/// `objective`, the first on ties; the first when every one is undefined
+/// (all rounds diverged).
+pub fn step_winner(candidates: &[PointResult], objective: Metric) -> usize {
+    argmin(candidates, |r| r.selection_value(objective)).unwrap_or(0)
+}
+
+/// Marks the chosen splits of a greedy search's rows (`rows`, every step's
+/// candidates in order): the step winner at every budget of the path, and
+/// for each listed budget b the split chosen for it: the winner at b
+/// (`exact`) or the best winner at budgets up to b on the selection rounds
+/// (`at-most`, the smallest budget on ties).
+fn mark_greedy(search: &GreedySearch, rows: &mut [PointResult]) {
+    let objective = Metric::objective(search.mode);
+    let mut winners: BTreeMap<usize, usize> = BTreeMap::new();
+    let mut start = 0;
+    while start < rows.len() {
+        let budget = rows[start].point.budget();
+        let len = rows[start..].iter().take_while(|r| r.point.budget() == budget).count();
+        winners.insert(budget, start + step_winner(&rows[start..start + len], objective));
+        start += len;
+    }
+    for &b in &search.budgets {
+        let chosen = match search.rule {
+            BudgetRule::Exact => winners.get(&b).copied(),
+            BudgetRule::AtMost => {
+                let upto: Vec<usize> = winners.range(..=b).map(|(_, &i)| i).collect();
+                argmin(&upto, |&i| rows[i].selection_value(objective)).map(|w| upto[w])
+            }
+        };
+        if let Some(i) = chosen {
+            rows[i].best.push(Best {
+                metric: objective,
+                budget: b,
+            });
+        }
+    }
+}
+
 /// The rows of `plan`'s units that `mine` selects, in plan order (a greedy
-/// search's rows in the order it found them), with the best split of every
-/// budget group marked when `mark` (a shard cannot: its groups may be split).
+/// search's rows in the order it found them), with the chosen split of
+/// every budget group marked when `mark` (a shard cannot: its groups may be
+/// split; a greedy search is never split, so its marks always are). The
+/// choice is made on the selection rounds, by each metric.
 pub fn assemble(plan: &Plan, mut rows_of: Vec<Vec<PointResult>>, mine: &[bool], mark: bool) -> Vec<PointResult> {
     let mut groups: BTreeMap<usize, Vec<(usize, usize)>> = BTreeMap::new();
     for (u, unit) in plan.units.iter().enumerate() {
-        if let Unit::Point { group, .. } = unit {
-            for (i, r) in rows_of[u].iter_mut().enumerate() {
-                r.best.clear();
-                if let (Some(g), true) = (group, mark) {
-                    groups.entry(*g).or_default().push((u, i));
+        for r in rows_of[u].iter_mut() {
+            r.best.clear();
+        }
+        match unit {
+            Unit::Point { groups: of, .. } if mark => {
+                for i in 0..rows_of[u].len() {
+                    for &g in of {
+                        groups.entry(g).or_default().push((u, i));
+                    }
                 }
+            }
+            Unit::Greedy { search } => mark_greedy(search, &mut rows_of[u]),
+            Unit::Point { .. } => {}
+        }
+    }
+    for (g, members) in &groups {
+        for metric in Metric::ALL {
+            let rows: Vec<&PointResult> = members.iter().map(|&(u, i)| &rows_of[u][i]).collect();
+            if let Some(w) = argmin(&rows, |r| r.selection_value(metric)) {
+                let (u, i) = members[w];
+                rows_of[u][i].best.push(Best {
+                    metric,
+                    budget: plan.group_budgets[*g],
+                });
             }
         }
     }
-    for members in groups.values() {
-        for metric in Metric::ALL {
-            let rows: Vec<&PointResult> = members.iter().map(|&(u, i)| &rows_of[u][i]).collect();
-            if let Some(w) = argmin(&rows, |r| r.value(metric)) {
-                let (u, i) = members[w];
-                rows_of[u][i].best.push(metric);
-            }
+    for rows in &mut rows_of {
+        for r in rows {
+            r.best.sort();
         }
     }
     rows_of
@@ -113,20 +167,29 @@ mod tests {
         budgets = [2]
     "#;
 
-    fn result(point: &Point, l3: Option<f64>, l2: f64) -> PointResult {
+    /// A row of `point` with test L3 `l3` and L2 `l2`, and selection values
+    /// `sel` (L3, L2).
+    fn result(point: &Point, l3: Option<f64>, l2: f64, sel: (Option<f64>, f64)) -> PointResult {
         let e = |mean| Estimate { mean, std_err: 0.0 };
         PointResult {
-            point: point.clone(),
-            metrics: PointMetrics {
-                recon_mse: vec![None; 2],
-                state_mse: Some(e(l2)),
-                lqr_cost: l3.map(e),
-                diverged_rounds: 0,
-            },
-            seconds: 0.0,
-            best: vec![Metric::StateMse],
-            greedy: false,
-            outlook: None,
+            best: vec![Best {
+                metric: Metric::StateMse,
+                budget: 9,
+            }],
+            selection: Some(crate::output::results::Selection {
+                lqr_cost: sel.0,
+                state_mse: Some(sel.1),
+            }),
+            ..PointResult::new(
+                point.clone(),
+                PointMetrics {
+                    recon_mse: vec![None; 2],
+                    state_mse: Some(e(l2)),
+                    lqr_cost: l3.map(e),
+                    ..Default::default()
+                },
+                0.0,
+            )
         }
     }
 
@@ -144,11 +207,15 @@ mod tests {
         assert_eq!(argmin(&[None, Some(f64::NAN)], |x: &Option<f64>| *x), None);
     }
 
+    fn marks(rows: &[PointResult]) -> Vec<String> {
+        rows.iter().map(|r| crate::point::join(&r.best)).collect()
+    }
+
     #[test]
-    fn each_budget_group_marks_its_best_split_by_each_metric() {
-        let exp = parse(TWO, "t.toml", "t", &[]).unwrap();
+    fn each_budget_group_marks_its_best_split_on_the_selection_rounds() {
+        let exp = parse(&TWO.replace("budgets = [2]", "budgets = [1, 2]"), "t.toml", "t", &[]).unwrap();
         let plan = Plan::new(&exp);
-        // The splits of budget 2: (0,2), (1,1), (2,0).
+        // At most 1: (0,1), (1,0); at most 2: those and (0,2), (1,1), (2,0).
         let points: Vec<Point> = plan
             .units
             .iter()
@@ -157,23 +224,30 @@ mod tests {
                 Unit::Greedy { .. } => unreachable!(),
             })
             .collect();
-        assert_eq!(points.len(), 3);
+        let dims: Vec<&[usize]> = points.iter().map(|p| p.comp_dims.as_slice()).collect();
+        assert_eq!(dims, [&[0, 1][..], &[1, 0], &[0, 2], &[1, 1], &[2, 0]]);
+        assert_eq!(plan.group_budgets, [1, 2]);
+        // The test values would choose otherwise: the marks follow the selection values.
         let rows = vec![
-            vec![result(&points[0], Some(9.0), 1.0)],
-            vec![result(&points[1], None, 2.0)],
-            vec![result(&points[2], Some(5.0), 3.0)],
+            vec![result(&points[0], Some(1.0), 1.0, (Some(8.0), 3.0))],
+            vec![result(&points[1], Some(9.0), 9.0, (Some(4.0), 2.0))],
+            vec![result(&points[2], None, 2.0, (None, 7.0))],
+            vec![result(&points[3], Some(5.0), 3.0, (Some(6.0), 1.0))],
+            vec![result(&points[4], Some(0.5), 0.5, (Some(7.0), 9.0))],
         ];
-        let all = assemble(&plan, rows.clone(), &[true; 3], true);
-        let best: Vec<&[Metric]> = all.iter().map(|r| r.best.as_slice()).collect();
-        assert_eq!(best, [&[Metric::StateMse][..], &[], &[Metric::LqrCost]]);
+        let all = assemble(&plan, rows.clone(), &[true; 5], true);
+        assert_eq!(
+            marks(&all),
+            ["", "lqr_cost@1;lqr_cost@2;state_mse@1", "", "state_mse@2", ""]
+        );
         // Unmarked (a shard), the stale marks are cleared; `mine` selects rows.
-        let shard = assemble(&plan, rows, &[false, true, true], false);
-        assert_eq!(shard.len(), 2);
+        let shard = assemble(&plan, rows, &[false, true, true, true, true], false);
+        assert_eq!(shard.len(), 4);
         assert!(shard.iter().all(|r| r.best.is_empty()));
     }
 
     #[test]
-    fn greedy_adds_one_dimension_at_a_time_and_reports_the_listed_budgets() {
+    fn greedy_adds_one_dimension_at_a_time_and_chooses_on_the_selection_rounds() {
         let exp = parse(
             &TWO.replace("budgets = [2]", "budgets = [1, 3]\nsearch = \"greedy\""),
             "t.toml",
@@ -187,42 +261,55 @@ mod tests {
         };
         let system = System::build(&exp).unwrap();
         let fitted = Default::default();
-        let eval = Evaluator {
-            exp: &exp,
-            system: &system,
-            fitted: &fitted,
-            plan: &plan,
-        };
+        let eval = Evaluator::new(&exp, &system, &fitted, &plan);
         let rows = greedy(&eval, search).unwrap().unwrap();
-        // Budget 1: two candidates; budget 3: two candidates grown from budget 2's choice.
+        // Every step's candidates: two per budget, each grown from the step before's winner.
         let budgets: Vec<usize> = rows.iter().map(|r| r.point.budget()).collect();
-        assert_eq!(budgets, [1, 1, 3, 3]);
-        for b in [1, 3] {
-            let at: Vec<&PointResult> = rows.iter().filter(|r| r.point.budget() == b).collect();
-            let marked: Vec<&&PointResult> = at.iter().filter(|r| !r.best.is_empty()).collect();
-            assert_eq!(marked.len(), 1, "one best at budget {b}");
-            let min = at
+        assert_eq!(budgets, [1, 1, 2, 2, 3, 3]);
+        let mut current = vec![0, 0];
+        for step in rows.chunks(2) {
+            let dims: Vec<&Vec<usize>> = step.iter().map(|r| &r.point.comp_dims).collect();
+            let expected: Vec<Vec<usize>> = search.candidates(&current).into_iter().map(|p| p.comp_dims).collect();
+            assert_eq!(dims, expected.iter().collect::<Vec<_>>());
+            let sel: Vec<f64> = step
                 .iter()
-                .filter_map(|r| r.value(Metric::LqrCost))
-                .fold(f64::INFINITY, f64::min);
-            assert_eq!(marked[0].value(Metric::LqrCost), Some(min));
-            assert!(at.iter().all(|r| r.greedy));
+                .map(|r| r.selection_value(Metric::LqrCost).unwrap())
+                .collect();
+            let w = if sel[1] < sel[0] { 1 } else { 0 };
+            current = step[w].point.comp_dims.clone();
+            assert!(step.iter().all(|r| r.greedy && r.selection.is_some()));
+            // Selection and test rounds are different rounds.
+            assert_ne!(step[0].selection_value(Metric::LqrCost), step[0].value(Metric::LqrCost));
         }
-        // Budget 3's candidates are one base (a split of 2) plus one dimension each.
-        let three: Vec<&Vec<usize>> = rows
-            .iter()
-            .filter(|r| r.point.budget() == 3)
-            .map(|r| &r.point.comp_dims)
-            .collect();
-        let base: Vec<usize> = (0..2).map(|s| three.iter().map(|c| c[s]).min().unwrap()).collect();
-        assert_eq!(base.iter().sum::<usize>(), 2, "{three:?}");
-        assert_eq!(
-            search
-                .candidates(&base)
-                .iter()
-                .map(|p| &p.comp_dims)
-                .collect::<Vec<_>>(),
-            three
-        );
+        let all = assemble(&plan, vec![rows], &[true], true);
+        let marked: Vec<(usize, &PointResult)> = all.iter().enumerate().filter(|(_, r)| !r.best.is_empty()).collect();
+        // Budget 1: the step's winner; budget 3 (at most): the best winner of budgets 1..=3.
+        let winner = |b: usize| {
+            let at: Vec<&PointResult> = all.iter().filter(|r| r.point.budget() == b).collect();
+            let sel = |r: &PointResult| r.selection_value(Metric::LqrCost).unwrap();
+            if sel(at[1]) < sel(at[0]) {
+                at[1].clone()
+            } else {
+                at[0].clone()
+            }
+        };
+        let w1 = winner(1);
+        assert!(w1.best.contains(&Best {
+            metric: Metric::LqrCost,
+            budget: 1
+        }));
+        let best3 = (1..=3)
+            .map(winner)
+            .min_by(|a, b| {
+                a.selection_value(Metric::LqrCost)
+                    .unwrap()
+                    .total_cmp(&b.selection_value(Metric::LqrCost).unwrap())
+            })
+            .unwrap();
+        assert!(best3.best.contains(&Best {
+            metric: Metric::LqrCost,
+            budget: 3
+        }));
+        assert!(marked.len() <= 2);
     }
 }

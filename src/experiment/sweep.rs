@@ -5,7 +5,7 @@
 //! online point per obs dim (its comp dim is its obs dim). Points repeated
 //! across sweeps are evaluated once, at their first position.
 
-use crate::experiment::config::{Allocation, Experiment, Search, Sweep};
+use crate::experiment::config::{Allocation, BudgetRule, Experiment, Search, Sweep};
 use crate::point::{Method, Mode, Point};
 
 /// Every split of budget `r` over sensors with at most `obs[s]` dims each,
@@ -33,6 +33,15 @@ pub fn splits(r: usize, obs: &[usize]) -> Vec<Vec<usize>> {
     out
 }
 
+/// The splits budget `r` allows under `rule`: every split of `r` (`exact`),
+/// or of 1, 2, ..., r in that order (`at-most`).
+pub fn allowed(r: usize, obs: &[usize], rule: BudgetRule) -> Vec<Vec<usize>> {
+    match rule {
+        BudgetRule::Exact => splits(r, obs),
+        BudgetRule::AtMost => (1..=r).flat_map(|s| splits(s, obs)).collect(),
+    }
+}
+
 /// The comp dims per sensor a sweep gives at `obs` (`None` for budgets
 /// searched greedily: their points are found while the search runs).
 fn allocations(sw: &Sweep, method: Method, obs: &[usize]) -> Option<Vec<Vec<usize>>> {
@@ -40,8 +49,10 @@ fn allocations(sw: &Sweep, method: Method, obs: &[usize]) -> Option<Vec<Vec<usiz
         (Allocation::Explicit(list), _) => list.clone(),
         (_, Method::Uc) => vec![obs.to_vec()],
         (Allocation::Uniform(ks), _) => ks.iter().map(|&k| vec![k; obs.len()]).collect(),
-        (Allocation::Budgets(budgets, Search::Exhaustive), _) => budgets.iter().flat_map(|&r| splits(r, obs)).collect(),
-        (Allocation::Budgets(_, Search::Greedy), _) => return None,
+        (Allocation::Budgets(budgets, Search::Exhaustive, rule), _) => {
+            budgets.iter().flat_map(|&r| allowed(r, obs, *rule)).collect()
+        }
+        (Allocation::Budgets(_, Search::Greedy, _), _) => return None,
     })
 }
 
@@ -88,18 +99,27 @@ pub fn points(exp: &Experiment) -> Vec<Point> {
     out
 }
 
-/// The points among which a best split is marked: the splits of one
-/// budget, for one method, mode and obs-dims setting of an exhaustive sweep.
-pub fn budget_groups(exp: &Experiment) -> Vec<Vec<Point>> {
+/// The points among which a best split is marked: the splits one budget
+/// allows, for one method, mode and obs-dims setting of an exhaustive sweep.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BudgetGroup {
+    /// The budget r.
+    pub budget: usize,
+    /// The splits it allows.
+    pub points: Vec<Point>,
+}
+
+/// Every budget group of `exp`'s exhaustive budget sweeps, in config order.
+pub fn budget_groups(exp: &Experiment) -> Vec<BudgetGroup> {
     let mut out = Vec::new();
     for sw in &exp.sweeps {
-        let Allocation::Budgets(budgets, Search::Exhaustive) = &sw.allocation else {
+        let Allocation::Budgets(budgets, Search::Exhaustive, rule) = &sw.allocation else {
             continue;
         };
         for (method, mode) in method_modes(sw) {
             for obs in &sw.obs_dims {
                 for &r in budgets {
-                    let group = splits(r, obs)
+                    let points = allowed(r, obs, *rule)
                         .into_iter()
                         .map(|comp_dims| Point {
                             method,
@@ -108,7 +128,7 @@ pub fn budget_groups(exp: &Experiment) -> Vec<Vec<Point>> {
                             comp_dims,
                         })
                         .collect();
-                    out.push(group);
+                    out.push(BudgetGroup { budget: r, points });
                 }
             }
         }
@@ -117,7 +137,9 @@ pub fn budget_groups(exp: &Experiment) -> Vec<Vec<Point>> {
 }
 
 /// One greedy allocation search: budgets 1..=max(budgets) are walked one
-/// dimension at a time; rows are reported for the listed budgets.
+/// dimension at a time, every step's candidates reported; the listed
+/// budgets get a chosen split each (under `rule`: at-most, the best split
+/// of the path up to the budget; exact, the path's split at the budget).
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct GreedySearch {
     /// Method.
@@ -126,8 +148,11 @@ pub struct GreedySearch {
     pub mode: Mode,
     /// Observation dims per sensor.
     pub obs_dims: Vec<usize>,
-    /// The budgets to report.
+    /// The budgets a split is chosen for.
     pub budgets: Vec<usize>,
+    /// Which splits of the path a budget allows.
+    #[serde(default)]
+    pub rule: BudgetRule,
 }
 
 impl GreedySearch {
@@ -162,12 +187,13 @@ impl GreedySearch {
 pub fn greedy_searches(exp: &Experiment) -> Vec<GreedySearch> {
     let mut out = Vec::new();
     for sw in &exp.sweeps {
-        let Allocation::Budgets(budgets, Search::Greedy) = &sw.allocation else {
+        let Allocation::Budgets(budgets, Search::Greedy, rule) = &sw.allocation else {
             continue;
         };
         for (method, mode) in method_modes(sw) {
             for obs in &sw.obs_dims {
-                // One search per (method, mode, obs dims), reporting every budget asked for.
+                // One search per (method, mode, obs dims), reporting every
+                // budget asked for (under the first sweep's rule).
                 match out
                     .iter_mut()
                     .find(|g: &&mut GreedySearch| g.method == method && g.mode == mode && &g.obs_dims == obs)
@@ -182,6 +208,7 @@ pub fn greedy_searches(exp: &Experiment) -> Vec<GreedySearch> {
                         mode,
                         obs_dims: obs.clone(),
                         budgets: budgets.clone(),
+                        rule: *rule,
                     }),
                 }
             }
@@ -269,14 +296,27 @@ mod tests {
                 "uc online obs=3;3 comp=3;0",
                 "uc online obs=3;3 comp=0;3",
                 "uc online obs=3;3 comp=3;3",
+                "pca online obs=3;3 comp=0;1",
+                "pca online obs=3;3 comp=1;0",
                 "pca online obs=3;3 comp=0;2",
                 "pca online obs=3;3 comp=1;1",
                 "pca online obs=3;3 comp=2;0",
             ]
         );
+        let exact = parse(
+            &text.replace("budgets = [2]", "budgets = [2]\nbudget_rule = \"exact\""),
+            "t.toml",
+            "t",
+            &[],
+        )
+        .unwrap();
+        assert_eq!(points(&exact).len(), 6, "exact: the splits of 2 only");
+        assert_eq!(budget_groups(&exact)[0].points.len(), 3);
         let groups = budget_groups(&exp);
         assert_eq!(groups.len(), 1);
-        assert_eq!(groups[0].len(), 3);
+        // At most 2: the 2 splits of 1 and the 3 of 2.
+        assert_eq!(groups[0].budget, 2);
+        assert_eq!(groups[0].points.len(), 5);
         assert!(greedy_searches(&exp).is_empty());
         let greedy = parse(
             &text.replace("budgets = [2]", "budgets = [2]\nsearch = \"greedy\""),
@@ -286,6 +326,7 @@ mod tests {
         )
         .unwrap();
         assert_eq!(points(&greedy).len(), 3, "greedy points are found while searching");
+        assert_eq!(greedy_searches(&greedy)[0].rule, BudgetRule::AtMost);
         assert_eq!(greedy_searches(&greedy)[0].budgets, [2]);
     }
 }

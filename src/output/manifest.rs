@@ -13,10 +13,10 @@ use crate::error::{Error, Result};
 use crate::experiment::config::{Experiment, RawConfig};
 use crate::experiment::fit::FitReport;
 use crate::experiment::memory::MemoryEstimate;
-use crate::experiment::plan::Plan;
-use crate::output::results::{self, PointResult, RowContext};
-use crate::point::{Metric, Point};
-use crate::simulation::metrics::Estimate;
+use crate::experiment::plan::{Plan, Unit};
+use crate::output::results::{self, PointResult, RowContext, Selection, VersusUc};
+use crate::point::{Best, Metric, Mode, Point};
+use crate::simulation::metrics::{paired, Estimate, Quantiles};
 use crate::simulation::predict::Outlook;
 use crate::system::System;
 
@@ -24,7 +24,7 @@ use crate::system::System;
 pub const FORMAT: &str = "isac-manifest";
 
 /// Version of the manifest layout; bumped on any incompatible change.
-pub const VERSION: u32 = 1;
+pub const VERSION: u32 = 2;
 
 /// A manifest (`OUT/<name>.json`).
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -59,6 +59,11 @@ pub struct Manifest {
     pub shard: Option<ShardRecord>,
     /// One entry per CSV row, in row order.
     pub points: Vec<PointRecord>,
+    /// Per budget group of an exhaustive budget sweep: the split chosen on
+    /// the selection rounds by the search's objective, and every split's
+    /// paired difference to it on the test rounds.
+    #[serde(default)]
+    pub budget_choices: Vec<BudgetChoice>,
     /// Rows kept from an earlier run of the same config (resume).
     pub reused_rows: usize,
     /// The estimated peak memory of the sweep and its parts (absent in
@@ -143,10 +148,116 @@ pub struct PointRecord {
     pub lqr_cost: Option<Estimate>,
     /// Rounds left out of the means.
     pub diverged_rounds: usize,
-    /// The metrics by which the row is its budget's best split.
-    pub best: Vec<Metric>,
+    /// The budgets (and metrics) for which the row is the chosen split.
+    pub best: Vec<Best>,
     /// Predicted rows: stability and stationary levels.
     pub outlook: Option<Outlook>,
+    /// Median and 90th percentile of L2 over the bounded rounds.
+    #[serde(default)]
+    pub state_mse_quantiles: Option<Quantiles>,
+    /// Median and 90th percentile of L3 over the bounded rounds.
+    #[serde(default)]
+    pub lqr_cost_quantiles: Option<Quantiles>,
+    /// Paired differences to the uncompressed loop.
+    #[serde(default)]
+    pub vs_uc: VersusUc,
+    /// Spectral radius of the steady-state loop (linear rows).
+    #[serde(default)]
+    pub spectral_radius: Option<f64>,
+    /// Means on the selection rounds.
+    #[serde(default)]
+    pub selection: Option<Selection>,
+}
+
+/// `budget_choices[]`: one budget group and the split chosen for it.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct BudgetChoice {
+    /// The budget r.
+    pub budget: usize,
+    /// The metric the choice minimises (`lqr_cost` online, `state_mse` offline).
+    pub metric: Metric,
+    /// The chosen split's row identity (`None`: every split undefined).
+    pub chosen: Option<String>,
+    /// Every split the budget allows, in row order.
+    pub splits: Vec<SplitRecord>,
+}
+
+/// `budget_choices[].splits[]`: one split of a budget group.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct SplitRecord {
+    /// Its row identity.
+    pub point_id: String,
+    /// Its comp dims.
+    pub comp_dims: Vec<usize>,
+    /// The metric's mean on the selection rounds.
+    pub selection: Option<f64>,
+    /// The metric's mean on the test rounds.
+    pub test: Option<f64>,
+    /// On the test rounds, this split minus the chosen one, paired by round
+    /// (`None` for rows kept from an earlier run, whose per-round values
+    /// are not stored, and where either is undefined).
+    pub vs_chosen: Option<Estimate>,
+}
+
+/// The budget choices of `results` (rows in plan order, marked).
+pub fn budget_choices(results: &[PointResult], plan: &Plan) -> Vec<BudgetChoice> {
+    let mut members: Vec<Vec<usize>> = vec![Vec::new(); plan.group_budgets.len()];
+    for (i, r) in results.iter().enumerate() {
+        let id = plan.row_id(&r.point, r.greedy);
+        if let Some(u) = plan.unit_of(&r.point, r.greedy, &id) {
+            if let Unit::Point { groups, .. } = &plan.units[u] {
+                for &g in groups {
+                    members[g].push(i);
+                }
+            }
+        }
+    }
+    let per_round = |r: &PointResult, metric: Metric| {
+        r.per_round.as_ref().map(|p| match metric {
+            Metric::LqrCost => p.lqr_cost.clone(),
+            Metric::StateMse => p.state_mse.clone(),
+        })
+    };
+    members
+        .into_iter()
+        .enumerate()
+        .filter(|(_, m)| !m.is_empty())
+        .map(|(g, rows)| {
+            let budget = plan.group_budgets[g];
+            let metric = Metric::objective(results[rows[0]].point.mode);
+            let mark = Best { metric, budget };
+            let chosen = rows.iter().copied().find(|&i| results[i].best.contains(&mark));
+            let splits = rows
+                .iter()
+                .map(|&i| {
+                    let r = &results[i];
+                    let vs_chosen = chosen.and_then(|c| {
+                        let c = &results[c];
+                        if r.point.mode == Mode::Predicted {
+                            return Some(Estimate {
+                                mean: r.value(metric)? - c.value(metric)?,
+                                std_err: 0.0,
+                            });
+                        }
+                        paired(&per_round(r, metric)?, &per_round(c, metric)?)
+                    });
+                    SplitRecord {
+                        point_id: plan.row_id(&r.point, r.greedy),
+                        comp_dims: r.point.comp_dims.clone(),
+                        selection: r.selection_value(metric),
+                        test: r.value(metric),
+                        vs_chosen,
+                    }
+                })
+                .collect();
+            BudgetChoice {
+                budget,
+                metric,
+                chosen: chosen.map(|c| plan.row_id(&results[c].point, results[c].greedy)),
+                splits,
+            }
+        })
+        .collect()
 }
 
 impl PointRecord {
@@ -164,6 +275,11 @@ impl PointRecord {
             diverged_rounds: r.metrics.diverged_rounds,
             best: r.best.clone(),
             outlook: r.outlook.clone(),
+            state_mse_quantiles: r.metrics.state_mse_quantiles,
+            lqr_cost_quantiles: r.metrics.lqr_cost_quantiles,
+            vs_uc: r.vs_uc,
+            spectral_radius: r.spectral_radius,
+            selection: r.selection,
         }
     }
 }
@@ -236,6 +352,7 @@ impl Manifest {
             plan: plan.clone(),
             shard,
             points: points(results, plan),
+            budget_choices: budget_choices(results, plan),
             reused_rows: runs.reused,
             memory: Some(runs.memory.clone()),
             fits: runs.fits.to_vec(),

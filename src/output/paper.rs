@@ -6,7 +6,7 @@
 use std::collections::BTreeMap;
 
 use crate::output::results::PointResult;
-use crate::point::{Method, Metric};
+use crate::point::Method;
 
 /// `figure,panel,metric,series,x,y`, one value a line.
 const VALUES: &str = include_str!("../../results/paper/values.csv");
@@ -67,8 +67,8 @@ fn keys(r: &PointResult, over_obs: bool) -> Vec<(String, Option<f64>)> {
     if p.budget() == 6 {
         out.push((m.to_string(), Some(p.comp_dims[0] as f64)));
     }
-    if !r.best.is_empty() {
-        out.push((format!("{m}-optimal"), Some(budget)));
+    for b in &r.best {
+        out.push((format!("{m}-optimal"), Some(b.budget as f64)));
     }
     let split: Vec<String> = p.comp_dims.iter().map(|k| k.to_string()).collect();
     out.push((format!("{m}-optimal-{}", split.join("-")), Some(budget)));
@@ -84,9 +84,15 @@ pub fn value(
     over_obs: bool,
 ) -> Option<f64> {
     keys(r, over_obs).into_iter().find_map(|(series, x)| {
-        // A budget's best split carries the paper's optimum (`ae-optimal`)
-        // only for the metric it is best by; `ae-optimal-4-2` names its split.
-        if series.ends_with("-optimal") && !r.best.iter().any(|b: &Metric| b.name() == metric) {
+        // A budget's chosen split carries the paper's optimum (`ae-optimal`)
+        // only for the metric and budget it is chosen by; `ae-optimal-4-2`
+        // names its split.
+        if series.ends_with("-optimal")
+            && !r
+                .best
+                .iter()
+                .any(|b| b.metric.name() == metric && Some(b.budget as f64) == x)
+        {
             return None;
         }
         table

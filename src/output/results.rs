@@ -2,28 +2,40 @@
 //! atomically (temporary file, then rename) so a crash or a bad run never
 //! leaves a torn or half-overwritten file.
 //!
-//! CSV columns, in this order (documented in the README):
+//! CSV columns, in [`COLUMNS`] order (documented in the README):
 //! `experiment,method,mode,search,obs_dims,comp_dims,budget,seed,rounds,steps,`
 //! `recon_mse,state_mse,lqr_cost,recon_mse_se,state_mse_se,lqr_cost_se,`
+//! `state_mse_vs_uc,state_mse_vs_uc_se,lqr_cost_vs_uc,lqr_cost_vs_uc_se,`
+//! `state_mse_median,state_mse_p90,lqr_cost_median,lqr_cost_p90,`
+//! `spectral_radius,selection_state_mse,selection_lqr_cost,`
 //! `diverged_rounds,seconds,best,point_id,check`.
 //! Per-sensor fields are `;`-joined in sensor order; an empty field means
 //! "not defined" (e.g. `lqr_cost` offline, or every round diverged, or the
 //! recon MSE of a sensor that sends nothing). `*_se` are the standard errors
-//! of the means over rounds. `search` is `greedy` for rows a greedy
-//! allocation search evaluated. `best` names the metrics (`lqr_cost`,
-//! `state_mse`, `;`-joined) by which the row is the best split of its
-//! budget. `point_id` is the row's identity ([`crate::experiment::plan`]); `check` is a
-//! BLAKE3 checksum of every other field but `seconds`, so a row edited by
-//! hand is detected when the file is read back (resume, merge).
+//! of the means over rounds. `*_vs_uc` is the paired difference to the
+//! uncompressed loop with the same sensors and obs dims, per round then
+//! averaged, with its standard error (empty for UC itself, offline L3, and
+//! without common noise). `*_median` and `*_p90` are over the bounded
+//! rounds. `spectral_radius` is that of the steady-state loop of a linear
+//! row (UC, PCA, task; offline: the uncompressed loop that runs).
+//! `selection_*` are the means on the selection rounds, for the rows a
+//! budget search chose among. `search` is `greedy` for rows a greedy
+//! allocation search evaluated. `best` lists `metric@budget` marks: the
+//! budgets for which the row is the chosen split, by that metric, on the
+//! selection rounds. `point_id` is the row's identity
+//! ([`crate::experiment::plan`]); `check` is a BLAKE3 checksum of every
+//! other field but `seconds`, so a row edited by hand is detected when the
+//! file is read back (resume, merge).
 
 use std::path::Path;
+use std::sync::Arc;
 
 use crate::error::{Error, Result};
-use crate::point::{join, Metric, Point};
-use crate::simulation::metrics::{Estimate, PointMetrics};
+use crate::point::{join, Best, Metric, Point};
+use crate::simulation::metrics::{Estimate, PerRound, PointMetrics, Quantiles};
 
 /// The CSV header.
-pub const COLUMNS: [&str; 21] = [
+pub const COLUMNS: [&str; 32] = [
     "experiment",
     "method",
     "mode",
@@ -40,6 +52,17 @@ pub const COLUMNS: [&str; 21] = [
     "recon_mse_se",
     "state_mse_se",
     "lqr_cost_se",
+    "state_mse_vs_uc",
+    "state_mse_vs_uc_se",
+    "lqr_cost_vs_uc",
+    "lqr_cost_vs_uc_se",
+    "state_mse_median",
+    "state_mse_p90",
+    "lqr_cost_median",
+    "lqr_cost_p90",
+    "spectral_radius",
+    "selection_state_mse",
+    "selection_lqr_cost",
     "diverged_rounds",
     "seconds",
     "best",
@@ -47,11 +70,55 @@ pub const COLUMNS: [&str; 21] = [
     "check",
 ];
 
+/// The index of column `name` (a name of [`COLUMNS`]).
+const fn col(name: &str) -> usize {
+    let mut i = 0;
+    while i < COLUMNS.len() {
+        if eq(COLUMNS[i].as_bytes(), name.as_bytes()) {
+            return i;
+        }
+        i += 1;
+    }
+    panic!("not a column")
+}
+
+const fn eq(a: &[u8], b: &[u8]) -> bool {
+    if a.len() != b.len() {
+        return false;
+    }
+    let mut i = 0;
+    while i < a.len() {
+        if a[i] != b[i] {
+            return false;
+        }
+        i += 1;
+    }
+    true
+}
+
 /// Index of the `seconds` column (left out of `check`: it is the one field
 /// that differs between two runs of the same point).
-const SECONDS: usize = 17;
+const SECONDS: usize = col("seconds");
 /// Index of the `check` column.
-const CHECK: usize = 20;
+const CHECK: usize = col("check");
+
+/// Paired differences to the uncompressed loop (CSV `*_vs_uc`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct VersusUc {
+    /// L2 minus UC's L2.
+    pub state_mse: Option<Estimate>,
+    /// L3 minus UC's L3.
+    pub lqr_cost: Option<Estimate>,
+}
+
+/// The means on the selection rounds (CSV `selection_*`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Selection {
+    /// L2 on the selection rounds.
+    pub state_mse: Option<f64>,
+    /// L3 on the selection rounds.
+    pub lqr_cost: Option<f64>,
+}
 
 /// One evaluated point with its metrics and wall time.
 #[derive(Clone, Debug, serde::Serialize)]
@@ -62,17 +129,43 @@ pub struct PointResult {
     pub metrics: PointMetrics,
     /// Wall time of its evaluation (test rounds only; fitting is reported separately).
     pub seconds: f64,
-    /// The metrics by which it is the best split of its budget.
-    pub best: Vec<Metric>,
+    /// The budgets (and metrics) for which it is the chosen split.
+    pub best: Vec<Best>,
     /// Found by a greedy allocation search (CSV `search = greedy`).
     pub greedy: bool,
     /// Predicted points: the loop's stability and stationary levels
     /// (manifest only; not kept when a row is read back from a CSV).
     pub outlook: Option<crate::simulation::predict::Outlook>,
+    /// Paired differences to the uncompressed loop.
+    pub vs_uc: VersusUc,
+    /// Spectral radius of the steady-state loop (linear rows).
+    pub spectral_radius: Option<f64>,
+    /// Means on the selection rounds (rows a budget search chose among).
+    pub selection: Option<Selection>,
+    /// L2 and L3 of every test round (not kept when a row is read back).
+    #[serde(skip)]
+    pub per_round: Option<Arc<PerRound>>,
 }
 
 impl PointResult {
-    /// The mean of `metric`, if defined (not every round diverged; L3 online only).
+    /// A result with nothing but its point, metrics and wall time.
+    pub fn new(point: Point, metrics: PointMetrics, seconds: f64) -> Self {
+        PointResult {
+            point,
+            metrics,
+            seconds,
+            best: Vec::new(),
+            greedy: false,
+            outlook: None,
+            vs_uc: VersusUc::default(),
+            spectral_radius: None,
+            selection: None,
+            per_round: None,
+        }
+    }
+
+    /// The mean of `metric` on the test rounds, if defined (not every round
+    /// diverged; L3 online only).
     pub fn value(&self, metric: Metric) -> Option<f64> {
         match metric {
             Metric::LqrCost => self.metrics.lqr_cost,
@@ -80,12 +173,33 @@ impl PointResult {
         }
         .map(|e| e.mean)
     }
+
+    /// The value a choice among splits is made on: the mean on the
+    /// selection rounds when the row has them, else on the test rounds.
+    pub fn selection_value(&self, metric: Metric) -> Option<f64> {
+        match &self.selection {
+            Some(s) => match metric {
+                Metric::LqrCost => s.lqr_cost,
+                Metric::StateMse => s.state_mse,
+            },
+            None => self.value(metric),
+        }
+    }
+
+    /// True when the row is the chosen split of some budget by `metric`.
+    pub fn is_best_by(&self, metric: Metric) -> bool {
+        self.best.iter().any(|b| b.metric == metric)
+    }
 }
 
 fn fmt_opt(e: Option<Estimate>, part: fn(&Estimate) -> f64) -> String {
     // `Display` of an f64 is the shortest text that parses back to the same
     // bits: rows read back (resume, merge) carry exactly the computed values.
     e.map(|e| part(&e).to_string()).unwrap_or_default()
+}
+
+fn fmt_f64(v: Option<f64>) -> String {
+    v.map(|v| v.to_string()).unwrap_or_default()
 }
 
 fn mean(e: &Estimate) -> f64 {
@@ -145,7 +259,8 @@ impl RowContext {
 /// The CSV fields of one result whose identity is `id`.
 pub fn csv_record(ctx: &RowContext, r: &PointResult, id: &str) -> Vec<String> {
     let m = &r.metrics;
-    let (seed, rounds, steps) = (ctx.seed, ctx.rounds, ctx.steps);
+    let q = |q: Option<Quantiles>, part: fn(&Quantiles) -> f64| fmt_f64(q.as_ref().map(part));
+    let sel = r.selection.unwrap_or_default();
     let mut fields = vec![
         ctx.experiment.clone(),
         r.point.method.name().to_string(),
@@ -154,21 +269,41 @@ pub fn csv_record(ctx: &RowContext, r: &PointResult, id: &str) -> Vec<String> {
         join(&r.point.obs_dims),
         join(&r.point.comp_dims),
         r.point.budget().to_string(),
-        seed.to_string(),
-        rounds.to_string(),
-        steps.to_string(),
+        ctx.seed.to_string(),
+        ctx.rounds.to_string(),
+        ctx.steps.to_string(),
         fmt_recon(&m.recon_mse, mean),
         fmt_opt(m.state_mse, mean),
         fmt_opt(m.lqr_cost, mean),
         fmt_recon(&m.recon_mse, std_err),
         fmt_opt(m.state_mse, std_err),
         fmt_opt(m.lqr_cost, std_err),
+        fmt_opt(r.vs_uc.state_mse, mean),
+        fmt_opt(r.vs_uc.state_mse, std_err),
+        fmt_opt(r.vs_uc.lqr_cost, mean),
+        fmt_opt(r.vs_uc.lqr_cost, std_err),
+        q(m.state_mse_quantiles, |q| q.median),
+        q(m.state_mse_quantiles, |q| q.p90),
+        q(m.lqr_cost_quantiles, |q| q.median),
+        q(m.lqr_cost_quantiles, |q| q.p90),
+        fmt_f64(r.spectral_radius),
+        if r.selection.is_some() {
+            fmt_f64(sel.state_mse)
+        } else {
+            String::new()
+        },
+        if r.selection.is_some() {
+            fmt_f64(sel.lqr_cost)
+        } else {
+            String::new()
+        },
         m.diverged_rounds.to_string(),
         format!("{:.3}", r.seconds),
-        join(&r.best.iter().map(|m| m.name()).collect::<Vec<_>>()),
+        join(&r.best),
         id.to_string(),
         String::new(),
     ];
+    debug_assert_eq!(fields.len(), COLUMNS.len());
     fields[CHECK] = row_check(&fields);
     fields
 }
@@ -193,95 +328,116 @@ pub fn parse_record(fields: &[String]) -> std::result::Result<ParsedRow, String>
     if row_check(fields) != fields[CHECK] {
         return Err("its check does not match its fields (edited by hand?)".into());
     }
-    let f = |i: usize| fields[i].as_str();
-    let bad = |i: usize| format!("{} `{}` does not parse", COLUMNS[i], fields[i]);
-    let num = |i: usize| f(i).parse::<usize>().map_err(|_| bad(i));
-    let dims = |i: usize| -> std::result::Result<Vec<usize>, String> {
-        f(i).split(';')
-            .map(|d| d.parse::<usize>().map_err(|_| bad(i)))
+    let f = |name: &str| fields[col(name)].as_str();
+    let bad = |name: &str| format!("{name} `{}` does not parse", f(name));
+    let num = |name: &str| f(name).parse::<usize>().map_err(|_| bad(name));
+    let dims = |name: &str| -> std::result::Result<Vec<usize>, String> {
+        f(name)
+            .split(';')
+            .map(|d| d.parse::<usize>().map_err(|_| bad(name)))
             .collect()
     };
-    let float = |i: usize, text: &str| text.parse::<f64>().map_err(|_| bad(i));
-    let estimate = |mi: usize, si: usize, m: &str, s: &str| -> std::result::Result<Option<Estimate>, String> {
+    let float = |name: &str, text: &str| text.parse::<f64>().map_err(|_| bad(name));
+    let opt = |name: &str| -> std::result::Result<Option<f64>, String> {
+        if f(name).is_empty() {
+            Ok(None)
+        } else {
+            float(name, f(name)).map(Some)
+        }
+    };
+    let estimate = |mn: &str, sn: &str, m: &str, s: &str| -> std::result::Result<Option<Estimate>, String> {
         match (m.is_empty(), s.is_empty()) {
             (true, true) => Ok(None),
             (false, false) => Ok(Some(Estimate {
-                mean: float(mi, m)?,
-                std_err: float(si, s)?,
+                mean: float(mn, m)?,
+                std_err: float(sn, s)?,
             })),
-            _ => Err(format!("{} and {} disagree on being defined", COLUMNS[mi], COLUMNS[si])),
+            _ => Err(format!("{mn} and {sn} disagree on being defined")),
         }
     };
-    let obs_dims = dims(4)?;
-    let comp_dims = dims(5)?;
+    let pair = |mn: &str, sn: &str| estimate(mn, sn, f(mn), f(sn));
+    let quantiles = |a: &str, b: &str| -> std::result::Result<Option<Quantiles>, String> {
+        match (opt(a)?, opt(b)?) {
+            (None, None) => Ok(None),
+            (Some(median), Some(p90)) => Ok(Some(Quantiles { median, p90 })),
+            _ => Err(format!("{a} and {b} disagree on being defined")),
+        }
+    };
+    let obs_dims = dims("obs_dims")?;
+    let comp_dims = dims("comp_dims")?;
     if comp_dims.len() != obs_dims.len() {
         return Err("obs_dims and comp_dims have different sensor counts".into());
     }
     let sensors = obs_dims.len();
-    let split = |i: usize| -> std::result::Result<Vec<String>, String> {
-        if f(i).is_empty() {
+    let split = |name: &str| -> std::result::Result<Vec<String>, String> {
+        if f(name).is_empty() {
             return Ok(vec![String::new(); sensors]);
         }
-        let parts: Vec<String> = f(i).split(';').map(str::to_string).collect();
+        let parts: Vec<String> = f(name).split(';').map(str::to_string).collect();
         if parts.len() != sensors {
-            return Err(format!(
-                "{} has {} entries for {sensors} sensors",
-                COLUMNS[i],
-                parts.len()
-            ));
+            return Err(format!("{name} has {} entries for {sensors} sensors", parts.len()));
         }
         Ok(parts)
     };
-    let (recon_m, recon_s) = (split(10)?, split(13)?);
+    let (recon_m, recon_s) = (split("recon_mse")?, split("recon_mse_se")?);
     let recon_mse = recon_m
         .iter()
         .zip(&recon_s)
-        .map(|(m, s)| estimate(10, 13, m, s))
+        .map(|(m, s)| estimate("recon_mse", "recon_mse_se", m, s))
         .collect::<std::result::Result<Vec<_>, _>>()?;
     let point = Point {
-        method: f(1).parse().map_err(|_| bad(1))?,
-        mode: crate::point::Mode::parse(f(2)).ok_or_else(|| bad(2))?,
+        method: f("method").parse().map_err(|_| bad("method"))?,
+        mode: crate::point::Mode::parse(f("mode")).ok_or_else(|| bad("mode"))?,
         obs_dims,
         comp_dims,
     };
     let total = point.comp_dims.iter().try_fold(0usize, |a, &k| a.checked_add(k));
-    if total != Some(num(6)?) {
+    if total != Some(num("budget")?) {
         return Err("budget is not the sum of comp_dims".into());
     }
-    let greedy = match f(3) {
+    let greedy = match f("search") {
         "" => false,
         "greedy" => true,
-        _ => return Err(bad(3)),
+        _ => return Err(bad("search")),
     };
-    let best = if f(18).is_empty() {
+    let best = if f("best").is_empty() {
         Vec::new()
     } else {
-        f(18)
+        f("best")
             .split(';')
-            .map(|b| Metric::parse(b).ok_or_else(|| bad(18)))
+            .map(|b| Best::parse(b).ok_or_else(|| bad("best")))
             .collect::<std::result::Result<Vec<_>, _>>()?
     };
+    let (sel_l2, sel_l3) = (opt("selection_state_mse")?, opt("selection_lqr_cost")?);
     let metrics = PointMetrics {
         recon_mse,
-        state_mse: estimate(11, 14, f(11), f(14))?,
-        lqr_cost: estimate(12, 15, f(12), f(15))?,
-        diverged_rounds: num(16)?,
+        state_mse: pair("state_mse", "state_mse_se")?,
+        lqr_cost: pair("lqr_cost", "lqr_cost_se")?,
+        diverged_rounds: num("diverged_rounds")?,
+        state_mse_quantiles: quantiles("state_mse_median", "state_mse_p90")?,
+        lqr_cost_quantiles: quantiles("lqr_cost_median", "lqr_cost_p90")?,
     };
     Ok(ParsedRow {
         result: PointResult {
-            point,
-            metrics,
-            seconds: float(17, f(17))?,
             best,
             greedy,
-            outlook: None,
+            vs_uc: VersusUc {
+                state_mse: pair("state_mse_vs_uc", "state_mse_vs_uc_se")?,
+                lqr_cost: pair("lqr_cost_vs_uc", "lqr_cost_vs_uc_se")?,
+            },
+            spectral_radius: opt("spectral_radius")?,
+            selection: (sel_l2.is_some() || sel_l3.is_some()).then_some(Selection {
+                state_mse: sel_l2,
+                lqr_cost: sel_l3,
+            }),
+            ..PointResult::new(point, metrics, float("seconds", f("seconds"))?)
         },
-        id: f(19).to_string(),
+        id: f("point_id").to_string(),
         context: RowContext {
-            experiment: f(0).to_string(),
-            seed: f(7).parse().map_err(|_| bad(7))?,
-            rounds: num(8)?,
-            steps: num(9)?,
+            experiment: f("experiment").to_string(),
+            seed: f("seed").parse().map_err(|_| bad("seed"))?,
+            rounds: num("rounds")?,
+            steps: num("steps")?,
         },
     })
 }
@@ -318,35 +474,38 @@ mod tests {
 
     #[test]
     fn record_follows_the_documented_columns() {
+        let e = |mean, std_err| Some(Estimate { mean, std_err });
         let r = PointResult {
-            point: Point {
-                method: Method::Pca,
-                mode: Mode::Offline,
-                obs_dims: vec![20, 20],
-                comp_dims: vec![4, 2],
-            },
-            metrics: PointMetrics {
-                recon_mse: vec![
-                    Some(Estimate {
-                        mean: 0.5,
-                        std_err: 0.0,
-                    }),
-                    Some(Estimate {
-                        mean: 1.25,
-                        std_err: 0.0,
-                    }),
-                ],
-                state_mse: Some(Estimate {
-                    mean: 1.5,
-                    std_err: 0.1,
-                }),
+            best: vec![Best {
+                metric: Metric::StateMse,
+                budget: 6,
+            }],
+            vs_uc: VersusUc {
+                state_mse: e(0.25, 0.05),
                 lqr_cost: None,
-                diverged_rounds: 0,
             },
-            seconds: 0.1234,
-            best: vec![Metric::StateMse],
-            greedy: false,
-            outlook: None,
+            spectral_radius: Some(0.5),
+            selection: Some(Selection {
+                state_mse: Some(1.75),
+                lqr_cost: None,
+            }),
+            ..PointResult::new(
+                Point {
+                    method: Method::Pca,
+                    mode: Mode::Offline,
+                    obs_dims: vec![20, 20],
+                    comp_dims: vec![4, 2],
+                },
+                PointMetrics {
+                    recon_mse: vec![e(0.5, 0.0), e(1.25, 0.0)],
+                    state_mse: e(1.5, 0.1),
+                    lqr_cost: None,
+                    diverged_rounds: 0,
+                    state_mse_quantiles: Some(Quantiles { median: 1.0, p90: 2.5 }),
+                    lqr_cost_quantiles: None,
+                },
+                0.1234,
+            )
         };
         let ctx = RowContext {
             experiment: "e".into(),
@@ -359,17 +518,25 @@ mod tests {
         let check = rec[CHECK].clone();
         assert_eq!(
             rec.join(","),
-            format!("e,pca,offline,,20;20,4;2,6,7,10,20,0.5;1.25,1.5,,0;0,0.1,,0,0.123,state_mse,00ff,{check}")
+            format!(
+                "e,pca,offline,,20;20,4;2,6,7,10,20,0.5;1.25,1.5,,0;0,0.1,,0.25,0.05,,,1,2.5,,,0.5,1.75,,\
+                 0,0.123,state_mse@6,00ff,{check}"
+            )
         );
         let bytes = csv_bytes(std::slice::from_ref(&rec)).unwrap();
         let text = String::from_utf8(bytes).unwrap();
         assert!(text.starts_with("experiment,method,mode,search,obs_dims,comp_dims,budget,seed,"));
+        assert_eq!(COLUMNS[SECONDS], "seconds");
+        assert_eq!(COLUMNS[CHECK], "check");
 
         // Read back: the same result; any edited field but `seconds` is caught.
         let back = parse_record(&rec).unwrap();
         assert_eq!(back.result.point, r.point);
         assert_eq!(back.result.metrics, r.metrics);
         assert_eq!(back.result.best, r.best);
+        assert_eq!(back.result.vs_uc, r.vs_uc);
+        assert_eq!(back.result.spectral_radius, r.spectral_radius);
+        assert_eq!(back.result.selection, r.selection);
         assert_eq!(back.id, "00ff");
         assert_eq!(back.context, ctx);
         let mut slower = rec.clone();

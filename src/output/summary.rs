@@ -79,7 +79,7 @@ pub fn table(name: &str, rows: &[PointResult], all: &[PointResult]) -> String {
         };
         let mut best = String::new();
         if !r.best.is_empty() {
-            best = format!(" (best {})", join(&r.best.iter().map(|b| b.name()).collect::<Vec<_>>()));
+            best = format!(" (best {})", join(&r.best));
         }
         lines.push([
             r.point.method.name().to_string(),
@@ -114,29 +114,26 @@ pub fn table(name: &str, rows: &[PointResult], all: &[PointResult]) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::point::{Metric, Mode, Point};
+    use crate::point::{Best, Metric, Mode, Point};
     use crate::simulation::metrics::PointMetrics;
 
     fn row(method: Method, obs: usize, comp: usize, l3: f64) -> PointResult {
         let e = |mean| Some(Estimate { mean, std_err: 0.25 });
-        PointResult {
-            point: Point {
+        PointResult::new(
+            Point {
                 method,
                 mode: Mode::Online,
                 obs_dims: vec![obs],
                 comp_dims: vec![comp],
             },
-            metrics: PointMetrics {
+            PointMetrics {
                 recon_mse: vec![e(0.8)],
                 state_mse: e(1.5),
                 lqr_cost: e(l3),
-                diverged_rounds: 0,
+                ..Default::default()
             },
-            seconds: 0.0,
-            best: Vec::new(),
-            greedy: false,
-            outlook: None,
-        }
+            0.0,
+        )
     }
 
     #[test]
@@ -165,9 +162,13 @@ mod tests {
         r.point.obs_dims = vec![20, 20];
         r.point.comp_dims = vec![4, 2];
         r.metrics.recon_mse = vec![None, None];
-        r.best = vec![Metric::LqrCost];
+        let six = Best {
+            metric: Metric::LqrCost,
+            budget: 6,
+        };
+        r.best = vec![six];
         let t = table("table1", std::slice::from_ref(&r), std::slice::from_ref(&r));
-        assert!(t.contains("32.90 ± 0.2500 [32.41] (best lqr_cost)"), "{t}");
+        assert!(t.contains("32.90 ± 0.2500 [32.41] (best lqr_cost@6)"), "{t}");
         // The paper's Table I gives no L2.
         assert!(t.contains("1.500 ± 0.2500  "), "{t}");
         // Its optimum (4,2) is shown beside our (4,2) whether or not ours is best.
@@ -176,8 +177,12 @@ mod tests {
         // Fig. 7's optimum at budget 6 belongs to the best split only.
         let t = table("fig7", std::slice::from_ref(&r), std::slice::from_ref(&r));
         assert!(!t.lines().skip(2).any(|l| l.contains('[')), "{t}");
-        r.best = vec![Metric::LqrCost];
-        assert!(table("fig7", std::slice::from_ref(&r), std::slice::from_ref(&r)).contains("[32.41] (best lqr_cost)"));
+        r.best = vec![six];
+        assert!(table("fig7", std::slice::from_ref(&r), std::slice::from_ref(&r)).contains("[32.41] (best lqr_cost@6)"));
+        // Chosen for budget 7 (a split of 6 under at-most): the paper's optimum at 7, not 6.
+        r.best = vec![Best { budget: 7, ..six }];
+        let t = table("fig7", std::slice::from_ref(&r), std::slice::from_ref(&r));
+        assert!(!t.contains("[32.41]"), "{t}");
     }
 
     #[test]

@@ -40,6 +40,9 @@ pub enum DataSet {
     Train,
     /// The evaluation rounds.
     Test,
+    /// The rounds a best split or a search's step is chosen on
+    /// (`[simulation] selection_rounds`), independent of the test rounds.
+    Selection,
 }
 
 /// One sensor as a point uses it.
@@ -253,6 +256,7 @@ impl Chunk {
         let (proc_purpose, sensor_purpose) = match spec.data {
             DataSet::Train => (Purpose::TrainProcess, Purpose::TrainSensor),
             DataSet::Test => (Purpose::TestProcess, Purpose::TestSensor),
+            DataSet::Selection => (Purpose::SelectionProcess, Purpose::SelectionSensor),
         };
         let xoshiro = spec.generator == Generator::Xoshiro;
         let process_rng = (start..start + n)

@@ -7,6 +7,12 @@
 //! - L3 `lqr_cost`: (1/T) sum_t (x~_t' Q_goal x~_t + u_t' R_goal u_t), averaged
 //!   over rounds (eq. (4), per step rather than summed to infinity).
 //!
+//! Beside the means, each point gets the median and the 90th percentile of
+//! L2 and L3 over its bounded rounds ([`Quantiles`]: heavy tails show as a
+//! mean far above the median), and its per-round values ([`PerRound`]),
+//! from which a paired difference to another point on the same rounds
+//! (common random numbers) is taken ([`paired`]).
+//!
 //! Divergence rule: a round whose state or estimate leaves the divergence
 //! bound (or turns non-finite) is counted in `diverged_rounds` and left out
 //! of every mean; the means are over the rounds that stayed bounded. When
@@ -48,8 +54,79 @@ pub struct Estimate {
     pub std_err: f64,
 }
 
+/// The median and the 90th percentile of a per-round level over the
+/// bounded rounds (linear interpolation between order statistics, numpy's
+/// default).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Quantiles {
+    /// The median.
+    pub median: f64,
+    /// The 90th percentile.
+    pub p90: f64,
+}
+
+impl Quantiles {
+    /// The quantiles of `values` (`None` when empty).
+    pub fn of(values: impl Iterator<Item = f64>) -> Option<Quantiles> {
+        let mut v: Vec<f64> = values.collect();
+        if v.is_empty() {
+            return None;
+        }
+        v.sort_by(f64::total_cmp);
+        let at = |q: f64| {
+            let pos = q * (v.len() - 1) as f64;
+            let (lo, hi) = (pos.floor() as usize, pos.ceil() as usize);
+            v[lo] + (v[hi] - v[lo]) * (pos - lo as f64)
+        };
+        Some(Quantiles {
+            median: at(0.5),
+            p90: at(0.9),
+        })
+    }
+}
+
+/// L2 and L3 of every round (`None`: the round diverged, or L3 offline).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct PerRound {
+    /// Per round, its state MSE.
+    pub state_mse: Vec<Option<f64>>,
+    /// Per round, its mean stage cost.
+    pub lqr_cost: Vec<Option<f64>>,
+}
+
+impl PerRound {
+    /// The per-round levels of a run with `steps` steps (`with_cost`: online).
+    pub fn of(rounds: &[RoundSums], steps: usize, with_cost: bool) -> Self {
+        let t = steps as f64;
+        let keep = |r: &RoundSums, v: f64| (!r.diverged).then_some(v);
+        PerRound {
+            state_mse: rounds.iter().map(|r| keep(r, r.state / (t * NX as f64))).collect(),
+            lqr_cost: rounds
+                .iter()
+                .map(|r| if with_cost { keep(r, r.cost / t) } else { None })
+                .collect(),
+        }
+    }
+}
+
+/// The paired difference a - b over the rounds where both are defined: its
+/// mean and standard error (`None` when no round has both, or the two runs
+/// have different round counts).
+pub fn paired(a: &[Option<f64>], b: &[Option<f64>]) -> Option<Estimate> {
+    if a.len() != b.len() {
+        return None;
+    }
+    estimate(
+        a.iter()
+            .zip(b)
+            .filter_map(|(x, y)| Some((*x)? - (*y)?))
+            .collect::<Vec<_>>()
+            .into_iter(),
+    )
+}
+
 /// The error levels of one evaluated point.
-#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
 pub struct PointMetrics {
     /// L1 per sensor.
     pub recon_mse: Vec<Option<Estimate>>,
@@ -59,6 +136,10 @@ pub struct PointMetrics {
     pub lqr_cost: Option<Estimate>,
     /// Rounds left out of the means.
     pub diverged_rounds: usize,
+    /// Median and 90th percentile of L2 over the bounded rounds.
+    pub state_mse_quantiles: Option<Quantiles>,
+    /// Median and 90th percentile of L3 over the bounded rounds.
+    pub lqr_cost_quantiles: Option<Quantiles>,
 }
 
 fn estimate(values: impl Iterator<Item = f64> + Clone) -> Option<Estimate> {
@@ -98,6 +179,12 @@ impl PointMetrics {
                 None
             },
             diverged_rounds: rounds.len() - ok.len(),
+            state_mse_quantiles: Quantiles::of(ok.iter().map(|r| r.state / (t * NX as f64))),
+            lqr_cost_quantiles: if with_cost {
+                Quantiles::of(ok.iter().map(|r| r.cost / t))
+            } else {
+                None
+            },
         }
     }
 }
@@ -133,5 +220,28 @@ mod tests {
             true,
         );
         assert_eq!(all_bad.state_mse, None);
+        assert_eq!(all_bad.state_mse_quantiles, None);
+    }
+
+    #[test]
+    fn quantiles_interpolate_between_order_statistics() {
+        // numpy: median([4, 1, 3, 2]) = 2.5, percentile(.., 90) = 3.7.
+        let q = Quantiles::of([4.0, 1.0, 3.0, 2.0].into_iter()).unwrap();
+        assert_eq!(q.median, 2.5);
+        assert!((q.p90 - 3.7).abs() < 1e-12);
+        assert_eq!(Quantiles::of([5.0].into_iter()).unwrap().p90, 5.0);
+        assert_eq!(Quantiles::of(std::iter::empty()), None);
+    }
+
+    #[test]
+    fn paired_differences_use_the_rounds_both_have() {
+        let a = [Some(3.0), Some(5.0), None, Some(4.0)];
+        let b = [Some(1.0), Some(2.0), Some(9.0), None];
+        // Differences 2 and 3: mean 2.5, sd 0.7071, se 0.5.
+        let d = paired(&a, &b).unwrap();
+        assert_eq!(d.mean, 2.5);
+        assert!((d.std_err - 0.5).abs() < 1e-12);
+        assert_eq!(paired(&a[..2], &b), None);
+        assert_eq!(paired(&[None], &[Some(1.0)]), None);
     }
 }

@@ -274,6 +274,7 @@ pub fn predict(spec: &PredictSpec<'_>) -> Result<(PointMetrics, Outlook)> {
         state_mse: exact(state / (steps * NX as f64)),
         lqr_cost: exact(cost / steps),
         diverged_rounds: diverged.min(spec.rounds),
+        ..Default::default()
     };
     Ok((metrics, outlook(spec, &st, &xd)))
 }

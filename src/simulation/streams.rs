@@ -23,21 +23,15 @@ use rand_xoshiro::Xoshiro256PlusPlus;
 pub enum Generator {
     /// One xoshiro256++ stream per round and consumer, rand_distr's
     /// ziggurat; every step draws each sensor's full row count, so that
-    /// noise is nested across obs dims (the rows of isac up to now).
-    #[default]
+    /// noise is nested across obs dims (the rows of isac 0.1 before the
+    /// counter-based default).
     Xoshiro,
     /// Counter-based: the normal of (key, round, step, component) is a pure
     /// function of them ([`crate::simulation::noise`], Philox4x32-10 and a
     /// ziggurat), drawn for all rounds of a chunk at once in SIMD lanes, and
-    /// only for the components a point uses.
+    /// only for the components a point uses. The default.
+    #[default]
     Philox,
-}
-
-impl Generator {
-    /// True for the default (`xoshiro`).
-    pub fn is_default(&self) -> bool {
-        *self == Generator::Xoshiro
-    }
 }
 
 /// The generator type used everywhere.
@@ -64,6 +58,10 @@ pub enum Purpose {
     /// Master seed of one point's test streams when `[simulation]
     /// common_noise = false` (owner: hash of the point's identity).
     PointStreams = 8,
+    /// Process noise v_t of a selection round (owner: round index).
+    SelectionProcess = 9,
+    /// Sensor noise w_t^s of a selection round (owners: sensor index, round index).
+    SelectionSensor = 10,
 }
 
 /// SplitMix64 finaliser: a bijective mixer with good avalanche.

@@ -129,7 +129,7 @@ impl System {
         let sim = exp.simulation();
         let filter = match data {
             DataSet::Train => FilterModel::Nominal,
-            DataSet::Test => exp.raw.filter.model,
+            DataSet::Test | DataSet::Selection => exp.raw.filter.model,
         };
         let (_, gains) = self.filter(exp, &links, filter)?;
         // Offline, the loop is driven by the uncompressed filter: nominal gains.
@@ -147,6 +147,7 @@ impl System {
             rounds: match data {
                 DataSet::Train => sim.train_rounds,
                 DataSet::Test => sim.test_rounds,
+                DataSet::Selection => sim.selection_rounds(),
             },
             steps: sim.steps,
             seed,

@@ -349,11 +349,28 @@ fn fig6(rows: &[Row]) -> Vec<Panel> {
 /// Fig. 7: (a) each sensor's recon MSE at the splits (k, k); (b, c) the
 /// best split of each budget by LQR cost, against UC(20) with both sensors.
 fn fig7(rows: &[Row]) -> Vec<Panel> {
+    // A row chosen for several budgets (at-most rule) is drawn at each: one
+    // copy per `lqr_cost@b` mark, placed at b.
+    const CHOSEN: &str = "chosen";
+    let mut all = rows.to_vec();
+    for r in rows {
+        for b in r
+            .best
+            .split(';')
+            .filter_map(|t| t.strip_prefix("lqr_cost@")?.parse().ok())
+        {
+            all.push(Row {
+                budget: b,
+                best: CHOSEN.into(),
+                ..r.clone()
+            });
+        }
+    }
     two_sensor(
-        rows,
+        &all,
         &TwoSensor {
-            recon: &|r| (r.comp[0] == r.comp[1]).then_some(r.comp[0] as f64),
-            joint: &|r| r.best.split(';').any(|b| b == "lqr_cost").then_some(r.budget as f64),
+            recon: &|r| (r.best != CHOSEN && r.comp[0] == r.comp[1]).then_some(r.comp[0] as f64),
+            joint: &|r| (r.best == CHOSEN).then_some(r.budget as f64),
             suffix: "-optimal",
             x_labels: ["comp dim per sensor", "total transmission dim"],
             reference: true,
