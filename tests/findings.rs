@@ -208,3 +208,64 @@ fn committed_results_show_the_task_aware_findings() {
         }
     }
 }
+
+#[test]
+fn every_committed_autoencoder_reaches_pcas_validation_mse() {
+    // Issue 15's bar: on its own validation split, every trained model
+    // reconstructs at least as well as PCA with the same k (fitted on the
+    // same training part). A model that does not is a training failure.
+    let root = Dir::repo();
+    let mut models = 0;
+    for path in root
+        .list("results")
+        .into_iter()
+        .filter(|p| p.extension().is_some_and(|e| e == "json"))
+    {
+        let m = manifest(&path);
+        for fit in &m.fits {
+            let Some(t) = &fit.training else { continue };
+            models += 1;
+            assert!(
+                t.best_validation_mse <= t.pca_validation_mse,
+                "{}: AE sensor {} obs {:?} k {}: validation MSE {} above PCA's {}",
+                path.display(),
+                fit.key.sensor,
+                fit.key.obs_dims,
+                fit.key.comp_dim,
+                t.best_validation_mse,
+                t.pca_validation_mse
+            );
+        }
+    }
+    assert!(models >= 20, "only {models} trained models in the committed manifests");
+}
+
+#[test]
+fn committed_autoencoder_reconstruction_does_not_rise_with_k() {
+    // Offline L1 of the AE is non-increasing in k at every obs dim and
+    // sensor of the committed single-sensor configs.
+    for name in ["fig3", "fig4", "fig5"] {
+        let rows = committed(name);
+        let mut by_obs: std::collections::BTreeMap<usize, Vec<(usize, f64)>> = Default::default();
+        for r in rows.iter().filter(|r| r["method"] == "ae" && r["mode"] == "offline") {
+            let obs: usize = r["obs_dims"].parse().unwrap();
+            by_obs
+                .entry(obs)
+                .or_default()
+                .push((r["comp_dims"].parse().unwrap(), num(r, "recon_mse")));
+        }
+        for (obs, mut ks) in by_obs {
+            ks.sort_by_key(|k| k.0);
+            for w in ks.windows(2) {
+                assert!(
+                    w[1].1 <= w[0].1,
+                    "{name} obs {obs}: L1 at k {} is {} above k {}'s {}",
+                    w[1].0,
+                    w[1].1,
+                    w[0].0,
+                    w[0].1
+                );
+            }
+        }
+    }
+}

@@ -4,15 +4,15 @@
 
 use core::ops::Range;
 
-use isac::simulation::noise::{self, Backend, Key};
+use isac::simulation::noise::{self, Backend, Key, Transform};
 
 const N_ROUNDS: usize = 128;
 
-/// A batched generator: [`noise::box_muller_fill`] or [`noise::ziggurat_fill`]
-/// (= the default [`noise::fill`]).
+/// A batched generator: [`Transform::fill`] of Box–Muller or of the
+/// ziggurat (= the default [`noise::fill`]), with Philox4x32-10.
 type Fill = fn(Backend, Key, u32, Range<u32>, u64, f64, &mut [f64]);
-const BOX_MULLER: Fill = noise::box_muller_fill;
-const ZIGGURAT: Fill = noise::ziggurat_fill;
+const BOX_MULLER: Fill = |b, k, s, c, f, sc, out| Transform::BoxMuller.fill::<10>(b, k, s, c, f, sc, out);
+const ZIGGURAT: Fill = noise::fill;
 
 /// `steps * 2^15` normals of one key: components 0..256, rounds 0..128.
 fn sample_steps(fill: Fill, key: Key, scale: f64, steps: u32) -> Vec<f64> {

@@ -10,18 +10,18 @@
 //!
 //! # Two methods, one counter layout
 //!
-//! | default name | explicit ziggurat name | Box–Muller name |
-//! |---|---|---|
-//! | [`fill`], [`fill_r`] | [`ziggurat_fill`], [`ziggurat_fill_r`] | [`box_muller_fill`], [`box_muller_fill_r`] |
-//! | [`normal_pair`], [`normal_pair_r`] | [`ziggurat_pair`], [`ziggurat_pair_r`] | [`box_muller_pair`], [`box_muller_pair_r`] |
-//! | [`normal_pair_at`], [`normal_pair_at_r`] | [`ziggurat_pair_at`], [`ziggurat_pair_at_r`] | [`box_muller_pair_at`], [`box_muller_pair_at_r`] |
-//! | [`normal_at`], [`normal_at_r`] | [`ziggurat_at`], [`ziggurat_at_r`] | [`box_muller_at`] |
+//! A [`Transform`] (`Ziggurat`, the default, or `BoxMuller`) turns the
+//! Philox blocks into normals; each has the batched [`Transform::pair`] and
+//! [`Transform::fill`] and the scalar references [`Transform::pair_at`] and
+//! [`Transform::at`], all generic over the Philox round count `R`. The
+//! loop's API is the ziggurat with Philox4x32-10: [`fill`], [`normal_pair`],
+//! [`normal_pair_at`] and [`normal_at`].
 //!
 //! Both methods read the same Philox block per pair of components (below);
 //! they are different functions of it, so one key must be used with one
 //! method only. The ziggurat supports components `0 .. 2^25`
 //! ([`ZIG_MAX_COMPONENTS`]), Box–Muller `0 .. 2^33`. The ziggurat is
-//! described at [`ZigTables`], [`ziggurat_pair_at_r`] and in the section on
+//! described at [`ZigTables`], [`Transform::pair_at`] and in the section on
 //! the ziggurat below the Box–Muller one.
 //!
 //! # Counter layout
@@ -110,7 +110,7 @@ pub const PHILOX_M1: u32 = 0xCD9E_8D57;
 pub const PHILOX_W0: u32 = 0x9E37_79B9;
 /// Philox4x32 Weyl increment of key word 1 (sqrt(3) - 1).
 pub const PHILOX_W1: u32 = 0xBB67_AE85;
-/// Number of Philox rounds used by [`box_muller_pair`], [`box_muller_fill`] and the other
+/// Number of Philox rounds used by [`fill`], [`normal_pair`] and the other
 /// non-`_r` functions: 10, the Random123 default ("Philox4x32-10").
 pub const ROUNDS: usize = 10;
 /// Rounds processed together by the batched kernels (lane width of the
@@ -370,28 +370,11 @@ pub fn uniforms_at_r<const R: usize>(key: Key, round: u64, step: u32, pair: u32)
     uniforms_of(philox4x32::<R>(counter(round, step, pair), key.0))
 }
 
-/// The normals `(z0, z1)` of components `2 pair` and `2 pair + 1`, scaled by
-/// `scale`, with Philox4x32-`R` (scalar reference of [`box_muller_pair_r`]).
-pub fn box_muller_pair_at_r<const R: usize>(key: Key, round: u64, step: u32, pair: u32, scale: f64) -> (f64, f64) {
+/// The Box–Muller normals `(z0, z1)` of components `2 pair` and `2 pair + 1`,
+/// scaled by `scale`, with Philox4x32-`R`.
+fn box_muller_pair_at<const R: usize>(key: Key, round: u64, step: u32, pair: u32, scale: f64) -> (f64, f64) {
     let (u1, u2) = uniforms_at_r::<R>(key, round, step, pair);
     box_muller(u1, u2, scale)
-}
-
-/// The normals `(z0, z1)` of components `2 pair` and `2 pair + 1` of one round,
-/// scaled by `scale` (scalar reference of [`box_muller_pair`]; bit-identical to it).
-pub fn box_muller_pair_at(key: Key, round: u64, step: u32, pair: u32, scale: f64) -> (f64, f64) {
-    box_muller_pair_at_r::<ROUNDS>(key, round, step, pair, scale)
-}
-
-/// Component `comp` of round `round` at step `step`, scaled by `scale`
-/// (scalar reference of [`box_muller_fill`]; bit-identical to it).
-pub fn box_muller_at(key: Key, round: u64, step: u32, comp: u32, scale: f64) -> f64 {
-    let (z0, z1) = box_muller_pair_at(key, round, step, comp / 2, scale);
-    if comp.is_multiple_of(2) {
-        z0
-    } else {
-        z1
-    }
 }
 
 // ---------------------------------------------------------------------------
@@ -544,36 +527,9 @@ fn pair_generic<const R: usize, const ZIG: bool, const ISA: u8>(
     }
 }
 
-/// Generic body of [`box_muller_pair_r`].
+/// Generic body of [`Transform::pair`] (`ZIG`: the ziggurat, else Box–Muller).
 #[inline(always)]
-fn normal_pair_generic<const R: usize>(
-    key: Key,
-    step: u32,
-    pair: u32,
-    first_round: u64,
-    scale: f64,
-    even: &mut [f64],
-    odd: &mut [f64],
-) {
-    normal_pair_generic_m::<R, false, ISA_PORTABLE>(key, step, pair, first_round, scale, even, odd)
-}
-
-/// Generic body of [`ziggurat_pair_r`].
-#[inline(always)]
-fn zig_pair_generic<const R: usize, const ISA: u8>(
-    key: Key,
-    step: u32,
-    pair: u32,
-    first_round: u64,
-    scale: f64,
-    even: &mut [f64],
-    odd: &mut [f64],
-) {
-    normal_pair_generic_m::<R, true, ISA>(key, step, pair, first_round, scale, even, odd)
-}
-
-#[inline(always)]
-fn normal_pair_generic_m<const R: usize, const ZIG: bool, const ISA: u8>(
+fn pair_body<const R: usize, const ZIG: bool, const ISA: u8>(
     key: Key,
     step: u32,
     pair: u32,
@@ -587,27 +543,9 @@ fn normal_pair_generic_m<const R: usize, const ZIG: bool, const ISA: u8>(
     pair_generic::<R, ZIG, ISA>(key.0, &rk, step, pair, first_round, scale, n, Some(even), Some(odd));
 }
 
-/// Generic body of [`box_muller_fill_r`].
+/// Generic body of [`Transform::fill`] (`ZIG`: the ziggurat, else Box–Muller).
 #[inline(always)]
-fn fill_generic<const R: usize>(key: Key, step: u32, comps: Range<u32>, first_round: u64, scale: f64, out: &mut [f64]) {
-    fill_generic_m::<R, false, ISA_PORTABLE>(key, step, comps, first_round, scale, out)
-}
-
-/// Generic body of [`ziggurat_fill_r`].
-#[inline(always)]
-fn zig_fill_generic<const R: usize, const ISA: u8>(
-    key: Key,
-    step: u32,
-    comps: Range<u32>,
-    first_round: u64,
-    scale: f64,
-    out: &mut [f64],
-) {
-    fill_generic_m::<R, true, ISA>(key, step, comps, first_round, scale, out)
-}
-
-#[inline(always)]
-fn fill_generic_m<const R: usize, const ZIG: bool, const ISA: u8>(
+fn fill_body<const R: usize, const ZIG: bool, const ISA: u8>(
     key: Key,
     step: u32,
     comps: Range<u32>,
@@ -710,7 +648,7 @@ pub const ZIG_R: f64 = 3.6541528853610088;
 pub const ZIG_V: f64 = 0.00492867323399;
 /// Components `0 .. ZIG_MAX_COMPONENTS` are supported by the ziggurat
 /// functions (the top 8 bits of the pair counter word address the
-/// slow path's extra Philox blocks, see [`ziggurat_pair_at_r`]).
+/// slow path's extra Philox blocks, see [`Transform::pair_at`]).
 pub const ZIG_MAX_COMPONENTS: u32 = 1 << 25;
 /// Extra Philox blocks available to one rejected draw (see the slow path).
 const ZIG_MAX_ATTEMPTS: u32 = 64;
@@ -970,7 +908,7 @@ fn zig_fast_lanes<const ISA: u8>(
     #[cfg(target_arch = "x86_64")]
     {
         if ISA == ISA_AVX512 {
-            // SAFETY: only instantiated in the AVX-512F copy (see `multiversion_isa!`).
+            // SAFETY: only instantiated in the AVX-512F copy (see `multiversion!`).
             let (z, m) = unsafe { x86::zig_fast8_avx512(&w, scale) };
             return (w, z, m);
         }
@@ -1148,7 +1086,7 @@ pub fn ziggurat_slow_path_probability() -> f64 {
 }
 
 /// The ziggurat normals `(z0, z1)` of components `2 pair` and `2 pair + 1`,
-/// scaled, with Philox4x32-`R` (scalar reference of [`ziggurat_pair_r`]).
+/// scaled, with Philox4x32-`R` (scalar reference of [`Transform::pair`]).
 ///
 /// The main block is the same Philox4x32-`R` block as Box–Muller's,
 /// `counter(round, step, pair)`; `z0` uses its word `w0:w1`, `z1` `w2:w3`.
@@ -1179,7 +1117,7 @@ pub fn ziggurat_slow_path_probability() -> f64 {
 ///
 /// # Panics
 /// If `pair >= 2^24` (components beyond [`ZIG_MAX_COMPONENTS`]).
-pub fn ziggurat_pair_at_r<const R: usize>(key: Key, round: u64, step: u32, pair: u32, scale: f64) -> (f64, f64) {
+fn ziggurat_pair_at<const R: usize>(key: Key, round: u64, step: u32, pair: u32, scale: f64) -> (f64, f64) {
     assert!(pair < ZIG_MAX_COMPONENTS / 2, "ziggurat: component out of range");
     let w = philox4x32::<R>(counter(round, step, pair), key.0);
     let v0 = (u64::from(w[0]) << 32) | u64::from(w[1]);
@@ -1188,30 +1126,6 @@ pub fn ziggurat_pair_at_r<const R: usize>(key: Key, round: u64, step: u32, pair:
         zig_normal::<R>(key.0, round, step, pair, 0, v0, scale),
         zig_normal::<R>(key.0, round, step, pair, 1, v1, scale),
     )
-}
-
-/// [`ziggurat_pair_at_r`] with Philox4x32-10.
-pub fn ziggurat_pair_at(key: Key, round: u64, step: u32, pair: u32, scale: f64) -> (f64, f64) {
-    ziggurat_pair_at_r::<ROUNDS>(key, round, step, pair, scale)
-}
-
-/// Ziggurat component `comp` of round `round` at step `step`, scaled, with
-/// Philox4x32-`R` (scalar reference of [`ziggurat_fill_r`]).
-///
-/// # Panics
-/// If `comp >= ZIG_MAX_COMPONENTS`.
-pub fn ziggurat_at_r<const R: usize>(key: Key, round: u64, step: u32, comp: u32, scale: f64) -> f64 {
-    let (z0, z1) = ziggurat_pair_at_r::<R>(key, round, step, comp / 2, scale);
-    if comp.is_multiple_of(2) {
-        z0
-    } else {
-        z1
-    }
-}
-
-/// [`ziggurat_at_r`] with Philox4x32-10 (scalar reference of [`ziggurat_fill`]).
-pub fn ziggurat_at(key: Key, round: u64, step: u32, comp: u32, scale: f64) -> f64 {
-    ziggurat_at_r::<ROUNDS>(key, round, step, comp, scale)
 }
 
 // ---------------------------------------------------------------------------
@@ -1284,30 +1198,44 @@ impl Backend {
 
 /// Compiles a generic body three times (plain, AVX2, AVX-512F) and
 /// dispatches on a [`Backend`]. No FMA is enabled, and Rust never contracts
-/// `a * b + c`, so the three copies compute bit-identical results.
+/// `a * b + c`, so the three copies compute bit-identical results. With
+/// `[extra, ...]` after the body's name, the body takes those const generics
+/// after `R` and then the instruction set (`ISA_PORTABLE`, `ISA_AVX2`,
+/// `ISA_AVX512`), so that it can use explicit intrinsics in the copy
+/// compiled for them.
 macro_rules! multiversion {
     ($name:ident => $generic:ident ($($arg:ident : $ty:ty),* $(,)?)) => {
+        multiversion!(@emit $name, $generic, (), ($($arg : $ty),*));
+    };
+    ($name:ident => $generic:ident [$($extra:tt),*] ($($arg:ident : $ty:ty),* $(,)?)) => {
+        multiversion!(@emit $name, $generic, ([$($extra),*]), ($($arg : $ty),*));
+    };
+    (@call $generic:ident, $isa:ident, (), ($($arg:ident),*)) => { $generic::<R>($($arg),*) };
+    (@call $generic:ident, $isa:ident, ([$($extra:tt),*]), ($($arg:ident),*)) => {
+        $generic::<R, $($extra,)* $isa>($($arg),*)
+    };
+    (@emit $name:ident, $generic:ident, ($($with:tt)?), ($($arg:ident : $ty:ty),*)) => {
         mod $name {
             #[allow(unused_imports)]
             use super::*;
 
             #[inline(never)]
             fn portable<const R: usize>($($arg: $ty),*) {
-                $generic::<R>($($arg),*)
+                multiversion!(@call $generic, ISA_PORTABLE, ($($with)?), ($($arg),*))
             }
 
             #[cfg(target_arch = "x86_64")]
             #[target_feature(enable = "avx2")]
             #[inline(never)]
             unsafe fn avx2<const R: usize>($($arg: $ty),*) {
-                $generic::<R>($($arg),*)
+                multiversion!(@call $generic, ISA_AVX2, ($($with)?), ($($arg),*))
             }
 
             #[cfg(target_arch = "x86_64")]
             #[target_feature(enable = "avx512f")]
             #[inline(never)]
             unsafe fn avx512<const R: usize>($($arg: $ty),*) {
-                $generic::<R>($($arg),*)
+                multiversion!(@call $generic, ISA_AVX512, ($($with)?), ($($arg),*))
             }
 
             #[inline(always)]
@@ -1329,64 +1257,18 @@ macro_rules! multiversion {
     };
 }
 
-/// [`multiversion!`] for bodies that also take the instruction set as a
-/// const generic (`ISA_PORTABLE`, `ISA_AVX2`, `ISA_AVX512`), so that they can
-/// use explicit intrinsics in the copy compiled for them.
-macro_rules! multiversion_isa {
-    ($name:ident => $generic:ident ($($arg:ident : $ty:ty),* $(,)?)) => {
-        mod $name {
-            #[allow(unused_imports)]
-            use super::*;
-
-            #[inline(never)]
-            fn portable<const R: usize>($($arg: $ty),*) {
-                $generic::<R, ISA_PORTABLE>($($arg),*)
-            }
-
-            #[cfg(target_arch = "x86_64")]
-            #[target_feature(enable = "avx2")]
-            #[inline(never)]
-            unsafe fn avx2<const R: usize>($($arg: $ty),*) {
-                $generic::<R, ISA_AVX2>($($arg),*)
-            }
-
-            #[cfg(target_arch = "x86_64")]
-            #[target_feature(enable = "avx512f")]
-            #[inline(never)]
-            unsafe fn avx512<const R: usize>($($arg: $ty),*) {
-                $generic::<R, ISA_AVX512>($($arg),*)
-            }
-
-            #[inline(always)]
-            pub(super) fn run<const R: usize>(backend: Backend, $($arg: $ty),*) {
-                match backend.0 {
-                    Isa::Portable => portable::<R>($($arg),*),
-                    // SAFETY: as in `multiversion!`.
-                    #[cfg(target_arch = "x86_64")]
-                    Isa::Avx2 => unsafe { avx2::<R>($($arg),*) },
-                    // SAFETY: as in `multiversion!`.
-                    #[cfg(target_arch = "x86_64")]
-                    Isa::Avx512 => unsafe { avx512::<R>($($arg),*) },
-                    #[cfg(not(target_arch = "x86_64"))]
-                    _ => portable::<R>($($arg),*),
-                }
-            }
-        }
-    };
-}
-
-multiversion!(mv_pair => normal_pair_generic(
+multiversion!(mv_pair => pair_body[false](
     key: Key, step: u32, pair: u32, first_round: u64, scale: f64,
     even: &mut [f64], odd: &mut [f64],
 ));
-multiversion!(mv_fill => fill_generic(
+multiversion!(mv_fill => fill_body[false](
     key: Key, step: u32, comps: Range<u32>, first_round: u64, scale: f64, out: &mut [f64],
 ));
-multiversion_isa!(mv_zig_pair => zig_pair_generic(
+multiversion!(mv_zig_pair => pair_body[true](
     key: Key, step: u32, pair: u32, first_round: u64, scale: f64,
     even: &mut [f64], odd: &mut [f64],
 ));
-multiversion_isa!(mv_zig_fill => zig_fill_generic(
+multiversion!(mv_zig_fill => fill_body[true](
     key: Key, step: u32, comps: Range<u32>, first_round: u64, scale: f64, out: &mut [f64],
 ));
 multiversion!(mv_uniform => uniform_pair_generic(
@@ -1403,170 +1285,113 @@ multiversion!(mv_box_muller => box_muller_generic_r(
 ));
 
 // ---------------------------------------------------------------------------
-// Public batched API
+// Public API: the two transforms
 // ---------------------------------------------------------------------------
 
-/// Components `2 pair` (into `even`) and `2 pair + 1` (into `odd`) at step
-/// `step` for rounds `first_round .. first_round + n`, `n = even.len()`,
-/// scaled by `scale`; Philox4x32-10.
-///
-/// `even[j]` is `box_muller_pair_at(key, first_round + j, step, pair, scale).0`
-/// bit for bit, whatever the backend and whatever `n` (any `n`, not only
-/// multiples of [`LANES`]). Rounds wrap modulo 2^64.
-///
-/// # Panics
-/// If `odd.len() != even.len()`.
-pub fn box_muller_pair(
-    backend: Backend,
-    key: Key,
-    step: u32,
-    pair: u32,
-    first_round: u64,
-    scale: f64,
-    even: &mut [f64],
-    odd: &mut [f64],
-) {
-    box_muller_pair_r::<ROUNDS>(backend, key, step, pair, first_round, scale, even, odd)
+/// How the Philox block of a pair of components becomes its two normals.
+/// Both read the same block: use one transform for a given key, not both.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Transform {
+    /// The ziggurat (the default): exact, a scalar slow path for a few
+    /// percent of draws; components `0 .. 2^25` ([`ZIG_MAX_COMPONENTS`]).
+    Ziggurat,
+    /// Box–Muller: one `ln` and one `sincos` per pair; components `0 .. 2^33`.
+    BoxMuller,
 }
 
-/// [`box_muller_pair`] with Philox4x32-`R` (`R = 7` is the faster Random123
-/// variant, which the Philox paper reports to pass BigCrush; 10 is the default).
-///
-/// # Panics
-/// If `odd.len() != even.len()`.
-pub fn box_muller_pair_r<const R: usize>(
-    backend: Backend,
-    key: Key,
-    step: u32,
-    pair: u32,
-    first_round: u64,
-    scale: f64,
-    even: &mut [f64],
-    odd: &mut [f64],
-) {
-    assert_eq!(even.len(), odd.len(), "box_muller_pair: even and odd lengths differ");
-    mv_pair::run::<R>(backend, key, step, pair, first_round, scale, even, odd)
-}
-
-/// Components `comps` at step `step` for `n` rounds from `first_round`,
-/// scaled by `scale`, component-major: `out[(c - comps.start) * n + j]` is
-/// component `c` of round `first_round + j`, with `n = out.len() / comps.len()`;
-/// Philox4x32-10.
-///
-/// Each value equals `box_muller_at(key, first_round + j, step, c, scale)` bit for
-/// bit, so it does not depend on `comps` (nested noise). When `comps` starts
-/// or ends in the middle of a pair, the other half of that pair is computed
-/// and discarded.
-///
-/// # Panics
-/// If `out.len()` is not a multiple of `comps.len()` (or not 0 when `comps` is empty).
-pub fn box_muller_fill(
-    backend: Backend,
-    key: Key,
-    step: u32,
-    comps: Range<u32>,
-    first_round: u64,
-    scale: f64,
-    out: &mut [f64],
-) {
-    box_muller_fill_r::<ROUNDS>(backend, key, step, comps, first_round, scale, out)
-}
-
-/// [`box_muller_fill`] with Philox4x32-`R`.
-///
-/// # Panics
-/// As [`box_muller_fill`].
-pub fn box_muller_fill_r<const R: usize>(
-    backend: Backend,
-    key: Key,
-    step: u32,
-    comps: Range<u32>,
-    first_round: u64,
-    scale: f64,
-    out: &mut [f64],
-) {
-    if fill_layout("box_muller_fill", &comps, out) {
-        mv_fill::run::<R>(backend, key, step, comps, first_round, scale, out)
+impl Transform {
+    /// The normals `(z0, z1)` of components `2 pair` and `2 pair + 1` of one
+    /// round at step `step`, scaled by `scale`, with Philox4x32-`R` (the
+    /// scalar reference: the batched forms equal it bit for bit).
+    ///
+    /// # Panics
+    /// Ziggurat: if `pair >= 2^24` (components beyond [`ZIG_MAX_COMPONENTS`]).
+    pub fn pair_at<const R: usize>(self, key: Key, round: u64, step: u32, pair: u32, scale: f64) -> (f64, f64) {
+        match self {
+            Transform::Ziggurat => ziggurat_pair_at::<R>(key, round, step, pair, scale),
+            Transform::BoxMuller => box_muller_pair_at::<R>(key, round, step, pair, scale),
+        }
     }
-}
 
-/// Ziggurat normals of components `2 pair` (into `even`) and `2 pair + 1`
-/// (into `odd`) at step `step` for rounds `first_round .. first_round + n`,
-/// `n = even.len()`, scaled by `scale`; Philox4x32-10.
-///
-/// `even[j]` is `ziggurat_pair_at(key, first_round + j, step, pair, scale).0`
-/// bit for bit, whatever the backend and whatever `n`. A different
-/// function of the same Philox blocks as [`box_muller_pair`]: use one method or
-/// the other for a given key, not both.
-///
-/// # Panics
-/// If `odd.len() != even.len()` or `pair >= 2^24`.
-pub fn ziggurat_pair(
-    backend: Backend,
-    key: Key,
-    step: u32,
-    pair: u32,
-    first_round: u64,
-    scale: f64,
-    even: &mut [f64],
-    odd: &mut [f64],
-) {
-    ziggurat_pair_r::<ROUNDS>(backend, key, step, pair, first_round, scale, even, odd)
-}
+    /// Component `comp` of round `round` at step `step`, scaled by `scale`
+    /// (scalar reference of [`Transform::fill`]).
+    ///
+    /// # Panics
+    /// As [`Transform::pair_at`].
+    pub fn at<const R: usize>(self, key: Key, round: u64, step: u32, comp: u32, scale: f64) -> f64 {
+        let (z0, z1) = self.pair_at::<R>(key, round, step, comp / 2, scale);
+        if comp.is_multiple_of(2) {
+            z0
+        } else {
+            z1
+        }
+    }
 
-/// [`ziggurat_pair`] with Philox4x32-`R` (for the main and the slow-path blocks).
-///
-/// # Panics
-/// As [`ziggurat_pair`].
-pub fn ziggurat_pair_r<const R: usize>(
-    backend: Backend,
-    key: Key,
-    step: u32,
-    pair: u32,
-    first_round: u64,
-    scale: f64,
-    even: &mut [f64],
-    odd: &mut [f64],
-) {
-    assert_eq!(even.len(), odd.len(), "ziggurat_pair: even and odd lengths differ");
-    assert!(pair < ZIG_MAX_COMPONENTS / 2, "ziggurat_pair: component out of range");
-    mv_zig_pair::run::<R>(backend, key, step, pair, first_round, scale, even, odd)
-}
+    /// Components `2 pair` (into `even`) and `2 pair + 1` (into `odd`) at
+    /// step `step` for rounds `first_round .. first_round + n`, `n =
+    /// even.len()`, scaled by `scale`, with Philox4x32-`R` (`R = 7` is the
+    /// faster Random123 variant, which the Philox paper reports to pass
+    /// BigCrush; 10 is the default). `even[j]` is `self.pair_at(key,
+    /// first_round + j, step, pair, scale).0` bit for bit, whatever the
+    /// backend and whatever `n` (any `n`, not only multiples of [`LANES`]).
+    /// Rounds wrap modulo 2^64.
+    ///
+    /// # Panics
+    /// If `odd.len() != even.len()`, and as [`Transform::pair_at`].
+    #[allow(clippy::too_many_arguments)]
+    pub fn pair<const R: usize>(
+        self,
+        backend: Backend,
+        key: Key,
+        step: u32,
+        pair: u32,
+        first_round: u64,
+        scale: f64,
+        even: &mut [f64],
+        odd: &mut [f64],
+    ) {
+        assert_eq!(even.len(), odd.len(), "normal pair: even and odd lengths differ");
+        match self {
+            Transform::Ziggurat => {
+                assert!(pair < ZIG_MAX_COMPONENTS / 2, "ziggurat: component out of range");
+                mv_zig_pair::run::<R>(backend, key, step, pair, first_round, scale, even, odd)
+            }
+            Transform::BoxMuller => mv_pair::run::<R>(backend, key, step, pair, first_round, scale, even, odd),
+        }
+    }
 
-/// Ziggurat normals of components `comps`, component-major, exactly as
-/// [`box_muller_fill`] lays them out; Philox4x32-10. Each value equals
-/// `ziggurat_at(key, first_round + j, step, c, scale)` bit for bit (nested).
-///
-/// # Panics
-/// As [`box_muller_fill`], and if `comps.end > ZIG_MAX_COMPONENTS`.
-pub fn ziggurat_fill(
-    backend: Backend,
-    key: Key,
-    step: u32,
-    comps: Range<u32>,
-    first_round: u64,
-    scale: f64,
-    out: &mut [f64],
-) {
-    ziggurat_fill_r::<ROUNDS>(backend, key, step, comps, first_round, scale, out)
-}
-
-/// [`ziggurat_fill`] with Philox4x32-`R`.
-///
-/// # Panics
-/// As [`ziggurat_fill`].
-pub fn ziggurat_fill_r<const R: usize>(
-    backend: Backend,
-    key: Key,
-    step: u32,
-    comps: Range<u32>,
-    first_round: u64,
-    scale: f64,
-    out: &mut [f64],
-) {
-    if fill_layout("ziggurat_fill", &comps, out) {
-        assert!(comps.end <= ZIG_MAX_COMPONENTS, "ziggurat_fill: component out of range");
-        mv_zig_fill::run::<R>(backend, key, step, comps, first_round, scale, out)
+    /// Components `comps` at step `step` for `n` rounds from `first_round`,
+    /// scaled by `scale`, component-major: `out[(c - comps.start) * n + j]`
+    /// is component `c` of round `first_round + j`, with `n = out.len() /
+    /// comps.len()`; Philox4x32-`R`. Each value equals `self.at(key,
+    /// first_round + j, step, c, scale)` bit for bit, so it does not depend
+    /// on `comps` (nested noise). When `comps` starts or ends in the middle
+    /// of a pair, the other half of that pair is computed and discarded.
+    ///
+    /// # Panics
+    /// If `out.len()` is not a multiple of `comps.len()` (or not 0 when
+    /// `comps` is empty), and as [`Transform::pair_at`].
+    #[allow(clippy::too_many_arguments)]
+    pub fn fill<const R: usize>(
+        self,
+        backend: Backend,
+        key: Key,
+        step: u32,
+        comps: Range<u32>,
+        first_round: u64,
+        scale: f64,
+        out: &mut [f64],
+    ) {
+        if !fill_layout("fill", &comps, out) {
+            return;
+        }
+        match self {
+            Transform::Ziggurat => {
+                assert!(comps.end <= ZIG_MAX_COMPONENTS, "ziggurat: component out of range");
+                mv_zig_fill::run::<R>(backend, key, step, comps, first_round, scale, out)
+            }
+            Transform::BoxMuller => mv_fill::run::<R>(backend, key, step, comps, first_round, scale, out),
+        }
     }
 }
 
@@ -1624,13 +1449,14 @@ pub fn box_muller_slices(backend: Backend, scale: f64, u1: &[f64], u2: &[f64], z
 }
 
 // ---------------------------------------------------------------------------
-// Default method (the ziggurat)
+// The loop's API: the ziggurat with Philox4x32-10
 // ---------------------------------------------------------------------------
 
-/// The default batched generator: [`ziggurat_pair`] (Philox4x32-10 + ziggurat).
+/// [`Transform::pair`] of the ziggurat with Philox4x32-10.
 ///
 /// # Panics
-/// As [`ziggurat_pair`].
+/// As [`Transform::pair`].
+#[allow(clippy::too_many_arguments)]
 pub fn normal_pair(
     backend: Backend,
     key: Key,
@@ -1641,69 +1467,26 @@ pub fn normal_pair(
     even: &mut [f64],
     odd: &mut [f64],
 ) {
-    ziggurat_pair(backend, key, step, pair, first_round, scale, even, odd)
+    Transform::Ziggurat.pair::<ROUNDS>(backend, key, step, pair, first_round, scale, even, odd)
 }
 
-/// [`normal_pair`] with Philox4x32-`R`: [`ziggurat_pair_r`].
-///
-/// # Panics
-/// As [`ziggurat_pair`].
-pub fn normal_pair_r<const R: usize>(
-    backend: Backend,
-    key: Key,
-    step: u32,
-    pair: u32,
-    first_round: u64,
-    scale: f64,
-    even: &mut [f64],
-    odd: &mut [f64],
-) {
-    ziggurat_pair_r::<R>(backend, key, step, pair, first_round, scale, even, odd)
-}
-
-/// The default component-major generator: [`ziggurat_fill`]. `out[(c -
+/// [`Transform::fill`] of the ziggurat with Philox4x32-10: `out[(c -
 /// comps.start) * n + j]` is `normal_at(key, first_round + j, step, c, scale)`.
 ///
 /// # Panics
-/// As [`ziggurat_fill`].
+/// As [`Transform::fill`].
 pub fn fill(backend: Backend, key: Key, step: u32, comps: Range<u32>, first_round: u64, scale: f64, out: &mut [f64]) {
-    ziggurat_fill(backend, key, step, comps, first_round, scale, out)
+    Transform::Ziggurat.fill::<ROUNDS>(backend, key, step, comps, first_round, scale, out)
 }
 
-/// [`fill`] with Philox4x32-`R`: [`ziggurat_fill_r`].
-///
-/// # Panics
-/// As [`ziggurat_fill`].
-pub fn fill_r<const R: usize>(
-    backend: Backend,
-    key: Key,
-    step: u32,
-    comps: Range<u32>,
-    first_round: u64,
-    scale: f64,
-    out: &mut [f64],
-) {
-    ziggurat_fill_r::<R>(backend, key, step, comps, first_round, scale, out)
-}
-
-/// Scalar reference of [`normal_pair`]: [`ziggurat_pair_at`].
+/// Scalar reference of [`normal_pair`].
 pub fn normal_pair_at(key: Key, round: u64, step: u32, pair: u32, scale: f64) -> (f64, f64) {
-    ziggurat_pair_at(key, round, step, pair, scale)
+    Transform::Ziggurat.pair_at::<ROUNDS>(key, round, step, pair, scale)
 }
 
-/// Scalar reference of [`normal_pair_r`]: [`ziggurat_pair_at_r`].
-pub fn normal_pair_at_r<const R: usize>(key: Key, round: u64, step: u32, pair: u32, scale: f64) -> (f64, f64) {
-    ziggurat_pair_at_r::<R>(key, round, step, pair, scale)
-}
-
-/// Scalar reference of [`fill`]: [`ziggurat_at`].
+/// Scalar reference of [`fill`].
 pub fn normal_at(key: Key, round: u64, step: u32, comp: u32, scale: f64) -> f64 {
-    ziggurat_at(key, round, step, comp, scale)
-}
-
-/// Scalar reference of [`fill_r`]: [`ziggurat_at_r`].
-pub fn normal_at_r<const R: usize>(key: Key, round: u64, step: u32, comp: u32, scale: f64) -> f64 {
-    ziggurat_at_r::<R>(key, round, step, comp, scale)
+    Transform::Ziggurat.at::<ROUNDS>(key, round, step, comp, scale)
 }
 
 // ---------------------------------------------------------------------------
@@ -1975,31 +1758,46 @@ mod tests {
         v
     }
 
-    #[test]
-    fn batched_paths_match_scalar_reference_bit_for_bit() {
-        let mut g = Sm(3);
+    /// Checks `t`'s batched pairs against its scalar reference on every
+    /// backend, over `trials` random keys, steps, pairs (some at the top of
+    /// the ziggurat's range when `top`), first rounds and lengths; returns
+    /// (normals, through the ziggurat's slow path, beyond its tail start).
+    fn pairs_match_reference(t: Transform, seed: u64, trials: usize, top: bool) -> (usize, usize, usize) {
+        let mut g = Sm(seed);
         let bs = backends();
         println!("backends tested: {:?}", bs.iter().map(|b| b.name()).collect::<Vec<_>>());
-        for trial in 0..300 {
+        let (mut slow, mut tails, mut total) = (0usize, 0usize, 0usize);
+        for trial in 0..trials {
             let key = Key::from_u64(g.next());
             let step = g.next() as u32;
-            let pair = (g.next() % 40) as u32;
+            let pair = match trial % 4 {
+                0 if top => (1 << 24) - 1 - (g.next() % 3) as u32,
+                _ => (g.next() % 40) as u32,
+            };
             let first_round = match trial % 3 {
                 0 => g.next() % 10_000,
                 1 => (1u64 << 32) - (g.next() % 20), // straddles the 2^32 boundary
                 _ => g.next(),
             };
-            let n = [0, 1, 3, 7, 8, 9, 15, 16, 17, 100, 127, 128, 129, 1000][trial % 14];
+            let n = [0, 1, 3, 7, 8, 9, 15, 16, 17, 100, 127, 128, 129, 1000, 2000][trial % 15];
             let scale = if trial % 2 == 0 { 1.0 } else { 0.37 };
             let mut reference: Option<(Vec<f64>, Vec<f64>)> = None;
             for &b in &bs {
                 let mut e = vec![f64::NAN; n];
                 let mut o = vec![f64::NAN; n];
-                box_muller_pair(b, key, step, pair, first_round, scale, &mut e, &mut o);
+                t.pair::<ROUNDS>(b, key, step, pair, first_round, scale, &mut e, &mut o);
                 for j in 0..n {
-                    let (z0, z1) = box_muller_pair_at(key, first_round.wrapping_add(j as u64), step, pair, scale);
-                    assert_eq!(e[j].to_bits(), z0.to_bits(), "{} trial {trial} j {j}", b.name());
-                    assert_eq!(o[j].to_bits(), z1.to_bits(), "{} trial {trial} j {j}", b.name());
+                    let r = first_round.wrapping_add(j as u64);
+                    let (z0, z1) = t.pair_at::<ROUNDS>(key, r, step, pair, scale);
+                    assert_eq!(e[j].to_bits(), z0.to_bits(), "{t:?} {} trial {trial} j {j}", b.name());
+                    assert_eq!(o[j].to_bits(), z1.to_bits(), "{t:?} {} trial {trial} j {j}", b.name());
+                    if b == Backend::portable() && t == Transform::Ziggurat {
+                        for (c, z) in [(2 * pair, z0), (2 * pair + 1, z1)] {
+                            total += 1;
+                            slow += usize::from(ziggurat_takes_slow_path_r::<10>(key, r, step, c));
+                            tails += usize::from(z.abs() > ZIG_R * scale);
+                        }
+                    }
                 }
                 match &reference {
                     None => reference = Some((e, o)),
@@ -2010,18 +1808,42 @@ mod tests {
                 }
             }
         }
+        (total, slow, tails)
+    }
+
+    #[test]
+    fn batched_paths_match_scalar_reference_bit_for_bit() {
+        pairs_match_reference(Transform::BoxMuller, 3, 300, false);
+        let (total, slow, tails) = pairs_match_reference(Transform::Ziggurat, 13, 400, true);
+        println!("{total} ziggurat normals per backend, {slow} through the slow path, {tails} in the tail");
+        assert!(slow > 1000 && tails > 20, "slow path not exercised enough");
     }
 
     #[test]
     fn seven_round_option_matches_its_reference() {
         let key = Key::from_u64(99);
-        for &b in &backends() {
-            let mut e = vec![0.0; 37];
-            let mut o = vec![0.0; 37];
-            box_muller_pair_r::<7>(b, key, 5, 2, 1000, 1.0, &mut e, &mut o);
-            for j in 0..37 {
-                let (z0, z1) = box_muller_pair_at_r::<7>(key, 1000 + j as u64, 5, 2, 1.0);
-                assert_eq!((e[j].to_bits(), o[j].to_bits()), (z0.to_bits(), z1.to_bits()));
+        for t in [Transform::BoxMuller, Transform::Ziggurat] {
+            for &b in &backends() {
+                let mut e = vec![0.0; 1037];
+                let mut o = vec![0.0; 1037];
+                t.pair::<7>(b, key, 5, 2, 1000, 1.0, &mut e, &mut o);
+                let mut differs = 0;
+                for j in 0..1037 {
+                    let (z0, z1) = t.pair_at::<7>(key, 1000 + j as u64, 5, 2, 1.0);
+                    assert_eq!((e[j].to_bits(), o[j].to_bits()), (z0.to_bits(), z1.to_bits()));
+                    differs += usize::from(z0 != t.pair_at::<ROUNDS>(key, 1000 + j as u64, 5, 2, 1.0).0);
+                }
+                assert!(differs > 1000, "{t:?}: 7 and 10 rounds are different generators");
+                let mut out = vec![0.0; 7 * 19];
+                t.fill::<7>(b, key, 3, 5..12, 40, 1.0, &mut out);
+                for (ci, c) in (5..12).enumerate() {
+                    for j in 0..19 {
+                        assert_eq!(
+                            out[ci * 19 + j].to_bits(),
+                            t.at::<7>(key, 40 + j as u64, 3, c, 1.0).to_bits()
+                        );
+                    }
+                }
             }
         }
     }
@@ -2029,28 +1851,41 @@ mod tests {
     #[test]
     fn fill_is_nested_and_matches_reference() {
         let key = Key::from_u64(0xDEAD_BEEF);
-        for &b in &backends() {
-            for (comps, n) in [
-                (0..50u32, 128usize),
-                (0..10, 128),
-                (3..8, 13),
-                (4..5, 9),
-                (7..8, 1),
-                (0..1, 130),
-            ] {
-                let nc = comps.len();
-                let mut out = vec![f64::NAN; nc * n];
-                box_muller_fill(b, key, 42, comps.clone(), 77, 2.0, &mut out);
-                for (ci, c) in comps.clone().enumerate() {
-                    for j in 0..n {
-                        let want = box_muller_at(key, 77 + j as u64, 42, c, 2.0);
-                        assert_eq!(out[ci * n + j].to_bits(), want.to_bits(), "comp {c} round {j}");
+        for t in [Transform::BoxMuller, Transform::Ziggurat] {
+            for &b in &backends() {
+                let mut wide = vec![f64::NAN; 50 * 300];
+                t.fill::<ROUNDS>(b, key, 42, 0..50, 77, 2.0, &mut wide);
+                for (comps, n) in [
+                    (0..50u32, 300usize),
+                    (0..24, 128),
+                    (0..10, 300),
+                    (3..8, 13),
+                    (4..5, 9),
+                    (7..8, 1),
+                    (0..1, 130),
+                    (49..50, 300),
+                ] {
+                    let nc = comps.len();
+                    let mut out = vec![f64::NAN; nc * n];
+                    t.fill::<ROUNDS>(b, key, 42, comps.clone(), 77, 2.0, &mut out);
+                    for (ci, c) in comps.clone().enumerate() {
+                        for j in 0..n {
+                            let want = t.at::<ROUNDS>(key, 77 + j as u64, 42, c, 2.0);
+                            assert_eq!(out[ci * n + j].to_bits(), want.to_bits(), "{t:?} comp {c} round {j}");
+                            if j < 300 {
+                                assert_eq!(out[ci * n + j].to_bits(), wide[c as usize * 300 + j].to_bits());
+                            }
+                        }
                     }
                 }
             }
+            let mut out: [f64; 0] = [];
+            t.fill::<ROUNDS>(Backend::portable(), key, 0, 3..3, 0, 1.0, &mut out);
         }
-        let mut out: [f64; 0] = [];
-        box_muller_fill(Backend::portable(), key, 0, 3..3, 0, 1.0, &mut out);
+        let top = ZIG_MAX_COMPONENTS;
+        let mut out = vec![0.0; 2 * 5];
+        Transform::Ziggurat.fill::<ROUNDS>(Backend::best(), key, 0, top - 2..top, 0, 1.0, &mut out);
+        assert_eq!(out[5 + 4], Transform::Ziggurat.at::<ROUNDS>(key, 4, 0, top - 1, 1.0));
     }
 
     #[test]
@@ -2065,7 +1900,7 @@ mod tests {
             for j in 0..n {
                 let (a, c) = uniforms_at_r::<10>(key, 10 + j as u64, 3, 4);
                 assert_eq!((u1[j], u2[j]), (a, c));
-                let (x, y) = box_muller_pair_at(key, 10 + j as u64, 3, 4, 1.5);
+                let (x, y) = Transform::BoxMuller.pair_at::<ROUNDS>(key, 10 + j as u64, 3, 4, 1.5);
                 assert_eq!((z0[j].to_bits(), z1[j].to_bits()), (x.to_bits(), y.to_bits()));
             }
         }
@@ -2130,126 +1965,10 @@ mod tests {
     }
 
     #[test]
-    fn ziggurat_paths_match_scalar_reference_bit_for_bit() {
-        let mut g = Sm(13);
-        let bs = backends();
-        let (mut slow, mut tails, mut total) = (0usize, 0usize, 0usize);
-        for trial in 0..400 {
-            let key = Key::from_u64(g.next());
-            let step = g.next() as u32;
-            let pair = match trial % 4 {
-                0 => (1 << 24) - 1 - (g.next() % 3) as u32, // top of the range
-                _ => (g.next() % 40) as u32,
-            };
-            let first_round = match trial % 3 {
-                0 => g.next() % 10_000,
-                1 => (1u64 << 32) - (g.next() % 20),
-                _ => g.next(),
-            };
-            let n = [0, 1, 3, 7, 8, 9, 15, 16, 17, 100, 127, 128, 129, 1000, 2000][trial % 15];
-            let scale = if trial % 2 == 0 { 1.0 } else { 0.37 };
-            let mut reference: Option<(Vec<f64>, Vec<f64>)> = None;
-            for &b in &bs {
-                let mut e = vec![f64::NAN; n];
-                let mut o = vec![f64::NAN; n];
-                ziggurat_pair(b, key, step, pair, first_round, scale, &mut e, &mut o);
-                for j in 0..n {
-                    let r = first_round.wrapping_add(j as u64);
-                    let (z0, z1) = ziggurat_pair_at(key, r, step, pair, scale);
-                    assert_eq!(e[j].to_bits(), z0.to_bits(), "{} trial {trial} j {j}", b.name());
-                    assert_eq!(o[j].to_bits(), z1.to_bits(), "{} trial {trial} j {j}", b.name());
-                    if b == Backend::portable() {
-                        for (c, z) in [(2 * pair, z0), (2 * pair + 1, z1)] {
-                            total += 1;
-                            slow += usize::from(ziggurat_takes_slow_path_r::<10>(key, r, step, c));
-                            tails += usize::from(z.abs() > ZIG_R * scale);
-                        }
-                    }
-                }
-                match &reference {
-                    None => reference = Some((e, o)),
-                    Some((re, ro)) => {
-                        assert!(re.iter().zip(&e).all(|(a, b)| a.to_bits() == b.to_bits()));
-                        assert!(ro.iter().zip(&o).all(|(a, b)| a.to_bits() == b.to_bits()));
-                    }
-                }
-            }
-        }
-        println!("{total} normals per backend, {slow} through the slow path, {tails} in the tail");
-        assert!(slow > 1000 && tails > 20, "slow path not exercised enough");
-    }
-
-    #[test]
-    fn ziggurat_seven_round_option_matches_its_reference() {
-        let key = Key::from_u64(99);
-        for &b in &backends() {
-            let mut e = vec![0.0; 1037];
-            let mut o = vec![0.0; 1037];
-            ziggurat_pair_r::<7>(b, key, 5, 2, 1000, 1.0, &mut e, &mut o);
-            let mut differs = 0;
-            for j in 0..1037 {
-                let (z0, z1) = ziggurat_pair_at_r::<7>(key, 1000 + j as u64, 5, 2, 1.0);
-                assert_eq!((e[j].to_bits(), o[j].to_bits()), (z0.to_bits(), z1.to_bits()));
-                differs += usize::from(z0 != ziggurat_pair_at(key, 1000 + j as u64, 5, 2, 1.0).0);
-            }
-            assert!(differs > 1000);
-            let nc = 7;
-            let mut out = vec![0.0; nc * 19];
-            ziggurat_fill_r::<7>(b, key, 3, 5..12, 40, 1.0, &mut out);
-            for (ci, c) in (5..12).enumerate() {
-                for j in 0..19 {
-                    assert_eq!(
-                        out[ci * 19 + j].to_bits(),
-                        ziggurat_at_r::<7>(key, 40 + j as u64, 3, c, 1.0).to_bits()
-                    );
-                }
-            }
-        }
-    }
-
-    #[test]
-    fn ziggurat_fill_is_nested_and_matches_reference() {
-        let key = Key::from_u64(0xDEAD_BEEF);
-        for &b in &backends() {
-            let mut wide = vec![f64::NAN; 50 * 300];
-            ziggurat_fill(b, key, 42, 0..50, 77, 2.0, &mut wide);
-            for (comps, n) in [
-                (0..50u32, 300usize),
-                (0..24, 128),
-                (0..10, 300),
-                (3..8, 13),
-                (4..5, 9),
-                (7..8, 1),
-                (0..1, 130),
-                (49..50, 300),
-            ] {
-                let nc = comps.len();
-                let mut out = vec![f64::NAN; nc * n];
-                ziggurat_fill(b, key, 42, comps.clone(), 77, 2.0, &mut out);
-                for (ci, c) in comps.clone().enumerate() {
-                    for j in 0..n {
-                        let want = ziggurat_at(key, 77 + j as u64, 42, c, 2.0);
-                        assert_eq!(out[ci * n + j].to_bits(), want.to_bits(), "comp {c} round {j}");
-                        if j < 300 {
-                            assert_eq!(out[ci * n + j].to_bits(), wide[c as usize * 300 + j].to_bits());
-                        }
-                    }
-                }
-            }
-        }
-        let mut out: [f64; 0] = [];
-        ziggurat_fill(Backend::portable(), key, 0, 3..3, 0, 1.0, &mut out);
-        let top = ZIG_MAX_COMPONENTS;
-        let mut out = vec![0.0; 2 * 5];
-        ziggurat_fill(Backend::best(), key, 0, top - 2..top, 0, 1.0, &mut out);
-        assert_eq!(out[5 + 4], ziggurat_at(key, 4, 0, top - 1, 1.0));
-    }
-
-    #[test]
     #[should_panic(expected = "component out of range")]
     fn ziggurat_rejects_components_beyond_the_limit() {
         let mut out = vec![0.0; 4];
-        ziggurat_fill(
+        Transform::Ziggurat.fill::<ROUNDS>(
             Backend::portable(),
             Key::from_u64(1),
             0,
@@ -2268,7 +1987,7 @@ mod tests {
         for r in 0..400_000u64 {
             for c in 0..2 {
                 if ziggurat_takes_slow_path_r::<10>(key, r, 1, c) {
-                    if ziggurat_at(key, r, 1, c, 1.0) > 0.0 {
+                    if Transform::Ziggurat.at::<ROUNDS>(key, r, 1, c, 1.0) > 0.0 {
                         pos += 1;
                     } else {
                         neg += 1;
@@ -2288,36 +2007,36 @@ mod tests {
         let mut a = vec![0.0; 6 * 33];
         let mut z = vec![0.0; 6 * 33];
         fill(b, key, 9, 2..8, 500, 0.5, &mut a);
-        ziggurat_fill(b, key, 9, 2..8, 500, 0.5, &mut z);
-        assert!(a.iter().zip(&z).all(|(x, y)| x.to_bits() == y.to_bits()));
-        fill_r::<7>(b, key, 9, 2..8, 500, 0.5, &mut a);
-        ziggurat_fill_r::<7>(b, key, 9, 2..8, 500, 0.5, &mut z);
+        Transform::Ziggurat.fill::<ROUNDS>(b, key, 9, 2..8, 500, 0.5, &mut z);
         assert!(a.iter().zip(&z).all(|(x, y)| x.to_bits() == y.to_bits()));
         let (mut e, mut o, mut e2, mut o2) = (vec![0.0; 21], vec![0.0; 21], vec![0.0; 21], vec![0.0; 21]);
         normal_pair(b, key, 9, 3, 500, 1.0, &mut e, &mut o);
-        ziggurat_pair(b, key, 9, 3, 500, 1.0, &mut e2, &mut o2);
+        Transform::Ziggurat.pair::<ROUNDS>(b, key, 9, 3, 500, 1.0, &mut e2, &mut o2);
         assert_eq!((e.clone(), o.clone()), (e2, o2));
-        normal_pair_r::<7>(b, key, 9, 3, 500, 1.0, &mut e, &mut o);
-        assert_eq!((e[4], o[4]), normal_pair_at_r::<7>(key, 504, 9, 3, 1.0));
-        assert_eq!(normal_pair_at(key, 7, 9, 3, 1.0), ziggurat_pair_at(key, 7, 9, 3, 1.0));
-        assert_eq!(normal_at(key, 7, 9, 3, 1.0), ziggurat_at(key, 7, 9, 3, 1.0));
         assert_eq!(
-            normal_at_r::<7>(key, 7, 9, 3, 1.0),
-            ziggurat_at_r::<7>(key, 7, 9, 3, 1.0)
+            normal_pair_at(key, 7, 9, 3, 1.0),
+            Transform::Ziggurat.pair_at::<ROUNDS>(key, 7, 9, 3, 1.0)
         );
-        assert_ne!(normal_at(key, 7, 9, 3, 1.0), box_muller_at(key, 7, 9, 3, 1.0));
+        assert_eq!(
+            normal_at(key, 7, 9, 3, 1.0),
+            Transform::Ziggurat.at::<ROUNDS>(key, 7, 9, 3, 1.0)
+        );
+        assert_ne!(
+            normal_at(key, 7, 9, 3, 1.0),
+            Transform::BoxMuller.at::<ROUNDS>(key, 7, 9, 3, 1.0)
+        );
     }
 
     #[test]
     fn round_high_word_is_used() {
         let key = Key::from_u64(1);
         assert_ne!(
-            box_muller_pair_at(key, 5, 0, 0, 1.0),
-            box_muller_pair_at(key, 5 + (1 << 32), 0, 0, 1.0)
+            Transform::BoxMuller.pair_at::<ROUNDS>(key, 5, 0, 0, 1.0),
+            Transform::BoxMuller.pair_at::<ROUNDS>(key, 5 + (1 << 32), 0, 0, 1.0)
         );
         assert_ne!(
-            ziggurat_pair_at(key, 5, 0, 0, 1.0),
-            ziggurat_pair_at(key, 5 + (1 << 32), 0, 0, 1.0)
+            Transform::Ziggurat.pair_at::<ROUNDS>(key, 5, 0, 0, 1.0),
+            Transform::Ziggurat.pair_at::<ROUNDS>(key, 5 + (1 << 32), 0, 0, 1.0)
         );
     }
 }
