@@ -10,6 +10,7 @@ fn committed_results_show_the_single_sensor_findings() {
     let fig3 = committed("fig3");
     let fig4 = committed("fig4");
     let fig5 = committed("fig5");
+    assert!(committed_ae("fig3").is_some(), "Fig. 3's AE rows are committed");
     // (1) PCA at comp dim >= N_x is lossless for control.
     for (rows, obs_list, ks) in [
         (&fig3, vec!["20"], vec!["4", "5"]),
@@ -30,27 +31,36 @@ fn committed_results_show_the_single_sensor_findings() {
             }
         }
     }
-    // (2) Below N_x, L2 and L3 rise sharply.
+    // (2) Below N_x, L2 and L3 rise sharply: for PCA from k = 3 down; for
+    // our AE only from k = 2 down (its k = 3 and k = 4 models are within a
+    // few percent of each other, k = 3 the lower: README, finding 2).
     for method in ["pca", "ae"] {
         let state = |k: &str| at(&fig3, method, "online", "20", k, "state_mse");
         assert!(state("1") > 100.0 * state("4"), "{method}");
-        for (lo, hi) in [("1", "2"), ("2", "3"), ("3", "4")] {
+        for (lo, hi) in [("1", "2"), ("2", "3")] {
             assert!(state(lo) > state(hi), "{method}: k = {lo} vs {hi}");
         }
     }
+    let ae = |k: &str| at(&fig3, "ae", "online", "20", k, "state_mse");
+    assert!(ae("2") > 50.0 * ae("3"), "the AE's sharp rise is below k = 3");
+    assert!((ae("3") / ae("4") - 1.0).abs() < 0.05, "AE k = 3 and 4 within 5%");
     assert!(
         at(&fig3, "pca", "online", "20", "3", "state_mse") > 100.0 * at(&fig3, "pca", "online", "20", "4", "state_mse")
     );
     // (3) The AE reconstructs at least as well as PCA (within 1% at large obs dims).
-    for k in ["1", "2", "3", "4", "5"] {
-        assert!(at(&fig3, "ae", "online", "20", k, "recon_mse") <= at(&fig3, "pca", "online", "20", k, "recon_mse"));
+    for k in ["1", "2", "3", "4", "5", "6"] {
+        for mode in ["online", "offline"] {
+            assert!(at(&fig3, "ae", mode, "20", k, "recon_mse") <= at(&fig3, "pca", mode, "20", k, "recon_mse"));
+        }
     }
-    for (rows, k) in [(&fig4, "4"), (&fig5, "3")] {
+    for (name, k) in [("fig4", "4"), ("fig5", "3")] {
+        // The AE rows of a config still pending (AE_PENDING) are not there to test.
+        let Some(rows) = committed_ae(name) else { continue };
         for obs in ["10", "15", "20", "25", "30", "35", "40", "45", "50"] {
             for mode in ["online", "offline"] {
                 let (ae, pca) = (
-                    at(rows, "ae", mode, obs, k, "recon_mse"),
-                    at(rows, "pca", mode, obs, k, "recon_mse"),
+                    at(&rows, "ae", mode, obs, k, "recon_mse"),
+                    at(&rows, "pca", mode, obs, k, "recon_mse"),
                 );
                 assert!(ae <= 1.01 * pca, "comp {k} obs {obs} {mode}: AE {ae} vs PCA {pca}");
             }
@@ -58,15 +68,17 @@ fn committed_results_show_the_single_sensor_findings() {
     }
     // (4) At comp dim 3, PCA-online degrades with the obs dim; AE-online stays near-stable.
     let pca = |o: &str| at(&fig5, "pca", "online", o, "3", "state_mse");
-    let ae = |o: &str| at(&fig5, "ae", "online", o, "3", "state_mse");
     assert!(pca("50") > 100.0 * pca("10"));
-    for obs in ["15", "20", "25", "30", "35", "40", "45", "50"] {
-        assert!(
-            ae(obs) <= 1.5 * ae("10"),
-            "AE-online at obs {obs}: {} vs {}",
-            ae(obs),
-            ae("10")
-        );
+    if let Some(fig5) = committed_ae("fig5") {
+        let ae = |o: &str| at(&fig5, "ae", "online", o, "3", "state_mse");
+        for obs in ["15", "20", "25", "30", "35", "40", "45", "50"] {
+            assert!(
+                ae(obs) <= 1.5 * ae("10"),
+                "AE-online at obs {obs}: {} vs {}",
+                ae(obs),
+                ae("10")
+            );
+        }
     }
 }
 
@@ -77,9 +89,10 @@ fn committed_results_show_the_two_sensor_findings() {
     // (Sensor 1) at budget 6; the README reports that.
     let fig7 = committed("fig7");
     let best = |method: &str, budget: &str| -> Vec<usize> {
+        let mark = format!("lqr_cost@{budget}");
         let hits: Vec<_> = fig7
             .iter()
-            .filter(|r| r["method"] == method && r["budget"] == budget && r["best"].split(';').any(|b| b == "lqr_cost"))
+            .filter(|r| r["method"] == method && r["best"].split(';').any(|b| b == mark))
             .collect();
         assert_eq!(hits.len(), 1, "{method} budget {budget}");
         hits[0]["comp_dims"].split(';').map(|v| v.parse().unwrap()).collect()
@@ -105,7 +118,7 @@ fn committed_results_show_the_two_sensor_findings() {
     for method in ["pca", "ae"] {
         let winner = table
             .iter()
-            .find(|r| r["method"] == method && r["best"].split(';').any(|b| b == "lqr_cost"))
+            .find(|r| r["method"] == method && r["best"].split(';').any(|b| b == "lqr_cost@6"))
             .unwrap();
         let b = num(winner, "lqr_cost");
         assert!(b < 0.9 * lqr("uc", "0;20"), "{method}: best {b} vs UC (Sensor 2)");
@@ -150,10 +163,14 @@ fn committed_results_show_the_task_aware_findings() {
     // The autoencoder (obs 20, comp 1..8, simulated): no comp dim within 1%
     // under the figures' weights; 6 the first under the stated ones.
     for filter in ["nominal", "aware"] {
-        let fig = committed(&format!("lossless_ae_fig_{filter}"));
+        let (Some(fig), Some(stated)) = (
+            committed_ae(&format!("lossless_ae_fig_{filter}")),
+            committed_ae(&format!("lossless_ae_stated_{filter}")),
+        ) else {
+            continue;
+        };
         let uc = at(&fig, "uc", "online", "20", "20", "lqr_cost");
         assert!((1..=8).all(|k| at(&fig, "ae", "online", "20", &k.to_string(), "lqr_cost") > 1.01 * uc));
-        let stated = committed(&format!("lossless_ae_stated_{filter}"));
         let uc = at(&stated, "uc", "online", "20", "20", "lqr_cost");
         let within: Vec<usize> = (1..=8)
             .filter(|k| at(&stated, "ae", "online", "20", &k.to_string(), "lqr_cost") <= 1.01 * uc)
@@ -163,10 +180,13 @@ fn committed_results_show_the_task_aware_findings() {
     // Comp 3 (Fig. 5's setting): the task encoder beats PCA and the AE on L3
     // at every obs dim, with either filter; the aware filter rescues PCA.
     let (nominal, aware) = (committed("task"), committed("task_aware"));
+    let with_ae = committed_ae("task").is_some() && committed_ae("task_aware").is_some();
     for obs in ["10", "15", "20", "25", "30", "35", "40", "45", "50"] {
         for rows in [&nominal, &aware] {
             let task = at(rows, "task", "online", obs, "3", "lqr_cost");
-            assert!(task < at(rows, "ae", "online", obs, "3", "lqr_cost"), "obs {obs}");
+            if with_ae {
+                assert!(task < at(rows, "ae", "online", obs, "3", "lqr_cost"), "obs {obs}");
+            }
             assert!(task < at(rows, "pca", "online", obs, "3", "lqr_cost"), "obs {obs}");
         }
         let (pn, pa) = (
@@ -187,7 +207,9 @@ fn committed_results_show_the_task_aware_findings() {
             .unwrap(),
         "state_mse",
     );
-    assert!(at(&nominal, "ae", "online", "20", "3", "state_mse") < linear_best);
+    if with_ae {
+        assert!(at(&nominal, "ae", "online", "20", "3", "state_mse") < linear_best);
+    }
     // Allocation by the predictor picks exhaustive simulation's split.
     let alloc = committed("alloc_predicted");
     for method in ["pca", "task"] {
@@ -198,8 +220,7 @@ fn committed_results_show_the_task_aware_findings() {
                     .find(|r| {
                         r["method"] == method
                             && r["mode"] == mode
-                            && r["budget"] == budget.to_string()
-                            && r["best"].split(';').any(|b| b == "lqr_cost")
+                            && r["best"].split(';').any(|b| b == format!("lqr_cost@{budget}"))
                     })
                     .unwrap()["comp_dims"]
                     .clone()
@@ -207,6 +228,41 @@ fn committed_results_show_the_task_aware_findings() {
             assert_eq!(pick("online"), pick("predicted"), "{method} budget {budget}");
         }
     }
+}
+
+#[test]
+fn ae_rows_are_committed_for_every_config_but_the_pending_ones() {
+    // Every committed config that sweeps the AE has its AE rows, but for the
+    // explicit list of configs the rerun has not reached (AE_PENDING), which
+    // have none.
+    let root = Dir::repo();
+    let mut pending_seen = Vec::new();
+    for path in root
+        .list("results")
+        .into_iter()
+        .filter(|p| p.extension().is_some_and(|e| e == "json"))
+    {
+        let m = manifest(&path);
+        let name = config_name(&m);
+        // The config file, not the run's resolved config: a pending config
+        // was run with `--methods uc,pca,task`.
+        let text = std::fs::read_to_string(root.join(config_file(&m))).unwrap();
+        let sweeps_ae = text.lines().any(|l| l.starts_with("methods") && l.contains("\"ae\""));
+        let has_ae = committed(&name).iter().any(|r| r["method"] == "ae");
+        if AE_PENDING.contains(&name.as_str()) {
+            assert!(
+                sweeps_ae && !has_ae,
+                "{name} is listed as pending: it must sweep the AE and have no AE rows"
+            );
+            pending_seen.push(name);
+        } else {
+            assert_eq!(sweeps_ae, has_ae, "{name}: AE in its sweep and AE rows in its CSV");
+        }
+    }
+    pending_seen.sort();
+    let mut listed: Vec<String> = AE_PENDING.iter().map(|s| s.to_string()).collect();
+    listed.sort();
+    assert_eq!(pending_seen, listed, "every pending config has a committed manifest");
 }
 
 #[test]

@@ -61,12 +61,22 @@ fn the_fig3_to_fig5_tables_are_the_committed_rows_and_the_papers_values() {
             let (obs, comp) = if first == "comp" { (fixed, x) } else { (x, fixed) };
             for (cell, (method, metric)) in line[1..].iter().zip(columns) {
                 let (theirs, ours) = cell.split_once(" / ").unwrap_or_else(|| panic!("{fig} {x}: `{cell}`"));
-                let value = at(&rows, method, "online", &obs.to_string(), &comp.to_string(), metric);
-                let printed: f64 = ours.parse().unwrap();
-                if (value - printed).abs() > half_unit(ours) * (1.0 + 1e-9) {
-                    wrong.push(format!(
-                        "{fig} {first} {x} {method} {metric}: README says {ours}, results/{fig}.csv has {value}"
-                    ));
+                // A config whose AE rows are pending (AE_PENDING) says so in its AE cells.
+                let pending = method == "ae" && committed_ae(fig).is_none();
+                if pending || ours == "pending" {
+                    if !(pending && ours == "pending") {
+                        wrong.push(format!(
+                            "{fig} {first} {x} {method} {metric}: README says {ours}, AE rows pending: {pending}"
+                        ));
+                    }
+                } else {
+                    let value = at(&rows, method, "online", &obs.to_string(), &comp.to_string(), metric);
+                    let printed: f64 = ours.parse().unwrap();
+                    if (value - printed).abs() > half_unit(ours) * (1.0 + 1e-9) {
+                        wrong.push(format!(
+                            "{fig} {first} {x} {method} {metric}: README says {ours}, results/{fig}.csv has {value}"
+                        ));
+                    }
                 }
                 let series = format!("{method}-online");
                 let want = paper_value(fig, metric, &series, x)

@@ -113,14 +113,14 @@ fn a_first_run_computes_into_out_leaves_results_alone_and_prints_the_papers_numb
     assert!(d.exists("out/fig3.csv") && d.exists("out/fig3.json"), "{out}");
     // The summary: a header and one line per row, the paper's UC(20) cost in brackets.
     let lines: Vec<&str> = out.stdout.lines().collect();
-    assert!(lines[0].starts_with("fig3: 17 rows"), "{out}");
+    assert!(lines[0].starts_with("fig3: 19 rows"), "{out}");
     let uc20 = lines
         .iter()
         .find(|l| l.split_whitespace().take(4).eq(["uc", "online", "20", "20"]))
         .unwrap_or_else(|| panic!("no UC(20) line\n{out}"));
     assert!(uc20.ends_with("[32.56]"), "{uc20}");
     assert!(uc20.contains("[1.41]"), "{uc20}");
-    assert_eq!(lines.len(), 2 + 17, "{out}");
+    assert_eq!(lines.len(), 2 + 19, "{out}");
     // Rerun: nothing computed, no table.
     let again = d.isac(&args).ok();
     assert!(again.stdout.is_empty(), "{again}");

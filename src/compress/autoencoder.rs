@@ -1,8 +1,11 @@
 //! The autoencoder compressor of Sec. III-C and IV-B: an MLP encoder
 //! obs_dim -> hidden... -> k with ReLUs and its mirror as decoder, trained
-//! with Adam to minimise the reconstruction MSE (eq. (3)) on standardised
-//! observations. Trained with burn on the CPU (f32 inside the network; the
-//! plant and filter stay f64).
+//! with Adam to minimise the reconstruction MSE of eq. (2) (observations
+//! centred per component and divided by one global scale, so the loss is the
+//! plain MSE up to a constant; `standardise = "per-component"` weights each
+//! component by its own variance instead), with a warm-up and a cosine
+//! decay of the learning rate. Trained with burn on the CPU (f32 inside the
+//! network; the plant and filter stay f64).
 //!
 //! Weights are initialised from `isac`'s own random stream (PyTorch's
 //! default, U(-1/sqrt(fan_in), 1/sqrt(fan_in))) rather than burn's global

@@ -413,6 +413,32 @@ pub fn committed(name: &str) -> Vec<Row> {
     Dir::repo().csv(&format!("results/{name}.csv"))
 }
 
+/// The configs whose autoencoder rows are not committed yet: the
+/// paper-scale rerun on the final streams and training protocol (issues 13
+/// and 15) trains one model at a time, about 4-6 minutes each on this 2-core
+/// machine, and had not reached them when the session ended; their UC, PCA
+/// and task rows are committed (`--methods uc,pca,task`). README, "Paper vs
+/// isac", says the same. `ae_rows_are_committed_for_every_config_but_the_pending_ones`
+/// holds this list to the files both ways, so a finished rerun must empty it.
+pub const AE_PENDING: &[&str] = &[
+    "fig4",
+    "fig5",
+    "fig7",
+    "fig7_greedy",
+    "task",
+    "task_aware",
+    "lossless_ae_fig_nominal",
+    "lossless_ae_fig_aware",
+    "lossless_ae_stated_nominal",
+    "lossless_ae_stated_aware",
+];
+
+/// The committed rows of results/<name>.csv when its autoencoder rows are
+/// committed; `None` for a config of [`AE_PENDING`].
+pub fn committed_ae(name: &str) -> Option<Vec<Row>> {
+    (!AE_PENDING.contains(&name)).then(|| committed(name))
+}
+
 // --------------------------------------------------------------- manifests
 //
 // The only code that knows the manifest's layout (its key names): every test

@@ -1,8 +1,10 @@
 //! `isac plot`: one figure per figure of the paper (Figs. 3-7), same panels,
 //! axes and log scales, drawn from the CSVs `isac run` wrote, and the
 //! task-aware comparison (`task.png`, from `task.csv` and `task_aware.csv`). Our series are
-//! lines with filled markers; the paper's values (`results/paper/values.csv`)
-//! are hollow markers of the same colour. SVG and PNG; text is rendered
+//! lines with filled markers, crosses where the row's steady-state loop is
+//! unstable (`spectral_radius` >= 1: its mean depends on the horizon); the
+//! paper's values (`results/paper/values.csv`) are hollow markers of the
+//! same colour. SVG and PNG; text is rendered
 //! from a bundled DejaVu Sans, so no system font is needed.
 
 use std::path::{Path, PathBuf};
@@ -33,6 +35,16 @@ struct Row {
     state: Option<f64>,
     lqr: Option<f64>,
     best: String,
+    /// Spectral radius of the steady-state loop (linear rows).
+    radius: Option<f64>,
+}
+
+impl Row {
+    /// The steady-state loop is unstable (spectral radius >= 1): its means
+    /// grow with the horizon. Drawn as a cross instead of a filled marker.
+    fn unstable(&self) -> bool {
+        self.radius.is_some_and(|r| r >= 1.0)
+    }
 }
 
 fn parse_dims(s: &str) -> Vec<usize> {
@@ -69,6 +81,7 @@ fn read_rows(path: &Path) -> Result<Vec<Row>> {
         "state_mse",
         "lqr_cost",
         "best",
+        "spectral_radius",
     ]
     .map(col);
     let idx = cols.into_iter().collect::<Result<Vec<usize>>>()?;
@@ -95,6 +108,7 @@ fn read_rows(path: &Path) -> Result<Vec<Row>> {
             state: parse_opt(f(6)),
             lqr: parse_opt(f(7)),
             best: f(8).to_string(),
+            radius: parse_opt(f(9)),
         });
     }
     Ok(rows)
@@ -102,13 +116,15 @@ fn read_rows(path: &Path) -> Result<Vec<Row>> {
 
 /// A named series of (x, y) points; `level` draws it as a dashed horizontal
 /// line across the panel (a reference such as UC(20)); `labels`, when not
-/// empty, are written beside the points (one per point, e.g. a split).
+/// empty, are written beside the points (one per point, e.g. a split);
+/// `unstable` marks the points whose loop is unstable (one per point).
 #[derive(Clone, Debug, Default)]
 struct Series {
     name: String,
     points: Vec<(f64, f64)>,
     level: bool,
     labels: Vec<String>,
+    unstable: Vec<bool>,
 }
 
 /// One panel: its metric (for the paper's values), axis labels and series;
@@ -129,13 +145,7 @@ fn series(
     keep: impl Fn(&Row) -> bool,
     xy: impl Fn(&Row) -> Option<(f64, f64)>,
 ) -> Series {
-    let mut points: Vec<(f64, f64)> = rows.iter().filter(|r| keep(r)).filter_map(xy).collect();
-    points.sort_by(|a, b| a.0.total_cmp(&b.0));
-    Series {
-        name: name.into(),
-        points,
-        ..Series::default()
-    }
+    labelled(name, rows, keep, xy, |_| String::new())
 }
 
 /// [`series`] with a label beside each point, from `label`.
@@ -146,17 +156,22 @@ fn labelled(
     xy: impl Fn(&Row) -> Option<(f64, f64)>,
     label: impl Fn(&Row) -> String,
 ) -> Series {
-    let mut points: Vec<((f64, f64), String)> = rows
+    let mut points: Vec<((f64, f64), String, bool)> = rows
         .iter()
         .filter(|r| keep(r))
-        .filter_map(|r| xy(r).map(|p| (p, label(r))))
+        .filter_map(|r| xy(r).map(|p| (p, label(r), r.unstable())))
         .collect();
     points.sort_by(|a, b| a.0 .0.total_cmp(&b.0 .0));
-    let (points, labels) = points.into_iter().unzip();
+    let labels: Vec<String> = points.iter().map(|p| p.1.clone()).collect();
     Series {
         name: name.into(),
-        points,
-        labels,
+        points: points.iter().map(|p| p.0).collect(),
+        labels: if labels.iter().all(String::is_empty) {
+            Vec::new()
+        } else {
+            labels
+        },
+        unstable: points.iter().map(|p| p.2).collect(),
         ..Series::default()
     }
 }
@@ -238,7 +253,7 @@ fn single_sensor(fig: &str, rows: &[Row]) -> Vec<Panel> {
                     list.push(series(
                         "uc",
                         rows,
-                        |r| r.method == "uc" && r.obs[0] >= 10,
+                        |r| r.method == "uc",
                         |r| metric(r, m, 0).map(|y| (r.obs[0] as f64, y)),
                     ));
                     let name = format!("uc-{k}");
@@ -459,7 +474,26 @@ impl Frame<'_> {
                     .draw_series(LineSeries::new(positive.clone(), c.stroke_width(2)))?
                     .label(format!("{} (isac)", s.name))
                     .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2)));
-                chart.draw_series(positive.iter().map(|&p| Circle::new(p, 4, c.filled())))?;
+                // Stable loops: filled markers; unstable ones (spectral radius >= 1): crosses.
+                let marks: Vec<((f64, f64), bool)> = s
+                    .points
+                    .iter()
+                    .copied()
+                    .zip(s.unstable.iter().copied().chain(std::iter::repeat(false)))
+                    .filter(|(p, _)| p.1 > 0.0)
+                    .collect();
+                chart.draw_series(
+                    marks
+                        .iter()
+                        .filter(|m| !m.1)
+                        .map(|&(p, _)| Circle::new(p, 4, c.filled())),
+                )?;
+                chart.draw_series(
+                    marks
+                        .iter()
+                        .filter(|m| m.1)
+                        .map(|&(p, _)| Cross::new(p, 5, c.stroke_width(2))),
+                )?;
                 let labels = s.points.iter().zip(&s.labels).filter(|(p, _)| p.1 > 0.0);
                 let offset = if labelled % 2 == 0 { (-12, -18) } else { (-12, 8) };
                 labelled += usize::from(!s.labels.is_empty());
