@@ -8,14 +8,14 @@ use crate::util::*;
 fn predicted_rows_agree_with_simulated_rows_within_their_standard_errors() {
     let d = Dir::new();
     d.create("linear.toml", LINEAR);
-    // Every filter and objective with the default generator, and the
-    // counter-based generator once: its noise is what the model assumes.
+    // Every filter and objective with the default (counter-based)
+    // generator, and xoshiro once: both draw the noise the model assumes.
     let cases = [
-        ("nominal", "control", "xoshiro"),
-        ("nominal", "state", "xoshiro"),
-        ("distortion-aware", "control", "xoshiro"),
-        ("distortion-aware", "state", "xoshiro"),
         ("nominal", "control", "philox"),
+        ("nominal", "state", "philox"),
+        ("distortion-aware", "control", "philox"),
+        ("distortion-aware", "state", "philox"),
+        ("nominal", "control", "xoshiro"),
     ];
     for (filter, objective, generator) in cases {
         let sets = [
@@ -49,6 +49,18 @@ fn predicted_rows_agree_with_simulated_rows_within_their_standard_errors() {
                 .unwrap();
             assert_eq!(sim["diverged_rounds"], "0");
             assert_eq!(num(pred, "state_mse_se"), 0.0, "a prediction has no sampling error");
+            // A simulated row's steady-state loop is its predicted row's.
+            assert_eq!(sim["spectral_radius"], pred["spectral_radius"], "{}", sim["comp_dims"]);
+            // Predicted rows are paired to the predicted UC exactly.
+            if sim["method"] != "uc" {
+                let uc = rows
+                    .iter()
+                    .find(|r| r["mode"] == "predicted" && r["method"] == "uc")
+                    .unwrap();
+                let gap = num(pred, "lqr_cost") - num(uc, "lqr_cost");
+                assert!((num(pred, "lqr_cost_vs_uc") - gap).abs() <= 1e-12 * gap.abs().max(1.0));
+                assert_eq!(num(pred, "lqr_cost_vs_uc_se"), 0.0);
+            }
             for col in ["state_mse", "lqr_cost", "recon_mse"] {
                 let se = num(sim, &format!("{col}_se"));
                 let (s, p) = (num(sim, col), num(pred, col));
