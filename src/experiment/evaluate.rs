@@ -47,6 +47,33 @@ struct UcReference {
     spectral_radius: Option<f64>,
 }
 
+impl UcReference {
+    /// A row's differences to this loop: exact for a predicted row (standard
+    /// error 0), else paired by round (`own`, its per-round levels; L3 only
+    /// `online`).
+    fn versus(&self, metrics: &PointMetrics, own: Option<&PerRound>, online: bool) -> VersusUc {
+        match (&self.predicted, &self.per_round, own) {
+            (Some(pred), _, _) => {
+                let exact = |a: Option<Estimate>, b: Option<Estimate>| {
+                    Some(Estimate {
+                        mean: a?.mean - b?.mean,
+                        std_err: 0.0,
+                    })
+                };
+                VersusUc {
+                    state_mse: exact(metrics.state_mse, pred.state_mse),
+                    lqr_cost: exact(metrics.lqr_cost, pred.lqr_cost),
+                }
+            }
+            (None, Some(base), Some(own)) => VersusUc {
+                state_mse: paired(&own.state_mse, &base.state_mse),
+                lqr_cost: online.then(|| paired(&own.lqr_cost, &base.lqr_cost)).flatten(),
+            },
+            _ => VersusUc::default(),
+        }
+    }
+}
+
 /// Which uncompressed loop: its obs dims, and whether it is predicted.
 type UcKey = (Vec<usize>, bool);
 
@@ -137,16 +164,16 @@ impl Evaluator<'_> {
         let (exp, system) = (self.exp, self.system);
         let ids: Vec<Identity> = obs_dims.iter().map(|&o| Identity::new(o)).collect();
         let refs: Vec<&dyn Compressor> = ids.iter().map(|c| c as &dyn Compressor).collect();
-        let prediction = system.predict(exp, &system.links(obs_dims, &refs));
-        let spectral_radius = prediction.as_ref().ok().map(|(_, o)| o.spectral_radius);
+        let links = || system.links(obs_dims, &refs);
+        let spectral_radius = system.spectral_radius(exp, &links()).ok();
         let reference = if predicted {
             UcReference {
                 per_round: None,
-                predicted: Some(prediction?.0),
+                predicted: Some(system.predict(exp, &links())?.0),
                 spectral_radius,
             }
         } else {
-            let out = system.simulate(exp, system.links(obs_dims, &refs), DataSet::Test, Mode::Online, false)?;
+            let out = system.simulate(exp, links(), DataSet::Test, Mode::Online, false)?;
             UcReference {
                 per_round: Some(PerRound::of(&out.rounds, exp.simulation().steps, true)),
                 predicted: None,
@@ -222,38 +249,16 @@ impl Evaluator<'_> {
         let uc = needs_uc
             .then(|| self.uc_reference(&point.obs_dims, point.mode == Mode::Predicted))
             .transpose()?;
-        let vs_uc = match (&uc, paired_rows) {
-            (Some(uc), true) => match (&uc.predicted, &uc.per_round, &per_round) {
-                (Some(pred), _, _) => {
-                    let exact = |a: Option<Estimate>, b: Option<Estimate>| {
-                        Some(Estimate {
-                            mean: a?.mean - b?.mean,
-                            std_err: 0.0,
-                        })
-                    };
-                    VersusUc {
-                        state_mse: exact(metrics.state_mse, pred.state_mse),
-                        lqr_cost: exact(metrics.lqr_cost, pred.lqr_cost),
-                    }
-                }
-                (None, Some(base), Some(own)) => VersusUc {
-                    state_mse: paired(&own.state_mse, &base.state_mse),
-                    lqr_cost: if online {
-                        paired(&own.lqr_cost, &base.lqr_cost)
-                    } else {
-                        None
-                    },
-                },
-                _ => VersusUc::default(),
-            },
-            _ => VersusUc::default(),
+        let vs_uc = match uc.as_deref().filter(|_| paired_rows) {
+            Some(uc) => uc.versus(&metrics, per_round.as_deref(), online),
+            None => VersusUc::default(),
         };
         let spectral_radius = match (point.method.is_linear(), point.mode) {
             (false, _) => None,
             (true, Mode::Predicted) => outlook.as_ref().map(|o| o.spectral_radius),
             // Offline, the loop that runs is the uncompressed one.
             (true, Mode::Offline) => uc.as_ref().and_then(|u| u.spectral_radius),
-            (true, Mode::Online) => system.predict(exp, &links()).ok().map(|(_, o)| o.spectral_radius),
+            (true, Mode::Online) => system.spectral_radius(exp, &links()).ok(),
         };
         Ok(PointResult {
             greedy,

@@ -14,8 +14,8 @@
 //! Philox blocks into normals; each has the batched [`Transform::pair`] and
 //! [`Transform::fill`] and the scalar references [`Transform::pair_at`] and
 //! [`Transform::at`], all generic over the Philox round count `R`. The
-//! loop's API is the ziggurat with Philox4x32-10: [`fill`], [`normal_pair`],
-//! [`normal_pair_at`] and [`normal_at`].
+//! loop's API is the ziggurat with Philox4x32-10: [`fill`] and its scalar
+//! reference [`normal_at`].
 //!
 //! Both methods read the same Philox block per pair of components (below);
 //! they are different functions of it, so one key must be used with one
@@ -110,8 +110,8 @@ pub const PHILOX_M1: u32 = 0xCD9E_8D57;
 pub const PHILOX_W0: u32 = 0x9E37_79B9;
 /// Philox4x32 Weyl increment of key word 1 (sqrt(3) - 1).
 pub const PHILOX_W1: u32 = 0xBB67_AE85;
-/// Number of Philox rounds used by [`fill`], [`normal_pair`] and the other
-/// non-`_r` functions: 10, the Random123 default ("Philox4x32-10").
+/// Philox rounds of the loop's API ([`fill`], [`normal_at`]): 10, the
+/// Random123 default ("Philox4x32-10"); [`Transform`] takes any count.
 pub const ROUNDS: usize = 10;
 /// Rounds processed together by the batched kernels (lane width of the
 /// fixed-size arrays the compiler vectorises).
@@ -1452,24 +1452,6 @@ pub fn box_muller_slices(backend: Backend, scale: f64, u1: &[f64], u2: &[f64], z
 // The loop's API: the ziggurat with Philox4x32-10
 // ---------------------------------------------------------------------------
 
-/// [`Transform::pair`] of the ziggurat with Philox4x32-10.
-///
-/// # Panics
-/// As [`Transform::pair`].
-#[allow(clippy::too_many_arguments)]
-pub fn normal_pair(
-    backend: Backend,
-    key: Key,
-    step: u32,
-    pair: u32,
-    first_round: u64,
-    scale: f64,
-    even: &mut [f64],
-    odd: &mut [f64],
-) {
-    Transform::Ziggurat.pair::<ROUNDS>(backend, key, step, pair, first_round, scale, even, odd)
-}
-
 /// [`Transform::fill`] of the ziggurat with Philox4x32-10: `out[(c -
 /// comps.start) * n + j]` is `normal_at(key, first_round + j, step, c, scale)`.
 ///
@@ -1477,11 +1459,6 @@ pub fn normal_pair(
 /// As [`Transform::fill`].
 pub fn fill(backend: Backend, key: Key, step: u32, comps: Range<u32>, first_round: u64, scale: f64, out: &mut [f64]) {
     Transform::Ziggurat.fill::<ROUNDS>(backend, key, step, comps, first_round, scale, out)
-}
-
-/// Scalar reference of [`normal_pair`].
-pub fn normal_pair_at(key: Key, round: u64, step: u32, pair: u32, scale: f64) -> (f64, f64) {
-    Transform::Ziggurat.pair_at::<ROUNDS>(key, round, step, pair, scale)
 }
 
 /// Scalar reference of [`fill`].
@@ -2009,14 +1986,6 @@ mod tests {
         fill(b, key, 9, 2..8, 500, 0.5, &mut a);
         Transform::Ziggurat.fill::<ROUNDS>(b, key, 9, 2..8, 500, 0.5, &mut z);
         assert!(a.iter().zip(&z).all(|(x, y)| x.to_bits() == y.to_bits()));
-        let (mut e, mut o, mut e2, mut o2) = (vec![0.0; 21], vec![0.0; 21], vec![0.0; 21], vec![0.0; 21]);
-        normal_pair(b, key, 9, 3, 500, 1.0, &mut e, &mut o);
-        Transform::Ziggurat.pair::<ROUNDS>(b, key, 9, 3, 500, 1.0, &mut e2, &mut o2);
-        assert_eq!((e.clone(), o.clone()), (e2, o2));
-        assert_eq!(
-            normal_pair_at(key, 7, 9, 3, 1.0),
-            Transform::Ziggurat.pair_at::<ROUNDS>(key, 7, 9, 3, 1.0)
-        );
         assert_eq!(
             normal_at(key, 7, 9, 3, 1.0),
             Transform::Ziggurat.at::<ROUNDS>(key, 7, 9, 3, 1.0)

@@ -279,10 +279,30 @@ pub fn predict(spec: &PredictSpec<'_>) -> Result<(PointMetrics, Outlook)> {
     Ok((metrics, outlook(spec, &st, &xd)))
 }
 
+/// The largest modulus of the eigenvalues of `f`.
+fn radius_of(f: &M8) -> f64 {
+    f.complex_eigenvalues().iter().map(|z| z.norm()).fold(0.0, f64::max)
+}
+
+/// Spectral radius of the steady-state transition F of the loop on `links`
+/// (linear compressors) with the filter's steady-state gain `steady_gain`:
+/// [`Outlook::spectral_radius`] without the horizon's prediction.
+pub fn spectral_radius(
+    plant: &Plant,
+    lqr: &Lqr,
+    links: &[Link<'_>],
+    x_desired: [f64; NX],
+    steady_gain: &DMatrix<f64>,
+) -> Result<f64> {
+    let st = Stacked::new(links)?;
+    let xd = SVector::<f64, 4>::from(x_desired);
+    Ok(radius_of(&transition(plant, lqr, &xd, &st, steady_gain).0))
+}
+
 /// Spectral radius of the steady-state loop and, if stable, its stationary levels.
 fn outlook(spec: &PredictSpec<'_>, st: &Stacked, xd: &SVector<f64, 4>) -> Outlook {
     let (f, g, noise) = transition(spec.plant, spec.lqr, xd, st, spec.steady_gain);
-    let radius = f.complex_eigenvalues().iter().map(|z| z.norm()).fold(0.0, f64::max);
+    let radius = radius_of(&f);
     let stationary = (radius < 1.0)
         .then(|| {
             let mean = (M8::identity() - f).try_inverse()? * g;

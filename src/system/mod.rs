@@ -174,6 +174,37 @@ impl System {
         Ok((model, gains))
     }
 
+    /// The filter's steady-state gain for `model`; without a steady state
+    /// (too few rows to make the plant detectable) the horizon's last gain
+    /// (from `gains`, or a schedule computed for it).
+    fn steady_gain(
+        &self,
+        exp: &Experiment,
+        model: &MeasurementModel,
+        gains: Option<&GainSchedule>,
+    ) -> Result<DMatrix<f64>> {
+        let steps = exp.simulation().steps;
+        match kalman::steady(&self.plant, model) {
+            Ok(s) => Ok(s.gain),
+            Err(_) => match gains {
+                Some(g) => Ok(g.gain_matrix(steps)),
+                None => {
+                    let sigma0 = exp.plant().initial_covariance;
+                    Ok(GainSchedule::new(&self.plant, model, sigma0, steps)?.gain_matrix(steps))
+                }
+            },
+        }
+    }
+
+    /// The spectral radius of the steady-state loop on `links` (linear
+    /// compressors only) with the filter the simulation would use: the
+    /// predictor's [`Outlook::spectral_radius`], without predicting the horizon.
+    pub fn spectral_radius(&self, exp: &Experiment, links: &[Link<'_>]) -> Result<f64> {
+        let model = LoopSpec::measurement_model(links, |s| self.sensors[s].noise, exp.raw.filter.model);
+        let gain = self.steady_gain(exp, &model, None)?;
+        predict::spectral_radius(&self.plant, &self.lqr, links, exp.x_desired(), &gain)
+    }
+
     /// The task-aware encoders of a point (`None` for sensors that send nothing).
     pub fn task_encoders(&self, exp: &Experiment, point: &Point) -> Result<Vec<Option<TaskEncoder>>> {
         let rows: Vec<DMatrix<f64>> = self
@@ -198,11 +229,7 @@ impl System {
     pub fn predict(&self, exp: &Experiment, links: &[Link<'_>]) -> Result<(PointMetrics, Outlook)> {
         let sim = exp.simulation();
         let (model, gains) = self.filter(exp, links, exp.raw.filter.model)?;
-        // Without a steady state (too few rows to make the plant detectable)
-        // the outlook uses the horizon's last gain.
-        let steady_gain = kalman::steady(&self.plant, &model)
-            .map(|s| s.gain)
-            .unwrap_or_else(|_| gains.gain_matrix(sim.steps));
+        let steady_gain = self.steady_gain(exp, &model, Some(&gains))?;
         predict::predict(&PredictSpec {
             plant: &self.plant,
             lqr: &self.lqr,
