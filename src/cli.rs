@@ -1,4 +1,4 @@
-//! The command line: `isac run`, `check`, `merge`, `plot`, `reproduce`, `bench`.
+//! The command line: `isac run`, `check`, `merge`, `plot`, `reproduce`, `bench`, `predict`, `bound`.
 
 use std::path::{Path, PathBuf};
 
@@ -48,6 +48,23 @@ pub enum Command {
     /// Exact expected error levels of the linear points (uc, pca, task), no simulation:
     /// prints them and writes OUT/<name>_predicted.csv and .json (mode = predicted).
     Predict(PredictArgs),
+    /// The fewest bits per step at which any causal scheme reaches a stationary LQG cost
+    /// (Tanaka, Esfahani & Mitter 2018): writes OUT/<name>_bound.csv and .json.
+    Bound(BoundArgs),
+}
+
+/// Arguments of `isac bound`.
+#[derive(Debug, Args)]
+pub struct BoundArgs {
+    /// Configs and overrides.
+    #[command(flatten)]
+    pub config: ConfigArgs,
+    /// Output folder.
+    #[arg(long, default_value = "out", value_name = "DIR")]
+    pub out: PathBuf,
+    /// Cost levels per curve, log-spaced from J_LQG (1 + 1e-3) to 3 J_LQG (at least 2).
+    #[arg(long, default_value_t = 31, value_name = "N")]
+    pub levels: usize,
 }
 
 /// Arguments of `isac predict`.
@@ -191,6 +208,7 @@ pub fn execute(cli: Cli) -> Result<()> {
         Command::Reproduce(args) => reproduce(&args, &progress),
         Command::Predict(args) => predict(&args, &progress),
         Command::Merge(args) => merge(&args, &progress),
+        Command::Bound(args) => bound(&args, &progress),
         Command::Check(args) => check(&args),
         Command::Plot(args) => {
             let out = args.out.clone().unwrap_or_else(|| args.results.join("figures"));
@@ -306,6 +324,52 @@ fn predict(args: &PredictArgs, progress: &Progress) -> Result<()> {
             ));
         }
         print(&text);
+    }
+    Ok(())
+}
+
+/// `isac bound`: the rate-cost bound of every config, printed at the milestones and written.
+fn bound(args: &BoundArgs, progress: &Progress) -> Result<()> {
+    if args.levels < 2 {
+        return Err(Error::config(
+            "--levels",
+            "levels",
+            format!("{}: a curve needs at least 2 cost levels", args.levels),
+        ));
+    }
+    for exp in load_all(&args.config)? {
+        let report = crate::bound::run(&exp, &args.out, args.levels)?;
+        let m = &report.manifest;
+        let mut text = format!(
+            "{}: least bits per step at stationary cost J (any causal scheme)\n",
+            exp.name()
+        );
+        text.push_str(&format!("  {:<16} {:>12}", "obs_dims", "J_LQG"));
+        for ratio in crate::bound::MILESTONES {
+            text.push_str(&format!(" {:>14}", format!("J={ratio:.2} J_LQG")));
+        }
+        text.push('\n');
+        for c in &m.curves {
+            text.push_str(&format!("  {:<16} {:>12.6}", join(&c.obs_dims), c.j_lqg));
+            for ms in &c.milestones {
+                text.push_str(&format!(" {:>14.3}", ms.bits_per_step));
+            }
+            text.push('\n');
+        }
+        for s in &m.skipped {
+            text.push_str(&format!("  skipped {}\n", s.reason));
+        }
+        if !progress.quiet() {
+            print(&text);
+        }
+        progress.log(&format!(
+            "{}: {} curves in {:.2} s -> {}, {}",
+            exp.name(),
+            m.curves.len(),
+            m.total_seconds,
+            report.csv_path.display(),
+            report.manifest_path.display()
+        ));
     }
     Ok(())
 }

@@ -12,11 +12,13 @@
 //!   searches -> journal (resume, shards, merge);
 //! - [`output`]: CSV rows, the typed manifest, figures, progress, the summary table.
 //!
+//! [`bound`] is the information-theoretic limit beside them (`isac bound`).
 //! [`cli`] maps each subcommand onto these; [`bench`] measures them.
 
 #![warn(missing_docs)]
 
 pub mod bench;
+pub mod bound;
 pub mod cli;
 pub mod compress;
 pub mod error;

@@ -1,6 +1,7 @@
 //! The README's numbers read back from the committed rows: every isac value
 //! of the Fig. 3-5 tables ("paper / isac") must be its row's value, rounded
-//! as printed, and every paper value the paper's (`results/paper/values.csv`).
+//! as printed, and every paper value the paper's (`results/paper/values.csv`);
+//! the `isac bound` table is its committed manifests'.
 
 use crate::util::*;
 
@@ -101,4 +102,32 @@ fn half_units_follow_the_printed_digits() {
     assert_eq!(half_unit("3.5e4"), 500.0);
     assert_eq!(half_unit("1466"), 0.5);
     assert_eq!(half_unit("17.0"), 0.05);
+}
+
+#[test]
+fn the_bound_table_is_the_committed_bound_manifests() {
+    // Every row of the README's `isac bound` table: J_LQG and the rate at the
+    // three milestones, from results/bound/<config>_bound.json, rounded as printed.
+    let readme = std::fs::read_to_string(Dir::repo().join("README.md")).unwrap();
+    let lines = table(&readme, "| config | obs dims | J_LQG |");
+    assert!(lines.len() >= 4, "{lines:?}");
+    for line in lines {
+        let path = Dir::repo().join(format!("results/bound/{}_bound.json", line[0]));
+        let m: isac::bound::BoundManifest = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+        let curve = m
+            .curves
+            .iter()
+            .find(|c| isac::point::join(&c.obs_dims) == line[1])
+            .unwrap_or_else(|| panic!("{}: no curve at obs dims {}", path.display(), line[1]));
+        let values = [curve.j_lqg]
+            .into_iter()
+            .chain(curve.milestones.iter().map(|ms| ms.bits_per_step));
+        for (text, value) in line[2..].iter().zip(values) {
+            let printed: f64 = text.parse().unwrap();
+            assert!(
+                (printed - value).abs() <= half_unit(text) * 1.0001,
+                "{line:?}: {text} vs {value}"
+            );
+        }
+    }
 }

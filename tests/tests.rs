@@ -5,6 +5,7 @@ mod util;
 
 mod autoencoder;
 mod bad_input;
+mod bound;
 mod findings;
 mod model;
 mod noise;

@@ -311,6 +311,29 @@ fn rows<const R: usize, const C: usize>(m: &nalgebra::SMatrix<f64, R, C>) -> Vec
     m.row_iter().map(|r| r.iter().copied().collect()).collect()
 }
 
+/// The records of `system` every manifest carries: A and B, K and P, and each C^s.
+pub fn system_records(system: &System) -> (PlantRecord, ControllerRecord, Vec<SensorRecord>) {
+    let plant = PlantRecord {
+        a: rows(&system.plant.a),
+        b: rows(&system.plant.b),
+    };
+    let controller = ControllerRecord {
+        k: rows(&system.lqr.k),
+        p: rows(&system.lqr.p),
+    };
+    let sensors = system
+        .sensors
+        .iter()
+        .enumerate()
+        .map(|(index, s)| SensorRecord {
+            index,
+            noise: s.noise,
+            c: s.c.row_iter().map(|r| r.iter().copied().collect()).collect(),
+        })
+        .collect();
+    (plant, controller, sensors)
+}
+
 impl Manifest {
     /// The manifest of a run of `exp` (or of one `shard` of it).
     pub fn new(
@@ -321,6 +344,7 @@ impl Manifest {
         results: &[PointResult],
         runs: &Runs<'_>,
     ) -> Manifest {
+        let (plant, controller, sensors) = system_records(system);
         Manifest {
             format: FORMAT.to_string(),
             format_version: VERSION,
@@ -330,24 +354,9 @@ impl Manifest {
             overrides: exp.overrides.clone(),
             config: exp.raw.clone(),
             seed: exp.seed(),
-            plant: PlantRecord {
-                a: rows(&system.plant.a),
-                b: rows(&system.plant.b),
-            },
-            controller: ControllerRecord {
-                k: rows(&system.lqr.k),
-                p: rows(&system.lqr.p),
-            },
-            sensors: system
-                .sensors
-                .iter()
-                .enumerate()
-                .map(|(index, s)| SensorRecord {
-                    index,
-                    noise: s.noise,
-                    c: s.c.row_iter().map(|r| r.iter().copied().collect()).collect(),
-                })
-                .collect(),
+            plant,
+            controller,
+            sensors,
             columns: results::COLUMNS.iter().map(|c| c.to_string()).collect(),
             plan: plan.clone(),
             shard,
@@ -402,9 +411,11 @@ mod tests {
             assert_eq!(m.columns, results::COLUMNS, "{}", path.display());
             let rows: Vec<usize> = m.points.iter().map(|p| p.row).collect();
             assert_eq!(rows, (0..m.points.len()).collect::<Vec<_>>(), "{}", path.display());
-            // Written and read again: the same plan and rows (floats may lose
-            // a last bit through serde_json's fast parser, so no float compare).
-            let again: Manifest = serde_json::from_slice(&serde_json::to_vec(&m).unwrap()).unwrap();
+            // Written and read again: the same manifest, to the last bit of
+            // every float (serde_json's `float_roundtrip` parser).
+            let written = serde_json::to_vec(&m).unwrap();
+            let again: Manifest = serde_json::from_slice(&written).unwrap();
+            assert!(serde_json::to_vec(&again).unwrap() == written, "{}", path.display());
             assert!(again.plan == m.plan, "{}", path.display());
             let ids = |m: &Manifest| {
                 m.points
