@@ -404,7 +404,7 @@ fn check(args: &CheckArgs) -> Result<()> {
         for (i, p) in points.iter().enumerate() {
             text.push_str(&format!("  {i:>4}  {}\n", p.label()));
         }
-        for g in sweep::greedy_searches(&exp) {
+        for g in sweep::allocation_searches(&exp) {
             text.push_str(&format!(
                 "  greedy {} {} obs={} budgets={}\n",
                 g.method.name(),

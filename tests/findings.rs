@@ -325,3 +325,41 @@ fn committed_autoencoder_reconstruction_does_not_rise_with_k() {
         }
     }
 }
+
+#[test]
+fn the_local_search_chooses_what_exhaustive_search_chooses_with_fewer_evaluations() {
+    // README, "Allocation search": on the paper's two-sensor case and on four
+    // sensors, PCA online, the local search's choice at every budget is the
+    // exhaustive search's (both chosen on the selection rounds), from a
+    // fraction of its evaluations; greedy's is not.
+    for (exhaustive, local, greedy, budgets) in [
+        ("fig7", "fig7_local", "fig7_greedy", 2..=8),
+        ("alloc4", "alloc4_local", "alloc4_greedy", 2..=10),
+    ] {
+        let pca = |name: &str| -> Vec<Row> {
+            committed(name)
+                .into_iter()
+                .filter(|r| r["method"] == "pca" && r["mode"] == "online")
+                .collect()
+        };
+        let (e, l, g) = (pca(exhaustive), pca(local), pca(greedy));
+        let choice = |rows: &[Row], b: usize| -> String {
+            let tag = format!("lqr_cost@{b}");
+            let hits: Vec<&Row> = rows.iter().filter(|r| r["best"].split(';').any(|t| t == tag)).collect();
+            assert_eq!(hits.len(), 1, "{tag}");
+            hits[0]["comp_dims"].clone()
+        };
+        let mut greedy_differs = 0;
+        for b in budgets {
+            assert_eq!(choice(&l, b), choice(&e, b), "{local} at budget {b}");
+            greedy_differs += usize::from(choice(&g, b) != choice(&e, b));
+        }
+        assert!(
+            l.len() * 10 < e.len() * 7,
+            "{local}: {} evaluations of {}",
+            l.len(),
+            e.len()
+        );
+        assert!(greedy_differs >= 3, "{greedy}: the README says greedy misses");
+    }
+}

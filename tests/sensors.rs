@@ -1,4 +1,4 @@
-//! Several sensors and budgets: fusion, exhaustive budget search, greedy allocation.
+//! Several sensors and budgets: fusion, exhaustive budget search, greedy and local allocation.
 
 use crate::util::*;
 
@@ -174,4 +174,46 @@ fn greedy_allocation_walks_one_dimension_at_a_time() {
         let min = winners[..budget].iter().map(|r| sel(r)).fold(f64::INFINITY, f64::min);
         assert_eq!(sel(c[0]), min);
     }
+}
+
+#[test]
+fn local_search_finds_the_exhaustive_choice_and_resumes_from_its_rows() {
+    // TWO_SENSORS at budgets 3 and 6, searched exhaustively and locally:
+    // the local search evaluates fewer splits, every row is marked `local`,
+    // and on this case it chooses what the exhaustive search chooses.
+    let d = Dir::new();
+    d.create("e.toml", TWO_SENSORS);
+    d.create(
+        "l.toml",
+        edit(
+            &edit(TWO_SENSORS, "name = \"split\"", "name = \"local\""),
+            "budgets = [3, 6]",
+            "budgets = [3, 6]\nsearch = \"local\"",
+        ),
+    );
+    d.isac(&["run", "e.toml", "l.toml", "--out", "o", "-q"]).ok();
+    let pca = |name: &str| -> Vec<Row> { d.csv(name).into_iter().filter(|r| r["method"] == "pca").collect() };
+    let (exhaustive, local) = (pca("o/split.csv"), pca("o/local.csv"));
+    assert!(local.iter().all(|r| r["search"] == "local"));
+    assert!(
+        local.len() < exhaustive.len(),
+        "{} vs {}",
+        local.len(),
+        exhaustive.len()
+    );
+    for budget in [3, 6] {
+        let (e, l) = (
+            chosen(&exhaustive, "lqr_cost", budget),
+            chosen(&local, "lqr_cost", budget),
+        );
+        assert_eq!((e.len(), l.len()), (1, 1), "budget {budget}");
+        assert_eq!(split(e[0]), split(l[0]), "budget {budget}");
+    }
+    // Cut inside its rows, the search is run again to the same rows.
+    let whole = d.rows("o/local.csv");
+    let text = d.read("o/local.csv");
+    let lines: Vec<&str> = text.lines().collect();
+    d.create("o/local.csv", lines[..lines.len() - 2].join("\n") + "\n");
+    d.isac(&["run", "l.toml", "--out", "o", "-q"]).ok();
+    assert_eq!(d.rows("o/local.csv"), whole);
 }

@@ -245,7 +245,7 @@ pub fn obs_dim_sets(exp: &Experiment) -> Vec<Vec<usize>> {
     let all = sweep::points(exp)
         .into_iter()
         .map(|p| p.obs_dims)
-        .chain(sweep::greedy_searches(exp).into_iter().map(|g| g.obs_dims));
+        .chain(sweep::allocation_searches(exp).into_iter().map(|g| g.obs_dims));
     for o in all {
         if !sets.contains(&o) {
             sets.push(o);

@@ -205,8 +205,9 @@ pub struct RawSweep {
     /// paper's constraint, Sec. III-A; the default) or `exact` (= r).
     #[serde(default)]
     pub budget_rule: BudgetRule,
-    /// How `budgets` are searched: `exhaustive` (every split) or `greedy`
-    /// (one dimension at a time to the sensor that lowers the cost most).
+    /// How `budgets` are searched: `exhaustive` (every split), `greedy`
+    /// (one dimension at a time to the sensor that lowers the cost most) or
+    /// `local` (blocks of N_x dimensions, then exchanges between sensors).
     #[serde(default)]
     pub search: Search,
 }
@@ -221,6 +222,23 @@ pub enum Search {
     /// Marginal gain: from the best split of r - 1, add one dimension to
     /// each sensor in turn and keep the best.
     Greedy,
+    /// Block step, then exchanges: from nothing sent, add a block of N_x
+    /// dimensions (or what the budget and the sensor allow) to the sensor
+    /// where it lowers the cost most, until the budget is spent; then move
+    /// 1 or N_x dimensions from one sensor to another while that lowers it.
+    Local,
+}
+
+impl Search {
+    /// The CSV `search` value of the rows it finds (`greedy`, `local`;
+    /// empty for exhaustive, whose rows are sweep points).
+    pub fn name(self) -> &'static str {
+        match self {
+            Search::Exhaustive => "",
+            Search::Greedy => "greedy",
+            Search::Local => "local",
+        }
+    }
 }
 
 /// Which splits a budget allows (`[sweep] budget_rule`).

@@ -12,7 +12,7 @@ use std::time::Instant;
 
 use crate::compress::{Compressor, Identity, TaskEncoder};
 use crate::error::Result;
-use crate::experiment::config::Experiment;
+use crate::experiment::config::{Experiment, Search};
 use crate::experiment::fit::{FitKey, Fitted};
 use crate::experiment::plan::Plan;
 use crate::output::results::{PointResult, Selection, VersusUc};
@@ -137,11 +137,11 @@ impl Evaluator<'_> {
     /// The master seed of a point's test streams: the run seed (common
     /// random numbers, the default) or the point's own seed
     /// (`[simulation] common_noise = false`).
-    pub fn seed(&self, point: &Point, greedy: bool) -> u64 {
+    pub fn seed(&self, point: &Point, search: Option<Search>) -> u64 {
         if self.exp.simulation().common_noise {
             self.exp.seed()
         } else {
-            self.plan.point_seed(self.exp.seed(), point, greedy)
+            self.plan.point_seed(self.exp.seed(), point, search)
         }
     }
 
@@ -196,7 +196,7 @@ impl Evaluator<'_> {
     /// seed), and on the selection rounds too when `selecting`. A sensor
     /// allocated 0 dims sends nothing: it is left out of the filter's
     /// measurement model, and its recon MSE is empty.
-    pub fn evaluate(&self, point: &Point, greedy: bool, selecting: bool) -> Result<PointResult> {
+    pub fn evaluate(&self, point: &Point, search: Option<Search>, selecting: bool) -> Result<PointResult> {
         let (exp, system) = (self.exp, self.system);
         let started = Instant::now();
         let compressors = Compressors {
@@ -214,7 +214,7 @@ impl Evaluator<'_> {
         let active_obs: Vec<usize> = active.iter().map(|&s| point.obs_dims[s]).collect();
         let steps = exp.simulation().steps;
         let online = point.mode == Mode::Online;
-        let seed = self.seed(point, greedy);
+        let seed = self.seed(point, search);
         let (mut metrics, outlook, per_round) = if point.mode == Mode::Predicted {
             let (m, o) = system.predict(exp, &links())?;
             (m, Some(o), None)
@@ -261,7 +261,7 @@ impl Evaluator<'_> {
             (true, Mode::Online) => system.spectral_radius(exp, &links()).ok(),
         };
         Ok(PointResult {
-            greedy,
+            search,
             outlook,
             vs_uc,
             spectral_radius,

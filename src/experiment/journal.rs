@@ -20,7 +20,7 @@ use std::sync::Mutex;
 
 use crate::error::{Error, Result};
 use crate::experiment::plan::{Plan, Unit};
-use crate::experiment::sweep::GreedySearch;
+use crate::experiment::sweep::AllocationSearch;
 use crate::output::results::{self, PointResult, RowContext};
 
 /// What a results file already holds.
@@ -119,14 +119,14 @@ pub fn read(path: &Path, plan: &Plan, mine: &[bool], ctx: &RowContext) -> Result
                 ),
             ));
         }
-        if plan.row_id(&r.point, r.greedy) != row.id {
+        if plan.row_id(&r.point, r.search) != row.id {
             return Err(foreign(
                 path,
                 line,
                 &format!("{label}: its point_id is not this config's"),
             ));
         }
-        let Some(unit) = plan.unit_of(&r.point, r.greedy, &row.id) else {
+        let Some(unit) = plan.unit_of(&r.point, r.search, &row.id) else {
             return Err(foreign(path, line, &format!("{label} is not a point of this sweep")));
         };
         if let Unit::Greedy { search } = &plan.units[unit] {
@@ -134,7 +134,10 @@ pub fn read(path: &Path, plan: &Plan, mine: &[bool], ctx: &RowContext) -> Result
                 return Err(foreign(
                     path,
                     line,
-                    &format!("{label} (greedy) is at a budget this search does not reach"),
+                    &format!(
+                        "{label} ({}) is at a budget this search does not reach",
+                        search.kind.name()
+                    ),
                 ));
             }
         }
@@ -152,7 +155,7 @@ pub fn read(path: &Path, plan: &Plan, mine: &[bool], ctx: &RowContext) -> Result
             Unit::Point { .. } => rows().next().is_some(),
             Unit::Greedy { search } => {
                 let found: Vec<&PointResult> = rows().map(|(_, r, _)| r).collect();
-                greedy_complete(search, &found)
+                search_complete(search, &found)
             }
         };
     }
@@ -172,11 +175,14 @@ pub fn read(path: &Path, plan: &Plan, mine: &[bool], ctx: &RowContext) -> Result
 
 /// True when `rows` hold every candidate of a greedy search: walking the
 /// path from nothing sent, the rows at each budget 1..=most are exactly the
-/// step's candidates ([`GreedySearch::candidates`] of the split kept at the
+/// step's candidates ([`AllocationSearch::candidates`] of the split kept at the
 /// budget before, the step winner on the selection rounds). The rows of a
 /// search are appended in one write, so a file cut inside them lacks a
 /// later step's candidates.
-fn greedy_complete(search: &GreedySearch, rows: &[&PointResult]) -> bool {
+fn search_complete(search: &AllocationSearch, rows: &[&PointResult]) -> bool {
+    if search.kind == crate::experiment::config::Search::Local {
+        return local_complete(search, rows);
+    }
     let objective = crate::point::Metric::objective(search.mode);
     let mut current = vec![0; search.obs_dims.len()];
     for budget in 1..=search.most() {
@@ -198,6 +204,21 @@ fn greedy_complete(search: &GreedySearch, rows: &[&PointResult]) -> bool {
             .clone();
     }
     true
+}
+
+/// True when `rows` are exactly the splits a local search evaluates:
+/// replayed on the stored rows' selection values
+/// ([`crate::experiment::search::local`]), it finds every split it asks
+/// for among them, and there are no others.
+fn local_complete(search: &AllocationSearch, rows: &[&PointResult]) -> bool {
+    let replay = crate::experiment::search::local(search, |points| {
+        let found: Option<Vec<PointResult>> = points
+            .iter()
+            .map(|p| rows.iter().find(|r| r.point == *p).map(|r| (*r).clone()))
+            .collect();
+        Ok(found)
+    });
+    matches!(replay, Ok(Some(found)) if found.len() == rows.len())
 }
 
 /// An open results journal: appends whole rows, one `write` per batch.
@@ -247,6 +268,7 @@ impl Journal {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::experiment::config::Search;
     use crate::output::results::Selection;
     use crate::point::{Method, Mode, Point};
     use crate::simulation::metrics::PointMetrics;
@@ -260,7 +282,7 @@ mod tests {
             comp_dims: comp_dims.to_vec(),
         };
         PointResult {
-            greedy: true,
+            search: Some(Search::Greedy),
             selection: Some(Selection {
                 state_mse: None,
                 lqr_cost: Some(sel),
@@ -271,7 +293,8 @@ mod tests {
 
     #[test]
     fn a_greedy_search_is_complete_with_every_step_of_its_path() {
-        let search = GreedySearch {
+        let search = AllocationSearch {
+            kind: Search::Greedy,
             method: Method::Pca,
             mode: Mode::Online,
             obs_dims: vec![1, 3],
@@ -287,18 +310,44 @@ mod tests {
             row(&[1, 2], 4.0),
         ];
         let all: Vec<&PointResult> = rows.iter().collect();
-        assert!(greedy_complete(&search, &all));
+        assert!(search_complete(&search, &all));
         // Cut before the last budget, or inside a step.
-        assert!(!greedy_complete(&search, &all[..3]));
-        assert!(!greedy_complete(&search, &[&rows[0], &rows[2], &rows[3]]));
+        assert!(!search_complete(&search, &all[..3]));
+        assert!(!search_complete(&search, &[&rows[0], &rows[2], &rows[3]]));
         // Had (0,1) won the first step, budget 2 would hold (1,1) and (0,2).
         let other = [row(&[1, 0], 2.0), row(&[0, 1], 1.0)];
-        assert!(!greedy_complete(&search, &[&other[0], &other[1], &rows[2], &rows[3]]));
+        assert!(!search_complete(&search, &[&other[0], &other[1], &rows[2], &rows[3]]));
         // A row the path never reaches.
         let stray = row(&[0, 3], 1.0);
-        assert!(!greedy_complete(
+        assert!(!search_complete(
             &search,
             &[&rows[0], &rows[1], &rows[2], &rows[3], &stray]
         ));
+    }
+
+    #[test]
+    fn a_local_search_is_complete_with_exactly_the_splits_it_evaluates() {
+        let search = AllocationSearch {
+            kind: Search::Local,
+            method: Method::Pca,
+            mode: Mode::Online,
+            obs_dims: vec![1, 3],
+            budgets: vec![2],
+            rule: Default::default(),
+        };
+        // Budget 2: blocks (1,0) and (0,2); from (0,2) the block (1,2) does
+        // not fit, so (0,2) is kept; its exchanges: (1,1).
+        let sel = |c: &[usize]| match c {
+            [1, 0] => 3.0,
+            [0, 2] => 2.0,
+            _ => 1.0,
+        };
+        let rows: Vec<PointResult> = [[1, 0], [0, 2], [1, 1]].iter().map(|c| row(c, sel(c))).collect();
+        let mut all: Vec<&PointResult> = rows.iter().collect();
+        assert!(search_complete(&search, &all));
+        assert!(!search_complete(&search, &all[..2]), "the exchange step is missing");
+        let stray = row(&[0, 1], 1.0);
+        all.push(&stray);
+        assert!(!search_complete(&search, &all), "a split the search never asks for");
     }
 }

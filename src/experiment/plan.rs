@@ -16,9 +16,9 @@ use serde::{Deserialize, Serialize};
 
 use crate::compress::autoencoder;
 use crate::error::{Error, Result};
-use crate::experiment::config::Experiment;
+use crate::experiment::config::{Experiment, Search};
 use crate::experiment::fit::FitKey;
-use crate::experiment::sweep::{self, GreedySearch};
+use crate::experiment::sweep::{self, AllocationSearch};
 use crate::point::{join, Method, Mode, Point};
 use crate::simulation::streams::{self, Purpose};
 use crate::system::NX;
@@ -42,10 +42,12 @@ pub enum Unit {
         #[serde(skip_serializing_if = "Vec::is_empty", default)]
         groups: Vec<usize>,
     },
-    /// A greedy allocation search.
+    /// An allocation search, greedy or local (`kind` in the manifest is
+    /// `greedy` for both, as before local searches existed; the search's
+    /// own `kind` tells them apart).
     Greedy {
         /// The search.
-        search: GreedySearch,
+        search: AllocationSearch,
     },
 }
 
@@ -80,7 +82,8 @@ impl Unit {
         match self {
             Unit::Point { point, .. } => point.label(),
             Unit::Greedy { search } => format!(
-                "greedy {} {} obs={} budgets={}",
+                "{} {} {} obs={} budgets={}",
+                search.kind.name(),
                 search.method.name(),
                 search.mode.name(),
                 join(&search.obs_dims),
@@ -167,7 +170,7 @@ impl CostModel<'_> {
     fn own(&self, unit: &Unit) -> f64 {
         match unit {
             Unit::Point { point, groups, .. } => self.evaluate(point, !groups.is_empty()),
-            Unit::Greedy { search } => greedy_evaluations(search).iter().map(|p| self.evaluate(p, true)).sum(),
+            Unit::Greedy { search } => search_evaluations(search).iter().map(|p| self.evaluate(p, true)).sum(),
         }
     }
 
@@ -213,15 +216,15 @@ fn digest(parts: &[&[u8]]) -> blake3::Hash {
     h.finalize()
 }
 
-/// The bytes of a point's coordinates (and whether a greedy search found it).
-fn coordinates(point: &Point, greedy: bool) -> Vec<u8> {
+/// The bytes of a point's coordinates (and which allocation search found it).
+fn coordinates(point: &Point, search: Option<Search>) -> Vec<u8> {
     let text = format!(
         "{}|{}|{}|{}|{}",
         point.method.name(),
         point.mode.name(),
         join(&point.obs_dims),
         join(&point.comp_dims),
-        if greedy { "greedy" } else { "" }
+        search.map_or("", Search::name)
     );
     text.into_bytes()
 }
@@ -256,13 +259,13 @@ impl Plan {
         let mut units: Vec<Unit> = sweep::points(exp)
             .into_iter()
             .map(|point| Unit::Point {
-                id: row_id(&version, &fingerprint, &point, false),
+                id: row_id(&version, &fingerprint, &point, None),
                 groups: groups_of.remove(&point).unwrap_or_default(),
                 point,
             })
             .collect();
         units.extend(
-            sweep::greedy_searches(exp)
+            sweep::allocation_searches(exp)
                 .into_iter()
                 .map(|search| Unit::Greedy { search }),
         );
@@ -278,17 +281,17 @@ impl Plan {
     }
 
     /// The identity of a row of this plan's config with these coordinates.
-    pub fn row_id(&self, point: &Point, greedy: bool) -> String {
-        row_id(&self.isac_version, &self.fingerprint, point, greedy)
+    pub fn row_id(&self, point: &Point, search: Option<Search>) -> String {
+        row_id(&self.isac_version, &self.fingerprint, point, search)
     }
 
-    /// The unit a row belongs to: a point unit by identity, a greedy row by
-    /// its search (method, mode, obs dims).
-    pub fn unit_of(&self, point: &Point, greedy: bool, id: &str) -> Option<usize> {
+    /// The unit a row belongs to: a point unit by identity, a search's row
+    /// by its search (kind, method, mode, obs dims).
+    pub fn unit_of(&self, point: &Point, found_by: Option<Search>, id: &str) -> Option<usize> {
         self.units.iter().position(|u| match u {
-            Unit::Point { id: uid, .. } => !greedy && uid == id,
+            Unit::Point { id: uid, .. } => found_by.is_none() && uid == id,
             Unit::Greedy { search } => {
-                greedy
+                found_by == Some(search.kind)
                     && search.method == point.method
                     && search.mode == point.mode
                     && search.obs_dims == point.obs_dims
@@ -376,29 +379,45 @@ impl Plan {
 
     /// The master seed of a point's test streams when `[simulation]
     /// common_noise = false`: derived from the run seed and its identity.
-    pub fn point_seed(&self, seed: u64, point: &Point, greedy: bool) -> u64 {
-        let h = digest(&[self.fingerprint.as_bytes(), &coordinates(point, greedy)]);
+    pub fn point_seed(&self, seed: u64, point: &Point, search: Option<Search>) -> u64 {
+        let h = digest(&[self.fingerprint.as_bytes(), &coordinates(point, search)]);
         let owner = u64::from_le_bytes(h.as_bytes()[..8].try_into().expect("8 bytes"));
         streams::derive_seed(seed, Purpose::PointStreams, &[owner])
     }
 }
 
-fn row_id(version: &str, fingerprint: &str, point: &Point, greedy: bool) -> String {
+fn row_id(version: &str, fingerprint: &str, point: &Point, search: Option<Search>) -> String {
     let h = digest(&[
         b"isac-row",
         &ROW_FORMAT.to_le_bytes(),
         version.as_bytes(),
         fingerprint.as_bytes(),
-        &coordinates(point, greedy),
+        &coordinates(point, search),
     ]);
     h.to_hex()[..16].to_string()
 }
 
-/// The points a greedy search evaluates along the path that keeps the
-/// sensors' dims level (each step grows the sensor with the fewest), for its
-/// cost estimate: the sensors fill up last on that path, so every step has
-/// as many candidates as any path can, and the estimate is an upper bound.
-fn greedy_evaluations(g: &GreedySearch) -> Vec<Point> {
+/// The points a search evaluates, for its cost estimate. Greedy: along the
+/// path that keeps the sensors' dims level (each step grows the sensor with
+/// the fewest): the sensors fill up last on that path, so every step has as
+/// many candidates as any path can, and the estimate is an upper bound.
+/// Local: per budget, its block steps and two rounds of exchanges (a
+/// typical search; the exchanges go on while they improve).
+fn search_evaluations(g: &AllocationSearch) -> Vec<Point> {
+    if g.kind == Search::Local {
+        let mut out = Vec::new();
+        for &b in &g.budgets {
+            let mut current = vec![0; g.obs_dims.len()];
+            while let Some(next) = g.blocks(&current, b).pop() {
+                out.extend(g.blocks(&current, b));
+                current = next.comp_dims;
+            }
+            let exchanges = g.exchanges(&current);
+            out.extend(exchanges.clone());
+            out.extend(exchanges);
+        }
+        return out;
+    }
     let mut current = vec![0; g.obs_dims.len()];
     let mut out = Vec::new();
     for _ in 1..=g.most() {

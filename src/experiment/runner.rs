@@ -62,7 +62,7 @@ pub struct RunOptions {
 pub fn final_csv(ctx: &RowContext, plan: &Plan, results: &[PointResult]) -> Result<Vec<u8>> {
     let records: Vec<Vec<String>> = results
         .iter()
-        .map(|r| results::csv_record(ctx, r, &plan.row_id(&r.point, r.greedy)))
+        .map(|r| results::csv_record(ctx, r, &plan.row_id(&r.point, r.search)))
         .collect();
     results::csv_bytes(&records)
 }
@@ -180,7 +180,7 @@ impl Units<'_> {
                 if interrupt::requested() {
                     return Ok(None);
                 }
-                let mut r = self.eval.evaluate(p, false, !groups.is_empty())?;
+                let mut r = self.eval.evaluate(p, None, !groups.is_empty())?;
                 // Per-round values serve the paired differences to a budget's
                 // choice (manifest) only: kept for the rows that compete.
                 if groups.is_empty() {
@@ -199,7 +199,7 @@ impl Units<'_> {
         Ok(computed.into_iter().flatten().collect())
     }
 
-    /// Runs the greedy units of `todo` one after another (each evaluates its
+    /// Runs the search units of `todo` one after another (each evaluates its
     /// candidates in parallel), journalling each search's rows in one write.
     fn searches(&self, todo: &[usize]) -> Result<Vec<(usize, Vec<PointResult>)>> {
         let mut out = Vec::new();
@@ -212,7 +212,7 @@ impl Units<'_> {
                 self.eval.exp.name(),
                 self.eval.plan.units[u].label()
             ));
-            let Some(rows) = search::greedy(&self.eval, search)? else {
+            let Some(rows) = search::run(&self.eval, search)? else {
                 break;
             };
             self.journal.append(&rows.iter().map(self.record).collect::<Vec<_>>())?;
@@ -289,7 +289,7 @@ pub fn run(exp: &Experiment, out_dir: &Path, env: RunEnv<'_>, opts: RunOptions) 
     let fits = fit::fit_all(exp, &system, &keys, env).map_err(|e| fit::resumable(e, exp, reused, &csv_path))?;
 
     // 3. Evaluations and 4. searches, journalled as they finish.
-    let record = |r: &PointResult| results::csv_record(&ctx, r, &plan.row_id(&r.point, r.greedy));
+    let record = |r: &PointResult| results::csv_record(&ctx, r, &plan.row_id(&r.point, r.search));
     let units = Units {
         eval: Evaluator::new(exp, &system, &fits.fitted, &plan),
         journal: Journal::start(&csv_path, &resume.kept)?,
@@ -336,8 +336,8 @@ pub fn run(exp: &Experiment, out_dir: &Path, env: RunEnv<'_>, opts: RunOptions) 
     let computed = results
         .iter()
         .filter(|r| {
-            let id = plan.row_id(&r.point, r.greedy);
-            plan.unit_of(&r.point, r.greedy, &id).is_some_and(|u| computing[u])
+            let id = plan.row_id(&r.point, r.search);
+            plan.unit_of(&r.point, r.search, &id).is_some_and(|u| computing[u])
         })
         .cloned()
         .collect();

@@ -1,22 +1,23 @@
 //! Choosing splits of a budget (Sec. III-B, the allocation question): the
-//! best split of every budget group of an exhaustive sweep is marked, and
-//! the greedy marginal-gain allocator walks the budgets one dimension at a
-//! time. Every choice is made on the selection rounds (their own random
+//! best split of every budget group of an exhaustive sweep is marked, the
+//! greedy marginal-gain allocator walks the budgets one dimension at a
+//! time, and the local search steps in blocks of N_x dimensions and then
+//! exchanges dimensions between sensors. Every choice is made on the selection rounds (their own random
 //! streams), and the rows report the test rounds, so a choice never peeks
 //! at the values it is reported with.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, HashMap};
 
 use rayon::prelude::*;
 
 use crate::error::Result;
-use crate::experiment::config::BudgetRule;
+use crate::experiment::config::{BudgetRule, Search};
 use crate::experiment::evaluate::Evaluator;
 use crate::experiment::interrupt;
 use crate::experiment::plan::{Plan, Unit};
-use crate::experiment::sweep::GreedySearch;
+use crate::experiment::sweep::AllocationSearch;
 use crate::output::results::PointResult;
-use crate::point::{Best, Metric};
+use crate::point::{Best, Metric, Point};
 
 /// Index of the smallest finite `value` (the first on ties).
 pub fn argmin<T>(items: &[T], value: impl Fn(&T) -> Option<f64>) -> Option<usize> {
@@ -35,7 +36,7 @@ pub fn argmin<T>(items: &[T], value: impl Fn(&T) -> Option<f64>) -> Option<usize
 /// Returns every candidate of every step, in the order evaluated; the
 /// chosen splits are marked by [`assemble`]. `None` when a stop was asked
 /// for before the search finished.
-pub fn greedy(eval: &Evaluator<'_>, search: &GreedySearch) -> Result<Option<Vec<PointResult>>> {
+pub fn greedy(eval: &Evaluator<'_>, search: &AllocationSearch) -> Result<Option<Vec<PointResult>>> {
     let mut current = vec![0; search.obs_dims.len()];
     let objective = Metric::objective(search.mode);
     let mut rows = Vec::new();
@@ -46,7 +47,7 @@ pub fn greedy(eval: &Evaluator<'_>, search: &GreedySearch) -> Result<Option<Vec<
         let evaluated = search
             .candidates(&current)
             .par_iter()
-            .map(|p| eval.evaluate(p, true, true))
+            .map(|p| eval.evaluate(p, Some(Search::Greedy), true))
             .collect::<Result<Vec<_>>>()?;
         if evaluated.is_empty() {
             break;
@@ -55,6 +56,126 @@ pub fn greedy(eval: &Evaluator<'_>, search: &GreedySearch) -> Result<Option<Vec<
         rows.extend(evaluated.into_iter().map(|r| PointResult { per_round: None, ..r }));
     }
     Ok(Some(rows))
+}
+
+/// Runs an allocation search of either kind on `eval` (see [`greedy`] and [`local`]).
+pub fn run(eval: &Evaluator<'_>, search: &AllocationSearch) -> Result<Option<Vec<PointResult>>> {
+    match search.kind {
+        Search::Local => local(search, |points| {
+            if interrupt::requested() {
+                return Ok(None);
+            }
+            let rows = points
+                .par_iter()
+                .map(|p| eval.evaluate(p, Some(Search::Local), true))
+                .collect::<Result<Vec<_>>>()?;
+            Ok(Some(
+                rows.into_iter().map(|r| PointResult { per_round: None, ..r }).collect(),
+            ))
+        }),
+        _ => greedy(eval, search),
+    }
+}
+
+/// The local search (`search = "local"`), for each listed budget b in
+/// increasing order: from nothing sent, the block step adds to one sensor
+/// N_x dimensions (a compression is lossless for control only from N_x dims
+/// up, so one-dimension gains mislead), or what its obs dim and the budget
+/// allow, keeping the move that lowers the objective most on the selection
+/// rounds, until b is spent; then the exchange step moves 1 or N_x
+/// dimensions between two sensors while the best such move lowers it.
+/// `evaluate` gives the results of points not evaluated before (in their
+/// order), or `None` to stop; a split is evaluated once for all budgets.
+/// Returns every evaluated split, in order. The search is a function of the
+/// selection values alone, so replaying it on stored rows tells whether
+/// they are all of its rows (the journal's completeness rule).
+pub fn local<F>(search: &AllocationSearch, mut evaluate: F) -> Result<Option<Vec<PointResult>>>
+where
+    F: FnMut(&[Point]) -> Result<Option<Vec<PointResult>>>,
+{
+    let objective = Metric::objective(search.mode);
+    let mut found: Vec<PointResult> = Vec::new();
+    let mut index: HashMap<Vec<usize>, usize> = HashMap::new();
+    // The indices (into `found`) of `moves`, evaluating the new ones.
+    let mut visit = |moves: Vec<Point>, found: &mut Vec<PointResult>| -> Result<Option<Vec<usize>>> {
+        let new: Vec<Point> = moves
+            .iter()
+            .filter(|p| !index.contains_key(&p.comp_dims))
+            .cloned()
+            .collect();
+        if !new.is_empty() {
+            let Some(rows) = evaluate(&new)? else {
+                return Ok(None);
+            };
+            for r in rows {
+                index.insert(r.point.comp_dims.clone(), found.len());
+                found.push(r);
+            }
+        }
+        Ok(moves.iter().map(|p| index.get(&p.comp_dims).copied()).collect())
+    };
+    let value = |r: &PointResult| r.selection_value(objective).filter(|v| v.is_finite());
+    let mut budgets = search.budgets.clone();
+    budgets.sort_unstable();
+    budgets.dedup();
+    for b in budgets {
+        let mut current = vec![0; search.obs_dims.len()];
+        let mut current_value = None;
+        loop {
+            let moves = search.blocks(&current, b);
+            if moves.is_empty() {
+                break;
+            }
+            let Some(ids) = visit(moves, &mut found)? else {
+                return Ok(None);
+            };
+            // The first move when none is defined (every round diverged).
+            let w = argmin(&ids, |&i| value(&found[i])).map_or(ids[0], |w| ids[w]);
+            current = found[w].point.comp_dims.clone();
+            current_value = value(&found[w]);
+        }
+        loop {
+            let moves = search.exchanges(&current);
+            if moves.is_empty() {
+                break;
+            }
+            let Some(ids) = visit(moves, &mut found)? else {
+                return Ok(None);
+            };
+            let Some(w) = argmin(&ids, |&i| value(&found[i])).map(|w| ids[w]) else {
+                break;
+            };
+            match (value(&found[w]), current_value) {
+                (Some(v), Some(c)) if v >= c => break,
+                _ => {
+                    current = found[w].point.comp_dims.clone();
+                    current_value = value(&found[w]);
+                }
+            }
+        }
+    }
+    Ok(Some(found))
+}
+
+/// Marks the chosen splits of a local search's rows: for each listed budget
+/// b, the row with the smallest selection objective among those the rule
+/// allows (budget = b, or <= b under `at-most`; the first on ties).
+fn mark_allowed(search: &AllocationSearch, rows: &mut [PointResult]) {
+    let objective = Metric::objective(search.mode);
+    for &b in &search.budgets {
+        let allowed: Vec<usize> = (0..rows.len())
+            .filter(|&i| match search.rule {
+                BudgetRule::Exact => rows[i].point.budget() == b,
+                BudgetRule::AtMost => rows[i].point.budget() <= b,
+            })
+            .collect();
+        if let Some(w) = argmin(&allowed, |&i| rows[i].selection_value(objective)) {
+            rows[allowed[w]].best.push(Best {
+                metric: objective,
+                budget: b,
+            });
+        }
+    }
 }
 
 /// The candidate a greedy step keeps: the smallest selection value of
@@ -69,7 +190,7 @@ pub fn step_winner(candidates: &[PointResult], objective: Metric) -> usize {
 /// for each listed budget b the split chosen for it: the winner at b
 /// (`exact`) or the best winner at budgets up to b on the selection rounds
 /// (`at-most`, the smallest budget on ties).
-fn mark_greedy(search: &GreedySearch, rows: &mut [PointResult]) {
+fn mark_greedy(search: &AllocationSearch, rows: &mut [PointResult]) {
     let objective = Metric::objective(search.mode);
     let mut winners: BTreeMap<usize, usize> = BTreeMap::new();
     let mut start = 0;
@@ -115,6 +236,7 @@ pub fn assemble(plan: &Plan, mut rows_of: Vec<Vec<PointResult>>, mine: &[bool], 
                     }
                 }
             }
+            Unit::Greedy { search } if search.kind == Search::Local => mark_allowed(search, &mut rows_of[u]),
             Unit::Greedy { search } => mark_greedy(search, &mut rows_of[u]),
             Unit::Point { .. } => {}
         }
@@ -247,6 +369,79 @@ mod tests {
     }
 
     #[test]
+    fn local_search_steps_in_blocks_where_single_dimensions_mislead() {
+        // A sensor helps only from N_x = 4 dims up (as a compression is
+        // lossless for control only from N_x dims): no single dimension
+        // lowers the cost, so a one-dimension step is blind, a block is not.
+        let search = AllocationSearch {
+            kind: Search::Local,
+            method: crate::point::Method::Pca,
+            mode: crate::point::Mode::Online,
+            obs_dims: vec![6, 6, 6],
+            budgets: vec![4, 8],
+            rule: BudgetRule::AtMost,
+        };
+        let cost = |c: &[usize]| {
+            let gain: f64 = [30.0, 25.0, 20.0]
+                .iter()
+                .zip(c)
+                .filter(|(_, &k)| k >= 4)
+                .map(|(g, _)| g)
+                .sum();
+            100.0 - gain - 0.1 * c.iter().sum::<usize>() as f64
+        };
+        let mut asked = 0;
+        let rows = local(&search, |points| {
+            asked += points.len();
+            Ok(Some(
+                points
+                    .iter()
+                    .map(|p| PointResult {
+                        selection: Some(crate::output::results::Selection {
+                            state_mse: None,
+                            lqr_cost: Some(cost(&p.comp_dims)),
+                        }),
+                        ..PointResult::new(p.clone(), PointMetrics::default(), 0.0)
+                    })
+                    .collect(),
+            ))
+        })
+        .unwrap()
+        .unwrap();
+        assert_eq!(asked, rows.len(), "every split is evaluated once");
+        let mut rows = rows;
+        mark_allowed(&search, &mut rows);
+        let chosen = |b: usize| {
+            let mark = Best {
+                metric: Metric::LqrCost,
+                budget: b,
+            };
+            rows.iter()
+                .find(|r| r.best.contains(&mark))
+                .map(|r| r.point.comp_dims.clone())
+        };
+        // The exhaustive optimum of every budget, by brute force.
+        for b in [4, 8] {
+            let mut best: Option<(f64, Vec<usize>)> = None;
+            for split in crate::experiment::sweep::allowed(b, &search.obs_dims, BudgetRule::AtMost) {
+                let v = cost(&split);
+                if best.as_ref().is_none_or(|(w, _)| v < *w) {
+                    best = Some((v, split));
+                }
+            }
+            assert_eq!(chosen(b), best.map(|b| b.1), "budget {b}");
+        }
+        let exhaustive = crate::experiment::sweep::allowed(8, &search.obs_dims, BudgetRule::AtMost).len();
+        assert!(
+            rows.len() * 4 < exhaustive,
+            "{} evaluations of {exhaustive}",
+            rows.len()
+        );
+        // A stop asked for mid-search ends it without rows.
+        assert!(local(&search, |_| Ok(None)).unwrap().is_none());
+    }
+
+    #[test]
     fn greedy_adds_one_dimension_at_a_time_and_chooses_on_the_selection_rounds() {
         let exp = parse(
             &TWO.replace("budgets = [2]", "budgets = [1, 3]\nsearch = \"greedy\""),
@@ -277,7 +472,9 @@ mod tests {
                 .collect();
             let w = if sel[1] < sel[0] { 1 } else { 0 };
             current = step[w].point.comp_dims.clone();
-            assert!(step.iter().all(|r| r.greedy && r.selection.is_some()));
+            assert!(step
+                .iter()
+                .all(|r| r.search == Some(Search::Greedy) && r.selection.is_some()));
             // Selection and test rounds are different rounds.
             assert_ne!(step[0].selection_value(Metric::LqrCost), step[0].value(Metric::LqrCost));
         }

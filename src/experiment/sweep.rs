@@ -7,6 +7,7 @@
 
 use crate::experiment::config::{Allocation, BudgetRule, Experiment, Search, Sweep};
 use crate::point::{Method, Mode, Point};
+use crate::system::NX;
 
 /// Every split of budget `r` over sensors with at most `obs[s]` dims each,
 /// in lexicographic order of (dim(z^1), dim(z^2), ...).
@@ -52,7 +53,7 @@ fn allocations(sw: &Sweep, method: Method, obs: &[usize]) -> Option<Vec<Vec<usiz
         (Allocation::Budgets(budgets, Search::Exhaustive, rule), _) => {
             budgets.iter().flat_map(|&r| allowed(r, obs, *rule)).collect()
         }
-        (Allocation::Budgets(_, Search::Greedy, _), _) => return None,
+        (Allocation::Budgets(_, Search::Greedy | Search::Local, _), _) => return None,
     })
 }
 
@@ -76,7 +77,7 @@ fn method_modes(sw: &Sweep) -> impl Iterator<Item = (Method, Mode)> + '_ {
 }
 
 /// Expands every sweep of `exp` into points, in config order, without repeats
-/// (greedy searches excluded: see [`greedy_searches`]).
+/// (greedy searches excluded: see [`allocation_searches`]).
 pub fn points(exp: &Experiment) -> Vec<Point> {
     let mut out: Vec<Point> = Vec::new();
     for sw in &exp.sweeps {
@@ -136,12 +137,20 @@ pub fn budget_groups(exp: &Experiment) -> Vec<BudgetGroup> {
     out
 }
 
-/// One greedy allocation search: budgets 1..=max(budgets) are walked one
-/// dimension at a time, every step's candidates reported; the listed
-/// budgets get a chosen split each (under `rule`: at-most, the best split
-/// of the path up to the budget; exact, the path's split at the budget).
+/// One allocation search over budgets (`search = "greedy"` or `"local"`).
+///
+/// Greedy: budgets 1..=max(budgets) are walked one dimension at a time,
+/// every step's candidates reported; the listed budgets get a chosen split
+/// each (under `rule`: at-most, the best split of the path up to the
+/// budget; exact, the path's split at the budget). Local: per listed budget,
+/// a block step and an exchange search ([`crate::experiment::search::local`]),
+/// every split it evaluates reported; each budget's choice is the best
+/// evaluated split the rule allows.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct GreedySearch {
+pub struct AllocationSearch {
+    /// Greedy or local (manifests written before local searches hold greedy ones).
+    #[serde(default = "greedy")]
+    pub kind: Search,
     /// Method.
     pub method: Method,
     /// Mode.
@@ -155,7 +164,11 @@ pub struct GreedySearch {
     pub rule: BudgetRule,
 }
 
-impl GreedySearch {
+fn greedy() -> Search {
+    Search::Greedy
+}
+
+impl AllocationSearch {
     /// The largest budget it reports (the search walks 1..=most).
     pub fn most(&self) -> usize {
         self.budgets.iter().copied().max().unwrap_or(0)
@@ -180,30 +193,80 @@ impl GreedySearch {
             })
             .collect()
     }
+
+    /// The point of split `comp_dims`.
+    pub fn point(&self, comp_dims: Vec<usize>) -> Point {
+        Point {
+            method: self.method,
+            mode: self.mode,
+            obs_dims: self.obs_dims.clone(),
+            comp_dims,
+        }
+    }
+
+    /// The block moves of a local search from `current` at `budget`: per
+    /// sensor with room, `current` plus a block of N_x dimensions, or as many
+    /// as the sensor's obs dim and the budget's remainder allow (none when
+    /// the budget is spent), in sensor order.
+    pub fn blocks(&self, current: &[usize], budget: usize) -> Vec<Point> {
+        let left = budget.saturating_sub(current.iter().sum());
+        (0..self.obs_dims.len())
+            .filter_map(|s| {
+                let add = NX.min(left).min(self.obs_dims[s] - current[s]);
+                (add > 0).then(|| {
+                    let mut comp_dims = current.to_vec();
+                    comp_dims[s] += add;
+                    self.point(comp_dims)
+                })
+            })
+            .collect()
+    }
+
+    /// The exchange moves of a local search from `current`: 1 or N_x
+    /// dimensions moved from sensor i to sensor j (i != j), wherever i has
+    /// them and j has room; the budget spent is unchanged.
+    pub fn exchanges(&self, current: &[usize]) -> Vec<Point> {
+        let n = self.obs_dims.len();
+        let mut out = Vec::new();
+        for step in [1, NX] {
+            for i in 0..n {
+                for j in (0..n).filter(|&j| j != i) {
+                    if current[i] >= step && current[j] + step <= self.obs_dims[j] {
+                        let mut comp_dims = current.to_vec();
+                        comp_dims[i] -= step;
+                        comp_dims[j] += step;
+                        out.push(self.point(comp_dims));
+                    }
+                }
+            }
+        }
+        out
+    }
 }
 
-/// The greedy searches of `exp`, in config order; a search repeated (the
-/// same method, mode and obs dims) is run once with the union of its budgets.
-pub fn greedy_searches(exp: &Experiment) -> Vec<GreedySearch> {
+/// The greedy and local searches of `exp`, in config order; a search
+/// repeated (the same kind, method, mode and obs dims) is run once with the
+/// union of its budgets.
+pub fn allocation_searches(exp: &Experiment) -> Vec<AllocationSearch> {
     let mut out = Vec::new();
     for sw in &exp.sweeps {
-        let Allocation::Budgets(budgets, Search::Greedy, rule) = &sw.allocation else {
+        let Allocation::Budgets(budgets, kind @ (Search::Greedy | Search::Local), rule) = &sw.allocation else {
             continue;
         };
         for (method, mode) in method_modes(sw) {
             for obs in &sw.obs_dims {
                 // One search per (method, mode, obs dims), reporting every
                 // budget asked for (under the first sweep's rule).
-                match out
-                    .iter_mut()
-                    .find(|g: &&mut GreedySearch| g.method == method && g.mode == mode && &g.obs_dims == obs)
-                {
+                match out.iter_mut().find(|g: &&mut AllocationSearch| {
+                    g.kind == *kind && g.method == method && g.mode == mode && &g.obs_dims == obs
+                }) {
                     Some(g) => {
                         g.budgets.extend(budgets);
                         g.budgets.sort_unstable();
                         g.budgets.dedup();
                     }
-                    None => out.push(GreedySearch {
+                    None => out.push(AllocationSearch {
+                        kind: *kind,
                         method,
                         mode,
                         obs_dims: obs.clone(),
@@ -317,7 +380,7 @@ mod tests {
         // At most 2: the 2 splits of 1 and the 3 of 2.
         assert_eq!(groups[0].budget, 2);
         assert_eq!(groups[0].points.len(), 5);
-        assert!(greedy_searches(&exp).is_empty());
+        assert!(allocation_searches(&exp).is_empty());
         let greedy = parse(
             &text.replace("budgets = [2]", "budgets = [2]\nsearch = \"greedy\""),
             "t.toml",
@@ -326,7 +389,7 @@ mod tests {
         )
         .unwrap();
         assert_eq!(points(&greedy).len(), 3, "greedy points are found while searching");
-        assert_eq!(greedy_searches(&greedy)[0].rule, BudgetRule::AtMost);
-        assert_eq!(greedy_searches(&greedy)[0].budgets, [2]);
+        assert_eq!(allocation_searches(&greedy)[0].rule, BudgetRule::AtMost);
+        assert_eq!(allocation_searches(&greedy)[0].budgets, [2]);
     }
 }

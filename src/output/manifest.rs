@@ -136,8 +136,9 @@ pub struct PointRecord {
     /// Method, mode, obs and comp dims.
     #[serde(flatten)]
     pub point: Point,
-    /// Found by a greedy search.
-    pub greedy: bool,
+    /// The allocation search that found it (`greedy`, `local`), or absent.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub search: Option<crate::experiment::config::Search>,
     /// Evaluation wall time, seconds.
     pub seconds: f64,
     /// L1 per sensor (`None`: the sensor sends nothing).
@@ -203,8 +204,8 @@ pub struct SplitRecord {
 pub fn budget_choices(results: &[PointResult], plan: &Plan) -> Vec<BudgetChoice> {
     let mut members: Vec<Vec<usize>> = vec![Vec::new(); plan.group_budgets.len()];
     for (i, r) in results.iter().enumerate() {
-        let id = plan.row_id(&r.point, r.greedy);
-        if let Some(u) = plan.unit_of(&r.point, r.greedy, &id) {
+        let id = plan.row_id(&r.point, r.search);
+        if let Some(u) = plan.unit_of(&r.point, r.search, &id) {
             if let Unit::Point { groups, .. } = &plan.units[u] {
                 for &g in groups {
                     members[g].push(i);
@@ -242,7 +243,7 @@ pub fn budget_choices(results: &[PointResult], plan: &Plan) -> Vec<BudgetChoice>
                         paired(&per_round(r, metric)?, &per_round(c, metric)?)
                     });
                     SplitRecord {
-                        point_id: plan.row_id(&r.point, r.greedy),
+                        point_id: plan.row_id(&r.point, r.search),
                         comp_dims: r.point.comp_dims.clone(),
                         selection: r.selection_value(metric),
                         test: r.value(metric),
@@ -253,7 +254,7 @@ pub fn budget_choices(results: &[PointResult], plan: &Plan) -> Vec<BudgetChoice>
             BudgetChoice {
                 budget,
                 metric,
-                chosen: chosen.map(|c| plan.row_id(&results[c].point, results[c].greedy)),
+                chosen: chosen.map(|c| plan.row_id(&results[c].point, results[c].search)),
                 splits,
             }
         })
@@ -267,7 +268,7 @@ impl PointRecord {
             row,
             point_id,
             point: r.point.clone(),
-            greedy: r.greedy,
+            search: r.search,
             seconds: r.seconds,
             recon_mse: r.metrics.recon_mse.clone(),
             state_mse: r.metrics.state_mse,
@@ -289,7 +290,7 @@ pub fn points(results: &[PointResult], plan: &Plan) -> Vec<PointRecord> {
     results
         .iter()
         .enumerate()
-        .map(|(i, r)| PointRecord::of(i, r, plan.row_id(&r.point, r.greedy)))
+        .map(|(i, r)| PointRecord::of(i, r, plan.row_id(&r.point, r.search)))
         .collect()
 }
 

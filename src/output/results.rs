@@ -31,6 +31,7 @@ use std::path::Path;
 use std::sync::Arc;
 
 use crate::error::{Error, Result};
+use crate::experiment::config::Search;
 use crate::point::{join, Best, Metric, Point};
 use crate::simulation::metrics::{Estimate, PerRound, PointMetrics, Quantiles};
 
@@ -131,8 +132,9 @@ pub struct PointResult {
     pub seconds: f64,
     /// The budgets (and metrics) for which it is the chosen split.
     pub best: Vec<Best>,
-    /// Found by a greedy allocation search (CSV `search = greedy`).
-    pub greedy: bool,
+    /// The allocation search that found it (CSV `search`: `greedy`, `local`;
+    /// `None` for a sweep point).
+    pub search: Option<Search>,
     /// Predicted points: the loop's stability and stationary levels
     /// (manifest only; not kept when a row is read back from a CSV).
     pub outlook: Option<crate::simulation::predict::Outlook>,
@@ -155,7 +157,7 @@ impl PointResult {
             metrics,
             seconds,
             best: Vec::new(),
-            greedy: false,
+            search: None,
             outlook: None,
             vs_uc: VersusUc::default(),
             spectral_radius: None,
@@ -265,7 +267,7 @@ pub fn csv_record(ctx: &RowContext, r: &PointResult, id: &str) -> Vec<String> {
         ctx.experiment.clone(),
         r.point.method.name().to_string(),
         r.point.mode.name().to_string(),
-        if r.greedy { "greedy" } else { "" }.to_string(),
+        r.search.map_or("", Search::name).to_string(),
         join(&r.point.obs_dims),
         join(&r.point.comp_dims),
         r.point.budget().to_string(),
@@ -395,9 +397,10 @@ pub fn parse_record(fields: &[String]) -> std::result::Result<ParsedRow, String>
     if total != Some(num("budget")?) {
         return Err("budget is not the sum of comp_dims".into());
     }
-    let greedy = match f("search") {
-        "" => false,
-        "greedy" => true,
+    let search = match f("search") {
+        "" => None,
+        "greedy" => Some(Search::Greedy),
+        "local" => Some(Search::Local),
         _ => return Err(bad("search")),
     };
     let best = if f("best").is_empty() {
@@ -420,7 +423,7 @@ pub fn parse_record(fields: &[String]) -> std::result::Result<ParsedRow, String>
     Ok(ParsedRow {
         result: PointResult {
             best,
-            greedy,
+            search,
             vs_uc: VersusUc {
                 state_mse: pair("state_mse_vs_uc", "state_mse_vs_uc_se")?,
                 lqr_cost: pair("lqr_cost_vs_uc", "lqr_cost_vs_uc_se")?,

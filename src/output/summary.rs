@@ -83,7 +83,11 @@ pub fn table(name: &str, rows: &[PointResult], all: &[PointResult]) -> String {
         }
         lines.push([
             r.point.method.name().to_string(),
-            format!("{}{}", r.point.mode.name(), if r.greedy { " greedy" } else { "" }),
+            format!(
+                "{}{}",
+                r.point.mode.name(),
+                r.search.map_or(String::new(), |s| format!(" {}", s.name()))
+            ),
             join(&r.point.obs_dims),
             join(&r.point.comp_dims),
             recon,

@@ -425,6 +425,7 @@ pub const AE_PENDING: &[&str] = &[
     "fig5",
     "fig7",
     "fig7_greedy",
+    "fig7_local",
     "task",
     "task_aware",
     "lossless_ae_fig_nominal",
