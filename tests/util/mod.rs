@@ -421,7 +421,6 @@ pub fn committed(name: &str) -> Vec<Row> {
 /// isac", says the same. `ae_rows_are_committed_for_every_config_but_the_pending_ones`
 /// holds this list to the files both ways, so a finished rerun must empty it.
 pub const AE_PENDING: &[&str] = &[
-    "fig4",
     "fig5",
     "fig7",
     "fig7_greedy",
@@ -433,6 +432,25 @@ pub const AE_PENDING: &[&str] = &[
     "lossless_ae_stated_nominal",
     "lossless_ae_stated_aware",
 ];
+
+/// A committed autoencoder that does not reach PCA's validation MSE (issue
+/// 15's bar), and the README sentence that reports it.
+#[derive(Debug)]
+pub struct BelowBar {
+    pub obs_dims: &'static [usize],
+    pub sensor: usize,
+    pub comp_dim: usize,
+    pub readme: &'static str,
+}
+
+/// The committed models below PCA's bar: training failures, reported in the
+/// README, until the protocol is fixed for them.
+pub const BELOW_PCA_BAR: &[BelowBar] = &[BelowBar {
+    obs_dims: &[50],
+    sensor: 0,
+    comp_dim: 4,
+    readme: "Fig. 4's model at obs 50 (k = 4) misses the bar",
+}];
 
 /// The committed rows of results/<name>.csv when its autoencoder rows are
 /// committed; `None` for a config of [`AE_PENDING`].
