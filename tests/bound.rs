@@ -27,7 +27,7 @@ fn bound_writes_a_monotone_curve_per_obs_dims_and_a_manifest() {
         );
     }
     let m: BoundManifest = serde_json::from_str(&d.read("out/small_bound.json")).unwrap();
-    assert_eq!(m.format, isac::bound::FORMAT);
+    assert_eq!(m.provenance.format, isac::bound::FORMAT);
     assert_eq!(m.curves.len(), 1);
     let curve = &m.curves[0];
     // The grid spans J_LQG (1 + 1e-3) to 3 J_LQG.
@@ -90,7 +90,7 @@ fn committed_bounds_are_what_isac_bound_computes() {
     assert!(!manifests.is_empty(), "no committed bounds");
     for path in manifests {
         let m: BoundManifest = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
-        let name = &m.config.name;
+        let name = &m.provenance.config.name;
         let committed: Vec<BoundRow> = csv::Reader::from_path(root.join(format!("results/bound/{name}_bound.csv")))
             .unwrap()
             .deserialize()
@@ -99,7 +99,7 @@ fn committed_bounds_are_what_isac_bound_computes() {
         let levels = committed.len() / m.curves.len();
         root.isac(&[
             "bound",
-            &m.config_file,
+            &m.provenance.config_file,
             "--out",
             out.path().to_str().unwrap(),
             "--levels",

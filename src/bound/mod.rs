@@ -33,9 +33,9 @@ use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
-use crate::experiment::config::{Experiment, RawConfig};
+use crate::experiment::config::Experiment;
 use crate::experiment::sweep;
-use crate::output::manifest::{self, ControllerRecord, PlantRecord, SensorRecord};
+use crate::output::manifest::Provenance;
 use crate::output::results::write_atomic;
 use crate::point::join;
 use crate::system::kalman::{self, MeasurementModel};
@@ -157,26 +157,9 @@ pub const VERSION: u32 = 1;
 /// `OUT/<name>_bound.json`: what the curves were computed from.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct BoundManifest {
-    /// Always [`FORMAT`].
-    pub format: String,
-    /// [`VERSION`] of the writer.
-    pub format_version: u32,
-    /// The isac version that wrote it.
-    pub isac_version: String,
-    /// The git commit isac was built from.
-    pub git_commit: String,
-    /// The config file.
-    pub config_file: String,
-    /// The command-line overrides.
-    pub overrides: Vec<String>,
-    /// The resolved config.
-    pub config: RawConfig,
-    /// The plant's A and B.
-    pub plant: PlantRecord,
-    /// The LQR gain and the control DARE's solution.
-    pub controller: ControllerRecord,
-    /// Every sensor's noise and C^s.
-    pub sensors: Vec<SensorRecord>,
+    /// Writer ([`FORMAT`], [`VERSION`]), config and model, as in a run's manifest.
+    #[serde(flatten)]
+    pub provenance: Provenance,
     /// The solver of the program.
     pub solver: String,
     /// One entry per curve in the CSV.
@@ -305,18 +288,8 @@ pub fn run(exp: &Experiment, out: &Path, levels: usize) -> Result<BoundReport> {
             ),
         ));
     }
-    let (plant, controller, sensors) = manifest::system_records(&system);
     let manifest = BoundManifest {
-        format: FORMAT.to_string(),
-        format_version: VERSION,
-        isac_version: env!("CARGO_PKG_VERSION").to_string(),
-        git_commit: env!("ISAC_GIT_COMMIT").to_string(),
-        config_file: exp.source.clone(),
-        overrides: exp.overrides.clone(),
-        config: exp.raw.clone(),
-        plant,
-        controller,
-        sensors,
+        provenance: Provenance::of(FORMAT, VERSION, exp, &system),
         solver: SOLVER.to_string(),
         curves,
         skipped,

@@ -26,12 +26,13 @@ pub const FORMAT: &str = "isac-manifest";
 /// Version of the manifest layout; bumped on any incompatible change.
 pub const VERSION: u32 = 2;
 
-/// A manifest (`OUT/<name>.json`).
+/// What every manifest (a run's, `isac bound`'s) opens with: which writer,
+/// which config, and the model it built (its keys at the manifest's top level).
 #[derive(Clone, Debug, Serialize, Deserialize)]
-pub struct Manifest {
-    /// Always [`FORMAT`].
+pub struct Provenance {
+    /// The manifest kind ([`FORMAT`] for a run's).
     pub format: String,
-    /// [`VERSION`] of the writer.
+    /// The layout version of that kind ([`VERSION`] for a run's).
     pub format_version: u32,
     /// The isac version that wrote it.
     pub isac_version: String,
@@ -51,6 +52,48 @@ pub struct Manifest {
     pub controller: ControllerRecord,
     /// Every sensor's noise and drawn (or given) C^s.
     pub sensors: Vec<SensorRecord>,
+}
+
+impl Provenance {
+    /// The provenance of a `format` manifest (layout `version`) of `exp`'s `system`.
+    pub fn of(format: &str, version: u32, exp: &Experiment, system: &System) -> Self {
+        Provenance {
+            format: format.to_string(),
+            format_version: version,
+            isac_version: env!("CARGO_PKG_VERSION").to_string(),
+            git_commit: env!("ISAC_GIT_COMMIT").to_string(),
+            config_file: exp.source.clone(),
+            overrides: exp.overrides.clone(),
+            config: exp.raw.clone(),
+            seed: exp.seed(),
+            plant: PlantRecord {
+                a: by_rows(&system.plant.a),
+                b: by_rows(&system.plant.b),
+            },
+            controller: ControllerRecord {
+                k: by_rows(&system.lqr.k),
+                p: by_rows(&system.lqr.p),
+            },
+            sensors: system
+                .sensors
+                .iter()
+                .enumerate()
+                .map(|(index, s)| SensorRecord {
+                    index,
+                    noise: s.noise,
+                    c: s.c.row_iter().map(|r| r.iter().copied().collect()).collect(),
+                })
+                .collect(),
+        }
+    }
+}
+
+/// A manifest (`OUT/<name>.json`).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Manifest {
+    /// Writer, config and model.
+    #[serde(flatten)]
+    pub provenance: Provenance,
     /// The CSV columns, in order.
     pub columns: Vec<String>,
     /// The plan: units, identities, costs.
@@ -308,31 +351,9 @@ pub struct Runs<'a> {
     pub reused: usize,
 }
 
-fn rows<const R: usize, const C: usize>(m: &nalgebra::SMatrix<f64, R, C>) -> Vec<Vec<f64>> {
+/// A matrix by rows.
+pub fn by_rows<const R: usize, const C: usize>(m: &nalgebra::SMatrix<f64, R, C>) -> Vec<Vec<f64>> {
     m.row_iter().map(|r| r.iter().copied().collect()).collect()
-}
-
-/// The records of `system` every manifest carries: A and B, K and P, and each C^s.
-pub fn system_records(system: &System) -> (PlantRecord, ControllerRecord, Vec<SensorRecord>) {
-    let plant = PlantRecord {
-        a: rows(&system.plant.a),
-        b: rows(&system.plant.b),
-    };
-    let controller = ControllerRecord {
-        k: rows(&system.lqr.k),
-        p: rows(&system.lqr.p),
-    };
-    let sensors = system
-        .sensors
-        .iter()
-        .enumerate()
-        .map(|(index, s)| SensorRecord {
-            index,
-            noise: s.noise,
-            c: s.c.row_iter().map(|r| r.iter().copied().collect()).collect(),
-        })
-        .collect();
-    (plant, controller, sensors)
 }
 
 impl Manifest {
@@ -345,19 +366,8 @@ impl Manifest {
         results: &[PointResult],
         runs: &Runs<'_>,
     ) -> Manifest {
-        let (plant, controller, sensors) = system_records(system);
         Manifest {
-            format: FORMAT.to_string(),
-            format_version: VERSION,
-            isac_version: env!("CARGO_PKG_VERSION").to_string(),
-            git_commit: env!("ISAC_GIT_COMMIT").to_string(),
-            config_file: exp.source.clone(),
-            overrides: exp.overrides.clone(),
-            config: exp.raw.clone(),
-            seed: exp.seed(),
-            plant,
-            controller,
-            sensors,
+            provenance: Provenance::of(FORMAT, VERSION, exp, system),
             columns: results::COLUMNS.iter().map(|c| c.to_string()).collect(),
             plan: plan.clone(),
             shard,
@@ -383,7 +393,7 @@ impl Manifest {
 
     /// The fields every CSV row of this manifest's experiment carries.
     pub fn row_context(&self) -> RowContext {
-        RowContext::of(&self.config)
+        RowContext::of(&self.provenance.config)
     }
 
     /// Writes the manifest to `path` atomically (pretty-printed JSON).
@@ -407,8 +417,8 @@ mod tests {
                 continue;
             }
             let m = Manifest::read(&path).unwrap_or_else(|e| panic!("{e}"));
-            assert_eq!(m.format, FORMAT, "{}", path.display());
-            assert_eq!(m.format_version, VERSION);
+            assert_eq!(m.provenance.format, FORMAT, "{}", path.display());
+            assert_eq!(m.provenance.format_version, VERSION);
             assert_eq!(m.columns, results::COLUMNS, "{}", path.display());
             let rows: Vec<usize> = m.points.iter().map(|p| p.row).collect();
             assert_eq!(rows, (0..m.points.len()).collect::<Vec<_>>(), "{}", path.display());

@@ -472,38 +472,38 @@ pub fn manifest(path: &Path) -> Manifest {
 }
 
 pub fn format_version(m: &Manifest) -> u32 {
-    m.format_version
+    m.provenance.format_version
 }
 
 /// The config file the run read, as it was named on the command line.
 pub fn config_file(m: &Manifest) -> String {
-    m.config_file.clone()
+    m.provenance.config_file.clone()
 }
 
 /// The experiment's name (the results' file stem).
 pub fn config_name(m: &Manifest) -> String {
-    m.config.name.clone()
+    m.provenance.config.name.clone()
 }
 
 /// A value of the config the run used, by its dotted config key (e.g. `plant.q_goal`).
 pub fn config_value(m: &Manifest, key: &str) -> serde_json::Value {
-    let config = serde_json::to_value(&m.config).expect("a config encodes");
+    let config = serde_json::to_value(&m.provenance.config).expect("a config encodes");
     key.split('.').fold(&config, |v, k| &v[k]).clone()
 }
 
 /// The `--set` overrides of the run, in order.
 pub fn overrides(m: &Manifest) -> Vec<String> {
-    m.overrides.clone()
+    m.provenance.overrides.clone()
 }
 
 /// The number of rows of sensor `s`'s observation matrix C.
 pub fn sensor_rows(m: &Manifest, s: usize) -> usize {
-    m.sensors[s].c.len()
+    m.provenance.sensors[s].c.len()
 }
 
 /// Whether the manifest records the controller's gain K (2 rows of N_x).
 pub fn has_controller_gain(m: &Manifest) -> bool {
-    m.controller.k.len() == 2 && m.controller.k.iter().all(|r| r.len() == 4)
+    m.provenance.controller.k.len() == 2 && m.provenance.controller.k.iter().all(|r| r.len() == 4)
 }
 
 /// The number of points (one per results row, in row order).
