@@ -349,14 +349,16 @@ fn committed_autoencoder_reconstruction_does_not_rise_with_k() {
 }
 
 #[test]
-fn the_local_search_chooses_what_exhaustive_search_chooses_with_fewer_evaluations() {
+fn the_local_and_predicted_searches_choose_what_exhaustive_search_chooses_with_fewer_evaluations() {
     // README, "Allocation search": on the paper's two-sensor case and on four
-    // sensors, PCA online, the local search's choice at every budget is the
-    // exhaustive search's (both chosen on the selection rounds), from a
-    // fraction of its evaluations; greedy's is not.
+    // sensors, PCA online, the local and the predicted search's choice at
+    // every budget is the exhaustive search's (all chosen on the selection
+    // rounds), from a fraction of its evaluations; greedy's is not.
     for (exhaustive, local, greedy, budgets) in [
         ("fig7", "fig7_local", "fig7_greedy", 2..=8),
         ("alloc4", "alloc4_local", "alloc4_greedy", 2..=10),
+        ("fig7", "fig7_predicted", "fig7_greedy", 2..=8),
+        ("alloc4", "alloc4_predicted", "alloc4_greedy", 2..=10),
     ] {
         let pca = |name: &str| -> Vec<Row> {
             committed(name)
@@ -405,4 +407,37 @@ fn fig4s_autoencoder_reconstructs_at_least_as_well_as_pca_but_controls_worse() {
             );
         }
     }
+}
+
+#[test]
+fn on_eight_sensors_every_search_of_the_predictor_path_chooses_alike() {
+    // README, "Allocation search", eight sensors: the local search simulated
+    // and on the predictor, and the predicted search, choose the same split
+    // at every budget (results/logs/alloc8_exhaustive.log: the predicted
+    // exhaustive optimum at 4, 8 and 12), the predicted search from at most
+    // 3 simulations per budget.
+    let local = committed("alloc8_local");
+    let predicted = committed("alloc8_predicted");
+    let choice = |rows: &[Row], mode: &str, b: usize| -> String {
+        let tag = format!("lqr_cost@{b}");
+        let hits: Vec<&Row> = rows
+            .iter()
+            .filter(|r| r["mode"] == mode && r["best"].split(';').any(|t| t == tag))
+            .collect();
+        assert_eq!(hits.len(), 1, "{mode} {tag}");
+        hits[0]["comp_dims"].clone()
+    };
+    for b in [4, 8, 12, 16] {
+        let on_predictor = choice(&local, "predicted", b);
+        assert_eq!(choice(&local, "online", b), on_predictor, "budget {b}");
+        assert_eq!(choice(&predicted, "online", b), on_predictor, "budget {b}");
+    }
+    let log = std::fs::read_to_string(Dir::repo().join("results/logs/alloc8_exhaustive.log")).unwrap();
+    for (b, split) in [(4, "4,0,0,0,0,0,0,0"), (8, "4,0,0,0,4,0,0,0"), (12, "4,4,0,0,4,0,0,0")] {
+        assert_eq!(choice(&local, "predicted", b).replace(';', ","), split);
+        assert!(log
+            .lines()
+            .any(|l| l.starts_with(&format!("{b} | ")) && l.contains(&format!("({split}), "))));
+    }
+    assert!(predicted.iter().filter(|r| r["mode"] == "online").count() <= 3 * 4);
 }

@@ -177,7 +177,7 @@ fn greedy_allocation_walks_one_dimension_at_a_time() {
 }
 
 #[test]
-fn local_search_finds_the_exhaustive_choice_and_resumes_from_its_rows() {
+fn local_and_predicted_searches_find_the_exhaustive_choice_and_resume_from_their_rows() {
     // TWO_SENSORS at budgets 3 and 6, searched exhaustively and locally:
     // the local search evaluates fewer splits, every row is marked `local`,
     // and on this case it chooses what the exhaustive search chooses.
@@ -209,11 +209,36 @@ fn local_search_finds_the_exhaustive_choice_and_resumes_from_its_rows() {
         assert_eq!((e.len(), l.len()), (1, 1), "budget {budget}");
         assert_eq!(split(e[0]), split(l[0]), "budget {budget}");
     }
-    // Cut inside its rows, the search is run again to the same rows.
-    let whole = d.rows("o/local.csv");
-    let text = d.read("o/local.csv");
-    let lines: Vec<&str> = text.lines().collect();
-    d.create("o/local.csv", lines[..lines.len() - 2].join("\n") + "\n");
-    d.isac(&["run", "l.toml", "--out", "o", "-q"]).ok();
-    assert_eq!(d.rows("o/local.csv"), whole);
+    // The predicted search: the same choices from at most 3 simulations per budget.
+    d.create(
+        "p.toml",
+        edit(
+            &edit(TWO_SENSORS, "name = \"split\"", "name = \"pred\""),
+            "budgets = [3, 6]",
+            "budgets = [3, 6]\nsearch = \"predicted\"",
+        ),
+    );
+    d.isac(&["run", "p.toml", "--out", "o", "-q"]).ok();
+    let rows = pca("o/pred.csv");
+    assert!(rows.iter().all(|r| r["search"] == "predicted"));
+    let simulated: Vec<Row> = rows.iter().filter(|r| r["mode"] == "online").cloned().collect();
+    assert!(simulated.len() <= 6, "{} simulations", simulated.len());
+    for budget in [3, 6] {
+        let (e, p) = (
+            chosen(&exhaustive, "lqr_cost", budget),
+            chosen(&simulated, "lqr_cost", budget),
+        );
+        assert_eq!(split(e[0]), split(p[0]), "budget {budget}");
+    }
+    // Cut inside their rows, the searches are run again to the same rows.
+    for name in ["local", "pred"] {
+        let csv = format!("o/{name}.csv");
+        let whole = d.rows(&csv);
+        let text = d.read(&csv);
+        let lines: Vec<&str> = text.lines().collect();
+        d.create(&csv, lines[..lines.len() - 2].join("\n") + "\n");
+        d.isac(&["run", &format!("{}.toml", &name[..1]), "--out", "o", "-q"])
+            .ok();
+        assert_eq!(d.rows(&csv), whole, "{name}");
+    }
 }

@@ -206,8 +206,9 @@ pub struct RawSweep {
     #[serde(default)]
     pub budget_rule: BudgetRule,
     /// How `budgets` are searched: `exhaustive` (every split), `greedy`
-    /// (one dimension at a time to the sensor that lowers the cost most) or
-    /// `local` (blocks of N_x dimensions, then exchanges between sensors).
+    /// (one dimension at a time to the sensor that lowers the cost most),
+    /// `local` (blocks of N_x dimensions, then exchanges between sensors) or
+    /// `predicted` (the local search on the exact predictor, then simulated).
     #[serde(default)]
     pub search: Search,
 }
@@ -227,6 +228,10 @@ pub enum Search {
     /// where it lowers the cost most, until the budget is spent; then move
     /// 1 or N_x dimensions from one sensor to another while that lowers it.
     Local,
+    /// The local search on the exact predictor (linear methods, online
+    /// only; milliseconds per split), then the best few predicted splits of
+    /// every budget simulated and chosen among on the selection rounds.
+    Predicted,
 }
 
 impl Search {
@@ -237,6 +242,7 @@ impl Search {
             Search::Exhaustive => "",
             Search::Greedy => "greedy",
             Search::Local => "local",
+            Search::Predicted => "predicted",
         }
     }
 }
@@ -726,6 +732,23 @@ fn validate_allocation(
     if rw.search != Search::Exhaustive && rw.budgets.is_empty() {
         return Err(err("search", "applies to budgets only".into()));
     }
+    if rw.search == Search::Predicted {
+        if let Some(m) = rw.methods.iter().find(|m| !matches!(m, Method::Pca | Method::Task)) {
+            return Err(err(
+                "search",
+                format!(
+                    "predicted drives the search by the exact predictor, which needs a linear compressor (pca, task), not {}",
+                    m.name()
+                ),
+            ));
+        }
+        if rw.modes.iter().any(|&m| m != Mode::Online) {
+            return Err(err(
+                "search",
+                "predicted searches online loops only (modes = [\"online\"])".into(),
+            ));
+        }
+    }
     if !rw.allocations.is_empty() {
         for a in &rw.allocations {
             check_split(a, obs_dims, &rw.methods, &|m| err("allocations", m))?;
@@ -1012,6 +1035,21 @@ mod tests {
             .unwrap_err()
             .to_string()
             .contains("or nothing"));
+        for (text, needle) in [
+            (
+                "methods = [\"ae\"]\nbudgets = [3]\nsearch = \"predicted\"",
+                "needs a linear compressor (pca, task), not ae",
+            ),
+            (
+                "methods = [\"pca\"]\nmodes = [\"offline\"]\nbudgets = [3]\nsearch = \"predicted\"",
+                "online loops only",
+            ),
+        ] {
+            let e = validate_allocation(&sweep_of(text), &obs, &err)
+                .unwrap_err()
+                .to_string();
+            assert!(e.starts_with("f: sweep.search: ") && e.contains(needle), "{e}");
+        }
         let stray_search = sweep_of("methods = [\"pca\"]\ncomp_dims = [2]\nsearch = \"greedy\"");
         assert_eq!(
             validate_allocation(&stray_search, &obs, &err).unwrap_err().to_string(),

@@ -180,8 +180,8 @@ pub fn read(path: &Path, plan: &Plan, mine: &[bool], ctx: &RowContext) -> Result
 /// search are appended in one write, so a file cut inside them lacks a
 /// later step's candidates.
 fn search_complete(search: &AllocationSearch, rows: &[&PointResult]) -> bool {
-    if search.kind == crate::experiment::config::Search::Local {
-        return local_complete(search, rows);
+    if search.kind != crate::experiment::config::Search::Greedy {
+        return replay_complete(search, rows);
     }
     let objective = crate::point::Metric::objective(search.mode);
     let mut current = vec![0; search.obs_dims.len()];
@@ -206,18 +206,22 @@ fn search_complete(search: &AllocationSearch, rows: &[&PointResult]) -> bool {
     true
 }
 
-/// True when `rows` are exactly the splits a local search evaluates:
-/// replayed on the stored rows' selection values
-/// ([`crate::experiment::search::local`]), it finds every split it asks
-/// for among them, and there are no others.
-fn local_complete(search: &AllocationSearch, rows: &[&PointResult]) -> bool {
-    let replay = crate::experiment::search::local(search, |points| {
+/// True when `rows` are exactly the splits a local or predicted search
+/// evaluates: replayed on the stored rows' values
+/// ([`crate::experiment::search::local`], [`crate::experiment::search::predicted`]),
+/// it finds every split it asks for among them, and there are no others.
+fn replay_complete(search: &AllocationSearch, rows: &[&PointResult]) -> bool {
+    let lookup = |points: &[crate::point::Point]| {
         let found: Option<Vec<PointResult>> = points
             .iter()
             .map(|p| rows.iter().find(|r| r.point == *p).map(|r| (*r).clone()))
             .collect();
         Ok(found)
-    });
+    };
+    let replay = match search.kind {
+        crate::experiment::config::Search::Predicted => crate::experiment::search::predicted(search, lookup, lookup),
+        _ => crate::experiment::search::local(search, lookup),
+    };
     matches!(replay, Ok(Some(found)) if found.len() == rows.len())
 }
 

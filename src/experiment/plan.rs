@@ -291,9 +291,11 @@ impl Plan {
         self.units.iter().position(|u| match u {
             Unit::Point { id: uid, .. } => found_by.is_none() && uid == id,
             Unit::Greedy { search } => {
+                // A predicted search keeps its predictions beside its simulated rows.
+                let predicted = search.kind == Search::Predicted && point.mode == Mode::Predicted;
                 found_by == Some(search.kind)
                     && search.method == point.method
-                    && search.mode == point.mode
+                    && (search.mode == point.mode || predicted)
                     && search.obs_dims == point.obs_dims
             }
         })
@@ -404,6 +406,26 @@ fn row_id(version: &str, fingerprint: &str, point: &Point, search: Option<Search
 /// Local: per budget, its block steps and two rounds of exchanges (a
 /// typical search; the exchanges go on while they improve).
 fn search_evaluations(g: &AllocationSearch) -> Vec<Point> {
+    if g.kind == Search::Predicted {
+        // Its local search on the predictor, then CONFIRMED simulations per budget.
+        let ahead = AllocationSearch {
+            kind: Search::Local,
+            mode: Mode::Predicted,
+            ..g.clone()
+        };
+        let mut out = search_evaluations(&ahead);
+        for &b in &g.budgets {
+            let mut current = vec![0; g.obs_dims.len()];
+            while let Some(next) = g.blocks(&current, b).pop() {
+                current = next.comp_dims;
+            }
+            out.extend(std::iter::repeat_n(
+                g.point(current),
+                crate::experiment::search::CONFIRMED,
+            ));
+        }
+        return out;
+    }
     if g.kind == Search::Local {
         let mut out = Vec::new();
         for &b in &g.budgets {

@@ -73,7 +73,82 @@ pub fn run(eval: &Evaluator<'_>, search: &AllocationSearch) -> Result<Option<Vec
                 rows.into_iter().map(|r| PointResult { per_round: None, ..r }).collect(),
             ))
         }),
+        Search::Predicted => {
+            let oracle = |points: &[Point], selecting: bool| -> Result<Option<Vec<PointResult>>> {
+                if interrupt::requested() {
+                    return Ok(None);
+                }
+                let rows = points
+                    .par_iter()
+                    .map(|p| eval.evaluate(p, Some(Search::Predicted), selecting))
+                    .collect::<Result<Vec<_>>>()?;
+                Ok(Some(
+                    rows.into_iter().map(|r| PointResult { per_round: None, ..r }).collect(),
+                ))
+            };
+            predicted(search, |p| oracle(p, false), |p| oracle(p, true))
+        }
         _ => greedy(eval, search),
+    }
+}
+
+/// Splits per budget that a predicted search simulates.
+pub const CONFIRMED: usize = 3;
+
+/// The predictor-driven search (`search = "predicted"`, linear methods):
+/// [`local`] with `predict` (the exact predictor, the points in mode
+/// `predicted`) as its oracle, then, for each listed budget, the
+/// [`CONFIRMED`] best predicted splits the rule allows are simulated with
+/// `simulate` (test and selection rounds). Returns the predictions, then
+/// the simulations; a budget's choice is made among the simulated rows on
+/// the selection rounds. Replayable on stored rows, like [`local`].
+pub fn predicted<P, S>(search: &AllocationSearch, predict: P, mut simulate: S) -> Result<Option<Vec<PointResult>>>
+where
+    P: FnMut(&[Point]) -> Result<Option<Vec<PointResult>>>,
+    S: FnMut(&[Point]) -> Result<Option<Vec<PointResult>>>,
+{
+    let ahead = AllocationSearch {
+        mode: crate::point::Mode::Predicted,
+        ..search.clone()
+    };
+    let Some(mut rows) = local(&ahead, predict)? else {
+        return Ok(None);
+    };
+    let objective = Metric::objective(ahead.mode);
+    let mut confirm: Vec<Point> = Vec::new();
+    let mut budgets = search.budgets.clone();
+    budgets.sort_unstable();
+    budgets.dedup();
+    for b in budgets {
+        let mut allowed: Vec<&PointResult> = rows
+            .iter()
+            .filter(|r| allows(search.rule, r.point.budget(), b))
+            .collect();
+        let value = |r: &PointResult| {
+            r.selection_value(objective)
+                .filter(|v| v.is_finite())
+                .unwrap_or(f64::INFINITY)
+        };
+        allowed.sort_by(|x, y| value(x).total_cmp(&value(y)));
+        for r in allowed.into_iter().take(CONFIRMED) {
+            let p = search.point(r.point.comp_dims.clone());
+            if !confirm.contains(&p) {
+                confirm.push(p);
+            }
+        }
+    }
+    let Some(simulated) = simulate(&confirm)? else {
+        return Ok(None);
+    };
+    rows.extend(simulated);
+    Ok(Some(rows))
+}
+
+/// Whether `rule` lets a split of `spent` dims serve budget `budget`.
+fn allows(rule: BudgetRule, spent: usize, budget: usize) -> bool {
+    match rule {
+        BudgetRule::Exact => spent == budget,
+        BudgetRule::AtMost => spent <= budget,
     }
 }
 
@@ -157,17 +232,15 @@ where
     Ok(Some(found))
 }
 
-/// Marks the chosen splits of a local search's rows: for each listed budget
-/// b, the row with the smallest selection objective among those the rule
-/// allows (budget = b, or <= b under `at-most`; the first on ties).
+/// Marks the chosen splits of a local or predicted search's rows: for each
+/// listed budget b, the row with the smallest selection objective among
+/// those in the search's mode (not a predicted search's predictions) that
+/// the rule allows (budget = b, or <= b under `at-most`; the first on ties).
 fn mark_allowed(search: &AllocationSearch, rows: &mut [PointResult]) {
     let objective = Metric::objective(search.mode);
     for &b in &search.budgets {
         let allowed: Vec<usize> = (0..rows.len())
-            .filter(|&i| match search.rule {
-                BudgetRule::Exact => rows[i].point.budget() == b,
-                BudgetRule::AtMost => rows[i].point.budget() <= b,
-            })
+            .filter(|&i| rows[i].point.mode == search.mode && allows(search.rule, rows[i].point.budget(), b))
             .collect();
         if let Some(w) = argmin(&allowed, |&i| rows[i].selection_value(objective)) {
             rows[allowed[w]].best.push(Best {
@@ -236,7 +309,7 @@ pub fn assemble(plan: &Plan, mut rows_of: Vec<Vec<PointResult>>, mine: &[bool], 
                     }
                 }
             }
-            Unit::Greedy { search } if search.kind == Search::Local => mark_allowed(search, &mut rows_of[u]),
+            Unit::Greedy { search } if search.kind != Search::Greedy => mark_allowed(search, &mut rows_of[u]),
             Unit::Greedy { search } => mark_greedy(search, &mut rows_of[u]),
             Unit::Point { .. } => {}
         }
@@ -439,6 +512,43 @@ mod tests {
         );
         // A stop asked for mid-search ends it without rows.
         assert!(local(&search, |_| Ok(None)).unwrap().is_none());
+
+        // The predicted search walks the same path on the predictions, then
+        // simulates at most CONFIRMED splits per budget and chooses among them.
+        let rows_of = |points: &[Point], noise: f64| -> Result<Option<Vec<PointResult>>> {
+            Ok(Some(
+                points
+                    .iter()
+                    .map(|p| PointResult {
+                        selection: Some(crate::output::results::Selection {
+                            state_mse: None,
+                            lqr_cost: Some(cost(&p.comp_dims) + noise * p.comp_dims[2] as f64),
+                        }),
+                        ..PointResult::new(p.clone(), PointMetrics::default(), 0.0)
+                    })
+                    .collect(),
+            ))
+        };
+        let mut found = predicted(&search, |p| rows_of(p, 0.0), |p| rows_of(p, 0.01))
+            .unwrap()
+            .unwrap();
+        let (ahead, simulated): (Vec<&PointResult>, Vec<&PointResult>) = found
+            .iter()
+            .partition(|r| r.point.mode == crate::point::Mode::Predicted);
+        assert_eq!(ahead.len(), rows.len(), "the local search's path, on the predictor");
+        assert!(simulated.len() <= CONFIRMED * search.budgets.len() && !simulated.is_empty());
+        assert!(simulated.iter().all(|r| r.point.mode == search.mode));
+        mark_allowed(&search, &mut found);
+        for b in [4, 8] {
+            let mark = Best {
+                metric: Metric::LqrCost,
+                budget: b,
+            };
+            let marked: Vec<&PointResult> = found.iter().filter(|r| r.best.contains(&mark)).collect();
+            assert_eq!(marked.len(), 1);
+            assert_eq!(marked[0].point.mode, search.mode, "chosen among the simulated rows");
+            assert_eq!(Some(marked[0].point.comp_dims.clone()), chosen(b), "budget {b}");
+        }
     }
 
     #[test]

@@ -53,7 +53,7 @@ fn allocations(sw: &Sweep, method: Method, obs: &[usize]) -> Option<Vec<Vec<usiz
         (Allocation::Budgets(budgets, Search::Exhaustive, rule), _) => {
             budgets.iter().flat_map(|&r| allowed(r, obs, *rule)).collect()
         }
-        (Allocation::Budgets(_, Search::Greedy | Search::Local, _), _) => return None,
+        (Allocation::Budgets(_, Search::Greedy | Search::Local | Search::Predicted, _), _) => return None,
     })
 }
 
@@ -250,7 +250,9 @@ impl AllocationSearch {
 pub fn allocation_searches(exp: &Experiment) -> Vec<AllocationSearch> {
     let mut out = Vec::new();
     for sw in &exp.sweeps {
-        let Allocation::Budgets(budgets, kind @ (Search::Greedy | Search::Local), rule) = &sw.allocation else {
+        let Allocation::Budgets(budgets, kind @ (Search::Greedy | Search::Local | Search::Predicted), rule) =
+            &sw.allocation
+        else {
             continue;
         };
         for (method, mode) in method_modes(sw) {

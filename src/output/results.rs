@@ -401,6 +401,7 @@ pub fn parse_record(fields: &[String]) -> std::result::Result<ParsedRow, String>
         "" => None,
         "greedy" => Some(Search::Greedy),
         "local" => Some(Search::Local),
+        "predicted" => Some(Search::Predicted),
         _ => return Err(bad("search")),
     };
     let best = if f("best").is_empty() {
