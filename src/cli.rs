@@ -406,7 +406,8 @@ fn check(args: &CheckArgs) -> Result<()> {
         }
         for g in sweep::allocation_searches(&exp) {
             text.push_str(&format!(
-                "  greedy {} {} obs={} budgets={}\n",
+                "  {} {} {} obs={} budgets={}\n",
+                g.kind.name(),
                 g.method.name(),
                 g.mode.name(),
                 join(&g.obs_dims),
