@@ -58,37 +58,27 @@ pub fn greedy(eval: &Evaluator<'_>, search: &AllocationSearch) -> Result<Option<
     Ok(Some(rows))
 }
 
-/// Runs an allocation search of either kind on `eval` (see [`greedy`] and [`local`]).
+/// Runs an allocation search of any kind on `eval` (see [`greedy`],
+/// [`local`] and [`predicted`]).
 pub fn run(eval: &Evaluator<'_>, search: &AllocationSearch) -> Result<Option<Vec<PointResult>>> {
-    match search.kind {
-        Search::Local => local(search, |points| {
-            if interrupt::requested() {
-                return Ok(None);
-            }
-            let rows = points
-                .par_iter()
-                .map(|p| eval.evaluate(p, Some(Search::Local), true))
-                .collect::<Result<Vec<_>>>()?;
-            Ok(Some(
-                rows.into_iter().map(|r| PointResult { per_round: None, ..r }).collect(),
-            ))
-        }),
-        Search::Predicted => {
-            let oracle = |points: &[Point], selecting: bool| -> Result<Option<Vec<PointResult>>> {
-                if interrupt::requested() {
-                    return Ok(None);
-                }
-                let rows = points
-                    .par_iter()
-                    .map(|p| eval.evaluate(p, Some(Search::Predicted), selecting))
-                    .collect::<Result<Vec<_>>>()?;
-                Ok(Some(
-                    rows.into_iter().map(|r| PointResult { per_round: None, ..r }).collect(),
-                ))
-            };
-            predicted(search, |p| oracle(p, false), |p| oracle(p, true))
+    // Evaluates points in parallel for the search (on the selection rounds
+    // too when `selecting`); `None` once a stop is asked for.
+    let oracle = |points: &[Point], selecting: bool| -> Result<Option<Vec<PointResult>>> {
+        if interrupt::requested() {
+            return Ok(None);
         }
-        _ => greedy(eval, search),
+        let rows = points
+            .par_iter()
+            .map(|p| eval.evaluate(p, Some(search.kind), selecting))
+            .collect::<Result<Vec<_>>>()?;
+        Ok(Some(
+            rows.into_iter().map(|r| PointResult { per_round: None, ..r }).collect(),
+        ))
+    };
+    match search.kind {
+        Search::Local => local(search, |p| oracle(p, true)),
+        Search::Predicted => predicted(search, |p| oracle(p, false), |p| oracle(p, true)),
+        Search::Greedy | Search::Exhaustive => greedy(eval, search),
     }
 }
 
