@@ -421,7 +421,6 @@ pub fn committed(name: &str) -> Vec<Row> {
 /// isac", says the same. `ae_rows_are_committed_for_every_config_but_the_pending_ones`
 /// holds this list to the files both ways, so a finished rerun must empty it.
 pub const AE_PENDING: &[&str] = &[
-    "fig7",
     "fig7_greedy",
     "fig7_local",
     "task",
