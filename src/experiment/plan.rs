@@ -430,9 +430,11 @@ fn search_evaluations(g: &AllocationSearch) -> Vec<Point> {
         let mut out = Vec::new();
         for &b in &g.budgets {
             let mut current = vec![0; g.obs_dims.len()];
-            while let Some(next) = g.blocks(&current, b).pop() {
-                out.extend(g.blocks(&current, b));
-                current = next.comp_dims;
+            loop {
+                let moves = g.blocks(&current, b);
+                let Some(next) = moves.last() else { break };
+                current = next.comp_dims.clone();
+                out.extend(moves);
             }
             let exchanges = g.exchanges(&current);
             out.extend(exchanges.clone());

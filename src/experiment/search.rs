@@ -453,21 +453,25 @@ mod tests {
                 .sum();
             100.0 - gain - 0.1 * c.iter().sum::<usize>() as f64
         };
-        let mut asked = 0;
-        let rows = local(&search, |points| {
-            asked += points.len();
+        // Rows valued by `cost` on the selection rounds (plus `noise` per dim of sensor 3).
+        let rows_of = |points: &[Point], noise: f64| -> Result<Option<Vec<PointResult>>> {
             Ok(Some(
                 points
                     .iter()
                     .map(|p| PointResult {
                         selection: Some(crate::output::results::Selection {
                             state_mse: None,
-                            lqr_cost: Some(cost(&p.comp_dims)),
+                            lqr_cost: Some(cost(&p.comp_dims) + noise * p.comp_dims[2] as f64),
                         }),
                         ..PointResult::new(p.clone(), PointMetrics::default(), 0.0)
                     })
                     .collect(),
             ))
+        };
+        let mut asked = 0;
+        let rows = local(&search, |points| {
+            asked += points.len();
+            rows_of(points, 0.0)
         })
         .unwrap()
         .unwrap();
@@ -505,20 +509,6 @@ mod tests {
 
         // The predicted search walks the same path on the predictions, then
         // simulates at most CONFIRMED splits per budget and chooses among them.
-        let rows_of = |points: &[Point], noise: f64| -> Result<Option<Vec<PointResult>>> {
-            Ok(Some(
-                points
-                    .iter()
-                    .map(|p| PointResult {
-                        selection: Some(crate::output::results::Selection {
-                            state_mse: None,
-                            lqr_cost: Some(cost(&p.comp_dims) + noise * p.comp_dims[2] as f64),
-                        }),
-                        ..PointResult::new(p.clone(), PointMetrics::default(), 0.0)
-                    })
-                    .collect(),
-            ))
-        };
         let mut found = predicted(&search, |p| rows_of(p, 0.0), |p| rows_of(p, 0.01))
             .unwrap()
             .unwrap();
