@@ -97,6 +97,10 @@ pub struct Point {
     pub obs_dims: Vec<usize>,
     /// Compression dim of each sensor.
     pub comp_dims: Vec<usize>,
+    /// Bits per transmitted component of each sensor's link; empty when
+    /// links transmit real numbers (`[link] quantizer = "none"`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub bits: Vec<u32>,
 }
 
 impl Point {
@@ -105,10 +109,26 @@ impl Point {
         self.comp_dims.iter().sum()
     }
 
-    /// A short human-readable label, e.g. `pca online obs=20 comp=4`.
+    /// Fixed-rate bits per step, sum_s dim(z^s) b_s, of a quantised point.
+    pub fn bits_per_step(&self) -> Option<u64> {
+        (!self.bits.is_empty()).then(|| {
+            self.comp_dims
+                .iter()
+                .zip(&self.bits)
+                .map(|(&k, &b)| k as u64 * u64::from(b))
+                .sum()
+        })
+    }
+
+    /// A short human-readable label, e.g. `pca online obs=20 comp=4` (` bits=8` when quantised).
     pub fn label(&self) -> String {
+        let bits = if self.bits.is_empty() {
+            String::new()
+        } else {
+            format!(" bits={}", join(&self.bits))
+        };
         format!(
-            "{} {} obs={} comp={}",
+            "{} {} obs={} comp={}{bits}",
             self.method.name(),
             self.mode.name(),
             join(&self.obs_dims),
@@ -160,28 +180,47 @@ impl Metric {
 }
 
 /// A mark of a row: it is the chosen split of budget `budget` by `metric`
-/// (CSV `best`, written `lqr_cost@4`).
+/// (CSV `best`, written `lqr_cost@4`, or `lqr_cost@32bits` for a budget in
+/// bits per step).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize, serde::Deserialize)]
 pub struct Best {
     /// The metric it is chosen by.
     pub metric: Metric,
     /// The budget r it is chosen for.
     pub budget: usize,
+    /// The budget counts bits per step (`[sweep] bit_budgets`), not dims.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub in_bits: bool,
 }
 
 impl std::fmt::Display for Best {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{}@{}", self.metric.name(), self.budget)
+        let unit = if self.in_bits { "bits" } else { "" };
+        write!(f, "{}@{}{unit}", self.metric.name(), self.budget)
     }
 }
 
 impl Best {
-    /// Parses `metric@budget` ([`Best`]'s `Display`).
+    /// The mark of budget `budget` (in dims) by `metric`.
+    pub fn of(metric: Metric, budget: usize) -> Best {
+        Best {
+            metric,
+            budget,
+            in_bits: false,
+        }
+    }
+
+    /// Parses `metric@budget` or `metric@budgetbits` ([`Best`]'s `Display`).
     pub fn parse(text: &str) -> Option<Best> {
         let (m, b) = text.split_once('@')?;
+        let (b, in_bits) = match b.strip_suffix("bits") {
+            Some(b) => (b, true),
+            None => (b, false),
+        };
         Some(Best {
             metric: Metric::parse(m)?,
             budget: b.parse().ok()?,
+            in_bits,
         })
     }
 }
@@ -192,12 +231,12 @@ mod tests {
 
     #[test]
     fn best_marks_read_back() {
-        let b = Best {
-            metric: Metric::LqrCost,
-            budget: 4,
-        };
+        let b = Best::of(Metric::LqrCost, 4);
         assert_eq!(b.to_string(), "lqr_cost@4");
         assert_eq!(Best::parse("lqr_cost@4"), Some(b));
+        let bits = Best { in_bits: true, ..b };
+        assert_eq!(bits.to_string(), "lqr_cost@4bits");
+        assert_eq!(Best::parse("lqr_cost@4bits"), Some(bits));
         for bad in ["lqr_cost", "lqr@4", "lqr_cost@", "state_mse@x"] {
             assert_eq!(Best::parse(bad), None, "{bad}");
         }

@@ -86,6 +86,56 @@ fn bad_input_is_one_line_exit_2_and_damages_nothing() {
             "sensors[0].obs_dim: the sweep would need about",
         ),
         ("unwritable out", SMALL.into(), vec!["--out", "blocker/sub"], "blocker"),
+        (
+            "unknown quantizer",
+            edit(SMALL, "seed = 3", "seed = 3\n[link]\nquantizer = \"lloyd\""),
+            vec![],
+            "link.quantizer",
+        ),
+        (
+            "zero bits",
+            edit(SMALL, "seed = 3", "seed = 3\n[link]\nquantizer = \"uniform\"\nbits = 0"),
+            vec![],
+            "link.bits",
+        ),
+        (
+            "bits beyond 16",
+            edit(SMALL, "seed = 3", "seed = 3\n[link]\nquantizer = \"dithered\""),
+            vec!["--set", "sweep.0.bits=[4, 17]"],
+            "sweep[0].bits",
+        ),
+        (
+            "bits without a quantizer",
+            edit(SMALL, "obs_dim = 8", "obs_dim = 8\nbits = 4"),
+            vec![],
+            "sensors[0].bits",
+        ),
+        (
+            "zero range",
+            edit(
+                SMALL,
+                "seed = 3",
+                "seed = 3\n[link]\nquantizer = \"dithered\"\nrange = 0",
+            ),
+            vec![],
+            "link.range",
+        ),
+        (
+            "sweep bits beside sensor bits",
+            edit(
+                SMALL,
+                "obs_dim = 8",
+                "obs_dim = 8\nbits = 4\n[link]\nquantizer = \"dithered\"",
+            ),
+            vec!["--set", "sweep.0.bits=[2]"],
+            "sweep[0].bits",
+        ),
+        (
+            "bit budgets without bits",
+            edit(SMALL, "seed = 3", "seed = 3\n[link]\nquantizer = \"dithered\""),
+            vec!["--set", "sweep.1.comp_dims=[]", "--set", "sweep.1.bit_budgets=[8]"],
+            "sweep[1].bit_budgets",
+        ),
     ];
     let mut report = String::new();
     for (what, text, extra, needle) in cases {

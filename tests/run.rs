@@ -12,7 +12,8 @@ fn run_writes_csv_and_manifest_and_is_deterministic() {
     let mut lines = text.lines();
     assert_eq!(
         lines.next().unwrap(),
-        "experiment,method,mode,search,obs_dims,comp_dims,budget,seed,rounds,steps,\
+        "experiment,method,mode,search,obs_dims,comp_dims,budget,bits,bits_per_step,entropy_bits_per_step,\
+         seed,rounds,steps,\
          recon_mse,state_mse,lqr_cost,recon_mse_se,state_mse_se,lqr_cost_se,\
          state_mse_vs_uc,state_mse_vs_uc_se,lqr_cost_vs_uc,lqr_cost_vs_uc_se,\
          state_mse_median,state_mse_p90,lqr_cost_median,lqr_cost_p90,\
@@ -22,20 +23,20 @@ fn run_writes_csv_and_manifest_and_is_deterministic() {
     let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
     assert_eq!(rows.len(), 6);
     assert_eq!(
-        &rows[0][..10],
-        ["small", "uc", "online", "", "2", "2", "2", "3", "30", "60"]
+        &rows[0][..13],
+        ["small", "uc", "online", "", "2", "2", "2", "", "", "", "3", "30", "60"]
     );
-    assert_eq!(rows[0][10], "0");
+    assert_eq!(rows[0][13], "0");
     assert_eq!(&rows[4][1..6], ["pca", "offline", "", "8", "2"]);
-    assert_eq!(rows[4][12], "", "offline rows have no lqr_cost");
+    assert_eq!(rows[4][15], "", "offline rows have no lqr_cost");
     for r in &rows {
-        assert_eq!(r.len(), 32);
-        assert!(r[11].parse::<f64>().unwrap() > 0.0);
-        assert!(r[14].parse::<f64>().unwrap() > 0.0, "state_mse_se");
-        assert_eq!(r[30].len(), 16, "point_id");
+        assert_eq!(r.len(), 35);
+        assert!(r[14].parse::<f64>().unwrap() > 0.0);
+        assert!(r[17].parse::<f64>().unwrap() > 0.0, "state_mse_se");
+        assert_eq!(r[33].len(), 16, "point_id");
     }
     let m = d.manifest("a/small.json");
-    assert_eq!(format_version(&m), 2);
+    assert_eq!(format_version(&m), 3);
     assert_eq!(config_value(&m, "plant.q_goal"), 0.1);
     assert_eq!(sensor_rows(&m, 0), 8);
     assert_eq!(point_count(&m), 6);
@@ -52,6 +53,23 @@ fn run_writes_csv_and_manifest_and_is_deterministic() {
     let a = d.rows("a/small.csv");
     assert_eq!(a, d.rows("b/small.csv"));
     assert_eq!(a, d.rows("c/small.csv"));
+
+    // The same for quantised links (the dither has its own keyed stream).
+    let quantised = edit(
+        SMALL,
+        "seed = 3",
+        "seed = 3\n[link]\nquantizer = \"dithered\"\nbits = 3",
+    );
+    d.create("q.toml", quantised);
+    d.isac(&["run", "q.toml", "--out", "qa", "--threads", "1", "-q"]).ok();
+    d.isac(&["run", "q.toml", "--out", "qb", "--threads", "2", "-q"]).ok();
+    d.isac(&["run", "q.toml", "--out", "qc", "-q"])
+        .env("ISAC_PORTABLE", "1")
+        .ok();
+    let q = d.rows("qa/small.csv");
+    assert!(q.iter().skip(1).all(|r| r.contains(",3,")), "quantised rows: {q:?}");
+    assert_eq!(q, d.rows("qb/small.csv"));
+    assert_eq!(q, d.rows("qc/small.csv"));
 }
 
 #[test]

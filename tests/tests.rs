@@ -11,6 +11,7 @@ mod model;
 mod noise;
 mod plot;
 mod predict;
+mod quantised;
 mod readme;
 mod regression;
 mod resume;

@@ -207,6 +207,17 @@ pub struct SkippedRecord {
     pub reason: String,
 }
 
+impl BoundManifest {
+    /// Reads the bound manifest at `path`; the error names the file.
+    pub fn read(path: &std::path::Path) -> Result<BoundManifest> {
+        let bytes = std::fs::read(path).map_err(|e| Error::io(path, "cannot read the bound manifest", e))?;
+        serde_json::from_slice(&bytes).map_err(|e| Error::Io {
+            path: path.to_path_buf(),
+            message: format!("not a bound manifest of this isac version ({e})"),
+        })
+    }
+}
+
 fn by_rows(m: &DMatrix<f64>) -> Vec<Vec<f64>> {
     m.row_iter().map(|r| r.iter().copied().collect()).collect()
 }

@@ -22,7 +22,7 @@ use burn::prelude::*;
 use rand::seq::SliceRandom;
 use rand_distr::{Distribution, Uniform};
 
-use super::{cache, Batch, Compressor};
+use super::{cache, Batch, Compressor, Moments, Spread};
 use crate::error::{Error, Result};
 use crate::simulation::streams::{self, Purpose};
 use nalgebra::DMatrix;
@@ -295,6 +295,7 @@ pub struct Autoencoder {
     k: usize,
     standardise: Standardise,
     residual_cov: Option<DMatrix<f64>>,
+    latent_spread: Option<Spread>,
 }
 
 /// Converts a `n x o` batch (column-major) to standardised row-major f32.
@@ -439,6 +440,7 @@ impl Autoencoder {
                 k,
                 standardise: settings.standardise,
                 residual_cov: None,
+                latent_spread: None,
             },
             report,
         ))
@@ -540,6 +542,7 @@ impl Autoencoder {
                 k: h.k,
                 standardise: h.standardise,
                 residual_cov: None,
+                latent_spread: None,
             },
             h.report,
         ))
@@ -615,7 +618,7 @@ impl Compressor for Autoencoder {
     fn decode(&self, z: &Batch) -> Batch {
         let n = z.nrows();
         let rows: Vec<f32> = (0..n)
-            .flat_map(|j| z.row(j).iter().map(|&v| v as f32).collect::<Vec<_>>())
+            .flat_map(|j| (0..self.k).map(move |c| z[(j, c)] as f32))
             .collect();
         let y = self.forward_rows(rows, n, |net, x| net.decode(x), self.k);
         let o = self.obs_dim();
@@ -636,6 +639,9 @@ impl Compressor for Autoencoder {
     fn residual_covariance(&self) -> Option<&DMatrix<f64>> {
         self.residual_cov.as_ref()
     }
+    fn latent_spread(&self, _observations: &Moments) -> Option<Spread> {
+        self.latent_spread.clone()
+    }
 }
 
 impl Autoencoder {
@@ -646,6 +652,12 @@ impl Autoencoder {
         self.reconstruct(train, &mut err);
         err -= train;
         self.residual_cov = Some(crate::compress::covariance(&err));
+    }
+
+    /// Measures the mean and standard deviation of every latent component
+    /// over the rows of `train` (what a quantised link's range is set from).
+    pub fn measure_latents(&mut self, train: &Batch) {
+        self.latent_spread = Some(Spread::of(&self.encode(train)));
     }
 }
 

@@ -11,6 +11,7 @@ pub mod autoencoder;
 pub mod cache;
 pub mod identity;
 pub mod pca;
+pub mod quantizer;
 pub mod task;
 
 use nalgebra::{DMatrix, DVector};
@@ -61,6 +62,63 @@ pub trait Compressor: Send + Sync {
     /// compressor adds it to R).
     fn residual_covariance(&self) -> Option<&DMatrix<f64>> {
         None
+    }
+    /// The mean and standard deviation of each latent component on the
+    /// training set, given the moments of the training observations: what
+    /// a quantised link's range is fitted on. A linear compressor derives
+    /// them from its map (z = E (y - mu): mean E (y_mean - mu), variances
+    /// the diagonal of E Cov(y) E'); a nonlinear one returns what it
+    /// measured when fitted (`None` if it did not).
+    fn latent_spread(&self, observations: &Moments) -> Option<Spread> {
+        let map = self.linear()?;
+        let e = &map.encoder;
+        Some(Spread::of_moments(&Moments {
+            mean: e * (&observations.mean - &map.mean),
+            cov: e * &observations.cov * e.transpose(),
+        }))
+    }
+}
+
+/// The mean and covariance of one sensor's training observations.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Moments {
+    /// Mean (`o`).
+    pub mean: DVector<f64>,
+    /// Sample covariance (`o x o`).
+    pub cov: DMatrix<f64>,
+}
+
+impl Moments {
+    /// The moments of the rows of `x` (`n x o`, n >= 2).
+    pub fn of(x: &Batch) -> Moments {
+        Moments {
+            mean: x.row_mean().transpose(),
+            cov: covariance(x),
+        }
+    }
+}
+
+/// Per-component mean and standard deviation of a batch of latents.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Spread {
+    /// Means.
+    pub mean: Vec<f64>,
+    /// Standard deviations (sample, n - 1).
+    pub sd: Vec<f64>,
+}
+
+impl Spread {
+    /// The spread of the columns of `z` (`n x k`, n >= 2).
+    pub fn of(z: &Batch) -> Spread {
+        Spread::of_moments(&Moments::of(z))
+    }
+
+    /// The means and standard deviations of `m` (the root of its covariance's diagonal).
+    pub fn of_moments(m: &Moments) -> Spread {
+        Spread {
+            mean: m.mean.iter().copied().collect(),
+            sd: (0..m.cov.nrows()).map(|i| m.cov[(i, i)].max(0.0).sqrt()).collect(),
+        }
     }
 }
 

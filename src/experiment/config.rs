@@ -10,6 +10,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
+use crate::compress::quantizer::{QuantizerKind, MAX_BITS};
 use crate::compress::AeSettings;
 use crate::error::{number, Error, Result};
 use crate::point::{Method, Mode};
@@ -43,6 +44,12 @@ pub struct RawConfig {
     /// `[task]`: the task-aware encoder's objective.
     #[serde(default)]
     pub task: RawTask,
+    /// `[link]`: what a transmitted component is (a real number, or a
+    /// quantised symbol of `bits` bits). Left out of the resolved config
+    /// when links are not quantised (its other keys then mean nothing), so
+    /// unquantised rows keep their identities.
+    #[serde(default, skip_serializing_if = "RawLink::unquantised")]
+    pub link: RawLink,
     /// `[sweep]` or `[[sweep]]` (normalised to a list).
     #[serde(default)]
     pub sweep: Vec<RawSweep>,
@@ -102,6 +109,42 @@ pub struct RawTask {
     pub objective: crate::compress::task::Objective,
 }
 
+/// `[link]`: the quantiser every link applies to what it transmits
+/// ([`crate::compress::quantizer`]).
+#[derive(Clone, Debug, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RawLink {
+    /// `none` (real numbers, the paper), `uniform` or `dithered`.
+    pub quantizer: QuantizerKind,
+    /// Bits per transmitted component (1..=16).
+    pub bits: u32,
+    /// Clipping range, in training standard deviations either side of
+    /// each component's training mean.
+    pub range: f64,
+}
+
+impl Default for RawLink {
+    fn default() -> Self {
+        RawLink {
+            quantizer: QuantizerKind::None,
+            bits: 8,
+            range: 4.0,
+        }
+    }
+}
+
+impl RawLink {
+    /// True when links transmit real numbers (the paper).
+    pub fn unquantised(&self) -> bool {
+        self.quantizer == QuantizerKind::None
+    }
+
+    /// True when links transmit quantised symbols.
+    pub fn quantised(&self) -> bool {
+        !self.unquantised()
+    }
+}
+
 /// `[[sensors]]`: one sensor.
 #[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
@@ -117,6 +160,10 @@ pub struct RawSensor {
     /// An explicit C^s (`obs_dim` rows of N_x numbers) instead of a draw.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub c: Option<Vec<Vec<f64>>>,
+    /// Bits per component of this sensor's link (quantised links only;
+    /// absent: `[link] bits`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bits: Option<u32>,
 }
 
 fn one() -> f64 {
@@ -205,6 +252,17 @@ pub struct RawSweep {
     /// paper's constraint, Sec. III-A; the default) or `exact` (= r).
     #[serde(default)]
     pub budget_rule: BudgetRule,
+    /// Budgets in bits per step (quantised links): every choice of comp
+    /// dim k_s and bits b_s (from `bits`) per sensor with sum_s k_s b_s <= B
+    /// (or = B, see `budget_rule`) is evaluated, and the best, chosen on
+    /// the selection rounds, is marked (`lqr_cost@32bits`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub bit_budgets: Vec<usize>,
+    /// Bits per component to sweep (quantised links only): each value is
+    /// every sensor's bits, overriding `[link] bits`; absent: `[link] bits`
+    /// and each sensor's `bits`.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub bits: Vec<u32>,
     /// How `budgets` are searched: `exhaustive` (every split), `greedy`
     /// (one dimension at a time to the sensor that lowers the cost most),
     /// `local` (blocks of N_x dimensions, then exchanges between sensors) or
@@ -267,6 +325,9 @@ pub enum Allocation {
     Explicit(Vec<Vec<usize>>),
     /// Budgets, their search and their rule (`budgets`, `search`, `budget_rule`).
     Budgets(Vec<usize>, Search, BudgetRule),
+    /// Budgets in bits per step, their rule, and the bits per component
+    /// each sensor chooses from (`bit_budgets`, `budget_rule`, `bits`).
+    BitBudgets(Vec<usize>, BudgetRule, Vec<u32>),
 }
 
 fn default_modes() -> Vec<Mode> {
@@ -276,6 +337,8 @@ fn default_modes() -> Vec<Mode> {
 /// One sensor after validation.
 #[derive(Clone, Debug)]
 pub struct SensorSpec {
+    /// Bits per component of its link (`None`: unquantised links).
+    pub bits: Option<u32>,
     /// Rows of C^s.
     pub obs_dim: usize,
     /// r_s.
@@ -297,6 +360,9 @@ pub struct Sweep {
     pub obs_dims: Vec<Vec<usize>>,
     /// Compression dims per sensor.
     pub allocation: Allocation,
+    /// Bits per component of every sensor, one entry per sensor, per point
+    /// (a single empty entry: unquantised links).
+    pub bits: Vec<Vec<u32>>,
 }
 
 /// A validated experiment.
@@ -473,6 +539,7 @@ fn validate(mut raw: RawConfig, file: &str, default_name: &str, overrides: &[Str
     validate_name(&raw.name, file)?;
     validate_plant(&raw.plant, file)?;
     validate_settings(&raw.simulation, &raw.autoencoder, file)?;
+    validate_link(&raw.link, file)?;
     if raw.sensors.is_empty() {
         return Err(Error::config(
             file,
@@ -484,7 +551,7 @@ fn validate(mut raw: RawConfig, file: &str, default_name: &str, overrides: &[Str
         .sensors
         .iter()
         .enumerate()
-        .map(|(i, rs)| validate_sensor(rs, &|k| format!("sensors[{i}].{k}"), file))
+        .map(|(i, rs)| validate_sensor(rs, &raw.link, &|k| format!("sensors[{i}].{k}"), file))
         .collect::<Result<Vec<_>>>()?;
     if raw.sweep.is_empty() {
         return Err(Error::config(
@@ -506,7 +573,7 @@ fn validate(mut raw: RawConfig, file: &str, default_name: &str, overrides: &[Str
                     format!("sweep.{k}")
                 }
             };
-            validate_sweep(rw, &sensors, &raw.simulation, &key, file)
+            validate_sweep(rw, &sensors, &raw, &key, file)
         })
         .collect::<Result<Vec<_>>>()?;
     Ok(Experiment {
@@ -609,11 +676,43 @@ fn validate_settings(s: &RawSimulation, ae: &AeSettings, file: &str) -> Result<(
     Ok(())
 }
 
+/// `[link]`: bits within 1..=16, a positive range.
+fn validate_link(link: &RawLink, file: &str) -> Result<()> {
+    check_bits(link.bits, &|m| Error::config(file, "link.bits", m))?;
+    positive(file, "link.range", link.range)
+}
+
+/// Bits per component: 1 ..= [`MAX_BITS`].
+fn check_bits(bits: u32, err: &dyn Fn(String) -> Error) -> Result<()> {
+    if (1..=MAX_BITS).contains(&bits) {
+        Ok(())
+    } else {
+        Err(err(format!(
+            "must be between 1 and {MAX_BITS} bits per component, got {bits}"
+        )))
+    }
+}
+
+/// The error of a bits key given while `[link]` transmits real numbers.
+fn unquantised(file: &str, key: String) -> Error {
+    Error::config(
+        file,
+        key,
+        "sets bits, but links are not quantised: set [link] quantizer = \"uniform\" or \"dithered\"",
+    )
+}
+
 /// One `[[sensors]]` table; `key` names its keys (`sensors[i].noise`).
-fn validate_sensor(rs: &RawSensor, key: &dyn Fn(&str) -> String, file: &str) -> Result<SensorSpec> {
+fn validate_sensor(rs: &RawSensor, link: &RawLink, key: &dyn Fn(&str) -> String, file: &str) -> Result<SensorSpec> {
     let err = |k: &str, msg: String| Error::config(file, key(k), msg);
     if rs.obs_dim == 0 {
         return Err(err("obs_dim", "must be at least 1".into()));
+    }
+    if let Some(b) = rs.bits {
+        if !link.quantised() {
+            return Err(unquantised(file, key("bits")));
+        }
+        check_bits(b, &|m| err("bits", m))?;
     }
     positive(file, &key("noise"), rs.noise)?;
     positive(file, &key("c_variance"), rs.c_variance)?;
@@ -633,6 +732,7 @@ fn validate_sensor(rs: &RawSensor, key: &dyn Fn(&str) -> String, file: &str) -> 
         }
     };
     Ok(SensorSpec {
+        bits: link.quantised().then(|| rs.bits.unwrap_or(link.bits)),
         obs_dim: rs.obs_dim,
         noise: rs.noise,
         c_variance: rs.c_variance,
@@ -645,10 +745,11 @@ fn validate_sensor(rs: &RawSensor, key: &dyn Fn(&str) -> String, file: &str) -> 
 fn validate_sweep(
     rw: &RawSweep,
     sensors: &[SensorSpec],
-    sim: &RawSimulation,
+    raw: &RawConfig,
     key: &dyn Fn(&str) -> String,
     file: &str,
 ) -> Result<Sweep> {
+    let sim = &raw.simulation;
     let err = |k: &str, msg: String| Error::config(file, key(k), msg);
     if rw.methods.is_empty() {
         return Err(err(
@@ -699,12 +800,60 @@ fn validate_sweep(
             "fitting a compressor needs at least 2 training samples",
         ));
     }
+    let bits = validate_bits(rw, sensors, raw, key, file)?;
     Ok(Sweep {
         methods: rw.methods.clone(),
         modes: rw.modes.clone(),
         obs_dims,
         allocation,
+        bits,
     })
+}
+
+/// A sweep's bits per sensor: one setting per `[sweep] bits` value (every
+/// sensor alike), or the sensors' own; a single empty setting when links
+/// are not quantised.
+fn validate_bits(
+    rw: &RawSweep,
+    sensors: &[SensorSpec],
+    raw: &RawConfig,
+    key: &dyn Fn(&str) -> String,
+    file: &str,
+) -> Result<Vec<Vec<u32>>> {
+    let err = |k: &str, msg: String| Error::config(file, key(k), msg);
+    let link = &raw.link;
+    if !link.quantised() {
+        if !rw.bits.is_empty() {
+            return Err(unquantised(file, key("bits")));
+        }
+        return Ok(vec![Vec::new()]);
+    }
+    if raw.filter.model == crate::system::kalman::FilterModel::DistortionAware && rw.methods.contains(&Method::Ae) {
+        return Err(Error::config(
+            file,
+            "link.quantizer",
+            "the distortion-aware filter of a quantised autoencoder link is not implemented (its \
+             quantisation noise would need the decoder's Jacobian): use [filter] model = \"nominal\"",
+        ));
+    }
+    if rw.bits.is_empty() {
+        return Ok(vec![sensors.iter().map(|s| s.bits.unwrap_or(link.bits)).collect()]);
+    }
+    if let Some(i) = raw.sensors.iter().position(|s| s.bits.is_some()) {
+        return Err(err(
+            "bits",
+            format!("sweeps every sensor's bits, but sensors[{i}].bits sets its own: give one or the other"),
+        ));
+    }
+    let mut out: Vec<Vec<u32>> = Vec::new();
+    for &b in &rw.bits {
+        check_bits(b, &|m| err("bits", m))?;
+        let setting = vec![b; sensors.len()];
+        if !out.contains(&setting) {
+            out.push(setting);
+        }
+    }
+    Ok(out)
 }
 
 /// A sweep's allocation rule: one of `comp_dims` (every sensor alike),
@@ -718,16 +867,20 @@ fn validate_allocation(
         ("comp_dims", !rw.comp_dims.is_empty()),
         ("allocations", !rw.allocations.is_empty()),
         ("budgets", !rw.budgets.is_empty()),
+        ("bit_budgets", !rw.bit_budgets.is_empty()),
     ];
     let named: Vec<&str> = given.iter().filter(|g| g.1).map(|g| g.0).collect();
     if named.len() > 1 {
         return Err(err(
             named[1],
             format!(
-                "give one of comp_dims, allocations and budgets, not {}",
+                "give one of comp_dims, allocations, budgets and bit_budgets, not {}",
                 named.join(" and ")
             ),
         ));
+    }
+    if !rw.bit_budgets.is_empty() {
+        return validate_bit_budgets(rw, obs_dims, err);
     }
     if rw.search != Search::Exhaustive && rw.budgets.is_empty() {
         return Err(err("search", "applies to budgets only".into()));
@@ -787,6 +940,58 @@ fn validate_allocation(
         }
     }
     Ok(Allocation::Uniform(rw.comp_dims.clone()))
+}
+
+/// The most (comp dim, bits) choices a bit-budget sweep may evaluate.
+pub const MAX_BIT_BUDGET_POINTS: usize = 20_000;
+
+/// `bit_budgets`: with the bits to choose from (`bits`), not for `uc`
+/// (it sends every component), exhaustive only, each budget met by some
+/// choice, and not too many choices.
+fn validate_bit_budgets(
+    rw: &RawSweep,
+    obs_dims: &[Vec<usize>],
+    err: &dyn Fn(&str, String) -> Error,
+) -> Result<Allocation> {
+    if rw.bits.is_empty() {
+        return Err(err(
+            "bit_budgets",
+            "needs bits = [...], the bits per component each sensor chooses from".into(),
+        ));
+    }
+    if rw.methods.contains(&Method::Uc) {
+        return Err(err(
+            "bit_budgets",
+            "uc sends every component: sweep its bits in a sweep of its own (bits = [...])".into(),
+        ));
+    }
+    if rw.search != Search::Exhaustive {
+        return Err(err("search", "bit_budgets are searched exhaustively only".into()));
+    }
+    let least = u64::from(*rw.bits.iter().min().expect("bits is not empty"));
+    if let Some(&b) = rw.bit_budgets.iter().find(|&&b| (b as u64) < least) {
+        return Err(err(
+            "bit_budgets",
+            format!("no choice meets {b} bits per step: the fewest is one component at {least} bits"),
+        ));
+    }
+    let mut bits = rw.bits.clone();
+    bits.sort_unstable();
+    bits.dedup();
+    let most = *rw.bit_budgets.iter().max().expect("bit_budgets is not empty");
+    for obs in obs_dims {
+        let n = crate::experiment::sweep::bit_splits(most, obs, &bits, BudgetRule::AtMost).len();
+        if n > MAX_BIT_BUDGET_POINTS {
+            return Err(err(
+                "bit_budgets",
+                format!(
+                    "{most} bits per step allow {n} choices of comp dims and bits at obs {obs:?}, more than \
+                     {MAX_BIT_BUDGET_POINTS}: lower the budget or list fewer bits"
+                ),
+            ));
+        }
+    }
+    Ok(Allocation::BitBudgets(rw.bit_budgets.clone(), rw.budget_rule, bits))
 }
 
 /// Checks one explicit split against every obs-dims setting of its sweep.
@@ -971,27 +1176,30 @@ mod tests {
             noise: 1.0,
             c_variance: 0.02,
             c: Some(vec![vec![1.0, 0.0, 0.0, 0.0], vec![0.0, 1.0, 0.0, 0.0]]),
+            bits: None,
         };
-        let spec = validate_sensor(&rs, &key, "f").unwrap();
+        let spec = validate_sensor(&rs, &RawLink::default(), &key, "f").unwrap();
         assert_eq!(spec.c.as_deref(), Some(&[1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0][..]));
         let short = RawSensor {
             c: Some(vec![vec![1.0; 4]]),
             ..rs.clone()
         };
         assert_eq!(
-            validate_sensor(&short, &key, "f").unwrap_err().to_string(),
+            validate_sensor(&short, &RawLink::default(), &key, "f")
+                .unwrap_err()
+                .to_string(),
             "f: sensors[1].c: has 1 rows, obs_dim is 2"
         );
         let narrow = RawSensor {
             c: Some(vec![vec![1.0; 4], vec![1.0; 3]]),
             ..rs.clone()
         };
-        assert!(validate_sensor(&narrow, &key, "f")
+        assert!(validate_sensor(&narrow, &RawLink::default(), &key, "f")
             .unwrap_err()
             .to_string()
             .contains("row 1 has 3 entries"));
         let silent = RawSensor { noise: 0.0, ..rs };
-        assert!(validate_sensor(&silent, &key, "f")
+        assert!(validate_sensor(&silent, &RawLink::default(), &key, "f")
             .unwrap_err()
             .to_string()
             .starts_with("f: sensors[1].noise:"));
@@ -1018,7 +1226,7 @@ mod tests {
         let both = sweep_of("methods = [\"pca\"]\ncomp_dims = [2]\nbudgets = [3]");
         assert_eq!(
             validate_allocation(&both, &obs, &err).unwrap_err().to_string(),
-            "f: sweep.budgets: give one of comp_dims, allocations and budgets, not comp_dims and budgets"
+            "f: sweep.budgets: give one of comp_dims, allocations, budgets and bit_budgets, not comp_dims and budgets"
         );
         let too_big = sweep_of("methods = [\"pca\"]\nbudgets = [41]");
         assert!(validate_allocation(&too_big, &obs, &err)
@@ -1065,12 +1273,14 @@ mod tests {
                 noise: 1.0,
                 c_variance: 0.02,
                 c: None,
+                bits: None,
             },
+            &RawLink::default(),
             &|k| format!("sensors[0].{k}"),
             "f",
         )
         .unwrap()];
-        let sim = RawSimulation::default();
+        let sim: RawConfig = toml::from_str("").unwrap();
         let key = |k: &str| format!("sweep.{k}");
         let ok = sweep_of("methods = [\"uc\"]\nobs_dims = [2, 10]");
         assert_eq!(

@@ -10,10 +10,11 @@ use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
+use crate::compress::quantizer::{self, Quantizer, QuantizerKind};
 use crate::compress::{Compressor, Identity, TaskEncoder};
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::experiment::config::{Experiment, Search};
-use crate::experiment::fit::{FitKey, Fitted};
+use crate::experiment::fit::{FitKey, Fits};
 use crate::experiment::plan::Plan;
 use crate::output::results::{PointResult, Selection, VersusUc};
 use crate::point::{Method, Mode, Point};
@@ -28,8 +29,9 @@ pub struct Evaluator<'a> {
     pub exp: &'a Experiment,
     /// Its plant, controller and sensors.
     pub system: &'a System,
-    /// The compressors fitted for this run.
-    pub fitted: &'a Fitted,
+    /// The compressors fitted for this run, and the training moments its
+    /// quantisers are fitted on.
+    pub fits: &'a Fits,
     /// The run plan (point identities, for per-point seeds).
     pub plan: &'a Plan,
     /// The uncompressed loops the rows are paired against, computed once per
@@ -87,7 +89,7 @@ struct Compressors<'a> {
     designed: Vec<Option<TaskEncoder>>,
     identities: Vec<Identity>,
     point: &'a Point,
-    fitted: &'a Fitted,
+    fits: &'a Fits,
 }
 
 impl Compressors<'_> {
@@ -109,7 +111,7 @@ impl Compressors<'_> {
                         method: m,
                         comp_dim: p.comp_dims[s],
                     };
-                    self.fitted[&key].as_ref()
+                    self.fits.fitted[&key].as_ref()
                 }
                 _ => &self.identities[s] as &dyn Compressor,
             })
@@ -124,11 +126,11 @@ fn mean(e: Option<Estimate>) -> Option<f64> {
 
 impl Evaluator<'_> {
     /// An evaluator of `exp`'s points.
-    pub fn new<'a>(exp: &'a Experiment, system: &'a System, fitted: &'a Fitted, plan: &'a Plan) -> Evaluator<'a> {
+    pub fn new<'a>(exp: &'a Experiment, system: &'a System, fits: &'a Fits, plan: &'a Plan) -> Evaluator<'a> {
         Evaluator {
             exp,
             system,
-            fitted,
+            fits,
             plan,
             uc: UcReferences::default(),
         }
@@ -145,12 +147,49 @@ impl Evaluator<'_> {
         }
     }
 
-    /// The links of the sensors that send, in sensor order.
-    fn links<'c>(&self, point: &Point, compressors: &[&'c dyn Compressor]) -> Vec<Link<'c>> {
+    /// The links of the sensors that send, in sensor order, with their
+    /// quantisers.
+    fn links<'c>(
+        &self,
+        point: &Point,
+        compressors: &[&'c dyn Compressor],
+        quantizers: &'c [Option<Quantizer>],
+    ) -> Vec<Link<'c>> {
         self.system
             .links(&point.obs_dims, compressors)
             .into_iter()
             .filter(|l| point.comp_dims[l.sensor_index] > 0)
+            .map(|l| Link {
+                quantizer: quantizers[l.sensor_index].as_ref(),
+                ..l
+            })
+            .collect()
+    }
+
+    /// The quantiser of every sending sensor of a quantised point, fitted
+    /// on the spread of its latents over the training set (`None` for the
+    /// others, and for every sensor of an unquantised point).
+    fn quantizers(&self, point: &Point, compressors: &[&dyn Compressor]) -> Result<Vec<Option<Quantizer>>> {
+        let link = &self.exp.raw.link;
+        if point.bits.is_empty() {
+            return Ok(vec![None; compressors.len()]);
+        }
+        let moments = self
+            .fits
+            .moments
+            .get(&point.obs_dims)
+            .ok_or_else(|| Error::Numerical(format!("no training moments were recorded for {}", point.label())))?;
+        (0..compressors.len())
+            .map(|s| {
+                if point.comp_dims[s] == 0 {
+                    return Ok(None);
+                }
+                let spread = compressors[s]
+                    .latent_spread(&moments[s])
+                    .ok_or_else(|| Error::Numerical(format!("sensor {s} of {} has no latent spread", point.label())))?;
+                let dithered = link.quantizer == QuantizerKind::Dithered;
+                Ok(Some(Quantizer::of_spread(&spread, point.bits[s], link.range, dithered)))
+            })
             .collect()
     }
 
@@ -188,7 +227,7 @@ impl Evaluator<'_> {
     /// True for the one point the uncompressed reference is: UC with every
     /// sensor sending all its rows.
     fn is_reference(point: &Point) -> bool {
-        point.method == Method::Uc && point.comp_dims == point.obs_dims
+        point.method == Method::Uc && point.comp_dims == point.obs_dims && point.bits.is_empty()
     }
 
     /// Evaluates one point on the test rounds (`greedy`: found by a greedy
@@ -206,22 +245,29 @@ impl Evaluator<'_> {
             },
             identities: point.obs_dims.iter().map(|&o| Identity::new(o)).collect(),
             point,
-            fitted: self.fitted,
+            fits: self.fits,
         };
         let all = compressors.all();
-        let links = || self.links(point, &all);
+        let quantizers = self.quantizers(point, &all)?;
+        let links = || self.links(point, &all, &quantizers);
         let active: Vec<usize> = (0..point.obs_dims.len()).filter(|&s| compressors.sends(s)).collect();
         let active_obs: Vec<usize> = active.iter().map(|&s| point.obs_dims[s]).collect();
         let steps = exp.simulation().steps;
         let online = point.mode == Mode::Online;
         let seed = self.seed(point, search);
-        let (mut metrics, outlook, per_round) = if point.mode == Mode::Predicted {
+        let (mut metrics, outlook, per_round, entropy) = if point.mode == Mode::Predicted {
             let (m, o) = system.predict(exp, &links())?;
-            (m, Some(o), None)
+            (m, Some(o), None, None)
         } else {
             let out = system.simulate_seeded(exp, links(), DataSet::Test, point.mode, false, seed)?;
             let m = PointMetrics::from_rounds(&out.rounds, steps, &active_obs, online);
-            (m, None, Some(Arc::new(PerRound::of(&out.rounds, steps, online))))
+            let entropy = entropy_per_step(&out.symbols, &quantizers);
+            (
+                m,
+                None,
+                Some(Arc::new(PerRound::of(&out.rounds, steps, online))),
+                entropy,
+            )
         };
         let mut recon = vec![None; point.obs_dims.len()];
         for (i, &s) in active.iter().enumerate() {
@@ -267,7 +313,26 @@ impl Evaluator<'_> {
             spectral_radius,
             selection,
             per_round,
+            entropy_bits_per_step: entropy,
             ..PointResult::new(point.clone(), metrics, started.elapsed().as_secs_f64())
         })
     }
+}
+
+/// The empirical entropy of a simulated point's symbols, in bits per step:
+/// per component, the entropy of the histogram of its symbols over every
+/// round and step, summed over components and links (`None` unquantised).
+fn entropy_per_step(symbols: &[Vec<u64>], quantizers: &[Option<Quantizer>]) -> Option<f64> {
+    let sending: Vec<&Quantizer> = quantizers.iter().flatten().collect();
+    if sending.is_empty() {
+        return None;
+    }
+    let total = symbols
+        .iter()
+        .filter(|s| !s.is_empty())
+        .zip(sending)
+        .flat_map(|(counts, q)| counts.chunks(q.levels()))
+        .map(quantizer::entropy_bits)
+        .sum();
+    Some(total)
 }

@@ -14,7 +14,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::compress::autoencoder::{self, TrainEvent, TrainReport};
 use crate::compress::cache::{Lookup, ModelCache};
-use crate::compress::{Autoencoder, Batch, Compressor, Pca};
+use crate::compress::{Autoencoder, Batch, Compressor, Moments, Pca};
 use crate::error::{Error, Result};
 use crate::experiment::config::Experiment;
 use crate::output::progress::Progress;
@@ -39,6 +39,10 @@ pub struct FitKey {
 
 /// The fitted compressors of a run.
 pub type Fitted = HashMap<FitKey, Arc<dyn Compressor>>;
+
+/// Per sensor set (its obs dims), the moments of every sensor's training
+/// observations: what the quantisers of its links are fitted on.
+pub type ObservationMoments = HashMap<Vec<usize>, Vec<Moments>>;
 
 /// What fitting one compressor cost.
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -99,9 +103,12 @@ pub struct RunEnv<'a> {
 
 /// The compressors fitted for a run, what each cost, and the time spent
 /// recording the training sets.
+#[derive(Default)]
 pub struct Fits {
     /// Every fitted compressor by its key.
     pub fitted: Fitted,
+    /// The training moments of the sensor sets of quantised units.
+    pub moments: ObservationMoments,
     /// One report per fit, in the order of the sensor sets, then of need.
     pub reports: Vec<FitReport>,
     /// Seconds spent recording the training sets (summed over sensor sets).
@@ -214,6 +221,9 @@ fn fit_one(
             if exp.raw.filter.model == FilterModel::DistortionAware {
                 ae.measure_residuals(&recs[s]);
             }
+            if exp.raw.link.quantised() {
+                ae.measure_latents(&recs[s]);
+            }
             training = Some(report);
             cache = Some(used);
             Arc::new(ae)
@@ -229,16 +239,27 @@ fn fit_one(
 }
 
 /// Records the uncompressed training loop (all sensors) of every sensor set
-/// among `keys` and fits each key's compressor (repeats fitted once).
-/// Cheap fits run in parallel; trainings run one after another, each on
-/// every core (two trainings side by side run ~35% slower in total).
-pub fn fit_all(exp: &Experiment, system: &System, keys: &[FitKey], env: RunEnv<'_>) -> Result<Fits> {
+/// among `keys` and `quantised` and fits each key's compressor (repeats
+/// fitted once); for the sets of `quantised`, the moments of every
+/// sensor's training observations too. Cheap fits run in parallel;
+/// trainings run one after another, each on every core (two trainings side
+/// by side run ~35% slower in total).
+pub fn fit_all(
+    exp: &Experiment,
+    system: &System,
+    keys: &[FitKey],
+    quantised: &[Vec<usize>],
+    env: RunEnv<'_>,
+) -> Result<Fits> {
     let mut sets: BTreeMap<&[usize], Vec<&FitKey>> = BTreeMap::new();
     for key in keys {
         let list = sets.entry(&key.obs_dims).or_default();
         if !list.contains(&key) {
             list.push(key);
         }
+    }
+    for obs in quantised {
+        sets.entry(obs).or_default();
     }
     let sets: Vec<(&[usize], Vec<&FitKey>)> = sets.into_iter().collect();
     // Every sensor set's recording, in parallel.
@@ -273,9 +294,16 @@ pub fn fit_all(exp: &Experiment, system: &System, keys: &[FitKey], env: RunEnv<'
     done.sort_by_key(|(n, _)| *n);
     let mut fits = Fits {
         fitted: HashMap::new(),
+        moments: HashMap::new(),
         reports: Vec::new(),
         recording_seconds: recorded.iter().map(|r| r.1).sum(),
     };
+    for ((obs, _), (recs, _)) in sets.iter().zip(&recorded) {
+        if quantised.iter().any(|q| q[..] == **obs) {
+            fits.moments
+                .insert(obs.to_vec(), recs.par_iter().map(Moments::of).collect());
+        }
+    }
     for (_, (c, report)) in done {
         fits.fitted.insert(report.key.clone(), c);
         fits.reports.push(report);

@@ -284,6 +284,7 @@ mod tests {
             mode: Mode::Online,
             obs_dims: vec![1, 3],
             comp_dims: comp_dims.to_vec(),
+            bits: Vec::new(),
         };
         PointResult {
             search: Some(Search::Greedy),
@@ -304,6 +305,7 @@ mod tests {
             obs_dims: vec![1, 3],
             budgets: vec![1, 3],
             rule: Default::default(),
+            bits: Vec::new(),
         };
         // Budget 1 from (0,0): (1,0) wins over (0,1); budget 2 from (1,0):
         // only (1,1), sensor 0 being full; budget 3: only (1,2).
@@ -338,6 +340,7 @@ mod tests {
             obs_dims: vec![1, 3],
             budgets: vec![2],
             rule: Default::default(),
+            bits: Vec::new(),
         };
         // Budget 2: blocks (1,0) and (0,2); from (0,2) the block (1,2) does
         // not fit, so (0,2) is kept; its exchanges: (1,1).

@@ -96,7 +96,7 @@ impl MemoryEstimate {
             bytes: 2.0 * matrices,
         });
         let fits: Vec<_> = units.iter().flat_map(|u| u.fits()).collect();
-        let mut sets: Vec<&Vec<usize>> = fits.iter().map(|k| &k.obs_dims).collect();
+        let mut sets: Vec<Vec<usize>> = units.iter().flat_map(|u| u.recordings()).collect();
         sets.sort();
         sets.dedup();
         let recorded: f64 = sets.iter().map(|o| o.iter().sum::<usize>() as f64).sum();

@@ -77,17 +77,41 @@ impl Unit {
         }
     }
 
+    /// The obs dims of a unit whose links are quantised: its quantisers are
+    /// fitted on that sensor set's training recording, whatever the method.
+    pub fn quantised(&self) -> Option<&[usize]> {
+        match self {
+            Unit::Point { point: p, .. } => (!p.bits.is_empty()).then_some(&p.obs_dims[..]),
+            Unit::Greedy { search: g } => (!g.bits.is_empty()).then_some(&g.obs_dims[..]),
+        }
+    }
+
+    /// The sensor sets whose training recordings this unit needs, without
+    /// repeats: those of its fits, and its own when it is quantised.
+    pub fn recordings(&self) -> Vec<Vec<usize>> {
+        let mut out: Vec<Vec<usize>> = self.fits().into_iter().map(|k| k.obs_dims).collect();
+        out.extend(self.quantised().map(<[usize]>::to_vec));
+        out.sort();
+        out.dedup();
+        out
+    }
+
     /// A short label, e.g. `pca online obs=20 comp=4` or `greedy pca online obs=20;20`.
     pub fn label(&self) -> String {
         match self {
             Unit::Point { point, .. } => point.label(),
             Unit::Greedy { search } => format!(
-                "{} {} {} obs={} budgets={}",
+                "{} {} {} obs={} budgets={}{}",
                 search.kind.name(),
                 search.method.name(),
                 search.mode.name(),
                 join(&search.obs_dims),
-                join(&search.budgets)
+                join(&search.budgets),
+                if search.bits.is_empty() {
+                    String::new()
+                } else {
+                    format!(" bits={}", join(&search.bits))
+                }
             ),
         }
     }
@@ -105,6 +129,10 @@ pub struct Plan {
     /// The budget of every budget group (indexed as a unit's `groups`).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub group_budgets: Vec<usize>,
+    /// Per budget group, whether its budget counts bits per step
+    /// (`[sweep] bit_budgets`); absent when none does.
+    #[serde(default, skip_serializing_if = "no_bits")]
+    pub group_in_bits: Vec<bool>,
     /// Estimated cost of each unit on its own (arbitrary units, ~flops).
     pub costs: Vec<f64>,
 }
@@ -115,6 +143,11 @@ pub struct Plan {
 enum Resource {
     Recording(Vec<usize>),
     Fit(FitKey),
+}
+
+/// True when no budget group counts bits (the field is then left out).
+fn no_bits(v: &[bool]) -> bool {
+    !v.contains(&true)
 }
 
 /// Flop-equivalents of one standard normal draw (the loop's main cost).
@@ -198,11 +231,8 @@ impl CostModel<'_> {
 
 /// The shared resources a unit needs: its fits and their recordings.
 fn resources(unit: &Unit) -> Vec<Resource> {
-    let mut out = BTreeSet::new();
-    for key in unit.fits() {
-        out.insert(Resource::Recording(key.obs_dims.clone()));
-        out.insert(Resource::Fit(key));
-    }
+    let mut out: BTreeSet<Resource> = unit.fits().into_iter().map(Resource::Fit).collect();
+    out.extend(unit.recordings().into_iter().map(Resource::Recording));
     out.into_iter().collect()
 }
 
@@ -218,7 +248,7 @@ fn digest(parts: &[&[u8]]) -> blake3::Hash {
 
 /// The bytes of a point's coordinates (and which allocation search found it).
 fn coordinates(point: &Point, search: Option<Search>) -> Vec<u8> {
-    let text = format!(
+    let mut text = format!(
         "{}|{}|{}|{}|{}",
         point.method.name(),
         point.mode.name(),
@@ -226,6 +256,10 @@ fn coordinates(point: &Point, search: Option<Search>) -> Vec<u8> {
         join(&point.comp_dims),
         search.map_or("", Search::name)
     );
+    // Unquantised points keep the identities they had before bits existed.
+    if !point.bits.is_empty() {
+        text += &format!("|bits={}", join(&point.bits));
+    }
     text.into_bytes()
 }
 
@@ -276,7 +310,17 @@ impl Plan {
             fingerprint,
             units,
             group_budgets: groups.iter().map(|g| g.budget).collect(),
+            group_in_bits: groups.iter().map(|g| g.in_bits).collect(),
             costs,
+        }
+    }
+
+    /// The mark of the chosen split of budget group `g` by `metric`.
+    pub fn group_mark(&self, g: usize, metric: crate::point::Metric) -> crate::point::Best {
+        crate::point::Best {
+            metric,
+            budget: self.group_budgets[g],
+            in_bits: self.group_in_bits.get(g).copied().unwrap_or(false),
         }
     }
 
@@ -297,6 +341,7 @@ impl Plan {
                     && search.method == point.method
                     && (search.mode == point.mode || predicted)
                     && search.obs_dims == point.obs_dims
+                    && search.bits == point.bits
             }
         })
     }

@@ -286,12 +286,18 @@ pub fn run(exp: &Experiment, out_dir: &Path, env: RunEnv<'_>, opts: RunOptions) 
 
     // 2. Fits: every compressor the units to compute need, once.
     let keys: Vec<FitKey> = resume.todo.iter().flat_map(|&u| plan.units[u].fits()).collect();
-    let fits = fit::fit_all(exp, &system, &keys, env).map_err(|e| fit::resumable(e, exp, reused, &csv_path))?;
+    let quantised: Vec<Vec<usize>> = resume
+        .todo
+        .iter()
+        .filter_map(|&u| plan.units[u].quantised().map(<[usize]>::to_vec))
+        .collect();
+    let fits =
+        fit::fit_all(exp, &system, &keys, &quantised, env).map_err(|e| fit::resumable(e, exp, reused, &csv_path))?;
 
     // 3. Evaluations and 4. searches, journalled as they finish.
     let record = |r: &PointResult| results::csv_record(&ctx, r, &plan.row_id(&r.point, r.search));
     let units = Units {
-        eval: Evaluator::new(exp, &system, &fits.fitted, &plan),
+        eval: Evaluator::new(exp, &system, &fits, &plan),
         journal: Journal::start(&csv_path, &resume.kept)?,
         record: &record,
         env,

@@ -233,10 +233,7 @@ fn mark_allowed(search: &AllocationSearch, rows: &mut [PointResult]) {
             .filter(|&i| rows[i].point.mode == search.mode && allows(search.rule, rows[i].point.budget(), b))
             .collect();
         if let Some(w) = argmin(&allowed, |&i| rows[i].selection_value(objective)) {
-            rows[allowed[w]].best.push(Best {
-                metric: objective,
-                budget: b,
-            });
+            rows[allowed[w]].best.push(Best::of(objective, b));
         }
     }
 }
@@ -272,10 +269,7 @@ fn mark_greedy(search: &AllocationSearch, rows: &mut [PointResult]) {
             }
         };
         if let Some(i) = chosen {
-            rows[i].best.push(Best {
-                metric: objective,
-                budget: b,
-            });
+            rows[i].best.push(Best::of(objective, b));
         }
     }
 }
@@ -309,10 +303,7 @@ pub fn assemble(plan: &Plan, mut rows_of: Vec<Vec<PointResult>>, mine: &[bool], 
             let rows: Vec<&PointResult> = members.iter().map(|&(u, i)| &rows_of[u][i]).collect();
             if let Some(w) = argmin(&rows, |r| r.selection_value(metric)) {
                 let (u, i) = members[w];
-                rows_of[u][i].best.push(Best {
-                    metric,
-                    budget: plan.group_budgets[*g],
-                });
+                rows_of[u][i].best.push(plan.group_mark(*g, metric));
             }
         }
     }
@@ -357,10 +348,7 @@ mod tests {
     fn result(point: &Point, l3: Option<f64>, l2: f64, sel: (Option<f64>, f64)) -> PointResult {
         let e = |mean| Estimate { mean, std_err: 0.0 };
         PointResult {
-            best: vec![Best {
-                metric: Metric::StateMse,
-                budget: 9,
-            }],
+            best: vec![Best::of(Metric::StateMse, 9)],
             selection: Some(crate::output::results::Selection {
                 lqr_cost: sel.0,
                 state_mse: Some(sel.1),
@@ -443,6 +431,7 @@ mod tests {
             obs_dims: vec![6, 6, 6],
             budgets: vec![4, 8],
             rule: BudgetRule::AtMost,
+            bits: Vec::new(),
         };
         let cost = |c: &[usize]| {
             let gain: f64 = [30.0, 25.0, 20.0]
@@ -479,10 +468,7 @@ mod tests {
         let mut rows = rows;
         mark_allowed(&search, &mut rows);
         let chosen = |b: usize| {
-            let mark = Best {
-                metric: Metric::LqrCost,
-                budget: b,
-            };
+            let mark = Best::of(Metric::LqrCost, b);
             rows.iter()
                 .find(|r| r.best.contains(&mark))
                 .map(|r| r.point.comp_dims.clone())
@@ -520,10 +506,7 @@ mod tests {
         assert!(simulated.iter().all(|r| r.point.mode == search.mode));
         mark_allowed(&search, &mut found);
         for b in [4, 8] {
-            let mark = Best {
-                metric: Metric::LqrCost,
-                budget: b,
-            };
+            let mark = Best::of(Metric::LqrCost, b);
             let marked: Vec<&PointResult> = found.iter().filter(|r| r.best.contains(&mark)).collect();
             assert_eq!(marked.len(), 1);
             assert_eq!(marked[0].point.mode, search.mode, "chosen among the simulated rows");
@@ -581,10 +564,7 @@ mod tests {
             }
         };
         let w1 = winner(1);
-        assert!(w1.best.contains(&Best {
-            metric: Metric::LqrCost,
-            budget: 1
-        }));
+        assert!(w1.best.contains(&Best::of(Metric::LqrCost, 1)));
         let best3 = (1..=3)
             .map(winner)
             .min_by(|a, b| {
@@ -593,10 +573,7 @@ mod tests {
                     .total_cmp(&b.selection_value(Metric::LqrCost).unwrap())
             })
             .unwrap();
-        assert!(best3.best.contains(&Best {
-            metric: Metric::LqrCost,
-            budget: 3
-        }));
+        assert!(best3.best.contains(&Best::of(Metric::LqrCost, 3)));
         assert!(marked.len() <= 2);
     }
 }

@@ -43,6 +43,76 @@ pub fn allowed(r: usize, obs: &[usize], rule: BudgetRule) -> Vec<Vec<usize>> {
     }
 }
 
+/// Every choice of comp dim k_s <= obs[s] and bits b_s (from `bits`) per
+/// sensor with sum_s k_s b_s <= `budget` (`at-most`) or = `budget`
+/// (`exact`), at least one sensor sending; a silent sensor's bits are 0.
+/// In sensor-major order: sensor 0's choice varies slowest.
+pub fn bit_splits(budget: usize, obs: &[usize], bits: &[u32], rule: BudgetRule) -> Vec<(Vec<usize>, Vec<u32>)> {
+    fn rec(
+        left: usize,
+        obs: &[usize],
+        bits: &[u32],
+        prefix: &mut (Vec<usize>, Vec<u32>),
+        exact: bool,
+        out: &mut Vec<(Vec<usize>, Vec<u32>)>,
+    ) {
+        let s = prefix.0.len();
+        if s == obs.len() {
+            if prefix.0.iter().any(|&k| k > 0) && (!exact || left == 0) {
+                out.push(prefix.clone());
+            }
+            return;
+        }
+        let mut choose = |k: usize, b: u32, spent: usize, prefix: &mut (Vec<usize>, Vec<u32>)| {
+            prefix.0.push(k);
+            prefix.1.push(b);
+            rec(left - spent, obs, bits, prefix, exact, out);
+            prefix.0.pop();
+            prefix.1.pop();
+        };
+        choose(0, 0, 0, prefix);
+        for k in 1..=obs[s] {
+            for &b in bits {
+                let spent = k * b as usize;
+                if spent <= left {
+                    choose(k, b, spent, prefix);
+                }
+            }
+        }
+    }
+    let mut out = Vec::new();
+    rec(
+        budget,
+        obs,
+        bits,
+        &mut (Vec::new(), Vec::new()),
+        rule == BudgetRule::Exact,
+        &mut out,
+    );
+    out
+}
+
+/// The comp dims and bits per sensor of every point a sweep gives at `obs`
+/// (none for budgets searched: their points are found while the search runs).
+fn settings(sw: &Sweep, method: Method, obs: &[usize]) -> Vec<(Vec<usize>, Vec<u32>)> {
+    if let Allocation::BitBudgets(budgets, rule, bits) = &sw.allocation {
+        let mut out: Vec<(Vec<usize>, Vec<u32>)> = Vec::new();
+        for &b in budgets {
+            for s in bit_splits(b, obs, bits, *rule) {
+                if !out.contains(&s) {
+                    out.push(s);
+                }
+            }
+        }
+        return out;
+    }
+    let splits = allocations(sw, method, obs).unwrap_or_default();
+    splits
+        .into_iter()
+        .flat_map(|k| sw.bits.iter().map(move |b| (k.clone(), b.clone())))
+        .collect()
+}
+
 /// The comp dims per sensor a sweep gives at `obs` (`None` for budgets
 /// searched greedily: their points are found while the search runs).
 fn allocations(sw: &Sweep, method: Method, obs: &[usize]) -> Option<Vec<Vec<usize>>> {
@@ -54,6 +124,7 @@ fn allocations(sw: &Sweep, method: Method, obs: &[usize]) -> Option<Vec<Vec<usiz
             budgets.iter().flat_map(|&r| allowed(r, obs, *rule)).collect()
         }
         (Allocation::Budgets(_, Search::Greedy | Search::Local | Search::Predicted, _), _) => return None,
+        (Allocation::BitBudgets(..), _) => return None,
     })
 }
 
@@ -83,12 +154,13 @@ pub fn points(exp: &Experiment) -> Vec<Point> {
     for sw in &exp.sweeps {
         for (method, mode) in method_modes(sw) {
             for obs in &sw.obs_dims {
-                for comp_dims in allocations(sw, method, obs).unwrap_or_default() {
+                for (comp_dims, bits) in settings(sw, method, obs) {
                     let p = Point {
                         method,
                         mode,
                         obs_dims: obs.clone(),
                         comp_dims,
+                        bits,
                     };
                     if !out.contains(&p) {
                         out.push(p);
@@ -106,6 +178,8 @@ pub fn points(exp: &Experiment) -> Vec<Point> {
 pub struct BudgetGroup {
     /// The budget r.
     pub budget: usize,
+    /// It counts bits per step (`bit_budgets`), not dims.
+    pub in_bits: bool,
     /// The splits it allows.
     pub points: Vec<Point>,
 }
@@ -114,22 +188,53 @@ pub struct BudgetGroup {
 pub fn budget_groups(exp: &Experiment) -> Vec<BudgetGroup> {
     let mut out = Vec::new();
     for sw in &exp.sweeps {
+        if let Allocation::BitBudgets(budgets, rule, bits) = &sw.allocation {
+            for (method, mode) in method_modes(sw) {
+                for obs in &sw.obs_dims {
+                    for &b in budgets {
+                        let points = bit_splits(b, obs, bits, *rule)
+                            .into_iter()
+                            .map(|(comp_dims, bits)| Point {
+                                method,
+                                mode,
+                                obs_dims: obs.clone(),
+                                comp_dims,
+                                bits,
+                            })
+                            .collect();
+                        out.push(BudgetGroup {
+                            budget: b,
+                            in_bits: true,
+                            points,
+                        });
+                    }
+                }
+            }
+            continue;
+        }
         let Allocation::Budgets(budgets, Search::Exhaustive, rule) = &sw.allocation else {
             continue;
         };
         for (method, mode) in method_modes(sw) {
             for obs in &sw.obs_dims {
-                for &r in budgets {
-                    let points = allowed(r, obs, *rule)
-                        .into_iter()
-                        .map(|comp_dims| Point {
-                            method,
-                            mode,
-                            obs_dims: obs.clone(),
-                            comp_dims,
-                        })
-                        .collect();
-                    out.push(BudgetGroup { budget: r, points });
+                for bits in &sw.bits {
+                    for &r in budgets {
+                        let points = allowed(r, obs, *rule)
+                            .into_iter()
+                            .map(|comp_dims| Point {
+                                method,
+                                mode,
+                                obs_dims: obs.clone(),
+                                comp_dims,
+                                bits: bits.clone(),
+                            })
+                            .collect();
+                        out.push(BudgetGroup {
+                            budget: r,
+                            in_bits: false,
+                            points,
+                        });
+                    }
                 }
             }
         }
@@ -162,6 +267,9 @@ pub struct AllocationSearch {
     /// Which splits of the path a budget allows.
     #[serde(default)]
     pub rule: BudgetRule,
+    /// Bits per component of every sensor (empty: unquantised links).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub bits: Vec<u32>,
 }
 
 fn greedy() -> Search {
@@ -184,12 +292,7 @@ impl AllocationSearch {
             .map(|s| {
                 let mut comp_dims = current.to_vec();
                 comp_dims[s] += 1;
-                Point {
-                    method: self.method,
-                    mode: self.mode,
-                    obs_dims: self.obs_dims.clone(),
-                    comp_dims,
-                }
+                self.point(comp_dims)
             })
             .collect()
     }
@@ -201,6 +304,7 @@ impl AllocationSearch {
             mode: self.mode,
             obs_dims: self.obs_dims.clone(),
             comp_dims,
+            bits: self.bits.clone(),
         }
     }
 
@@ -256,11 +360,11 @@ pub fn allocation_searches(exp: &Experiment) -> Vec<AllocationSearch> {
             continue;
         };
         for (method, mode) in method_modes(sw) {
-            for obs in &sw.obs_dims {
-                // One search per (method, mode, obs dims), reporting every
-                // budget asked for (under the first sweep's rule).
+            for (obs, bits) in sw.obs_dims.iter().flat_map(|o| sw.bits.iter().map(move |b| (o, b))) {
+                // One search per (method, mode, obs dims, bits), reporting
+                // every budget asked for (under the first sweep's rule).
                 match out.iter_mut().find(|g: &&mut AllocationSearch| {
-                    g.kind == *kind && g.method == method && g.mode == mode && &g.obs_dims == obs
+                    g.kind == *kind && g.method == method && g.mode == mode && &g.obs_dims == obs && &g.bits == bits
                 }) {
                     Some(g) => {
                         g.budgets.extend(budgets);
@@ -274,6 +378,7 @@ pub fn allocation_searches(exp: &Experiment) -> Vec<AllocationSearch> {
                         obs_dims: obs.clone(),
                         budgets: budgets.clone(),
                         rule: *rule,
+                        bits: bits.clone(),
                     }),
                 }
             }
@@ -336,6 +441,26 @@ mod tests {
         sorted.dedup();
         assert_eq!(sorted, s, "lexicographic and without repeats");
         assert!(splits(9, &[2, 3]).is_empty());
+    }
+
+    #[test]
+    fn bit_splits_are_every_choice_of_dims_and_bits_within_the_budget() {
+        // One sensor of 20 rows, bits 1..4, 8 bits per step: k b <= 8.
+        let one = bit_splits(8, &[20], &[1, 2, 3, 4], BudgetRule::AtMost);
+        let want: usize = [1usize, 2, 3, 4].iter().map(|b| 8 / b).sum();
+        assert_eq!(one.len(), want, "{one:?}");
+        assert!(one.iter().all(|(k, b)| k[0] * b[0] as usize <= 8 && k[0] >= 1));
+        let exact = bit_splits(8, &[20], &[1, 2, 3, 4], BudgetRule::Exact);
+        assert_eq!(exact, vec![(vec![2], vec![4]), (vec![4], vec![2]), (vec![8], vec![1])]);
+        // Two sensors: a silent sensor sends 0 dims at 0 bits; never both silent.
+        let two = bit_splits(4, &[2, 2], &[2, 4], BudgetRule::AtMost);
+        assert!(two
+            .iter()
+            .all(|(k, b)| k.iter().zip(b).all(|(&k, &b)| (k == 0) == (b == 0))));
+        assert!(two.iter().all(|(k, _)| k.iter().any(|&k| k > 0)));
+        assert!(two.contains(&(vec![1, 1], vec![2, 2])) && two.contains(&(vec![0, 1], vec![0, 4])));
+        // Sensor 0 silent: 3 choices of sensor 1; (1, 2 bits): 2; (1, 4) and (2, 2): 1 each.
+        assert_eq!(two.len(), 7, "{two:?}");
     }
 
     #[test]

@@ -24,7 +24,7 @@ use crate::system::System;
 pub const FORMAT: &str = "isac-manifest";
 
 /// Version of the manifest layout; bumped on any incompatible change.
-pub const VERSION: u32 = 2;
+pub const VERSION: u32 = 3;
 
 /// What every manifest (a run's, `isac bound`'s) opens with: which writer,
 /// which config, and the model it built (its keys at the manifest's top level).
@@ -211,6 +211,9 @@ pub struct PointRecord {
     /// Means on the selection rounds.
     #[serde(default)]
     pub selection: Option<Selection>,
+    /// Quantised, simulated rows: the empirical entropy of the symbols sent, bits per step.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub entropy_bits_per_step: Option<f64>,
 }
 
 /// `budget_choices[]`: one budget group and the split chosen for it.
@@ -218,6 +221,9 @@ pub struct PointRecord {
 pub struct BudgetChoice {
     /// The budget r.
     pub budget: usize,
+    /// The budget counts bits per step (`[sweep] bit_budgets`), not dims.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub in_bits: bool,
     /// The metric the choice minimises (`lqr_cost` online, `state_mse` offline).
     pub metric: Metric,
     /// The chosen split's row identity (`None`: every split undefined).
@@ -233,6 +239,9 @@ pub struct SplitRecord {
     pub point_id: String,
     /// Its comp dims.
     pub comp_dims: Vec<usize>,
+    /// Its bits per component (quantised links; absent otherwise).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub bits: Vec<u32>,
     /// The metric's mean on the selection rounds.
     pub selection: Option<f64>,
     /// The metric's mean on the test rounds.
@@ -269,7 +278,7 @@ pub fn budget_choices(results: &[PointResult], plan: &Plan) -> Vec<BudgetChoice>
         .map(|(g, rows)| {
             let budget = plan.group_budgets[g];
             let metric = Metric::objective(results[rows[0]].point.mode);
-            let mark = Best { metric, budget };
+            let mark = plan.group_mark(g, metric);
             let chosen = rows.iter().copied().find(|&i| results[i].best.contains(&mark));
             let splits = rows
                 .iter()
@@ -288,6 +297,7 @@ pub fn budget_choices(results: &[PointResult], plan: &Plan) -> Vec<BudgetChoice>
                     SplitRecord {
                         point_id: plan.row_id(&r.point, r.search),
                         comp_dims: r.point.comp_dims.clone(),
+                        bits: r.point.bits.clone(),
                         selection: r.selection_value(metric),
                         test: r.value(metric),
                         vs_chosen,
@@ -296,6 +306,7 @@ pub fn budget_choices(results: &[PointResult], plan: &Plan) -> Vec<BudgetChoice>
                 .collect();
             BudgetChoice {
                 budget,
+                in_bits: mark.in_bits,
                 metric,
                 chosen: chosen.map(|c| plan.row_id(&results[c].point, results[c].search)),
                 splits,
@@ -324,6 +335,7 @@ impl PointRecord {
             vs_uc: r.vs_uc,
             spectral_radius: r.spectral_radius,
             selection: r.selection,
+            entropy_bits_per_step: r.entropy_bits_per_step,
         }
     }
 }

@@ -7,5 +7,6 @@ pub mod manifest;
 pub mod paper;
 pub mod plot;
 pub mod progress;
+pub mod rate;
 pub mod results;
 pub mod summary;

@@ -3,7 +3,8 @@
 //! leaves a torn or half-overwritten file.
 //!
 //! CSV columns, in [`COLUMNS`] order (documented in the README):
-//! `experiment,method,mode,search,obs_dims,comp_dims,budget,seed,rounds,steps,`
+//! `experiment,method,mode,search,obs_dims,comp_dims,budget,`
+//! `bits,bits_per_step,entropy_bits_per_step,seed,rounds,steps,`
 //! `recon_mse,state_mse,lqr_cost,recon_mse_se,state_mse_se,lqr_cost_se,`
 //! `state_mse_vs_uc,state_mse_vs_uc_se,lqr_cost_vs_uc,lqr_cost_vs_uc_se,`
 //! `state_mse_median,state_mse_p90,lqr_cost_median,lqr_cost_p90,`
@@ -20,7 +21,11 @@
 //! row (UC, PCA, task; offline: the uncompressed loop that runs).
 //! `selection_*` are the means on the selection rounds, for the rows a
 //! budget search chose among. `search` is `greedy` for rows a greedy
-//! allocation search evaluated. `best` lists `metric@budget` marks: the
+//! allocation search evaluated. `bits` (per sensor), `bits_per_step`
+//! (sum_s dim(z^s) b_s, the fixed-rate cost) and `entropy_bits_per_step`
+//! (the empirical entropy of the symbols sent, per step: what an ideal
+//! entropy coder of each component's marginal would spend; simulated rows
+//! only) are empty when links transmit real numbers. `best` lists `metric@budget` marks: the
 //! budgets for which the row is the chosen split, by that metric, on the
 //! selection rounds. `point_id` is the row's identity
 //! ([`crate::experiment::plan`]); `check` is a BLAKE3 checksum of every
@@ -36,7 +41,7 @@ use crate::point::{join, Best, Metric, Point};
 use crate::simulation::metrics::{Estimate, PerRound, PointMetrics, Quantiles};
 
 /// The CSV header.
-pub const COLUMNS: [&str; 32] = [
+pub const COLUMNS: [&str; 35] = [
     "experiment",
     "method",
     "mode",
@@ -44,6 +49,9 @@ pub const COLUMNS: [&str; 32] = [
     "obs_dims",
     "comp_dims",
     "budget",
+    "bits",
+    "bits_per_step",
+    "entropy_bits_per_step",
     "seed",
     "rounds",
     "steps",
@@ -147,6 +155,9 @@ pub struct PointResult {
     /// L2 and L3 of every test round (not kept when a row is read back).
     #[serde(skip)]
     pub per_round: Option<Arc<PerRound>>,
+    /// Quantised, simulated rows: the empirical entropy of the symbols
+    /// sent, bits per step (CSV `entropy_bits_per_step`).
+    pub entropy_bits_per_step: Option<f64>,
 }
 
 impl PointResult {
@@ -163,6 +174,7 @@ impl PointResult {
             spectral_radius: None,
             selection: None,
             per_round: None,
+            entropy_bits_per_step: None,
         }
     }
 
@@ -271,6 +283,9 @@ pub fn csv_record(ctx: &RowContext, r: &PointResult, id: &str) -> Vec<String> {
         join(&r.point.obs_dims),
         join(&r.point.comp_dims),
         r.point.budget().to_string(),
+        join(&r.point.bits),
+        r.point.bits_per_step().map(|b| b.to_string()).unwrap_or_default(),
+        fmt_f64(r.entropy_bits_per_step),
         ctx.seed.to_string(),
         ctx.rounds.to_string(),
         ctx.steps.to_string(),
@@ -387,15 +402,30 @@ pub fn parse_record(fields: &[String]) -> std::result::Result<ParsedRow, String>
         .zip(&recon_s)
         .map(|(m, s)| estimate("recon_mse", "recon_mse_se", m, s))
         .collect::<std::result::Result<Vec<_>, _>>()?;
+    let bits: Vec<u32> = if f("bits").is_empty() {
+        Vec::new()
+    } else {
+        f("bits")
+            .split(';')
+            .map(|b| b.parse::<u32>().map_err(|_| bad("bits")))
+            .collect::<std::result::Result<_, _>>()?
+    };
+    if !bits.is_empty() && bits.len() != sensors {
+        return Err(format!("bits has {} entries for {sensors} sensors", bits.len()));
+    }
     let point = Point {
         method: f("method").parse().map_err(|_| bad("method"))?,
         mode: crate::point::Mode::parse(f("mode")).ok_or_else(|| bad("mode"))?,
         obs_dims,
         comp_dims,
+        bits,
     };
     let total = point.comp_dims.iter().try_fold(0usize, |a, &k| a.checked_add(k));
     if total != Some(num("budget")?) {
         return Err("budget is not the sum of comp_dims".into());
+    }
+    if point.bits_per_step().map(|b| b.to_string()).unwrap_or_default() != f("bits_per_step") {
+        return Err("bits_per_step is not the sum of comp_dims times bits".into());
     }
     let search = match f("search") {
         "" => None,
@@ -430,6 +460,7 @@ pub fn parse_record(fields: &[String]) -> std::result::Result<ParsedRow, String>
                 lqr_cost: pair("lqr_cost_vs_uc", "lqr_cost_vs_uc_se")?,
             },
             spectral_radius: opt("spectral_radius")?,
+            entropy_bits_per_step: opt("entropy_bits_per_step")?,
             selection: (sel_l2.is_some() || sel_l3.is_some()).then_some(Selection {
                 state_mse: sel_l2,
                 lqr_cost: sel_l3,
@@ -480,15 +511,13 @@ mod tests {
     fn record_follows_the_documented_columns() {
         let e = |mean, std_err| Some(Estimate { mean, std_err });
         let r = PointResult {
-            best: vec![Best {
-                metric: Metric::StateMse,
-                budget: 6,
-            }],
+            best: vec![Best::of(Metric::StateMse, 6)],
             vs_uc: VersusUc {
                 state_mse: e(0.25, 0.05),
                 lqr_cost: None,
             },
             spectral_radius: Some(0.5),
+            entropy_bits_per_step: Some(30.5),
             selection: Some(Selection {
                 state_mse: Some(1.75),
                 lqr_cost: None,
@@ -499,6 +528,7 @@ mod tests {
                     mode: Mode::Offline,
                     obs_dims: vec![20, 20],
                     comp_dims: vec![4, 2],
+                    bits: vec![8, 3],
                 },
                 PointMetrics {
                     recon_mse: vec![e(0.5, 0.0), e(1.25, 0.0)],
@@ -523,13 +553,13 @@ mod tests {
         assert_eq!(
             rec.join(","),
             format!(
-                "e,pca,offline,,20;20,4;2,6,7,10,20,0.5;1.25,1.5,,0;0,0.1,,0.25,0.05,,,1,2.5,,,0.5,1.75,,\
-                 0,0.123,state_mse@6,00ff,{check}"
+                "e,pca,offline,,20;20,4;2,6,8;3,38,30.5,7,10,20,0.5;1.25,1.5,,0;0,0.1,,0.25,0.05,,,1,2.5,,,0.5,\
+                 1.75,,0,0.123,state_mse@6,00ff,{check}"
             )
         );
         let bytes = csv_bytes(std::slice::from_ref(&rec)).unwrap();
         let text = String::from_utf8(bytes).unwrap();
-        assert!(text.starts_with("experiment,method,mode,search,obs_dims,comp_dims,budget,seed,"));
+        assert!(text.starts_with("experiment,method,mode,search,obs_dims,comp_dims,budget,bits,bits_per_step,"));
         assert_eq!(COLUMNS[SECONDS], "seconds");
         assert_eq!(COLUMNS[CHECK], "check");
 
@@ -541,6 +571,7 @@ mod tests {
         assert_eq!(back.result.vs_uc, r.vs_uc);
         assert_eq!(back.result.spectral_radius, r.spectral_radius);
         assert_eq!(back.result.selection, r.selection);
+        assert_eq!(back.result.entropy_bits_per_step, r.entropy_bits_per_step);
         assert_eq!(back.id, "00ff");
         assert_eq!(back.context, ctx);
         let mut slower = rec.clone();

@@ -89,7 +89,11 @@ pub fn table(name: &str, rows: &[PointResult], all: &[PointResult]) -> String {
                 r.search.map_or(String::new(), |s| format!(" {}", s.name()))
             ),
             join(&r.point.obs_dims),
-            join(&r.point.comp_dims),
+            if r.point.bits.is_empty() {
+                join(&r.point.comp_dims)
+            } else {
+                format!("{} ({} bits)", join(&r.point.comp_dims), join(&r.point.bits))
+            },
             recon,
             cell(r, m.state_mse, "state_mse"),
             cell(r, m.lqr_cost, "lqr_cost") + &best,
@@ -129,6 +133,7 @@ mod tests {
                 mode: Mode::Online,
                 obs_dims: vec![obs],
                 comp_dims: vec![comp],
+                bits: Vec::new(),
             },
             PointMetrics {
                 recon_mse: vec![e(0.8)],
@@ -166,10 +171,7 @@ mod tests {
         r.point.obs_dims = vec![20, 20];
         r.point.comp_dims = vec![4, 2];
         r.metrics.recon_mse = vec![None, None];
-        let six = Best {
-            metric: Metric::LqrCost,
-            budget: 6,
-        };
+        let six = Best::of(Metric::LqrCost, 6);
         r.best = vec![six];
         let t = table("table1", std::slice::from_ref(&r), std::slice::from_ref(&r));
         assert!(t.contains("32.90 ± 0.2500 [32.41] (best lqr_cost@6)"), "{t}");

@@ -3,7 +3,10 @@
 //! Per time step t = 1..T, for every round at once:
 //! 1. plant: x_t = A x_{t-1} + B u_{t-1} + v_{t-1}           (Sec. IV-A.1)
 //! 2. sensors: y_t^s = C^s x_t + w_t^s                         (eq. (2))
-//! 3. compression: y^_t^s = F_rec(F_comp(y_t^s)), one batch call per sensor
+//! 3. compression: y^_t^s = F_rec(F_comp(y_t^s)), one batch call per sensor;
+//!    on a quantised link, F_rec(Q(F_comp(y_t^s))) with the link's quantiser
+//!    Q ([`crate::compress::quantizer`]; UC quantises y itself), every
+//!    symbol sent counted for the link's entropy
 //! 4. Kalman update: x^_{t|t} = x^_{t|t-1} + L_t (y^_t - C x^_{t|t-1})
 //! 5. control: u_t = -K (x^_{t|t} - x_desired)                 (eq. (4))
 //! 6. the three error levels accumulate per round (see [`crate::simulation::metrics`]).
@@ -23,6 +26,7 @@
 use nalgebra::DMatrix;
 use rayon::prelude::*;
 
+use crate::compress::quantizer::Quantizer;
 use crate::compress::{Batch, Compressor};
 use crate::point::Mode;
 use crate::simulation::kernels::{self, lincomb};
@@ -58,6 +62,8 @@ pub struct Link<'a> {
     pub drawn_rows: usize,
     /// The compressor applied to this sensor's observations.
     pub compressor: &'a dyn Compressor,
+    /// The quantiser of what it transmits (`None`: real numbers).
+    pub quantizer: Option<&'a Quantizer>,
 }
 
 impl Link<'_> {
@@ -108,28 +114,36 @@ impl LoopSpec<'_> {
     /// compressors. Distortion-aware: a linear compressor's rows are
     /// processed as z = E y^ (projection E, so H = E C and R_z = E R E'); a
     /// nonlinear one's noise block is R + its measured reconstruction-error
-    /// covariance.
+    /// covariance; a quantised link adds its quantisation noise step^2/12
+    /// to each processed component (of z, or of y for UC).
     pub fn measurement_model(
         links: &[Link<'_>],
         noise_var: impl Fn(usize) -> f64,
         filter: FilterModel,
     ) -> MeasurementModel {
         let m: usize = links.iter().map(|l| l.obs_dim()).sum();
+        let aware = filter == FilterModel::DistortionAware;
         let mut c = DMatrix::<f64>::zeros(m, NX);
         let mut r = DMatrix::<f64>::zeros(m, m);
         let mut encoders: Vec<Option<DMatrix<f64>>> = Vec::new();
+        let mut added: Vec<f64> = Vec::new();
         let mut row = 0;
         for l in links {
             let o = l.obs_dim();
             c.rows_mut(row, o).copy_from(&l.c);
             let mut block = DMatrix::<f64>::identity(o, o) * noise_var(l.sensor_index);
             let mut encoder = None;
-            if filter == FilterModel::DistortionAware && !l.compressor.is_identity() {
+            if aware && !l.compressor.is_identity() {
                 match (l.compressor.linear(), l.compressor.residual_covariance()) {
                     (Some(map), _) => encoder = Some(map.encoder),
                     (None, Some(cov)) => block += cov,
                     (None, None) => {}
                 }
+            }
+            let processed = encoder.as_ref().map_or(o, |e| e.nrows());
+            match l.quantizer.filter(|_| aware) {
+                Some(q) => added.extend(q.noise_variance().iter()),
+                None => added.extend(std::iter::repeat_n(0.0, processed)),
             }
             r.view_mut((row, row), (o, o)).copy_from(&block);
             encoders.push(encoder);
@@ -152,7 +166,11 @@ impl LoopSpec<'_> {
             }
             t
         });
-        MeasurementModel { c, r, project }
+        let added = added
+            .iter()
+            .any(|&a| a != 0.0)
+            .then(|| nalgebra::DVector::from_vec(added));
+        MeasurementModel { c, r, project, added }
     }
 }
 
@@ -162,6 +180,9 @@ pub struct LoopOutput {
     pub rounds: Vec<RoundSums>,
     /// Per link, every observation (`rounds*steps x obs_dim`), chunk by chunk, step-major within a chunk.
     pub recordings: Option<Vec<Batch>>,
+    /// Per link, how often each symbol was sent: component c's counts at
+    /// `[c * levels .. (c + 1) * levels]` (empty for an unquantised link).
+    pub symbols: Vec<Vec<u64>>,
 }
 
 /// Runs the closed loop for `spec.rounds` rounds of `spec.steps` steps.
@@ -192,10 +213,35 @@ pub fn run(spec: &LoopSpec<'_>) -> LoopOutput {
         }
         recordings = Some(recs);
     }
+    let mut symbols: Vec<Vec<u64>> = spec
+        .links
+        .iter()
+        .map(|l| vec![0; l.quantizer.map_or(0, |q| q.dim() * q.levels())])
+        .collect();
     for out in outs {
         rounds.extend(out.rounds);
+        for (total, part) in symbols.iter_mut().zip(&out.symbols) {
+            for (t, &c) in total.iter_mut().zip(part) {
+                *t += u64::from(c);
+            }
+        }
     }
-    LoopOutput { rounds, recordings }
+    LoopOutput {
+        rounds,
+        recordings,
+        symbols,
+    }
+}
+
+/// A quantised link's state in a chunk: its dither key, the dither of the
+/// current step, and the symbol counts.
+struct Quantising {
+    /// Key of the dither stream (Philox, (round, step, component) counters).
+    dither: Key,
+    /// Uniforms of one component pair for every round of the chunk.
+    u: [Vec<f64>; 2],
+    /// Symbol counts (see [`LoopOutput::symbols`]).
+    counts: Vec<u32>,
 }
 
 /// The counter-based noise of a chunk: the normal of (key, round, step,
@@ -210,6 +256,7 @@ struct Counter {
 struct ChunkOutput {
     rounds: Vec<RoundSums>,
     recordings: Vec<Batch>,
+    symbols: Vec<Vec<u32>>,
 }
 
 /// The state of `n` rounds advancing together, structure of arrays: every
@@ -249,14 +296,19 @@ struct Chunk {
     /// Per link: is its compressor the identity (then y^ is y itself)?
     identity: Vec<bool>,
     noise: Vec<f64>,
+    /// Per link: its quantiser's state (`None`: real numbers).
+    quant: Vec<Option<Quantising>>,
+    /// The first round of the chunk, and the SIMD backend of the dither.
+    first_round: u64,
+    backend: Backend,
 }
 
 impl Chunk {
     fn new(spec: &LoopSpec<'_>, start: usize, n: usize) -> Self {
-        let (proc_purpose, sensor_purpose) = match spec.data {
-            DataSet::Train => (Purpose::TrainProcess, Purpose::TrainSensor),
-            DataSet::Test => (Purpose::TestProcess, Purpose::TestSensor),
-            DataSet::Selection => (Purpose::SelectionProcess, Purpose::SelectionSensor),
+        let (proc_purpose, sensor_purpose, data_id) = match spec.data {
+            DataSet::Train => (Purpose::TrainProcess, Purpose::TrainSensor, 0),
+            DataSet::Test => (Purpose::TestProcess, Purpose::TestSensor, 1),
+            DataSet::Selection => (Purpose::SelectionProcess, Purpose::SelectionSensor, 2),
         };
         let xoshiro = spec.generator == Generator::Xoshiro;
         let process_rng = (start..start + n)
@@ -274,6 +326,7 @@ impl Chunk {
             })
             .collect();
         let key = |purpose: Purpose, owners: &[u64]| Key::from_u64(streams::derive_seed(spec.seed, purpose, owners));
+        let backend = Backend::select(!kernels::simd_allowed());
         let counter = (!xoshiro).then(|| Counter {
             process: key(proc_purpose, &[]),
             sensors: spec
@@ -282,8 +335,19 @@ impl Chunk {
                 .map(|l| key(sensor_purpose, &[l.sensor_index as u64]))
                 .collect(),
             first_round: start as u64,
-            backend: Backend::select(!kernels::simd_allowed()),
+            backend,
         });
+        let quant = spec
+            .links
+            .iter()
+            .map(|l| {
+                l.quantizer.map(|q| Quantising {
+                    dither: key(Purpose::Dither, &[data_id, l.sensor_index as u64]),
+                    u: [vec![0.0; n], vec![0.0; n]],
+                    counts: vec![0; q.dim() * q.levels()],
+                })
+            })
+            .collect();
         let x: Vec<f64> = spec.x0.iter().flat_map(|&v| std::iter::repeat_n(v, n)).collect();
         let m: usize = spec.links.iter().map(|l| l.obs_dim()).sum();
         let mut chunk = Chunk {
@@ -315,12 +379,19 @@ impl Chunk {
             } else {
                 Vec::new()
             },
-            identity: spec.links.iter().map(|l| l.compressor.is_identity()).collect(),
+            identity: spec
+                .links
+                .iter()
+                .map(|l| l.compressor.is_identity() && l.quantizer.is_none())
+                .collect(),
             noise: if xoshiro {
                 vec![0.0; spec.links.iter().map(|l| l.drawn_rows).max().unwrap_or(0).max(NX)]
             } else {
                 Vec::new()
             },
+            quant,
+            first_round: start as u64,
+            backend,
         };
         // u_0 = -K (x^_{0|0} - x_desired)
         control(spec.lqr, &chunk.xh, &spec.x_desired, &mut chunk.u, n);
@@ -353,8 +424,10 @@ impl Chunk {
                 }
             }
             for (s, link) in spec.links.iter().enumerate() {
-                if !self.identity[s] {
-                    link.compressor.reconstruct(&self.y[s], &mut self.yh[s]);
+                match link.quantizer {
+                    None if !self.identity[s] => link.compressor.reconstruct(&self.y[s], &mut self.yh[s]),
+                    None => {}
+                    Some(q) => self.transmit_quantised(s, link, q, t),
                 }
             }
             self.track_and_control(spec, t);
@@ -370,7 +443,48 @@ impl Chunk {
         ChunkOutput {
             rounds,
             recordings: self.recordings,
+            symbols: self
+                .quant
+                .into_iter()
+                .map(|q| q.map_or_else(Vec::new, |q| q.counts))
+                .collect(),
         }
+    }
+
+    /// Step 3 on a quantised link: z = F_comp(y) (y itself for UC), each
+    /// component quantised with the step's dither, then y^ = F_rec(z^).
+    fn transmit_quantised(&mut self, s: usize, link: &Link<'_>, q: &Quantizer, t: usize) {
+        let identity = link.compressor.is_identity();
+        let mut z = if identity {
+            self.y[s].clone()
+        } else {
+            link.compressor.encode(&self.y[s])
+        };
+        let n = self.n;
+        let state = self.quant[s].as_mut().expect("a quantised link has its state");
+        let levels = q.levels();
+        let zs = z.as_mut_slice();
+        for c in 0..q.dim() {
+            if q.dithered && c % 2 == 0 {
+                let [u1, u2] = &mut state.u;
+                noise::uniform_pair_r::<{ noise::ROUNDS }>(
+                    self.backend,
+                    state.dither,
+                    t as u32,
+                    (c / 2) as u32,
+                    self.first_round,
+                    u1,
+                    u2,
+                );
+            }
+            q.apply(
+                c,
+                &mut zs[c * n..(c + 1) * n],
+                &state.u[c % 2],
+                &mut state.counts[c * levels..(c + 1) * levels],
+            );
+        }
+        self.yh[s] = if identity { z } else { link.compressor.decode(&z) };
     }
 
     /// Steps 1-2: advance the plant and observe it.
@@ -672,6 +786,7 @@ mod tests {
             noise_std: sensor.noise.sqrt(),
             drawn_rows: sensor.rows(),
             compressor: c,
+            quantizer: None,
         }
     }
 
@@ -795,6 +910,39 @@ mod tests {
                 assert_eq!(whole.rounds[j].state, fewer.rounds[j].state, "{g:?} round {j}");
             }
         }
+    }
+
+    #[test]
+    fn quantised_rounds_do_not_depend_on_the_chunking_and_dither_is_keyed_per_round() {
+        use crate::compress::quantizer::Quantizer;
+        let s = setup(4);
+        let q = Quantizer::fit(&[0.0; 4], &[1.0; 4], 3, 4.0, true);
+        let (id, copy) = (Identity::new(4), Copy(4));
+        let with = |c| Link {
+            quantizer: Some(&q),
+            ..link(&s.sensor, 4, c)
+        };
+        let whole = run_on(&s, with(&id), 10, Mode::Online, Generator::Philox);
+        let chunked = run_on(&s, with(&copy), 10, Mode::Online, Generator::Philox);
+        let fewer = run_on(&s, with(&id), 4, Mode::Online, Generator::Philox);
+        let exact = run_on(&s, link(&s.sensor, 4, &id), 10, Mode::Online, Generator::Philox);
+        for j in 0..10 {
+            assert_eq!(whole.rounds[j].state, chunked.rounds[j].state, "round {j}");
+            assert_eq!(whole.rounds[j].recon, chunked.rounds[j].recon, "round {j}");
+            assert!(whole.rounds[j].recon[0] > 0.0, "quantisation leaves an error");
+            assert_ne!(whole.rounds[j].state, exact.rounds[j].state, "and changes the loop");
+        }
+        for j in 0..4 {
+            assert_eq!(whole.rounds[j].cost, fewer.rounds[j].cost, "round {j}");
+        }
+        assert_eq!(whole.symbols, chunked.symbols);
+        let sent: u64 = whole.symbols[0].iter().sum();
+        assert_eq!(
+            sent,
+            (10 * STEPS * 4) as u64,
+            "one symbol per component, round and step"
+        );
+        assert!(exact.symbols[0].is_empty());
     }
 
     #[test]

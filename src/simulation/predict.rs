@@ -4,7 +4,10 @@
 //! mean and covariance of the stacked state xi_t = [x_t; x^_{t|t}], with no
 //! Monte-Carlo noise.
 //!
-//! With y^_t = P (C x_t + w_t) + c (P = D E, c = (I - P) mu, per sensor),
+//! With y^_t = P (C x_t + w_t) + c + D q_t (P = D E, c = (I - P) mu, per
+//! sensor; q_t the quantisation noise of a quantised link, independent of
+//! everything with variance step^2/12 per component: exact with dither and
+//! no overload, an approximation without dither),
 //! u_t = -K (x^_{t|t} - x_d) and the filter's gain L_t:
 //!
 //! - x_t = A x_{t-1} - B K x^_{t-1} + B K x_d + v
@@ -38,12 +41,15 @@ type M8 = SMatrix<f64, 8, 8>;
 type V8 = SVector<f64, 8>;
 
 /// The stacked links of a point as one linear measurement: y = C x + w,
-/// y^ = P y + c.
+/// y^ = P y + c + D q.
 struct Stacked {
     c: DMatrix<f64>,
     p: DMatrix<f64>,
     offset: DVector<f64>,
     r: DMatrix<f64>,
+    /// Covariance of D q, the quantisation noise in y^ (`m x m`, zero for
+    /// unquantised links).
+    quant: DMatrix<f64>,
     /// Per link: first row and row count.
     blocks: Vec<(usize, usize)>,
     /// Per link: is the compressor the identity (no recon error).
@@ -57,6 +63,7 @@ impl Stacked {
         let mut p = DMatrix::zeros(m, m);
         let mut offset = DVector::zeros(m);
         let mut r = DMatrix::zeros(m, m);
+        let mut quant = DMatrix::zeros(m, m);
         let mut blocks = Vec::new();
         let mut at = 0;
         for l in links {
@@ -71,6 +78,11 @@ impl Stacked {
             offset.rows_mut(at, o).copy_from(&cl);
             r.view_mut((at, at), (o, o))
                 .copy_from(&(DMatrix::<f64>::identity(o, o) * (l.noise_std * l.noise_std)));
+            if let Some(q) = l.quantizer {
+                let d = &map.decoder;
+                let cov = d * DMatrix::from_diagonal(&q.noise_variance()) * d.transpose();
+                quant.view_mut((at, at), (o, o)).copy_from(&cov);
+            }
             blocks.push((at, o));
             at += o;
         }
@@ -79,8 +91,12 @@ impl Stacked {
             p,
             offset,
             r,
+            quant,
             blocks,
-            identity: links.iter().map(|l| l.compressor.is_identity()).collect(),
+            identity: links
+                .iter()
+                .map(|l| l.compressor.is_identity() && l.quantizer.is_none())
+                .collect(),
         })
     }
 }
@@ -114,7 +130,7 @@ fn transition(plant: &Plant, lqr: &Lqr, xd: &SVector<f64, 4>, st: &Stacked, l: &
     let est = (eye - lc) * bkxd + lpc * bkxd + SVector::<f64, 4>::from_iterator(lcoff.iter().copied());
     g.fixed_rows_mut::<4>(4).copy_from(&est);
     let q = plant.q_matrix();
-    let lprl = to4(&(&lp * &st.r * lp.transpose()));
+    let lprl = to4(&(&lp * &st.r * lp.transpose() + l * &st.quant * l.transpose()));
     let mut noise = M8::zeros();
     put(&mut noise, 0, 0, &q);
     put(&mut noise, 0, 4, &(q * lpc.transpose()));
@@ -151,7 +167,7 @@ fn step_errors(lqr: &Lqr, xd: &SVector<f64, 4>, st: &Stacked, m: &V8, s: &M8) ->
             let d = p - DMatrix::<f64>::identity(o, o); // y^ - y = D y + offset
             let cov = c * &sxx_d * c.transpose() + st.r.view((at, at), (o, o));
             let mean = &d * (c * &mx_d) + st.offset.rows(at, o);
-            (&d * cov * d.transpose()).trace() + mean.norm_squared()
+            (&d * cov * d.transpose()).trace() + st.quant.view((at, at), (o, o)).trace() + mean.norm_squared()
         })
         .collect();
     (state, cost, recon)

@@ -62,6 +62,10 @@ pub enum Purpose {
     SelectionProcess = 9,
     /// Sensor noise w_t^s of a selection round (owners: sensor index, round index).
     SelectionSensor = 10,
+    /// Subtractive dither of a quantised link, shared by sensor and fusion
+    /// centre (owners: data set (0 train, 1 test, 2 selection), sensor index;
+    /// counter-based: (round, step, component)).
+    Dither = 11,
 }
 
 /// SplitMix64 finaliser: a bijective mixer with good avalanche.

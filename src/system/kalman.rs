@@ -38,6 +38,10 @@ pub struct MeasurementModel {
     pub r: DMatrix<f64>,
     /// Optional projection T (`m_z x m`): what the filter processes.
     pub project: Option<DMatrix<f64>>,
+    /// Variances added to the noise of what the filter processes (`m_z`):
+    /// the quantisation noise step^2/12 of the distortion-aware filter of
+    /// quantised links; `None`: nothing added.
+    pub added: Option<nalgebra::DVector<f64>>,
 }
 
 impl MeasurementModel {
@@ -47,6 +51,7 @@ impl MeasurementModel {
             r: DMatrix::from_diagonal(&nalgebra::DVector::from_column_slice(r_diag)),
             c,
             project: None,
+            added: None,
         }
     }
 
@@ -56,12 +61,18 @@ impl MeasurementModel {
     }
 
     /// (H, R_z): the observation matrix and noise covariance of what the
-    /// filter processes, (T C, T R T') or (C, R).
+    /// filter processes, (T C, T R T') or (C, R), with `added` on R_z's diagonal.
     pub fn processed(&self) -> (DMatrix<f64>, DMatrix<f64>) {
-        match &self.project {
+        let (h, mut r) = match &self.project {
             Some(t) => (t * &self.c, t * &self.r * t.transpose()),
             None => (self.c.clone(), self.r.clone()),
+        };
+        if let Some(v) = &self.added {
+            for (i, a) in v.iter().enumerate() {
+                r[(i, i)] += a;
+            }
         }
+        (h, r)
     }
 
     /// Maps a gain on the processed measurement (`N_x x m_z`) to one on y (`N_x x m`).

@@ -89,6 +89,7 @@ impl System {
                 noise_std: s.noise.sqrt(),
                 drawn_rows: s.rows(),
                 compressor: c,
+                quantizer: None,
             })
             .collect()
     }

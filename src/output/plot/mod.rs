@@ -1,6 +1,8 @@
 //! `isac plot`: one figure per figure of the paper (Figs. 3-7), same panels,
 //! axes and log scales, drawn from the CSVs `isac run` wrote, and the
-//! task-aware comparison (`task.png`, from `task.csv` and `task_aware.csv`). Our series are
+//! task-aware comparison (`task.png`, from `task.csv` and `task_aware.csv`),
+//! and the rate in bits (`bits.png` and the table `bits.md`, from `bits.json`
+//! and `bound/fig3_bound.*`). Our series are
 //! lines with filled markers, crosses where the row's steady-state loop is
 //! unstable (`spectral_radius` >= 1: its mean depends on the horizon); the
 //! paper's values (`results/paper/values.csv`) are hollow markers of the
@@ -14,8 +16,12 @@ use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
+use crate::bound::{BoundManifest, BoundRow};
 use crate::error::{Error, Result};
+use crate::output::manifest::{Manifest, PointRecord};
+use crate::output::rate::RateTable;
 use crate::output::{paper, results, summary};
+use crate::point::join;
 
 /// The font every label is drawn with.
 const FONT: &[u8] = include_bytes!("DejaVuSans.ttf");
@@ -654,6 +660,144 @@ fn task_figure(nominal: &[Row], aware: &[Row]) -> Vec<Panel> {
     panels
 }
 
+/// The lower envelope of `points`: sorted by x, each kept when its y is
+/// below every point with a smaller or equal x (what the cheapest scheme at
+/// each rate achieves).
+fn frontier(mut points: Vec<(f64, f64)>) -> Vec<(f64, f64)> {
+    points.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
+    let mut out: Vec<(f64, f64)> = Vec::new();
+    for p in points {
+        if out.last().is_none_or(|q| p.1 < q.1) {
+            out.push(p);
+        }
+    }
+    out
+}
+
+/// The bits figure's x range: rates above this are off the panel.
+const BITS_SHOWN: f64 = 64.0;
+
+/// The bits figure's y range: costs above this multiple of the reference
+/// (unquantised UC, or J_LQG) are off the panel.
+const COST_SHOWN: f64 = 2.0;
+
+/// Beyond the paper (`bits.png`, issue 16): L3 against bits per step at
+/// obs 20 for every quantised scheme of `bits.json`, as the lower envelope
+/// over comp dims and bits per component: simulated against fixed-rate and
+/// entropy-coded bits, with the unquantised UC loop; and the predictor's
+/// stationary L3 of the linear schemes against fixed-rate bits, with the
+/// bound of `isac bound` (`bound`, its curve at the same obs dims) and J_LQG.
+fn bits_figure(run: &Manifest, bound: &[BoundRow], obs: &[usize]) -> Vec<Panel> {
+    use crate::point::Mode;
+    let rows: Vec<&PointRecord> = run
+        .points
+        .iter()
+        .filter(|r| r.point.obs_dims == obs && !r.point.bits.is_empty())
+        .collect();
+    let mut methods: Vec<crate::point::Method> = rows.iter().map(|r| r.point.method).collect();
+    methods.sort();
+    methods.dedup();
+    let envelope = |name: String,
+                    mode: Mode,
+                    x: &dyn Fn(&PointRecord) -> Option<f64>,
+                    y: &dyn Fn(&PointRecord) -> Option<f64>,
+                    cap: f64| {
+        let points: Vec<(f64, f64)> = rows
+            .iter()
+            .filter(|r| r.point.method.name() == name && r.point.mode == mode)
+            .filter_map(|r| Some((x(r)?, y(r)?)))
+            .filter(|p| p.0 <= BITS_SHOWN && p.1 <= cap)
+            .collect();
+        Series {
+            name: format!("{name}-dithered"),
+            points: frontier(points),
+            ..Series::default()
+        }
+    };
+    let fixed = |r: &PointRecord| r.point.bits_per_step().map(|b| b as f64);
+    let entropy = |r: &PointRecord| r.entropy_bits_per_step;
+    let l3 = |r: &PointRecord| r.lqr_cost.map(|e| e.mean);
+    let stationary = |r: &PointRecord| r.outlook.as_ref()?.stationary.as_ref().map(|s| s.lqr_cost);
+    // UC's unquantised L3 on the same rounds: a row's L3 minus its paired difference.
+    let uc = rows
+        .iter()
+        .find(|r| r.point.mode == Mode::Online)
+        .and_then(|r| Some(r.lqr_cost?.mean - r.vs_uc.lqr_cost?.mean));
+    let uc_level = || Series {
+        name: "uc-unquantised".into(),
+        points: uc.map(|v| vec![(0.0, v)]).unwrap_or_default(),
+        level: true,
+        ..Series::default()
+    };
+    let label = join(obs);
+    let mut panels = Vec::new();
+    for (title, x, x_label) in [
+        (
+            "L3, fixed-rate",
+            &fixed as &dyn Fn(&PointRecord) -> Option<f64>,
+            "bits per step (fixed-rate)",
+        ),
+        ("L3, entropy-coded", &entropy, "bits per step (empirical entropy)"),
+    ] {
+        let mut series: Vec<Series> = methods
+            .iter()
+            .map(|m| {
+                envelope(
+                    m.name().to_string(),
+                    Mode::Online,
+                    x,
+                    &l3,
+                    COST_SHOWN * uc.unwrap_or(f64::INFINITY),
+                )
+            })
+            .collect();
+        series.push(uc_level());
+        panels.push(Panel {
+            title: format!("{title}, obs {label} (simulated)"),
+            linear: true,
+            metric: "lqr_cost",
+            x_label,
+            y_label: "L3 LQR cost",
+            series,
+        });
+    }
+    let curve: Vec<(f64, f64)> = bound
+        .iter()
+        .filter(|b| b.obs_dims == label && b.bits_per_step <= BITS_SHOWN)
+        .map(|b| (b.bits_per_step, b.lqr_cost))
+        .collect();
+    let j_lqg = curve.iter().map(|p| p.1).fold(f64::INFINITY, f64::min);
+    let cap = COST_SHOWN * j_lqg;
+    let mut series: Vec<Series> = methods
+        .iter()
+        .filter(|m| m.is_linear())
+        .map(|m| envelope(m.name().to_string(), Mode::Predicted, &fixed, &stationary, cap))
+        .collect();
+    let curve: Vec<(f64, f64)> = curve.into_iter().filter(|p| p.1 <= cap).collect();
+    series.push(Series {
+        name: "bound".into(),
+        points: curve,
+        ..Series::default()
+    });
+    if j_lqg.is_finite() {
+        series.push(Series {
+            name: "J_LQG".into(),
+            points: vec![(0.0, j_lqg)],
+            level: true,
+            ..Series::default()
+        });
+    }
+    panels.push(Panel {
+        title: format!("stationary L3, obs {label} (predicted)"),
+        linear: true,
+        metric: "lqr_cost",
+        x_label: "bits per step (fixed-rate)",
+        y_label: "L3 LQR cost",
+        series,
+    });
+    panels
+}
+
 /// Table I as text: every row of `path` (a results CSV, each row checked),
 /// with L2 and L3 and the paper's values beside them ([`summary::table`]).
 fn table(path: &Path) -> Result<String> {
@@ -668,6 +812,16 @@ fn table(path: &Path) -> Result<String> {
         rows.push(row.result);
     }
     Ok(summary::table("table1", &rows, &rows))
+}
+
+/// Reads the rows of a bound CSV; errors name the file.
+fn read_bound(path: &Path) -> Result<Vec<BoundRow>> {
+    let bad = |msg: String| Error::io(path, "cannot read the bound", std::io::Error::other(msg));
+    let mut reader = csv::Reader::from_path(path).map_err(|e| bad(e.to_string()))?;
+    reader
+        .deserialize()
+        .collect::<std::result::Result<Vec<BoundRow>, _>>()
+        .map_err(|e| bad(e.to_string()))
 }
 
 /// The panels of figure `fig` from its rows.
@@ -699,6 +853,20 @@ pub fn run(results: &Path, out: &Path, log: &dyn Fn(&str)) -> Result<Vec<PathBuf
     let (nominal, aware) = (results.join("task.csv"), results.join("task_aware.csv"));
     if nominal.exists() && aware.exists() {
         figures.push(("task", task_figure(&read_rows(&nominal)?, &read_rows(&aware)?)));
+    }
+    let (bits, bound) = (results.join("bits.json"), results.join("bound").join("fig3_bound"));
+    let bound_csv = bound.with_extension("csv");
+    if bits.exists() && bound_csv.exists() {
+        let run = Manifest::read(&bits)?;
+        let curve = read_bound(&bound_csv)?;
+        figures.push(("bits", bits_figure(&run, &curve, &[20])));
+        let table = RateTable::of(&run, &BoundManifest::read(&bound.with_extension("json"))?, &[20]);
+        if let Some(table) = table {
+            let path = out.join("bits.md");
+            crate::output::results::write_atomic(&path, table.markdown().as_bytes())?;
+            log(&format!("bits: {}", path.display()));
+            written.push(path);
+        }
     }
     let table1 = results.join("table1.csv");
     if table1.exists() {

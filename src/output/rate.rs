@@ -1,0 +1,189 @@
+//! The rate in bits (issue 16, part 3): from the rows of a quantised sweep
+//! (`configs/bits.toml`) and the bound of the same plant and sensor
+//! (`isac bound`), how many bits per step each scheme needs to come within
+//! 5% (and 1%) of the unquantised loop, fixed-rate and entropy-coded, and
+//! how far that is from the information-theoretic limit.
+//!
+//! Like with like: the bound is a stationary cost, so it is compared with
+//! the predictor's stationary L3 of each linear scheme (`outlook`); the
+//! simulated rows (finite horizon, from x_0) are compared with the
+//! unquantised UC loop on the same rounds (`lqr_cost_vs_uc`).
+
+use crate::bound::BoundManifest;
+use crate::output::manifest::{Manifest, PointRecord};
+use crate::point::{Method, Mode};
+
+/// The cost ratios a scheme is measured at: within 5% and within 1%.
+pub const TOLERANCES: [f64; 2] = [0.05, 0.01];
+
+/// The cheapest row of a scheme that meets a cost target.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Cheapest {
+    /// Its rate, bits per step.
+    pub bits_per_step: f64,
+    /// Its comp dim and bits per component.
+    pub comp_dim: usize,
+    /// Bits per component.
+    pub bits: u32,
+}
+
+/// What one scheme needs, at each of [`TOLERANCES`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct SchemeRate {
+    /// The method.
+    pub method: Method,
+    /// Simulated: fewest fixed-rate bits per step with L3 within the tolerance of UC's.
+    pub fixed: [Option<Cheapest>; 2],
+    /// Simulated: fewest entropy-coded bits per step (the same rows' entropies).
+    pub entropy: [Option<Cheapest>; 2],
+    /// Predicted (linear schemes): fewest fixed-rate bits per step with a
+    /// stationary L3 within the tolerance of J_LQG.
+    pub stationary: [Option<Cheapest>; 2],
+}
+
+/// The rate table of a quantised sweep against its bound.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RateTable {
+    /// The obs dims compared.
+    pub obs_dims: Vec<usize>,
+    /// J_LQG, the stationary cost of the unquantised loop (the bound's).
+    pub j_lqg: f64,
+    /// The bound's bits per step at each tolerance.
+    pub bound: [f64; 2],
+    /// One entry per method of the sweep, in [`Method`] order.
+    pub schemes: Vec<SchemeRate>,
+}
+
+/// The cheapest of `rows` by `rate` among those `meets` accepts.
+fn cheapest<'a>(
+    rows: impl Iterator<Item = &'a PointRecord>,
+    rate: impl Fn(&PointRecord) -> Option<f64>,
+    meets: impl Fn(&PointRecord) -> bool,
+) -> Option<Cheapest> {
+    rows.filter(|r| meets(r))
+        .filter_map(|r| rate(r).map(|b| (b, r)))
+        .min_by(|a, b| a.0.total_cmp(&b.0))
+        .map(|(b, r)| Cheapest {
+            bits_per_step: b,
+            comp_dim: r.point.comp_dims[0],
+            bits: r.point.bits[0],
+        })
+}
+
+/// Fixed-rate bits per step of a row.
+fn fixed_rate(r: &PointRecord) -> Option<f64> {
+    r.point.bits_per_step().map(|b| b as f64)
+}
+
+impl RateTable {
+    /// The table of the single-sensor quantised rows of `run` at the bound
+    /// curve of `bound` with the same obs dims (`None` when the bound has
+    /// no such curve or the run no quantised rows there).
+    pub fn of(run: &Manifest, bound: &BoundManifest, obs_dims: &[usize]) -> Option<RateTable> {
+        let curve = bound.curves.iter().find(|c| c.obs_dims == obs_dims)?;
+        let milestone = |tol: f64| {
+            curve
+                .milestones
+                .iter()
+                .find(|m| (m.cost_ratio - (1.0 + tol)).abs() < 1e-9)
+                .map(|m| m.bits_per_step)
+        };
+        let bound_bits = [milestone(TOLERANCES[0])?, milestone(TOLERANCES[1])?];
+        let rows: Vec<&PointRecord> = run
+            .points
+            .iter()
+            .filter(|r| r.point.obs_dims == obs_dims && !r.point.bits.is_empty())
+            .collect();
+        let mut methods: Vec<Method> = rows.iter().map(|r| r.point.method).collect();
+        methods.sort();
+        methods.dedup();
+        if methods.is_empty() {
+            return None;
+        }
+        let within_uc = |r: &PointRecord, tol: f64| match (r.lqr_cost, r.vs_uc.lqr_cost) {
+            // L3 - (L3 - L3_UC) is UC's L3 on the same rounds.
+            (Some(l3), Some(d)) => d.mean <= tol * (l3.mean - d.mean),
+            _ => false,
+        };
+        let stationary_within = |r: &PointRecord, tol: f64| {
+            r.outlook
+                .as_ref()
+                .and_then(|o| o.stationary.as_ref())
+                .is_some_and(|s| s.lqr_cost <= (1.0 + tol) * curve.j_lqg)
+        };
+        let schemes = methods
+            .into_iter()
+            .map(|method| {
+                let of = |mode: Mode| {
+                    rows.iter()
+                        .copied()
+                        .filter(move |r| r.point.method == method && r.point.mode == mode)
+                };
+                let per_tol = |f: &dyn Fn(f64) -> Option<Cheapest>| [f(TOLERANCES[0]), f(TOLERANCES[1])];
+                SchemeRate {
+                    method,
+                    fixed: per_tol(&|t| cheapest(of(Mode::Online), fixed_rate, |r| within_uc(r, t))),
+                    entropy: per_tol(&|t| cheapest(of(Mode::Online), |r| r.entropy_bits_per_step, |r| within_uc(r, t))),
+                    stationary: per_tol(&|t| cheapest(of(Mode::Predicted), fixed_rate, |r| stationary_within(r, t))),
+                }
+            })
+            .collect();
+        Some(RateTable {
+            obs_dims: obs_dims.to_vec(),
+            j_lqg: curve.j_lqg,
+            bound: bound_bits,
+            schemes,
+        })
+    }
+
+    /// The table as Markdown (what `isac plot` writes to `bits.md` and the
+    /// README quotes): per scheme and tolerance, the fewest bits per step
+    /// (with comp dim x bits) simulated fixed-rate, entropy-coded, and
+    /// stationary (predicted), and the stationary rate's gap to the bound.
+    pub fn markdown(&self) -> String {
+        let cell = |c: &Option<Cheapest>| match c {
+            Some(c) => format!("{} ({} x {})", fmt_bits(c.bits_per_step), c.comp_dim, c.bits),
+            None => "not reached".to_string(),
+        };
+        let gap = |c: &Option<Cheapest>, bound: f64| match c {
+            Some(c) => format!("{:.2}", c.bits_per_step - bound),
+            None => "-".to_string(),
+        };
+        let mut out = String::from(
+            "| scheme | within | simulated, fixed-rate | simulated, entropy-coded | stationary, fixed-rate | gap to the bound (bits) |\n\
+             |---|---|---|---|---|---|\n",
+        );
+        for (i, tol) in TOLERANCES.iter().enumerate() {
+            out += &format!(
+                "| bound | {:.0}% | | | {} | 0 |\n",
+                tol * 100.0,
+                fmt_bits(self.bound[i])
+            );
+            for s in &self.schemes {
+                out += &format!(
+                    "| {} | {:.0}% | {} | {} | {} | {} |\n",
+                    s.method.name(),
+                    tol * 100.0,
+                    cell(&s.fixed[i]),
+                    cell(&s.entropy[i]),
+                    if s.method.is_linear() {
+                        cell(&s.stationary[i])
+                    } else {
+                        "-".into()
+                    },
+                    gap(&s.stationary[i], self.bound[i])
+                );
+            }
+        }
+        out
+    }
+}
+
+/// Bits per step as printed: integers as they are, others to two decimals.
+fn fmt_bits(b: f64) -> String {
+    if (b - b.round()).abs() < 1e-9 {
+        format!("{b:.0}")
+    } else {
+        format!("{b:.2}")
+    }
+}
