@@ -252,3 +252,53 @@ fn bit_budgets_choose_dims_and_bits_on_the_selection_rounds() {
     assert_eq!(m.budget_choices.len(), 2);
     assert!(m.budget_choices.iter().all(|c| c.in_bits));
 }
+
+#[test]
+fn the_distortion_aware_filter_knows_the_quantisation_noise() {
+    // With dither, each quantised component carries white noise of variance
+    // step^2/12 independent of everything: the aware filter, which adds it
+    // to R, is then the exact Kalman filter of the loop, so its predicted L2
+    // is below the nominal filter's (which ignores it), most at coarse bits;
+    // and its simulated rows agree with its predictions.
+    let d = Dir::new();
+    d.create("q.toml", edit(QUANTISED, "test_rounds = 1500", "test_rounds = 400"));
+    d.isac(&["run", "q.toml", "--out", "n", "-q"]).ok();
+    d.isac(&[
+        "run",
+        "q.toml",
+        "--out",
+        "a",
+        "-q",
+        "--set",
+        "filter.model=distortion-aware",
+    ])
+    .ok();
+    let (nominal, aware) = (d.csv("n/q.csv"), d.csv("a/q.csv"));
+    let predicted = |rows: &[Row], method: &str, bits: &str| {
+        let r = rows
+            .iter()
+            .find(|r| r["method"] == method && r["mode"] == "predicted" && r["bits"] == bits)
+            .unwrap();
+        num(r, "state_mse")
+    };
+    for method in ["uc", "pca", "task"] {
+        let (n2, a2) = (predicted(&nominal, method, "2"), predicted(&aware, method, "2"));
+        assert!(a2 < 0.95 * n2, "{method} at 2 bits: aware L2 {a2} vs nominal {n2}");
+        for bits in ["4", "8"] {
+            let (n, a) = (predicted(&nominal, method, bits), predicted(&aware, method, bits));
+            assert!(
+                a <= n * (1.0 + 1e-9),
+                "{method} at {bits} bits: aware L2 {a} vs nominal {n}"
+            );
+        }
+    }
+    for (sim, pred) in pairs(&aware) {
+        let (s, p, se) = (num(sim, "state_mse"), num(pred, "state_mse"), num(sim, "state_mse_se"));
+        assert!(
+            (s - p).abs() < 4.0 * se,
+            "{} at {} bits: aware L2 simulated {s} ± {se}, predicted {p}",
+            sim["method"],
+            sim["bits"]
+        );
+    }
+}
