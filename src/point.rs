@@ -122,18 +122,23 @@ impl Point {
 
     /// A short human-readable label, e.g. `pca online obs=20 comp=4` (` bits=8` when quantised).
     pub fn label(&self) -> String {
-        let bits = if self.bits.is_empty() {
-            String::new()
-        } else {
-            format!(" bits={}", join(&self.bits))
-        };
         format!(
-            "{} {} obs={} comp={}{bits}",
+            "{} {} obs={} comp={}{}",
             self.method.name(),
             self.mode.name(),
             join(&self.obs_dims),
-            join(&self.comp_dims)
+            join(&self.comp_dims),
+            bits_label(&self.bits)
         )
+    }
+}
+
+/// ` bits=8;4` for quantised links' bits, empty for unquantised ones (labels).
+pub fn bits_label(bits: &[u32]) -> String {
+    if bits.is_empty() {
+        String::new()
+    } else {
+        format!(" bits={}", join(bits))
     }
 }
 

@@ -42,17 +42,6 @@ pub enum QuantizerKind {
     Dithered,
 }
 
-impl QuantizerKind {
-    /// The name used in configs.
-    pub fn name(self) -> &'static str {
-        match self {
-            QuantizerKind::None => "none",
-            QuantizerKind::Uniform => "uniform",
-            QuantizerKind::Dithered => "dithered",
-        }
-    }
-}
-
 /// The largest `bits` per component (the symbol histograms have 2^bits bins).
 pub const MAX_BITS: u32 = 16;
 
@@ -97,11 +86,6 @@ impl Quantizer {
     /// The number of levels 2^bits.
     pub fn levels(&self) -> usize {
         1 << self.bits
-    }
-
-    /// Fixed-rate bits per step: bits times components.
-    pub fn bits_per_step(&self) -> u64 {
-        u64::from(self.bits) * self.dim() as u64
     }
 
     /// The variance step_c^2 / 12 the quantisation adds to each component
@@ -228,7 +212,7 @@ mod tests {
             assert!((a - b).abs() < 1e-9 * b, "{a} vs {b}");
         }
         let q = Quantizer::of_spread(&derived, 2, 3.0, false);
-        assert_eq!(q.bits_per_step(), 4);
+        assert_eq!((q.dim(), q.bits), (2, 2));
         assert!((q.step[0] - 6.0 * derived.sd[0] / 4.0).abs() < 1e-12);
     }
 

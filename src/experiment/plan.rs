@@ -19,7 +19,7 @@ use crate::error::{Error, Result};
 use crate::experiment::config::{Experiment, Search};
 use crate::experiment::fit::FitKey;
 use crate::experiment::sweep::{self, AllocationSearch};
-use crate::point::{join, Method, Mode, Point};
+use crate::point::{bits_label, join, Method, Mode, Point};
 use crate::simulation::streams::{self, Purpose};
 use crate::system::NX;
 
@@ -107,11 +107,7 @@ impl Unit {
                 search.mode.name(),
                 join(&search.obs_dims),
                 join(&search.budgets),
-                if search.bits.is_empty() {
-                    String::new()
-                } else {
-                    format!(" bits={}", join(&search.bits))
-                }
+                bits_label(&search.bits)
             ),
         }
     }

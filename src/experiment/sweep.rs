@@ -43,19 +43,15 @@ pub fn allowed(r: usize, obs: &[usize], rule: BudgetRule) -> Vec<Vec<usize>> {
     }
 }
 
+/// A point's comp dims and bits per sensor (empty bits: unquantised).
+pub type Setting = (Vec<usize>, Vec<u32>);
+
 /// Every choice of comp dim k_s <= obs[s] and bits b_s (from `bits`) per
 /// sensor with sum_s k_s b_s <= `budget` (`at-most`) or = `budget`
 /// (`exact`), at least one sensor sending; a silent sensor's bits are 0.
 /// In sensor-major order: sensor 0's choice varies slowest.
-pub fn bit_splits(budget: usize, obs: &[usize], bits: &[u32], rule: BudgetRule) -> Vec<(Vec<usize>, Vec<u32>)> {
-    fn rec(
-        left: usize,
-        obs: &[usize],
-        bits: &[u32],
-        prefix: &mut (Vec<usize>, Vec<u32>),
-        exact: bool,
-        out: &mut Vec<(Vec<usize>, Vec<u32>)>,
-    ) {
+pub fn bit_splits(budget: usize, obs: &[usize], bits: &[u32], rule: BudgetRule) -> Vec<Setting> {
+    fn rec(left: usize, obs: &[usize], bits: &[u32], prefix: &mut Setting, exact: bool, out: &mut Vec<Setting>) {
         let s = prefix.0.len();
         if s == obs.len() {
             if prefix.0.iter().any(|&k| k > 0) && (!exact || left == 0) {
@@ -63,7 +59,7 @@ pub fn bit_splits(budget: usize, obs: &[usize], bits: &[u32], rule: BudgetRule) 
             }
             return;
         }
-        let mut choose = |k: usize, b: u32, spent: usize, prefix: &mut (Vec<usize>, Vec<u32>)| {
+        let mut choose = |k: usize, b: u32, spent: usize, prefix: &mut Setting| {
             prefix.0.push(k);
             prefix.1.push(b);
             rec(left - spent, obs, bits, prefix, exact, out);
@@ -94,14 +90,12 @@ pub fn bit_splits(budget: usize, obs: &[usize], bits: &[u32], rule: BudgetRule) 
 
 /// The comp dims and bits per sensor of every point a sweep gives at `obs`
 /// (none for budgets searched: their points are found while the search runs).
-fn settings(sw: &Sweep, method: Method, obs: &[usize]) -> Vec<(Vec<usize>, Vec<u32>)> {
-    if let Allocation::BitBudgets(budgets, rule, bits) = &sw.allocation {
-        let mut out: Vec<(Vec<usize>, Vec<u32>)> = Vec::new();
-        for &b in budgets {
-            for s in bit_splits(b, obs, bits, *rule) {
-                if !out.contains(&s) {
-                    out.push(s);
-                }
+fn settings(sw: &Sweep, method: Method, obs: &[usize]) -> Vec<Setting> {
+    if let Allocation::BitBudgets(..) = &sw.allocation {
+        let mut out: Vec<Setting> = Vec::new();
+        for s in marked_budgets(sw, obs).into_iter().flat_map(|(_, _, allowed)| allowed) {
+            if !out.contains(&s) {
+                out.push(s);
             }
         }
         return out;
@@ -188,58 +182,53 @@ pub struct BudgetGroup {
 pub fn budget_groups(exp: &Experiment) -> Vec<BudgetGroup> {
     let mut out = Vec::new();
     for sw in &exp.sweeps {
-        if let Allocation::BitBudgets(budgets, rule, bits) = &sw.allocation {
-            for (method, mode) in method_modes(sw) {
-                for obs in &sw.obs_dims {
-                    for &b in budgets {
-                        let points = bit_splits(b, obs, bits, *rule)
-                            .into_iter()
-                            .map(|(comp_dims, bits)| Point {
-                                method,
-                                mode,
-                                obs_dims: obs.clone(),
-                                comp_dims,
-                                bits,
-                            })
-                            .collect();
-                        out.push(BudgetGroup {
-                            budget: b,
-                            in_bits: true,
-                            points,
-                        });
-                    }
-                }
-            }
-            continue;
-        }
-        let Allocation::Budgets(budgets, Search::Exhaustive, rule) = &sw.allocation else {
-            continue;
-        };
         for (method, mode) in method_modes(sw) {
             for obs in &sw.obs_dims {
-                for bits in &sw.bits {
-                    for &r in budgets {
-                        let points = allowed(r, obs, *rule)
-                            .into_iter()
-                            .map(|comp_dims| Point {
-                                method,
-                                mode,
-                                obs_dims: obs.clone(),
-                                comp_dims,
-                                bits: bits.clone(),
-                            })
-                            .collect();
-                        out.push(BudgetGroup {
-                            budget: r,
-                            in_bits: false,
-                            points,
-                        });
-                    }
+                for (budget, in_bits, allowed) in marked_budgets(sw, obs) {
+                    let points = allowed
+                        .into_iter()
+                        .map(|(comp_dims, bits)| Point {
+                            method,
+                            mode,
+                            obs_dims: obs.clone(),
+                            comp_dims,
+                            bits,
+                        })
+                        .collect();
+                    out.push(BudgetGroup {
+                        budget,
+                        in_bits,
+                        points,
+                    });
                 }
             }
         }
     }
     out
+}
+
+/// The budgets of a sweep whose best split is marked, at `obs`: each with
+/// whether it counts bits, and the (comp dims, bits) it allows. Bit budgets,
+/// or exhaustively searched budgets in dims (one group per bits setting);
+/// none for other sweeps.
+fn marked_budgets(sw: &Sweep, obs: &[usize]) -> Vec<(usize, bool, Vec<Setting>)> {
+    match &sw.allocation {
+        Allocation::BitBudgets(budgets, rule, bits) => budgets
+            .iter()
+            .map(|&b| (b, true, bit_splits(b, obs, bits, *rule)))
+            .collect(),
+        Allocation::Budgets(budgets, Search::Exhaustive, rule) => sw
+            .bits
+            .iter()
+            .flat_map(|bits| {
+                budgets.iter().map(move |&r| {
+                    let allowed = allowed(r, obs, *rule).into_iter().map(|k| (k, bits.clone())).collect();
+                    (r, false, allowed)
+                })
+            })
+            .collect(),
+        _ => Vec::new(),
+    }
 }
 
 /// One allocation search over budgets (`search = "greedy"` or `"local"`).

@@ -71,8 +71,28 @@ fn cheapest<'a>(
 }
 
 /// Fixed-rate bits per step of a row.
-fn fixed_rate(r: &PointRecord) -> Option<f64> {
+pub fn fixed_rate(r: &PointRecord) -> Option<f64> {
     r.point.bits_per_step().map(|b| b as f64)
+}
+
+/// The unquantised UC loop's L3 on a simulated row's test rounds: its L3
+/// minus its paired difference to UC.
+pub fn uc_lqr_cost(r: &PointRecord) -> Option<f64> {
+    Some(r.lqr_cost?.mean - r.vs_uc.lqr_cost?.mean)
+}
+
+/// The quantised rows of `run` at `obs_dims`, and their methods in
+/// [`Method`] order.
+pub fn quantised_rows<'a>(run: &'a Manifest, obs_dims: &[usize]) -> (Vec<&'a PointRecord>, Vec<Method>) {
+    let rows: Vec<&PointRecord> = run
+        .points
+        .iter()
+        .filter(|r| r.point.obs_dims == obs_dims && !r.point.bits.is_empty())
+        .collect();
+    let mut methods: Vec<Method> = rows.iter().map(|r| r.point.method).collect();
+    methods.sort();
+    methods.dedup();
+    (rows, methods)
 }
 
 impl RateTable {
@@ -89,20 +109,12 @@ impl RateTable {
                 .map(|m| m.bits_per_step)
         };
         let bound_bits = [milestone(TOLERANCES[0])?, milestone(TOLERANCES[1])?];
-        let rows: Vec<&PointRecord> = run
-            .points
-            .iter()
-            .filter(|r| r.point.obs_dims == obs_dims && !r.point.bits.is_empty())
-            .collect();
-        let mut methods: Vec<Method> = rows.iter().map(|r| r.point.method).collect();
-        methods.sort();
-        methods.dedup();
+        let (rows, methods) = quantised_rows(run, obs_dims);
         if methods.is_empty() {
             return None;
         }
-        let within_uc = |r: &PointRecord, tol: f64| match (r.lqr_cost, r.vs_uc.lqr_cost) {
-            // L3 - (L3 - L3_UC) is UC's L3 on the same rounds.
-            (Some(l3), Some(d)) => d.mean <= tol * (l3.mean - d.mean),
+        let within_uc = |r: &PointRecord, tol: f64| match (r.vs_uc.lqr_cost, uc_lqr_cost(r)) {
+            (Some(d), Some(uc)) => d.mean <= tol * uc,
             _ => false,
         };
         let stationary_within = |r: &PointRecord, tol: f64| {

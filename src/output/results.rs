@@ -216,6 +216,11 @@ fn fmt_f64(v: Option<f64>) -> String {
     v.map(|v| v.to_string()).unwrap_or_default()
 }
 
+/// The `bits_per_step` field of a point: empty when unquantised.
+fn fmt_bits_per_step(p: &Point) -> String {
+    p.bits_per_step().map(|b| b.to_string()).unwrap_or_default()
+}
+
 fn mean(e: &Estimate) -> f64 {
     e.mean
 }
@@ -284,7 +289,7 @@ pub fn csv_record(ctx: &RowContext, r: &PointResult, id: &str) -> Vec<String> {
         join(&r.point.comp_dims),
         r.point.budget().to_string(),
         join(&r.point.bits),
-        r.point.bits_per_step().map(|b| b.to_string()).unwrap_or_default(),
+        fmt_bits_per_step(&r.point),
         fmt_f64(r.entropy_bits_per_step),
         ctx.seed.to_string(),
         ctx.rounds.to_string(),
@@ -424,7 +429,7 @@ pub fn parse_record(fields: &[String]) -> std::result::Result<ParsedRow, String>
     if total != Some(num("budget")?) {
         return Err("budget is not the sum of comp_dims".into());
     }
-    if point.bits_per_step().map(|b| b.to_string()).unwrap_or_default() != f("bits_per_step") {
+    if fmt_bits_per_step(&point) != f("bits_per_step") {
         return Err("bits_per_step is not the sum of comp_dims times bits".into());
     }
     let search = match f("search") {

@@ -70,6 +70,12 @@ impl Link<'_> {
     fn obs_dim(&self) -> usize {
         self.c.nrows()
     }
+
+    /// True when the fusion centre receives y itself (UC on an unquantised
+    /// link): no compression step, no reconstruction error.
+    pub fn sends_y(&self) -> bool {
+        self.compressor.is_identity() && self.quantizer.is_none()
+    }
 }
 
 /// Everything a closed-loop run needs.
@@ -249,8 +255,6 @@ struct Quantising {
 struct Counter {
     process: Key,
     sensors: Vec<Key>,
-    first_round: u64,
-    backend: Backend,
 }
 
 struct ChunkOutput {
@@ -284,8 +288,7 @@ struct Chunk {
     /// Xoshiro: one stream per round for the process noise, and per link.
     process_rng: Vec<Stream>,
     sensor_rng: Vec<Vec<Stream>>,
-    /// Philox: the keys of the process noise and of every link, the first
-    /// round of the chunk, and the SIMD backend.
+    /// Philox: the keys of the process noise and of every link.
     counter: Option<Counter>,
     /// Per-round accumulators.
     recon: Vec<Vec<f64>>,
@@ -293,12 +296,13 @@ struct Chunk {
     cost: Vec<f64>,
     diverged: Vec<bool>,
     recordings: Vec<Batch>,
-    /// Per link: is its compressor the identity (then y^ is y itself)?
+    /// Per link: does the fusion centre receive y itself ([`Link::sends_y`])?
     identity: Vec<bool>,
     noise: Vec<f64>,
     /// Per link: its quantiser's state (`None`: real numbers).
     quant: Vec<Option<Quantising>>,
-    /// The first round of the chunk, and the SIMD backend of the dither.
+    /// The first round of the chunk, and the SIMD backend of its
+    /// counter-based draws (noise and dither).
     first_round: u64,
     backend: Backend,
 }
@@ -334,8 +338,6 @@ impl Chunk {
                 .iter()
                 .map(|l| key(sensor_purpose, &[l.sensor_index as u64]))
                 .collect(),
-            first_round: start as u64,
-            backend,
         });
         let quant = spec
             .links
@@ -379,11 +381,7 @@ impl Chunk {
             } else {
                 Vec::new()
             },
-            identity: spec
-                .links
-                .iter()
-                .map(|l| l.compressor.is_identity() && l.quantizer.is_none())
-                .collect(),
+            identity: spec.links.iter().map(Link::sends_y).collect(),
             noise: if xoshiro {
                 vec![0.0; spec.links.iter().map(|l| l.drawn_rows).max().unwrap_or(0).max(NX)]
             } else {
@@ -451,40 +449,20 @@ impl Chunk {
         }
     }
 
-    /// Step 3 on a quantised link: z = F_comp(y) (y itself for UC), each
-    /// component quantised with the step's dither, then y^ = F_rec(z^).
+    /// Step 3 on a quantised link: z = F_comp(y) (y itself for UC, copied
+    /// straight into y^), each component quantised with the step's dither,
+    /// then y^ = F_rec(z^).
     fn transmit_quantised(&mut self, s: usize, link: &Link<'_>, q: &Quantizer, t: usize) {
-        let identity = link.compressor.is_identity();
-        let mut z = if identity {
-            self.y[s].clone()
-        } else {
-            link.compressor.encode(&self.y[s])
-        };
-        let n = self.n;
         let state = self.quant[s].as_mut().expect("a quantised link has its state");
-        let levels = q.levels();
-        let zs = z.as_mut_slice();
-        for c in 0..q.dim() {
-            if q.dithered && c % 2 == 0 {
-                let [u1, u2] = &mut state.u;
-                noise::uniform_pair_r::<{ noise::ROUNDS }>(
-                    self.backend,
-                    state.dither,
-                    t as u32,
-                    (c / 2) as u32,
-                    self.first_round,
-                    u1,
-                    u2,
-                );
-            }
-            q.apply(
-                c,
-                &mut zs[c * n..(c + 1) * n],
-                &state.u[c % 2],
-                &mut state.counts[c * levels..(c + 1) * levels],
-            );
+        let (n, at) = (self.n, (self.backend, self.first_round, t as u32));
+        if link.compressor.is_identity() {
+            self.yh[s].copy_from(&self.y[s]);
+            quantise(q, state, self.yh[s].as_mut_slice(), n, at);
+        } else {
+            let mut z = link.compressor.encode(&self.y[s]);
+            quantise(q, state, z.as_mut_slice(), n, at);
+            self.yh[s] = link.compressor.decode(&z);
         }
-        self.yh[s] = if identity { z } else { link.compressor.decode(&z) };
     }
 
     /// Steps 1-2: advance the plant and observe it.
@@ -498,18 +476,26 @@ impl Chunk {
             Some(c) => {
                 let step = t as u32;
                 noise::fill(
-                    c.backend,
+                    self.backend,
                     c.process,
                     step,
                     0..NX as u32,
-                    c.first_round,
+                    self.first_round,
                     q_std,
                     &mut self.tmp,
                 );
                 for (s, link) in spec.links.iter().enumerate() {
                     let o = link.obs_dim() as u32;
                     let y = self.y[s].as_mut_slice();
-                    noise::fill(c.backend, c.sensors[s], step, 0..o, c.first_round, link.noise_std, y);
+                    noise::fill(
+                        self.backend,
+                        c.sensors[s],
+                        step,
+                        0..o,
+                        self.first_round,
+                        link.noise_std,
+                        y,
+                    );
                 }
             }
             // Noise round by round from each round's own streams.
@@ -650,6 +636,34 @@ impl Chunk {
             self.state[j] = 0.0;
             self.cost[j] = 0.0;
         }
+    }
+}
+
+/// Quantises the `n` rounds of every component of `z` (component-major) in
+/// place with `q`, drawing the dither of step `at.2` for the rounds from
+/// `at.1` on with backend `at.0`, and counts the symbols in `state`.
+fn quantise(q: &Quantizer, state: &mut Quantising, z: &mut [f64], n: usize, at: (Backend, u64, u32)) {
+    let (backend, first_round, step) = at;
+    let levels = q.levels();
+    for c in 0..q.dim() {
+        if q.dithered && c % 2 == 0 {
+            let [u1, u2] = &mut state.u;
+            noise::uniform_pair_r::<{ noise::ROUNDS }>(
+                backend,
+                state.dither,
+                step,
+                (c / 2) as u32,
+                first_round,
+                u1,
+                u2,
+            );
+        }
+        q.apply(
+            c,
+            &mut z[c * n..(c + 1) * n],
+            &state.u[c % 2],
+            &mut state.counts[c * levels..(c + 1) * levels],
+        );
     }
 }
 

@@ -52,7 +52,7 @@ struct Stacked {
     quant: DMatrix<f64>,
     /// Per link: first row and row count.
     blocks: Vec<(usize, usize)>,
-    /// Per link: is the compressor the identity (no recon error).
+    /// Per link: does the fusion centre receive y itself ([`Link::sends_y`]: no recon error)?
     identity: Vec<bool>,
 }
 
@@ -93,10 +93,7 @@ impl Stacked {
             r,
             quant,
             blocks,
-            identity: links
-                .iter()
-                .map(|l| l.compressor.is_identity() && l.quantizer.is_none())
-                .collect(),
+            identity: links.iter().map(Link::sends_y).collect(),
         })
     }
 }

@@ -19,7 +19,7 @@ use plotters::prelude::*;
 use crate::bound::{BoundManifest, BoundRow};
 use crate::error::{Error, Result};
 use crate::output::manifest::{Manifest, PointRecord};
-use crate::output::rate::RateTable;
+use crate::output::rate::{self, RateTable};
 use crate::output::{paper, results, summary};
 use crate::point::join;
 
@@ -689,14 +689,7 @@ const COST_SHOWN: f64 = 2.0;
 /// bound of `isac bound` (`bound`, its curve at the same obs dims) and J_LQG.
 fn bits_figure(run: &Manifest, bound: &[BoundRow], obs: &[usize]) -> Vec<Panel> {
     use crate::point::Mode;
-    let rows: Vec<&PointRecord> = run
-        .points
-        .iter()
-        .filter(|r| r.point.obs_dims == obs && !r.point.bits.is_empty())
-        .collect();
-    let mut methods: Vec<crate::point::Method> = rows.iter().map(|r| r.point.method).collect();
-    methods.sort();
-    methods.dedup();
+    let (rows, methods) = rate::quantised_rows(run, obs);
     let envelope = |name: String,
                     mode: Mode,
                     x: &dyn Fn(&PointRecord) -> Option<f64>,
@@ -714,15 +707,15 @@ fn bits_figure(run: &Manifest, bound: &[BoundRow], obs: &[usize]) -> Vec<Panel> 
             ..Series::default()
         }
     };
-    let fixed = |r: &PointRecord| r.point.bits_per_step().map(|b| b as f64);
+    let fixed = rate::fixed_rate;
     let entropy = |r: &PointRecord| r.entropy_bits_per_step;
     let l3 = |r: &PointRecord| r.lqr_cost.map(|e| e.mean);
     let stationary = |r: &PointRecord| r.outlook.as_ref()?.stationary.as_ref().map(|s| s.lqr_cost);
-    // UC's unquantised L3 on the same rounds: a row's L3 minus its paired difference.
+    // UC's unquantised L3 on the same rounds.
     let uc = rows
         .iter()
         .find(|r| r.point.mode == Mode::Online)
-        .and_then(|r| Some(r.lqr_cost?.mean - r.vs_uc.lqr_cost?.mean));
+        .and_then(|r| rate::uc_lqr_cost(r));
     let uc_level = || Series {
         name: "uc-unquantised".into(),
         points: uc.map(|v| vec![(0.0, v)]).unwrap_or_default(),
