@@ -289,7 +289,11 @@ fn reproduce(args: &ReproduceArgs, progress: &Progress) -> Result<()> {
 
 /// `isac predict`: the exact levels of every linear point, printed and written.
 fn predict(args: &PredictArgs, progress: &Progress) -> Result<()> {
-    let exps: Vec<config::Experiment> = load_all(&args.config)?.iter().map(|e| e.predicted()).collect();
+    let loaded = load_all(&args.config)?;
+    for exp in &loaded {
+        exp.require_linear_sensors("isac predict")?;
+    }
+    let exps: Vec<config::Experiment> = loaded.iter().map(|e| e.predicted()).collect();
     let opts = runner::RunOptions {
         shard: None,
         fresh: true,

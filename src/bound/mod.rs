@@ -251,6 +251,7 @@ pub fn obs_dim_sets(exp: &Experiment) -> Vec<Vec<usize>> {
 /// `isac bound`: the curve of every observation-dimension set of `exp`
 /// with `levels` cost levels, written to `out/<name>_bound.csv` and `.json`.
 pub fn run(exp: &Experiment, out: &Path, levels: usize) -> Result<BoundReport> {
+    exp.require_linear_sensors("isac bound")?;
     let started = std::time::Instant::now();
     let system = System::build(exp)?;
     let (mut rows, mut curves, mut skipped) = (Vec::new(), Vec::new(), Vec::new());

@@ -93,12 +93,52 @@ impl Default for RawPlant {
     }
 }
 
-/// `[filter]`: the fusion centre's Kalman filter.
+/// `[filter]`: the fusion centre's state tracker.
 #[derive(Clone, Debug, Default, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RawFilter {
     /// `nominal` (the paper) or `distortion-aware`.
     pub model: crate::system::kalman::FilterModel,
+    /// `kalman` (the paper) or `ekf` (the extended Kalman filter, needed by
+    /// array sensors). Left out of the resolved config when `kalman`, so
+    /// rows keep the identities they had before the EKF existed.
+    #[serde(skip_serializing_if = "FilterKind::is_kalman")]
+    pub kind: FilterKind,
+}
+
+/// The state tracker (`[filter] kind`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum FilterKind {
+    /// The Kalman filter (linear sensors only).
+    #[default]
+    Kalman,
+    /// The extended Kalman filter: each sensor's model linearised at the
+    /// predicted state of every round (exactly the Kalman filter on linear sensors).
+    Ekf,
+}
+
+impl FilterKind {
+    fn is_kalman(&self) -> bool {
+        *self == FilterKind::Kalman
+    }
+}
+
+/// What a sensor observes (`[[sensors]] kind`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SensorKind {
+    /// y = C x + w (the paper).
+    #[default]
+    Linear,
+    /// An ISAC array node ([`crate::system::array`]): y = h(position) + w.
+    Array,
+}
+
+impl SensorKind {
+    fn is_linear(&self) -> bool {
+        *self == SensorKind::Linear
+    }
 }
 
 /// `[task]`: the task-aware encoder (`method = "task"`).
@@ -149,8 +189,13 @@ impl RawLink {
 #[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct RawSensor {
-    /// Rows of C^s drawn (the largest observation dimension it is used at).
-    pub obs_dim: usize,
+    /// `linear` (default) or `array`.
+    #[serde(default, skip_serializing_if = "SensorKind::is_linear")]
+    pub kind: SensorKind,
+    /// Rows of C^s drawn (the largest observation dimension it is used at);
+    /// for an array, 2 x antennas x subcarriers (derived when absent).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub obs_dim: Option<usize>,
     /// Noise variance r_s (R^s = r_s I).
     #[serde(default = "one")]
     pub noise: f64,
@@ -164,6 +209,70 @@ pub struct RawSensor {
     /// absent: `[link] bits`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub bits: Option<u32>,
+    /// Array: the node's position [px, py] (default: 3 H below the
+    /// region's centre, H the region's larger half-extent).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub position: Option<[f64; 2]>,
+    /// Array: antennas N (default 4).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub antennas: Option<usize>,
+    /// Array: OFDM subcarriers M (default 4).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub subcarriers: Option<usize>,
+    /// Array: element spacing in wavelengths (default 0.5).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub spacing: Option<f64>,
+    /// Array: unambiguous range c / (2 df), position units (default 1.25
+    /// times the region's farthest range, to 3 significant digits, up).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_range: Option<f64>,
+    /// Array: amplitude g_0 at the node's distance to the region's centre (default 2).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub amplitude: Option<f64>,
+    /// Array: half-width of the operating region, the box around x_0's and
+    /// x_desired's positions it must see without ambiguity (default: 5
+    /// stationary position standard deviations of the full-information
+    /// LQR loop, to 3 significant digits).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub region: Option<f64>,
+}
+
+impl Default for RawSensor {
+    fn default() -> Self {
+        RawSensor {
+            kind: SensorKind::Linear,
+            obs_dim: None,
+            noise: one(),
+            c_variance: default_c_variance(),
+            c: None,
+            bits: None,
+            position: None,
+            antennas: None,
+            subcarriers: None,
+            spacing: None,
+            max_range: None,
+            amplitude: None,
+            region: None,
+        }
+    }
+}
+
+impl RawSensor {
+    /// The array keys given, by name (for refusing them on a linear sensor).
+    fn array_keys(&self) -> Vec<&'static str> {
+        [
+            ("position", self.position.is_some()),
+            ("antennas", self.antennas.is_some()),
+            ("subcarriers", self.subcarriers.is_some()),
+            ("spacing", self.spacing.is_some()),
+            ("max_range", self.max_range.is_some()),
+            ("amplitude", self.amplitude.is_some()),
+            ("region", self.region.is_some()),
+        ]
+        .into_iter()
+        .filter_map(|(k, given)| given.then_some(k))
+        .collect()
+    }
 }
 
 fn one() -> f64 {
@@ -347,6 +456,8 @@ pub struct SensorSpec {
     pub c_variance: f64,
     /// Explicit C^s, row-major (`obs_dim x N_x`).
     pub c: Option<Vec<f64>>,
+    /// An array node (`kind = "array"`): its observation is h(position).
+    pub array: Option<crate::system::array::ArraySensor>,
 }
 
 /// One validated sweep.
@@ -404,6 +515,19 @@ impl Experiment {
         exp.raw.sweep.retain(|rw| !rw.methods.is_empty());
         exp.sweeps.retain(|sw| !sw.methods.is_empty());
         exp
+    }
+
+    /// Refuses an experiment with an array sensor for `what` (a command
+    /// built on the linear-Gaussian model: `isac predict`, `isac bound`).
+    pub fn require_linear_sensors(&self, what: &str) -> Result<()> {
+        match self.sensors.iter().position(|s| s.array.is_some()) {
+            None => Ok(()),
+            Some(i) => Err(Error::config(
+                &self.source,
+                format!("sensors[{i}].kind"),
+                format!("is \"array\": {what} needs linear sensors (it is built on the linear-Gaussian model)"),
+            )),
+        }
     }
 
     /// Experiment name.
@@ -547,11 +671,14 @@ fn validate(mut raw: RawConfig, file: &str, default_name: &str, overrides: &[Str
             "no sensor: add at least one [[sensors]] table with obs_dim",
         ));
     }
+    for (i, rs) in raw.sensors.iter_mut().enumerate() {
+        resolve_array(rs, &raw.plant, &|k| format!("sensors[{i}].{k}"), file)?;
+    }
     let sensors = raw
         .sensors
         .iter()
         .enumerate()
-        .map(|(i, rs)| validate_sensor(rs, &raw.link, &|k| format!("sensors[{i}].{k}"), file))
+        .map(|(i, rs)| validate_sensor(rs, &raw, &|k| format!("sensors[{i}].{k}"), file))
         .collect::<Result<Vec<_>>>()?;
     if raw.sweep.is_empty() {
         return Err(Error::config(
@@ -703,9 +830,17 @@ fn unquantised(file: &str, key: String) -> Error {
 }
 
 /// One `[[sensors]]` table; `key` names its keys (`sensors[i].noise`).
-fn validate_sensor(rs: &RawSensor, link: &RawLink, key: &dyn Fn(&str) -> String, file: &str) -> Result<SensorSpec> {
+/// An array sensor's keys have been resolved by [`resolve_array`].
+fn validate_sensor(rs: &RawSensor, raw: &RawConfig, key: &dyn Fn(&str) -> String, file: &str) -> Result<SensorSpec> {
+    let link = &raw.link;
     let err = |k: &str, msg: String| Error::config(file, key(k), msg);
-    if rs.obs_dim == 0 {
+    let obs_dim = rs.obs_dim.ok_or_else(|| {
+        err(
+            "obs_dim",
+            "missing: a linear sensor needs the number of rows of C to draw".into(),
+        )
+    })?;
+    if obs_dim == 0 {
         return Err(err("obs_dim", "must be at least 1".into()));
     }
     if let Some(b) = rs.bits {
@@ -719,8 +854,8 @@ fn validate_sensor(rs: &RawSensor, link: &RawLink, key: &dyn Fn(&str) -> String,
     let c = match &rs.c {
         None => None,
         Some(rows) => {
-            if rows.len() != rs.obs_dim {
-                return Err(err("c", format!("has {} rows, obs_dim is {}", rows.len(), rs.obs_dim)));
+            if rows.len() != obs_dim {
+                return Err(err("c", format!("has {} rows, obs_dim is {obs_dim}", rows.len())));
             }
             if let Some((r, row)) = rows.iter().enumerate().find(|(_, r)| r.len() != NX) {
                 return Err(err("c", format!("row {r} has {} entries, expected {NX}", row.len())));
@@ -731,13 +866,180 @@ fn validate_sensor(rs: &RawSensor, link: &RawLink, key: &dyn Fn(&str) -> String,
             Some(rows.iter().flatten().copied().collect())
         }
     };
+    let array = match rs.kind {
+        SensorKind::Linear => None,
+        SensorKind::Array => {
+            if raw.filter.kind != FilterKind::Ekf {
+                return Err(Error::config(
+                    file,
+                    "filter.kind",
+                    format!(
+                        "is \"kalman\", but {} is an array sensor, whose observation is nonlinear: set [filter] kind = \"ekf\"",
+                        key("kind").trim_end_matches(".kind")
+                    ),
+                ));
+            }
+            Some(array_sensor(rs, &raw.plant, key, file)?)
+        }
+    };
     Ok(SensorSpec {
         bits: link.quantised().then(|| rs.bits.unwrap_or(link.bits)),
-        obs_dim: rs.obs_dim,
+        obs_dim,
         noise: rs.noise,
         c_variance: rs.c_variance,
         c,
+        array,
     })
+}
+
+/// The operating region of an array with half-width `h`: the box around
+/// x_0's and x_desired's positions, `h` either side.
+fn operating_region(plant: &RawPlant, h: f64) -> crate::system::array::Region {
+    let (x0, xd) = (&plant.initial_state, &plant.x_desired);
+    crate::system::array::Region {
+        lo: [x0[0].min(xd[0]) - h, x0[1].min(xd[1]) - h],
+        hi: [x0[0].max(xd[0]) + h, x0[1].max(xd[1]) + h],
+    }
+}
+
+/// The largest position standard deviation of the full-information LQR
+/// loop in its stationary state, Sigma = (A - BK) Sigma (A - BK)' + Q (by
+/// doubling); `None` when the controller cannot be solved (the plant's
+/// validation reports that).
+fn stationary_position_std(p: &RawPlant) -> Option<f64> {
+    use crate::system::{lqr::Lqr, Plant};
+    let plant = Plant::double_integrator(p.dt, p.process_noise);
+    let lqr = Lqr::new(&plant, p.q_goal, p.r_goal).ok()?;
+    let mut ak = plant.a - plant.b * lqr.k;
+    let mut sigma = plant.q_matrix();
+    for _ in 0..64 {
+        let next = sigma + ak * sigma * ak.transpose();
+        let done = (next - sigma).norm() <= 1e-15 * next.norm();
+        sigma = next;
+        ak *= ak;
+        if done {
+            break;
+        }
+    }
+    let v = sigma[(0, 0)].max(sigma[(1, 1)]);
+    v.is_finite().then(|| v.sqrt())
+}
+
+/// `v` to 3 significant digits, rounded up when `up` (defaults a person reads).
+fn three_digits(v: f64, up: bool) -> f64 {
+    let scale = 10f64.powi(2 - v.abs().log10().floor() as i32);
+    let scaled = v * scale;
+    (if up { scaled.ceil() } else { scaled.round() }) / scale
+}
+
+/// Fills in the defaults of an array sensor's keys (so the manifest records
+/// them) and checks their ranges; refuses array keys on a linear sensor.
+fn resolve_array(rs: &mut RawSensor, plant: &RawPlant, key: &dyn Fn(&str) -> String, file: &str) -> Result<()> {
+    let err = |k: &str, msg: String| Error::config(file, key(k), msg);
+    if rs.kind == SensorKind::Linear {
+        if let Some(k) = rs.array_keys().first() {
+            return Err(err(
+                k,
+                format!("only an array sensor has `{k}`: set kind = \"array\" or remove it"),
+            ));
+        }
+        return Ok(());
+    }
+    if rs.c.is_some() {
+        return Err(err(
+            "c",
+            "an array sensor has no C: its observation is h(position) (remove c, or use kind = \"linear\")".into(),
+        ));
+    }
+    for (k, v) in [("antennas", rs.antennas), ("subcarriers", rs.subcarriers)] {
+        if let Some(v) = v {
+            if !(1..=64).contains(&v) {
+                return Err(err(k, format!("must be between 1 and 64, got {v}")));
+            }
+        }
+    }
+    for (k, v) in [
+        ("spacing", rs.spacing),
+        ("max_range", rs.max_range),
+        ("amplitude", rs.amplitude),
+        ("region", rs.region),
+    ] {
+        if let Some(v) = v {
+            positive(file, &key(k), v)?;
+        }
+    }
+    if let Some(p) = rs.position {
+        if p.iter().any(|v| !v.is_finite()) {
+            return Err(err("position", format!("expected 2 finite numbers, got {p:?}")));
+        }
+    }
+    let (n, m) = (*rs.antennas.get_or_insert(4), *rs.subcarriers.get_or_insert(4));
+    let dim = 2 * n * m;
+    match rs.obs_dim {
+        Some(o) if o != dim => {
+            return Err(err(
+                "obs_dim",
+                format!("is {o}, but an array of {n} antennas and {m} subcarriers observes 2 x {n} x {m} = {dim} components (leave obs_dim out)"),
+            ))
+        }
+        _ => rs.obs_dim = Some(dim),
+    }
+    rs.spacing.get_or_insert(0.5);
+    rs.amplitude.get_or_insert(2.0);
+    let h = match rs.region {
+        Some(h) => h,
+        None => {
+            let std = stationary_position_std(plant).unwrap_or(1.0);
+            *rs.region.insert(three_digits(5.0 * std, false))
+        }
+    };
+    let region = operating_region(plant, h);
+    let centre = region.centre();
+    let half = (0..2).map(|i| (region.hi[i] - region.lo[i]) / 2.0).fold(0.0, f64::max);
+    let node = *rs.position.get_or_insert([centre[0], centre[1] - 3.0 * half]);
+    if rs.max_range.is_none() {
+        let far = region
+            .corners()
+            .iter()
+            .map(|c| (c[0] - node[0]).hypot(c[1] - node[1]))
+            .fold(0.0, f64::max);
+        rs.max_range = Some(three_digits(1.25 * far, true));
+    }
+    Ok(())
+}
+
+/// The validated array of a resolved array sensor: its geometry, and an
+/// operating region it sees without ambiguity.
+fn array_sensor(
+    rs: &RawSensor,
+    plant: &RawPlant,
+    key: &dyn Fn(&str) -> String,
+    file: &str,
+) -> Result<crate::system::array::ArraySensor> {
+    let resolved = "resolved by resolve_array";
+    let region = operating_region(plant, rs.region.expect(resolved));
+    let node = rs.position.expect(resolved);
+    let centre = region.centre();
+    let to_centre = [centre[0] - node[0], centre[1] - node[1]];
+    let distance = to_centre[0].hypot(to_centre[1]);
+    let array = crate::system::array::ArraySensor {
+        node,
+        boresight: if distance > 0.0 {
+            [to_centre[0] / distance, to_centre[1] / distance]
+        } else {
+            [0.0, 1.0]
+        },
+        antennas: rs.antennas.expect(resolved),
+        subcarriers: rs.subcarriers.expect(resolved),
+        spacing: rs.spacing.expect(resolved),
+        max_range: rs.max_range.expect(resolved),
+        amplitude: rs.amplitude.expect(resolved),
+        reference_distance: distance,
+    };
+    array
+        .check_region(&region)
+        .map_err(|(k, msg)| Error::config(file, key(k), msg))?;
+    Ok(array)
 }
 
 /// One `[sweep]`: its methods and modes, obs dims within every sensor's
@@ -791,6 +1093,40 @@ fn validate_sweep(
             out
         }
     };
+    for (si, s) in sensors.iter().enumerate().filter(|(_, s)| s.array.is_some()) {
+        if let Some(o) = obs_dims.iter().map(|v| v[si]).find(|&o| o != s.obs_dim) {
+            return Err(err(
+                "obs_dims",
+                format!(
+                    "obs dim {o} is not sensors[{si}]'s: an array sensor observes all its {} components",
+                    s.obs_dim
+                ),
+            ));
+        }
+        let linear_only = [
+            (
+                "methods",
+                rw.methods.contains(&Method::Task),
+                "task (its encoder is designed from C)",
+            ),
+            (
+                "modes",
+                rw.modes.contains(&Mode::Predicted),
+                "predicted (the exact predictor is linear-Gaussian)",
+            ),
+            (
+                "search",
+                rw.search == Search::Predicted,
+                "the predicted search (it runs the linear predictor)",
+            ),
+        ];
+        if let Some((k, _, what)) = linear_only.iter().find(|(_, given, _)| *given) {
+            return Err(err(
+                k,
+                format!("{what} needs linear sensors, but sensors[{si}] is an array"),
+            ));
+        }
+    }
     let allocation = validate_allocation(rw, &obs_dims, &|k, m| err(k, m))?;
     let trained = rw.methods.iter().any(|m| matches!(m, Method::Pca | Method::Ae));
     if trained && sim.train_rounds * sim.steps < 2 {
@@ -1171,35 +1507,32 @@ mod tests {
     #[test]
     fn sensors_check_their_rows_and_noise() {
         let key = |k: &str| format!("sensors[1].{k}");
+        let raw: RawConfig = toml::from_str("").unwrap();
         let rs = RawSensor {
-            obs_dim: 2,
-            noise: 1.0,
-            c_variance: 0.02,
+            obs_dim: Some(2),
             c: Some(vec![vec![1.0, 0.0, 0.0, 0.0], vec![0.0, 1.0, 0.0, 0.0]]),
-            bits: None,
+            ..Default::default()
         };
-        let spec = validate_sensor(&rs, &RawLink::default(), &key, "f").unwrap();
+        let spec = validate_sensor(&rs, &raw, &key, "f").unwrap();
         assert_eq!(spec.c.as_deref(), Some(&[1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0][..]));
         let short = RawSensor {
             c: Some(vec![vec![1.0; 4]]),
             ..rs.clone()
         };
         assert_eq!(
-            validate_sensor(&short, &RawLink::default(), &key, "f")
-                .unwrap_err()
-                .to_string(),
+            validate_sensor(&short, &raw, &key, "f").unwrap_err().to_string(),
             "f: sensors[1].c: has 1 rows, obs_dim is 2"
         );
         let narrow = RawSensor {
             c: Some(vec![vec![1.0; 4], vec![1.0; 3]]),
             ..rs.clone()
         };
-        assert!(validate_sensor(&narrow, &RawLink::default(), &key, "f")
+        assert!(validate_sensor(&narrow, &raw, &key, "f")
             .unwrap_err()
             .to_string()
             .contains("row 1 has 3 entries"));
         let silent = RawSensor { noise: 0.0, ..rs };
-        assert!(validate_sensor(&silent, &RawLink::default(), &key, "f")
+        assert!(validate_sensor(&silent, &raw, &key, "f")
             .unwrap_err()
             .to_string()
             .starts_with("f: sensors[1].noise:"));
@@ -1269,13 +1602,10 @@ mod tests {
     fn sweeps_check_modes_and_obs_dims_against_the_sensors() {
         let sensors = [validate_sensor(
             &RawSensor {
-                obs_dim: 10,
-                noise: 1.0,
-                c_variance: 0.02,
-                c: None,
-                bits: None,
+                obs_dim: Some(10),
+                ..Default::default()
             },
-            &RawLink::default(),
+            &toml::from_str("").unwrap(),
             &|k| format!("sensors[0].{k}"),
             "f",
         )

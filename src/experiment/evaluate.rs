@@ -260,7 +260,10 @@ impl Evaluator<'_> {
             (m, Some(o), None, None)
         } else {
             let out = system.simulate_seeded(exp, links(), DataSet::Test, point.mode, false, seed)?;
-            let m = PointMetrics::from_rounds(&out.rounds, steps, &active_obs, online);
+            let m = PointMetrics {
+                lost_track_rounds: out.lost_track_rounds,
+                ..PointMetrics::from_rounds(&out.rounds, steps, &active_obs, online)
+            };
             let entropy = entropy_per_step(&out.symbols, &quantizers);
             (
                 m,

@@ -192,6 +192,10 @@ pub struct PointRecord {
     pub lqr_cost: Option<Estimate>,
     /// Rounds left out of the means.
     pub diverged_rounds: usize,
+    /// With the EKF: rounds whose filter lost track (kept in the means; see
+    /// [`crate::system::ekf`]); absent when the Kalman filter ran.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lost_track_rounds: Option<usize>,
     /// The budgets (and metrics) for which the row is the chosen split.
     pub best: Vec<Best>,
     /// Predicted rows: stability and stationary levels.
@@ -328,6 +332,7 @@ impl PointRecord {
             state_mse: r.metrics.state_mse,
             lqr_cost: r.metrics.lqr_cost,
             diverged_rounds: r.metrics.diverged_rounds,
+            lost_track_rounds: r.metrics.lost_track_rounds,
             best: r.best.clone(),
             outlook: r.outlook.clone(),
             state_mse_quantiles: r.metrics.state_mse_quantiles,

@@ -455,6 +455,8 @@ pub fn parse_record(fields: &[String]) -> std::result::Result<ParsedRow, String>
         diverged_rounds: num("diverged_rounds")?,
         state_mse_quantiles: quantiles("state_mse_median", "state_mse_p90")?,
         lqr_cost_quantiles: quantiles("lqr_cost_median", "lqr_cost_p90")?,
+        // Not a CSV column: the manifest has it for the rows this run computed.
+        lost_track_rounds: None,
     };
     Ok(ParsedRow {
         result: PointResult {
@@ -542,6 +544,7 @@ mod tests {
                     diverged_rounds: 0,
                     state_mse_quantiles: Some(Quantiles { median: 1.0, p90: 2.5 }),
                     lqr_cost_quantiles: None,
+                    lost_track_rounds: None,
                 },
                 0.1234,
             )

@@ -2,12 +2,14 @@
 //!
 //! Per time step t = 1..T, for every round at once:
 //! 1. plant: x_t = A x_{t-1} + B u_{t-1} + v_{t-1}           (Sec. IV-A.1)
-//! 2. sensors: y_t^s = C^s x_t + w_t^s                         (eq. (2))
+//! 2. sensors: y_t^s = C^s x_t + w_t^s                         (eq. (2));
+//!    an array node: y_t^s = h^s(x_t) + w_t^s ([`crate::system::array`])
 //! 3. compression: y^_t^s = F_rec(F_comp(y_t^s)), one batch call per sensor;
 //!    on a quantised link, F_rec(Q(F_comp(y_t^s))) with the link's quantiser
 //!    Q ([`crate::compress::quantizer`]; UC quantises y itself), every
 //!    symbol sent counted for the link's entropy
-//! 4. Kalman update: x^_{t|t} = x^_{t|t-1} + L_t (y^_t - C x^_{t|t-1})
+//! 4. Kalman update: x^_{t|t} = x^_{t|t-1} + L_t (y^_t - C x^_{t|t-1});
+//!    with array nodes, the EKF's per-round update ([`crate::system::ekf`])
 //! 5. control: u_t = -K (x^_{t|t} - x_desired)                 (eq. (4))
 //! 6. the three error levels accumulate per round (see [`crate::simulation::metrics`]).
 //!
@@ -23,7 +25,7 @@
 // Index loops over rounds (`for j in 0..n`) mirror the equations and vectorise.
 #![allow(clippy::needless_range_loop)]
 
-use nalgebra::DMatrix;
+use nalgebra::{DMatrix, DVector, Matrix4};
 use rayon::prelude::*;
 
 use crate::compress::quantizer::Quantizer;
@@ -33,6 +35,8 @@ use crate::simulation::kernels::{self, lincomb};
 use crate::simulation::metrics::RoundSums;
 use crate::simulation::noise::{self, Backend, Key};
 use crate::simulation::streams::{self, Generator, Purpose, Stream};
+use crate::system::array::ArraySensor;
+use crate::system::ekf::EkfModel;
 use crate::system::kalman::{FilterModel, GainSchedule, MeasurementModel};
 use crate::system::lqr::Lqr;
 use crate::system::{Plant, NU, NX};
@@ -64,6 +68,9 @@ pub struct Link<'a> {
     pub compressor: &'a dyn Compressor,
     /// The quantiser of what it transmits (`None`: real numbers).
     pub quantizer: Option<&'a Quantizer>,
+    /// An array node: y = h(position) + w (`c` is then h's Jacobian at the
+    /// target, unused by the loop); `None`: y = C x + w.
+    pub array: Option<ArraySensor>,
 }
 
 impl Link<'_> {
@@ -89,6 +96,11 @@ pub struct LoopSpec<'a> {
     /// Offline only: the gains of the reference filter fed the raw y, when
     /// they differ from `gains` (a distortion-aware filter of y^); `None`: `gains`.
     pub reference_gains: Option<&'a GainSchedule>,
+    /// The EKF that replaces the gain schedule when a link is an array node
+    /// (`None`: the Kalman filter's `gains`).
+    pub ekf: Option<&'a EkfModel>,
+    /// Offline only: the reference filter's EKF, when it differs from `ekf`.
+    pub reference_ekf: Option<&'a EkfModel>,
     /// The transmitting sensors, in sensor order.
     pub links: Vec<Link<'a>>,
     /// Initial state x_0 (also x^_{0|0}).
@@ -189,6 +201,9 @@ pub struct LoopOutput {
     /// Per link, how often each symbol was sent: component c's counts at
     /// `[c * levels .. (c + 1) * levels]` (empty for an unquantised link).
     pub symbols: Vec<Vec<u64>>,
+    /// With the EKF: the rounds that lost track ([`crate::system::ekf`]);
+    /// `None`: the Kalman filter ran.
+    pub lost_track_rounds: Option<usize>,
 }
 
 /// Runs the closed loop for `spec.rounds` rounds of `spec.steps` steps.
@@ -232,11 +247,28 @@ pub fn run(spec: &LoopSpec<'_>) -> LoopOutput {
             }
         }
     }
+    let lost_track_rounds = spec.ekf.map(|_| rounds.iter().filter(|r| r.lost).count());
     LoopOutput {
         rounds,
         recordings,
         symbols,
+        lost_track_rounds,
     }
+}
+
+/// The per-round state of an EKF in a chunk.
+struct Tracking {
+    /// Posterior covariances, one per round.
+    cov: Vec<Matrix4<f64>>,
+    /// Offline only: the reference filter's.
+    cov_ref: Vec<Matrix4<f64>>,
+    /// Per round: has it lost track?
+    lost: Vec<bool>,
+    /// Scratch: the stacked Jacobian (`m x N_x`), innovation (`m`) and one
+    /// array's Jacobian (`2 o`) or observation (`o`).
+    jac: DMatrix<f64>,
+    innov: DVector<f64>,
+    buf: Vec<f64>,
 }
 
 /// A quantised link's state in a chunk: its dither key, the dither of the
@@ -305,6 +337,10 @@ struct Chunk {
     /// counter-based draws (noise and dither).
     first_round: u64,
     backend: Backend,
+    /// The EKF's state (`None`: the Kalman filter's shared gains).
+    tracking: Option<Tracking>,
+    /// Scratch of the array observations (`o` values).
+    h: Vec<f64>,
 }
 
 impl Chunk {
@@ -390,6 +426,19 @@ impl Chunk {
             quant,
             first_round: start as u64,
             backend,
+            tracking: spec.ekf.map(|ekf| Tracking {
+                cov: vec![ekf.sigma0; n],
+                cov_ref: if spec.mode == Mode::Offline {
+                    vec![spec.reference_ekf.unwrap_or(ekf).sigma0; n]
+                } else {
+                    Vec::new()
+                },
+                lost: vec![false; n],
+                jac: DMatrix::zeros(m, NX),
+                innov: DVector::zeros(m),
+                buf: vec![0.0; 2 * spec.links.iter().map(|l| l.obs_dim()).max().unwrap_or(0)],
+            }),
+            h: vec![0.0; spec.links.iter().map(|l| l.obs_dim()).max().unwrap_or(0)],
         };
         // u_0 = -K (x^_{0|0} - x_desired)
         control(spec.lqr, &chunk.xh, &spec.x_desired, &mut chunk.u, n);
@@ -436,6 +485,7 @@ impl Chunk {
                 state: self.state[j],
                 cost: self.cost[j],
                 diverged: self.diverged[j],
+                lost: self.tracking.as_ref().is_some_and(|t| t.lost[j]),
             })
             .collect();
         ChunkOutput {
@@ -524,9 +574,20 @@ impl Chunk {
         // x_t = A x_{t-1} + B u_{t-1} + v_{t-1}
         predict(plant, &self.x, &self.u, &mut self.tmp, n);
         std::mem::swap(&mut self.x, &mut self.tmp);
-        // y_t = C x_t + w_t
+        // y_t = C x_t + w_t, or h(x_t) + w_t for an array node
         for (s, link) in spec.links.iter().enumerate() {
-            add_c_times(&link.c, &self.x, self.y[s].as_mut_slice(), n, 1.0);
+            let y = self.y[s].as_mut_slice();
+            match &link.array {
+                None => add_c_times(&link.c, &self.x, y, n, 1.0),
+                Some(a) => {
+                    for j in 0..n {
+                        a.observe([self.x[j], self.x[n + j]], &mut self.h);
+                        for (r, h) in self.h[..link.obs_dim()].iter().enumerate() {
+                            y[r * n + j] += h;
+                        }
+                    }
+                }
+            }
         }
     }
 
@@ -554,29 +615,47 @@ impl Chunk {
         let received: Vec<&Batch> = (0..spec.links.len())
             .map(|s| if self.identity[s] { &self.y[s] } else { &self.yh[s] })
             .collect();
-        kalman_update(
-            spec,
-            gain,
-            &mut self.xh,
-            &self.u,
-            &received,
-            &mut self.tmp,
-            &mut self.innov,
-            n,
-        );
         let offline = spec.mode == Mode::Offline;
-        if offline {
-            let measured: Vec<&Batch> = self.y.iter().collect();
-            kalman_update(
-                spec,
-                spec.reference_gains.map_or(gain, |g| g.gain(t)),
-                &mut self.xh_ref,
-                &self.u,
-                &measured,
-                &mut self.tmp,
-                &mut self.innov,
-                n,
-            );
+        let measured: Vec<&Batch> = self.y.iter().collect();
+        match (spec.ekf, self.tracking.as_mut()) {
+            (Some(ekf), Some(track)) => {
+                let mut filter = EkfStep {
+                    spec,
+                    ekf,
+                    u: &self.u,
+                    pred: &mut self.tmp,
+                    track,
+                };
+                filter.update(&mut self.xh, &received, false);
+                if offline {
+                    filter.ekf = spec.reference_ekf.unwrap_or(ekf);
+                    filter.update(&mut self.xh_ref, &measured, true);
+                }
+            }
+            _ => {
+                kalman_update(
+                    spec,
+                    gain,
+                    &mut self.xh,
+                    &self.u,
+                    &received,
+                    &mut self.tmp,
+                    &mut self.innov,
+                    n,
+                );
+                if offline {
+                    kalman_update(
+                        spec,
+                        spec.reference_gains.map_or(gain, |g| g.gain(t)),
+                        &mut self.xh_ref,
+                        &self.u,
+                        &measured,
+                        &mut self.tmp,
+                        &mut self.innov,
+                        n,
+                    );
+                }
+            }
         }
         let drive = if offline { &self.xh_ref } else { &self.xh };
         control(spec.lqr, drive, &spec.x_desired, &mut self.u, n);
@@ -714,6 +793,70 @@ fn kalman_update(
     }
 }
 
+/// One EKF measurement update for all rounds of a chunk, round by round.
+struct EkfStep<'s, 'a> {
+    spec: &'s LoopSpec<'a>,
+    ekf: &'s EkfModel,
+    u: &'s [f64],
+    pred: &'s mut [f64],
+    track: &'s mut Tracking,
+}
+
+impl EkfStep<'_, '_> {
+    /// Predicts x^_{t|t-1} from `xh` and the controls, then corrects each
+    /// round with the stacked `received` observations, linearised at its
+    /// prediction; `reference`: the offline reference filter (its own
+    /// covariances; its losses of track are not counted).
+    fn update(&mut self, xh: &mut [f64], received: &[&Batch], reference: bool) {
+        let n = xh.len() / NX;
+        self.pred.fill(0.0);
+        predict(self.spec.plant, xh, self.u, self.pred, n);
+        let t = &mut *self.track;
+        for j in 0..n {
+            let xp: [f64; NX] = std::array::from_fn(|i| self.pred[i * n + j]);
+            let mut row = 0;
+            for (link, y) in self.spec.links.iter().zip(received) {
+                let o = link.obs_dim();
+                let y = y.as_slice();
+                match &link.array {
+                    None => {
+                        for r in 0..o {
+                            let mut hx = 0.0;
+                            for k in 0..NX {
+                                t.jac[(row + r, k)] = link.c[(r, k)];
+                                hx += link.c[(r, k)] * xp[k];
+                            }
+                            t.innov[row + r] = y[r * n + j] - hx;
+                        }
+                    }
+                    Some(a) => {
+                        a.jacobian([xp[0], xp[1]], &mut t.buf[..2 * o]);
+                        for r in 0..o {
+                            t.jac[(row + r, 0)] = t.buf[2 * r];
+                            t.jac[(row + r, 1)] = t.buf[2 * r + 1];
+                            t.jac[(row + r, 2)] = 0.0;
+                            t.jac[(row + r, 3)] = 0.0;
+                        }
+                        a.observe([xp[0], xp[1]], &mut t.buf[..o]);
+                        for r in 0..o {
+                            t.innov[row + r] = y[r * n + j] - t.buf[r];
+                        }
+                    }
+                }
+                row += o;
+            }
+            let cov = if reference { &mut t.cov_ref[j] } else { &mut t.cov[j] };
+            let (dx, lost) = self.ekf.update(cov, &t.jac, &t.innov);
+            for i in 0..NX {
+                xh[i * n + j] = xp[i] + dx[i];
+            }
+            if !reference {
+                t.lost[j] |= lost;
+            }
+        }
+    }
+}
+
 /// u = -K (xh - x_desired), all rounds.
 #[inline(always)]
 fn control(lqr: &Lqr, xh: &[f64], xd: &[f64; NX], u: &mut [f64], n: usize) {
@@ -801,6 +944,7 @@ mod tests {
             drawn_rows: sensor.rows(),
             compressor: c,
             quantizer: None,
+            array: None,
         }
     }
 
@@ -814,6 +958,8 @@ mod tests {
             lqr: &s.lqr,
             gains: &s.gains,
             reference_gains: None,
+            ekf: None,
+            reference_ekf: None,
             links: vec![link],
             x0: [1.0, -0.5, 0.2, 0.0],
             x_desired: [0.0, 0.0, 0.3, 0.0],

@@ -31,6 +31,8 @@ pub struct RoundSums {
     pub cost: f64,
     /// The round left the divergence bound.
     pub diverged: bool,
+    /// The EKF lost track of the round ([`crate::system::ekf`]); it stays in the means.
+    pub lost: bool,
 }
 
 impl RoundSums {
@@ -41,6 +43,7 @@ impl RoundSums {
             state: 0.0,
             cost: 0.0,
             diverged: false,
+            lost: false,
         }
     }
 }
@@ -140,6 +143,9 @@ pub struct PointMetrics {
     pub state_mse_quantiles: Option<Quantiles>,
     /// Median and 90th percentile of L3 over the bounded rounds.
     pub lqr_cost_quantiles: Option<Quantiles>,
+    /// With the EKF: rounds whose filter lost track (counted, kept in the
+    /// means); `None`: the Kalman filter ran.
+    pub lost_track_rounds: Option<usize>,
 }
 
 fn estimate(values: impl Iterator<Item = f64> + Clone) -> Option<Estimate> {
@@ -185,6 +191,7 @@ impl PointMetrics {
             } else {
                 None
             },
+            lost_track_rounds: None,
         }
     }
 }

@@ -2,6 +2,8 @@
 //! controller, and [`System`], the model of one experiment, which builds the
 //! closed loop of a point, simulates it or predicts it.
 
+pub mod array;
+pub mod ekf;
 pub mod kalman;
 pub mod lqr;
 pub mod plant;
@@ -19,6 +21,7 @@ use crate::point::{Mode, Point};
 use crate::simulation::closed_loop::{self, DataSet, Link, LoopSpec};
 use crate::simulation::metrics::PointMetrics;
 use crate::simulation::predict::{self, Outlook, PredictSpec};
+use ekf::EkfModel;
 use kalman::{FilterModel, GainSchedule, MeasurementModel};
 use lqr::Lqr;
 use sensor::Sensor;
@@ -66,12 +69,17 @@ impl System {
             .sensors
             .iter()
             .enumerate()
-            .map(|(i, s)| match &s.c {
-                Some(rows) => Sensor {
+            .map(|(i, s)| match (&s.array, &s.c) {
+                (Some(a), _) => {
+                    let xd = exp.x_desired();
+                    Sensor::array(a.clone(), s.noise, [xd[0], xd[1]])
+                }
+                (None, Some(rows)) => Sensor {
                     c: DMatrix::from_row_slice(s.obs_dim, NX, rows),
                     noise: s.noise,
+                    array: None,
                 },
-                None => Sensor::draw(exp.seed(), i, s.obs_dim, s.c_variance, s.noise),
+                (None, None) => Sensor::draw(exp.seed(), i, s.obs_dim, s.c_variance, s.noise),
             })
             .collect();
         Ok(System { plant, lqr, sensors })
@@ -90,6 +98,7 @@ impl System {
                 drawn_rows: s.rows(),
                 compressor: c,
                 quantizer: None,
+                array: s.array.clone(),
             })
             .collect()
     }
@@ -137,11 +146,19 @@ impl System {
         let reference = (mode == Mode::Offline && filter != FilterModel::Nominal)
             .then(|| self.filter(exp, &links, FilterModel::Nominal).map(|(_, g)| g))
             .transpose()?;
+        // The EKF replaces the shared gains when an array node is in the loop.
+        let ekf = self.ekf(exp, &links, filter)?;
+        let reference_ekf = (mode == Mode::Offline && filter != FilterModel::Nominal)
+            .then(|| self.ekf(exp, &links, FilterModel::Nominal))
+            .transpose()?
+            .flatten();
         let spec = LoopSpec {
             plant: &self.plant,
             lqr: &self.lqr,
             gains: &gains,
             reference_gains: reference.as_ref(),
+            ekf: ekf.as_ref(),
+            reference_ekf: reference_ekf.as_ref(),
             links,
             x0: exp.x0(),
             x_desired: exp.x_desired(),
@@ -175,6 +192,16 @@ impl System {
         Ok((model, gains))
     }
 
+    /// The EKF of `links` under `filter` when one of them is an array node
+    /// (`None`: every link is linear, and the EKF is the Kalman filter).
+    fn ekf(&self, exp: &Experiment, links: &[Link<'_>], filter: FilterModel) -> Result<Option<EkfModel>> {
+        if !links.iter().any(|l| l.array.is_some()) {
+            return Ok(None);
+        }
+        let model = LoopSpec::measurement_model(links, |s| self.sensors[s].noise, filter);
+        EkfModel::new(&self.plant, &model, exp.plant().initial_covariance).map(Some)
+    }
+
     /// The filter's steady-state gain for `model`; without a steady state
     /// (too few rows to make the plant detectable) the horizon's last gain
     /// (from `gains`, or a schedule computed for it).
@@ -200,7 +227,13 @@ impl System {
     /// The spectral radius of the steady-state loop on `links` (linear
     /// compressors only) with the filter the simulation would use: the
     /// predictor's [`Outlook::spectral_radius`], without predicting the horizon.
+    /// Not defined with an array node (its loop is not linear): an error.
     pub fn spectral_radius(&self, exp: &Experiment, links: &[Link<'_>]) -> Result<f64> {
+        if links.iter().any(|l| l.array.is_some()) {
+            return Err(Error::Numerical(
+                "no spectral radius: an array node's loop is not linear".into(),
+            ));
+        }
         let model = LoopSpec::measurement_model(links, |s| self.sensors[s].noise, exp.raw.filter.model);
         let gain = self.steady_gain(exp, &model, None)?;
         predict::spectral_radius(&self.plant, &self.lqr, links, exp.x_desired(), &gain)

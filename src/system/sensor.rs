@@ -1,8 +1,10 @@
-//! Sensors: y_t^s = C^s x_t + w_t^s, w_t^s ~ N(0, r_s I) (eq. (2), Sec. IV-A).
+//! Sensors: y_t^s = C^s x_t + w_t^s, w_t^s ~ N(0, r_s I) (eq. (2), Sec. IV-A),
+//! or, for an array node, y_t^s = h^s(x_t) + w_t^s ([`crate::system::array`]).
 
 use nalgebra::DMatrix;
 
 use crate::simulation::streams::{self, Purpose};
+use crate::system::array::ArraySensor;
 use crate::system::NX;
 
 /// One sensor: its full observation matrix and its noise variance.
@@ -16,6 +18,9 @@ pub struct Sensor {
     pub c: DMatrix<f64>,
     /// Noise variance r_s: R^s = r_s I.
     pub noise: f64,
+    /// An array node: y = h(position) + w, and `c` is h's Jacobian at the
+    /// target position (what a filter linearised there would use).
+    pub array: Option<ArraySensor>,
 }
 
 impl Sensor {
@@ -29,6 +34,20 @@ impl Sensor {
         Sensor {
             c: DMatrix::from_row_slice(rows, NX, &row_major),
             noise,
+            array: None,
+        }
+    }
+
+    /// An array node with noise variance `noise`, `c` its Jacobian at position `at`.
+    pub fn array(array: ArraySensor, noise: f64, at: [f64; 2]) -> Self {
+        let o = array.obs_dim();
+        let mut jac = vec![0.0; 2 * o];
+        array.jacobian(at, &mut jac);
+        let c = DMatrix::from_fn(o, NX, |r, k| if k < 2 { jac[2 * r + k] } else { 0.0 });
+        Sensor {
+            c,
+            noise,
+            array: Some(array),
         }
     }
 

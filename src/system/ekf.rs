@@ -1,0 +1,147 @@
+//! The extended Kalman filter (`[filter] kind = "ekf"`), the state tracker
+//! the paper's future work names (Sec. VI): each sensor's observation model
+//! is linearised at the predicted state of every round,
+//! H_t = dh/dx (x^_{t|t-1}), so gains and covariances are per round.
+//!
+//! Per round and step, in information form (R_z fixed, so its inverse is
+//! computed once per point and the update costs O(m_z^2) instead of an
+//! m_z x m_z factorisation):
+//! - P- = A P+ A' + Q
+//! - G = T H_t, e_z = T (y^ - h(x^-))    (T: the processed projection, or I)
+//! - P+ = (P-^{-1} + G' R_z^{-1} G)^{-1}, x^+ = x^- + P+ G' R_z^{-1} e_z
+//! - NIS = e_z' S^{-1} e_z = e_z' R_z^{-1} e_z - b' P+ b, b = G' R_z^{-1} e_z
+//!   (Woodbury), the normalised innovation squared.
+//!
+//! A round has lost track when its NIS exceeds [`LOST_SIGMAS`] standard
+//! deviations above its chi-square mean m_z (innovation far outside the
+//! covariance the filter predicts); it is counted, not left out.
+//!
+//! On linear sensors H_t = C for every round, the covariance recursion does
+//! not depend on the data, and the EKF is the Kalman filter: the closed loop
+//! then runs the Kalman filter's shared gain schedule.
+
+use nalgebra::{DMatrix, DVector, Matrix4, Vector4};
+
+use crate::error::{Error, Result};
+use crate::system::kalman::MeasurementModel;
+use crate::system::Plant;
+
+/// A round loses track when NIS > m_z + LOST_SIGMAS * sqrt(2 m_z).
+pub const LOST_SIGMAS: f64 = 10.0;
+
+/// The fixed part of a point's EKF: the dynamics, what the filter
+/// processes, and its noise.
+#[derive(Clone, Debug)]
+pub struct EkfModel {
+    a: Matrix4<f64>,
+    q: Matrix4<f64>,
+    /// Projection T (`m_z x m`), or `None`: the filter processes y^ itself.
+    project: Option<DMatrix<f64>>,
+    /// R_z^{-1} (`m_z x m_z`).
+    r_inv: DMatrix<f64>,
+    /// The NIS above which a round has lost track.
+    lost_above: f64,
+    /// The initial posterior covariance Sigma_{0|0}.
+    pub sigma0: Matrix4<f64>,
+}
+
+impl EkfModel {
+    /// The EKF of `model`'s processed noise and projection (its C is
+    /// replaced by the per-round Jacobians), from Sigma_{0|0} = `sigma0` I.
+    pub fn new(plant: &Plant, model: &MeasurementModel, sigma0: f64) -> Result<Self> {
+        let (_, r) = model.processed();
+        let r_inv = r
+            .cholesky()
+            .ok_or_else(|| Error::Numerical("EKF: the measurement noise covariance is not positive definite".into()))?
+            .inverse();
+        let mz = r_inv.nrows() as f64;
+        Ok(EkfModel {
+            a: plant.a,
+            q: plant.q_matrix(),
+            project: model.project.clone(),
+            r_inv,
+            lost_above: mz + LOST_SIGMAS * (2.0 * mz).sqrt(),
+            sigma0: Matrix4::identity() * sigma0,
+        })
+    }
+
+    /// One round's update: `cov` holds P+ of the last step and is replaced
+    /// by this step's; `h` is the stacked Jacobian at the prediction
+    /// (`m x N_x`) and `e` the innovation y^ - h(x^-) (`m`). Returns the
+    /// correction x^+ - x^- and whether the round lost track at this step
+    /// (a covariance that stops being positive definite counts as lost, and
+    /// the round keeps its prediction).
+    pub fn update(&self, cov: &mut Matrix4<f64>, h: &DMatrix<f64>, e: &DVector<f64>) -> (Vector4<f64>, bool) {
+        let prior = self.a * *cov * self.a.transpose() + self.q;
+        let (g, ez) = match &self.project {
+            Some(t) => (t * h, t * e),
+            None => (h.clone(), e.clone()),
+        };
+        let w = &self.r_inv * &g;
+        let info = g.transpose() * &w;
+        let b: DVector<f64> = w.transpose() * &ez;
+        let b = Vector4::from_column_slice(b.as_slice());
+        let info = Matrix4::from_column_slice(info.as_slice());
+        let post = prior
+            .cholesky()
+            .map(|c| c.inverse() + info)
+            .and_then(|lambda| lambda.cholesky())
+            .map(|c| c.inverse());
+        let Some(post) = post else {
+            *cov = prior;
+            return (Vector4::zeros(), true);
+        };
+        let post = (post + post.transpose()) * 0.5;
+        let dx = post * b;
+        let nis = ez.dot(&(&self.r_inv * &ez)) - b.dot(&dx);
+        *cov = post;
+        (dx, !(nis <= self.lost_above))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::system::kalman::GainSchedule;
+    use crate::system::sensor::Sensor;
+    use crate::system::NX;
+
+    #[test]
+    fn on_a_linear_sensor_the_ekf_is_the_kalman_filter() {
+        let plant = Plant::double_integrator(0.1, 1.0);
+        let s = Sensor::draw(5, 0, 6, 0.02, 0.7);
+        let model = MeasurementModel::diagonal(s.c.clone(), &[0.7; 6]);
+        let steps = 30;
+        let gains = GainSchedule::new(&plant, &model, 1e-4, steps).unwrap();
+        let ekf = EkfModel::new(&plant, &model, 1e-4).unwrap();
+        let mut cov = ekf.sigma0;
+        for t in 1..=steps {
+            // Any innovation: the correction is the gain times it.
+            let e = DVector::from_fn(6, |i, _| (i as f64 + t as f64).sin());
+            let (dx, lost) = ekf.update(&mut cov, &s.c, &e);
+            let want = gains.gain_matrix(t) * &e;
+            for i in 0..NX {
+                assert!(
+                    (dx[i] - want[i]).abs() <= 1e-9 * want.norm(),
+                    "step {t}: {dx} vs {want}"
+                );
+            }
+            assert!(!lost, "a unit innovation is well inside the covariance");
+        }
+        let diff = (cov - gains.final_posterior).norm() / cov.norm();
+        assert!(diff < 1e-10, "posterior differs by {diff:e}");
+    }
+
+    #[test]
+    fn an_innovation_far_outside_the_covariance_loses_track() {
+        let plant = Plant::double_integrator(0.1, 1.0);
+        let s = Sensor::draw(5, 0, 4, 0.02, 1.0);
+        let model = MeasurementModel::diagonal(s.c.clone(), &[1.0; 4]);
+        let ekf = EkfModel::new(&plant, &model, 1e-4).unwrap();
+        let mut cov = ekf.sigma0;
+        let big = DVector::from_element(4, 100.0);
+        assert!(ekf.update(&mut cov, &s.c, &big).1);
+        let small = DVector::from_element(4, 1.0);
+        assert!(!ekf.update(&mut cov, &s.c, &small).1);
+    }
+}
