@@ -9,6 +9,7 @@ mod bound;
 mod findings;
 mod model;
 mod noise;
+mod nonlinear;
 mod plot;
 mod predict;
 mod quantised;

@@ -1,0 +1,248 @@
+//! Nonlinear ISAC sensing (issue 17): array nodes, the extended Kalman
+//! filter, their defaults and their refusals.
+
+use std::fmt::Write;
+
+use isac::experiment::config;
+
+use crate::util::*;
+
+/// One array node, every array key at its default, tracked by the EKF:
+/// UC and PCA, online and offline.
+const ARRAY: &str = r#"
+name = "array"
+seed = 6
+[plant]
+q_goal = 1.0
+r_goal = 0.01
+[filter]
+kind = "ekf"
+[[sensors]]
+kind = "array"
+[simulation]
+train_rounds = 60
+test_rounds = 80
+steps = 100
+[[sweep]]
+methods = ["uc"]
+[[sweep]]
+methods = ["pca"]
+modes = ["online", "offline"]
+comp_dims = [1, 8]
+"#;
+
+#[test]
+fn array_defaults_are_derived_from_the_loop_and_recorded() {
+    let exp = config::parse(ARRAY, "a.toml", "a", &[]).unwrap();
+    let s = &exp.raw.sensors[0];
+    // Fig. 3's weights: the full-information loop's position std is 2.571,
+    // so the region is 5 x 2.571 = 12.9 (3 digits) either side of the origin.
+    assert_eq!(s.region, Some(12.9));
+    assert_eq!((s.antennas, s.subcarriers, s.obs_dim), (Some(4), Some(4), Some(32)));
+    assert_eq!((s.spacing, s.amplitude), (Some(0.5), Some(2.0)));
+    // The node 3 region half-widths below the centre; the unambiguous range
+    // 1.25 x the farthest corner, hypot(12.9, 51.6) = 53.19, rounded up.
+    assert_eq!(s.position, Some([0.0, -38.7]));
+    assert_eq!(s.max_range, Some(66.5));
+    let a = exp.sensors[0].array.as_ref().expect("an array sensor");
+    assert_eq!(a.boresight, [0.0, 1.0]);
+    assert!((a.reference_distance - 38.7).abs() < 1e-12);
+    // The stated weights spread the loop wider: a wider region.
+    let stated = config::parse(&edit(ARRAY, "q_goal = 1.0\nr_goal = 0.01", ""), "a.toml", "a", &[]).unwrap();
+    assert_eq!(stated.raw.sensors[0].region, Some(31.0));
+}
+
+#[test]
+fn linear_sensors_under_the_ekf_give_the_kalman_filter_rows() {
+    let d = Dir::new();
+    d.create("kf.toml", SMALL);
+    let ekf = edit(SMALL, "seed = 3", "seed = 3\n[filter]\nkind = \"ekf\"");
+    d.create("ekf.toml", edit(&ekf, "name = \"small\"", "name = \"ekf\""));
+    d.isac(&["run", "kf.toml", "ekf.toml", "--out", "o", "-q"]).ok();
+    let (kf, ekf) = (d.csv("o/small.csv"), d.csv("o/ekf.csv"));
+    assert_eq!(kf.len(), ekf.len());
+    for (a, b) in kf.iter().zip(&ekf) {
+        for col in [
+            "comp_dims",
+            "recon_mse",
+            "state_mse",
+            "lqr_cost",
+            "state_mse_se",
+            "lqr_cost_p90",
+        ] {
+            assert_eq!(a[col], b[col], "{col} of {} {}", a["method"], a["comp_dims"]);
+        }
+    }
+    // The EKF was told apart in the config (so the rows have other identities).
+    assert_ne!(kf[0]["point_id"], ekf[0]["point_id"]);
+    // And on linear sensors it is the Kalman filter: no lost-track counts.
+    assert!(d
+        .manifest("o/ekf.json")
+        .points
+        .iter()
+        .all(|p| p.lost_track_rounds.is_none()));
+}
+
+#[test]
+fn array_runs_are_deterministic_and_count_lost_tracks() {
+    let d = Dir::new();
+    d.create("array.toml", ARRAY);
+    d.isac(&["run", "array.toml", "--out", "a", "-q"]).ok();
+    d.isac(&["run", "array.toml", "--out", "b", "-q", "--threads", "1"])
+        .ok();
+    assert_eq!(
+        rows_without_time(&d.join("a/array.csv")),
+        rows_without_time(&d.join("b/array.csv"))
+    );
+    let m = d.manifest("a/array.json");
+    let rows = d.csv("a/array.csv");
+    for (p, r) in m.points.iter().zip(&rows) {
+        let lost = p
+            .lost_track_rounds
+            .unwrap_or_else(|| panic!("{}: the EKF ran", r["comp_dims"]));
+        assert!(lost <= 80);
+        assert_eq!(r["spectral_radius"], "", "no spectral radius for a nonlinear loop");
+    }
+    let l3 = |comp: &str| at(&rows, "pca", "online", "32", comp, "lqr_cost");
+    let uc = at(&rows, "uc", "online", "32", "32", "lqr_cost");
+    // One PCA component cannot hold a 2-D position on a curved manifold:
+    // the loop is far worse than UC; eight components nearly match it.
+    assert!(l3("1") > 10.0 * uc, "pca 1: {} vs uc {uc}", l3("1"));
+    assert!(l3("8") < 1.05 * uc, "pca 8: {} vs uc {uc}", l3("8"));
+    // Offline, the loop is UC's: compression only degrades the second filter.
+    let off = at(&rows, "pca", "offline", "32", "1", "state_mse");
+    assert!(off > at(&rows, "uc", "online", "32", "32", "state_mse"));
+    // An array node and a linear one fuse, with the distortion-aware EKF too.
+    let two = edit(
+        &edit(
+            ARRAY,
+            "kind = \"array\"\n",
+            "kind = \"array\"\n[[sensors]]\nobs_dim = 10\n",
+        ),
+        "kind = \"ekf\"",
+        "kind = \"ekf\"\nmodel = \"distortion-aware\"",
+    );
+    d.create("two.toml", edit(&two, "name = \"array\"", "name = \"two\""));
+    d.isac(&["run", "two.toml", "--out", "a", "-q"]).ok();
+    let two = d.csv("a/two.csv");
+    assert_eq!(two[0]["obs_dims"], "32;10");
+    let fused = at(&two, "uc", "online", "32;10", "32;10", "state_mse");
+    assert!(
+        fused < at(&rows, "uc", "online", "32", "32", "state_mse"),
+        "the linear node observes velocity, which the array does not"
+    );
+}
+
+#[test]
+fn bad_array_input_is_one_line_exit_2() {
+    let d = Dir::new();
+    let cases: Vec<(&str, String, Vec<&str>, &str)> = vec![
+        (
+            "array under the kalman filter",
+            edit(ARRAY, "kind = \"ekf\"", "kind = \"kalman\""),
+            vec!["run"],
+            "filter.kind",
+        ),
+        (
+            "node inside the region",
+            edit(ARRAY, "kind = \"array\"", "kind = \"array\"\nposition = [1.0, 2.0]"),
+            vec!["run"],
+            "sensors[0].position",
+        ),
+        (
+            "bearings near endfire alias",
+            edit(
+                ARRAY,
+                "kind = \"array\"",
+                "kind = \"array\"\nposition = [0.0, -14.0]\nspacing = 0.6",
+            ),
+            vec!["run"],
+            "sensors[0].spacing",
+        ),
+        (
+            "grating lobes",
+            edit(ARRAY, "kind = \"array\"", "kind = \"array\"\nspacing = 2.5"),
+            vec!["run"],
+            "sensors[0].spacing",
+        ),
+        (
+            "range aliasing",
+            edit(ARRAY, "kind = \"array\"", "kind = \"array\"\nmax_range = 40"),
+            vec!["run"],
+            "sensors[0].max_range",
+        ),
+        (
+            "too many antennas",
+            edit(ARRAY, "kind = \"array\"", "kind = \"array\"\nantennas = 100"),
+            vec!["run"],
+            "sensors[0].antennas",
+        ),
+        (
+            "negative amplitude",
+            edit(ARRAY, "kind = \"array\"", "kind = \"array\"\namplitude = -1"),
+            vec!["run"],
+            "sensors[0].amplitude",
+        ),
+        (
+            "obs dim that disagrees",
+            edit(ARRAY, "kind = \"array\"", "kind = \"array\"\nobs_dim = 20"),
+            vec!["run"],
+            "sensors[0].obs_dim",
+        ),
+        (
+            "array key on a linear sensor",
+            edit(SMALL, "obs_dim = 8", "obs_dim = 8\nantennas = 4"),
+            vec!["run"],
+            "sensors[0].antennas",
+        ),
+        (
+            "linear sensor without obs_dim",
+            edit(SMALL, "obs_dim = 8", "noise = 1.0"),
+            vec!["run"],
+            "sensors[0].obs_dim",
+        ),
+        (
+            "unknown sensor kind",
+            edit(ARRAY, "kind = \"array\"", "kind = \"lidar\""),
+            vec!["run"],
+            "sensors[0].kind",
+        ),
+        (
+            "unknown filter kind",
+            edit(ARRAY, "kind = \"ekf\"", "kind = \"ukf\""),
+            vec!["run"],
+            "filter.kind",
+        ),
+        (
+            "task encoder on an array",
+            edit(ARRAY, "methods = [\"pca\"]", "methods = [\"task\"]"),
+            vec!["run"],
+            "sweep[1].methods",
+        ),
+        ("predict on an array", ARRAY.into(), vec!["predict"], "sensors[0].kind"),
+        ("bound on an array", ARRAY.into(), vec!["bound"], "sensors[0].kind"),
+    ];
+    let mut report = String::new();
+    for (what, text, cmd, needle) in cases {
+        d.create("array.toml", &text);
+        let mut args = cmd.clone();
+        args.extend(["array.toml", "--out", "out"]);
+        let out = d.isac(&args).output();
+        let err = &out.stderr;
+        assert_eq!(out.code(), Some(2), "{what}: {out}");
+        assert_eq!(err.trim_end().lines().count(), 1, "{what}: one line: {out}");
+        assert!(
+            err.contains(needle) && err.contains("array.toml"),
+            "{what}: `{needle}` not in {err}"
+        );
+        assert!(!d.exists("out/array.csv"), "{what}: nothing written");
+        writeln!(
+            report,
+            "{what}\n  $ isac {}\n  exit 2: {}",
+            args.join(" "),
+            err.trim_end()
+        )
+        .unwrap();
+    }
+    snapshot_settings(&d).bind(|| insta::assert_snapshot!("nonlinear_errors", report));
+}
