@@ -94,6 +94,7 @@ pub fn run(opts: &BenchOptions) -> Result<()> {
         );
     }
     normals(opts);
+    ekf_cases(opts, &time)?;
     // The exact predictor against simulating the same point, in this run.
     let mut simulate = f64::INFINITY;
     let mut predict = f64::INFINITY;
@@ -124,6 +125,41 @@ pub fn run(opts: &BenchOptions) -> Result<()> {
     if opts.autoencoder {
         autoencoder_cases(&rec[0], opts.obs_dim)?;
     }
+    Ok(())
+}
+
+/// The EKF's cost (issue 17): UC on an array node of 4 x 4 (obs 32, the
+/// per-round EKF) against UC on a linear sensor of 32 rows (the Kalman
+/// filter's shared gains), Fig. 3's weights, in this run.
+fn ekf_cases(
+    opts: &BenchOptions,
+    time: &dyn Fn(&config::Experiment, &System, usize, &dyn Compressor, Mode) -> Result<f64>,
+) -> Result<()> {
+    let common = format!(
+        "name = \"bench\"\n[plant]\nq_goal = 1.0\nr_goal = 0.01\n[simulation]\ntrain_rounds = {r}\ntest_rounds = {r}\nsteps = {s}\n[sweep]\nmethods = [\"uc\"]\n",
+        r = opts.rounds,
+        s = opts.steps
+    );
+    let mut seconds = Vec::new();
+    for (name, sensor) in [
+        ("kalman linear", "[[sensors]]\nobs_dim = 32\n"),
+        ("ekf array", "[filter]\nkind = \"ekf\"\n[[sensors]]\nkind = \"array\"\n"),
+    ] {
+        let exp = config::parse(&format!("{common}{sensor}"), "bench", "bench", &[])?;
+        let system = System::build(&exp)?;
+        let best = time(&exp, &system, 32, &Identity::new(32), Mode::Online)?;
+        let rs = (opts.rounds * opts.steps) as f64 / best;
+        println!(
+            "closed_loop uc obs=32 {name:<13} {best:>9.4} s  {:>7.3} M round-steps/s  ({:.0} ns per round-step)",
+            rs / 1e6,
+            1e9 / rs
+        );
+        seconds.push(best);
+    }
+    println!(
+        "closed_loop uc obs=32 the EKF costs {:.1}x the Kalman filter's shared gains",
+        seconds[1] / seconds[0]
+    );
     Ok(())
 }
 

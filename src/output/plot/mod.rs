@@ -1,6 +1,7 @@
 //! `isac plot`: one figure per figure of the paper (Figs. 3-7), same panels,
 //! axes and log scales, drawn from the CSVs `isac run` wrote, and the
 //! task-aware comparison (`task.png`, from `task.csv` and `task_aware.csv`),
+//! nonlinear ISAC sensing with the EKF (`nonlinear.png`, from `nonlinear*.csv`),
 //! and the rate in bits (`bits.png` and the table `bits.md`, from `bits.json`
 //! and `bound/fig3_bound.*`). Our series are
 //! lines with filled markers, crosses where the row's steady-state loop is
@@ -660,6 +661,65 @@ fn task_figure(nominal: &[Row], aware: &[Row]) -> Vec<Panel> {
     panels
 }
 
+/// Beyond the paper (`nonlinear.png`, issue 17): one ISAC array node
+/// tracked by the EKF (`nonlinear.csv`; the distortion-aware EKF from
+/// `nonlinear_aware.csv` when present): L1, L2 and L3 of PCA and the
+/// autoencoder, online, against the comp dim, with UC as a level; and, from
+/// `nonlinear_two.csv` when present, L3 of the array node fused with a
+/// linear one, both at the comp dim.
+fn nonlinear_figure(one: &[Row], aware: Option<&[Row]>, two: Option<&[Row]>) -> Vec<Panel> {
+    let x = |r: &Row| r.comp[0] as f64;
+    let mut panels: Vec<Panel> = METRICS
+        .iter()
+        .map(|&(m, title, y_label)| {
+            let mut list = Vec::new();
+            for method in ["pca", "ae"] {
+                list.push(series(
+                    method,
+                    one,
+                    |r| is(r, method, "online"),
+                    |r| metric(r, m, 0).map(|y| (x(r), y)),
+                ));
+                if let Some(rows) = aware.filter(|_| m != "recon_mse") {
+                    list.push(series(
+                        format!("{method}-aware"),
+                        rows,
+                        |r| is(r, method, "online"),
+                        |r| metric(r, m, 0).map(|y| (x(r), y)),
+                    ));
+                }
+            }
+            if m != "recon_mse" {
+                list.push(level("uc", one, |r| is(r, "uc", "online"), |r| metric(r, m, 0)));
+            }
+            Panel {
+                linear: false,
+                title: format!("{title}, array node"),
+                metric: m,
+                x_label: "compression dim",
+                y_label,
+                series: list,
+            }
+        })
+        .collect();
+    if let Some(rows) = two {
+        let mut list: Vec<Series> = ["pca", "ae"]
+            .iter()
+            .map(|&method| series(method, rows, |r| is(r, method, "online"), |r| r.lqr.map(|y| (x(r), y))))
+            .collect();
+        list.push(level("uc", rows, |r| is(r, "uc", "online"), |r| r.lqr));
+        panels.push(Panel {
+            linear: false,
+            title: "(d) LQR cost, array + linear node".into(),
+            metric: "lqr_cost",
+            x_label: "compression dim (each sensor)",
+            y_label: "L3 LQR cost",
+            series: list,
+        });
+    }
+    panels
+}
+
 /// The lower envelope of `points`: sorted by x, each kept when its y is
 /// below every point with a smaller or equal x (what the cheapest scheme at
 /// each rate achieves).
@@ -846,6 +906,18 @@ pub fn run(results: &Path, out: &Path, log: &dyn Fn(&str)) -> Result<Vec<PathBuf
     let (nominal, aware) = (results.join("task.csv"), results.join("task_aware.csv"));
     if nominal.exists() && aware.exists() {
         figures.push(("task", task_figure(&read_rows(&nominal)?, &read_rows(&aware)?)));
+    }
+    let nonlinear = results.join("nonlinear.csv");
+    if nonlinear.exists() {
+        let optional = |name: &str| -> Result<Option<Vec<Row>>> {
+            let path = results.join(name);
+            path.exists().then(|| read_rows(&path)).transpose()
+        };
+        let (aware, two) = (optional("nonlinear_aware.csv")?, optional("nonlinear_two.csv")?);
+        figures.push((
+            "nonlinear",
+            nonlinear_figure(&read_rows(&nonlinear)?, aware.as_deref(), two.as_deref()),
+        ));
     }
     let (bits, bound) = (results.join("bits.json"), results.join("bound").join("fig3_bound"));
     let bound_csv = bound.with_extension("csv");
