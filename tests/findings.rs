@@ -161,7 +161,8 @@ fn committed_results_show_the_task_aware_findings() {
         }
     }
     // The autoencoder (obs 20, comp 1..8, simulated): no comp dim within 1%
-    // under the figures' weights; 6 the first under the stated ones.
+    // under the figures' weights; under the stated ones every comp dim from
+    // N_x = 4 on, and none below.
     for filter in ["nominal", "aware"] {
         let (Some(fig), Some(stated)) = (
             committed_ae(&format!("lossless_ae_fig_{filter}")),
@@ -175,7 +176,7 @@ fn committed_results_show_the_task_aware_findings() {
         let within: Vec<usize> = (1..=8)
             .filter(|k| at(&stated, "ae", "online", "20", &k.to_string(), "lqr_cost") <= 1.01 * uc)
             .collect();
-        assert_eq!(within.first(), Some(&6), "{filter}: {within:?}");
+        assert_eq!(within, vec![4, 5, 6, 7, 8], "{filter}");
     }
     // Comp 3 (Fig. 5's setting): the task encoder beats PCA and the AE on L3
     // at every obs dim, with either filter; the aware filter rescues PCA.
