@@ -216,3 +216,51 @@ fn reduced_autoencoder_configs_match_their_golden_rows() {
         }
     }
 }
+
+#[test]
+fn a_task_trained_autoencoder_is_trained_on_the_error_it_causes() {
+    use isac::compress::autoencoder::TaskData;
+    use isac::compress::task::Objective;
+    use isac::compress::task_loss::AeLoss;
+    // Fig. 3's weights, obs 20, k = 2 < N_x: no reconstruction of 2 numbers
+    // is lossless, but a code for the controller can be nearly so.
+    let exp = small(20, 100, 200, "[plant]\nq_goal = 1.0\nr_goal = 0.01\n");
+    let system = System::build(&exp).unwrap();
+    let (rec, targets) = system.record_training_with(&exp, &[20], true).unwrap();
+    let targets = targets.expect("targets were asked for");
+    let t = &targets[0];
+    let (n, o) = rec[0].shape();
+    assert_eq!((t.gains.len(), t.errors.len()), (n * 4 * o, n * 4));
+    // The Kalman filter's gain is shared by the rounds of a step (samples
+    // are step-major within a chunk of rounds), and changes over the steps.
+    let gain = |i: usize| &t.gains[i * 4 * o..(i + 1) * 4 * o];
+    assert_eq!(gain(0), gain(1));
+    assert_ne!(gain(0), gain(n - 1));
+    assert!(t.errors.iter().any(|&e| e != 0.0));
+    let w = Objective::Control.weight(&system.plant, &system.lqr);
+    let task = isac::compress::AeSettings {
+        loss: AeLoss::Control,
+        ..ae_settings()
+    };
+    let data = TaskData { targets: t, weight: w };
+    let (ae, report) = isac::compress::Autoencoder::train_for(&rec[0], 2, &task, 3, Some(data), &|_| {}).unwrap();
+    let uncompressed = report
+        .task_loss_uncompressed
+        .expect("a task loss reports its reference");
+    assert!(report.best_validation_mse.is_finite() && uncompressed > 0.0);
+    let (plain, _) = isac::compress::Autoencoder::train(&rec[0], 2, &ae_settings(), 3, &|_| {}).unwrap();
+    let l3 = |c: &dyn Compressor| evaluate(&exp, &system, 20, c, Mode::Online).lqr_cost.unwrap().mean;
+    let (uc, task_l3, plain_l3) = (l3(&Identity::new(20)), l3(&ae), l3(&plain));
+    assert!(task_l3 < 1.05 * uc, "task-trained AE {task_l3} vs UC {uc}");
+    assert!(
+        task_l3 < plain_l3,
+        "task-trained {task_l3} vs reconstruction-trained {plain_l3}"
+    );
+    // Its cache key is not the reconstruction model's.
+    let key = |d| isac::compress::Autoencoder::cache_key_for(&rec[0], 2, &task, 3, d);
+    assert_ne!(
+        key(Some(data)),
+        isac::compress::Autoencoder::cache_key(&rec[0], 2, &ae_settings(), 3)
+    );
+    assert_ne!(key(Some(data)), key(None));
+}

@@ -7,6 +7,10 @@
 //! decay of the learning rate. Trained with burn on the CPU (f32 inside the
 //! network; the plant and filter stay f64).
 //!
+//! With `[autoencoder] loss = "state" | "control"` the same network is
+//! trained end to end on the one-step estimation error its reconstructions
+//! cause instead ([`super::task_loss`]).
+//!
 //! Weights are initialised from `isac`'s own random stream (PyTorch's
 //! default, U(-1/sqrt(fan_in), 1/sqrt(fan_in))) rather than burn's global
 //! RNG, so concurrent trainings cannot disturb each other's seeds.
@@ -22,8 +26,10 @@ use burn::prelude::*;
 use rand::seq::SliceRandom;
 use rand_distr::{Distribution, Uniform};
 
+use super::task_loss::{AeLoss, TaskLoss};
 use super::{cache, Batch, Compressor, Moments, Spread};
 use crate::error::{Error, Result};
+use crate::simulation::closed_loop::Targets;
 use crate::simulation::streams::{self, Purpose};
 use nalgebra::DMatrix;
 
@@ -73,6 +79,22 @@ pub struct AeSettings {
     /// or `per-component` (each component by its own standard deviation: a
     /// variance-weighted MSE).
     pub standardise: Standardise,
+    /// What training minimises: `reconstruction` (eq. (2), the paper),
+    /// `state` or `control` ([`super::task_loss`]). Left out of the
+    /// serialised settings when `reconstruction`, so the cache keys of
+    /// reconstruction models stay what they were.
+    #[serde(skip_serializing_if = "AeLoss::is_reconstruction")]
+    pub loss: AeLoss,
+}
+
+/// A task loss's training data: each sample's filter gain and posterior
+/// error ([`Targets`]) and the weight W of the error.
+#[derive(Clone, Copy)]
+pub struct TaskData<'a> {
+    /// The recorded gains and posterior errors, sample by sample.
+    pub targets: &'a Targets,
+    /// W (I for `state`, K'(B'PB + R_goal)K for `control`).
+    pub weight: nalgebra::Matrix4<f64>,
 }
 
 /// `[autoencoder] standardise`.
@@ -135,6 +157,7 @@ impl Default for AeSettings {
             warmup_epochs: 0.5,
             decay: Decay::Cosine,
             standardise: Standardise::Global,
+            loss: AeLoss::Reconstruction,
         }
     }
 }
@@ -283,6 +306,11 @@ pub struct TrainReport {
     pub seconds: f64,
     /// Training throughput, samples per second.
     pub samples_per_second: f64,
+    /// A task loss: `best_validation_mse` is then the validation task loss,
+    /// and this is the same loss of the uncompressed observations (the
+    /// uncompressed filter's own weighted error), its reference.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub task_loss_uncompressed: Option<f64>,
 }
 
 /// A trained autoencoder.
@@ -320,6 +348,20 @@ impl Autoencoder {
         seed: u64,
         observe: &dyn Fn(TrainEvent),
     ) -> Result<(Self, TrainReport)> {
+        Self::train_for(train, k, settings, seed, None, observe)
+    }
+
+    /// [`Autoencoder::train`] with a task loss when `task` is given
+    /// (`[autoencoder] loss = "state" | "control"`): the batch loss, the
+    /// validation loss and early stopping are the task loss's.
+    pub fn train_for(
+        train: &Batch,
+        k: usize,
+        settings: &AeSettings,
+        seed: u64,
+        task: Option<TaskData<'_>>,
+        observe: &dyn Fn(TrainEvent),
+    ) -> Result<(Self, TrainReport)> {
         let started = Instant::now();
         let (n, o) = train.shape();
         if n < 2 || k == 0 || k > o {
@@ -343,6 +385,7 @@ impl Autoencoder {
             }
         };
         let data = standardise(train, &mean, &scale);
+        let task = task.map(|t| TaskLoss::new(t.targets, &t.weight, &scale));
         let mut order: Vec<usize> = (0..n).collect();
         let mut shuffle_rng = streams::stream(seed, Purpose::ModelShuffle, &[]);
         order.shuffle(&mut shuffle_rng);
@@ -383,7 +426,10 @@ impl Autoencoder {
                 }
                 let x = Tensor::<2>::from_data(TensorData::new(gather(batch), [batch.len(), o]), &ad);
                 let y = model.forward(x.clone());
-                let loss = mse.forward(y, x, Reduction::Mean);
+                let loss = match &task {
+                    None => mse.forward(y, x, Reduction::Mean),
+                    Some(t) => t.batch(batch, y - x, &ad),
+                };
                 let value = loss.clone().into_scalar::<f32>() as f64;
                 loss_sum += value * batch.len() as f64;
                 let grads = GradientsParams::from_grads(loss.backward(), &model);
@@ -398,7 +444,10 @@ impl Autoencoder {
             }
             let samples_per_second = train_idx.len() as f64 / epoch_started.elapsed().as_secs_f64();
             let plain = model.valid();
-            let val = validation_mse(&plain, &val_data, o, &scale, &device);
+            let val = match &task {
+                None => validation_mse(&plain, &val_data, o, &scale, &device),
+                Some(t) => t.value(val_idx, &errors(&plain, &val_data, o, &device)),
+            };
             observe(TrainEvent::Epoch {
                 epoch,
                 epochs: settings.epochs,
@@ -430,6 +479,7 @@ impl Autoencoder {
             pca_validation_mse,
             seconds,
             samples_per_second: (epochs_run * train_idx.len()) as f64 / seconds,
+            task_loss_uncompressed: task.as_ref().map(|t| t.uncompressed(val_idx)),
         };
         Ok((
             Autoencoder {
@@ -451,16 +501,33 @@ impl Autoencoder {
     /// sensor matrix, noise, plant, weights, data seed, rounds and steps),
     /// `k`, the settings (architecture included) and the seed.
     pub fn cache_key(train: &Batch, k: usize, settings: &AeSettings, seed: u64) -> cache::Key {
+        Self::cache_key_for(train, k, settings, seed, None)
+    }
+
+    /// [`Autoencoder::cache_key`] of a model trained with `task` (its
+    /// targets and weight hashed too; `None`: the reconstruction key).
+    pub fn cache_key_for(
+        train: &Batch,
+        k: usize,
+        settings: &AeSettings,
+        seed: u64,
+        task: Option<TaskData<'_>>,
+    ) -> cache::Key {
         let settings = serde_json::to_vec(settings).expect("settings serialise");
-        cache::KeyBuilder::new(CACHE_KIND)
-            .bytes(BACKEND.as_bytes())
+        let mut key = cache::KeyBuilder::new(CACHE_KIND);
+        key.bytes(BACKEND.as_bytes())
             .u64(k as u64)
             .u64(seed)
             .bytes(&settings)
             .u64(train.nrows() as u64)
             .u64(train.ncols() as u64)
-            .f64s(train.iter().copied())
-            .finish()
+            .f64s(train.iter().copied());
+        if let Some(t) = task {
+            key.f64s(t.weight.iter().copied())
+                .f64s(t.targets.gains.iter().copied())
+                .f64s(t.targets.errors.iter().copied());
+        }
+        key.finish()
     }
 
     /// The model and its training report as bytes (for the cache): a JSON
@@ -586,21 +653,38 @@ fn pca_validation_mse(train: &Batch, val: &[usize], fit: &[usize], k: usize) -> 
     Ok(rec.iter().map(|e| e * e).sum::<f64>() / rec.len() as f64)
 }
 
-/// Validation MSE in observation units (standardised error times scale^2).
-fn validation_mse(net: &Net, val: &[f32], o: usize, scale: &[f64], device: &Device) -> f64 {
+/// The network's outputs for the rows `val` (row-major, `o` per row), in
+/// chunks of 8192 rows.
+fn outputs(net: &Net, val: &[f32], o: usize, device: &Device) -> Vec<f32> {
     let n = val.len() / o;
-    let mut total = 0.0f64;
+    let mut out = Vec::with_capacity(val.len());
     for start in (0..n).step_by(8192) {
         let len = 8192.min(n - start);
         let rows = &val[start * o..(start + len) * o];
         let x = Tensor::<2>::from_data(TensorData::new(rows.to_vec(), [len, o]), device);
-        let y: Vec<f32> = net.forward(x).into_data().try_into_vec::<f32>().expect("f32 output");
-        for (i, (a, b)) in y.iter().zip(rows).enumerate() {
-            let d = (*a as f64 - *b as f64) * scale[i % o];
-            total += d * d;
-        }
+        out.extend(net.forward(x).into_data().try_into_vec::<f32>().expect("f32 output"));
     }
-    total / (n * o) as f64
+    out
+}
+
+/// The standardised reconstruction errors y^ - y of the rows `val`.
+fn errors(net: &Net, val: &[f32], o: usize, device: &Device) -> Vec<f32> {
+    outputs(net, val, o, device)
+        .iter()
+        .zip(val)
+        .map(|(a, b)| a - b)
+        .collect()
+}
+
+/// Validation MSE in observation units (standardised error times scale^2).
+fn validation_mse(net: &Net, val: &[f32], o: usize, scale: &[f64], device: &Device) -> f64 {
+    let y = outputs(net, val, o, device);
+    let mut total = 0.0f64;
+    for (i, (a, b)) in y.iter().zip(val).enumerate() {
+        let d = (*a as f64 - *b as f64) * scale[i % o];
+        total += d * d;
+    }
+    total / val.len().max(1) as f64
 }
 
 impl Compressor for Autoencoder {

@@ -13,6 +13,7 @@ pub mod identity;
 pub mod pca;
 pub mod quantizer;
 pub mod task;
+pub mod task_loss;
 
 use nalgebra::{DMatrix, DVector};
 

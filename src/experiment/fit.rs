@@ -12,13 +12,16 @@ use std::time::Instant;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::compress::autoencoder::{self, TrainEvent, TrainReport};
+use nalgebra::Matrix4;
+
+use crate::compress::autoencoder::{self, TaskData, TrainEvent, TrainReport};
 use crate::compress::cache::{Lookup, ModelCache};
 use crate::compress::{Autoencoder, Batch, Compressor, Moments, Pca};
 use crate::error::{Error, Result};
 use crate::experiment::config::Experiment;
 use crate::output::progress::Progress;
 use crate::point::{join, Method};
+use crate::simulation::closed_loop::Targets;
 use crate::simulation::streams::{self, Purpose};
 use crate::system::kalman::FilterModel;
 use crate::system::System;
@@ -120,13 +123,14 @@ pub struct Fits {
 fn fit_autoencoder(
     exp: &Experiment,
     train: &Batch,
+    task: Option<TaskData<'_>>,
     k: usize,
     seed: u64,
     label: &str,
     env: RunEnv<'_>,
 ) -> Result<(Autoencoder, TrainReport, CacheUse)> {
     let settings = &exp.raw.autoencoder;
-    let key = Autoencoder::cache_key(train, k, settings, seed);
+    let key = Autoencoder::cache_key_for(train, k, settings, seed, task);
     let kind = autoencoder::CACHE_KIND;
     let mut status = CacheStatus::Disabled;
     if let Some(cache) = env.cache {
@@ -185,7 +189,7 @@ fn fit_autoencoder(
             bar.set_message(msg);
         }
     };
-    let (ae, report) = Autoencoder::train(train, k, settings, seed, &observe)?;
+    let (ae, report) = Autoencoder::train_for(train, k, settings, seed, task, &observe)?;
     bar.finish_and_clear();
     env.progress.log(&format!(
         "trained {label}: {} epochs, best validation mse {:.5} at epoch {}, {:.1} s ({:.0} samples/s)",
@@ -198,13 +202,24 @@ fn fit_autoencoder(
     Ok((ae, report, CacheUse { status, file }))
 }
 
-/// Fits one compressor on the recording `recs` of its sensor set.
+/// One sensor set's training recording: per sensor, its observations and,
+/// for a task-trained autoencoder, the filter's gains and errors on them.
+struct Recording {
+    observations: Vec<Batch>,
+    targets: Option<Vec<Targets>>,
+    seconds: f64,
+}
+
+/// Fits one compressor on the recording `rec` of its sensor set; a
+/// task-trained autoencoder's loss weighs errors by `weight`.
 fn fit_one(
     exp: &Experiment,
     key: &FitKey,
-    recs: &[Batch],
+    rec: &Recording,
+    weight: &Matrix4<f64>,
     env: RunEnv<'_>,
 ) -> Result<(Arc<dyn Compressor>, FitReport)> {
+    let recs = &rec.observations;
     let (s, k) = (key.sensor, key.comp_dim);
     let t = Instant::now();
     let mut training = None;
@@ -217,7 +232,11 @@ fn fit_one(
             owners.extend(key.obs_dims.iter().map(|&o| o as u64));
             let seed = streams::derive_seed(exp.seed(), Purpose::ModelInit, &owners);
             let label = format!("ae sensor={s} obs={} comp={k}", join(&key.obs_dims));
-            let (mut ae, report, used) = fit_autoencoder(exp, &recs[s], k, seed, &label, env)?;
+            let task = rec.targets.as_ref().map(|t| TaskData {
+                targets: &t[s],
+                weight: *weight,
+            });
+            let (mut ae, report, used) = fit_autoencoder(exp, &recs[s], task, k, seed, &label, env)?;
             if exp.raw.filter.model == FilterModel::DistortionAware {
                 ae.measure_residuals(&recs[s]);
             }
@@ -263,17 +282,25 @@ pub fn fit_all(
     }
     let sets: Vec<(&[usize], Vec<&FitKey>)> = sets.into_iter().collect();
     // Every sensor set's recording, in parallel.
+    // A task-trained autoencoder needs the filter's gains and errors too.
+    let objective = exp.raw.autoencoder.loss.objective();
+    let weight = objective.map_or(Matrix4::identity(), |o| o.weight(&system.plant, &system.lqr));
     let recorded = sets
         .par_iter()
-        .map(|(obs_dims, _)| {
+        .map(|(obs_dims, keys)| {
             let started = Instant::now();
-            let recs = system.record_training(exp, obs_dims)?;
-            let recording = started.elapsed().as_secs_f64();
+            let targets = objective.is_some() && keys.iter().any(|k| k.method == Method::Ae);
+            let (observations, targets) = system.record_training_with(exp, obs_dims, targets)?;
+            let seconds = started.elapsed().as_secs_f64();
             env.progress.log(&format!(
-                "recorded training set obs={} in {recording:.2} s",
+                "recorded training set obs={} in {seconds:.2} s",
                 join(obs_dims)
             ));
-            Ok((recs, recording))
+            Ok(Recording {
+                observations,
+                targets,
+                seconds,
+            })
         })
         .collect::<Result<Vec<_>>>()?;
     let jobs: Vec<(usize, &FitKey)> = sets
@@ -281,7 +308,7 @@ pub fn fit_all(
         .enumerate()
         .flat_map(|(i, (_, keys))| keys.iter().map(move |&k| (i, k)))
         .collect();
-    let run = |&(i, key): &(usize, &FitKey)| fit_one(exp, key, &recorded[i].0, env);
+    let run = |&(i, key): &(usize, &FitKey)| fit_one(exp, key, &recorded[i], &weight, env);
     let (trained, cheap): (Vec<usize>, Vec<usize>) = (0..jobs.len()).partition(|&n| jobs[n].1.method == Method::Ae);
     let mut done = cheap
         .par_iter()
@@ -296,12 +323,12 @@ pub fn fit_all(
         fitted: HashMap::new(),
         moments: HashMap::new(),
         reports: Vec::new(),
-        recording_seconds: recorded.iter().map(|r| r.1).sum(),
+        recording_seconds: recorded.iter().map(|r| r.seconds).sum(),
     };
-    for ((obs, _), (recs, _)) in sets.iter().zip(&recorded) {
+    for ((obs, _), rec) in sets.iter().zip(&recorded) {
         if quantised.iter().any(|q| q[..] == **obs) {
             fits.moments
-                .insert(obs.to_vec(), recs.par_iter().map(Moments::of).collect());
+                .insert(obs.to_vec(), rec.observations.par_iter().map(Moments::of).collect());
         }
     }
     for (_, (c, report)) in done {

@@ -106,6 +106,16 @@ impl MemoryEstimate {
             bytes: 2.0 * train * steps * recorded * F64,
         });
         let ae = &exp.raw.autoencoder;
+        if !ae.loss.is_reconstruction() {
+            // Per recorded observation, its gain block (N_x per component)
+            // and the posterior error, twice while assembled; then the f32
+            // task loss of the widest sensor trained.
+            parts.push(MemoryPart {
+                what: "task-loss targets (gains and errors of the training recordings)".into(),
+                key: "simulation.train_rounds".into(),
+                bytes: 2.0 * train * steps * (NX as f64 * recorded + NX as f64 * sets.len() as f64) * F64,
+            });
+        }
         let trained = fits
             .iter()
             .filter(|k| k.method == Method::Ae)

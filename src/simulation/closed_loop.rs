@@ -121,6 +121,10 @@ pub struct LoopSpec<'a> {
     pub divergence_bound: f64,
     /// Keep every observation y_t^s (for fitting compressors).
     pub record: bool,
+    /// With `record`: also keep, per observation, the filter's gain on it
+    /// and the posterior error ([`Targets`], what a task-trained
+    /// autoencoder is trained on).
+    pub record_targets: bool,
     /// The generator of the per-step noise.
     pub generator: Generator,
 }
@@ -192,12 +196,29 @@ impl LoopSpec<'_> {
     }
 }
 
+/// What the filter did with one link's recorded observations, sample by
+/// sample in the recordings' order: the gain on them and the posterior
+/// error they led to, so that the posterior error an observation's
+/// reconstruction error d would have caused, in a one-step update from the
+/// same prior with the gain held fixed, is `error + gain d`.
+#[derive(Clone, Debug, Default)]
+pub struct Targets {
+    /// Per sample i, the link's block of the gain, G_i (`N_x x o`, row-major
+    /// at `[i * N_x * o ..]`).
+    pub gains: Vec<f64>,
+    /// Per sample i, x^_{t|t} - x_t (`N_x` values at `[i * N_x ..]`).
+    pub errors: Vec<f64>,
+}
+
 /// What a run returns: per-round sums, and the recordings if asked for.
 pub struct LoopOutput {
     /// Per-round sums of the three error levels.
     pub rounds: Vec<RoundSums>,
     /// Per link, every observation (`rounds*steps x obs_dim`), chunk by chunk, step-major within a chunk.
     pub recordings: Option<Vec<Batch>>,
+    /// Per link, the filter's gain and posterior error of every recorded
+    /// observation (`record_targets`).
+    pub targets: Option<Vec<Targets>>,
     /// Per link, how often each symbol was sent: component c's counts at
     /// `[c * levels .. (c + 1) * levels]` (empty for an unquantised link).
     pub symbols: Vec<Vec<u64>>,
@@ -239,6 +260,14 @@ pub fn run(spec: &LoopSpec<'_>) -> LoopOutput {
         .iter()
         .map(|l| vec![0; l.quantizer.map_or(0, |q| q.dim() * q.levels())])
         .collect();
+    let targets = (spec.record && spec.record_targets).then(|| {
+        (0..spec.links.len())
+            .map(|s| Targets {
+                gains: outs.iter().flat_map(|o| o.targets[s].gains.iter().copied()).collect(),
+                errors: outs.iter().flat_map(|o| o.targets[s].errors.iter().copied()).collect(),
+            })
+            .collect()
+    });
     for out in outs {
         rounds.extend(out.rounds);
         for (total, part) in symbols.iter_mut().zip(&out.symbols) {
@@ -251,6 +280,7 @@ pub fn run(spec: &LoopSpec<'_>) -> LoopOutput {
     LoopOutput {
         rounds,
         recordings,
+        targets,
         symbols,
         lost_track_rounds,
     }
@@ -292,6 +322,7 @@ struct Counter {
 struct ChunkOutput {
     rounds: Vec<RoundSums>,
     recordings: Vec<Batch>,
+    targets: Vec<Targets>,
     symbols: Vec<Vec<u32>>,
 }
 
@@ -341,6 +372,11 @@ struct Chunk {
     tracking: Option<Tracking>,
     /// Scratch of the array observations (`o` values).
     h: Vec<f64>,
+    /// Per link, the recorded gains and posterior errors (`record_targets`).
+    targets: Vec<Targets>,
+    /// With the EKF and `record_targets`: every round's gain on y^ this
+    /// step (`N_x x m` each, row-major, round after round).
+    step_gains: Vec<f64>,
 }
 
 impl Chunk {
@@ -439,6 +475,22 @@ impl Chunk {
                 buf: vec![0.0; 2 * spec.links.iter().map(|l| l.obs_dim()).max().unwrap_or(0)],
             }),
             h: vec![0.0; spec.links.iter().map(|l| l.obs_dim()).max().unwrap_or(0)],
+            targets: if spec.record && spec.record_targets {
+                spec.links
+                    .iter()
+                    .map(|l| Targets {
+                        gains: vec![0.0; n * spec.steps * NX * l.obs_dim()],
+                        errors: vec![0.0; n * spec.steps * NX],
+                    })
+                    .collect()
+            } else {
+                Vec::new()
+            },
+            step_gains: if spec.record && spec.record_targets && spec.ekf.is_some() {
+                vec![0.0; n * NX * m]
+            } else {
+                Vec::new()
+            },
         };
         // u_0 = -K (x^_{0|0} - x_desired)
         control(spec.lqr, &chunk.xh, &spec.x_desired, &mut chunk.u, n);
@@ -491,6 +543,7 @@ impl Chunk {
         ChunkOutput {
             rounds,
             recordings: self.recordings,
+            targets: self.targets,
             symbols: self
                 .quant
                 .into_iter()
@@ -626,10 +679,11 @@ impl Chunk {
                     pred: &mut self.tmp,
                     track,
                 };
-                filter.update(&mut self.xh, &received, false);
+                let gains = (!self.step_gains.is_empty()).then_some(&mut self.step_gains[..]);
+                filter.update(&mut self.xh, &received, false, gains);
                 if offline {
                     filter.ekf = spec.reference_ekf.unwrap_or(ekf);
-                    filter.update(&mut self.xh_ref, &measured, true);
+                    filter.update(&mut self.xh_ref, &measured, true, None);
                 }
             }
             _ => {
@@ -657,6 +711,9 @@ impl Chunk {
                 }
             }
         }
+        if !self.targets.is_empty() {
+            self.record_targets(spec, gain, t);
+        }
         let drive = if offline { &self.xh_ref } else { &self.xh };
         control(spec.lqr, drive, &spec.x_desired, &mut self.u, n);
 
@@ -675,6 +732,32 @@ impl Chunk {
             }
         }
         self.check_divergence(spec.divergence_bound, offline);
+    }
+
+    /// Records step t's gain block and posterior error of every round, per
+    /// link ([`Targets`]): the shared gain `gain` of the Kalman filter, or
+    /// each round's EKF gain.
+    fn record_targets(&mut self, spec: &LoopSpec<'_>, gain: &[f64], t: usize) {
+        let n = self.n;
+        let m: usize = spec.links.iter().map(|l| l.obs_dim()).sum();
+        let mut col = 0;
+        for (link, rec) in spec.links.iter().zip(&mut self.targets) {
+            let o = link.obs_dim();
+            for j in 0..n {
+                let sample = (t - 1) * n + j;
+                let round_gain = if self.step_gains.is_empty() {
+                    gain
+                } else {
+                    &self.step_gains[j * NX * m..(j + 1) * NX * m]
+                };
+                for k in 0..NX {
+                    let at = (sample * NX + k) * o;
+                    rec.gains[at..at + o].copy_from_slice(&round_gain[k * m + col..k * m + col + o]);
+                    rec.errors[sample * NX + k] = self.xh[k * n + j] - self.x[k * n + j];
+                }
+            }
+            col += o;
+        }
     }
 
     /// A round whose state or estimate leaves the bound, or whose sums turn
@@ -807,7 +890,7 @@ impl EkfStep<'_, '_> {
     /// round with the stacked `received` observations, linearised at its
     /// prediction; `reference`: the offline reference filter (its own
     /// covariances; its losses of track are not counted).
-    fn update(&mut self, xh: &mut [f64], received: &[&Batch], reference: bool) {
+    fn update(&mut self, xh: &mut [f64], received: &[&Batch], reference: bool, mut gains: Option<&mut [f64]>) {
         let n = xh.len() / NX;
         self.pred.fill(0.0);
         predict(self.spec.plant, xh, self.u, self.pred, n);
@@ -846,7 +929,20 @@ impl EkfStep<'_, '_> {
                 row += o;
             }
             let cov = if reference { &mut t.cov_ref[j] } else { &mut t.cov[j] };
-            let (dx, lost) = self.ekf.update(cov, &t.jac, &t.innov);
+            let (dx, lost) = match gains.as_deref_mut() {
+                None => self.ekf.update(cov, &t.jac, &t.innov),
+                Some(out) => {
+                    let m = t.innov.len();
+                    let mut g = DMatrix::zeros(NX, m);
+                    let r = self.ekf.update_with_gain(cov, &t.jac, &t.innov, Some(&mut g));
+                    for k in 0..NX {
+                        for c in 0..m {
+                            out[(j * NX + k) * m + c] = g[(k, c)];
+                        }
+                    }
+                    r
+                }
+            };
             for i in 0..NX {
                 xh[i * n + j] = xp[i] + dx[i];
             }
@@ -970,6 +1066,7 @@ mod tests {
             mode,
             divergence_bound: 1e12,
             record: false,
+            record_targets: false,
             generator,
         })
     }

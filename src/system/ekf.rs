@@ -72,6 +72,19 @@ impl EkfModel {
     /// (a covariance that stops being positive definite counts as lost, and
     /// the round keeps its prediction).
     pub fn update(&self, cov: &mut Matrix4<f64>, h: &DMatrix<f64>, e: &DVector<f64>) -> (Vector4<f64>, bool) {
+        self.update_with_gain(cov, h, e, None)
+    }
+
+    /// [`EkfModel::update`], writing the step's gain on y^,
+    /// L = P+ G' R_z^{-1} T (`N_x x m`), into `gain` when given (zero when
+    /// the round lost its positive definite covariance).
+    pub fn update_with_gain(
+        &self,
+        cov: &mut Matrix4<f64>,
+        h: &DMatrix<f64>,
+        e: &DVector<f64>,
+        gain: Option<&mut DMatrix<f64>>,
+    ) -> (Vector4<f64>, bool) {
         let prior = self.a * *cov * self.a.transpose() + self.q;
         let (g, ez) = match &self.project {
             Some(t) => (t * h, t * e),
@@ -89,9 +102,20 @@ impl EkfModel {
             .map(|c| c.inverse());
         let Some(post) = post else {
             *cov = prior;
+            if let Some(g) = gain {
+                g.fill(0.0);
+            }
             return (Vector4::zeros(), true);
         };
         let post = (post + post.transpose()) * 0.5;
+        if let Some(g) = gain {
+            let p = DMatrix::from_column_slice(4, 4, post.as_slice());
+            let on_z = p * w.transpose();
+            match &self.project {
+                Some(t) => g.copy_from(&(on_z * t)),
+                None => g.copy_from(&on_z),
+            }
+        }
         let dx = post * b;
         let nis = ez.dot(&(&self.r_inv * &ez)) - b.dot(&dx);
         *cov = post;
@@ -118,8 +142,13 @@ mod tests {
         for t in 1..=steps {
             // Any innovation: the correction is the gain times it.
             let e = DVector::from_fn(6, |i, _| (i as f64 + t as f64).sin());
-            let (dx, lost) = ekf.update(&mut cov, &s.c, &e);
+            let mut gain = DMatrix::zeros(NX, 6);
+            let (dx, lost) = ekf.update_with_gain(&mut cov, &s.c, &e, Some(&mut gain));
             let want = gains.gain_matrix(t) * &e;
+            assert!(
+                (&gain - gains.gain_matrix(t)).norm() <= 1e-9 * gain.norm(),
+                "step {t}: gain"
+            );
             for i in 0..NX {
                 assert!(
                     (dx[i] - want[i]).abs() <= 1e-9 * want.norm(),

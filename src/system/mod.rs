@@ -18,7 +18,7 @@ use crate::compress::{Batch, Compressor, Identity, TaskEncoder};
 use crate::error::{number, Error, Result};
 use crate::experiment::config::Experiment;
 use crate::point::{Mode, Point};
-use crate::simulation::closed_loop::{self, DataSet, Link, LoopSpec};
+use crate::simulation::closed_loop::{self, DataSet, Link, LoopSpec, Targets};
 use crate::simulation::metrics::PointMetrics;
 use crate::simulation::predict::{self, Outlook, PredictSpec};
 use ekf::EkfModel;
@@ -107,10 +107,22 @@ impl System {
     /// `obs_dims`: per sensor, every observation (`train_rounds*steps x obs_dim`),
     /// the data compressors are fitted on.
     pub fn record_training(&self, exp: &Experiment, obs_dims: &[usize]) -> Result<Vec<Batch>> {
+        Ok(self.record_training_with(exp, obs_dims, false)?.0)
+    }
+
+    /// [`System::record_training`], with each sensor's [`Targets`] when
+    /// `targets` (the training data of a task-trained autoencoder).
+    pub fn record_training_with(
+        &self,
+        exp: &Experiment,
+        obs_dims: &[usize],
+        targets: bool,
+    ) -> Result<(Vec<Batch>, Option<Vec<Targets>>)> {
         let ids: Vec<Identity> = obs_dims.iter().map(|&o| Identity::new(o)).collect();
         let refs: Vec<&dyn Compressor> = ids.iter().map(|c| c as &dyn Compressor).collect();
-        let out = self.simulate(exp, self.links(obs_dims, &refs), DataSet::Train, Mode::Online, true)?;
-        Ok(out.recordings.expect("recording was requested"))
+        let links = self.links(obs_dims, &refs);
+        let out = self.run_loop(exp, links, DataSet::Train, Mode::Online, (true, targets), exp.seed())?;
+        Ok((out.recordings.expect("recording was requested"), out.targets))
     }
 
     /// Runs the closed loop on `links` for `rounds` rounds of `exp`'s
@@ -136,6 +148,21 @@ impl System {
         record: bool,
         seed: u64,
     ) -> Result<closed_loop::LoopOutput> {
+        self.run_loop(exp, links, data, mode, (record, false), seed)
+    }
+
+    /// The closed loop of [`System::simulate_seeded`]; `record` is (keep the
+    /// observations, keep their [`Targets`] too).
+    fn run_loop(
+        &self,
+        exp: &Experiment,
+        links: Vec<Link<'_>>,
+        data: DataSet,
+        mode: Mode,
+        record: (bool, bool),
+        seed: u64,
+    ) -> Result<closed_loop::LoopOutput> {
+        let (record, record_targets) = record;
         let sim = exp.simulation();
         let filter = match data {
             DataSet::Train => FilterModel::Nominal,
@@ -173,6 +200,7 @@ impl System {
             mode,
             divergence_bound: sim.divergence_bound,
             record,
+            record_targets,
             generator: sim.generator,
         };
         Ok(closed_loop::run(&spec))
