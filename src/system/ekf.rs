@@ -119,7 +119,7 @@ impl EkfModel {
         let dx = post * b;
         let nis = ez.dot(&(&self.r_inv * &ez)) - b.dot(&dx);
         *cov = post;
-        (dx, !(nis <= self.lost_above))
+        (dx, nis.is_nan() || nis > self.lost_above)
     }
 }
 
