@@ -285,12 +285,18 @@ fn every_committed_autoencoder_reaches_pcas_validation_mse() {
         let m = manifest(&path);
         for fit in &m.fits {
             let Some(t) = &fit.training else { continue };
+            if t.task_loss_uncompressed.is_some() {
+                // A task-trained model's validation loss is its task loss,
+                // not a reconstruction MSE: PCA's bar does not apply.
+                continue;
+            }
             models += 1;
             let id = (fit.key.obs_dims.clone(), fit.key.sensor, fit.key.comp_dim);
-            if let Some(known) = BELOW_PCA_BAR
-                .iter()
-                .find(|k| (k.obs_dims.to_vec(), k.sensor, k.comp_dim) == id)
-            {
+            let stem = path.file_stem().unwrap().to_string_lossy().into_owned();
+            if let Some(known) = BELOW_PCA_BAR.iter().find(|k| {
+                (k.configs.is_empty() || k.configs.contains(&stem.as_str()))
+                    && (k.obs_dims.to_vec(), k.sensor, k.comp_dim) == id
+            }) {
                 assert!(
                     t.best_validation_mse > t.pca_validation_mse,
                     "{}: {known:?} is listed as below PCA's bar but reaches it: remove it from BELOW_PCA_BAR",

@@ -246,3 +246,34 @@ fn bad_array_input_is_one_line_exit_2() {
     }
     snapshot_settings(&d).bind(|| insta::assert_snapshot!("nonlinear_errors", report));
 }
+
+#[test]
+fn committed_array_rows_say_what_the_readme_says() {
+    // README, "Nonlinear ISAC sensing": on one array node with the EKF the
+    // autoencoder comes within 5% and 1% of UC at comp 2 (the manifold's
+    // dimension), PCA at comp 5; the distortion-aware EKF brings PCA within
+    // 1% at comp 4, not below.
+    let first_within = |rows: &[Row], method: &str, share: f64| {
+        let uc = at(rows, "uc", "online", "32", "32", "lqr_cost");
+        [1, 2, 3, 4, 5, 6, 8]
+            .into_iter()
+            .find(|k| at(rows, method, "online", "32", &k.to_string(), "lqr_cost") <= (1.0 + share) * uc)
+    };
+    let nominal = committed("nonlinear");
+    for share in [0.05, 0.01] {
+        assert_eq!(first_within(&nominal, "pca", share), Some(5), "PCA within {share}");
+        if let Some(rows) = committed_ae("nonlinear") {
+            assert_eq!(first_within(&rows, "ae", share), Some(2), "AE within {share}");
+        }
+    }
+    let aware = committed("nonlinear_aware");
+    assert_eq!(first_within(&aware, "pca", 0.01), Some(4));
+    // Every row of an array run counts its lost tracks.
+    let m = manifest(&Dir::repo().join("results/nonlinear.json"));
+    assert!(m.points.iter().all(|p| p.lost_track_rounds.is_some()));
+    // Two sensors: PCA within 0.2% of the fused UC loop at comp 4 each.
+    let two = committed("nonlinear_two");
+    let uc = at(&two, "uc", "online", "32;20", "32;20", "lqr_cost");
+    assert!(at(&two, "pca", "online", "32;20", "4;4", "lqr_cost") < 1.002 * uc);
+    assert!(at(&two, "pca", "online", "32;20", "3;3", "lqr_cost") > 10.0 * uc);
+}

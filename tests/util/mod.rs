@@ -420,12 +420,14 @@ pub fn committed(name: &str) -> Vec<Row> {
 /// and task rows are committed (`--methods uc,pca,task`). README, "Paper vs
 /// isac", says the same. `ae_rows_are_committed_for_every_config_but_the_pending_ones`
 /// holds this list to the files both ways, so a finished rerun must empty it.
-pub const AE_PENDING: &[&str] = &[];
+pub const AE_PENDING: &[&str] = &["nonlinear_two", "nonlinear_task"];
 
 /// A committed autoencoder that does not reach PCA's validation MSE (issue
 /// 15's bar), and the README sentence that reports it.
 #[derive(Debug)]
 pub struct BelowBar {
+    /// The manifests (results/<name>.json) it is in; empty: any.
+    pub configs: &'static [&'static str],
     pub obs_dims: &'static [usize],
     pub sensor: usize,
     pub comp_dim: usize,
@@ -434,12 +436,22 @@ pub struct BelowBar {
 
 /// The committed models below PCA's bar: training failures, reported in the
 /// README, until the protocol is fixed for them.
-pub const BELOW_PCA_BAR: &[BelowBar] = &[BelowBar {
-    obs_dims: &[50],
-    sensor: 0,
-    comp_dim: 4,
-    readme: "Fig. 4's model at obs 50 (k = 4) misses the bar",
-}];
+pub const BELOW_PCA_BAR: &[BelowBar] = &[
+    BelowBar {
+        configs: &[],
+        obs_dims: &[50],
+        sensor: 0,
+        comp_dim: 4,
+        readme: "Fig. 4's model at obs 50 (k = 4) misses the bar",
+    },
+    BelowBar {
+        configs: &["lossless_ae_stated_nominal", "lossless_ae_stated_aware"],
+        obs_dims: &[20],
+        sensor: 0,
+        comp_dim: 4,
+        readme: "the stated weights' model at obs 20 (k = 4) misses it",
+    },
+];
 
 /// The committed rows of results/<name>.csv when its autoencoder rows are
 /// committed; `None` for a config of [`AE_PENDING`].
