@@ -663,11 +663,12 @@ fn task_figure(nominal: &[Row], aware: &[Row]) -> Vec<Panel> {
 
 /// Beyond the paper (`nonlinear.png`, issue 17): one ISAC array node
 /// tracked by the EKF (`nonlinear.csv`; the distortion-aware EKF from
-/// `nonlinear_aware.csv` when present): L1, L2 and L3 of PCA and the
+/// `nonlinear_aware.csv`, and the task-trained autoencoder from
+/// `nonlinear_task.csv`, when present): L1, L2 and L3 of PCA and the
 /// autoencoder, online, against the comp dim, with UC as a level; and, from
 /// `nonlinear_two.csv` when present, L3 of the array node fused with a
 /// linear one, both at the comp dim.
-fn nonlinear_figure(one: &[Row], aware: Option<&[Row]>, two: Option<&[Row]>) -> Vec<Panel> {
+fn nonlinear_figure(one: &[Row], aware: Option<&[Row]>, task: Option<&[Row]>, two: Option<&[Row]>) -> Vec<Panel> {
     let x = |r: &Row| r.comp[0] as f64;
     let mut panels: Vec<Panel> = METRICS
         .iter()
@@ -688,6 +689,15 @@ fn nonlinear_figure(one: &[Row], aware: Option<&[Row]>, two: Option<&[Row]>) -> 
                         |r| metric(r, m, 0).map(|y| (x(r), y)),
                     ));
                 }
+            }
+            if let Some(rows) = task {
+                // The task-trained autoencoder (`loss = "control"`).
+                list.push(series(
+                    "ae-control",
+                    rows,
+                    |r| is(r, "ae", "online"),
+                    |r| metric(r, m, 0).map(|y| (x(r), y)),
+                ));
             }
             if m != "recon_mse" {
                 list.push(level("uc", one, |r| is(r, "uc", "online"), |r| metric(r, m, 0)));
@@ -914,9 +924,16 @@ pub fn run(results: &Path, out: &Path, log: &dyn Fn(&str)) -> Result<Vec<PathBuf
             path.exists().then(|| read_rows(&path)).transpose()
         };
         let (aware, two) = (optional("nonlinear_aware.csv")?, optional("nonlinear_two.csv")?);
+        // Its autoencoder rows may still be pending (UC only): no series then.
+        let task = optional("nonlinear_task.csv")?.filter(|rows| rows.iter().any(|r| r.method == "ae"));
         figures.push((
             "nonlinear",
-            nonlinear_figure(&read_rows(&nonlinear)?, aware.as_deref(), two.as_deref()),
+            nonlinear_figure(
+                &read_rows(&nonlinear)?,
+                aware.as_deref(),
+                task.as_deref(),
+                two.as_deref(),
+            ),
         ));
     }
     let (bits, bound) = (results.join("bits.json"), results.join("bound").join("fig3_bound"));
