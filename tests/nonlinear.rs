@@ -277,3 +277,31 @@ fn committed_array_rows_say_what_the_readme_says() {
     assert!(at(&two, "pca", "online", "32;20", "4;4", "lqr_cost") < 1.002 * uc);
     assert!(at(&two, "pca", "online", "32;20", "3;3", "lqr_cost") > 10.0 * uc);
 }
+
+#[test]
+fn committed_task_trained_rows_say_what_the_readme_says() {
+    // README, "Task-trained autoencoder": at comp 1 (below N_u) the
+    // control-trained autoencoder keeps the loop within 10% of UC, where the
+    // best linear encoder's loop is unstable; from comp 2 on the linear task
+    // encoder is closer to UC, and the task-trained AE beats Fig. 3's
+    // reconstruction-trained one at every comp dim.
+    let Some(rows) = committed_ae("task_ae") else { return };
+    let fig3 = committed("fig3");
+    let l3 = |rows: &[Row], method: &str, k: usize| at(rows, method, "online", "20", &k.to_string(), "lqr_cost");
+    let uc = at(&rows, "uc", "online", "20", "20", "lqr_cost");
+    assert!(l3(&rows, "ae", 1) < 1.10 * uc, "ae at 1: {}", l3(&rows, "ae", 1));
+    assert!(l3(&rows, "task", 1) > 100.0 * uc);
+    assert!(at(&rows, "task", "online", "20", "1", "spectral_radius") > 1.0);
+    for k in 2..=4 {
+        assert!(l3(&rows, "task", k) < l3(&rows, "ae", k), "k {k}");
+    }
+    for k in 1..=4 {
+        assert!(l3(&rows, "ae", k) < l3(&fig3, "ae", k), "k {k}");
+    }
+    // Its models are trained on the task loss (and say so).
+    let m = manifest(&Dir::repo().join("results/task_ae.json"));
+    assert!(m
+        .fits
+        .iter()
+        .all(|f| f.training.as_ref().is_some_and(|t| t.task_loss_uncompressed.is_some())));
+}
