@@ -295,7 +295,7 @@ struct Tracking {
     /// Per round: has it lost track?
     lost: Vec<bool>,
     /// Scratch: the stacked Jacobian (`m x N_x`), innovation (`m`) and one
-    /// array's Jacobian (`2 o`) or observation (`o`).
+    /// array's observation (`o`) then its Jacobian (`2 o`).
     jac: DMatrix<f64>,
     innov: DVector<f64>,
     buf: Vec<f64>,
@@ -472,7 +472,7 @@ impl Chunk {
                 lost: vec![false; n],
                 jac: DMatrix::zeros(m, NX),
                 innov: DVector::zeros(m),
-                buf: vec![0.0; 2 * spec.links.iter().map(|l| l.obs_dim()).max().unwrap_or(0)],
+                buf: vec![0.0; 3 * spec.links.iter().map(|l| l.obs_dim()).max().unwrap_or(0)],
             }),
             h: vec![0.0; spec.links.iter().map(|l| l.obs_dim()).max().unwrap_or(0)],
             targets: if spec.record && spec.record_targets {
@@ -913,16 +913,14 @@ impl EkfStep<'_, '_> {
                         }
                     }
                     Some(a) => {
-                        a.jacobian([xp[0], xp[1]], &mut t.buf[..2 * o]);
+                        let (h, jac) = t.buf.split_at_mut(o);
+                        a.observe_with_jacobian([xp[0], xp[1]], Some(h), &mut jac[..2 * o]);
                         for r in 0..o {
-                            t.jac[(row + r, 0)] = t.buf[2 * r];
-                            t.jac[(row + r, 1)] = t.buf[2 * r + 1];
+                            t.jac[(row + r, 0)] = jac[2 * r];
+                            t.jac[(row + r, 1)] = jac[2 * r + 1];
                             t.jac[(row + r, 2)] = 0.0;
                             t.jac[(row + r, 3)] = 0.0;
-                        }
-                        a.observe([xp[0], xp[1]], &mut t.buf[..o]);
-                        for r in 0..o {
-                            t.innov[row + r] = y[r * n + j] - t.buf[r];
+                            t.innov[row + r] = y[r * n + j] - h[r];
                         }
                     }
                 }

@@ -131,6 +131,12 @@ impl ArraySensor {
     /// of component i by px and py at `2i`, `2i + 1`); h does not depend on
     /// the velocity.
     pub fn jacobian(&self, p: [f64; 2], out: &mut [f64]) {
+        self.observe_with_jacobian(p, None, out);
+    }
+
+    /// [`ArraySensor::jacobian`], and h(p) into `h` when given: one pass
+    /// over the entries (the same values as the two calls).
+    pub fn observe_with_jacobian(&self, p: [f64; 2], mut h: Option<&mut [f64]>, out: &mut [f64]) {
         let g = self.geometry(p);
         let amp = self.gain(g.r);
         let (u, b) = (g.u, self.boresight);
@@ -141,6 +147,10 @@ impl ArraySensor {
             for m in 0..self.subcarriers {
                 let (sin, cos) = self.phase(n, m, &g).sin_cos();
                 let k = n * self.subcarriers + m;
+                if let Some(h) = h.as_deref_mut() {
+                    h[2 * k] = amp * cos;
+                    h[2 * k + 1] = amp * sin;
+                }
                 for i in 0..2 {
                     let dpsi = 2.0 * PI * (self.spacing * n as f64 * ds[i] - m as f64 * u[i] / self.max_range);
                     out[2 * (2 * k) + i] = cos * dg[i] - amp * sin * dpsi;
@@ -241,6 +251,19 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn one_pass_gives_the_observation_and_the_jacobian_of_two() {
+        let a = sensor();
+        let o = a.obs_dim();
+        let p = [1.5, -2.0];
+        let (mut h, mut jac) = (vec![0.0; o], vec![0.0; 2 * o]);
+        a.observe_with_jacobian(p, Some(&mut h), &mut jac);
+        let (mut h2, mut jac2) = (vec![0.0; o], vec![0.0; 2 * o]);
+        a.observe(p, &mut h2);
+        a.jacobian(p, &mut jac2);
+        assert_eq!((h, jac), (h2, jac2));
     }
 
     #[test]

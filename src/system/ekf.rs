@@ -39,6 +39,10 @@ pub struct EkfModel {
     project: Option<DMatrix<f64>>,
     /// R_z^{-1} (`m_z x m_z`).
     r_inv: DMatrix<f64>,
+    /// Its diagonal when it is diagonal and nothing is projected (the
+    /// nominal filter): products with it are then row scalings, exactly
+    /// the dense products' values (the other terms are exact zeros).
+    r_inv_diagonal: Option<DVector<f64>>,
     /// The NIS above which a round has lost track.
     lost_above: f64,
     /// The initial posterior covariance Sigma_{0|0}.
@@ -59,6 +63,12 @@ impl EkfModel {
             a: plant.a,
             q: plant.q_matrix(),
             project: model.project.clone(),
+            r_inv_diagonal: (model.project.is_none()
+                && r_inv
+                    .iter()
+                    .enumerate()
+                    .all(|(i, &v)| v == 0.0 || i % r_inv.nrows() == i / r_inv.nrows()))
+            .then(|| r_inv.diagonal()),
             r_inv,
             lost_above: mz + LOST_SIGMAS * (2.0 * mz).sqrt(),
             sigma0: Matrix4::identity() * sigma0,
@@ -86,13 +96,17 @@ impl EkfModel {
         gain: Option<&mut DMatrix<f64>>,
     ) -> (Vector4<f64>, bool) {
         let prior = self.a * *cov * self.a.transpose() + self.q;
-        let (g, ez) = match &self.project {
-            Some(t) => (t * h, t * e),
-            None => (h.clone(), e.clone()),
+        let projected = self.project.as_ref().map(|t| (t * h, t * e));
+        let (g, ez) = match &projected {
+            Some((g, ez)) => (g, ez),
+            None => (h, e),
         };
-        let w = &self.r_inv * &g;
+        let w = match &self.r_inv_diagonal {
+            Some(d) => DMatrix::from_fn(g.nrows(), g.ncols(), |i, k| d[i] * g[(i, k)]),
+            None => &self.r_inv * g,
+        };
         let info = g.transpose() * &w;
-        let b: DVector<f64> = w.transpose() * &ez;
+        let b: DVector<f64> = w.transpose() * ez;
         let b = Vector4::from_column_slice(b.as_slice());
         let info = Matrix4::from_column_slice(info.as_slice());
         let post = prior
@@ -117,7 +131,11 @@ impl EkfModel {
             }
         }
         let dx = post * b;
-        let nis = ez.dot(&(&self.r_inv * &ez)) - b.dot(&dx);
+        let weighted = match &self.r_inv_diagonal {
+            Some(d) => ez.component_mul(d),
+            None => &self.r_inv * ez,
+        };
+        let nis = ez.dot(&weighted) - b.dot(&dx);
         *cov = post;
         (dx, nis.is_nan() || nis > self.lost_above)
     }
