@@ -470,7 +470,7 @@ impl Chunk {
                     Vec::new()
                 },
                 lost: vec![false; n],
-                jac: DMatrix::zeros(m, NX),
+                jac: constant_jacobian(&spec.links),
                 innov: DVector::zeros(m),
                 buf: vec![0.0; 3 * spec.links.iter().map(|l| l.obs_dim()).max().unwrap_or(0)],
             }),
@@ -876,6 +876,22 @@ fn kalman_update(
     }
 }
 
+/// The stacked Jacobian's rows that do not change (`m x N_x`): each linear
+/// link's C; an array link's rows are zero, to be filled per round in their
+/// position columns.
+fn constant_jacobian(links: &[Link<'_>]) -> DMatrix<f64> {
+    let m: usize = links.iter().map(|l| l.obs_dim()).sum();
+    let mut jac = DMatrix::zeros(m, NX);
+    let mut row = 0;
+    for link in links {
+        if link.array.is_none() {
+            jac.rows_mut(row, link.obs_dim()).copy_from(&link.c);
+        }
+        row += link.obs_dim();
+    }
+    jac
+}
+
 /// One EKF measurement update for all rounds of a chunk, round by round.
 struct EkfStep<'s, 'a> {
     spec: &'s LoopSpec<'a>,
@@ -902,24 +918,24 @@ impl EkfStep<'_, '_> {
                 let o = link.obs_dim();
                 let y = y.as_slice();
                 match &link.array {
+                    // A linear link's rows of the Jacobian are its C, set once.
                     None => {
                         for r in 0..o {
                             let mut hx = 0.0;
                             for k in 0..NX {
-                                t.jac[(row + r, k)] = link.c[(r, k)];
                                 hx += link.c[(r, k)] * xp[k];
                             }
                             t.innov[row + r] = y[r * n + j] - hx;
                         }
                     }
+                    // An array's position columns change per round; its
+                    // velocity columns are zero, set once.
                     Some(a) => {
                         let (h, jac) = t.buf.split_at_mut(o);
-                        a.observe_with_jacobian([xp[0], xp[1]], Some(h), &mut jac[..2 * o]);
+                        a.observe_with_jacobian([xp[0], xp[1]], h, &mut jac[..2 * o]);
                         for r in 0..o {
                             t.jac[(row + r, 0)] = jac[2 * r];
                             t.jac[(row + r, 1)] = jac[2 * r + 1];
-                            t.jac[(row + r, 2)] = 0.0;
-                            t.jac[(row + r, 3)] = 0.0;
                             t.innov[row + r] = y[r * n + j] - h[r];
                         }
                     }

@@ -115,28 +115,26 @@ impl ArraySensor {
 
     /// The noiseless observation h(p) (`obs_dim` values) of the target at `p`.
     pub fn observe(&self, p: [f64; 2], out: &mut [f64]) {
-        let g = self.geometry(p);
-        let amp = self.gain(g.r);
-        for n in 0..self.antennas {
-            for m in 0..self.subcarriers {
-                let (sin, cos) = self.phase(n, m, &g).sin_cos();
-                let k = n * self.subcarriers + m;
-                out[2 * k] = amp * cos;
-                out[2 * k + 1] = amp * sin;
-            }
-        }
+        self.entries(p, Some(out), None);
     }
 
     /// The Jacobian dh/dp at `p` (`obs_dim x 2`, row-major: the derivatives
     /// of component i by px and py at `2i`, `2i + 1`); h does not depend on
     /// the velocity.
     pub fn jacobian(&self, p: [f64; 2], out: &mut [f64]) {
-        self.observe_with_jacobian(p, None, out);
+        self.entries(p, None, Some(out));
     }
 
-    /// [`ArraySensor::jacobian`], and h(p) into `h` when given: one pass
-    /// over the entries (the same values as the two calls).
-    pub fn observe_with_jacobian(&self, p: [f64; 2], mut h: Option<&mut [f64]>, out: &mut [f64]) {
+    /// h(p) into `h` and its Jacobian into `jac` in one pass over the
+    /// entries (the same values as [`ArraySensor::observe`] and
+    /// [`ArraySensor::jacobian`]).
+    pub fn observe_with_jacobian(&self, p: [f64; 2], h: &mut [f64], jac: &mut [f64]) {
+        self.entries(p, Some(h), Some(jac));
+    }
+
+    /// One pass over the entries (n, m): h(p) into `h` and the Jacobian into
+    /// `jac`, each when given.
+    fn entries(&self, p: [f64; 2], mut h: Option<&mut [f64]>, mut jac: Option<&mut [f64]>) {
         let g = self.geometry(p);
         let amp = self.gain(g.r);
         let (u, b) = (g.u, self.boresight);
@@ -151,10 +149,12 @@ impl ArraySensor {
                     h[2 * k] = amp * cos;
                     h[2 * k + 1] = amp * sin;
                 }
-                for i in 0..2 {
-                    let dpsi = 2.0 * PI * (self.spacing * n as f64 * ds[i] - m as f64 * u[i] / self.max_range);
-                    out[2 * (2 * k) + i] = cos * dg[i] - amp * sin * dpsi;
-                    out[2 * (2 * k + 1) + i] = sin * dg[i] + amp * cos * dpsi;
+                if let Some(out) = jac.as_deref_mut() {
+                    for i in 0..2 {
+                        let dpsi = 2.0 * PI * (self.spacing * n as f64 * ds[i] - m as f64 * u[i] / self.max_range);
+                        out[2 * (2 * k) + i] = cos * dg[i] - amp * sin * dpsi;
+                        out[2 * (2 * k + 1) + i] = sin * dg[i] + amp * cos * dpsi;
+                    }
                 }
             }
         }
@@ -259,7 +259,7 @@ mod tests {
         let o = a.obs_dim();
         let p = [1.5, -2.0];
         let (mut h, mut jac) = (vec![0.0; o], vec![0.0; 2 * o]);
-        a.observe_with_jacobian(p, Some(&mut h), &mut jac);
+        a.observe_with_jacobian(p, &mut h, &mut jac);
         let (mut h2, mut jac2) = (vec![0.0; o], vec![0.0; 2 * o]);
         a.observe(p, &mut h2);
         a.jacobian(p, &mut jac2);

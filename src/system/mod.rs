@@ -168,22 +168,27 @@ impl System {
             DataSet::Train => FilterModel::Nominal,
             DataSet::Test | DataSet::Selection => exp.raw.filter.model,
         };
-        let (_, gains) = self.filter(exp, &links, filter)?;
+        let (model, gains) = self.filter(exp, &links, filter)?;
         // Offline, the loop is driven by the uncompressed filter: nominal gains.
         let reference = (mode == Mode::Offline && filter != FilterModel::Nominal)
-            .then(|| self.filter(exp, &links, FilterModel::Nominal).map(|(_, g)| g))
+            .then(|| self.filter(exp, &links, FilterModel::Nominal))
             .transpose()?;
-        // The EKF replaces the shared gains when an array node is in the loop.
-        let ekf = self.ekf(exp, &links, filter)?;
-        let reference_ekf = (mode == Mode::Offline && filter != FilterModel::Nominal)
-            .then(|| self.ekf(exp, &links, FilterModel::Nominal))
-            .transpose()?
-            .flatten();
+        // The EKF replaces the shared gains when an array node is in the loop
+        // (with every link linear it is the Kalman filter), on the same models.
+        let arrays = links.iter().any(|l| l.array.is_some());
+        let sigma0 = exp.plant().initial_covariance;
+        let ekf_of = |m: &MeasurementModel| EkfModel::new(&self.plant, m, sigma0);
+        let ekf = arrays.then(|| ekf_of(&model)).transpose()?;
+        let reference_ekf = reference
+            .as_ref()
+            .filter(|_| arrays)
+            .map(|(m, _)| ekf_of(m))
+            .transpose()?;
         let spec = LoopSpec {
             plant: &self.plant,
             lqr: &self.lqr,
             gains: &gains,
-            reference_gains: reference.as_ref(),
+            reference_gains: reference.as_ref().map(|(_, g)| g),
             ekf: ekf.as_ref(),
             reference_ekf: reference_ekf.as_ref(),
             links,
@@ -218,16 +223,6 @@ impl System {
         let sigma0 = exp.plant().initial_covariance;
         let gains = GainSchedule::new(&self.plant, &model, sigma0, exp.simulation().steps)?;
         Ok((model, gains))
-    }
-
-    /// The EKF of `links` under `filter` when one of them is an array node
-    /// (`None`: every link is linear, and the EKF is the Kalman filter).
-    fn ekf(&self, exp: &Experiment, links: &[Link<'_>], filter: FilterModel) -> Result<Option<EkfModel>> {
-        if !links.iter().any(|l| l.array.is_some()) {
-            return Ok(None);
-        }
-        let model = LoopSpec::measurement_model(links, |s| self.sensors[s].noise, filter);
-        EkfModel::new(&self.plant, &model, exp.plant().initial_covariance).map(Some)
     }
 
     /// The filter's steady-state gain for `model`; without a steady state
