@@ -9,7 +9,7 @@ use crate::compress::cache::ModelCache;
 use crate::error::{Error, Result};
 use crate::experiment::memory::{self, MemoryEstimate};
 use crate::experiment::plan::{Plan, Shard, MAX_SHARDS};
-use crate::experiment::{config, interrupt, merge, runner, sweep};
+use crate::experiment::{config, interrupt, merge, runner, schedule, sweep};
 use crate::output::progress::Progress;
 use crate::output::{plot, summary};
 use crate::point::join;
@@ -244,9 +244,15 @@ fn run(args: &RunArgs, progress: &Progress) -> Result<()> {
         shard: args.shard.as_deref().map(Shard::parse).transpose()?,
         fresh: args.fresh,
     };
-    for report in run_all(&exps, &args.out, &args.models, opts, progress)? {
-        if !progress.quiet() && !report.computed.is_empty() {
+    for ran in run_all(&exps, &args.out, &args.models, opts, progress)? {
+        if progress.quiet() {
+            continue;
+        }
+        if let Some(report) = ran.sweep.filter(|r| !r.computed.is_empty()) {
             print(&summary::table(&report.name, &report.computed, &report.results));
+        }
+        if let Some(report) = ran.schedule {
+            print(&schedule::table(&report.rows));
         }
     }
     Ok(())
@@ -262,7 +268,8 @@ fn reproduce(args: &ReproduceArgs, progress: &Progress) -> Result<()> {
         shard: None,
         fresh: args.fresh,
     };
-    let reports = run_all(&exps, &args.out, &args.models, opts, progress)?;
+    let ran = run_all(&exps, &args.out, &args.models, opts, progress)?;
+    let reports: Vec<&runner::RunReport> = ran.iter().filter_map(|r| r.sweep.as_ref()).collect();
     let figures = args.out.join("figures");
     plot::run(&args.out, &figures, &|m| progress.log(m))?;
     let total = started.elapsed().as_secs_f64();
@@ -302,8 +309,14 @@ fn predict(args: &PredictArgs, progress: &Progress) -> Result<()> {
         cache: None,
         no_cache: true,
     };
-    let reports = run_all(&exps, &args.out, &models, opts, progress)?;
-    for (exp, report) in exps.iter().zip(&reports) {
+    let ran = run_all(&exps, &args.out, &models, opts, progress)?;
+    for (exp, ran) in exps.iter().zip(&ran) {
+        if let Some(report) = &ran.schedule {
+            print(&schedule::table(&report.rows));
+        }
+        let Some(report) = &ran.sweep else {
+            continue;
+        };
         let mut text = format!(
             "{}: {} predicted points\n  {:<36} {:>14} {:>14} {:>9} {:>8}\n",
             exp.name(),
@@ -480,6 +493,13 @@ fn config_files(dir: &Path) -> Result<Vec<PathBuf>> {
     Ok(files)
 }
 
+/// What `isac run` did for one experiment: its sweep (absent when every
+/// sweep is a budget schedule) and its budget schedules (if any).
+struct Ran {
+    sweep: Option<runner::RunReport>,
+    schedule: Option<schedule::ScheduleReport>,
+}
+
 /// Runs `exps` in order, logging one line per experiment.
 fn run_all(
     exps: &[config::Experiment],
@@ -487,7 +507,7 @@ fn run_all(
     models: &ModelArgs,
     opts: runner::RunOptions,
     progress: &Progress,
-) -> Result<Vec<runner::RunReport>> {
+) -> Result<Vec<Ran>> {
     let cache = (!models.no_cache).then(|| ModelCache::resolve(models.cache.as_deref()));
     let env = crate::experiment::fit::RunEnv {
         progress,
@@ -495,16 +515,31 @@ fn run_all(
     };
     let mut reports = Vec::new();
     for exp in exps {
-        let report = runner::run(exp, out, env, opts)?;
-        progress.log(&format!(
-            "{}: {} points in {:.2} s -> {}, {}",
-            exp.name(),
-            report.results.len(),
-            report.total_seconds,
-            report.csv_path.display(),
-            report.manifest_path.display()
-        ));
-        reports.push(report);
+        let points = !Plan::new(exp).units.is_empty();
+        let sweep = (points || !schedule::has_schedules(exp))
+            .then(|| runner::run(exp, out, env, opts))
+            .transpose()?;
+        if let Some(report) = &sweep {
+            progress.log(&format!(
+                "{}: {} points in {:.2} s -> {}, {}",
+                exp.name(),
+                report.results.len(),
+                report.total_seconds,
+                report.csv_path.display(),
+                report.manifest_path.display()
+            ));
+        }
+        let schedule = schedule::run(exp, out, env)?;
+        if let Some(report) = &schedule {
+            progress.log(&format!(
+                "{}: {} budget-schedule rows -> {}, {}",
+                exp.name(),
+                report.rows.len(),
+                report.csv_path.display(),
+                report.manifest_path.display()
+            ));
+        }
+        reports.push(Ran { sweep, schedule });
     }
     Ok(reports)
 }

@@ -17,6 +17,7 @@ mod readme;
 mod regression;
 mod resume;
 mod run;
+mod schedule;
 mod sensors;
 mod shards;
 mod snapshots;

@@ -18,7 +18,7 @@ pub mod task_loss;
 use nalgebra::{DMatrix, DVector};
 
 pub use autoencoder::{AeSettings, Autoencoder};
-pub use identity::Identity;
+pub use identity::{Identity, Silent};
 pub use pca::Pca;
 pub use task::TaskEncoder;
 

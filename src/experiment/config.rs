@@ -14,6 +14,7 @@ use crate::compress::quantizer::{QuantizerKind, MAX_BITS};
 use crate::compress::AeSettings;
 use crate::error::{number, Error, Result};
 use crate::point::{Method, Mode};
+use crate::simulation::budget::{BudgetSchedule, Policy};
 use crate::system::NX;
 
 /// The config as written, with every default filled in (recorded in the manifest).
@@ -378,6 +379,15 @@ pub struct RawSweep {
     /// `predicted` (the local search on the exact predictor, then simulated).
     #[serde(default)]
     pub search: Search,
+    /// A budget per step instead of one for the whole run: a list of
+    /// `steps` budgets, or a Markov channel `{ levels, stay }`
+    /// ([`crate::simulation::budget`]); each step's split is chosen by
+    /// `policies` and its rows go to `OUT/<name>_schedule.csv`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub budget_schedule: Option<BudgetSchedule>,
+    /// With `budget_schedule`: `static` and/or `dynamic` (default both).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub policies: Vec<Policy>,
 }
 
 /// The allocation search over a budget (`[sweep] search`).
@@ -437,6 +447,10 @@ pub enum Allocation {
     /// Budgets in bits per step, their rule, and the bits per component
     /// each sensor chooses from (`bit_budgets`, `budget_rule`, `bits`).
     BitBudgets(Vec<usize>, BudgetRule, Vec<u32>),
+    /// A budget per step and the policies that split it
+    /// (`budget_schedule`, `policies`): no sweep points; the schedule's
+    /// rows are computed by [`crate::experiment::schedule`].
+    Schedule(BudgetSchedule, Vec<Policy>),
 }
 
 fn default_modes() -> Vec<Mode> {
@@ -579,7 +593,12 @@ pub fn parse(text: &str, file: &str, default_name: &str, overrides: &[String]) -
     for ov in overrides {
         apply_override(&mut table, ov)?;
     }
-    let sweep_was_table = matches!(table.get("sweep"), Some(toml::Value::Table(_)));
+    // One sweep is named `sweep` (as validation names it), several `sweep[i]`.
+    let sweep_was_table = match table.get("sweep") {
+        Some(toml::Value::Table(_)) => true,
+        Some(toml::Value::Array(a)) => a.len() == 1,
+        _ => false,
+    };
     if let Some(toml::Value::Table(t)) = table.get("sweep").cloned() {
         table.insert("sweep".into(), toml::Value::Array(vec![toml::Value::Table(t)]));
     }
@@ -1127,7 +1146,11 @@ fn validate_sweep(
             ));
         }
     }
-    let allocation = validate_allocation(rw, &obs_dims, &|k, m| err(k, m))?;
+    let allocation = match &rw.budget_schedule {
+        Some(schedule) => validate_schedule(rw, schedule, sensors, raw, &obs_dims, &|k, m| err(k, m))?,
+        None if !rw.policies.is_empty() => return Err(err("policies", "applies to budget_schedule only".into())),
+        None => validate_allocation(rw, &obs_dims, &|k, m| err(k, m))?,
+    };
     let trained = rw.methods.iter().any(|m| matches!(m, Method::Pca | Method::Ae));
     if trained && sim.train_rounds * sim.steps < 2 {
         return Err(Error::config(
@@ -1276,6 +1299,132 @@ fn validate_allocation(
         }
     }
     Ok(Allocation::Uniform(rw.comp_dims.clone()))
+}
+
+/// `budget_schedule` and `policies`: the schedule's own keys only, methods
+/// that compress (pca, task, ae), modes online and predicted, every level
+/// one some split meets, the distortion-aware filter on linear, unquantised
+/// sensors (the twin plans with the filter's covariance).
+fn validate_schedule(
+    rw: &RawSweep,
+    schedule: &BudgetSchedule,
+    sensors: &[SensorSpec],
+    raw: &RawConfig,
+    obs_dims: &[Vec<usize>],
+    err: &dyn Fn(&str, String) -> Error,
+) -> Result<Allocation> {
+    let given = [
+        ("comp_dims", !rw.comp_dims.is_empty()),
+        ("allocations", !rw.allocations.is_empty()),
+        ("budgets", !rw.budgets.is_empty()),
+        ("bit_budgets", !rw.bit_budgets.is_empty()),
+        ("bits", !rw.bits.is_empty()),
+        ("search", rw.search != Search::Exhaustive),
+        ("budget_rule", rw.budget_rule != BudgetRule::AtMost),
+    ];
+    if let Some((k, _)) = given.iter().find(|g| g.1) {
+        return Err(err(
+            k,
+            "does not apply with budget_schedule: each step's split spends the step's budget exactly, chosen by policies"
+                .into(),
+        ));
+    }
+    if let Some(m) = rw.methods.iter().find(|m| **m == Method::Uc) {
+        return Err(err(
+            "methods",
+            format!(
+                "{} sends every dimension: a budget schedule splits pca, task or ae",
+                m.name()
+            ),
+        ));
+    }
+    if rw.modes.contains(&Mode::Offline) {
+        return Err(err(
+            "modes",
+            "a budget schedule runs online and/or predicted (offline's loop ignores the split)".into(),
+        ));
+    }
+    let sched = "budget_schedule";
+    let aware = raw.filter.model == crate::system::kalman::FilterModel::DistortionAware;
+    if !aware {
+        return Err(err(
+            sched,
+            "needs [filter] model = \"distortion-aware\": the twin that splits the budget plans with the \
+             filter's covariance, which the nominal filter does not track"
+                .into(),
+        ));
+    }
+    if let Some(i) = sensors.iter().position(|s| s.array.is_some()) {
+        return Err(err(
+            sched,
+            format!("needs linear sensors, but sensors[{i}] is an array"),
+        ));
+    }
+    if raw.link.quantised() {
+        return Err(err(
+            sched,
+            "needs unquantised links ([link] quantizer = \"none\")".into(),
+        ));
+    }
+    let most = obs_dims.iter().map(|o| o.iter().sum::<usize>()).min().unwrap_or(0);
+    let check_level = |b: usize| -> Result<()> {
+        if b == 0 || b > most {
+            return Err(err(
+                sched,
+                format!("budget {b}: every budget must be between 1 and the sum of the obs dims ({most})"),
+            ));
+        }
+        Ok(())
+    };
+    match schedule {
+        BudgetSchedule::List(list) => {
+            if list.len() != raw.simulation.steps {
+                return Err(err(
+                    sched,
+                    format!(
+                        "lists {} budgets: give one per step, simulation.steps = {}",
+                        list.len(),
+                        raw.simulation.steps
+                    ),
+                ));
+            }
+            list.iter().try_for_each(|&b| check_level(b))?;
+        }
+        BudgetSchedule::Markov(m) => {
+            if m.levels.is_empty() {
+                return Err(err(
+                    &format!("{sched}.levels"),
+                    "is empty: list a budget per state".into(),
+                ));
+            }
+            if m.stay.len() != m.levels.len() {
+                return Err(err(
+                    &format!("{sched}.stay"),
+                    format!(
+                        "has {} entries for {} levels: give each state's probability of staying",
+                        m.stay.len(),
+                        m.levels.len()
+                    ),
+                ));
+            }
+            if let Some(p) = m.stay.iter().find(|p| !(0.0..=1.0).contains(*p)) {
+                return Err(err(
+                    &format!("{sched}.stay"),
+                    format!("{}: a probability must be in [0, 1]", number(*p)),
+                ));
+            }
+            m.levels.iter().try_for_each(|&b| check_level(b))?;
+        }
+    }
+    let mut policies = if rw.policies.is_empty() {
+        vec![Policy::Static, Policy::Dynamic]
+    } else {
+        rw.policies.clone()
+    };
+    // Static first: the dynamic rows are paired with it.
+    policies.sort_unstable();
+    policies.dedup();
+    Ok(Allocation::Schedule(schedule.clone(), policies))
 }
 
 /// The most (comp dim, bits) choices a bit-budget sweep may evaluate.

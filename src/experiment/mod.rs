@@ -12,5 +12,6 @@ pub mod memory;
 pub mod merge;
 pub mod plan;
 pub mod runner;
+pub mod schedule;
 pub mod search;
 pub mod sweep;

@@ -118,7 +118,7 @@ fn allocations(sw: &Sweep, method: Method, obs: &[usize]) -> Option<Vec<Vec<usiz
             budgets.iter().flat_map(|&r| allowed(r, obs, *rule)).collect()
         }
         (Allocation::Budgets(_, Search::Greedy | Search::Local | Search::Predicted, _), _) => return None,
-        (Allocation::BitBudgets(..), _) => return None,
+        (Allocation::BitBudgets(..) | Allocation::Schedule(..), _) => return None,
     })
 }
 

@@ -127,6 +127,23 @@ pub struct LoopSpec<'a> {
     pub record_targets: bool,
     /// The generator of the per-step noise.
     pub generator: Generator,
+    /// A split that changes per step (a budget schedule); `None`: each
+    /// link's `compressor` at every step.
+    pub switching: Option<&'a Switching<'a>>,
+}
+
+/// A split that changes per step (`[sweep] budget_schedule`): at step t
+/// link l reconstructs with `phases[phase[t - 1]][l]` (a [`Silent`] one
+/// for a sensor that sends nothing then), and `gains` were computed for
+/// the same sequence ([`GainSchedule::switching`]). Unquantised links
+/// only; the loop records no L1 (a sensor's comp dim changes under it).
+///
+/// [`Silent`]: crate::compress::Silent
+pub struct Switching<'a> {
+    /// Per step (index t - 1), the phase whose compressors it uses.
+    pub phase: &'a [usize],
+    /// Per phase, one compressor per link.
+    pub phases: Vec<Vec<&'a dyn Compressor>>,
 }
 
 impl LoopSpec<'_> {
@@ -229,10 +246,13 @@ pub struct LoopOutput {
 
 /// Runs the closed loop for `spec.rounds` rounds of `spec.steps` steps.
 pub fn run(spec: &LoopSpec<'_>) -> LoopOutput {
+    let switched = spec.switching.iter().flat_map(|w| w.phases.iter().flatten().copied());
     let chunk = spec
         .links
         .iter()
-        .map(|l| l.compressor.preferred_chunk())
+        .map(|l| l.compressor)
+        .chain(switched)
+        .map(|c| c.preferred_chunk())
         .min()
         .unwrap_or(crate::compress::DEFAULT_CHUNK)
         .clamp(1, spec.rounds.max(1));
@@ -453,7 +473,11 @@ impl Chunk {
             } else {
                 Vec::new()
             },
-            identity: spec.links.iter().map(Link::sends_y).collect(),
+            identity: spec
+                .links
+                .iter()
+                .map(|l| l.sends_y() && spec.switching.is_none())
+                .collect(),
             noise: if xoshiro {
                 vec![0.0; spec.links.iter().map(|l| l.drawn_rows).max().unwrap_or(0).max(NX)]
             } else {
@@ -523,10 +547,11 @@ impl Chunk {
                 }
             }
             for (s, link) in spec.links.iter().enumerate() {
-                match link.quantizer {
-                    None if !self.identity[s] => link.compressor.reconstruct(&self.y[s], &mut self.yh[s]),
-                    None => {}
-                    Some(q) => self.transmit_quantised(s, link, q, t),
+                match (link.quantizer, spec.switching) {
+                    (_, Some(w)) => w.phases[w.phase[t - 1]][s].reconstruct(&self.y[s], &mut self.yh[s]),
+                    (None, None) if !self.identity[s] => link.compressor.reconstruct(&self.y[s], &mut self.yh[s]),
+                    (None, None) => {}
+                    (Some(q), None) => self.transmit_quantised(s, link, q, t),
                 }
             }
             self.track_and_control(spec, t);
@@ -651,7 +676,7 @@ impl Chunk {
         let gain = spec.gains.gain(t);
         // L1 per sensor
         for (s, acc) in self.recon.iter_mut().enumerate() {
-            if self.identity[s] {
+            if self.identity[s] || spec.switching.is_some() {
                 continue;
             }
             for (yc, hc) in self.y[s]
@@ -1082,6 +1107,7 @@ mod tests {
             record: false,
             record_targets: false,
             generator,
+            switching: None,
         })
     }
 

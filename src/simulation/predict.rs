@@ -252,20 +252,42 @@ pub struct PredictSpec<'a> {
 /// The exact expected error levels of a point (standard errors 0) and its outlook.
 pub fn predict(spec: &PredictSpec<'_>) -> Result<(PointMetrics, Outlook)> {
     let st = Stacked::new(spec.links)?;
+    let metrics = horizon(spec, std::slice::from_ref(&st), |_| 0);
+    let xd = SVector::<f64, 4>::from(spec.x_desired);
+    Ok((metrics, outlook(spec, &st, &xd)))
+}
+
+/// The exact expected L2 and L3 of a loop whose split changes per step (a
+/// budget schedule): step t (from 1) runs `phases[phase[t - 1]]` (every
+/// sensor's link, a silent one for a sensor that sends nothing), with
+/// `spec.gains` computed for the same sequence. `spec.links` is unused; no
+/// L1 (a link's comp dim changes under it) and no outlook (no steady state).
+pub fn predict_switching(spec: &PredictSpec<'_>, phases: &[Vec<Link<'_>>], phase: &[usize]) -> Result<PointMetrics> {
+    let stacks = phases.iter().map(|l| Stacked::new(l)).collect::<Result<Vec<_>>>()?;
+    let mut metrics = horizon(spec, &stacks, |t| phase[t - 1]);
+    metrics.recon_mse.clear();
+    Ok(metrics)
+}
+
+/// Mean and covariance of xi_t propagated over the horizon, step t through
+/// `stacks[stack_of(t)]` and the gain L_t, and the expected per-step sums
+/// averaged as the simulation averages them.
+fn horizon(spec: &PredictSpec<'_>, stacks: &[Stacked], stack_of: impl Fn(usize) -> usize) -> PointMetrics {
     let xd = SVector::<f64, 4>::from(spec.x_desired);
     let mut m = V8::zeros();
     m.fixed_rows_mut::<4>(0).copy_from(&SVector::<f64, 4>::from(spec.x0));
     m.fixed_rows_mut::<4>(4).copy_from(&SVector::<f64, 4>::from(spec.x0));
     let mut s = M8::zeros();
     let (mut state, mut cost) = (0.0, 0.0);
-    let mut recon = vec![0.0; spec.links.len()];
+    let mut recon = vec![0.0; stacks[0].blocks.len()];
     let mut p_out: f64 = 0.0;
     for t in 1..=spec.steps {
-        let (f, g, noise) = transition(spec.plant, spec.lqr, &xd, &st, &spec.gains.gain_matrix(t));
+        let st = &stacks[stack_of(t)];
+        let (f, g, noise) = transition(spec.plant, spec.lqr, &xd, st, &spec.gains.gain_matrix(t));
         m = f * m + g;
         s = f * s * f.transpose() + noise;
         s = (s + s.transpose()) * 0.5;
-        let (e, c, r) = step_errors(spec.lqr, &xd, &st, &m, &s);
+        let (e, c, r) = step_errors(spec.lqr, &xd, st, &m, &s);
         state += e;
         cost += c;
         for (acc, v) in recon.iter_mut().zip(r) {
@@ -278,18 +300,17 @@ pub fn predict(spec: &PredictSpec<'_>) -> Result<(PointMetrics, Outlook)> {
     let steps = spec.steps as f64;
     let diverged = ((spec.rounds as f64) * p_out.min(1.0)).round() as usize;
     let exact = |v: f64| (v.is_finite() && diverged < spec.rounds).then_some(Estimate { mean: v, std_err: 0.0 });
-    let metrics = PointMetrics {
+    PointMetrics {
         recon_mse: recon
             .iter()
-            .zip(&st.blocks)
+            .zip(&stacks[0].blocks)
             .map(|(v, &(_, o))| exact(v / (steps * o as f64)))
             .collect(),
         state_mse: exact(state / (steps * NX as f64)),
         lqr_cost: exact(cost / steps),
         diverged_rounds: diverged.min(spec.rounds),
         ..Default::default()
-    };
-    Ok((metrics, outlook(spec, &st, &xd)))
+    }
 }
 
 /// The largest modulus of the eigenvalues of `f`.

@@ -66,6 +66,9 @@ pub enum Purpose {
     /// centre (owners: data set (0 train, 1 test, 2 selection), sensor index;
     /// counter-based: (round, step, component)).
     Dither = 11,
+    /// The Markov budget channel of a time-varying budget (no owners: one
+    /// path per run, common to every method and policy).
+    BudgetChannel = 12,
 }
 
 /// SplitMix64 finaliser: a bijective mixer with good avalanche.

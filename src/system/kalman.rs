@@ -98,25 +98,36 @@ impl GainSchedule {
     /// Runs the covariance recursion from Sigma_{0|0} = `sigma0` I for `steps`
     /// steps, with the Joseph-form update (stays symmetric positive definite).
     pub fn new(plant: &Plant, model: &MeasurementModel, sigma0: f64, steps: usize) -> Result<Self> {
-        let m = model.rows();
-        let (c, r) = model.processed();
+        Self::switching(plant, std::slice::from_ref(model), &vec![0; steps], sigma0)
+    }
+
+    /// The recursion of a filter whose model changes per step: step t
+    /// (from 1) processes `models[phase[t - 1]]` (a budget schedule's
+    /// split of that step). Every model has the same rows m of y, so each
+    /// gain acts on the same stacked y; a sensor that sends nothing at a
+    /// step has zero columns there.
+    pub fn switching(plant: &Plant, models: &[MeasurementModel], phase: &[usize], sigma0: f64) -> Result<Self> {
+        let m = models.first().map_or(0, MeasurementModel::rows);
+        debug_assert!(models.iter().all(|x| x.rows() == m), "every phase acts on the same y");
+        let processed: Vec<(DMatrix<f64>, DMatrix<f64>)> = models.iter().map(MeasurementModel::processed).collect();
         let a = plant.a_dyn();
         let q = DMatrix::from_column_slice(NX, NX, plant.q_matrix().as_slice());
         let eye = DMatrix::<f64>::identity(NX, NX);
         let mut sigma = DMatrix::<f64>::identity(NX, NX) * sigma0;
-        let mut gains = Vec::with_capacity(steps * NX * m);
-        for _ in 0..steps {
+        let mut gains = Vec::with_capacity(phase.len() * NX * m);
+        for &p in phase {
+            let (c, r) = &processed[p];
             let prior = &a * &sigma * a.transpose() + &q;
-            let s = &c * &prior * c.transpose() + &r;
+            let s = c * &prior * c.transpose() + r;
             let chol = s
                 .cholesky()
                 .ok_or_else(|| Error::Numerical("Kalman: innovation covariance is not positive definite".into()))?;
             // L' = S^{-1} H Sigma_prior  (m_z x N_x)
-            let l = chol.solve(&(&c * &prior)).transpose();
-            let ilc = &eye - &l * &c;
-            let post = &ilc * &prior * ilc.transpose() + &l * &r * l.transpose();
+            let l = chol.solve(&(c * &prior)).transpose();
+            let ilc = &eye - &l * c;
+            let post = &ilc * &prior * ilc.transpose() + &l * r * l.transpose();
             sigma = (&post + post.transpose()) * 0.5;
-            gains.extend_from_slice(model.on_y(l).transpose().as_slice());
+            gains.extend_from_slice(models[p].on_y(l).transpose().as_slice());
         }
         Ok(GainSchedule {
             rows: m,

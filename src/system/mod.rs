@@ -121,7 +121,15 @@ impl System {
         let ids: Vec<Identity> = obs_dims.iter().map(|&o| Identity::new(o)).collect();
         let refs: Vec<&dyn Compressor> = ids.iter().map(|c| c as &dyn Compressor).collect();
         let links = self.links(obs_dims, &refs);
-        let out = self.run_loop(exp, links, DataSet::Train, Mode::Online, (true, targets), exp.seed())?;
+        let out = self.run_loop(
+            exp,
+            links,
+            DataSet::Train,
+            Mode::Online,
+            (true, targets),
+            exp.seed(),
+            None,
+        )?;
         Ok((out.recordings.expect("recording was requested"), out.targets))
     }
 
@@ -148,11 +156,84 @@ impl System {
         record: bool,
         seed: u64,
     ) -> Result<closed_loop::LoopOutput> {
-        self.run_loop(exp, links, data, mode, (record, false), seed)
+        self.run_loop(exp, links, data, mode, (record, false), seed, None)
+    }
+
+    /// The closed loop of a budget schedule on the test rounds (online, the
+    /// run seed): per phase one compressor per sensor at `obs_dims`, step t
+    /// (from 1) in phase `phase[t - 1]`; the filter's gains follow the same
+    /// sequence.
+    pub fn simulate_switching(
+        &self,
+        exp: &Experiment,
+        obs_dims: &[usize],
+        phases: &[Vec<&dyn Compressor>],
+        phase: &[usize],
+    ) -> Result<closed_loop::LoopOutput> {
+        let switching = closed_loop::Switching {
+            phase,
+            phases: phases.to_vec(),
+        };
+        let links = self.links(obs_dims, &phases[0]);
+        let out = self.run_loop(
+            exp,
+            links,
+            DataSet::Test,
+            Mode::Online,
+            (false, false),
+            exp.seed(),
+            Some(&switching),
+        )?;
+        Ok(out)
+    }
+
+    /// The exact expected L2 and L3 of the loop of
+    /// [`System::simulate_switching`] (linear compressors only).
+    pub fn predict_switching(
+        &self,
+        exp: &Experiment,
+        obs_dims: &[usize],
+        phases: &[Vec<&dyn Compressor>],
+        phase: &[usize],
+    ) -> Result<PointMetrics> {
+        let sim = exp.simulation();
+        let links: Vec<Vec<Link<'_>>> = phases.iter().map(|p| self.links(obs_dims, p)).collect();
+        let gains = self.switching_gains(exp, &links, phase)?;
+        let steady_gain = gains.gain_matrix(sim.steps);
+        predict::predict_switching(
+            &PredictSpec {
+                plant: &self.plant,
+                lqr: &self.lqr,
+                links: &links[0],
+                gains: &gains,
+                steady_gain: &steady_gain,
+                x0: exp.x0(),
+                x_desired: exp.x_desired(),
+                steps: sim.steps,
+                rounds: sim.test_rounds,
+                divergence_bound: sim.divergence_bound,
+            },
+            &links,
+            phase,
+        )
+    }
+
+    /// The filter's gains when step t processes the links of phase
+    /// `phase[t - 1]` (each phase's model under the config's filter).
+    fn switching_gains(&self, exp: &Experiment, links: &[Vec<Link<'_>>], phase: &[usize]) -> Result<GainSchedule> {
+        let filter = exp.raw.filter.model;
+        let models: Vec<MeasurementModel> = links
+            .iter()
+            .map(|l| LoopSpec::measurement_model(l, |s| self.sensors[s].noise, filter))
+            .collect();
+        GainSchedule::switching(&self.plant, &models, phase, exp.plant().initial_covariance)
     }
 
     /// The closed loop of [`System::simulate_seeded`]; `record` is (keep the
-    /// observations, keep their [`Targets`] too).
+    /// observations, keep their [`Targets`] too); `switching`: a split that
+    /// changes per step (online, Kalman filter), whose gains replace the
+    /// links' own.
+    #[allow(clippy::too_many_arguments)]
     fn run_loop(
         &self,
         exp: &Experiment,
@@ -161,6 +242,7 @@ impl System {
         mode: Mode,
         record: (bool, bool),
         seed: u64,
+        switching: Option<&closed_loop::Switching<'_>>,
     ) -> Result<closed_loop::LoopOutput> {
         let (record, record_targets) = record;
         let sim = exp.simulation();
@@ -168,7 +250,18 @@ impl System {
             DataSet::Train => FilterModel::Nominal,
             DataSet::Test | DataSet::Selection => exp.raw.filter.model,
         };
-        let (model, gains) = self.filter(exp, &links, filter)?;
+        let (model, mut gains) = self.filter(exp, &links, filter)?;
+        if let Some(w) = switching {
+            let phases: Vec<Vec<Link<'_>>> = w
+                .phases
+                .iter()
+                .map(|p| {
+                    let obs: Vec<usize> = links.iter().map(|l| l.c.nrows()).collect();
+                    self.links(&obs, p)
+                })
+                .collect();
+            gains = self.switching_gains(exp, &phases, w.phase)?;
+        }
         // Offline, the loop is driven by the uncompressed filter: nominal gains.
         let reference = (mode == Mode::Offline && filter != FilterModel::Nominal)
             .then(|| self.filter(exp, &links, FilterModel::Nominal))
@@ -207,6 +300,7 @@ impl System {
             record,
             record_targets,
             generator: sim.generator,
+            switching,
         };
         Ok(closed_loop::run(&spec))
     }

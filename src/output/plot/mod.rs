@@ -3,7 +3,9 @@
 //! task-aware comparison (`task.png`, from `task.csv` and `task_aware.csv`),
 //! nonlinear ISAC sensing with the EKF (`nonlinear.png`, from `nonlinear*.csv`),
 //! and the rate in bits (`bits.png` and the table `bits.md`, from `bits.json`
-//! and `bound/fig3_bound.*`). Our series are
+//! and `bound/fig3_bound.*`), and budgets that change over time
+//! (`allocation_time.png`, from `fig7_schedule_schedule.*` and
+//! `alloc8_schedule_schedule.*`). Our series are
 //! lines with filled markers, crosses where the row's steady-state loop is
 //! unstable (`spectral_radius` >= 1: its mean depends on the horizon); the
 //! paper's values (`results/paper/values.csv`) are hollow markers of the
@@ -19,10 +21,12 @@ use plotters::prelude::*;
 
 use crate::bound::{BoundManifest, BoundRow};
 use crate::error::{Error, Result};
+use crate::experiment::schedule::{ScheduleManifest, ScheduleRow};
 use crate::output::manifest::{Manifest, PointRecord};
 use crate::output::rate::{self, RateTable};
 use crate::output::{paper, results, summary};
-use crate::point::join;
+use crate::point::{join, Method};
+use crate::simulation::budget::Policy;
 
 /// The font every label is drawn with.
 const FONT: &[u8] = include_bytes!("DejaVuSans.ttf");
@@ -730,6 +734,111 @@ fn nonlinear_figure(one: &[Row], aware: Option<&[Row]>, task: Option<&[Row]>, tw
     panels
 }
 
+/// The steps the allocation figure's path panels show.
+const PATH_STEPS: usize = 100;
+
+/// Beyond the paper (`allocation_time.png`, issue 18): under the Markov
+/// budget of `fig7_schedule`, (a) the budget and the split the dynamic
+/// policy gives each sensor over the first steps (PCA), (b) the static
+/// policy's; (c) online L3 of both policies for every method of
+/// `fig7_schedule` and, when present, `alloc8_schedule` (paired standard
+/// errors in the CSVs).
+fn allocation_figure(two: &ScheduleRun, eight: Option<&ScheduleRun>) -> Vec<Panel> {
+    let path_panel = |policy: Policy, title: &str| {
+        let mut list = Vec::new();
+        if let Some(rec) = two
+            .0
+            .policies
+            .iter()
+            .find(|p| p.policy == policy && p.method == Method::Pca)
+        {
+            let steps = rec.budgets.len().min(PATH_STEPS);
+            list.push(Series {
+                name: "budget".into(),
+                points: (0..steps).map(|t| ((t + 1) as f64, rec.budgets[t] as f64)).collect(),
+                ..Default::default()
+            });
+            for s in 0..rec.obs_dims.len() {
+                list.push(Series {
+                    name: format!("sensor {}", s + 1),
+                    points: (0..steps)
+                        .map(|t| ((t + 1) as f64, rec.splits[rec.split_of_step[t]][s] as f64))
+                        .collect(),
+                    ..Default::default()
+                });
+            }
+        }
+        Panel {
+            title: title.into(),
+            linear: true,
+            metric: "",
+            x_label: "step",
+            y_label: "dims sent",
+            series: list,
+        }
+    };
+    let mut cost = Vec::new();
+    for policy in [Policy::Static, Policy::Dynamic] {
+        let mut points = Vec::new();
+        let mut labels = Vec::new();
+        for run in std::iter::once(two).chain(eight) {
+            for r in run.1.iter().filter(|r| r.mode == "online" && r.policy == policy.name()) {
+                if let Some(y) = r.lqr_cost {
+                    points.push(((points.len() + 1) as f64, y));
+                    let sensors = r.obs_dims.split(';').count();
+                    labels.push(if policy == Policy::Dynamic {
+                        format!("{} S={sensors}", r.method)
+                    } else {
+                        String::new()
+                    });
+                }
+            }
+        }
+        cost.push(Series {
+            name: policy.name().into(),
+            points,
+            labels,
+            ..Default::default()
+        });
+    }
+    vec![
+        path_panel(Policy::Dynamic, "(a) dynamic split, PCA, 2 sensors"),
+        path_panel(Policy::Static, "(b) static split, PCA, 2 sensors"),
+        Panel {
+            title: "(c) L3 online, static vs dynamic".into(),
+            linear: true,
+            metric: "lqr_cost",
+            x_label: "case",
+            y_label: "L3 LQR cost",
+            series: cost,
+        },
+    ]
+}
+
+/// A budget-schedule run: its manifest and rows.
+type ScheduleRun = (ScheduleManifest, Vec<ScheduleRow>);
+
+/// Reads `OUT/<name>_schedule.{json,csv}`; `None` when absent.
+fn read_schedule(results: &Path, name: &str) -> Result<Option<ScheduleRun>> {
+    let (json, csv) = (
+        results.join(format!("{name}_schedule.json")),
+        results.join(format!("{name}_schedule.csv")),
+    );
+    if !(json.exists() && csv.exists()) {
+        return Ok(None);
+    }
+    let text = std::fs::read_to_string(&json).map_err(|e| Error::io(&json, "cannot read", e))?;
+    let manifest: ScheduleManifest = serde_json::from_str(&text)
+        .map_err(|e| Error::io(&json, "cannot read the schedule manifest", std::io::Error::other(e)))?;
+    let bad = |e: csv::Error| Error::io(&csv, "cannot read schedule rows", std::io::Error::other(e));
+    let rows = csv::Reader::from_path(&csv)
+        .map_err(bad)?
+        .deserialize()
+        .collect::<std::result::Result<Vec<ScheduleRow>, _>>()
+        .map_err(bad)?;
+    Ok(Some((manifest, rows)))
+}
+
 /// The lower envelope of `points`: sorted by x, each kept when its y is
 /// below every point with a smaller or equal x (what the cheapest scheme at
 /// each rate achieves).
@@ -949,6 +1058,10 @@ pub fn run(results: &Path, out: &Path, log: &dyn Fn(&str)) -> Result<Vec<PathBuf
             log(&format!("bits: {}", path.display()));
             written.push(path);
         }
+    }
+    if let Some(two) = read_schedule(results, "fig7_schedule")? {
+        let eight = read_schedule(results, "alloc8_schedule")?;
+        figures.push(("allocation_time", allocation_figure(&two, eight.as_ref())));
     }
     let table1 = results.join("table1.csv");
     if table1.exists() {

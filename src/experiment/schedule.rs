@@ -1,0 +1,480 @@
+//! Budgets that change over time (`[sweep] budget_schedule`, issue 18):
+//! per sweep, method and obs-dims setting, the budget path r_1..r_T
+//! ([`crate::simulation::budget`]), every split each budget allows
+//! (sum_s dim(z^s) = r_t), the digital twin's static and dynamic policies
+//! over them ([`crate::simulation::twin`]), and each policy's loop,
+//! simulated on the test rounds (`online`) and predicted exactly
+//! (`predicted`, linear methods).
+//!
+//! The compressors of every (sensor, comp dim) are the ones a fixed-budget
+//! sweep fits (the cache's models; task encoders are designed per split,
+//! as task points are): the fusion centre switches between them. The rows
+//! go to `OUT/<name>_schedule.csv`, the paths and splits to
+//! `OUT/<name>_schedule.json`; they are recomputed on every run (the
+//! models come from the cache, and the loops take seconds).
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::Instant;
+
+use nalgebra::Matrix4;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::compress::{Compressor, Silent};
+use crate::error::{Error, Result};
+use crate::experiment::config::{Allocation, Experiment};
+use crate::experiment::fit::{self, FitKey, Fits, RunEnv};
+use crate::experiment::sweep;
+use crate::output::manifest::Provenance;
+use crate::output::results::write_atomic;
+use crate::point::{join, Method, Mode, Point};
+use crate::simulation::budget::{BudgetSchedule, Policy};
+use crate::simulation::closed_loop::LoopSpec;
+use crate::simulation::metrics::{paired, Estimate, PerRound, PointMetrics};
+use crate::simulation::twin::{self, Twin};
+use crate::system::kalman::FilterModel;
+use crate::system::System;
+
+/// The schedule manifest's `format` field.
+pub const FORMAT: &str = "isac-schedule";
+
+/// Version of its layout.
+pub const VERSION: u32 = 1;
+
+/// One row of `OUT/<name>_schedule.csv`: a (method, mode, policy) under
+/// one budget path.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ScheduleRow {
+    /// Experiment name.
+    pub experiment: String,
+    /// `pca`, `task` or `ae`.
+    pub method: String,
+    /// `online` (simulated) or `predicted` (exact).
+    pub mode: String,
+    /// `static` or `dynamic`.
+    pub policy: String,
+    /// The schedule ([`BudgetSchedule::label`]).
+    pub schedule: String,
+    /// Obs dim per sensor, `;`-joined.
+    pub obs_dims: String,
+    /// The mean budget over the steps.
+    pub mean_budget: f64,
+    /// Steps whose split differs from the step before's.
+    pub switches: usize,
+    /// L2 (mean over rounds; exact when predicted).
+    pub state_mse: Option<f64>,
+    /// Its standard error (0 when predicted).
+    pub state_mse_se: Option<f64>,
+    /// L3.
+    pub lqr_cost: Option<f64>,
+    /// Its standard error.
+    pub lqr_cost_se: Option<f64>,
+    /// L2 minus the static policy's, paired by round (exact when
+    /// predicted); empty for the static row itself.
+    pub state_mse_vs_static: Option<f64>,
+    /// Its standard error.
+    pub state_mse_vs_static_se: Option<f64>,
+    /// L3 minus the static policy's.
+    pub lqr_cost_vs_static: Option<f64>,
+    /// Its standard error.
+    pub lqr_cost_vs_static_se: Option<f64>,
+    /// The twin's mean tr(W Sigma_{t|t}) along the policy's splits: the
+    /// part of L3 the split decides, as the filter's model sees it.
+    pub twin_error_cost: f64,
+    /// Rounds dropped as diverged (expected count when predicted).
+    pub diverged_rounds: usize,
+    /// Run seed.
+    pub seed: u64,
+    /// Test rounds.
+    pub rounds: usize,
+    /// Steps per round.
+    pub steps: usize,
+    /// Wall time of the loop (simulation or prediction), seconds.
+    pub seconds: f64,
+}
+
+/// `OUT/<name>_schedule.json`.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct ScheduleManifest {
+    /// Config, plant, controller and sensors.
+    #[serde(flatten)]
+    pub provenance: Provenance,
+    /// One record per (sweep, obs dims, method, policy).
+    pub policies: Vec<PolicyRecord>,
+    /// Wall time of the whole schedule stage, seconds.
+    pub total_seconds: f64,
+}
+
+/// What one policy did under one budget path.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct PolicyRecord {
+    /// Method.
+    pub method: Method,
+    /// Obs dim per sensor.
+    pub obs_dims: Vec<usize>,
+    /// The policy.
+    pub policy: Policy,
+    /// The schedule as configured.
+    pub schedule: BudgetSchedule,
+    /// The budget of every step.
+    pub budgets: Vec<usize>,
+    /// The splits it used (comp dim per sensor).
+    pub splits: Vec<Vec<usize>>,
+    /// Per step, the index in `splits` of the step's split.
+    pub split_of_step: Vec<usize>,
+    /// Candidate splits the twin chose among, summed over budget levels.
+    pub candidates: usize,
+}
+
+/// What the schedule stage wrote.
+pub struct ScheduleReport {
+    /// The rows, in sweep, obs, method, policy, mode order.
+    pub rows: Vec<ScheduleRow>,
+    /// `OUT/<name>_schedule.csv`.
+    pub csv_path: PathBuf,
+    /// `OUT/<name>_schedule.json`.
+    pub manifest_path: PathBuf,
+}
+
+/// The schedule sweeps of `exp`: (sweep index, schedule, policies).
+fn schedules(exp: &Experiment) -> Vec<(usize, &BudgetSchedule, &[Policy])> {
+    exp.sweeps
+        .iter()
+        .enumerate()
+        .filter_map(|(i, sw)| match &sw.allocation {
+            Allocation::Schedule(s, p) => Some((i, s, &p[..])),
+            _ => None,
+        })
+        .collect()
+}
+
+/// True when `exp` has a `budget_schedule` sweep.
+pub fn has_schedules(exp: &Experiment) -> bool {
+    !schedules(exp).is_empty()
+}
+
+/// The fitted compressors every schedule sweep may switch between: each
+/// sensor's PCA or autoencoder at every comp dim up to the largest level
+/// (and its obs dim).
+fn fit_keys(exp: &Experiment) -> Vec<FitKey> {
+    let mut keys = Vec::new();
+    for (i, schedule, _) in schedules(exp) {
+        let sw = &exp.sweeps[i];
+        let most = schedule.levels().into_iter().max().unwrap_or(0);
+        for obs in &sw.obs_dims {
+            for &method in sw.methods.iter().filter(|m| m.is_fitted()) {
+                for (s, &o) in obs.iter().enumerate() {
+                    for k in 1..=most.min(o) {
+                        keys.push(FitKey {
+                            obs_dims: obs.clone(),
+                            sensor: s,
+                            method,
+                            comp_dim: k,
+                        });
+                    }
+                }
+            }
+        }
+    }
+    keys
+}
+
+/// One candidate split: its comp dims, its compressors (one per sensor, a
+/// silent one where it sends nothing) and the twin's information J.
+struct Candidate {
+    split: Vec<usize>,
+    compressors: Vec<Arc<dyn Compressor>>,
+    info: Matrix4<f64>,
+}
+
+/// The candidates of every budget level, in level order.
+fn candidates(
+    exp: &Experiment,
+    system: &System,
+    fits: &Fits,
+    method: Method,
+    obs: &[usize],
+    levels: &[usize],
+) -> Result<Vec<Vec<Candidate>>> {
+    levels
+        .iter()
+        .map(|&level| {
+            sweep::splits(level, obs)
+                .into_par_iter()
+                .map(|split| candidate(exp, system, fits, method, obs, split))
+                .collect::<Result<Vec<_>>>()
+        })
+        .collect()
+}
+
+fn candidate(
+    exp: &Experiment,
+    system: &System,
+    fits: &Fits,
+    method: Method,
+    obs: &[usize],
+    split: Vec<usize>,
+) -> Result<Candidate> {
+    let mut designed = match method {
+        Method::Task => system.task_encoders(
+            exp,
+            &Point {
+                method,
+                mode: Mode::Online,
+                obs_dims: obs.to_vec(),
+                comp_dims: split.clone(),
+                bits: Vec::new(),
+            },
+        )?,
+        _ => Vec::new(),
+    };
+    let compressors: Vec<Arc<dyn Compressor>> = (0..obs.len())
+        .map(|s| -> Arc<dyn Compressor> {
+            if split[s] == 0 {
+                return Arc::new(Silent::new(obs[s]));
+            }
+            match method {
+                Method::Task => Arc::new(designed[s].take().expect("a sending sensor has an encoder")),
+                _ => fits.fitted[&FitKey {
+                    obs_dims: obs.to_vec(),
+                    sensor: s,
+                    method,
+                    comp_dim: split[s],
+                }]
+                    .clone(),
+            }
+        })
+        .collect();
+    let refs: Vec<&dyn Compressor> = compressors.iter().map(|c| c.as_ref()).collect();
+    let mut info = Matrix4::zeros();
+    for link in system.links(obs, &refs) {
+        let model = LoopSpec::measurement_model(
+            std::slice::from_ref(&link),
+            |s| system.sensors[s].noise,
+            FilterModel::DistortionAware,
+        );
+        let (h, r) = model.processed();
+        info += twin::information(&h, &r).ok_or_else(|| {
+            Error::Numerical(format!(
+                "split {}: a noise covariance is not positive definite",
+                join(&split)
+            ))
+        })?;
+    }
+    Ok(Candidate {
+        split,
+        compressors,
+        info,
+    })
+}
+
+/// A policy's phases: the distinct (level, candidate) choices of `chosen`
+/// in order of first use, and per step the index of its choice among them.
+fn phases(chosen: &[(usize, usize)]) -> (Vec<(usize, usize)>, Vec<usize>) {
+    let mut used: Vec<(usize, usize)> = Vec::new();
+    let phase = chosen
+        .iter()
+        .map(|c| {
+            used.iter().position(|u| u == c).unwrap_or_else(|| {
+                used.push(*c);
+                used.len() - 1
+            })
+        })
+        .collect();
+    (used, phase)
+}
+
+/// Runs every schedule sweep of `exp` and writes its CSV and manifest;
+/// `None` when it has none.
+pub fn run(exp: &Experiment, out_dir: &Path, env: RunEnv<'_>) -> Result<Option<ScheduleReport>> {
+    let sweeps = schedules(exp);
+    if sweeps.is_empty() {
+        return Ok(None);
+    }
+    let started = Instant::now();
+    let system = System::build(exp)?;
+    let fits = fit::fit_all(exp, &system, &fit_keys(exp), &[], env)?;
+    let sim = exp.simulation();
+    let (steps, seed) = (sim.steps, exp.seed());
+    let twin = Twin::new(&system.plant, &system.lqr, exp.plant().initial_covariance);
+    let (mut rows, mut records) = (Vec::new(), Vec::new());
+    for (i, schedule, policies) in sweeps {
+        let sw = &exp.sweeps[i];
+        let path = schedule.path(steps, seed);
+        let levels = schedule.levels();
+        let level_of = |b: usize| levels.iter().position(|&l| l == b).expect("a path's budget is a level");
+        let mean_budget = path.iter().sum::<usize>() as f64 / steps as f64;
+        for obs in &sw.obs_dims {
+            for &method in &sw.methods {
+                let cands = candidates(exp, &system, &fits, method, obs, &levels)?;
+                let count: usize = cands.iter().map(Vec::len).sum();
+                let statics: Vec<usize> = cands
+                    .iter()
+                    .map(|c| twin.static_choice(&c.iter().map(|c| c.info).collect::<Vec<_>>()))
+                    .collect();
+                let infos: Vec<Vec<Matrix4<f64>>> = cands.iter().map(|c| c.iter().map(|c| c.info).collect()).collect();
+                // The static rows, per mode: what the dynamic rows pair with.
+                let mut baseline: Vec<(Mode, Option<PerRound>, PointMetrics)> = Vec::new();
+                for &policy in policies {
+                    // Per step, (budget level, candidate at that level).
+                    let chosen: Vec<(usize, usize)> = match policy {
+                        Policy::Static => path.iter().map(|&b| (level_of(b), statics[level_of(b)])).collect(),
+                        Policy::Dynamic => twin
+                            .dynamic(steps, |t| &infos[level_of(path[t])])
+                            .into_iter()
+                            .enumerate()
+                            .map(|(t, k)| (level_of(path[t]), k))
+                            .collect(),
+                    };
+                    let (used, phase) = phases(&chosen);
+                    let pick = |&(l, k): &(usize, usize)| &cands[l][k];
+                    let phase_sets: Vec<Vec<&dyn Compressor>> = used
+                        .iter()
+                        .map(|u| pick(u).compressors.iter().map(|c| c.as_ref()).collect())
+                        .collect();
+                    let (twin_cost, _) = twin.follow(&chosen.iter().map(|c| &pick(c).info).collect::<Vec<_>>());
+                    let switches = phase.windows(2).filter(|w| w[0] != w[1]).count();
+                    records.push(PolicyRecord {
+                        method,
+                        obs_dims: obs.clone(),
+                        policy,
+                        schedule: schedule.clone(),
+                        budgets: path.clone(),
+                        splits: used.iter().map(|u| pick(u).split.clone()).collect(),
+                        split_of_step: phase.clone(),
+                        candidates: count,
+                    });
+                    env.progress.log(&format!(
+                        "{}: {} {} obs={} under {}: {} splits used, {switches} switches",
+                        exp.name(),
+                        method.name(),
+                        policy.name(),
+                        join(obs),
+                        schedule.label(),
+                        used.len()
+                    ));
+                    for &mode in &sw.modes {
+                        let t0 = Instant::now();
+                        let (metrics, per_round) = match mode {
+                            Mode::Predicted => (system.predict_switching(exp, obs, &phase_sets, &phase)?, None),
+                            _ => {
+                                let out = system.simulate_switching(exp, obs, &phase_sets, &phase)?;
+                                let m = PointMetrics::from_rounds(&out.rounds, steps, obs, true);
+                                (m, Some(PerRound::of(&out.rounds, steps, true)))
+                            }
+                        };
+                        let seconds = t0.elapsed().as_secs_f64();
+                        let base = baseline.iter().find(|b| b.0 == mode && policy != Policy::Static);
+                        let versus = |f: fn(&PerRound) -> &[Option<f64>], g: fn(&PointMetrics) -> Option<Estimate>| {
+                            let (_, base_rounds, base_metrics) = base?;
+                            match (&per_round, base_rounds) {
+                                (Some(own), Some(b)) => paired(f(own), f(b)),
+                                _ => Some(Estimate {
+                                    mean: g(&metrics)?.mean - g(base_metrics)?.mean,
+                                    std_err: 0.0,
+                                }),
+                            }
+                        };
+                        let l2 = versus(|p| &p.state_mse, |m| m.state_mse);
+                        let l3 = versus(|p| &p.lqr_cost, |m| m.lqr_cost);
+                        rows.push(ScheduleRow {
+                            experiment: exp.name().to_string(),
+                            method: method.name().to_string(),
+                            mode: mode.name().to_string(),
+                            policy: policy.name().to_string(),
+                            schedule: schedule.label(),
+                            obs_dims: join(obs),
+                            mean_budget,
+                            switches,
+                            state_mse: metrics.state_mse.map(|e| e.mean),
+                            state_mse_se: metrics.state_mse.map(|e| e.std_err),
+                            lqr_cost: metrics.lqr_cost.map(|e| e.mean),
+                            lqr_cost_se: metrics.lqr_cost.map(|e| e.std_err),
+                            state_mse_vs_static: l2.map(|e| e.mean),
+                            state_mse_vs_static_se: l2.map(|e| e.std_err),
+                            lqr_cost_vs_static: l3.map(|e| e.mean),
+                            lqr_cost_vs_static_se: l3.map(|e| e.std_err),
+                            twin_error_cost: twin_cost,
+                            diverged_rounds: metrics.diverged_rounds,
+                            seed,
+                            rounds: sim.test_rounds,
+                            steps,
+                            seconds,
+                        });
+                        if policy == Policy::Static {
+                            baseline.push((mode, per_round, metrics));
+                        }
+                    }
+                }
+            }
+        }
+    }
+    let manifest = ScheduleManifest {
+        provenance: Provenance::of(FORMAT, VERSION, exp, &system),
+        policies: records,
+        total_seconds: started.elapsed().as_secs_f64(),
+    };
+    crate::output::results::prepare_dir(out_dir)?;
+    let csv_path = out_dir.join(format!("{}_schedule.csv", exp.name()));
+    let manifest_path = out_dir.join(format!("{}_schedule.json", exp.name()));
+    let mut w = csv::Writer::from_writer(Vec::new());
+    for row in &rows {
+        w.serialize(row).map_err(|e| Error::encoding("schedule CSV", e))?;
+    }
+    let bytes = w
+        .into_inner()
+        .map_err(|e| Error::encoding("schedule CSV", e.into_error()))?;
+    let json = serde_json::to_vec_pretty(&manifest).map_err(|e| Error::encoding("schedule manifest", e))?;
+    write_atomic(&csv_path, &bytes)?;
+    write_atomic(&manifest_path, &json)?;
+    Ok(Some(ScheduleReport {
+        rows,
+        csv_path,
+        manifest_path,
+    }))
+}
+
+/// The rows as a table for the terminal: L2 and L3 per (method, mode,
+/// policy), and the dynamic policy's paired difference to the static one.
+pub fn table(rows: &[ScheduleRow]) -> String {
+    let show = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.5}"));
+    let diff = |v: Option<f64>, se: Option<f64>| match (v, se) {
+        (Some(v), Some(se)) if se > 0.0 => format!("{v:+.4} ({se:.4})"),
+        (Some(v), _) => format!("{v:+.4}"),
+        _ => "-".to_string(),
+    };
+    let mut text = String::new();
+    let mut last = None;
+    for r in rows {
+        let head = (&r.experiment, &r.schedule, &r.obs_dims);
+        if last != Some(head) {
+            text.push_str(&format!(
+                "{} under {} (mean budget {:.2}), obs {}\n  {:<6} {:<10} {:<8} {:>9} {:>12} {:>12} {:>22}\n",
+                r.experiment,
+                r.schedule,
+                r.mean_budget,
+                r.obs_dims,
+                "method",
+                "mode",
+                "policy",
+                "switches",
+                "state_mse",
+                "lqr_cost",
+                "lqr_cost vs static (se)"
+            ));
+            last = Some(head);
+        }
+        text.push_str(&format!(
+            "  {:<6} {:<10} {:<8} {:>9} {:>12} {:>12} {:>22}\n",
+            r.method,
+            r.mode,
+            r.policy,
+            r.switches,
+            show(r.state_mse),
+            show(r.lqr_cost),
+            diff(r.lqr_cost_vs_static, r.lqr_cost_vs_static_se)
+        ));
+    }
+    text
+}

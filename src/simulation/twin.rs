@@ -1,0 +1,188 @@
+//! The fusion centre's digital twin as the allocator of a budget that
+//! changes over time (Sec. II gives the twin this job; issue 18).
+//!
+//! The twin plans with the distortion-aware filter's model of each split
+//! sigma: what the filter processes is z = H_sigma x + noise of covariance
+//! R_sigma, so the split's information per step is
+//! J_sigma = H_sigma' R_sigma^-1 H_sigma (a sum over the sending sensors,
+//! whose noises are independent), and the posterior covariance after a
+//! prior Sigma^- is (Sigma^-^-1 + J_sigma)^-1. For linear compressors this
+//! is the filter's own covariance, exactly; for an autoencoder it is the
+//! filter's model (R plus the measured reconstruction-error covariance).
+//!
+//! The LQG cost splits into a part no estimate can change and
+//! tr(W Sigma_{t|t}) per step, W = K'(B'PB + R_goal)K
+//! ([`Lqr::error_weight`]), so both policies minimise that:
+//! - static: for each budget level, the split whose stationary
+//!   tr(W Sigma_ss) is least, held whenever the level is granted;
+//! - dynamic: at each step, the split the step's budget allows whose
+//!   posterior tr(W Sigma_{t|t}), from the covariance the twin carries,
+//!   is least (one step ahead: the twin does not know future budgets).
+//!
+//! Neither looks at a test round: the covariance recursion of this linear
+//! model does not depend on the data.
+
+use nalgebra::{DMatrix, Matrix4};
+
+use crate::system::lqr::Lqr;
+use crate::system::Plant;
+
+/// The information per step J = H' R^-1 H of a processed measurement
+/// (H `m x N_x`, R `m x m`); zero for m = 0 (a split that sends nothing),
+/// `None` if R is not positive definite.
+pub fn information(h: &DMatrix<f64>, r: &DMatrix<f64>) -> Option<Matrix4<f64>> {
+    if h.nrows() == 0 {
+        return Some(Matrix4::zeros());
+    }
+    let chol = r.clone().cholesky()?;
+    let j = h.transpose() * chol.solve(h);
+    Some(Matrix4::from_iterator(j.iter().copied()))
+}
+
+/// The twin of one experiment's plant and controller.
+pub struct Twin {
+    a: Matrix4<f64>,
+    q: Matrix4<f64>,
+    /// W = K'(B'PB + R_goal)K, the weight of the posterior error in L3.
+    pub weight: Matrix4<f64>,
+    /// Sigma_{0|0} = sigma0 I.
+    sigma0: f64,
+}
+
+/// A trace beyond which a covariance counts as diverged (the split does
+/// not make the plant detectable).
+const DIVERGED: f64 = 1e15;
+
+impl Twin {
+    /// The twin of `plant` under `lqr`, from Sigma_{0|0} = `sigma0` I.
+    pub fn new(plant: &Plant, lqr: &Lqr, sigma0: f64) -> Twin {
+        Twin {
+            a: plant.a,
+            q: plant.q_matrix(),
+            weight: lqr.error_weight(plant),
+            sigma0,
+        }
+    }
+
+    /// Sigma^- = A Sigma A' + Q.
+    fn prior(&self, post: &Matrix4<f64>) -> Matrix4<f64> {
+        self.a * post * self.a.transpose() + self.q
+    }
+
+    /// (Sigma^-^-1 + J)^-1, symmetrised (Q > 0 keeps Sigma^- invertible).
+    fn posterior(prior: &Matrix4<f64>, j: &Matrix4<f64>) -> Matrix4<f64> {
+        let inv = prior.try_inverse().expect("A Sigma A' + Q with Q > 0 is invertible");
+        let post = (inv + j).try_inverse().expect("Sigma^-^-1 + J is positive definite");
+        (post + post.transpose()) * 0.5
+    }
+
+    /// tr(W Sigma).
+    fn cost(&self, sigma: &Matrix4<f64>) -> f64 {
+        (self.weight * sigma).trace()
+    }
+
+    /// The stationary tr(W Sigma_{t|t}) of a split held for ever
+    /// (`f64::INFINITY` when the recursion does not converge: the split
+    /// leaves the plant undetectable and the covariance grows without bound).
+    pub fn stationary_cost(&self, j: &Matrix4<f64>) -> f64 {
+        let mut post = Matrix4::identity() * self.sigma0;
+        for _ in 0..100_000 {
+            let next = Self::posterior(&self.prior(&post), j);
+            if !next.trace().is_finite() || next.trace() >= DIVERGED {
+                break;
+            }
+            if (next - post).norm() <= 1e-13 * next.norm() {
+                return self.cost(&next);
+            }
+            post = next;
+        }
+        f64::INFINITY
+    }
+
+    /// The index of the split with the least stationary cost (the first of equals).
+    pub fn static_choice(&self, candidates: &[Matrix4<f64>]) -> usize {
+        let costs: Vec<f64> = candidates.iter().map(|j| self.stationary_cost(j)).collect();
+        argmin(&costs)
+    }
+
+    /// The dynamic policy's choice at every step: `candidates(t)` lists the
+    /// information of the splits step t (from 0) allows; returns, per step,
+    /// the index of the one chosen.
+    pub fn dynamic<'c>(&self, steps: usize, candidates: impl Fn(usize) -> &'c [Matrix4<f64>]) -> Vec<usize> {
+        let mut post = Matrix4::identity() * self.sigma0;
+        (0..steps)
+            .map(|t| {
+                let prior = self.prior(&post);
+                let posts: Vec<Matrix4<f64>> = candidates(t).iter().map(|j| Self::posterior(&prior, j)).collect();
+                let i = argmin(&posts.iter().map(|p| self.cost(p)).collect::<Vec<_>>());
+                post = posts[i];
+                i
+            })
+            .collect()
+    }
+
+    /// The mean over steps of tr(W Sigma_{t|t}) when step t's split has
+    /// information `info[t]`: what the twin expects a policy's estimation
+    /// part of L3 to be, and its final posterior.
+    pub fn follow(&self, info: &[&Matrix4<f64>]) -> (f64, Matrix4<f64>) {
+        let mut post = Matrix4::identity() * self.sigma0;
+        let mut total = 0.0;
+        for j in info {
+            post = Self::posterior(&self.prior(&post), j);
+            total += self.cost(&post);
+        }
+        (total / info.len().max(1) as f64, post)
+    }
+}
+
+/// The index of the least value (the first of equals; NaN never wins).
+fn argmin(values: &[f64]) -> usize {
+    let mut best = 0;
+    for (i, v) in values.iter().enumerate() {
+        if v < &values[best] || values[best].is_nan() {
+            best = i;
+        }
+    }
+    best
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::system::kalman::{GainSchedule, MeasurementModel};
+    use crate::system::sensor::Sensor;
+
+    #[test]
+    fn the_twin_carries_the_kalman_filters_covariance() {
+        let plant = Plant::double_integrator(0.1, 1.0);
+        let lqr = Lqr::new(&plant, 1.0, 0.01).unwrap();
+        let twin = Twin::new(&plant, &lqr, 1e-4);
+        let s = Sensor::draw(3, 0, 6, 0.02, 2.0);
+        let models: Vec<MeasurementModel> = [2, 6]
+            .iter()
+            .map(|&o| {
+                let mut c = s.c_rows(6);
+                c.rows_mut(o, 6 - o).fill(0.0);
+                MeasurementModel::diagonal(c, &[2.0; 6])
+            })
+            .collect();
+        let phase: Vec<usize> = (0..40).map(|t| usize::from(t % 3 == 0)).collect();
+        let gains = GainSchedule::switching(&plant, &models, &phase, 1e-4).unwrap();
+        let info: Vec<Matrix4<f64>> = models
+            .iter()
+            .map(|m| {
+                let (h, r) = m.processed();
+                information(&h, &r).unwrap()
+            })
+            .collect();
+        let (_, post) = twin.follow(&phase.iter().map(|&p| &info[p]).collect::<Vec<_>>());
+        let diff = (post - gains.final_posterior).norm() / post.norm();
+        assert!(diff < 1e-9, "information form vs Joseph form: {diff:e}");
+        // More information never costs more, stationary or step by step.
+        assert!(twin.stationary_cost(&info[1]) < twin.stationary_cost(&info[0]));
+        assert_eq!(twin.static_choice(&info), 1);
+        assert!(twin.dynamic(10, |_| &info[..]).iter().all(|&i| i == 1));
+        // Nothing sent: the double integrator's covariance grows without bound.
+        assert_eq!(twin.stationary_cost(&Matrix4::zeros()), f64::INFINITY);
+    }
+}

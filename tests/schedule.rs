@@ -1,0 +1,271 @@
+//! Budgets that change over time (issue 18, part 2): the budget schedule,
+//! the digital twin's static and dynamic policies, their loops simulated
+//! and predicted, and the refusals.
+
+use std::fmt::Write;
+
+use crate::util::*;
+
+/// Two sensors of Sec. IV-D's kind (R^1 = I, R^2 = 10 I), small, under a
+/// Markov budget between 3 and 6 dims; PCA and task, simulated and predicted.
+const TWO: &str = r#"
+name = "two"
+seed = 4
+[plant]
+q_goal = 1.0
+r_goal = 0.01
+[filter]
+model = "distortion-aware"
+[[sensors]]
+obs_dim = 8
+noise = 1.0
+[[sensors]]
+obs_dim = 8
+noise = 10.0
+[simulation]
+train_rounds = 60
+test_rounds = 400
+steps = 60
+[[sweep]]
+methods = ["pca", "task"]
+modes = ["online", "predicted"]
+budget_schedule = { levels = [3, 6], stay = [0.8, 0.8] }
+"#;
+
+/// The row of `rows` with these coordinates.
+fn row<'r>(rows: &'r [Row], method: &str, mode: &str, policy: &str) -> &'r Row {
+    let hits: Vec<&Row> = rows
+        .iter()
+        .filter(|r| r["method"] == method && r["mode"] == mode && r["policy"] == policy)
+        .collect();
+    assert_eq!(hits.len(), 1, "{method} {mode} {policy}: {rows:?}");
+    hits[0]
+}
+
+#[test]
+fn simulated_policies_agree_with_their_exact_predictions_and_repeat() {
+    let d = Dir::new();
+    d.create("two.toml", TWO);
+    d.isac(&["run", "two.toml", "--out", "out"]).ok();
+    let rows = d.csv("out/two_schedule.csv");
+    assert_eq!(rows.len(), 8, "2 methods x 2 policies x 2 modes");
+    for method in ["pca", "task"] {
+        for policy in ["static", "dynamic"] {
+            let (sim, exact) = (
+                row(&rows, method, "online", policy),
+                row(&rows, method, "predicted", policy),
+            );
+            for metric in ["state_mse", "lqr_cost"] {
+                let (s, p, se) = (num(sim, metric), num(exact, metric), num(sim, &format!("{metric}_se")));
+                assert!(
+                    (s - p).abs() < 4.0 * se,
+                    "{method} {policy} {metric}: simulated {s} (se {se}) vs predicted {p}"
+                );
+                assert_eq!(num(exact, &format!("{metric}_se")), 0.0);
+            }
+            // Both modes follow the same splits.
+            assert_eq!(sim["switches"], exact["switches"]);
+            assert_eq!(sim["twin_error_cost"], exact["twin_error_cost"]);
+        }
+        // Dynamic rows are paired with the static ones; the static rows are the baseline.
+        let stat = row(&rows, method, "online", "static");
+        assert!(stat["lqr_cost_vs_static"].is_empty());
+        let dynamic = row(&rows, method, "online", "dynamic");
+        let diff = num(dynamic, "lqr_cost") - num(stat, "lqr_cost");
+        assert!((num(dynamic, "lqr_cost_vs_static") - diff).abs() < 1e-9 * diff.abs().max(1.0));
+        let predicted = row(&rows, method, "predicted", "dynamic");
+        assert_eq!(num(predicted, "lqr_cost_vs_static_se"), 0.0);
+    }
+    // The manifest: one budget path, every step's split spends it exactly.
+    let m: serde_json::Value = serde_json::from_str(&d.read("out/two_schedule.json")).unwrap();
+    let policies = m["policies"].as_array().unwrap();
+    assert_eq!(policies.len(), 4);
+    let path = policies[0]["budgets"].clone();
+    for p in policies {
+        assert_eq!(p["budgets"], path, "common to every method and policy");
+        let splits = p["splits"].as_array().unwrap();
+        for (t, k) in p["split_of_step"].as_array().unwrap().iter().enumerate() {
+            let split: u64 = splits[k.as_u64().unwrap() as usize]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|v| v.as_u64().unwrap())
+                .sum();
+            assert_eq!(split, path[t].as_u64().unwrap(), "step {t}");
+        }
+        if p["policy"] == "static" {
+            // One split per level, held.
+            assert!(splits.len() <= 2, "{splits:?}");
+        }
+    }
+    let levels: Vec<u64> = path.as_array().unwrap().iter().map(|v| v.as_u64().unwrap()).collect();
+    assert!(
+        levels.contains(&3) && levels.contains(&6),
+        "the chain visits both levels"
+    );
+    // Same config and seed, same rows.
+    let first = rows_without_time(&d.join("out/two_schedule.csv"));
+    d.isac(&["run", "two.toml", "--out", "out"]).ok();
+    assert_eq!(first, rows_without_time(&d.join("out/two_schedule.csv")));
+}
+
+#[test]
+fn a_budget_held_fixed_is_the_fixed_split_it_chooses() {
+    // Every step at budget 3: the static policy holds one split, and its
+    // loop is the ordinary point of that split, row for row.
+    let d = Dir::new();
+    let list = format!("[{}]", vec!["3"; 60].join(", "));
+    let fixed = edit(
+        TWO,
+        "budget_schedule = { levels = [3, 6], stay = [0.8, 0.8] }",
+        &format!("budget_schedule = {list}\npolicies = [\"static\"]"),
+    );
+    d.create("fixed.toml", &fixed);
+    d.isac(&["run", "fixed.toml", "--out", "out"]).ok();
+    let rows = d.csv("out/two_schedule.csv");
+    let m: serde_json::Value = serde_json::from_str(&d.read("out/two_schedule.json")).unwrap();
+    for (i, method) in ["pca", "task"].into_iter().enumerate() {
+        let record = &m["policies"][i];
+        assert_eq!(record["method"], method);
+        let splits = record["splits"].as_array().unwrap();
+        assert_eq!(splits.len(), 1, "{method}: one split held");
+        let split: Vec<String> = splits[0].as_array().unwrap().iter().map(|v| v.to_string()).collect();
+        let point = edit(
+            &edit(TWO, "name = \"two\"", &format!("name = \"point_{method}\"")),
+            "budget_schedule = { levels = [3, 6], stay = [0.8, 0.8] }",
+            &format!("allocations = [[{}]]", split.join(", ")),
+        );
+        let point = edit(
+            &point,
+            "methods = [\"pca\", \"task\"]",
+            &format!("methods = [\"{method}\"]"),
+        );
+        d.create("point.toml", &point);
+        d.isac(&["run", "point.toml", "--out", "out"]).ok();
+        let points = d.csv(&format!("out/point_{method}.csv"));
+        for mode in ["online", "predicted"] {
+            let p = points
+                .iter()
+                .find(|r| r["mode"] == mode)
+                .unwrap_or_else(|| panic!("{method} {mode}: {points:?}"));
+            let s = row(&rows, method, mode, "static");
+            for metric in ["state_mse", "lqr_cost", "state_mse_se", "lqr_cost_se"] {
+                let (a, b) = (num(s, metric), num(p, metric));
+                assert!(
+                    (a - b).abs() <= 1e-12 * b.abs(),
+                    "{method} {mode} {metric}: schedule {a} vs point {b} (split {split:?})"
+                );
+            }
+            assert_eq!(s["switches"], "0");
+        }
+    }
+}
+
+#[test]
+fn bad_schedules_are_one_line_exit_2() {
+    let d = Dir::new();
+    let markov = "budget_schedule = { levels = [3, 6], stay = [0.8, 0.8] }";
+    let cases: Vec<(&str, String, &str)> = vec![
+        (
+            "a list shorter than steps",
+            edit(TWO, markov, "budget_schedule = [3, 3, 3]"),
+            "budget_schedule",
+        ),
+        (
+            "a budget no split meets",
+            edit(TWO, markov, "budget_schedule = { levels = [3, 17], stay = [0.8, 0.8] }"),
+            "budget_schedule",
+        ),
+        (
+            "a zero budget",
+            edit(TWO, markov, "budget_schedule = { levels = [0, 6], stay = [0.8, 0.8] }"),
+            "budget_schedule",
+        ),
+        (
+            "a probability above 1",
+            edit(TWO, markov, "budget_schedule = { levels = [3, 6], stay = [1.2, 0.8] }"),
+            "budget_schedule.stay",
+        ),
+        (
+            "a negative probability",
+            edit(TWO, markov, "budget_schedule = { levels = [3, 6], stay = [0.8, -0.1] }"),
+            "budget_schedule.stay",
+        ),
+        (
+            "stay and levels of different lengths",
+            edit(TWO, markov, "budget_schedule = { levels = [3, 6], stay = [0.8] }"),
+            "budget_schedule.stay",
+        ),
+        (
+            "an unknown channel key",
+            edit(
+                TWO,
+                markov,
+                "budget_schedule = { levels = [3, 6], stay = [0.8, 0.8], seed = 2 }",
+            ),
+            "budget_schedule",
+        ),
+        (
+            "a negative budget in a list",
+            edit(TWO, markov, "budget_schedule = [3, -1]"),
+            "budget_schedule",
+        ),
+        (
+            "a schedule of the wrong shape",
+            edit(TWO, markov, "budget_schedule = 3"),
+            "budget_schedule",
+        ),
+        (
+            "the nominal filter",
+            edit(TWO, "model = \"distortion-aware\"", "model = \"nominal\""),
+            "budget_schedule",
+        ),
+        (
+            "uc under a schedule",
+            edit(TWO, "methods = [\"pca\", \"task\"]", "methods = [\"uc\", \"pca\"]"),
+            "methods",
+        ),
+        (
+            "offline under a schedule",
+            edit(TWO, "modes = [\"online\", \"predicted\"]", "modes = [\"offline\"]"),
+            "modes",
+        ),
+        (
+            "a budget list beside a schedule",
+            edit(TWO, markov, &format!("{markov}\nbudgets = [3]")),
+            "budgets",
+        ),
+        (
+            "an unknown policy",
+            edit(TWO, markov, &format!("{markov}\npolicies = [\"greedy\"]")),
+            "policies",
+        ),
+        (
+            "policies without a schedule",
+            edit(TWO, markov, "comp_dims = [2]\npolicies = [\"static\"]"),
+            "policies",
+        ),
+    ];
+    let mut report = String::new();
+    for (what, text, needle) in cases {
+        d.create("sched.toml", &text);
+        let args = ["run", "sched.toml", "--out", "out"];
+        let out = d.isac(&args).output();
+        let err = &out.stderr;
+        assert_eq!(out.code(), Some(2), "{what}: {out}");
+        assert_eq!(err.trim_end().lines().count(), 1, "{what}: one line: {out}");
+        assert!(
+            err.contains(needle) && err.contains("sched.toml"),
+            "{what}: `{needle}` not in {err}"
+        );
+        assert!(!d.exists("out/two_schedule.csv"), "{what}: nothing written");
+        writeln!(
+            report,
+            "{what}\n  $ isac {}\n  exit 2: {}",
+            args.join(" "),
+            err.trim_end()
+        )
+        .unwrap();
+    }
+    snapshot_settings(&d).bind(|| insta::assert_snapshot!("schedule_errors", report));
+}
