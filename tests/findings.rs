@@ -238,11 +238,7 @@ fn ae_rows_are_committed_for_every_config_but_the_pending_ones() {
     // have none.
     let root = Dir::repo();
     let mut pending_seen = Vec::new();
-    for path in root
-        .list("results")
-        .into_iter()
-        .filter(|p| p.extension().is_some_and(|e| e == "json"))
-    {
+    for path in committed_manifests() {
         let m = manifest(&path);
         let name = config_name(&m);
         // The config file, not the run's resolved config: a pending config
@@ -277,11 +273,7 @@ fn every_committed_autoencoder_reaches_pcas_validation_mse() {
     let readme = std::fs::read_to_string(root.join("README.md")).unwrap();
     let mut models = 0;
     let mut failures_seen = Vec::new();
-    for path in root
-        .list("results")
-        .into_iter()
-        .filter(|p| p.extension().is_some_and(|e| e == "json"))
-    {
+    for path in committed_manifests() {
         let m = manifest(&path);
         for fit in &m.fits {
             let Some(t) = &fit.training else { continue };

@@ -12,12 +12,7 @@ fn committed_results_are_what_the_committed_configs_produce() {
     // exactly, timing column aside: the simulation is deterministic.
     let root = Dir::repo();
     let out = Dir::new();
-    let mut manifests: Vec<_> = root
-        .list("results")
-        .into_iter()
-        .filter(|p| p.extension().is_some_and(|e| e == "json"))
-        .collect();
-    manifests.sort();
+    let manifests = committed_manifests();
     assert!(manifests.len() >= 3, "{manifests:?}");
     for path in manifests {
         let m = manifest(&path);

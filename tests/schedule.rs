@@ -162,6 +162,36 @@ fn a_budget_held_fixed_is_the_fixed_split_it_chooses() {
 }
 
 #[test]
+fn the_autoencoder_switches_between_its_models_too() {
+    // Small models, simulated only: every (sensor, comp dim) up to the rich
+    // level is trained once, and both policies switch between them.
+    let d = Dir::new();
+    let ae = edit(TWO, "methods = [\"pca\", \"task\"]", "methods = [\"ae\"]");
+    let ae = edit(&ae, "modes = [\"online\", \"predicted\"]", "modes = [\"online\"]");
+    let ae = edit(
+        &ae,
+        "[filter]",
+        "[autoencoder]\nhidden = [16]\nepochs = 2\nmin_epochs = 1\n[filter]",
+    );
+    d.create("ae.toml", &ae);
+    d.isac(&["run", "ae.toml", "--out", "out", "--no-cache"]).ok();
+    let rows = d.csv("out/two_schedule.csv");
+    assert_eq!(rows.len(), 2);
+    let (stat, dynamic) = (
+        row(&rows, "ae", "online", "static"),
+        row(&rows, "ae", "online", "dynamic"),
+    );
+    for r in [stat, dynamic] {
+        assert!(num(r, "lqr_cost").is_finite() && num(r, "lqr_cost_se") > 0.0, "{r:?}");
+    }
+    let diff = num(dynamic, "lqr_cost") - num(stat, "lqr_cost");
+    assert!((num(dynamic, "lqr_cost_vs_static") - diff).abs() < 1e-9 * diff.abs().max(1.0));
+    let m: serde_json::Value = serde_json::from_str(&d.read("out/two_schedule.json")).unwrap();
+    // Six models per sensor could be switched to (comp dims 1..6).
+    assert!(m["policies"][0]["candidates"].as_u64().unwrap() >= 4 + 7);
+}
+
+#[test]
 fn bad_schedules_are_one_line_exit_2() {
     let d = Dir::new();
     let markov = "budget_schedule = { levels = [3, 6], stay = [0.8, 0.8] }";
@@ -268,4 +298,67 @@ fn bad_schedules_are_one_line_exit_2() {
         .unwrap();
     }
     snapshot_settings(&d).bind(|| insta::assert_snapshot!("schedule_errors", report));
+}
+
+#[test]
+fn committed_schedule_rows_are_what_their_configs_produce_and_what_the_readme_says() {
+    let root = Dir::repo();
+    let out = Dir::new();
+    let readme = std::fs::read_to_string(root.join("README.md")).unwrap();
+    let mut seen = Vec::new();
+    for path in root.list("results") {
+        let Some(stem) = path
+            .file_name()
+            .unwrap()
+            .to_str()
+            .unwrap()
+            .strip_suffix("_schedule.json")
+        else {
+            continue;
+        };
+        let m: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+        assert_eq!(m["format"], "isac-schedule");
+        let config = m["config_file"].as_str().unwrap();
+        root.isac(&["run", config, "--out", out.path().to_str().unwrap(), "-q"])
+            .ok();
+        let csv = format!("{stem}_schedule.csv");
+        assert_eq!(
+            rows_without_time(&root.join(format!("results/{csv}"))),
+            rows_without_time(&out.join(&csv)),
+            "{stem}: committed rows differ from a rerun"
+        );
+        // The README's table: L3 of each policy and the paired difference, as printed.
+        let rows = root.csv(&format!("results/{csv}"));
+        let methods: Vec<&str> = if stem == "fig7_markov" {
+            vec!["pca", "task"]
+        } else {
+            vec!["pca"]
+        };
+        for method in methods {
+            let (stat, dynamic) = (
+                row(&rows, method, "online", "static"),
+                row(&rows, method, "online", "dynamic"),
+            );
+            let cells = [
+                format!("{:.2} ± {:.2}", num(stat, "lqr_cost"), num(stat, "lqr_cost_se")),
+                format!("{:.2}", num(dynamic, "lqr_cost")),
+            ];
+            for c in &cells {
+                assert!(readme.contains(c.as_str()), "{stem} {method}: README lacks `{c}`");
+            }
+            let diff = num(dynamic, "lqr_cost_vs_static");
+            let se = num(dynamic, "lqr_cost_vs_static_se");
+            if method == "pca" {
+                // The finding: the dynamic policy gains, by many paired standard errors.
+                assert!(diff < -10.0 * se, "{stem}: dynamic - static = {diff} (se {se})");
+                let cell = format!("{diff:.2} ({se:.2}), {:.1}%", 100.0 * diff / num(stat, "lqr_cost"));
+                assert!(readme.contains(&cell), "{stem}: README lacks `{cell}`");
+            } else {
+                assert_eq!(diff, 0.0, "{stem} {method}: the twin keeps the static splits");
+            }
+        }
+        seen.push(stem.to_string());
+    }
+    seen.sort();
+    assert_eq!(seen, ["alloc8_markov", "fig7_markov"]);
 }

@@ -408,6 +408,20 @@ pub fn at(rows: &[Row], method: &str, mode: &str, obs: &str, comp: &str, col: &s
     num(hits[0], col)
 }
 
+/// The committed run manifests, results/*.json in name order (a budget
+/// schedule's `*_schedule.json` has a format of its own and is left out:
+/// tests/schedule.rs reruns those).
+pub fn committed_manifests() -> Vec<PathBuf> {
+    let mut out: Vec<PathBuf> = Dir::repo()
+        .list("results")
+        .into_iter()
+        .filter(|p| p.extension().is_some_and(|e| e == "json"))
+        .filter(|p| !p.to_string_lossy().ends_with("_schedule.json"))
+        .collect();
+    out.sort();
+    out
+}
+
 /// The committed rows of results/<name>.csv.
 pub fn committed(name: &str) -> Vec<Row> {
     Dir::repo().csv(&format!("results/{name}.csv"))

@@ -4,8 +4,8 @@
 //! nonlinear ISAC sensing with the EKF (`nonlinear.png`, from `nonlinear*.csv`),
 //! and the rate in bits (`bits.png` and the table `bits.md`, from `bits.json`
 //! and `bound/fig3_bound.*`), and budgets that change over time
-//! (`allocation_time.png`, from `fig7_schedule_schedule.*` and
-//! `alloc8_schedule_schedule.*`). Our series are
+//! (`allocation_time.png`, from `fig7_markov_schedule.*` and
+//! `alloc8_markov_schedule.*`). Our series are
 //! lines with filled markers, crosses where the row's steady-state loop is
 //! unstable (`spectral_radius` >= 1: its mean depends on the horizon); the
 //! paper's values (`results/paper/values.csv`) are hollow markers of the
@@ -136,6 +136,10 @@ struct Series {
     level: bool,
     labels: Vec<String>,
     unstable: Vec<bool>,
+    /// Markers only, no line (points that are not a curve).
+    scatter: bool,
+    /// The line only, no markers (a path over many steps).
+    bare: bool,
 }
 
 /// One panel: its metric (for the paper's values), axis labels and series;
@@ -473,7 +477,9 @@ impl Frame<'_> {
         let mut labelled = 0;
         for s in panel.series.iter().filter(|s| !s.points.is_empty()) {
             let c = colour_of(&s.name);
-            let positive: Vec<(f64, f64)> = s.points.iter().copied().filter(|p| p.1 > 0.0).collect();
+            // A log axis cannot show 0; a linear one can.
+            let shown = |y: f64| y > 0.0 || (panel.linear && y == 0.0);
+            let positive: Vec<(f64, f64)> = s.points.iter().copied().filter(|p| shown(p.1)).collect();
             if s.level {
                 let y = positive.first().map_or(y0, |p| p.1);
                 chart
@@ -481,17 +487,21 @@ impl Frame<'_> {
                     .label(format!("{} (isac)", s.name))
                     .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2)));
             } else {
+                let line = if s.scatter { Vec::new() } else { positive.clone() };
                 chart
-                    .draw_series(LineSeries::new(positive.clone(), c.stroke_width(2)))?
+                    .draw_series(LineSeries::new(line, c.stroke_width(2)))?
                     .label(format!("{} (isac)", s.name))
                     .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2)));
+                if s.bare {
+                    continue;
+                }
                 // Stable loops: filled markers; unstable ones (spectral radius >= 1): crosses.
                 let marks: Vec<((f64, f64), bool)> = s
                     .points
                     .iter()
                     .copied()
                     .zip(s.unstable.iter().copied().chain(std::iter::repeat(false)))
-                    .filter(|(p, _)| p.1 > 0.0)
+                    .filter(|(p, _)| shown(p.1))
                     .collect();
                 chart.draw_series(
                     marks
@@ -505,7 +515,7 @@ impl Frame<'_> {
                         .filter(|m| m.1)
                         .map(|&(p, _)| Cross::new(p, 5, c.stroke_width(2))),
                 )?;
-                let labels = s.points.iter().zip(&s.labels).filter(|(p, _)| p.1 > 0.0);
+                let labels = s.points.iter().zip(&s.labels).filter(|(p, _)| shown(p.1));
                 let offset = if labelled % 2 == 0 { (-12, -18) } else { (-12, 8) };
                 labelled += usize::from(!s.labels.is_empty());
                 chart.draw_series(labels.map(|(&p, text)| {
@@ -572,7 +582,7 @@ fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, fig: &str, panels: &[
             .iter()
             .flat_map(|s| s.points.iter().map(|p| p.1))
             .chain(theirs.iter().flat_map(|(_, v)| v.iter().map(|p| p.1)))
-            .filter(|y| *y > 0.0 && y.is_finite());
+            .filter(|y| (*y > 0.0 || (panel.linear && *y == 0.0)) && y.is_finite());
         let (y0, y1) = ys.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), y| (a.min(y), b.max(y)));
         let (y0, y1) = if y0.is_finite() {
             (y0 / 2.0, y1 * 3.0)
@@ -738,10 +748,10 @@ fn nonlinear_figure(one: &[Row], aware: Option<&[Row]>, task: Option<&[Row]>, tw
 const PATH_STEPS: usize = 100;
 
 /// Beyond the paper (`allocation_time.png`, issue 18): under the Markov
-/// budget of `fig7_schedule`, (a) the budget and the split the dynamic
+/// budget of `fig7_markov`, (a) the budget and the split the dynamic
 /// policy gives each sensor over the first steps (PCA), (b) the static
 /// policy's; (c) online L3 of both policies for every method of
-/// `fig7_schedule` and, when present, `alloc8_schedule` (paired standard
+/// `fig7_markov` and, when present, `alloc8_markov` (paired standard
 /// errors in the CSVs).
 fn allocation_figure(two: &ScheduleRun, eight: Option<&ScheduleRun>) -> Vec<Panel> {
     let path_panel = |policy: Policy, title: &str| {
@@ -756,6 +766,7 @@ fn allocation_figure(two: &ScheduleRun, eight: Option<&ScheduleRun>) -> Vec<Pane
             list.push(Series {
                 name: "budget".into(),
                 points: (0..steps).map(|t| ((t + 1) as f64, rec.budgets[t] as f64)).collect(),
+                bare: true,
                 ..Default::default()
             });
             for s in 0..rec.obs_dims.len() {
@@ -764,6 +775,7 @@ fn allocation_figure(two: &ScheduleRun, eight: Option<&ScheduleRun>) -> Vec<Pane
                     points: (0..steps)
                         .map(|t| ((t + 1) as f64, rec.splits[rec.split_of_step[t]][s] as f64))
                         .collect(),
+                    bare: true,
                     ..Default::default()
                 });
             }
@@ -798,6 +810,7 @@ fn allocation_figure(two: &ScheduleRun, eight: Option<&ScheduleRun>) -> Vec<Pane
             name: policy.name().into(),
             points,
             labels,
+            scatter: true,
             ..Default::default()
         });
     }
@@ -1059,8 +1072,8 @@ pub fn run(results: &Path, out: &Path, log: &dyn Fn(&str)) -> Result<Vec<PathBuf
             written.push(path);
         }
     }
-    if let Some(two) = read_schedule(results, "fig7_schedule")? {
-        let eight = read_schedule(results, "alloc8_schedule")?;
+    if let Some(two) = read_schedule(results, "fig7_markov")? {
+        let eight = read_schedule(results, "alloc8_markov")?;
         figures.push(("allocation_time", allocation_figure(&two, eight.as_ref())));
     }
     let table1 = results.join("table1.csv");
