@@ -1,8 +1,6 @@
 //! Nonlinear ISAC sensing (issue 17): array nodes, the extended Kalman
 //! filter, their defaults and their refusals.
 
-use std::fmt::Write;
-
 use isac::experiment::config;
 
 use crate::util::*;
@@ -222,28 +220,7 @@ fn bad_array_input_is_one_line_exit_2() {
         ("predict on an array", ARRAY.into(), vec!["predict"], "sensors[0].kind"),
         ("bound on an array", ARRAY.into(), vec!["bound"], "sensors[0].kind"),
     ];
-    let mut report = String::new();
-    for (what, text, cmd, needle) in cases {
-        d.create("array.toml", &text);
-        let mut args = cmd.clone();
-        args.extend(["array.toml", "--out", "out"]);
-        let out = d.isac(&args).output();
-        let err = &out.stderr;
-        assert_eq!(out.code(), Some(2), "{what}: {out}");
-        assert_eq!(err.trim_end().lines().count(), 1, "{what}: one line: {out}");
-        assert!(
-            err.contains(needle) && err.contains("array.toml"),
-            "{what}: `{needle}` not in {err}"
-        );
-        assert!(!d.exists("out/array.csv"), "{what}: nothing written");
-        writeln!(
-            report,
-            "{what}\n  $ isac {}\n  exit 2: {}",
-            args.join(" "),
-            err.trim_end()
-        )
-        .unwrap();
-    }
+    let report = refusals(&d, "array.toml", "out/array.csv", &cases);
     snapshot_settings(&d).bind(|| insta::assert_snapshot!("nonlinear_errors", report));
 }
 

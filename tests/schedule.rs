@@ -2,8 +2,6 @@
 //! the digital twin's static and dynamic policies, their loops simulated
 //! and predicted, and the refusals.
 
-use std::fmt::Write;
-
 use crate::util::*;
 
 /// Two sensors of Sec. IV-D's kind (R^1 = I, R^2 = 10 I), small, under a
@@ -276,27 +274,9 @@ fn bad_schedules_are_one_line_exit_2() {
             "policies",
         ),
     ];
-    let mut report = String::new();
-    for (what, text, needle) in cases {
-        d.create("sched.toml", &text);
-        let args = ["run", "sched.toml", "--out", "out"];
-        let out = d.isac(&args).output();
-        let err = &out.stderr;
-        assert_eq!(out.code(), Some(2), "{what}: {out}");
-        assert_eq!(err.trim_end().lines().count(), 1, "{what}: one line: {out}");
-        assert!(
-            err.contains(needle) && err.contains("sched.toml"),
-            "{what}: `{needle}` not in {err}"
-        );
-        assert!(!d.exists("out/two_schedule.csv"), "{what}: nothing written");
-        writeln!(
-            report,
-            "{what}\n  $ isac {}\n  exit 2: {}",
-            args.join(" "),
-            err.trim_end()
-        )
-        .unwrap();
-    }
+    let cases: Vec<(&str, String, Vec<&str>, &str)> =
+        cases.into_iter().map(|(w, t, n)| (w, t, vec!["run"], n)).collect();
+    let report = refusals(&d, "sched.toml", "out/two_schedule.csv", &cases);
     snapshot_settings(&d).bind(|| insta::assert_snapshot!("schedule_errors", report));
 }
 

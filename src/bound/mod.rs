@@ -36,7 +36,7 @@ use crate::error::{Error, Result};
 use crate::experiment::config::Experiment;
 use crate::experiment::sweep;
 use crate::output::manifest::Provenance;
-use crate::output::results::write_atomic;
+use crate::output::results::write_typed;
 use crate::point::join;
 use crate::system::kalman::{self, MeasurementModel};
 use crate::system::{System, NX};
@@ -310,16 +310,11 @@ pub fn run(exp: &Experiment, out: &Path, levels: usize) -> Result<BoundReport> {
     std::fs::create_dir_all(out).map_err(|e| Error::write(out, "cannot create the output folder", e))?;
     let csv_path = out.join(format!("{}_bound.csv", exp.name()));
     let manifest_path = out.join(format!("{}_bound.json", exp.name()));
-    let mut w = csv::Writer::from_writer(Vec::new());
-    for row in &rows {
-        w.serialize(row).map_err(|e| Error::encoding("bound CSV", e))?;
-    }
-    let bytes = w
-        .into_inner()
-        .map_err(|e| Error::encoding("bound CSV", e.into_error()))?;
-    let json = serde_json::to_vec_pretty(&manifest).map_err(|e| Error::encoding("bound manifest", e))?;
-    write_atomic(&csv_path, &bytes)?;
-    write_atomic(&manifest_path, &json)?;
+    write_typed(
+        (&csv_path, &rows),
+        (&manifest_path, &manifest),
+        ("bound CSV", "bound manifest"),
+    )?;
     Ok(BoundReport {
         csv_path,
         manifest_path,

@@ -1215,6 +1215,16 @@ fn validate_bits(
     Ok(out)
 }
 
+/// Which of a sweep's fixed-budget allocation keys are given.
+fn allocation_keys(rw: &RawSweep) -> [(&'static str, bool); 4] {
+    [
+        ("comp_dims", !rw.comp_dims.is_empty()),
+        ("allocations", !rw.allocations.is_empty()),
+        ("budgets", !rw.budgets.is_empty()),
+        ("bit_budgets", !rw.bit_budgets.is_empty()),
+    ]
+}
+
 /// A sweep's allocation rule: one of `comp_dims` (every sensor alike),
 /// `allocations` (explicit splits) and `budgets` (with their `search`).
 fn validate_allocation(
@@ -1222,12 +1232,7 @@ fn validate_allocation(
     obs_dims: &[Vec<usize>],
     err: &dyn Fn(&str, String) -> Error,
 ) -> Result<Allocation> {
-    let given = [
-        ("comp_dims", !rw.comp_dims.is_empty()),
-        ("allocations", !rw.allocations.is_empty()),
-        ("budgets", !rw.budgets.is_empty()),
-        ("bit_budgets", !rw.bit_budgets.is_empty()),
-    ];
+    let given = allocation_keys(rw);
     let named: Vec<&str> = given.iter().filter(|g| g.1).map(|g| g.0).collect();
     if named.len() > 1 {
         return Err(err(
@@ -1313,16 +1318,12 @@ fn validate_schedule(
     obs_dims: &[Vec<usize>],
     err: &dyn Fn(&str, String) -> Error,
 ) -> Result<Allocation> {
-    let given = [
-        ("comp_dims", !rw.comp_dims.is_empty()),
-        ("allocations", !rw.allocations.is_empty()),
-        ("budgets", !rw.budgets.is_empty()),
-        ("bit_budgets", !rw.bit_budgets.is_empty()),
+    let others = [
         ("bits", !rw.bits.is_empty()),
         ("search", rw.search != Search::Exhaustive),
         ("budget_rule", rw.budget_rule != BudgetRule::AtMost),
     ];
-    if let Some((k, _)) = given.iter().find(|g| g.1) {
+    if let Some((k, _)) = allocation_keys(rw).iter().chain(&others).find(|g| g.1) {
         return Err(err(
             k,
             "does not apply with budget_schedule: each step's split spends the step's budget exactly, chosen by policies"

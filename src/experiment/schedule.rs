@@ -27,7 +27,7 @@ use crate::experiment::config::{Allocation, Experiment};
 use crate::experiment::fit::{self, FitKey, Fits, RunEnv};
 use crate::experiment::sweep;
 use crate::output::manifest::Provenance;
-use crate::output::results::write_atomic;
+use crate::output::results::write_typed;
 use crate::point::{join, Method, Mode, Point};
 use crate::simulation::budget::{BudgetSchedule, Policy};
 use crate::simulation::closed_loop::LoopSpec;
@@ -418,16 +418,11 @@ pub fn run(exp: &Experiment, out_dir: &Path, env: RunEnv<'_>) -> Result<Option<S
     crate::output::results::prepare_dir(out_dir)?;
     let csv_path = out_dir.join(format!("{}_schedule.csv", exp.name()));
     let manifest_path = out_dir.join(format!("{}_schedule.json", exp.name()));
-    let mut w = csv::Writer::from_writer(Vec::new());
-    for row in &rows {
-        w.serialize(row).map_err(|e| Error::encoding("schedule CSV", e))?;
-    }
-    let bytes = w
-        .into_inner()
-        .map_err(|e| Error::encoding("schedule CSV", e.into_error()))?;
-    let json = serde_json::to_vec_pretty(&manifest).map_err(|e| Error::encoding("schedule manifest", e))?;
-    write_atomic(&csv_path, &bytes)?;
-    write_atomic(&manifest_path, &json)?;
+    write_typed(
+        (&csv_path, &rows),
+        (&manifest_path, &manifest),
+        ("schedule CSV", "schedule manifest"),
+    )?;
     Ok(Some(ScheduleReport {
         rows,
         csv_path,

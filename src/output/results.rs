@@ -503,6 +503,24 @@ pub fn prepare_dir(dir: &Path) -> Result<()> {
     Ok(())
 }
 
+/// Writes typed `rows` as a CSV (header from their field names) to
+/// `csv_path` and `manifest` as pretty JSON to `manifest_path`, each
+/// atomically; `what` names the two in errors (`("bound CSV", "bound manifest")`).
+pub fn write_typed<R: serde::Serialize, M: serde::Serialize>(
+    (csv_path, rows): (&Path, &[R]),
+    (manifest_path, manifest): (&Path, &M),
+    what: (&'static str, &'static str),
+) -> Result<()> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    for row in rows {
+        w.serialize(row).map_err(|e| Error::encoding(what.0, e))?;
+    }
+    let bytes = w.into_inner().map_err(|e| Error::encoding(what.0, e.into_error()))?;
+    let json = serde_json::to_vec_pretty(manifest).map_err(|e| Error::encoding(what.1, e))?;
+    write_atomic(csv_path, &bytes)?;
+    write_atomic(manifest_path, &json)
+}
+
 /// Writes `bytes` to `path` atomically (see [`crate::output::atomic`]).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     crate::output::atomic::write(path, bytes).map_err(|e| Error::write(path, "cannot write", e))

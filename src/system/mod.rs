@@ -196,26 +196,10 @@ impl System {
         phases: &[Vec<&dyn Compressor>],
         phase: &[usize],
     ) -> Result<PointMetrics> {
-        let sim = exp.simulation();
         let links: Vec<Vec<Link<'_>>> = phases.iter().map(|p| self.links(obs_dims, p)).collect();
         let gains = self.switching_gains(exp, &links, phase)?;
-        let steady_gain = gains.gain_matrix(sim.steps);
-        predict::predict_switching(
-            &PredictSpec {
-                plant: &self.plant,
-                lqr: &self.lqr,
-                links: &links[0],
-                gains: &gains,
-                steady_gain: &steady_gain,
-                x0: exp.x0(),
-                x_desired: exp.x_desired(),
-                steps: sim.steps,
-                rounds: sim.test_rounds,
-                divergence_bound: sim.divergence_bound,
-            },
-            &links,
-            phase,
-        )
+        let steady_gain = gains.gain_matrix(exp.simulation().steps);
+        predict::predict_switching(&self.predict_spec(exp, &links[0], &gains, &steady_gain), &links, phase)
     }
 
     /// The filter's gains when step t processes the links of phase
@@ -378,20 +362,32 @@ impl System {
     /// The exact expected error levels of the loop on `links` (linear
     /// compressors only), with the filter the simulation would use.
     pub fn predict(&self, exp: &Experiment, links: &[Link<'_>]) -> Result<(PointMetrics, Outlook)> {
-        let sim = exp.simulation();
         let (model, gains) = self.filter(exp, links, exp.raw.filter.model)?;
         let steady_gain = self.steady_gain(exp, &model, Some(&gains))?;
-        predict::predict(&PredictSpec {
+        predict::predict(&self.predict_spec(exp, links, &gains, &steady_gain))
+    }
+
+    /// What the predictor needs of `exp`'s loop on `links` with the filter's
+    /// `gains` and `steady_gain`.
+    fn predict_spec<'a>(
+        &'a self,
+        exp: &Experiment,
+        links: &'a [Link<'a>],
+        gains: &'a GainSchedule,
+        steady_gain: &'a DMatrix<f64>,
+    ) -> PredictSpec<'a> {
+        let sim = exp.simulation();
+        PredictSpec {
             plant: &self.plant,
             lqr: &self.lqr,
             links,
-            gains: &gains,
-            steady_gain: &steady_gain,
+            gains,
+            steady_gain,
             x0: exp.x0(),
             x_desired: exp.x_desired(),
             steps: sim.steps,
             rounds: sim.test_rounds,
             divergence_bound: sim.divergence_bound,
-        })
+        }
     }
 }

@@ -581,6 +581,37 @@ pub fn manifest_snapshot_settings(dir: &Dir) -> insta::Settings {
     s
 }
 
+// ------------------------------------------------------------- bad input
+
+/// Runs each bad input `(what, config text, subcommand args, needle)` as
+/// `isac ARGS FILE --out out` in `d` (the config written to `file`) and
+/// asserts the standard's refusal: exit 2, one line naming the file and
+/// `needle`, and `unwritten` (under `d`) not written. Returns the report of
+/// every command and error line, for a snapshot.
+pub fn refusals(d: &Dir, file: &str, unwritten: &str, cases: &[(&str, String, Vec<&str>, &str)]) -> String {
+    let mut report = String::new();
+    for (what, text, cmd, needle) in cases {
+        d.create(file, text);
+        let mut args = cmd.clone();
+        args.extend([file, "--out", "out"]);
+        let out = d.isac(&args).output();
+        let err = &out.stderr;
+        assert_eq!(out.code(), Some(2), "{what}: {out}");
+        assert_eq!(err.trim_end().lines().count(), 1, "{what}: one line: {out}");
+        assert!(
+            err.contains(needle) && err.contains(file),
+            "{what}: `{needle}` not in {err}"
+        );
+        assert!(!d.exists(unwritten), "{what}: nothing written");
+        report.push_str(&format!(
+            "{what}\n  $ isac {}\n  exit 2: {}\n",
+            args.join(" "),
+            err.trim_end()
+        ));
+    }
+    report
+}
+
 // --------------------------------------------------------------- snapshots
 
 /// insta settings for a snapshot of what ran in `dir`: its path, which
