@@ -440,3 +440,45 @@ fn on_eight_sensors_every_search_of_the_predictor_path_chooses_alike() {
     }
     assert!(predicted.iter().filter(|r| r["mode"] == "online").count() <= 3 * 4);
 }
+
+#[test]
+fn the_task_encoders_local_and_predicted_searches_choose_what_exhaustive_search_chooses() {
+    // README, "Allocation search", task-aware encoder: in each of
+    // fig7_task_search and alloc4_task_search (every search in one file,
+    // told apart by `search`), the local and the predicted search's choice
+    // is exhaustive search's at every budget; greedy's (two sensors) is not;
+    // the predicted search simulates under 5% of exhaustive's splits with
+    // four sensors.
+    for (name, budgets, simulated) in [
+        ("fig7_task_search", 2..=8, (44, 32, 15)),
+        ("alloc4_task_search", 2..=10, (1000, 214, 27)),
+    ] {
+        let rows = committed(name);
+        let of = |search: &str| -> Vec<&Row> {
+            rows.iter()
+                .filter(|r| r["method"] == "task" && r["mode"] == "online" && r["search"] == search)
+                .collect()
+        };
+        let choice = |rows: &[&Row], b: usize| -> String {
+            let tag = format!("lqr_cost@{b}");
+            let hits: Vec<&&Row> = rows.iter().filter(|r| r["best"].split(';').any(|t| t == tag)).collect();
+            assert_eq!(hits.len(), 1, "{name} {tag}");
+            hits[0]["comp_dims"].clone()
+        };
+        let (e, l, p, g) = (of(""), of("local"), of("predicted"), of("greedy"));
+        assert_eq!((e.len(), l.len(), p.len()), simulated, "{name}: simulated splits");
+        let mut greedy_differs = 0;
+        for b in budgets {
+            assert_eq!(choice(&l, b), choice(&e, b), "{name}: local at budget {b}");
+            assert_eq!(choice(&p, b), choice(&e, b), "{name}: predicted at budget {b}");
+            if !g.is_empty() {
+                greedy_differs += usize::from(choice(&g, b) != choice(&e, b));
+            }
+        }
+        if name == "fig7_task_search" {
+            assert_eq!(greedy_differs, 7, "greedy misses at every budget");
+        } else {
+            assert!(p.len() * 20 < e.len(), "{name}: under 5% of exhaustive's simulations");
+        }
+    }
+}
