@@ -431,6 +431,9 @@ fn check(args: &CheckArgs) -> Result<()> {
                 join(&g.budgets)
             ));
         }
+        for line in schedule::summary(&exp) {
+            text.push_str(&format!("  {line}\n"));
+        }
         let plan = Plan::new(&exp);
         let memory = MemoryEstimate::of(&exp, &plan, &vec![true; plan.units.len()], rayon::current_num_threads());
         memory.check(memory::machine_limit()?, &exp.source)?;
@@ -529,7 +532,11 @@ fn run_all(
                 report.manifest_path.display()
             ));
         }
-        let schedule = schedule::run(exp, out, env)?;
+        // One shard runs the budget schedules (they are not split: seconds of work).
+        let schedule = match opts.shard {
+            Some(s) if s.index != 1 => None,
+            _ => schedule::run(exp, out, env)?,
+        };
         if let Some(report) = &schedule {
             progress.log(&format!(
                 "{}: {} budget-schedule rows -> {}, {}",

@@ -185,8 +185,10 @@ fn the_autoencoder_switches_between_its_models_too() {
     let diff = num(dynamic, "lqr_cost") - num(stat, "lqr_cost");
     assert!((num(dynamic, "lqr_cost_vs_static") - diff).abs() < 1e-9 * diff.abs().max(1.0));
     let m: serde_json::Value = serde_json::from_str(&d.read("out/two_schedule.json")).unwrap();
-    // Six models per sensor could be switched to (comp dims 1..6).
-    assert!(m["policies"][0]["candidates"].as_u64().unwrap() >= 4 + 7);
+    // 4 splits of 3 and 7 of 6 to choose among; static holds one per level.
+    assert_eq!(m["policies"][0]["candidates"], 4 + 7);
+    assert_eq!(m["policies"][0]["policy"], "static");
+    assert_eq!(m["policies"][0]["splits"].as_array().unwrap().len(), 2);
 }
 
 #[test]
@@ -267,6 +269,20 @@ fn bad_schedules_are_one_line_exit_2() {
             "an unknown policy",
             edit(TWO, markov, &format!("{markov}\npolicies = [\"greedy\"]")),
             "policies",
+        ),
+        (
+            "private noise per point",
+            edit(TWO, "steps = 60", "steps = 60\ncommon_noise = false"),
+            "simulation.common_noise",
+        ),
+        (
+            "too many candidate splits",
+            edit(
+                &edit(TWO, "obs_dim = 8\nnoise = 10.0", "obs_dim = 8\nnoise = 10.0\n[[sensors]]\nobs_dim = 8\n[[sensors]]\nobs_dim = 8\n[[sensors]]\nobs_dim = 8\n[[sensors]]\nobs_dim = 8\n[[sensors]]\nobs_dim = 8\n[[sensors]]\nobs_dim = 8"),
+                markov,
+                "budget_schedule = { levels = [3, 16], stay = [0.8, 0.8] }",
+            ),
+            "budget_schedule",
         ),
         (
             "policies without a schedule",

@@ -1147,7 +1147,7 @@ fn validate_sweep(
         }
     }
     let allocation = match &rw.budget_schedule {
-        Some(schedule) => validate_schedule(rw, schedule, sensors, raw, &obs_dims, &|k, m| err(k, m))?,
+        Some(schedule) => validate_schedule(rw, schedule, sensors, raw, (&obs_dims, file), &|k, m| err(k, m))?,
         None if !rw.policies.is_empty() => return Err(err("policies", "applies to budget_schedule only".into())),
         None => validate_allocation(rw, &obs_dims, &|k, m| err(k, m))?,
     };
@@ -1315,7 +1315,7 @@ fn validate_schedule(
     schedule: &BudgetSchedule,
     sensors: &[SensorSpec],
     raw: &RawConfig,
-    obs_dims: &[Vec<usize>],
+    (obs_dims, file): (&[Vec<usize>], &str),
     err: &dyn Fn(&str, String) -> Error,
 ) -> Result<Allocation> {
     let others = [
@@ -1417,6 +1417,29 @@ fn validate_schedule(
             m.levels.iter().try_for_each(|&b| check_level(b))?;
         }
     }
+    if !raw.simulation.common_noise {
+        return Err(Error::config(
+            file,
+            "simulation.common_noise",
+            "false is not supported with a budget schedule: its policies are compared on common test rounds",
+        ));
+    }
+    for obs in obs_dims {
+        let count: u128 = schedule
+            .levels()
+            .iter()
+            .map(|&l| crate::experiment::sweep::split_count(l, obs))
+            .sum();
+        if count > MAX_SCHEDULE_SPLITS as u128 {
+            return Err(err(
+                sched,
+                format!(
+                    "its levels allow {count} splits at obs {obs:?}, more than {MAX_SCHEDULE_SPLITS}: the twin scores \
+                     every one (and task designs an encoder for each); use fewer or smaller levels"
+                ),
+            ));
+        }
+    }
     let mut policies = if rw.policies.is_empty() {
         vec![Policy::Static, Policy::Dynamic]
     } else {
@@ -1427,6 +1450,9 @@ fn validate_schedule(
     policies.dedup();
     Ok(Allocation::Schedule(schedule.clone(), policies))
 }
+
+/// The most candidate splits (summed over levels) a budget schedule may have.
+pub const MAX_SCHEDULE_SPLITS: usize = 20_000;
 
 /// The most (comp dim, bits) choices a bit-budget sweep may evaluate.
 pub const MAX_BIT_BUDGET_POINTS: usize = 20_000;

@@ -154,6 +154,31 @@ pub fn has_schedules(exp: &Experiment) -> bool {
     !schedules(exp).is_empty()
 }
 
+/// One line per schedule sweep, obs-dims setting and method for `isac
+/// check`: its modes, policies, schedule and candidate splits.
+pub fn summary(exp: &Experiment) -> Vec<String> {
+    let mut out = Vec::new();
+    for (i, schedule, policies) in schedules(exp) {
+        let sw = &exp.sweeps[i];
+        for obs in &sw.obs_dims {
+            let count: u128 = schedule.levels().iter().map(|&l| sweep::split_count(l, obs)).sum();
+            for method in &sw.methods {
+                let modes: Vec<&str> = sw.modes.iter().map(|m| m.name()).collect();
+                let names: Vec<&str> = policies.iter().map(|p| p.name()).collect();
+                out.push(format!(
+                    "schedule {} {} obs={} policies={} under {}: {count} candidate splits",
+                    method.name(),
+                    modes.join(","),
+                    join(obs),
+                    names.join(","),
+                    schedule.label()
+                ));
+            }
+        }
+    }
+    out
+}
+
 /// The fitted compressors every schedule sweep may switch between: each
 /// sensor's PCA or autoencoder at every comp dim up to the largest level
 /// (and its obs dim).
@@ -311,7 +336,7 @@ pub fn run(exp: &Experiment, out_dir: &Path, env: RunEnv<'_>) -> Result<Option<S
                 let count: usize = cands.iter().map(Vec::len).sum();
                 let statics: Vec<usize> = cands
                     .iter()
-                    .map(|c| twin.static_choice(&c.iter().map(|c| c.info).collect::<Vec<_>>()))
+                    .map(|c| twin.static_choice(&c.iter().map(|c| c.info).collect::<Vec<_>>(), steps))
                     .collect();
                 let infos: Vec<Vec<Matrix4<f64>>> = cands.iter().map(|c| c.iter().map(|c| c.info).collect()).collect();
                 // The static rows, per mode: what the dynamic rows pair with.

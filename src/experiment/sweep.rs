@@ -34,6 +34,24 @@ pub fn splits(r: usize, obs: &[usize]) -> Vec<Vec<usize>> {
     out
 }
 
+/// How many splits of budget `r` there are over sensors with at most
+/// `obs[s]` dims each (the length of [`splits`], counted without listing them).
+pub fn split_count(r: usize, obs: &[usize]) -> u128 {
+    // ways[b]: the splits of b over the sensors so far.
+    let mut ways = vec![0u128; r + 1];
+    ways[0] = 1;
+    for &o in obs {
+        let mut next = vec![0u128; r + 1];
+        for (b, w) in ways.iter().enumerate().filter(|(_, w)| **w > 0) {
+            for d in 0..=o.min(r - b) {
+                next[b + d] = next[b + d].saturating_add(*w);
+            }
+        }
+        ways = next;
+    }
+    ways[r]
+}
+
 /// The splits budget `r` allows under `rule`: every split of `r` (`exact`),
 /// or of 1, 2, ..., r in that order (`at-most`).
 pub fn allowed(r: usize, obs: &[usize], rule: BudgetRule) -> Vec<Vec<usize>> {
@@ -411,6 +429,19 @@ mod tests {
             ]
         );
         assert_eq!(pts[4].budget(), 2);
+    }
+
+    #[test]
+    fn split_counts_are_the_number_of_splits() {
+        for (r, obs) in [
+            (3, vec![20, 20]),
+            (8, vec![10, 8, 12, 6, 10, 8, 12, 6]),
+            (5, vec![2, 2]),
+            (0, vec![3]),
+        ] {
+            assert_eq!(split_count(r, &obs), splits(r, &obs).len() as u128, "{r} over {obs:?}");
+        }
+        assert_eq!(split_count(8, &[10, 8, 12, 6, 10, 8, 12, 6]), 6419);
     }
 
     #[test]

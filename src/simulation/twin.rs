@@ -99,10 +99,21 @@ impl Twin {
         f64::INFINITY
     }
 
-    /// The index of the split with the least stationary cost (the first of equals).
-    pub fn static_choice(&self, candidates: &[Matrix4<f64>]) -> usize {
+    /// The index of the split with the least stationary cost (the first of
+    /// equals). When no split of the level has a stationary cost (none
+    /// makes the plant detectable, e.g. a budget of 1 dim for the double
+    /// integrator), the one with the least mean cost over `steps` steps held
+    /// from Sigma_{0|0}.
+    pub fn static_choice(&self, candidates: &[Matrix4<f64>], steps: usize) -> usize {
         let costs: Vec<f64> = candidates.iter().map(|j| self.stationary_cost(j)).collect();
-        argmin(&costs)
+        if costs.iter().any(|c| c.is_finite()) {
+            return argmin(&costs);
+        }
+        let held: Vec<f64> = candidates
+            .iter()
+            .map(|j| self.follow(&vec![j; steps.max(1)]).0)
+            .collect();
+        argmin(&held)
     }
 
     /// The dynamic policy's choice at every step: `candidates(t)` lists the
@@ -180,7 +191,14 @@ mod tests {
         assert!(diff < 1e-9, "information form vs Joseph form: {diff:e}");
         // More information never costs more, stationary or step by step.
         assert!(twin.stationary_cost(&info[1]) < twin.stationary_cost(&info[0]));
-        assert_eq!(twin.static_choice(&info), 1);
+        assert_eq!(twin.static_choice(&info, 40), 1);
+        // No split detectable (one sees the x position only, one nothing):
+        // the one that is least bad over the horizon, not the first.
+        let mut x_only = Matrix4::zeros();
+        x_only[(0, 0)] = 1.0;
+        let blind = [Matrix4::zeros(), x_only];
+        assert!(blind.iter().all(|j| twin.stationary_cost(j).is_infinite()));
+        assert_eq!(twin.static_choice(&blind, 40), 1);
         assert!(twin.dynamic(10, |_| &info[..]).iter().all(|&i| i == 1));
         // Nothing sent: the double integrator's covariance grows without bound.
         assert_eq!(twin.stationary_cost(&Matrix4::zeros()), f64::INFINITY);
