@@ -253,6 +253,12 @@ fn committed_array_rows_say_what_the_readme_says() {
     let uc = at(&two, "uc", "online", "32;20", "32;20", "lqr_cost");
     assert!(at(&two, "pca", "online", "32;20", "4;4", "lqr_cost") < 1.002 * uc);
     assert!(at(&two, "pca", "online", "32;20", "3;3", "lqr_cost") > 10.0 * uc);
+    // The autoencoder on both: within 5% from comp 3, never within 1% up to 6.
+    if let Some(two) = committed_ae("nonlinear_two") {
+        let ae = |k: usize| at(&two, "ae", "online", "32;20", &format!("{k};{k}"), "lqr_cost");
+        assert!(ae(2) > 1.05 * uc && ae(3) <= 1.05 * uc, "{} {} vs {uc}", ae(2), ae(3));
+        assert!((3..=6).all(|k| ae(k) <= 1.05 * uc && ae(k) > 1.01 * uc));
+    }
 }
 
 #[test]
