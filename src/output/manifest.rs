@@ -433,6 +433,17 @@ mod tests {
             if path.extension().is_none_or(|e| e != "json") {
                 continue;
             }
+            // A budget schedule's manifest has its own format and type.
+            let text = std::fs::read_to_string(&path).unwrap();
+            let format: serde_json::Value = serde_json::from_str(&text).unwrap();
+            if format["format"] == crate::experiment::schedule::FORMAT {
+                let m: crate::experiment::schedule::ScheduleManifest = serde_json::from_str(&text).unwrap();
+                let written = serde_json::to_vec(&m).unwrap();
+                let again: crate::experiment::schedule::ScheduleManifest = serde_json::from_slice(&written).unwrap();
+                assert!(serde_json::to_vec(&again).unwrap() == written, "{}", path.display());
+                assert!(!m.policies.is_empty(), "{}", path.display());
+                continue;
+            }
             let m = Manifest::read(&path).unwrap_or_else(|e| panic!("{e}"));
             assert_eq!(m.provenance.format, FORMAT, "{}", path.display());
             assert_eq!(m.provenance.format_version, VERSION);
