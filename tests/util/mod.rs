@@ -434,7 +434,7 @@ pub fn committed(name: &str) -> Vec<Row> {
 /// and task rows are committed (`--methods uc,pca,task`). README, "Paper vs
 /// isac", says the same. `ae_rows_are_committed_for_every_config_but_the_pending_ones`
 /// holds this list to the files both ways, so a finished rerun must empty it.
-pub const AE_PENDING: &[&str] = &["nonlinear_task"];
+pub const AE_PENDING: &[&str] = &[];
 
 /// A committed autoencoder that does not reach PCA's validation MSE (issue
 /// 15's bar), and the README sentence that reports it.
