@@ -300,13 +300,19 @@ mod tests {
         comp_dims = [1, 2]
     "#;
 
-    /// The CSV lines of `path` without the `seconds` column.
+    /// The CSV lines of `path` without the `seconds` column (found by its
+    /// name: a fixed index went stale when columns were added, and the
+    /// test then compared wall times, which differ under load).
     fn rows(path: &Path) -> Vec<String> {
         let text = std::fs::read_to_string(path).unwrap();
+        let at = crate::output::results::COLUMNS
+            .iter()
+            .position(|c| *c == "seconds")
+            .unwrap();
         text.lines()
             .map(|l| {
                 let mut f: Vec<&str> = l.split(',').collect();
-                f.remove(17);
+                f.remove(at);
                 f.join(",")
             })
             .collect()
