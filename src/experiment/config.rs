@@ -1215,6 +1215,14 @@ fn validate_bits(
     Ok(out)
 }
 
+/// The first budget of `budgets` that no split meets (0, or above the sum
+/// of the obs dims, the least over the sweep's obs-dims settings), with
+/// that sum.
+fn unmet_budget(budgets: &[usize], obs_dims: &[Vec<usize>]) -> Option<(usize, usize)> {
+    let most = obs_dims.iter().map(|o| o.iter().sum::<usize>()).min().unwrap_or(0);
+    budgets.iter().find(|&&r| r == 0 || r > most).map(|&r| (r, most))
+}
+
 /// Which of a sweep's fixed-budget allocation keys are given.
 fn allocation_keys(rw: &RawSweep) -> [(&'static str, bool); 4] {
     [
@@ -1279,8 +1287,7 @@ fn validate_allocation(
                 "uc sends every dimension: list its splits under allocations instead".into(),
             ));
         }
-        let most = obs_dims.iter().map(|o| o.iter().sum::<usize>()).min().unwrap_or(0);
-        if let Some(&r) = rw.budgets.iter().find(|&&r| r == 0 || r > most) {
+        if let Some((r, most)) = unmet_budget(&rw.budgets, obs_dims) {
             return Err(err(
                 "budgets",
                 format!("no split meets budget {r}: it must be between 1 and the sum of the obs dims ({most})"),
@@ -1367,15 +1374,12 @@ fn validate_schedule(
             "needs unquantised links ([link] quantizer = \"none\")".into(),
         ));
     }
-    let most = obs_dims.iter().map(|o| o.iter().sum::<usize>()).min().unwrap_or(0);
-    let check_level = |b: usize| -> Result<()> {
-        if b == 0 || b > most {
-            return Err(err(
-                sched,
-                format!("budget {b}: every budget must be between 1 and the sum of the obs dims ({most})"),
-            ));
-        }
-        Ok(())
+    let check_levels = |levels: &[usize]| match unmet_budget(levels, obs_dims) {
+        Some((b, most)) => Err(err(
+            sched,
+            format!("budget {b}: every budget must be between 1 and the sum of the obs dims ({most})"),
+        )),
+        None => Ok(()),
     };
     match schedule {
         BudgetSchedule::List(list) => {
@@ -1389,7 +1393,7 @@ fn validate_schedule(
                     ),
                 ));
             }
-            list.iter().try_for_each(|&b| check_level(b))?;
+            check_levels(list)?;
         }
         BudgetSchedule::Markov(m) => {
             if m.levels.is_empty() {
@@ -1414,7 +1418,7 @@ fn validate_schedule(
                     format!("{}: a probability must be in [0, 1]", number(*p)),
                 ));
             }
-            m.levels.iter().try_for_each(|&b| check_level(b))?;
+            check_levels(&m.levels)?;
         }
     }
     if !raw.simulation.common_noise {

@@ -334,11 +334,8 @@ pub fn run(exp: &Experiment, out_dir: &Path, env: RunEnv<'_>) -> Result<Option<S
             for &method in &sw.methods {
                 let cands = candidates(exp, &system, &fits, method, obs, &levels)?;
                 let count: usize = cands.iter().map(Vec::len).sum();
-                let statics: Vec<usize> = cands
-                    .iter()
-                    .map(|c| twin.static_choice(&c.iter().map(|c| c.info).collect::<Vec<_>>(), steps))
-                    .collect();
                 let infos: Vec<Vec<Matrix4<f64>>> = cands.iter().map(|c| c.iter().map(|c| c.info).collect()).collect();
+                let statics: Vec<usize> = infos.iter().map(|j| twin.static_choice(j, steps)).collect();
                 // The static rows, per mode: what the dynamic rows pair with.
                 let mut baseline: Vec<(Mode, Option<PerRound>, PointMetrics)> = Vec::new();
                 for &policy in policies {

@@ -175,7 +175,7 @@ impl System {
             phases: phases.to_vec(),
         };
         let links = self.links(obs_dims, &phases[0]);
-        let out = self.run_loop(
+        self.run_loop(
             exp,
             links,
             DataSet::Test,
@@ -183,8 +183,7 @@ impl System {
             (false, false),
             exp.seed(),
             Some(&switching),
-        )?;
-        Ok(out)
+        )
     }
 
     /// The exact expected L2 and L3 of the loop of
@@ -196,10 +195,15 @@ impl System {
         phases: &[Vec<&dyn Compressor>],
         phase: &[usize],
     ) -> Result<PointMetrics> {
-        let links: Vec<Vec<Link<'_>>> = phases.iter().map(|p| self.links(obs_dims, p)).collect();
+        let links = self.phase_links(obs_dims, phases);
         let gains = self.switching_gains(exp, &links, phase)?;
         let steady_gain = gains.gain_matrix(exp.simulation().steps);
         predict::predict_switching(&self.predict_spec(exp, &links[0], &gains, &steady_gain), &links, phase)
+    }
+
+    /// Per phase, the links of every sensor at `obs_dims` with that phase's compressors.
+    fn phase_links<'a>(&self, obs_dims: &[usize], phases: &[Vec<&'a dyn Compressor>]) -> Vec<Vec<Link<'a>>> {
+        phases.iter().map(|p| self.links(obs_dims, p)).collect()
     }
 
     /// The filter's gains when step t processes the links of phase
@@ -234,18 +238,21 @@ impl System {
             DataSet::Train => FilterModel::Nominal,
             DataSet::Test | DataSet::Selection => exp.raw.filter.model,
         };
-        let (model, mut gains) = self.filter(exp, &links, filter)?;
-        if let Some(w) = switching {
-            let phases: Vec<Vec<Link<'_>>> = w
-                .phases
-                .iter()
-                .map(|p| {
-                    let obs: Vec<usize> = links.iter().map(|l| l.c.nrows()).collect();
-                    self.links(&obs, p)
-                })
-                .collect();
-            gains = self.switching_gains(exp, &phases, w.phase)?;
-        }
+        // A switching split's gains follow its phases (its links are linear:
+        // no EKF); otherwise the links' own model and gains.
+        let (model, gains) = match switching {
+            None => {
+                let (m, g) = self.filter(exp, &links, filter)?;
+                (Some(m), g)
+            }
+            Some(w) => {
+                let obs: Vec<usize> = links.iter().map(|l| l.c.nrows()).collect();
+                (
+                    None,
+                    self.switching_gains(exp, &self.phase_links(&obs, &w.phases), w.phase)?,
+                )
+            }
+        };
         // Offline, the loop is driven by the uncompressed filter: nominal gains.
         let reference = (mode == Mode::Offline && filter != FilterModel::Nominal)
             .then(|| self.filter(exp, &links, FilterModel::Nominal))
@@ -255,7 +262,7 @@ impl System {
         let arrays = links.iter().any(|l| l.array.is_some());
         let sigma0 = exp.plant().initial_covariance;
         let ekf_of = |m: &MeasurementModel| EkfModel::new(&self.plant, m, sigma0);
-        let ekf = arrays.then(|| ekf_of(&model)).transpose()?;
+        let ekf = model.as_ref().filter(|_| arrays).map(ekf_of).transpose()?;
         let reference_ekf = reference
             .as_ref()
             .filter(|_| arrays)
