@@ -78,8 +78,12 @@ fn simulated_policies_agree_with_their_exact_predictions_and_repeat() {
     let m: serde_json::Value = serde_json::from_str(&d.read("out/two_schedule.json")).unwrap();
     let policies = m["policies"].as_array().unwrap();
     assert_eq!(policies.len(), 4);
-    let path = policies[0]["budgets"].clone();
-    for p in policies {
+    let path = policies[0]["paths"][0]["budgets"].clone();
+    for q in policies {
+        let paths = q["paths"].as_array().unwrap();
+        assert_eq!(paths.len(), 1, "one channel path by default");
+        assert_eq!(paths[0]["rounds"], serde_json::json!([0, 400]));
+        let p = &paths[0];
         assert_eq!(p["budgets"], path, "common to every method and policy");
         let splits = p["splits"].as_array().unwrap();
         for (t, k) in p["split_of_step"].as_array().unwrap().iter().enumerate() {
@@ -91,7 +95,7 @@ fn simulated_policies_agree_with_their_exact_predictions_and_repeat() {
                 .sum();
             assert_eq!(split, path[t].as_u64().unwrap(), "step {t}");
         }
-        if p["policy"] == "static" {
+        if q["policy"] == "static" {
             // One split per level, held.
             assert!(splits.len() <= 2, "{splits:?}");
         }
@@ -125,7 +129,7 @@ fn a_budget_held_fixed_is_the_fixed_split_it_chooses() {
     for (i, method) in ["pca", "task"].into_iter().enumerate() {
         let record = &m["policies"][i];
         assert_eq!(record["method"], method);
-        let splits = record["splits"].as_array().unwrap();
+        let splits = record["paths"][0]["splits"].as_array().unwrap();
         assert_eq!(splits.len(), 1, "{method}: one split held");
         let split: Vec<String> = splits[0].as_array().unwrap().iter().map(|v| v.to_string()).collect();
         let point = edit(
@@ -188,7 +192,115 @@ fn the_autoencoder_switches_between_its_models_too() {
     // 4 splits of 3 and 7 of 6 to choose among; static holds one per level.
     assert_eq!(m["policies"][0]["candidates"], 4 + 7);
     assert_eq!(m["policies"][0]["policy"], "static");
-    assert_eq!(m["policies"][0]["splits"].as_array().unwrap().len(), 2);
+    assert_eq!(m["policies"][0]["paths"][0]["splits"].as_array().unwrap().len(), 2);
+}
+
+#[test]
+fn the_lookahead_policy_plans_over_the_channels_next_budgets() {
+    // One step ahead, it is the dynamic policy, row for row; over three it
+    // follows its own splits, simulated within 4 SE of its prediction.
+    let d = Dir::new();
+    let with = |h: usize| {
+        edit(
+            TWO,
+            "budget_schedule = {",
+            &format!("policies = [\"static\", \"dynamic\", \"lookahead\"]\nlookahead = {h}\nbudget_schedule = {{"),
+        )
+    };
+    d.create("one.toml", with(1));
+    d.create("three.toml", with(3));
+    d.isac(&["run", "one.toml", "--out", "one"]).ok();
+    d.isac(&["run", "three.toml", "--out", "three"]).ok();
+    let one = d.csv("one/two_schedule.csv");
+    assert_eq!(one.len(), 12, "2 methods x 3 policies x 2 modes");
+    for method in ["pca", "task"] {
+        for mode in ["online", "predicted"] {
+            let (dynamic, ahead) = (row(&one, method, mode, "dynamic"), row(&one, method, mode, "lookahead"));
+            for (k, v) in dynamic {
+                if !matches!(k.as_str(), "policy" | "seconds") {
+                    assert_eq!(&ahead[k], v, "{method} {mode} {k}");
+                }
+            }
+        }
+    }
+    let three = d.csv("three/two_schedule.csv");
+    for method in ["pca", "task"] {
+        let (sim, exact) = (
+            row(&three, method, "online", "lookahead"),
+            row(&three, method, "predicted", "lookahead"),
+        );
+        for metric in ["state_mse", "lqr_cost"] {
+            let (s, p, se) = (num(sim, metric), num(exact, metric), num(sim, &format!("{metric}_se")));
+            assert!((s - p).abs() < 4.0 * se, "{method} {metric}: {s} (se {se}) vs {p}");
+        }
+        // Paired with the static rows, as the dynamic ones are.
+        let diff = num(sim, "lqr_cost") - num(row(&three, method, "online", "static"), "lqr_cost");
+        assert!((num(sim, "lqr_cost_vs_static") - diff).abs() < 1e-9 * diff.abs().max(1.0));
+    }
+    let m: serde_json::Value = serde_json::from_str(&d.read("three/two_schedule.json")).unwrap();
+    assert_eq!(m["policies"][2]["policy"], "lookahead");
+}
+
+#[test]
+fn channel_paths_each_run_their_block_of_rounds() {
+    // Eight paths of 50 rounds: each block under its own budget path, the
+    // first the one-path run's path; predicted and simulated means agree
+    // within four standard errors of the paths' spread.
+    let d = Dir::new();
+    let markov = "budget_schedule = { levels = [3, 6], stay = [0.8, 0.8] }";
+    d.create("two.toml", edit(TWO, markov, &markov.replace(" }", ", paths = 8 }")));
+    d.isac(&["run", "two.toml", "--out", "out"]).ok();
+    let rows = d.csv("out/two_schedule.csv");
+    assert_eq!(rows.len(), 8);
+    for r in &rows {
+        assert_eq!(r["channel_paths"], "8");
+        assert_eq!(r["rounds"], "400");
+    }
+    for method in ["pca", "task"] {
+        for policy in ["static", "dynamic"] {
+            let (sim, exact) = (
+                row(&rows, method, "online", policy),
+                row(&rows, method, "predicted", policy),
+            );
+            for metric in ["state_mse", "lqr_cost"] {
+                let (s, p, se) = (num(sim, metric), num(exact, metric), num(sim, &format!("{metric}_se")));
+                assert!(
+                    se > 0.0 && (s - p).abs() < 4.0 * se,
+                    "{method} {policy} {metric}: {s} (se {se}) vs {p}"
+                );
+            }
+        }
+    }
+    let m: serde_json::Value = serde_json::from_str(&d.read("out/two_schedule.json")).unwrap();
+    let paths = m["policies"][0]["paths"].as_array().unwrap();
+    assert_eq!(paths.len(), 8);
+    for (p, path) in paths.iter().enumerate() {
+        assert_eq!(path["rounds"], serde_json::json!([50 * p, 50 * (p + 1)]));
+    }
+    assert!(
+        paths.iter().skip(1).any(|p| p["budgets"] != paths[0]["budgets"]),
+        "the paths differ"
+    );
+    d.create("one.toml", TWO);
+    d.isac(&["run", "one.toml", "--out", "one"]).ok();
+    let one: serde_json::Value = serde_json::from_str(&d.read("one/two_schedule.json")).unwrap();
+    assert_eq!(one["policies"][0]["paths"][0]["budgets"], paths[0]["budgets"]);
+
+    // A channel that never leaves its first level: every path is the same,
+    // so the blocks together are the one-path run's rounds and the means
+    // agree (up to the order of summation); only the standard errors differ.
+    let held = "budget_schedule = { levels = [3, 6], stay = [1.0, 1.0] }";
+    d.create("held1.toml", edit(TWO, markov, held));
+    d.create("held8.toml", edit(TWO, markov, &held.replace(" }", ", paths = 8 }")));
+    d.isac(&["run", "held1.toml", "--out", "h1"]).ok();
+    d.isac(&["run", "held8.toml", "--out", "h8"]).ok();
+    let (h1, h8) = (d.csv("h1/two_schedule.csv"), d.csv("h8/two_schedule.csv"));
+    for (a, b) in h1.iter().zip(&h8) {
+        for metric in ["state_mse", "lqr_cost"] {
+            let (x, y) = (num(a, metric), num(b, metric));
+            assert!((x - y).abs() <= 1e-12 * x.abs(), "{metric}: {x} vs {y}");
+        }
+    }
 }
 
 #[test]
@@ -225,6 +337,40 @@ fn bad_schedules_are_one_line_exit_2() {
             "stay and levels of different lengths",
             edit(TWO, markov, "budget_schedule = { levels = [3, 6], stay = [0.8] }"),
             "budget_schedule.stay",
+        ),
+        (
+            "no channel paths",
+            edit(TWO, markov, "budget_schedule = { levels = [3, 6], stay = [0.8, 0.8], paths = 0 }"),
+            "budget_schedule.paths",
+        ),
+        (
+            "more channel paths than test rounds",
+            edit(TWO, markov, "budget_schedule = { levels = [3, 6], stay = [0.8, 0.8], paths = 401 }"),
+            "budget_schedule.paths",
+        ),
+        (
+            "a lookahead horizon without the lookahead policy",
+            edit(TWO, markov, &format!("lookahead = 2\n{markov}")),
+            "lookahead",
+        ),
+        (
+            "a lookahead of 0 steps",
+            edit(TWO, markov, &format!("policies = [\"lookahead\"]\nlookahead = 0\n{markov}")),
+            "lookahead",
+        ),
+        (
+            "a lookahead too long to plan",
+            edit(TWO, markov, &format!("policies = [\"lookahead\"]\nlookahead = 9\n{markov}")),
+            "lookahead",
+        ),
+        (
+            "a lookahead over a channel with a repeated budget",
+            edit(
+                TWO,
+                markov,
+                "policies = [\"lookahead\"]\nbudget_schedule = { levels = [3, 6, 3], stay = [0.8, 0.8, 0.8] }",
+            ),
+            "budget_schedule.levels",
         ),
         (
             "an unknown channel key",
@@ -315,18 +461,33 @@ fn committed_schedule_rows_are_what_their_configs_produce_and_what_the_readme_sa
         let m: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
         assert_eq!(m["format"], "isac-schedule");
         let config = m["config_file"].as_str().unwrap();
-        root.isac(&["run", config, "--out", out.path().to_str().unwrap(), "-q"])
-            .ok();
+        // The autoencoder's rows need paper-scale models: the rest is rerun
+        // (a method's rows do not depend on which other methods run).
+        let cheap = "pca,task";
+        root.isac(&[
+            "run",
+            config,
+            "--out",
+            out.path().to_str().unwrap(),
+            "--methods",
+            cheap,
+            "-q",
+        ])
+        .ok();
         let csv = format!("{stem}_schedule.csv");
+        let committed: Vec<String> = rows_without_time(&root.join(format!("results/{csv}")))
+            .into_iter()
+            .filter(|r| r.split(',').nth(1) != Some("ae"))
+            .collect();
         assert_eq!(
-            rows_without_time(&root.join(format!("results/{csv}"))),
+            committed,
             rows_without_time(&out.join(&csv)),
             "{stem}: committed rows differ from a rerun"
         );
         // The README's table: L3 of each policy and the paired difference, as printed.
         let rows = root.csv(&format!("results/{csv}"));
         let methods: Vec<&str> = if stem == "fig7_markov" {
-            vec!["pca", "task"]
+            vec!["pca", "task", "ae"]
         } else {
             vec!["pca"]
         };
@@ -351,6 +512,18 @@ fn committed_schedule_rows_are_what_their_configs_produce_and_what_the_readme_sa
                 assert!(readme.contains(&cell), "{stem}: README lacks `{cell}`");
             } else {
                 assert_eq!(diff, 0.0, "{stem} {method}: the twin keeps the static splits");
+            }
+        }
+        if stem == "fig7_markov" {
+            // Looking 3 steps ahead gains a little over one, exactly (predicted).
+            let (ahead, dynamic) = (
+                row(&rows, "pca", "predicted", "lookahead"),
+                row(&rows, "pca", "predicted", "dynamic"),
+            );
+            let (a, d) = (num(ahead, "lqr_cost"), num(dynamic, "lqr_cost"));
+            assert!(a < d && a > 0.99 * d, "lookahead {a} vs dynamic {d}");
+            for c in [format!("predicted {a:.2}"), format!("{:.2}%", 100.0 * (a - d) / d)] {
+                assert!(readme.contains(&c), "{stem}: README lacks `{c}`");
             }
         }
         seen.push(stem.to_string());

@@ -385,9 +385,13 @@ pub struct RawSweep {
     /// `policies` and its rows go to `OUT/<name>_schedule.csv`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub budget_schedule: Option<BudgetSchedule>,
-    /// With `budget_schedule`: `static` and/or `dynamic` (default both).
+    /// With `budget_schedule`: `static`, `dynamic` and/or `lookahead`
+    /// (default static and dynamic).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub policies: Vec<Policy>,
+    /// With the `lookahead` policy: the steps it plans over (default 3).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lookahead: Option<usize>,
 }
 
 /// The allocation search over a budget (`[sweep] search`).
@@ -447,10 +451,11 @@ pub enum Allocation {
     /// Budgets in bits per step, their rule, and the bits per component
     /// each sensor chooses from (`bit_budgets`, `budget_rule`, `bits`).
     BitBudgets(Vec<usize>, BudgetRule, Vec<u32>),
-    /// A budget per step and the policies that split it
-    /// (`budget_schedule`, `policies`): no sweep points; the schedule's
-    /// rows are computed by [`crate::experiment::schedule`].
-    Schedule(BudgetSchedule, Vec<Policy>),
+    /// A budget per step, the policies that split it and the lookahead
+    /// policy's horizon (`budget_schedule`, `policies`, `lookahead`): no
+    /// sweep points; the schedule's rows are computed by
+    /// [`crate::experiment::schedule`].
+    Schedule(BudgetSchedule, Vec<Policy>, usize),
 }
 
 fn default_modes() -> Vec<Mode> {
@@ -1149,6 +1154,7 @@ fn validate_sweep(
     let allocation = match &rw.budget_schedule {
         Some(schedule) => validate_schedule(rw, schedule, sensors, raw, (&obs_dims, file), &|k, m| err(k, m))?,
         None if !rw.policies.is_empty() => return Err(err("policies", "applies to budget_schedule only".into())),
+        None if rw.lookahead.is_some() => return Err(err("lookahead", "applies to budget_schedule only".into())),
         None => validate_allocation(rw, &obs_dims, &|k, m| err(k, m))?,
     };
     let trained = rw.methods.iter().any(|m| matches!(m, Method::Pca | Method::Ae));
@@ -1419,6 +1425,16 @@ fn validate_schedule(
                 ));
             }
             check_levels(&m.levels)?;
+            let rounds = raw.simulation.test_rounds;
+            if m.paths == 0 || m.paths > rounds {
+                return Err(err(
+                    &format!("{sched}.paths"),
+                    format!(
+                        "{}: give between 1 and simulation.test_rounds = {rounds} channel paths (each runs its own block of the test rounds)",
+                        m.paths
+                    ),
+                ));
+            }
         }
     }
     if !raw.simulation.common_noise {
@@ -1452,8 +1468,55 @@ fn validate_schedule(
     // Static first: the dynamic rows are paired with it.
     policies.sort_unstable();
     policies.dedup();
-    Ok(Allocation::Schedule(schedule.clone(), policies))
+    let horizon = rw.lookahead.unwrap_or(DEFAULT_LOOKAHEAD);
+    if policies.contains(&Policy::Lookahead) {
+        if horizon == 0 {
+            return Err(err(
+                "lookahead",
+                "0: the lookahead policy plans over at least 1 step".into(),
+            ));
+        }
+        if let BudgetSchedule::Markov(m) = schedule {
+            if schedule.levels().len() != m.levels.len() {
+                return Err(err(
+                    &format!("{sched}.levels"),
+                    "repeats a budget: the lookahead policy infers the channel's state from the step's budget".into(),
+                ));
+            }
+        }
+        for obs in obs_dims {
+            let counts: Vec<u128> = schedule
+                .levels()
+                .iter()
+                .map(|&l| crate::experiment::sweep::split_count(l, obs))
+                .collect();
+            let (most, all) = (counts.iter().copied().max().unwrap_or(0), counts.iter().sum::<u128>());
+            let per_step = (0..horizon - 1).fold(most, |n, _| n.saturating_mul(all));
+            if per_step > MAX_LOOKAHEAD_EVALUATIONS as u128 {
+                return Err(err(
+                    "lookahead",
+                    format!(
+                        "{horizon} steps over {all} candidate splits at obs {obs:?} take about {per_step} covariance \
+                         updates per step, more than {MAX_LOOKAHEAD_EVALUATIONS}: plan over fewer steps"
+                    ),
+                ));
+            }
+        }
+    } else if rw.lookahead.is_some() {
+        return Err(err(
+            "lookahead",
+            "applies to the lookahead policy only: add \"lookahead\" to policies".into(),
+        ));
+    }
+    Ok(Allocation::Schedule(schedule.clone(), policies, horizon))
 }
+
+/// The lookahead policy's default horizon, in steps.
+pub const DEFAULT_LOOKAHEAD: usize = 3;
+
+/// The most covariance updates per step the lookahead policy may need
+/// (the largest level's splits times all splits to the power horizon - 1).
+pub const MAX_LOOKAHEAD_EVALUATIONS: usize = 1_000_000;
 
 /// The most candidate splits (summed over levels) a budget schedule may have.
 pub const MAX_SCHEDULE_SPLITS: usize = 20_000;

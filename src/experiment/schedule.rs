@@ -13,6 +13,7 @@
 //! `OUT/<name>_schedule.json`; they are recomputed on every run (the
 //! models come from the cache, and the loops take seconds).
 
+use std::ops::Range;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
@@ -29,9 +30,9 @@ use crate::experiment::sweep;
 use crate::output::manifest::Provenance;
 use crate::output::results::write_typed;
 use crate::point::{join, Method, Mode, Point};
-use crate::simulation::budget::{BudgetSchedule, Policy};
+use crate::simulation::budget::{self, BudgetSchedule, Policy};
 use crate::simulation::closed_loop::LoopSpec;
-use crate::simulation::metrics::{paired, Estimate, PerRound, PointMetrics};
+use crate::simulation::metrics::{clustered, paired_in_blocks, Estimate, PerRound, PointMetrics};
 use crate::simulation::twin::{self, Twin};
 use crate::system::kalman::FilterModel;
 use crate::system::System;
@@ -40,10 +41,10 @@ use crate::system::System;
 pub const FORMAT: &str = "isac-schedule";
 
 /// Version of its layout.
-pub const VERSION: u32 = 1;
+pub const VERSION: u32 = 2;
 
 /// One row of `OUT/<name>_schedule.csv`: a (method, mode, policy) under
-/// one budget path.
+/// a schedule (one budget path, or one per block of the test rounds).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ScheduleRow {
     /// Experiment name.
@@ -56,22 +57,28 @@ pub struct ScheduleRow {
     pub policy: String,
     /// The schedule ([`BudgetSchedule::label`]).
     pub schedule: String,
+    /// Channel paths, each over its own block of the test rounds.
+    pub channel_paths: usize,
     /// Obs dim per sensor, `;`-joined.
     pub obs_dims: String,
-    /// The mean budget over the steps.
+    /// The mean budget over the steps (and paths).
     pub mean_budget: f64,
-    /// Steps whose split differs from the step before's.
+    /// Steps whose split differs from the step before's, summed over paths.
     pub switches: usize,
-    /// L2 (mean over rounds; exact when predicted).
+    /// L2: the mean over rounds (with several paths, the mean of the
+    /// paths' means); exact when predicted.
     pub state_mse: Option<f64>,
-    /// Its standard error (0 when predicted).
+    /// Its standard error: over rounds, or with several paths over the
+    /// paths' means (the rounds of one path share its budgets); 0 when
+    /// predicted.
     pub state_mse_se: Option<f64>,
     /// L3.
     pub lqr_cost: Option<f64>,
     /// Its standard error.
     pub lqr_cost_se: Option<f64>,
-    /// L2 minus the static policy's, paired by round (exact when
-    /// predicted); empty for the static row itself.
+    /// L2 minus the static policy's, paired by round (with several paths,
+    /// the paths' mean paired differences and their spread); exact when
+    /// predicted; empty for the static row itself.
     pub state_mse_vs_static: Option<f64>,
     /// Its standard error.
     pub state_mse_vs_static_se: Option<f64>,
@@ -79,8 +86,9 @@ pub struct ScheduleRow {
     pub lqr_cost_vs_static: Option<f64>,
     /// Its standard error.
     pub lqr_cost_vs_static_se: Option<f64>,
-    /// The twin's mean tr(W Sigma_{t|t}) along the policy's splits: the
-    /// part of L3 the split decides, as the filter's model sees it.
+    /// The twin's mean tr(W Sigma_{t|t}) along the policy's splits (and
+    /// over paths): the part of L3 the split decides, as the filter's
+    /// model sees it.
     pub twin_error_cost: f64,
     /// Rounds dropped as diverged (expected count when predicted).
     pub diverged_rounds: usize,
@@ -106,7 +114,7 @@ pub struct ScheduleManifest {
     pub total_seconds: f64,
 }
 
-/// What one policy did under one budget path.
+/// What one policy did under a schedule's channel paths.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct PolicyRecord {
     /// Method.
@@ -117,14 +125,23 @@ pub struct PolicyRecord {
     pub policy: Policy,
     /// The schedule as configured.
     pub schedule: BudgetSchedule,
+    /// Candidate splits the twin chose among, summed over budget levels.
+    pub candidates: usize,
+    /// One record per channel path, in path order.
+    pub paths: Vec<PathRecord>,
+}
+
+/// What a policy did on one channel path.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct PathRecord {
+    /// The test rounds that ran under the path: `[first, end)`.
+    pub rounds: [usize; 2],
     /// The budget of every step.
     pub budgets: Vec<usize>,
     /// The splits it used (comp dim per sensor).
     pub splits: Vec<Vec<usize>>,
     /// Per step, the index in `splits` of the step's split.
     pub split_of_step: Vec<usize>,
-    /// Candidate splits the twin chose among, summed over budget levels.
-    pub candidates: usize,
 }
 
 /// What the schedule stage wrote.
@@ -138,12 +155,12 @@ pub struct ScheduleReport {
 }
 
 /// The schedule sweeps of `exp`: (sweep index, schedule, policies).
-fn schedules(exp: &Experiment) -> Vec<(usize, &BudgetSchedule, &[Policy])> {
+fn schedules(exp: &Experiment) -> Vec<(usize, &BudgetSchedule, &[Policy], usize)> {
     exp.sweeps
         .iter()
         .enumerate()
         .filter_map(|(i, sw)| match &sw.allocation {
-            Allocation::Schedule(s, p) => Some((i, s, &p[..])),
+            Allocation::Schedule(s, p, h) => Some((i, s, &p[..], *h)),
             _ => None,
         })
         .collect()
@@ -158,20 +175,27 @@ pub fn has_schedules(exp: &Experiment) -> bool {
 /// check`: its modes, policies, schedule and candidate splits.
 pub fn summary(exp: &Experiment) -> Vec<String> {
     let mut out = Vec::new();
-    for (i, schedule, policies) in schedules(exp) {
+    for (i, schedule, policies, horizon) in schedules(exp) {
         let sw = &exp.sweeps[i];
         for obs in &sw.obs_dims {
             let count: u128 = schedule.levels().iter().map(|&l| sweep::split_count(l, obs)).sum();
             for method in &sw.methods {
                 let modes: Vec<&str> = sw.modes.iter().map(|m| m.name()).collect();
-                let names: Vec<&str> = policies.iter().map(|p| p.name()).collect();
+                let names: Vec<String> = policies
+                    .iter()
+                    .map(|p| match p {
+                        Policy::Lookahead => format!("lookahead({horizon} steps)"),
+                        _ => p.name().to_string(),
+                    })
+                    .collect();
                 out.push(format!(
-                    "schedule {} {} obs={} policies={} under {}: {count} candidate splits",
+                    "schedule {} {} obs={} policies={} under {}{}: {count} candidate splits",
                     method.name(),
                     modes.join(","),
                     join(obs),
                     names.join(","),
-                    schedule.label()
+                    schedule.label(),
+                    paths_label(schedule.paths())
                 ));
             }
         }
@@ -184,7 +208,7 @@ pub fn summary(exp: &Experiment) -> Vec<String> {
 /// (and its obs dim).
 fn fit_keys(exp: &Experiment) -> Vec<FitKey> {
     let mut keys = Vec::new();
-    for (i, schedule, _) in schedules(exp) {
+    for (i, schedule, ..) in schedules(exp) {
         let sw = &exp.sweeps[i];
         let most = schedule.levels().into_iter().max().unwrap_or(0);
         for obs in &sw.obs_dims {
@@ -294,9 +318,48 @@ fn candidate(
     })
 }
 
+/// ` on P channel paths` for P > 1, else nothing.
+fn paths_label(paths: usize) -> String {
+    if paths > 1 {
+        format!(" on {paths} channel paths")
+    } else {
+        String::new()
+    }
+}
+
+/// The prediction of the mean over paths: each path's exact L2 and L3
+/// weighted alike (as the simulated rows weigh the paths' blocks), diverged
+/// rounds expected per block; one path's prediction unchanged.
+fn mean_of_paths(mut each: Vec<PointMetrics>, blocks: &[Range<usize>]) -> PointMetrics {
+    if each.len() == 1 {
+        return each.remove(0);
+    }
+    let rounds: usize = blocks.iter().map(|b| b.len()).sum();
+    let mean = |g: fn(&PointMetrics) -> Option<Estimate>| {
+        let values: Option<Vec<f64>> = each.iter().map(|m| g(m).map(|e| e.mean)).collect();
+        values.map(|v| Estimate {
+            mean: v.iter().sum::<f64>() / v.len() as f64,
+            std_err: 0.0,
+        })
+    };
+    PointMetrics {
+        state_mse: mean(|m| m.state_mse),
+        lqr_cost: mean(|m| m.lqr_cost),
+        diverged_rounds: each
+            .iter()
+            .zip(blocks)
+            .map(|(m, b)| (m.diverged_rounds as f64 * b.len() as f64 / rounds as f64).round() as usize)
+            .sum(),
+        ..PointMetrics::default()
+    }
+}
+
+/// A policy's phases on one path ([`phases`]).
+type Phases = (Vec<(usize, usize)>, Vec<usize>);
+
 /// A policy's phases: the distinct (level, candidate) choices of `chosen`
 /// in order of first use, and per step the index of its choice among them.
-fn phases(chosen: &[(usize, usize)]) -> (Vec<(usize, usize)>, Vec<usize>) {
+fn phases(chosen: &[(usize, usize)]) -> Phases {
     let mut used: Vec<(usize, usize)> = Vec::new();
     let phase = chosen
         .iter()
@@ -324,12 +387,13 @@ pub fn run(exp: &Experiment, out_dir: &Path, env: RunEnv<'_>) -> Result<Option<S
     let (steps, seed) = (sim.steps, exp.seed());
     let twin = Twin::new(&system.plant, &system.lqr, exp.plant().initial_covariance);
     let (mut rows, mut records) = (Vec::new(), Vec::new());
-    for (i, schedule, policies) in sweeps {
+    for (i, schedule, policies, horizon) in sweeps {
         let sw = &exp.sweeps[i];
-        let path = schedule.path(steps, seed);
+        let blocks = budget::blocks(sim.test_rounds, schedule.paths());
+        let paths: Vec<Vec<usize>> = (0..blocks.len()).map(|p| schedule.path(steps, seed, p)).collect();
         let levels = schedule.levels();
         let level_of = |b: usize| levels.iter().position(|&l| l == b).expect("a path's budget is a level");
-        let mean_budget = path.iter().sum::<usize>() as f64 / steps as f64;
+        let mean_budget = paths.iter().flatten().sum::<usize>() as f64 / (steps * paths.len()) as f64;
         for obs in &sw.obs_dims {
             for &method in &sw.methods {
                 let cands = candidates(exp, &system, &fits, method, obs, &levels)?;
@@ -339,51 +403,105 @@ pub fn run(exp: &Experiment, out_dir: &Path, env: RunEnv<'_>) -> Result<Option<S
                 // The static rows, per mode: what the dynamic rows pair with.
                 let mut baseline: Vec<(Mode, Option<PerRound>, PointMetrics)> = Vec::new();
                 for &policy in policies {
-                    // Per step, (budget level, candidate at that level).
-                    let chosen: Vec<(usize, usize)> = match policy {
-                        Policy::Static => path.iter().map(|&b| (level_of(b), statics[level_of(b)])).collect(),
-                        Policy::Dynamic => twin
-                            .dynamic(steps, |t| &infos[level_of(path[t])])
-                            .into_iter()
-                            .enumerate()
-                            .map(|(t, k)| (level_of(path[t]), k))
-                            .collect(),
-                    };
-                    let (used, phase) = phases(&chosen);
-                    let pick = |&(l, k): &(usize, usize)| &cands[l][k];
-                    let phase_sets: Vec<Vec<&dyn Compressor>> = used
-                        .iter()
-                        .map(|u| pick(u).compressors.iter().map(|c| c.as_ref()).collect())
+                    // Per path and step, (budget level, candidate at that level).
+                    let chosen: Vec<Vec<(usize, usize)>> = paths
+                        .par_iter()
+                        .map(|path| match policy {
+                            Policy::Static => path.iter().map(|&b| (level_of(b), statics[level_of(b)])).collect(),
+                            Policy::Dynamic => twin
+                                .dynamic(steps, |t| &infos[level_of(path[t])])
+                                .into_iter()
+                                .enumerate()
+                                .map(|(t, k)| (level_of(path[t]), k))
+                                .collect(),
+                            Policy::Lookahead => {
+                                let at: Vec<usize> = path.iter().map(|&b| level_of(b)).collect();
+                                let next = |t: usize, l: usize| {
+                                    schedule
+                                        .next_budget(path, t, levels[l])
+                                        .into_iter()
+                                        .map(|(b, q)| (level_of(b), q))
+                                        .collect()
+                                };
+                                twin.lookahead(&infos, &at, horizon, &next)
+                                    .into_iter()
+                                    .zip(&at)
+                                    .map(|(k, &l)| (l, k))
+                                    .collect()
+                            }
+                        })
                         .collect();
-                    let (twin_cost, _) = twin.follow(&chosen.iter().map(|c| &pick(c).info).collect::<Vec<_>>());
-                    let switches = phase.windows(2).filter(|w| w[0] != w[1]).count();
+                    let pick = |&(l, k): &(usize, usize)| &cands[l][k];
+                    let plans: Vec<Phases> = chosen.iter().map(|c| phases(c)).collect();
+                    let phase_sets: Vec<Vec<Vec<&dyn Compressor>>> = plans
+                        .iter()
+                        .map(|(used, _)| {
+                            used.iter()
+                                .map(|u| pick(u).compressors.iter().map(|c| c.as_ref()).collect())
+                                .collect()
+                        })
+                        .collect();
+                    let twin_cost = chosen
+                        .iter()
+                        .map(|c| twin.follow(&c.iter().map(|c| &pick(c).info).collect::<Vec<_>>()).0)
+                        .sum::<f64>()
+                        / paths.len() as f64;
+                    let switches: usize = plans
+                        .iter()
+                        .map(|(_, phase)| phase.windows(2).filter(|w| w[0] != w[1]).count())
+                        .sum();
                     records.push(PolicyRecord {
                         method,
                         obs_dims: obs.clone(),
                         policy,
                         schedule: schedule.clone(),
-                        budgets: path.clone(),
-                        splits: used.iter().map(|u| pick(u).split.clone()).collect(),
-                        split_of_step: phase.clone(),
                         candidates: count,
+                        paths: plans
+                            .iter()
+                            .zip(&paths)
+                            .zip(&blocks)
+                            .map(|(((used, phase), budgets), block)| PathRecord {
+                                rounds: [block.start, block.end],
+                                budgets: budgets.clone(),
+                                splits: used.iter().map(|u| pick(u).split.clone()).collect(),
+                                split_of_step: phase.clone(),
+                            })
+                            .collect(),
                     });
+                    let used: usize = plans.iter().map(|(u, _)| u.len()).max().unwrap_or(0);
                     env.progress.log(&format!(
-                        "{}: {} {} obs={} under {}: {} splits used, {switches} switches",
+                        "{}: {} {} obs={} under {}{}: {} splits used{}, {switches} switches",
                         exp.name(),
                         method.name(),
                         policy.name(),
                         join(obs),
                         schedule.label(),
-                        used.len()
+                        paths_label(paths.len()),
+                        used,
+                        if paths.len() > 1 { " (most on one path)" } else { "" },
                     ));
                     for &mode in &sw.modes {
                         let t0 = Instant::now();
                         let (metrics, per_round) = match mode {
-                            Mode::Predicted => (system.predict_switching(exp, obs, &phase_sets, &phase)?, None),
+                            Mode::Predicted => {
+                                let each = plans
+                                    .iter()
+                                    .zip(&phase_sets)
+                                    .map(|((_, phase), sets)| system.predict_switching(exp, obs, sets, phase))
+                                    .collect::<Result<Vec<_>>>()?;
+                                (mean_of_paths(each, &blocks), None)
+                            }
                             _ => {
-                                let out = system.simulate_switching(exp, obs, &phase_sets, &phase)?;
-                                let m = PointMetrics::from_rounds(&out.rounds, steps, obs, true);
-                                (m, Some(PerRound::of(&out.rounds, steps, true)))
+                                let mut rounds = Vec::with_capacity(sim.test_rounds);
+                                for (((_, phase), sets), block) in plans.iter().zip(&phase_sets).zip(&blocks) {
+                                    let out = system.simulate_switching(exp, obs, sets, phase, block.clone())?;
+                                    rounds.extend(out.rounds);
+                                }
+                                let per_round = PerRound::of(&rounds, steps, true);
+                                let mut m = PointMetrics::from_rounds(&rounds, steps, obs, true);
+                                m.state_mse = clustered(&per_round.state_mse, &blocks);
+                                m.lqr_cost = clustered(&per_round.lqr_cost, &blocks);
+                                (m, Some(per_round))
                             }
                         };
                         let seconds = t0.elapsed().as_secs_f64();
@@ -391,7 +509,7 @@ pub fn run(exp: &Experiment, out_dir: &Path, env: RunEnv<'_>) -> Result<Option<S
                         let versus = |f: fn(&PerRound) -> &[Option<f64>], g: fn(&PointMetrics) -> Option<Estimate>| {
                             let (_, base_rounds, base_metrics) = base?;
                             match (&per_round, base_rounds) {
-                                (Some(own), Some(b)) => paired(f(own), f(b)),
+                                (Some(own), Some(b)) => paired_in_blocks(f(own), f(b), &blocks),
                                 _ => Some(Estimate {
                                     mean: g(&metrics)?.mean - g(base_metrics)?.mean,
                                     std_err: 0.0,
@@ -406,6 +524,7 @@ pub fn run(exp: &Experiment, out_dir: &Path, env: RunEnv<'_>) -> Result<Option<S
                             mode: mode.name().to_string(),
                             policy: policy.name().to_string(),
                             schedule: schedule.label(),
+                            channel_paths: paths.len(),
                             obs_dims: join(obs),
                             mean_budget,
                             switches,
@@ -464,12 +583,13 @@ pub fn table(rows: &[ScheduleRow]) -> String {
     let mut text = String::new();
     let mut last = None;
     for r in rows {
-        let head = (&r.experiment, &r.schedule, &r.obs_dims);
+        let head = (&r.experiment, &r.schedule, r.channel_paths, &r.obs_dims);
         if last != Some(head) {
             text.push_str(&format!(
-                "{} under {} (mean budget {:.2}), obs {}\n  {:<6} {:<10} {:<8} {:>9} {:>12} {:>12} {:>22}\n",
+                "{} under {}{} (mean budget {:.2}), obs {}\n  {:<6} {:<10} {:<8} {:>9} {:>12} {:>12} {:>22}\n",
                 r.experiment,
                 r.schedule,
+                paths_label(r.channel_paths),
                 r.mean_budget,
                 r.obs_dims,
                 "method",

@@ -5,11 +5,14 @@
 //! `[sweep] budget_schedule` is either an explicit list of one budget per
 //! step, or a Markov channel `{ levels = [3, 8], stay = [0.9, 0.9] }`: a
 //! budget per state and the probability of staying in it, leaving to each
-//! other state alike. The chain starts in the first level and its path is
-//! drawn once per run from its own stream ([`Purpose::BudgetChannel`]), so
-//! every method, policy and round sees the same budgets (common random
-//! numbers; the rounds average over plant and sensor noise, not over
-//! channel paths).
+//! other state alike. The chain starts in the first level and its paths
+//! come from their own stream ([`Purpose::BudgetChannel`]), common to every
+//! method and policy (common random numbers). With `paths = 1` (the
+//! default) one path serves every test round, so the rounds average over
+//! plant and sensor noise only; with `paths = P` the test rounds are split
+//! into P contiguous blocks ([`blocks`]), block p under path p, so the
+//! results average over channel paths too (path 0 is the one-path run's
+//! path).
 
 use rand::Rng;
 use serde::{Deserialize, Serialize};
@@ -34,6 +37,28 @@ pub struct MarkovBudget {
     pub levels: Vec<usize>,
     /// The probability of staying in each state, in [0, 1].
     pub stay: Vec<f64>,
+    /// Independent channel paths, each over its own block of the test
+    /// rounds (default 1: one path for every round).
+    #[serde(default = "one", skip_serializing_if = "is_one")]
+    pub paths: usize,
+}
+
+fn one() -> usize {
+    1
+}
+
+fn is_one(n: &usize) -> bool {
+    *n == 1
+}
+
+/// The test rounds of each of `paths` channel paths: `rounds` split into
+/// contiguous blocks whose sizes differ by at most one (the first ones
+/// larger).
+pub fn blocks(rounds: usize, paths: usize) -> Vec<std::ops::Range<usize>> {
+    let paths = paths.max(1);
+    (0..paths)
+        .map(|p| (p * rounds / paths)..((p + 1) * rounds / paths))
+        .collect()
 }
 
 impl BudgetSchedule {
@@ -48,13 +73,24 @@ impl BudgetSchedule {
         out
     }
 
-    /// The budget of every step t = 1..=`steps` (index t - 1) under the run
-    /// seed `seed`. A list must have `steps` entries (the config checks it).
-    pub fn path(&self, steps: usize, seed: u64) -> Vec<usize> {
+    /// The number of channel paths (a list is one path).
+    pub fn paths(&self) -> usize {
+        match self {
+            BudgetSchedule::List(_) => 1,
+            BudgetSchedule::Markov(m) => m.paths,
+        }
+    }
+
+    /// The budget of every step t = 1..=`steps` (index t - 1) on channel
+    /// path `p` under the run seed `seed` (path 0's stream is keyed by the
+    /// seed alone, path p > 0's by p too). A list must have `steps` entries
+    /// (the config checks it) and is its only path.
+    pub fn path(&self, steps: usize, seed: u64, p: usize) -> Vec<usize> {
         match self {
             BudgetSchedule::List(list) => list.clone(),
             BudgetSchedule::Markov(m) => {
-                let mut rng = streams::stream(seed, Purpose::BudgetChannel, &[]);
+                let key: &[u64] = if p == 0 { &[] } else { &[p as u64] };
+                let mut rng = streams::stream(seed, Purpose::BudgetChannel, key);
                 let n = m.levels.len();
                 let mut state = 0;
                 let mut out = Vec::with_capacity(steps);
@@ -75,8 +111,38 @@ impl BudgetSchedule {
         }
     }
 
+    /// The distribution of step t + 1's budget given step t's on a path
+    /// (`path`: one of this schedule's paths), as (budget, probability): a
+    /// list's next entry, or the Markov chain's transition from the state
+    /// whose budget `budget` is (its levels distinct). Empty after the last
+    /// step.
+    pub fn next_budget(&self, path: &[usize], t: usize, budget: usize) -> Vec<(usize, f64)> {
+        if t + 1 >= path.len() {
+            return Vec::new();
+        }
+        match self {
+            BudgetSchedule::List(_) => vec![(path[t + 1], 1.0)],
+            BudgetSchedule::Markov(m) => {
+                let n = m.levels.len();
+                let Some(i) = m.levels.iter().position(|&l| l == budget) else {
+                    return Vec::new();
+                };
+                if n == 1 {
+                    return vec![(budget, 1.0)];
+                }
+                let leave = (1.0 - m.stay[i]) / (n - 1) as f64;
+                m.levels
+                    .iter()
+                    .enumerate()
+                    .map(|(k, &l)| (l, if k == i { m.stay[i] } else { leave }))
+                    .collect()
+            }
+        }
+    }
+
     /// A short label for the CSV `schedule` column: `markov 3/8 stay 0.9/0.9`
-    /// or `list` (the list itself is in the manifest).
+    /// or `list` (the list itself is in the manifest; the number of paths
+    /// has its own column).
     pub fn label(&self) -> String {
         match self {
             BudgetSchedule::List(_) => "list".into(),
@@ -103,7 +169,7 @@ impl<'de> Deserialize<'de> for BudgetSchedule {
     /// other shape is refused with a message saying which two are allowed.
     fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
         use serde::de::Error as _;
-        let shape = "expected a list of one budget per step, or a Markov channel { levels = [...], stay = [...] }";
+        let shape = "expected a list of one budget per step, or a Markov channel { levels = [...], stay = [...] } (optionally paths = P)";
         match toml::Value::deserialize(d)? {
             toml::Value::Array(items) => items
                 .iter()
@@ -136,6 +202,9 @@ pub enum Policy {
     /// Each step's split chosen from the filter's current covariance by the
     /// digital twin ([`crate::simulation::twin`]).
     Dynamic,
+    /// Each step's split chosen by the twin over the next steps' expected
+    /// budgets ([`crate::simulation::twin::Twin::lookahead`]).
+    Lookahead,
 }
 
 impl Policy {
@@ -144,6 +213,7 @@ impl Policy {
         match self {
             Policy::Static => "static",
             Policy::Dynamic => "dynamic",
+            Policy::Lookahead => "lookahead",
         }
     }
 }
@@ -157,11 +227,14 @@ mod tests {
         let chain = BudgetSchedule::Markov(MarkovBudget {
             levels: vec![3, 8],
             stay: vec![0.9, 0.6],
+            paths: 1,
         });
-        let path = chain.path(200_000, 5);
+        let path = chain.path(200_000, 5, 0);
         assert_eq!(path[0], 3, "the chain starts in the first level");
-        assert_eq!(path, chain.path(200_000, 5), "the same seed gives the same path");
-        assert_ne!(path, chain.path(200_000, 6));
+        assert_eq!(path, chain.path(200_000, 5, 0), "the same seed gives the same path");
+        assert_ne!(path, chain.path(200_000, 6, 0));
+        assert_ne!(path, chain.path(200_000, 5, 1), "paths are independent");
+        assert_eq!(chain.path(200_000, 5, 1)[0], 3, "every path starts in the first level");
         let (mut stays, mut from) = ([0usize; 2], [0usize; 2]);
         for w in path.windows(2) {
             let i = usize::from(w[0] == 8);
@@ -180,10 +253,23 @@ mod tests {
         let three = BudgetSchedule::Markov(MarkovBudget {
             levels: vec![2, 5, 9],
             stay: vec![0.0, 0.0, 0.0],
+            paths: 1,
         });
-        let path = three.path(1000, 1);
+        let path = three.path(1000, 1, 0);
         assert!(path.windows(2).all(|w| w[0] != w[1]), "stay 0 always leaves");
         assert!([2, 5, 9].iter().all(|l| path.contains(l)));
         assert_eq!(three.levels(), vec![2, 5, 9]);
+    }
+
+    #[test]
+    fn channel_paths_split_the_rounds_into_contiguous_blocks() {
+        assert_eq!(blocks(10, 1), vec![0..10]);
+        assert_eq!(blocks(10, 3), vec![0..3, 3..6, 6..10]);
+        assert_eq!(
+            blocks(1000, 20).iter().map(|b| b.len()).collect::<Vec<_>>(),
+            vec![50; 20]
+        );
+        let b = blocks(7, 7);
+        assert!(b.iter().all(|r| r.len() == 1) && b.last() == Some(&(6..7)));
     }
 }

@@ -109,6 +109,10 @@ pub struct LoopSpec<'a> {
     pub x_desired: [f64; NX],
     /// Number of rounds.
     pub rounds: usize,
+    /// The index of the first round: the loop runs rounds `first_round ..
+    /// first_round + rounds` of the data set's streams (0 but for a block
+    /// of the test rounds under one budget path, [`Switching`]).
+    pub first_round: usize,
     /// Steps per round T.
     pub steps: usize,
     /// Master seed.
@@ -144,6 +148,9 @@ pub struct Switching<'a> {
     pub phase: &'a [usize],
     /// Per phase, one compressor per link.
     pub phases: Vec<Vec<&'a dyn Compressor>>,
+    /// The test rounds that run under this path (every round under one
+    /// path, or one block of them per channel path).
+    pub rounds: std::ops::Range<usize>,
 }
 
 impl LoopSpec<'_> {
@@ -256,10 +263,11 @@ pub fn run(spec: &LoopSpec<'_>) -> LoopOutput {
         .min()
         .unwrap_or(crate::compress::DEFAULT_CHUNK)
         .clamp(1, spec.rounds.max(1));
-    let starts: Vec<usize> = (0..spec.rounds).step_by(chunk).collect();
+    let end = spec.first_round + spec.rounds;
+    let starts: Vec<usize> = (spec.first_round..end).step_by(chunk).collect();
     let outs: Vec<ChunkOutput> = starts
         .par_iter()
-        .map(|&start| Chunk::new(spec, start, chunk.min(spec.rounds - start)).run(spec))
+        .map(|&start| Chunk::new(spec, start, chunk.min(end - start)).run(spec))
         .collect();
     let mut rounds = Vec::with_capacity(spec.rounds);
     let mut recordings: Option<Vec<Batch>> = None;
@@ -1015,6 +1023,8 @@ fn add_c_times(c: &DMatrix<f64>, x: &[f64], y: &mut [f64], n: usize, sign: f64) 
 
 #[cfg(test)]
 mod tests {
+    use std::ops::Range;
+
     use nalgebra::{DVector, SVector};
 
     use super::*;
@@ -1088,6 +1098,10 @@ mod tests {
     }
 
     fn run_on(s: &Setup, link: Link<'_>, rounds: usize, mode: Mode, generator: Generator) -> LoopOutput {
+        run_from(s, link, 0..rounds, mode, generator)
+    }
+
+    fn run_from(s: &Setup, link: Link<'_>, rounds: Range<usize>, mode: Mode, generator: Generator) -> LoopOutput {
         run(&LoopSpec {
             plant: &s.plant,
             lqr: &s.lqr,
@@ -1098,7 +1112,8 @@ mod tests {
             links: vec![link],
             x0: [1.0, -0.5, 0.2, 0.0],
             x_desired: [0.0, 0.0, 0.3, 0.0],
-            rounds,
+            rounds: rounds.len(),
+            first_round: rounds.start,
             steps: STEPS,
             seed: SEED,
             data: DataSet::Test,
@@ -1205,6 +1220,14 @@ mod tests {
             }
             for j in 0..4 {
                 assert_eq!(whole.rounds[j].state, fewer.rounds[j].state, "{g:?} round {j}");
+            }
+            // A block of rounds run on its own (one channel path's) is the
+            // same rounds of the whole run.
+            let block = run_from(&s, link(&s.sensor, 4, &id), 3..8, Mode::Online, g);
+            assert_eq!(block.rounds.len(), 5);
+            for (j, r) in block.rounds.iter().enumerate() {
+                assert_eq!(whole.rounds[3 + j].state, r.state, "{g:?} round {}", 3 + j);
+                assert_eq!(whole.rounds[3 + j].cost, r.cost, "{g:?} round {}", 3 + j);
             }
         }
     }

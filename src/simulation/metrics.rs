@@ -128,6 +128,35 @@ pub fn paired(a: &[Option<f64>], b: &[Option<f64>]) -> Option<Estimate> {
     )
 }
 
+/// The mean of per-round `values` (`None`: left out) whose rounds fall in
+/// `blocks` of rounds that share something random (a budget path each):
+/// with one block, the mean over rounds and its standard error; with
+/// several, the mean of the blocks' means and the standard error of that
+/// from their spread (the rounds of a block are not independent of each
+/// other, the blocks are). Blocks without a value are left out.
+pub fn clustered(values: &[Option<f64>], blocks: &[std::ops::Range<usize>]) -> Option<Estimate> {
+    if blocks.len() <= 1 {
+        return estimate(values.iter().flatten().copied());
+    }
+    let means: Vec<f64> = blocks
+        .iter()
+        .filter_map(|b| estimate(values[b.clone()].iter().flatten().copied()).map(|e| e.mean))
+        .collect();
+    estimate(means.into_iter())
+}
+
+/// [`paired`] for rounds in `blocks` ([`clustered`]).
+pub fn paired_in_blocks(a: &[Option<f64>], b: &[Option<f64>], blocks: &[std::ops::Range<usize>]) -> Option<Estimate> {
+    if blocks.len() <= 1 {
+        return paired(a, b);
+    }
+    if a.len() != b.len() {
+        return None;
+    }
+    let diffs: Vec<Option<f64>> = a.iter().zip(b).map(|(x, y)| Some((*x)? - (*y)?)).collect();
+    clustered(&diffs, blocks)
+}
+
 /// The error levels of one evaluated point.
 #[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
 pub struct PointMetrics {
@@ -199,6 +228,23 @@ impl PointMetrics {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn clustered_estimates_average_block_means() {
+        let v = [Some(1.0), Some(3.0), None, Some(10.0), Some(14.0), Some(12.0)];
+        // One block: the plain mean over the rounds with a value.
+        let whole = std::iter::once(0..6).collect::<Vec<_>>();
+        let one = clustered(&v, &whole).unwrap();
+        assert_eq!(one, estimate([1.0, 3.0, 10.0, 14.0, 12.0].into_iter()).unwrap());
+        // Blocks {0,1,2} and {3,4,5}: means 2 and 12, spread sd sqrt(50).
+        let two = clustered(&v, &[0..3, 3..6]).unwrap();
+        assert_eq!(two.mean, 7.0);
+        assert!((two.std_err - 5.0).abs() < 1e-12, "{}", two.std_err);
+        let b = [Some(0.0); 6];
+        let d = paired_in_blocks(&v, &b, &[0..3, 3..6]).unwrap();
+        assert_eq!(d, two);
+        assert_eq!(paired_in_blocks(&v, &b, &whole), paired(&v, &b));
+    }
 
     #[test]
     fn diverged_rounds_are_left_out() {

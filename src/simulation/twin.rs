@@ -17,7 +17,12 @@
 //!   tr(W Sigma_ss) is least, held whenever the level is granted;
 //! - dynamic: at each step, the split the step's budget allows whose
 //!   posterior tr(W Sigma_{t|t}), from the covariance the twin carries,
-//!   is least (one step ahead: the twin does not know future budgets).
+//!   is least (one step ahead: the twin does not know future budgets);
+//! - lookahead: at each step, the split that minimises the expected sum of
+//!   tr(W Sigma_{t|t}) over the next H steps, the later steps' splits
+//!   chosen the same way and their budgets averaged over what the channel
+//!   can grant next (an expectimin over the Markov chain, or the list's
+//!   known budgets). H = 1 is the dynamic policy.
 //!
 //! Neither looks at a test round: the covariance recursion of this linear
 //! model does not depend on the data.
@@ -72,8 +77,7 @@ impl Twin {
     /// (Sigma^-^-1 + J)^-1, symmetrised (Q > 0 keeps Sigma^- invertible).
     fn posterior(prior: &Matrix4<f64>, j: &Matrix4<f64>) -> Matrix4<f64> {
         let inv = prior.try_inverse().expect("A Sigma A' + Q with Q > 0 is invertible");
-        let post = (inv + j).try_inverse().expect("Sigma^-^-1 + J is positive definite");
-        (post + post.transpose()) * 0.5
+        Self::posterior_of(&inv, j)
     }
 
     /// tr(W Sigma).
@@ -130,6 +134,87 @@ impl Twin {
                 i
             })
             .collect()
+    }
+
+    /// The lookahead policy's choice at every step: `levels[l]` lists the
+    /// information of the splits budget level l allows, `path[t]` is step
+    /// t's level (from 0; the twin sees it before choosing), and `next(t, l)`
+    /// the distribution of step t + 1's level given level l at step t, as
+    /// (level, probability). Each step's split minimises the expected sum
+    /// of tr(W Sigma_{t|t}) over steps t .. t + `horizon` - 1 (cut at the
+    /// end of the path), later steps choosing alike; returns, per step, the
+    /// index of the chosen split among `levels[path[t]]`.
+    pub fn lookahead(
+        &self,
+        levels: &[Vec<Matrix4<f64>>],
+        path: &[usize],
+        horizon: usize,
+        next: &dyn Fn(usize, usize) -> Vec<(usize, f64)>,
+    ) -> Vec<usize> {
+        let steps = path.len();
+        let mut post = Matrix4::identity() * self.sigma0;
+        (0..steps)
+            .map(|t| {
+                let inv = self.prior_inverse(&post);
+                let (mut best, mut best_value, mut best_post) = (0, f64::INFINITY, post);
+                for (i, j) in levels[path[t]].iter().enumerate() {
+                    let p = Self::posterior_of(&inv, j);
+                    let v = self.cost(&p) + self.expected(&p, t, path[t], horizon.max(1) - 1, levels, steps, next);
+                    if v < best_value || (i == 0 && v.is_nan()) {
+                        (best, best_value, best_post) = (i, v, p);
+                    }
+                }
+                post = best_post;
+                best
+            })
+            .collect()
+    }
+
+    /// The expected least sum of tr(W Sigma) over the `left` steps after
+    /// step t (at level `level`, posterior `post`), the budgets drawn by
+    /// `next`.
+    #[allow(clippy::too_many_arguments)]
+    fn expected(
+        &self,
+        post: &Matrix4<f64>,
+        t: usize,
+        level: usize,
+        left: usize,
+        levels: &[Vec<Matrix4<f64>>],
+        steps: usize,
+        next: &dyn Fn(usize, usize) -> Vec<(usize, f64)>,
+    ) -> f64 {
+        if left == 0 || t + 1 >= steps {
+            return 0.0;
+        }
+        let inv = self.prior_inverse(post);
+        next(t, level)
+            .into_iter()
+            .filter(|&(_, q)| q > 0.0)
+            .map(|(l, q)| {
+                let best = levels[l]
+                    .iter()
+                    .map(|j| {
+                        let p = Self::posterior_of(&inv, j);
+                        self.cost(&p) + self.expected(&p, t + 1, l, left - 1, levels, steps, next)
+                    })
+                    .fold(f64::INFINITY, f64::min);
+                q * best
+            })
+            .sum()
+    }
+
+    /// (A Sigma A' + Q)^-1.
+    fn prior_inverse(&self, post: &Matrix4<f64>) -> Matrix4<f64> {
+        self.prior(post)
+            .try_inverse()
+            .expect("A Sigma A' + Q with Q > 0 is invertible")
+    }
+
+    /// (inv + J)^-1, symmetrised: the posterior after a prior of inverse `inv`.
+    fn posterior_of(inv: &Matrix4<f64>, j: &Matrix4<f64>) -> Matrix4<f64> {
+        let post = (inv + j).try_inverse().expect("Sigma^-^-1 + J is positive definite");
+        (post + post.transpose()) * 0.5
     }
 
     /// The mean over steps of tr(W Sigma_{t|t}) when step t's split has
@@ -200,6 +285,42 @@ mod tests {
         assert!(blind.iter().all(|j| twin.stationary_cost(j).is_infinite()));
         assert_eq!(twin.static_choice(&blind, 40), 1);
         assert!(twin.dynamic(10, |_| &info[..]).iter().all(|&i| i == 1));
+        // Lookahead: one step is the dynamic policy; over the whole of a
+        // known path it is the least total the twin can reach, never above
+        // the greedy policy's.
+        let mut y_only = Matrix4::zeros();
+        y_only[(2, 2)] = 1.0;
+        let levels = vec![vec![x_only, y_only, info[0], Matrix4::zeros()], info.clone()];
+        let path: Vec<usize> = [0, 0, 0, 1, 0, 0, 0, 0].to_vec();
+        let known = |t: usize, _: usize| vec![(path[t + 1], 1.0)];
+        let greedy = twin.dynamic(path.len(), |t| &levels[path[t]][..]);
+        assert_eq!(twin.lookahead(&levels, &path, 1, &known), greedy);
+        let total = |choice: &[usize]| {
+            let info: Vec<&Matrix4<f64>> = choice.iter().zip(&path).map(|(&k, &l)| &levels[l][k]).collect();
+            twin.follow(&info).0
+        };
+        let planned = twin.lookahead(&levels, &path, path.len(), &known);
+        assert!(total(&planned) <= total(&greedy) + 1e-12);
+        // ... and the least over every choice sequence (4^7 x 2 of them).
+        let sizes: Vec<usize> = path.iter().map(|&l| levels[l].len()).collect();
+        let mut least = f64::INFINITY;
+        for code in 0..sizes.iter().product::<usize>() {
+            let mut c = code;
+            let choice: Vec<usize> = sizes
+                .iter()
+                .map(|&n| {
+                    let k = c % n;
+                    c /= n;
+                    k
+                })
+                .collect();
+            least = least.min(total(&choice));
+        }
+        assert!(
+            (total(&planned) - least).abs() <= 1e-9 * least,
+            "{} vs {least}",
+            total(&planned)
+        );
         // Nothing sent: the double integrator's covariance grows without bound.
         assert_eq!(twin.stationary_cost(&Matrix4::zeros()), f64::INFINITY);
     }

@@ -159,20 +159,22 @@ impl System {
         self.run_loop(exp, links, data, mode, (record, false), seed, None)
     }
 
-    /// The closed loop of a budget schedule on the test rounds (online, the
-    /// run seed): per phase one compressor per sensor at `obs_dims`, step t
-    /// (from 1) in phase `phase[t - 1]`; the filter's gains follow the same
-    /// sequence.
+    /// The closed loop of a budget schedule on the test rounds `rounds`
+    /// (online, the run seed): per phase one compressor per sensor at
+    /// `obs_dims`, step t (from 1) in phase `phase[t - 1]`; the filter's
+    /// gains follow the same sequence.
     pub fn simulate_switching(
         &self,
         exp: &Experiment,
         obs_dims: &[usize],
         phases: &[Vec<&dyn Compressor>],
         phase: &[usize],
+        rounds: std::ops::Range<usize>,
     ) -> Result<closed_loop::LoopOutput> {
         let switching = closed_loop::Switching {
             phase,
             phases: phases.to_vec(),
+            rounds,
         };
         let links = self.links(obs_dims, &phases[0]);
         self.run_loop(
@@ -278,11 +280,13 @@ impl System {
             links,
             x0: exp.x0(),
             x_desired: exp.x_desired(),
-            rounds: match data {
-                DataSet::Train => sim.train_rounds,
-                DataSet::Test => sim.test_rounds,
-                DataSet::Selection => sim.selection_rounds(),
+            rounds: match (data, switching) {
+                (_, Some(w)) => w.rounds.len(),
+                (DataSet::Train, None) => sim.train_rounds,
+                (DataSet::Test, None) => sim.test_rounds,
+                (DataSet::Selection, None) => sim.selection_rounds(),
             },
+            first_round: switching.map_or(0, |w| w.rounds.start),
             steps: sim.steps,
             seed,
             data,

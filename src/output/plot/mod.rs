@@ -749,8 +749,9 @@ const PATH_STEPS: usize = 100;
 
 /// Beyond the paper (`allocation_time.png`, issue 18): under the Markov
 /// budget of `fig7_markov`, (a) the budget and the split the dynamic
-/// policy gives each sensor over the first steps (PCA), (b) the static
-/// policy's; (c) online L3 of both policies for every method of
+/// policy gives each sensor over the first steps of the first channel
+/// path (PCA), (b) the static
+/// policy's; (c) online L3 of every policy for every method of
 /// `fig7_markov` and, when present, `alloc8_markov` (paired standard
 /// errors in the CSVs).
 fn allocation_figure(two: &ScheduleRun, eight: Option<&ScheduleRun>) -> Vec<Panel> {
@@ -761,6 +762,7 @@ fn allocation_figure(two: &ScheduleRun, eight: Option<&ScheduleRun>) -> Vec<Pane
             .policies
             .iter()
             .find(|p| p.policy == policy && p.method == Method::Pca)
+            .and_then(|p| p.paths.first())
         {
             let steps = rec.budgets.len().min(PATH_STEPS);
             list.push(Series {
@@ -769,7 +771,7 @@ fn allocation_figure(two: &ScheduleRun, eight: Option<&ScheduleRun>) -> Vec<Pane
                 bare: true,
                 ..Default::default()
             });
-            for s in 0..rec.obs_dims.len() {
+            for s in 0..rec.splits.first().map_or(0, Vec::len) {
                 list.push(Series {
                     name: format!("sensor {}", s + 1),
                     points: (0..steps)
@@ -789,36 +791,48 @@ fn allocation_figure(two: &ScheduleRun, eight: Option<&ScheduleRun>) -> Vec<Pane
             series: list,
         }
     };
+    // One case per (experiment, method), in row order; each policy's point
+    // at its case (a policy a case did not run is left out).
+    let online: Vec<&ScheduleRow> = std::iter::once(two)
+        .chain(eight)
+        .flat_map(|run| run.1.iter().filter(|r| r.mode == "online"))
+        .collect();
+    let mut cases: Vec<(&str, &str)> = Vec::new();
+    for r in &online {
+        if !cases.contains(&(r.experiment.as_str(), r.method.as_str())) {
+            cases.push((&r.experiment, &r.method));
+        }
+    }
     let mut cost = Vec::new();
-    for policy in [Policy::Static, Policy::Dynamic] {
-        let mut points = Vec::new();
-        let mut labels = Vec::new();
-        for run in std::iter::once(two).chain(eight) {
-            for r in run.1.iter().filter(|r| r.mode == "online" && r.policy == policy.name()) {
-                if let Some(y) = r.lqr_cost {
-                    points.push(((points.len() + 1) as f64, y));
-                    let sensors = r.obs_dims.split(';').count();
-                    labels.push(if policy == Policy::Dynamic {
-                        format!("{} S={sensors}", r.method)
-                    } else {
-                        String::new()
-                    });
-                }
+    for policy in [Policy::Static, Policy::Dynamic, Policy::Lookahead] {
+        let (mut points, mut labels) = (Vec::new(), Vec::new());
+        for r in online.iter().filter(|r| r.policy == policy.name()) {
+            if let Some(y) = r.lqr_cost {
+                let case = cases.iter().position(|c| *c == (r.experiment.as_str(), r.method.as_str()));
+                points.push(((case.unwrap_or(0) + 1) as f64, y));
+                let sensors = r.obs_dims.split(';').count();
+                labels.push(if policy == Policy::Dynamic {
+                    format!("{} S={sensors}", r.method)
+                } else {
+                    String::new()
+                });
             }
         }
-        cost.push(Series {
-            name: policy.name().into(),
-            points,
-            labels,
-            scatter: true,
-            ..Default::default()
-        });
+        if !points.is_empty() {
+            cost.push(Series {
+                name: policy.name().into(),
+                points,
+                labels,
+                scatter: true,
+                ..Default::default()
+            });
+        }
     }
     vec![
         path_panel(Policy::Dynamic, "(a) dynamic split, PCA, 2 sensors"),
         path_panel(Policy::Static, "(b) static split, PCA, 2 sensors"),
         Panel {
-            title: "(c) L3 online, static vs dynamic".into(),
+            title: "(c) L3 online, per policy".into(),
             linear: true,
             metric: "lqr_cost",
             x_label: "case",
