@@ -101,6 +101,27 @@ fn array_runs_are_deterministic_and_count_lost_tracks() {
         assert!(lost <= 80);
         assert_eq!(r["spectral_radius"], "", "no spectral radius for a nonlinear loop");
     }
+    // The lost-track counts live in the manifest only: a resumed run
+    // simulates its rows read back again, and a merge takes them from the
+    // shards' manifests, so both end with the uninterrupted counts.
+    let lost = |m: &isac::output::manifest::Manifest| -> Vec<Option<usize>> {
+        m.points.iter().map(|p| p.lost_track_rounds).collect()
+    };
+    let text = d.read("a/array.csv");
+    let head: Vec<&str> = text.lines().take(3).collect();
+    d.create("b/array.csv", head.join("\n") + "\n");
+    d.isac(&["run", "array.toml", "--out", "b", "-q"]).ok();
+    assert_eq!(
+        rows_without_time(&d.join("b/array.csv")),
+        rows_without_time(&d.join("a/array.csv"))
+    );
+    assert_eq!(lost(&d.manifest("b/array.json")), lost(&m), "after a resume");
+    for i in 1..=2 {
+        d.isac(&["run", "array.toml", "--out", "s", "--shard", &format!("{i}/2"), "-q"])
+            .ok();
+    }
+    d.isac(&["merge", "s/array"]).ok();
+    assert_eq!(lost(&d.manifest("s/array.json")), lost(&m), "after a merge");
     let l3 = |comp: &str| at(&rows, "pca", "online", "32", comp, "lqr_cost");
     let uc = at(&rows, "uc", "online", "32", "32", "lqr_cost");
     // One PCA component cannot hold a 2-D position on a curved manifold:

@@ -242,7 +242,8 @@ pub fn merge(prefix: &Path) -> Result<MergeReport> {
     let rows = search::assemble(&plan, rows_of, &all, true);
     let csv = runner::final_csv(&ctx, &plan, &rows)?;
     let finished = || manifests.values().map(|f| &f.manifest);
-    // Predicted points' outlooks live in the shard manifests only (not in the CSV rows).
+    // Predicted points' outlooks and the EKF's lost-track counts live in
+    // the shard manifests only (not in the CSV rows).
     let outlooks: HashMap<&str, &manifest::PointRecord> = finished()
         .flat_map(|m| &m.points)
         .map(|p| (p.point_id.as_str(), p))
@@ -251,6 +252,7 @@ pub fn merge(prefix: &Path) -> Result<MergeReport> {
     for p in &mut points {
         if let Some(shard_point) = outlooks.get(p.point_id.as_str()) {
             p.outlook = shard_point.outlook.clone();
+            p.lost_track_rounds = shard_point.lost_track_rounds;
         }
     }
     let merged = Manifest {

@@ -85,12 +85,16 @@ impl Resume {
     /// every unit of this run without all its rows and, unless the file is
     /// finished, the predicted units too (a predicted row read back has lost
     /// its outlook, which lives in the manifest only; predictions take
-    /// milliseconds, so they are made again).
+    /// milliseconds, so they are made again), and with `tracked` (an array
+    /// sensor: the EKF's lost-track counts live in the manifest only) every
+    /// unit: their loops are simulated again, their models come from the
+    /// cache.
     fn read(
         (csv, manifest): (&Path, &Path),
         plan: &Plan,
         mine: &[bool],
         ctx: &RowContext,
+        tracked: bool,
         opts: RunOptions,
         env: RunEnv<'_>,
     ) -> Result<Self> {
@@ -127,7 +131,7 @@ impl Resume {
         }
         let predicted = |u: usize| matches!(&plan.units[u], Unit::Point { point, .. } if point.mode == Mode::Predicted);
         let again: Vec<usize> = (0..n)
-            .filter(|&u| mine[u] && existing.complete[u] && predicted(u))
+            .filter(|&u| mine[u] && existing.complete[u] && (tracked || predicted(u)))
             .collect();
         if !again.is_empty() {
             for &u in &again {
@@ -264,7 +268,8 @@ pub fn run(exp: &Experiment, out_dir: &Path, env: RunEnv<'_>, opts: RunOptions) 
         };
 
     // 1. Resume state.
-    let mut resume = Resume::read((&csv_path, &manifest_path), &plan, &mine, &ctx, opts, env)?;
+    let tracked = exp.sensors.iter().any(|s| s.array.is_some());
+    let mut resume = Resume::read((&csv_path, &manifest_path), &plan, &mine, &ctx, tracked, opts, env)?;
     let reused = resume.kept.len();
     if let Some(results) = resume.finished {
         env.progress.log(&format!(

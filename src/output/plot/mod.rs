@@ -808,7 +808,9 @@ fn allocation_figure(two: &ScheduleRun, eight: Option<&ScheduleRun>) -> Vec<Pane
         let (mut points, mut labels) = (Vec::new(), Vec::new());
         for r in online.iter().filter(|r| r.policy == policy.name()) {
             if let Some(y) = r.lqr_cost {
-                let case = cases.iter().position(|c| *c == (r.experiment.as_str(), r.method.as_str()));
+                let case = cases
+                    .iter()
+                    .position(|c| *c == (r.experiment.as_str(), r.method.as_str()));
                 points.push(((case.unwrap_or(0) + 1) as f64, y));
                 let sensors = r.obs_dims.split(';').count();
                 labels.push(if policy == Policy::Dynamic {
