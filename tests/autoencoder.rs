@@ -125,6 +125,43 @@ fn cached_models_are_reused_and_damaged_ones_retrained() {
 }
 
 #[test]
+fn the_distortion_aware_filters_error_covariances_are_cached_beside_their_models() {
+    // The covariance of each model's reconstruction error on its training
+    // set is measured once and stored under the model's key; a run that
+    // loads it gives the rows of one that measures it, and a damaged file is
+    // measured again.
+    let d = Dir::new();
+    let aware = edit(SMALL_AE, "seed = 5", "seed = 5\n[filter]\nmodel = \"distortion-aware\"");
+    d.create("ae.toml", aware);
+    let run = |out: &str, cache: &[&str]| {
+        let mut args = vec!["run", "ae.toml", "--out", out, "-q"];
+        args.extend(cache);
+        d.isac(&args).ok();
+        d.rows(&format!("{out}/small_ae.csv"))
+    };
+    let measured = run("a", &["--no-cache"]);
+    let first = run("b", &["--cache", "models"]);
+    assert_eq!(first, measured);
+    let residuals: Vec<_> = d
+        .list("models")
+        .into_iter()
+        .filter(|f| f.file_name().unwrap().to_str().unwrap().starts_with("ae-residual-"))
+        .collect();
+    assert_eq!(residuals.len(), 2, "one per model");
+    assert_eq!(run("c", &["--cache", "models"]), measured, "loaded covariances");
+    let mut bytes = std::fs::read(&residuals[0]).unwrap();
+    let mid = bytes.len() / 2;
+    bytes[mid] ^= 0x10;
+    std::fs::write(&residuals[0], &bytes).unwrap();
+    assert_eq!(
+        run("d", &["--cache", "models"]),
+        measured,
+        "a damaged one is measured again"
+    );
+    assert_ne!(std::fs::read(&residuals[0]).unwrap(), bytes, "and stored again");
+}
+
+#[test]
 fn two_processes_training_the_same_model_into_one_cache_both_finish() {
     let d = Dir::new();
     // Trainings of about a second, so the two processes overlap.

@@ -738,6 +738,12 @@ impl Autoencoder {
         self.residual_cov = Some(crate::compress::covariance(&err));
     }
 
+    /// Sets the reconstruction-error covariance (one measured before by
+    /// [`Autoencoder::measure_residuals`] on the same training rows).
+    pub fn set_residual_covariance(&mut self, cov: DMatrix<f64>) {
+        self.residual_cov = Some(cov);
+    }
+
     /// Measures the mean and standard deviation of every latent component
     /// over the rows of `train` (what a quantised link's range is set from).
     pub fn measure_latents(&mut self, train: &Batch) {

@@ -12,10 +12,10 @@ use std::time::Instant;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use nalgebra::Matrix4;
+use nalgebra::{DMatrix, Matrix4};
 
 use crate::compress::autoencoder::{self, TaskData, TrainEvent, TrainReport};
-use crate::compress::cache::{Lookup, ModelCache};
+use crate::compress::cache::{self, Lookup, ModelCache};
 use crate::compress::{Autoencoder, Batch, Compressor, Moments, Pca};
 use crate::error::{Error, Result};
 use crate::experiment::config::Experiment;
@@ -118,8 +118,38 @@ pub struct Fits {
     pub recording_seconds: f64,
 }
 
+/// The cache kind of an autoencoder's reconstruction-error covariance on
+/// its training set (keyed by the model's key).
+const RESIDUAL_KIND: &str = "ae-residual";
+
+/// Sets `ae`'s reconstruction-error covariance on its training set `train`
+/// (for the distortion-aware filter): from the cache under the model's key
+/// when it is there, else measured (a forward pass over every training
+/// row) and stored. The stored numbers are the measured ones, bit for bit.
+fn residuals(ae: &mut Autoencoder, train: &Batch, cache: Option<(&ModelCache, &cache::Key)>) -> Result<()> {
+    let o = train.ncols();
+    if let Some((c, key)) = cache {
+        if let Lookup::Hit(bytes) = c.load(RESIDUAL_KIND, key) {
+            if bytes.len() == 8 * o * o {
+                let values = bytes
+                    .chunks_exact(8)
+                    .map(|b| f64::from_le_bytes(b.try_into().expect("8 bytes")));
+                ae.set_residual_covariance(DMatrix::from_iterator(o, o, values));
+                return Ok(());
+            }
+        }
+    }
+    ae.measure_residuals(train);
+    if let (Some((c, key)), Some(cov)) = (cache, ae.residual_covariance()) {
+        let bytes: Vec<u8> = cov.iter().flat_map(|v| v.to_le_bytes()).collect();
+        c.store(RESIDUAL_KIND, key, &bytes)?;
+    }
+    Ok(())
+}
+
 /// Loads the autoencoder for (`train`, `k`, settings, `seed`) from the cache,
-/// or trains it (and stores it) when it is missing or its file is damaged.
+/// or trains it (and stores it) when it is missing or its file is damaged;
+/// with the model's cache key.
 fn fit_autoencoder(
     exp: &Experiment,
     train: &Batch,
@@ -128,7 +158,7 @@ fn fit_autoencoder(
     seed: u64,
     label: &str,
     env: RunEnv<'_>,
-) -> Result<(Autoencoder, TrainReport, CacheUse)> {
+) -> Result<(Autoencoder, TrainReport, CacheUse, cache::Key)> {
     let settings = &exp.raw.autoencoder;
     let key = Autoencoder::cache_key_for(train, k, settings, seed, task);
     let kind = autoencoder::CACHE_KIND;
@@ -147,7 +177,7 @@ fn fit_autoencoder(
                     status: CacheStatus::Loaded,
                     file: Some(file),
                 };
-                return Ok((ae, report, used));
+                return Ok((ae, report, used, key));
             }
             Some(Err(why)) => {
                 env.progress
@@ -199,7 +229,7 @@ fn fit_autoencoder(
     if let Some(cache) = env.cache {
         file = Some(cache.store(kind, &key, &ae.to_bytes(&report))?);
     }
-    Ok((ae, report, CacheUse { status, file }))
+    Ok((ae, report, CacheUse { status, file }, key))
 }
 
 /// One sensor set's training recording: per sensor, its observations and,
@@ -236,9 +266,9 @@ fn fit_one(
                 targets: &t[s],
                 weight: *weight,
             });
-            let (mut ae, report, used) = fit_autoencoder(exp, &recs[s], task, k, seed, &label, env)?;
+            let (mut ae, report, used, key) = fit_autoencoder(exp, &recs[s], task, k, seed, &label, env)?;
             if exp.raw.filter.model == FilterModel::DistortionAware {
-                ae.measure_residuals(&recs[s]);
+                residuals(&mut ae, &recs[s], env.cache.map(|c| (c, &key)))?;
             }
             if exp.raw.link.quantised() {
                 ae.measure_latents(&recs[s]);
