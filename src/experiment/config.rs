@@ -1491,13 +1491,21 @@ fn validate_schedule(
                 .map(|&l| crate::experiment::sweep::split_count(l, obs))
                 .collect();
             let (most, all) = (counts.iter().copied().max().unwrap_or(0), counts.iter().sum::<u128>());
-            let per_step = (0..horizon - 1).fold(most, |n, _| n.saturating_mul(all));
+            // Steps past the end of the path are not planned.
+            let planned = horizon.min(raw.simulation.steps.max(1));
+            let mut per_step = most;
+            for _ in 1..planned {
+                if per_step > MAX_LOOKAHEAD_EVALUATIONS as u128 {
+                    break;
+                }
+                per_step = per_step.saturating_mul(all);
+            }
             if per_step > MAX_LOOKAHEAD_EVALUATIONS as u128 {
                 return Err(err(
                     "lookahead",
                     format!(
-                        "{horizon} steps over {all} candidate splits at obs {obs:?} take about {per_step} covariance \
-                         updates per step, more than {MAX_LOOKAHEAD_EVALUATIONS}: plan over fewer steps"
+                        "{horizon} steps over {all} candidate splits at obs {obs:?} need more than \
+                         {MAX_LOOKAHEAD_EVALUATIONS} covariance updates per step: plan over fewer steps"
                     ),
                 ));
             }

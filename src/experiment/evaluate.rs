@@ -19,7 +19,7 @@ use crate::experiment::plan::Plan;
 use crate::output::results::{PointResult, Selection, VersusUc};
 use crate::point::{Method, Mode, Point};
 use crate::simulation::closed_loop::{DataSet, Link};
-use crate::simulation::metrics::{paired, Estimate, PerRound, PointMetrics};
+use crate::simulation::metrics::{difference, Estimate, Levels, PerRound, PointMetrics};
 use crate::system::System;
 
 /// What a point is evaluated with: the experiment, its system, the fitted
@@ -51,28 +51,16 @@ struct UcReference {
 
 impl UcReference {
     /// A row's differences to this loop: exact for a predicted row (standard
-    /// error 0), else paired by round (`own`, its per-round levels; L3 only
-    /// `online`).
-    fn versus(&self, metrics: &PointMetrics, own: Option<&PerRound>, online: bool) -> VersusUc {
-        match (&self.predicted, &self.per_round, own) {
-            (Some(pred), _, _) => {
-                let exact = |a: Option<Estimate>, b: Option<Estimate>| {
-                    Some(Estimate {
-                        mean: a?.mean - b?.mean,
-                        std_err: 0.0,
-                    })
-                };
-                VersusUc {
-                    state_mse: exact(metrics.state_mse, pred.state_mse),
-                    lqr_cost: exact(metrics.lqr_cost, pred.lqr_cost),
-                }
-            }
-            (None, Some(base), Some(own)) => VersusUc {
-                state_mse: paired(&own.state_mse, &base.state_mse),
-                lqr_cost: online.then(|| paired(&own.lqr_cost, &base.lqr_cost)).flatten(),
-            },
-            _ => VersusUc::default(),
-        }
+    /// error 0), else paired by round (`own`, its per-round levels; an
+    /// offline row's have no L3).
+    fn versus(&self, metrics: &PointMetrics, own: Option<&PerRound>) -> VersusUc {
+        let base = match (&self.predicted, &self.per_round) {
+            (Some(pred), _) => Levels::Expected(pred),
+            (None, Some(rounds)) => Levels::Rounds(rounds),
+            (None, None) => return VersusUc::default(),
+        };
+        let (state_mse, lqr_cost) = difference(Levels::of(metrics, own), base, None);
+        VersusUc { state_mse, lqr_cost }
     }
 }
 
@@ -299,7 +287,7 @@ impl Evaluator<'_> {
             .then(|| self.uc_reference(&point.obs_dims, point.mode == Mode::Predicted))
             .transpose()?;
         let vs_uc = match uc.as_deref().filter(|_| paired_rows) {
-            Some(uc) => uc.versus(&metrics, per_round.as_deref(), online),
+            Some(uc) => uc.versus(&metrics, per_round.as_deref()),
             None => VersusUc::default(),
         };
         let spectral_radius = match (point.method.is_linear(), point.mode) {

@@ -123,28 +123,39 @@ pub struct Fits {
 const RESIDUAL_KIND: &str = "ae-residual";
 
 /// Sets `ae`'s reconstruction-error covariance on its training set `train`
-/// (for the distortion-aware filter): from the cache under the model's key
-/// when it is there, else measured (a forward pass over every training
-/// row) and stored. The stored numbers are the measured ones, bit for bit.
-fn residuals(ae: &mut Autoencoder, train: &Batch, cache: Option<(&ModelCache, &cache::Key)>) -> Result<()> {
+/// (for the distortion-aware filter): for a model loaded from the cache
+/// (`loaded`), from the cache under the model's key when it is there; else
+/// measured (a forward pass over every training row) and stored (a store
+/// that fails is a warning: the run goes on). The stored numbers are the
+/// measured ones, bit for bit; a model trained in this run is always
+/// measured, so a covariance is never paired with a retrained model.
+fn residuals(
+    ae: &mut Autoencoder,
+    train: &Batch,
+    cache: Option<(&ModelCache, &cache::Key)>,
+    loaded: bool,
+    env: RunEnv<'_>,
+) {
     let o = train.ncols();
-    if let Some((c, key)) = cache {
+    if let Some((c, key)) = cache.filter(|_| loaded) {
         if let Lookup::Hit(bytes) = c.load(RESIDUAL_KIND, key) {
             if bytes.len() == 8 * o * o {
                 let values = bytes
                     .chunks_exact(8)
                     .map(|b| f64::from_le_bytes(b.try_into().expect("8 bytes")));
                 ae.set_residual_covariance(DMatrix::from_iterator(o, o, values));
-                return Ok(());
+                return;
             }
         }
     }
     ae.measure_residuals(train);
     if let (Some((c, key)), Some(cov)) = (cache, ae.residual_covariance()) {
         let bytes: Vec<u8> = cov.iter().flat_map(|v| v.to_le_bytes()).collect();
-        c.store(RESIDUAL_KIND, key, &bytes)?;
+        if let Err(e) = c.store(RESIDUAL_KIND, key, &bytes) {
+            env.progress
+                .warn(&format!("{e} (the error covariance is measured again next time)"));
+        }
     }
-    Ok(())
 }
 
 /// Loads the autoencoder for (`train`, `k`, settings, `seed`) from the cache,
@@ -268,7 +279,7 @@ fn fit_one(
             });
             let (mut ae, report, used, key) = fit_autoencoder(exp, &recs[s], task, k, seed, &label, env)?;
             if exp.raw.filter.model == FilterModel::DistortionAware {
-                residuals(&mut ae, &recs[s], env.cache.map(|c| (c, &key)))?;
+                residuals(&mut ae, &recs[s], env.cache.map(|c| (c, &key)), used.loaded(), env);
             }
             if exp.raw.link.quantised() {
                 ae.measure_latents(&recs[s]);

@@ -1,8 +1,9 @@
 //! Budgets that change over time (`[sweep] budget_schedule`, issue 18):
-//! per sweep, method and obs-dims setting, the budget path r_1..r_T
-//! ([`crate::simulation::budget`]), every split each budget allows
-//! (sum_s dim(z^s) = r_t), the digital twin's static and dynamic policies
-//! over them ([`crate::simulation::twin`]), and each policy's loop,
+//! per sweep, method and obs-dims setting, the budget paths r_1..r_T (one,
+//! or one per block of test rounds; [`crate::simulation::budget`]), every
+//! split each budget allows (sum_s dim(z^s) = r_t), the digital twin's
+//! static, dynamic and lookahead policies over them
+//! ([`crate::simulation::twin`]), and each policy's loop,
 //! simulated on the test rounds (`online`) and predicted exactly
 //! (`predicted`, linear methods).
 //!
@@ -32,7 +33,7 @@ use crate::output::results::write_typed;
 use crate::point::{join, Method, Mode, Point};
 use crate::simulation::budget::{self, BudgetSchedule, Policy};
 use crate::simulation::closed_loop::LoopSpec;
-use crate::simulation::metrics::{clustered, paired_in_blocks, Estimate, PerRound, PointMetrics};
+use crate::simulation::metrics::{clustered, difference, Estimate, Levels, PerRound, PointMetrics};
 use crate::simulation::twin::{self, Twin};
 use crate::system::kalman::FilterModel;
 use crate::system::System;
@@ -328,7 +329,9 @@ fn paths_label(paths: usize) -> String {
 }
 
 /// The prediction of the mean over paths: each path's exact L2 and L3
-/// weighted alike (as the simulated rows weigh the paths' blocks), diverged
+/// weighted alike (as the simulated rows weigh the paths' blocks; a path
+/// with no level, every round expected to diverge, left out as the
+/// simulated rows leave out a block without a bounded round), diverged
 /// rounds expected per block; one path's prediction unchanged.
 fn mean_of_paths(mut each: Vec<PointMetrics>, blocks: &[Range<usize>]) -> PointMetrics {
     if each.len() == 1 {
@@ -336,9 +339,9 @@ fn mean_of_paths(mut each: Vec<PointMetrics>, blocks: &[Range<usize>]) -> PointM
     }
     let rounds: usize = blocks.iter().map(|b| b.len()).sum();
     let mean = |g: fn(&PointMetrics) -> Option<Estimate>| {
-        let values: Option<Vec<f64>> = each.iter().map(|m| g(m).map(|e| e.mean)).collect();
-        values.map(|v| Estimate {
-            mean: v.iter().sum::<f64>() / v.len() as f64,
+        let values: Vec<f64> = each.iter().filter_map(|m| g(m).map(|e| e.mean)).collect();
+        (!values.is_empty()).then(|| Estimate {
+            mean: values.iter().sum::<f64>() / values.len() as f64,
             std_err: 0.0,
         })
     };
@@ -506,18 +509,10 @@ pub fn run(exp: &Experiment, out_dir: &Path, env: RunEnv<'_>) -> Result<Option<S
                         };
                         let seconds = t0.elapsed().as_secs_f64();
                         let base = baseline.iter().find(|b| b.0 == mode && policy != Policy::Static);
-                        let versus = |f: fn(&PerRound) -> &[Option<f64>], g: fn(&PointMetrics) -> Option<Estimate>| {
-                            let (_, base_rounds, base_metrics) = base?;
-                            match (&per_round, base_rounds) {
-                                (Some(own), Some(b)) => paired_in_blocks(f(own), f(b), &blocks),
-                                _ => Some(Estimate {
-                                    mean: g(&metrics)?.mean - g(base_metrics)?.mean,
-                                    std_err: 0.0,
-                                }),
-                            }
-                        };
-                        let l2 = versus(|p| &p.state_mse, |m| m.state_mse);
-                        let l3 = versus(|p| &p.lqr_cost, |m| m.lqr_cost);
+                        let (l2, l3) = base.map_or((None, None), |(_, rounds, m)| {
+                            let own = Levels::of(&metrics, per_round.as_ref());
+                            difference(own, Levels::of(m, rounds.as_ref()), Some(&blocks))
+                        });
                         rows.push(ScheduleRow {
                             experiment: exp.name().to_string(),
                             method: method.name().to_string(),

@@ -52,7 +52,7 @@ fn is_one(n: &usize) -> bool {
 }
 
 /// The test rounds of each of `paths` channel paths: `rounds` split into
-/// contiguous blocks whose sizes differ by at most one (the first ones
+/// contiguous blocks whose sizes differ by at most one (the last ones
 /// larger).
 pub fn blocks(rounds: usize, paths: usize) -> Vec<std::ops::Range<usize>> {
     let paths = paths.max(1);

@@ -133,7 +133,8 @@ pub fn paired(a: &[Option<f64>], b: &[Option<f64>]) -> Option<Estimate> {
 /// with one block, the mean over rounds and its standard error; with
 /// several, the mean of the blocks' means and the standard error of that
 /// from their spread (the rounds of a block are not independent of each
-/// other, the blocks are). Blocks without a value are left out.
+/// other, the blocks are). Blocks without a value are left out; when only
+/// one is left, the standard error is unknown (NaN).
 pub fn clustered(values: &[Option<f64>], blocks: &[std::ops::Range<usize>]) -> Option<Estimate> {
     if blocks.len() <= 1 {
         return estimate(values.iter().flatten().copied());
@@ -142,7 +143,11 @@ pub fn clustered(values: &[Option<f64>], blocks: &[std::ops::Range<usize>]) -> O
         .iter()
         .filter_map(|b| estimate(values[b.clone()].iter().flatten().copied()).map(|e| e.mean))
         .collect();
-    estimate(means.into_iter())
+    let single = means.len() == 1;
+    estimate(means.into_iter()).map(|e| Estimate {
+        std_err: if single { f64::NAN } else { e.std_err },
+        ..e
+    })
 }
 
 /// [`paired`] for rounds in `blocks` ([`clustered`]).
@@ -155,6 +160,54 @@ pub fn paired_in_blocks(a: &[Option<f64>], b: &[Option<f64>], blocks: &[std::ops
     }
     let diffs: Vec<Option<f64>> = a.iter().zip(b).map(|(x, y)| Some((*x)? - (*y)?)).collect();
     clustered(&diffs, blocks)
+}
+
+/// A row's levels as a difference to another row sees them: per round
+/// where its loop was simulated, the expected levels where it was predicted.
+#[derive(Clone, Copy, Debug)]
+pub enum Levels<'a> {
+    /// Simulated: L2 and L3 of every round.
+    Rounds(&'a PerRound),
+    /// Predicted: the exact expected levels.
+    Expected(&'a PointMetrics),
+}
+
+impl<'a> Levels<'a> {
+    /// `rounds` when simulated, else the row's expected `metrics`.
+    pub fn of(metrics: &'a PointMetrics, rounds: Option<&'a PerRound>) -> Self {
+        rounds.map_or(Levels::Expected(metrics), Levels::Rounds)
+    }
+}
+
+/// The differences a - b in L2 and L3: paired by round when both rows were
+/// simulated on the same rounds (in `blocks` of rounds that share a budget
+/// path, [`clustered`]; `None`: independent rounds), exact (standard error
+/// 0) when both were predicted, none when one was simulated and the other
+/// predicted.
+pub fn difference(
+    a: Levels<'_>,
+    b: Levels<'_>,
+    blocks: Option<&[std::ops::Range<usize>]>,
+) -> (Option<Estimate>, Option<Estimate>) {
+    match (a, b) {
+        (Levels::Rounds(a), Levels::Rounds(b)) => match blocks {
+            Some(blocks) => (
+                paired_in_blocks(&a.state_mse, &b.state_mse, blocks),
+                paired_in_blocks(&a.lqr_cost, &b.lqr_cost, blocks),
+            ),
+            None => (paired(&a.state_mse, &b.state_mse), paired(&a.lqr_cost, &b.lqr_cost)),
+        },
+        (Levels::Expected(a), Levels::Expected(b)) => {
+            let exact = |x: Option<Estimate>, y: Option<Estimate>| {
+                Some(Estimate {
+                    mean: x?.mean - y?.mean,
+                    std_err: 0.0,
+                })
+            };
+            (exact(a.state_mse, b.state_mse), exact(a.lqr_cost, b.lqr_cost))
+        }
+        _ => (None, None),
+    }
 }
 
 /// The error levels of one evaluated point.

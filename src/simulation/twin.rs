@@ -12,7 +12,7 @@
 //!
 //! The LQG cost splits into a part no estimate can change and
 //! tr(W Sigma_{t|t}) per step, W = K'(B'PB + R_goal)K
-//! ([`Lqr::error_weight`]), so both policies minimise that:
+//! ([`Lqr::error_weight`]), so every policy minimises that:
 //! - static: for each budget level, the split whose stationary
 //!   tr(W Sigma_ss) is least, held whenever the level is granted;
 //! - dynamic: at each step, the split the step's budget allows whose
@@ -24,7 +24,7 @@
 //!   can grant next (an expectimin over the Markov chain, or the list's
 //!   known budgets). H = 1 is the dynamic policy.
 //!
-//! Neither looks at a test round: the covariance recursion of this linear
+//! None looks at a test round: the covariance recursion of this linear
 //! model does not depend on the data.
 
 use nalgebra::{DMatrix, Matrix4};
@@ -156,15 +156,17 @@ impl Twin {
         (0..steps)
             .map(|t| {
                 let inv = self.prior_inverse(&post);
-                let (mut best, mut best_value, mut best_post) = (0, f64::INFINITY, post);
-                for (i, j) in levels[path[t]].iter().enumerate() {
-                    let p = Self::posterior_of(&inv, j);
-                    let v = self.cost(&p) + self.expected(&p, t, path[t], horizon.max(1) - 1, levels, steps, next);
-                    if v < best_value || (i == 0 && v.is_nan()) {
-                        (best, best_value, best_post) = (i, v, p);
-                    }
-                }
-                post = best_post;
+                let options: Vec<(f64, Matrix4<f64>)> = levels[path[t]]
+                    .iter()
+                    .map(|j| {
+                        let p = Self::posterior_of(&inv, j);
+                        let v = self.cost(&p) + self.expected(&p, t, path[t], horizon.max(1) - 1, levels, steps, next);
+                        (v, p)
+                    })
+                    .collect();
+                // The least (first of equals; NaN never wins), as `dynamic` picks.
+                let best = argmin(&options.iter().map(|o| o.0).collect::<Vec<_>>());
+                post = options[best].1;
                 best
             })
             .collect()
@@ -172,7 +174,7 @@ impl Twin {
 
     /// The expected least sum of tr(W Sigma) over the `left` steps after
     /// step t (at level `level`, posterior `post`), the budgets drawn by
-    /// `next`.
+    /// `next` (a level whose every split gives NaN counts as infinite).
     #[allow(clippy::too_many_arguments)]
     fn expected(
         &self,
