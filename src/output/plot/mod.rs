@@ -681,8 +681,15 @@ fn task_figure(nominal: &[Row], aware: &[Row]) -> Vec<Panel> {
 /// `nonlinear_task.csv`, when present): L1, L2 and L3 of PCA and the
 /// autoencoder, online, against the comp dim, with UC as a level; and, from
 /// `nonlinear_two.csv` when present, L3 of the array node fused with a
-/// linear one, both at the comp dim.
-fn nonlinear_figure(one: &[Row], aware: Option<&[Row]>, task: Option<&[Row]>, two: Option<&[Row]>) -> Vec<Panel> {
+/// linear one, both at the comp dim (with the task-trained autoencoder of
+/// `nonlinear_two_task.csv`, when present).
+fn nonlinear_figure(
+    one: &[Row],
+    aware: Option<&[Row]>,
+    task: Option<&[Row]>,
+    two: Option<&[Row]>,
+    two_task: Option<&[Row]>,
+) -> Vec<Panel> {
     let x = |r: &Row| r.comp[0] as f64;
     let mut panels: Vec<Panel> = METRICS
         .iter()
@@ -731,6 +738,14 @@ fn nonlinear_figure(one: &[Row], aware: Option<&[Row]>, task: Option<&[Row]>, tw
             .iter()
             .map(|&method| series(method, rows, |r| is(r, method, "online"), |r| r.lqr.map(|y| (x(r), y))))
             .collect();
+        if let Some(task) = two_task {
+            list.push(series(
+                "ae-control",
+                task,
+                |r| is(r, "ae", "online"),
+                |r| r.lqr.map(|y| (x(r), y)),
+            ));
+        }
         list.push(level("uc", rows, |r| is(r, "uc", "online"), |r| r.lqr));
         panels.push(Panel {
             linear: false,
@@ -1063,7 +1078,9 @@ pub fn run(results: &Path, out: &Path, log: &dyn Fn(&str)) -> Result<Vec<PathBuf
         };
         let (aware, two) = (optional("nonlinear_aware.csv")?, optional("nonlinear_two.csv")?);
         // Its autoencoder rows may still be pending (UC only): no series then.
-        let task = optional("nonlinear_task.csv")?.filter(|rows| rows.iter().any(|r| r.method == "ae"));
+        let has_ae = |rows: &Vec<Row>| rows.iter().any(|r| r.method == "ae");
+        let task = optional("nonlinear_task.csv")?.filter(has_ae);
+        let two_task = optional("nonlinear_two_task.csv")?.filter(has_ae);
         figures.push((
             "nonlinear",
             nonlinear_figure(
@@ -1071,6 +1088,7 @@ pub fn run(results: &Path, out: &Path, log: &dyn Fn(&str)) -> Result<Vec<PathBuf
                 aware.as_deref(),
                 task.as_deref(),
                 two.as_deref(),
+                two_task.as_deref(),
             ),
         ));
     }
