@@ -300,4 +300,30 @@ fn a_task_trained_autoencoder_is_trained_on_the_error_it_causes() {
         isac::compress::Autoencoder::cache_key(&rec[0], 2, &ae_settings(), 3)
     );
     assert_ne!(key(Some(data)), key(None));
+    // `state`: the same loss with W = I, the state estimate's error (L2).
+    // At k = N_x = 4 it trains to within 5% of the loss with y itself sent
+    // (the report's reference), and its loop's L2 is within 5% of UC's.
+    let state = isac::compress::AeSettings {
+        loss: AeLoss::State,
+        ..ae_settings()
+    };
+    let w_state = Objective::State.weight(&system.plant, &system.lqr);
+    assert_eq!(w_state, nalgebra::Matrix4::identity());
+    let data = TaskData {
+        targets: t,
+        weight: w_state,
+    };
+    let (state_ae, state_report) =
+        isac::compress::Autoencoder::train_for(&rec[0], 4, &state, 3, Some(data), &|_| {}).unwrap();
+    let reference = state_report
+        .task_loss_uncompressed
+        .expect("a task loss reports its reference");
+    assert!(state_report.best_validation_mse < 1.05 * reference, "{state_report:?}");
+    let l2 = |c: &dyn Compressor| evaluate(&exp, &system, 20, c, Mode::Online).state_mse.unwrap().mean;
+    let (state_l2, uc_l2) = (l2(&state_ae), l2(&Identity::new(20)));
+    assert!(state_l2 < 1.05 * uc_l2, "state-trained {state_l2} vs UC {uc_l2}");
+    assert_ne!(
+        isac::compress::Autoencoder::cache_key_for(&rec[0], 2, &state, 3, Some(data)),
+        key(Some(TaskData { targets: t, weight: w }))
+    );
 }
