@@ -759,6 +759,57 @@ fn nonlinear_figure(
     panels
 }
 
+/// Beyond the paper (`bits_alloc.png`, issue 16): the two-sensor case
+/// (Table I's sensors, R1 = I and R2 = 10 I) in bits, from `bits_alloc.json`:
+/// simulated L3 against fixed-rate bits per step, as the lower envelope over
+/// every (comp dim, bits) choice that sends from the low-noise sensor only,
+/// from the noisy one only, and from both, with the unquantised UC loop of
+/// both sensors as a level.
+fn bits_alloc_figure(run: &Manifest) -> Vec<Panel> {
+    let (rows, _) = rate::quantised_rows(run, &[20, 20]);
+    let online: Vec<&PointRecord> = rows
+        .into_iter()
+        .filter(|r| r.point.mode == crate::point::Mode::Online)
+        .collect();
+    let uc = online.iter().find_map(|r| rate::uc_lqr_cost(r));
+    let cap = COST_SHOWN * uc.unwrap_or(f64::INFINITY);
+    let sends = |r: &PointRecord, s: usize| r.point.comp_dims.get(s).is_some_and(|&k| k > 0);
+    let kinds: [(&str, &dyn Fn(&PointRecord) -> bool); 3] = [
+        ("sensor 1 only (R = I)", &|r| sends(r, 0) && !sends(r, 1)),
+        ("sensor 2 only (R = 10 I)", &|r| !sends(r, 0) && sends(r, 1)),
+        ("both sensors", &|r| sends(r, 0) && sends(r, 1)),
+    ];
+    let mut series: Vec<Series> = kinds
+        .iter()
+        .map(|(name, keep)| Series {
+            name: (*name).into(),
+            points: frontier(
+                online
+                    .iter()
+                    .filter(|r| keep(r))
+                    .filter_map(|r| Some((rate::fixed_rate(r)?, r.lqr_cost?.mean)))
+                    .filter(|p| p.0 <= BITS_SHOWN && p.1 <= cap)
+                    .collect(),
+            ),
+            ..Series::default()
+        })
+        .collect();
+    series.push(Series {
+        name: "uc-unquantised".into(),
+        points: uc.map(|v| vec![(0.0, v)]).unwrap_or_default(),
+        level: true,
+        ..Series::default()
+    });
+    vec![Panel {
+        title: "L3, two sensors, PCA dithered (simulated)".into(),
+        linear: true,
+        metric: "lqr_cost",
+        x_label: "bits per step (fixed-rate)",
+        y_label: "L3 LQR cost",
+        series,
+    }]
+}
+
 /// The steps the allocation figure's path panels show.
 const PATH_STEPS: usize = 100;
 
@@ -1105,6 +1156,10 @@ pub fn run(results: &Path, out: &Path, log: &dyn Fn(&str)) -> Result<Vec<PathBuf
             log(&format!("bits: {}", path.display()));
             written.push(path);
         }
+    }
+    let bits_alloc = results.join("bits_alloc.json");
+    if bits_alloc.exists() {
+        figures.push(("bits_alloc", bits_alloc_figure(&Manifest::read(&bits_alloc)?)));
     }
     if let Some(two) = read_schedule(results, "fig7_markov")? {
         let eight = read_schedule(results, "alloc8_markov")?;
