@@ -36,3 +36,35 @@ fn reproduce_runs_every_config_then_draws_the_figures() {
     let out = d.isac(&["plot", "nowhere"]).ok(); // missing figures are skipped, not fatal
     assert!(out.stderr.contains("nowhere/fig3.csv: not found"), "{out}");
 }
+
+#[test]
+fn the_committed_figures_are_what_isac_plot_draws_from_the_committed_results() {
+    // Every file of results/figures (SVG, PNG and the tables), byte for byte,
+    // and no figure missing; the two-sensor bits figure draws its three
+    // kinds of choice.
+    let root = Dir::repo();
+    let out = Dir::new();
+    root.isac(&["plot", "results", "--out", out.path().to_str().unwrap()])
+        .ok();
+    let (mut committed, mut drawn) = (root.list("results/figures"), out.list("."));
+    committed.sort();
+    drawn.sort();
+    let names = |files: &[std::path::PathBuf]| -> Vec<String> {
+        files
+            .iter()
+            .map(|f| f.file_name().unwrap().to_str().unwrap().to_string())
+            .collect()
+    };
+    assert_eq!(names(&committed), names(&drawn));
+    for (a, b) in committed.iter().zip(&drawn) {
+        assert!(
+            std::fs::read(a).unwrap() == std::fs::read(b).unwrap(),
+            "{} differs",
+            a.display()
+        );
+    }
+    let svg = root.read("results/figures/bits_alloc.svg");
+    for series in ["sensor 1 only", "sensor 2 only", "both sensors", "uc-unquantised"] {
+        assert!(svg.contains(series), "bits_alloc.svg lacks {series}");
+    }
+}

@@ -774,19 +774,23 @@ fn bits_alloc_figure(run: &Manifest) -> Vec<Panel> {
     let uc = online.iter().find_map(|r| rate::uc_lqr_cost(r));
     let cap = COST_SHOWN * uc.unwrap_or(f64::INFINITY);
     let sends = |r: &PointRecord, s: usize| r.point.comp_dims.get(s).is_some_and(|&k| k > 0);
-    let kinds: [(&str, &dyn Fn(&PointRecord) -> bool); 3] = [
-        ("sensor 1 only (R = I)", &|r| sends(r, 0) && !sends(r, 1)),
-        ("sensor 2 only (R = 10 I)", &|r| !sends(r, 0) && sends(r, 1)),
-        ("both sensors", &|r| sends(r, 0) && sends(r, 1)),
-    ];
-    let mut series: Vec<Series> = kinds
+    // 0: the low-noise sensor only, 1: the noisy one only, 2: both.
+    let kind = |r: &PointRecord| match (sends(r, 0), sends(r, 1)) {
+        (true, false) => Some(0),
+        (false, true) => Some(1),
+        (true, true) => Some(2),
+        (false, false) => None,
+    };
+    let names = ["sensor 1 only (R = I)", "sensor 2 only (R = 10 I)", "both sensors"];
+    let mut series: Vec<Series> = names
         .iter()
-        .map(|(name, keep)| Series {
+        .enumerate()
+        .map(|(i, name)| Series {
             name: (*name).into(),
             points: frontier(
                 online
                     .iter()
-                    .filter(|r| keep(r))
+                    .filter(|r| kind(r) == Some(i))
                     .filter_map(|r| Some((rate::fixed_rate(r)?, r.lqr_cost?.mean)))
                     .filter(|p| p.0 <= BITS_SHOWN && p.1 <= cap)
                     .collect(),
