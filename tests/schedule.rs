@@ -78,13 +78,21 @@ fn simulated_policies_agree_with_their_exact_predictions_and_repeat() {
     let m: serde_json::Value = serde_json::from_str(&d.read("out/two_schedule.json")).unwrap();
     let policies = m["policies"].as_array().unwrap();
     assert_eq!(policies.len(), 4);
-    let path = policies[0]["paths"][0]["budgets"].clone();
+    // The channel is written once for the sweep, common to every method
+    // and policy.
+    let channels = m["channels"].as_array().unwrap();
+    assert_eq!(channels.len(), 1);
+    assert_eq!(channels[0]["sweep"], 0);
+    let channel = channels[0]["paths"].as_array().unwrap();
+    assert_eq!(channel.len(), 1, "one channel path by default");
+    assert_eq!(channel[0]["rounds"], serde_json::json!([0, 400]));
+    let path = channel[0]["budgets"].clone();
+    assert_eq!(path.as_array().unwrap().len(), 60, "a budget per step");
     for q in policies {
+        assert_eq!(q["sweep"], 0);
         let paths = q["paths"].as_array().unwrap();
-        assert_eq!(paths.len(), 1, "one channel path by default");
-        assert_eq!(paths[0]["rounds"], serde_json::json!([0, 400]));
+        assert_eq!(paths.len(), 1, "a record per channel path");
         let p = &paths[0];
-        assert_eq!(p["budgets"], path, "common to every method and policy");
         let splits = p["splits"].as_array().unwrap();
         for (t, k) in p["split_of_step"].as_array().unwrap().iter().enumerate() {
             let split: u64 = splits[k.as_u64().unwrap() as usize]
@@ -272,7 +280,8 @@ fn channel_paths_each_run_their_block_of_rounds() {
         }
     }
     let m: serde_json::Value = serde_json::from_str(&d.read("out/two_schedule.json")).unwrap();
-    let paths = m["policies"][0]["paths"].as_array().unwrap();
+    assert_eq!(m["policies"][0]["paths"].as_array().unwrap().len(), 8);
+    let paths = m["channels"][0]["paths"].as_array().unwrap();
     assert_eq!(paths.len(), 8);
     for (p, path) in paths.iter().enumerate() {
         assert_eq!(path["rounds"], serde_json::json!([50 * p, 50 * (p + 1)]));
@@ -284,7 +293,7 @@ fn channel_paths_each_run_their_block_of_rounds() {
     d.create("one.toml", TWO);
     d.isac(&["run", "one.toml", "--out", "one"]).ok();
     let one: serde_json::Value = serde_json::from_str(&d.read("one/two_schedule.json")).unwrap();
-    assert_eq!(one["policies"][0]["paths"][0]["budgets"], paths[0]["budgets"]);
+    assert_eq!(one["channels"][0]["paths"][0]["budgets"], paths[0]["budgets"]);
 
     // A channel that never leaves its first level: every path is the same,
     // so the blocks together are the one-path run's rounds and the means

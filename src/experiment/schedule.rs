@@ -42,7 +42,7 @@ use crate::system::System;
 pub const FORMAT: &str = "isac-schedule";
 
 /// Version of its layout.
-pub const VERSION: u32 = 2;
+pub const VERSION: u32 = 3;
 
 /// One row of `OUT/<name>_schedule.csv`: a (method, mode, policy) under
 /// a schedule (one budget path, or one per block of the test rounds).
@@ -109,36 +109,55 @@ pub struct ScheduleManifest {
     /// Config, plant, controller and sensors.
     #[serde(flatten)]
     pub provenance: Provenance,
+    /// One record per schedule sweep: its channel paths, common to every
+    /// method and policy of the sweep.
+    pub channels: Vec<ChannelRecord>,
     /// One record per (sweep, obs dims, method, policy).
     pub policies: Vec<PolicyRecord>,
     /// Wall time of the whole schedule stage, seconds.
     pub total_seconds: f64,
 }
 
+/// A schedule sweep's channel: the budget paths every policy runs under.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct ChannelRecord {
+    /// Index of the sweep in the config's `[[sweep]]` list.
+    pub sweep: usize,
+    /// The schedule as configured.
+    pub schedule: BudgetSchedule,
+    /// One record per channel path, in path order.
+    pub paths: Vec<ChannelPath>,
+}
+
+/// One channel path: its block of test rounds and its budgets.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct ChannelPath {
+    /// The test rounds that ran under the path: `[first, end)`.
+    pub rounds: [usize; 2],
+    /// The budget of every step.
+    pub budgets: Vec<usize>,
+}
+
 /// What one policy did under a schedule's channel paths.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct PolicyRecord {
+    /// Index of the sweep (its channel in [`ScheduleManifest::channels`]).
+    pub sweep: usize,
     /// Method.
     pub method: Method,
     /// Obs dim per sensor.
     pub obs_dims: Vec<usize>,
     /// The policy.
     pub policy: Policy,
-    /// The schedule as configured.
-    pub schedule: BudgetSchedule,
     /// Candidate splits the twin chose among, summed over budget levels.
     pub candidates: usize,
-    /// One record per channel path, in path order.
+    /// One record per channel path, in the channel's path order.
     pub paths: Vec<PathRecord>,
 }
 
 /// What a policy did on one channel path.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct PathRecord {
-    /// The test rounds that ran under the path: `[first, end)`.
-    pub rounds: [usize; 2],
-    /// The budget of every step.
-    pub budgets: Vec<usize>,
     /// The splits it used (comp dim per sensor).
     pub splits: Vec<Vec<usize>>,
     /// Per step, the index in `splits` of the step's split.
@@ -389,7 +408,7 @@ pub fn run(exp: &Experiment, out_dir: &Path, env: RunEnv<'_>) -> Result<Option<S
     let sim = exp.simulation();
     let (steps, seed) = (sim.steps, exp.seed());
     let twin = Twin::new(&system.plant, &system.lqr, exp.plant().initial_covariance);
-    let (mut rows, mut records) = (Vec::new(), Vec::new());
+    let (mut rows, mut records, mut channels) = (Vec::new(), Vec::new(), Vec::new());
     for (i, schedule, policies, horizon) in sweeps {
         let sw = &exp.sweeps[i];
         let blocks = budget::blocks(sim.test_rounds, schedule.paths());
@@ -397,6 +416,18 @@ pub fn run(exp: &Experiment, out_dir: &Path, env: RunEnv<'_>) -> Result<Option<S
         let levels = schedule.levels();
         let level_of = |b: usize| levels.iter().position(|&l| l == b).expect("a path's budget is a level");
         let mean_budget = paths.iter().flatten().sum::<usize>() as f64 / (steps * paths.len()) as f64;
+        channels.push(ChannelRecord {
+            sweep: i,
+            schedule: schedule.clone(),
+            paths: paths
+                .iter()
+                .zip(&blocks)
+                .map(|(budgets, block)| ChannelPath {
+                    rounds: [block.start, block.end],
+                    budgets: budgets.clone(),
+                })
+                .collect(),
+        });
         for obs in &sw.obs_dims {
             for &method in &sw.methods {
                 let cands = candidates(exp, &system, &fits, method, obs, &levels)?;
@@ -454,18 +485,14 @@ pub fn run(exp: &Experiment, out_dir: &Path, env: RunEnv<'_>) -> Result<Option<S
                         .map(|(_, phase)| phase.windows(2).filter(|w| w[0] != w[1]).count())
                         .sum();
                     records.push(PolicyRecord {
+                        sweep: i,
                         method,
                         obs_dims: obs.clone(),
                         policy,
-                        schedule: schedule.clone(),
                         candidates: count,
                         paths: plans
                             .iter()
-                            .zip(&paths)
-                            .zip(&blocks)
-                            .map(|(((used, phase), budgets), block)| PathRecord {
-                                rounds: [block.start, block.end],
-                                budgets: budgets.clone(),
+                            .map(|(used, phase)| PathRecord {
                                 splits: used.iter().map(|u| pick(u).split.clone()).collect(),
                                 split_of_step: phase.clone(),
                             })
@@ -548,6 +575,7 @@ pub fn run(exp: &Experiment, out_dir: &Path, env: RunEnv<'_>) -> Result<Option<S
     }
     let manifest = ScheduleManifest {
         provenance: Provenance::of(FORMAT, VERSION, exp, &system),
+        channels,
         policies: records,
         total_seconds: started.elapsed().as_secs_f64(),
     };

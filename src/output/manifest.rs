@@ -413,9 +413,10 @@ impl Manifest {
         RowContext::of(&self.provenance.config)
     }
 
-    /// Writes the manifest to `path` atomically (pretty-printed JSON).
+    /// Writes the manifest to `path` atomically (pretty-printed JSON, scalar
+    /// arrays on one line: [`results::pretty_json`]).
     pub fn write(&self, path: &Path) -> Result<()> {
-        let json = serde_json::to_vec_pretty(self).map_err(|e| Error::encoding("manifest", e))?;
+        let json = results::pretty_json(self).map_err(|e| Error::encoding("manifest", e))?;
         results::write_atomic(path, &json)
     }
 }

@@ -21,7 +21,7 @@ use plotters::prelude::*;
 
 use crate::bound::{BoundManifest, BoundRow};
 use crate::error::{Error, Result};
-use crate::experiment::schedule::{ScheduleManifest, ScheduleRow};
+use crate::experiment::schedule::{PolicyRecord, ScheduleManifest, ScheduleRow};
 use crate::output::manifest::{Manifest, PointRecord};
 use crate::output::rate::{self, RateTable};
 use crate::output::{paper, results, summary};
@@ -827,17 +827,17 @@ const PATH_STEPS: usize = 100;
 fn allocation_figure(two: &ScheduleRun, eight: Option<&ScheduleRun>) -> Vec<Panel> {
     let path_panel = |policy: Policy, title: &str| {
         let mut list = Vec::new();
-        if let Some(rec) = two
+        let record = two
             .0
             .policies
             .iter()
-            .find(|p| p.policy == policy && p.method == Method::Pca)
-            .and_then(|p| p.paths.first())
-        {
-            let steps = rec.budgets.len().min(PATH_STEPS);
+            .find(|p| p.policy == policy && p.method == Method::Pca);
+        let channel = |p: &PolicyRecord| two.0.channels.iter().find(|c| c.sweep == p.sweep);
+        if let Some((rec, path)) = record.and_then(|p| Some((p.paths.first()?, channel(p)?.paths.first()?))) {
+            let steps = path.budgets.len().min(PATH_STEPS);
             list.push(Series {
                 name: "budget".into(),
-                points: (0..steps).map(|t| ((t + 1) as f64, rec.budgets[t] as f64)).collect(),
+                points: (0..steps).map(|t| ((t + 1) as f64, path.budgets[t] as f64)).collect(),
                 bare: true,
                 ..Default::default()
             });
