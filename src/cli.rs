@@ -416,6 +416,9 @@ fn check(args: &CheckArgs) -> Result<()> {
         ));
     }
     for exp in load_all(&args.config)? {
+        // The plant and sensors too: a plant the controller or the filter
+        // cannot handle is bad input, found before any run.
+        crate::system::System::build(&exp)?;
         let points = sweep::points(&exp);
         let mut text = format!("{} ({}): {} points\n", exp.name(), exp.source, points.len());
         for (i, p) in points.iter().enumerate() {

@@ -279,7 +279,7 @@ fn a_task_trained_autoencoder_is_trained_on_the_error_it_causes() {
         loss: AeLoss::Control,
         ..ae_settings()
     };
-    let data = TaskData { targets: t, weight: w };
+    let data = TaskData { targets: t, weight: &w };
     let (ae, report) = isac::compress::Autoencoder::train_for(&rec[0], 2, &task, 3, Some(data), &|_| {}).unwrap();
     let uncompressed = report
         .task_loss_uncompressed
@@ -311,7 +311,7 @@ fn a_task_trained_autoencoder_is_trained_on_the_error_it_causes() {
     assert_eq!(w_state, nalgebra::Matrix4::identity());
     let data = TaskData {
         targets: t,
-        weight: w_state,
+        weight: &w_state,
     };
     let (state_ae, state_report) =
         isac::compress::Autoencoder::train_for(&rec[0], 4, &state, 3, Some(data), &|_| {}).unwrap();
@@ -324,6 +324,6 @@ fn a_task_trained_autoencoder_is_trained_on_the_error_it_causes() {
     assert!(state_l2 < 1.05 * uc_l2, "state-trained {state_l2} vs UC {uc_l2}");
     assert_ne!(
         isac::compress::Autoencoder::cache_key_for(&rec[0], 2, &state, 3, Some(data)),
-        key(Some(TaskData { targets: t, weight: w }))
+        key(Some(TaskData { targets: t, weight: &w }))
     );
 }

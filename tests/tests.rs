@@ -10,6 +10,7 @@ mod findings;
 mod model;
 mod noise;
 mod nonlinear;
+mod plant;
 mod plot;
 mod predict;
 mod quantised;

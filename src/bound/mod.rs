@@ -39,7 +39,7 @@ use crate::output::manifest::Provenance;
 use crate::output::results::write_typed;
 use crate::point::join;
 use crate::system::kalman::{self, MeasurementModel};
-use crate::system::{System, NX};
+use crate::system::System;
 use sdp::RateProblem;
 
 /// Cost levels of a curve, as J / J_LQG - 1: from 1e-3 to 2 (J_LQG (1 + 1e-3) to 3 J_LQG).
@@ -67,11 +67,12 @@ impl LqgRate {
     /// The problem of `system` observed through the first `obs_dims[s]` rows
     /// of every sensor s, with the nominal (uncompressed) filter.
     pub fn of(system: &System, obs_dims: &[usize]) -> Result<Self> {
-        let c = DMatrix::from_fn(obs_dims.iter().sum(), NX, |_, _| 0.0);
+        let nx = system.plant.nx();
+        let c = DMatrix::from_fn(obs_dims.iter().sum(), nx, |_, _| 0.0);
         let (mut c, mut r) = (c, Vec::new());
         let mut row = 0;
         for (s, &o) in system.sensors.iter().zip(obs_dims) {
-            c.view_mut((row, 0), (o, NX)).copy_from(&s.c_rows(o));
+            c.view_mut((row, 0), (o, nx)).copy_from(&s.c_rows(o));
             r.extend(std::iter::repeat_n(s.noise, o));
             row += o;
         }
@@ -82,23 +83,23 @@ impl LqgRate {
                 join(obs_dims)
             ))
         })?;
-        let dynamic = |m: &nalgebra::Matrix4<f64>| DMatrix::from_column_slice(NX, NX, m.as_slice());
-        let (prior, posterior) = (dynamic(&steady.prior), dynamic(&steady.posterior));
-        let innovation = &prior - &posterior;
+        let (prior, posterior) = (&steady.prior, &steady.posterior);
+        let innovation = prior - posterior;
         let innovation = (&innovation + innovation.transpose()) * 0.5;
-        let theta = dynamic(&system.lqr.error_weight(&system.plant));
-        let problem = RateProblem::new(system.plant.a_dyn(), innovation, theta).map_err(|_| {
+        let theta = system.lqr.error_weight(&system.plant);
+        let problem = RateProblem::new(system.plant.a.clone(), innovation, theta).map_err(|_| {
             Error::Numerical(format!(
                 "obs_dims {}: the filter's innovation covariance Sigma^- - Sigma^+ is singular \
-                 (fewer than N_x = {NX} independent rows), and the bound needs it positive definite",
-                join(obs_dims)
+                 (fewer than N_x = {} independent rows), and the bound needs it positive definite",
+                join(obs_dims),
+                system.plant.nx()
             ))
         })?;
         Ok(LqgRate {
             obs_dims: obs_dims.to_vec(),
             j_lqg: system.lqr.stationary_cost(&system.plant, &steady.posterior),
-            prior,
-            posterior,
+            prior: prior.clone(),
+            posterior: posterior.clone(),
             problem,
         })
     }

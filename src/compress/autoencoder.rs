@@ -94,7 +94,7 @@ pub struct TaskData<'a> {
     /// The recorded gains and posterior errors, sample by sample.
     pub targets: &'a Targets,
     /// W (I for `state`, K'(B'PB + R_goal)K for `control`).
-    pub weight: nalgebra::Matrix4<f64>,
+    pub weight: &'a nalgebra::DMatrix<f64>,
 }
 
 /// `[autoencoder] standardise`.
@@ -385,7 +385,7 @@ impl Autoencoder {
             }
         };
         let data = standardise(train, &mean, &scale);
-        let task = task.map(|t| TaskLoss::new(t.targets, &t.weight, &scale));
+        let task = task.map(|t| TaskLoss::new(t.targets, t.weight, &scale));
         let mut order: Vec<usize> = (0..n).collect();
         let mut shuffle_rng = streams::stream(seed, Purpose::ModelShuffle, &[]);
         order.shuffle(&mut shuffle_rng);

@@ -36,7 +36,7 @@
 //! centred at 0, the observations' mean when x_0 = x_desired = 0), which
 //! is what a nominal filter is fed; the distortion-aware filter uses z itself.
 
-use nalgebra::{DMatrix, DVector, Matrix4, SymmetricEigen};
+use nalgebra::{DMatrix, DVector, SymmetricEigen};
 use serde::{Deserialize, Serialize};
 
 use super::{sign_fixed, Batch, Compressor, LinearMap};
@@ -44,7 +44,7 @@ use crate::error::{Error, Result};
 #[cfg(test)]
 use crate::system::kalman::{self, MeasurementModel};
 use crate::system::lqr::Lqr;
-use crate::system::{Plant, NX};
+use crate::system::Plant;
 
 /// What the task-aware encoder minimises (`[task] objective`).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -59,9 +59,9 @@ pub enum Objective {
 
 impl Objective {
     /// The weight W of the posterior error.
-    pub fn weight(self, plant: &Plant, lqr: &Lqr) -> Matrix4<f64> {
+    pub fn weight(self, plant: &Plant, lqr: &Lqr) -> DMatrix<f64> {
         match self {
-            Objective::State => Matrix4::identity(),
+            Objective::State => plant.eye(),
             Objective::Control => lqr.error_weight(plant),
         }
     }
@@ -164,7 +164,7 @@ impl Reduced {
         let top = eig.eigenvalues[order[0]].max(f64::MIN_POSITIVE);
         let rank = order
             .iter()
-            .take(NX)
+            .take(c.ncols())
             .filter(|&&i| eig.eigenvalues[i] > 1e-12 * top)
             .count();
         let sv = basis.columns(0, rank).transpose() * c;
@@ -237,7 +237,7 @@ impl Problem<'_> {
             })
             .collect();
         let rows: usize = blocks.iter().map(|b| b.0.nrows()).sum();
-        let mut h = DMatrix::zeros(rows, NX);
+        let mut h = DMatrix::zeros(rows, self.a.nrows());
         let mut r = DMatrix::zeros(rows, rows);
         let mut at = 0;
         for (hb, rb) in blocks {
@@ -253,7 +253,7 @@ impl Problem<'_> {
     /// for a degenerate encoder).
     fn objective(&self, g: &[Option<DMatrix<f64>>]) -> f64 {
         let (h, r) = self.model(g, None);
-        let mut post = DMatrix::<f64>::identity(NX, NX) * self.sigma0;
+        let mut post = DMatrix::<f64>::identity(self.a.nrows(), self.a.nrows()) * self.sigma0;
         let mut total = 0.0;
         for _ in 0..self.steps {
             let prior = &self.a * &post * self.a.transpose() + &self.q;
@@ -274,7 +274,7 @@ impl Problem<'_> {
     /// The filter's prior at the end of the horizon for coefficients `g`.
     fn prior(&self, g: &[Option<DMatrix<f64>>]) -> DMatrix<f64> {
         let (h, r) = self.model(g, None);
-        let mut post = DMatrix::<f64>::identity(NX, NX) * self.sigma0;
+        let mut post = DMatrix::<f64>::identity(self.a.nrows(), self.a.nrows()) * self.sigma0;
         let mut prior = &self.a * &post * self.a.transpose() + &self.q;
         for _ in 0..self.steps {
             post = posterior(&prior, &h, &r).unwrap_or_else(|| prior.clone());
@@ -421,18 +421,18 @@ fn nelder_mead(f: &mut dyn FnMut(&[f64]) -> f64, x0: &[f64], step: f64, max_eval
 /// coordinate descent), twice over.
 pub fn design(
     plant: &Plant,
-    w: &Matrix4<f64>,
+    w: &DMatrix<f64>,
     sensors: &[TaskSensor<'_>],
     sigma0: f64,
     steps: usize,
 ) -> Result<(Vec<Option<TaskEncoder>>, DesignReport)> {
-    let w = DMatrix::from_column_slice(NX, NX, w.as_slice());
+    let nx = plant.nx();
     // Directions W does not weigh are ranked by the state objective (module docs).
-    let w_eff = &w + DMatrix::<f64>::identity(NX, NX) * (1e-9 * w.trace() / NX as f64);
+    let w_eff = w + plant.eye() * (1e-9 * w.trace() / nx as f64);
     let reduced: Vec<Reduced> = sensors.iter().map(Reduced::new).collect();
     let problem = Problem {
-        a: plant.a_dyn(),
-        q: DMatrix::from_column_slice(NX, NX, plant.q_matrix().as_slice()),
+        a: plant.a.clone(),
+        q: plant.q_matrix(),
         w: w_eff,
         sigma0,
         steps: steps.max(1),
@@ -469,7 +469,11 @@ pub fn design(
         }
     }
     // Reported with the objective's own W (without the tie-break).
-    let objective = Problem { w, ..problem }.objective(&g);
+    let objective = Problem {
+        w: w.clone(),
+        ..problem
+    }
+    .objective(&g);
     let out = reduced
         .iter()
         .zip(&g)
@@ -496,7 +500,7 @@ mod tests {
     fn lossless_at_the_state_dimension_and_best_below_it() {
         let plant = Plant::double_integrator(0.1, 1.0);
         let lqr = Lqr::new(&plant, 1.0, 0.01).unwrap();
-        let sensor = Sensor::draw(1, 0, 20, 0.02, 1.0);
+        let sensor = Sensor::draw(1, 0, 20, crate::system::NX, 0.02, 1.0);
         let full = {
             let model = MeasurementModel::diagonal(sensor.c.clone(), &[1.0; 20]);
             kalman::steady(&plant, &model).unwrap().posterior
@@ -510,7 +514,7 @@ mod tests {
             }];
             // k = obs dim sends everything: the UC filter's objective.
             let uc = design(&plant, &w, &all, 1e-4, 2000).unwrap().1.objective;
-            let steady = (w * full).trace();
+            let steady = (&w * &full).trace();
             assert!(
                 (uc - steady).abs() < 0.01 * steady,
                 "horizon average {uc} vs steady state {steady}"
@@ -526,7 +530,7 @@ mod tests {
                 assert_eq!(enc[0].as_ref().unwrap().latent_dim(), k);
                 assert!(report.objective <= previous * (1.0 + 1e-9), "more dims never hurt");
                 previous = report.objective;
-                if k >= NX {
+                if k >= crate::system::NX {
                     let gap = (report.objective - uc) / uc;
                     assert!(gap.abs() < 1e-9, "{objective:?} k={k}: lossless, gap {gap:e}");
                 } else {
@@ -551,18 +555,18 @@ mod search {
         // over the normal's hyperspherical angles covers Gr(3, 4). (A
         // 40 x 40 x 80 grid gave 11.5820 against the design's 11.5798.)
         let plant = Plant::double_integrator(0.1, 1.0);
-        let sensor = Sensor::draw(1, 0, 20, 0.02, 1.0);
+        let sensor = Sensor::draw(1, 0, 20, crate::system::NX, 0.02, 1.0);
         let one = [TaskSensor {
             c: &sensor.c,
             noise: 1.0,
             k: 3,
         }];
-        let (_, report) = design(&plant, &Matrix4::identity(), &one, 1e-4, 200).unwrap();
+        let (_, report) = design(&plant, &plant.eye(), &one, 1e-4, 200).unwrap();
         let reduced = vec![Reduced::new(&one[0])];
         let problem = Problem {
-            a: plant.a_dyn(),
-            q: DMatrix::from_column_slice(NX, NX, plant.q_matrix().as_slice()),
-            w: DMatrix::identity(NX, NX),
+            a: plant.a.clone(),
+            q: plant.q_matrix(),
+            w: plant.eye(),
             sigma0: 1e-4,
             steps: 200,
             sensors: &reduced,
@@ -580,7 +584,7 @@ mod search {
                         a.sin() * b.sin() * c.cos(),
                         a.sin() * b.sin() * c.sin(),
                     ];
-                    let rot = chart(&DMatrix::from_row_slice(1, NX, &normal));
+                    let rot = chart(&DMatrix::from_row_slice(1, crate::system::NX, &normal));
                     let g = rot.columns(1, 3).transpose().into_owned();
                     grid = grid.min(problem.objective(&[Some(g)]));
                 }

@@ -14,10 +14,9 @@
 //! M_i = V G_i, computed here once per sample.
 
 use burn::prelude::*;
-use nalgebra::Matrix4;
+use nalgebra::DMatrix;
 
 use crate::simulation::closed_loop::Targets;
-use crate::system::NX;
 
 /// `[autoencoder] loss`: what the autoencoder is trained to minimise.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -61,20 +60,21 @@ pub struct TaskLoss {
 impl TaskLoss {
     /// Prepares the loss of `targets` (`n` samples of obs dim `o`) with
     /// weight `w`, for observations standardised by `scale`.
-    pub fn new(targets: &Targets, w: &Matrix4<f64>, scale: &[f64]) -> Self {
+    pub fn new(targets: &Targets, w: &DMatrix<f64>, scale: &[f64]) -> Self {
         let o = scale.len();
-        let n = targets.errors.len() / NX;
+        let nx = w.nrows();
+        let n = targets.errors.len() / nx;
         let v = square_root(w);
         let q = v.len();
         let mut f = vec![0.0f32; n * q];
         let mut m = vec![0.0f32; n * q * o];
         for i in 0..n {
-            let e = &targets.errors[i * NX..(i + 1) * NX];
-            let g = &targets.gains[i * NX * o..(i + 1) * NX * o];
+            let e = &targets.errors[i * nx..(i + 1) * nx];
+            let g = &targets.gains[i * nx * o..(i + 1) * nx * o];
             for (a, row) in v.iter().enumerate() {
-                f[i * q + a] = (0..NX).map(|k| row[k] * e[k]).sum::<f64>() as f32;
+                f[i * q + a] = (0..nx).map(|k| row[k] * e[k]).sum::<f64>() as f32;
                 for r in 0..o {
-                    let vg: f64 = (0..NX).map(|k| row[k] * g[k * o + r]).sum();
+                    let vg: f64 = (0..nx).map(|k| row[k] * g[k * o + r]).sum();
                     m[(i * q + a) * o + r] = (vg * scale[r]) as f32;
                 }
             }
@@ -141,14 +141,14 @@ impl TaskLoss {
 /// The rows of V with W = V'V: sqrt(lambda) times each eigenvector of the
 /// symmetric `w` whose eigenvalue is above 1e-12 of the largest (K'(...)K
 /// has rank N_u, so `control` has 2 rows).
-fn square_root(w: &Matrix4<f64>) -> Vec<[f64; NX]> {
-    let eig = w.symmetric_eigen();
+fn square_root(w: &DMatrix<f64>) -> Vec<Vec<f64>> {
+    let eig = w.clone().symmetric_eigen();
     let top = eig.eigenvalues.iter().copied().fold(0.0, f64::max);
-    (0..NX)
+    (0..w.nrows())
         .filter(|&i| eig.eigenvalues[i] > 1e-12 * top)
         .map(|i| {
             let s = eig.eigenvalues[i].sqrt();
-            std::array::from_fn(|k| s * eig.eigenvectors[(k, i)])
+            (0..w.nrows()).map(|k| s * eig.eigenvectors[(k, i)]).collect()
         })
         .collect()
 }
@@ -160,11 +160,11 @@ mod tests {
     #[test]
     fn the_square_root_reproduces_the_weight() {
         let a = nalgebra::Matrix2x4::new(1.0, 0.5, -0.2, 0.3, 0.0, 2.0, 0.1, -1.0);
-        let w = a.transpose() * a;
+        let w = DMatrix::from_column_slice(4, 4, (a.transpose() * a).as_slice());
         let v = square_root(&w);
         assert_eq!(v.len(), 2, "rank 2");
-        let back = Matrix4::from_fn(|i, j| v.iter().map(|r| r[i] * r[j]).sum());
-        assert!((back - w).norm() < 1e-12 * w.norm());
+        let back = DMatrix::from_fn(4, 4, |i, j| v.iter().map(|r| r[i] * r[j]).sum());
+        assert!((back - &w).norm() < 1e-12 * w.norm());
     }
 
     #[test]
@@ -174,7 +174,7 @@ mod tests {
             gains: vec![1.0, 0.0, 0.0, 2.0, 0.5, 0.5, 0.0, 0.0],
             errors: vec![0.1, -0.2, 0.3, 0.0],
         };
-        let loss = TaskLoss::new(&targets, &Matrix4::identity(), &[2.0, 2.0]);
+        let loss = TaskLoss::new(&targets, &DMatrix::identity(4, 4), &[2.0, 2.0]);
         let d = [0.25f32, -0.5];
         // G scale d = [0.5, -2.0, -0.25, 0]; e + that = [0.6, -2.2, 0.05, 0].
         let want = 0.36 + 4.84 + 0.0025;

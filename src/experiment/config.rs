@@ -15,7 +15,8 @@ use crate::compress::AeSettings;
 use crate::error::{number, Error, Result};
 use crate::point::{Method, Mode};
 use crate::simulation::budget::{BudgetSchedule, Policy};
-use crate::system::NX;
+use crate::system::{Plant, NX};
+use nalgebra::DMatrix;
 
 /// The config as written, with every default filled in (recorded in the manifest).
 #[derive(Clone, Debug, Deserialize, Serialize)]
@@ -60,21 +61,31 @@ fn default_seed() -> u64 {
     1
 }
 
-/// `[plant]`: the double integrator, its noise and the LQR weights.
+/// `[plant]`: the double integrator (or explicit A and B), its noise and
+/// the LQR weights.
 #[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RawPlant {
-    /// Sampling period Delta t.
-    pub dt: f64,
+    /// Sampling period Delta t of the double integrator (default 0.1;
+    /// none with explicit `a` and `b`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub dt: Option<f64>,
+    /// Explicit state transition A (rows of N_x numbers), instead of the
+    /// double integrator; with `b`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub a: Option<Vec<Vec<f64>>>,
+    /// Explicit control input map B (N_x rows of N_u numbers); with `a`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub b: Option<Vec<Vec<f64>>>,
     /// Process-noise variance q (Q = q I).
     pub process_noise: f64,
     /// State weight q_goal (Q_goal = q_goal I).
     pub q_goal: f64,
     /// Control weight r_goal (R_goal = r_goal I).
     pub r_goal: f64,
-    /// Initial state x_0 (also x^_{0|0}).
+    /// Initial state x_0 (also x^_{0|0}); default zeros.
     pub initial_state: Vec<f64>,
-    /// Target state x_desired.
+    /// Target state x_desired; default zeros.
     pub x_desired: Vec<f64>,
     /// Initial error covariance scale (Sigma_{0|0} = s I).
     pub initial_covariance: f64,
@@ -83,13 +94,46 @@ pub struct RawPlant {
 impl Default for RawPlant {
     fn default() -> Self {
         RawPlant {
-            dt: 0.1,
+            dt: None,
+            a: None,
+            b: None,
             process_noise: 1.0,
             q_goal: 0.1,
             r_goal: 1.0,
-            initial_state: vec![0.0; NX],
-            x_desired: vec![0.0; NX],
+            initial_state: Vec::new(),
+            x_desired: Vec::new(),
             initial_covariance: 1e-4,
+        }
+    }
+}
+
+impl RawPlant {
+    /// The double integrator's default sampling period.
+    pub const DEFAULT_DT: f64 = 0.1;
+
+    /// True for a plant given by `a` and `b`.
+    pub fn explicit(&self) -> bool {
+        self.a.is_some()
+    }
+
+    /// State dimension N_x.
+    pub fn nx(&self) -> usize {
+        self.a.as_ref().map_or(NX, Vec::len)
+    }
+
+    /// The plant these settings describe (validated ones: see [`load`]).
+    pub fn model(&self) -> Plant {
+        match (&self.a, &self.b) {
+            (Some(a), Some(b)) => {
+                let n = a.len();
+                let nu = b.first().map_or(0, Vec::len);
+                Plant::explicit(
+                    DMatrix::from_row_slice(n, n, &a.concat()),
+                    DMatrix::from_row_slice(n, nu, &b.concat()),
+                    self.process_noise,
+                )
+            }
+            _ => Plant::double_integrator(self.dt.unwrap_or(Self::DEFAULT_DT), self.process_noise),
         }
     }
 }
@@ -565,20 +609,18 @@ impl Experiment {
     pub fn simulation(&self) -> &RawSimulation {
         &self.raw.simulation
     }
-    /// x_0 as an array.
-    pub fn x0(&self) -> [f64; NX] {
-        to_state(&self.raw.plant.initial_state)
+    /// x_0 (N_x numbers).
+    pub fn x0(&self) -> &[f64] {
+        &self.raw.plant.initial_state
     }
-    /// x_desired as an array.
-    pub fn x_desired(&self) -> [f64; NX] {
-        to_state(&self.raw.plant.x_desired)
+    /// x_desired (N_x numbers).
+    pub fn x_desired(&self) -> &[f64] {
+        &self.raw.plant.x_desired
     }
-}
-
-fn to_state(v: &[f64]) -> [f64; NX] {
-    let mut x = [0.0; NX];
-    x.copy_from_slice(v);
-    x
+    /// State dimension N_x of the plant.
+    pub fn nx(&self) -> usize {
+        self.raw.plant.nx()
+    }
 }
 
 /// Reads, overrides and validates a config file.
@@ -685,7 +727,7 @@ fn validate(mut raw: RawConfig, file: &str, default_name: &str, overrides: &[Str
         raw.name = default_name.to_string();
     }
     validate_name(&raw.name, file)?;
-    validate_plant(&raw.plant, file)?;
+    validate_plant(&mut raw.plant, file)?;
     validate_settings(&raw.simulation, &raw.autoencoder, file)?;
     validate_link(&raw.link, file)?;
     if raw.sensors.is_empty() {
@@ -749,33 +791,105 @@ fn validate_name(name: &str, file: &str) -> Result<()> {
     Ok(())
 }
 
-/// `[plant]`: positive weights and noise, states of N_x finite numbers.
-fn validate_plant(p: &RawPlant, file: &str) -> Result<()> {
-    positive(file, "plant.dt", p.dt)?;
-    // B = [dt^2/2 I; dt I] must be finite.
-    if !(p.dt * p.dt).is_finite() {
-        return Err(Error::config(
-            file,
-            "plant.dt",
-            format!(
-                "{} is too large: dt^2/2 in B overflows (dt must be below 1e150)",
-                number(p.dt)
-            ),
-        ));
+/// `[plant]`: the double integrator's dt or explicit A and B (square, N_x
+/// rows, finite), positive weights and noise, states of N_x finite numbers
+/// (zeros when left out). Fills in the defaults so the manifest records them.
+fn validate_plant(p: &mut RawPlant, file: &str) -> Result<()> {
+    match (&p.a, &p.b) {
+        (None, None) => {
+            let dt = *p.dt.get_or_insert(RawPlant::DEFAULT_DT);
+            positive(file, "plant.dt", dt)?;
+            // B = [dt^2/2 I; dt I] must be finite.
+            if !(dt * dt).is_finite() {
+                return Err(Error::config(
+                    file,
+                    "plant.dt",
+                    format!(
+                        "{} is too large: dt^2/2 in B overflows (dt must be below 1e150)",
+                        number(dt)
+                    ),
+                ));
+            }
+        }
+        (Some(_), None) => {
+            return Err(Error::config(
+                file,
+                "plant.b",
+                "missing: plant.a needs plant.b (N_x rows of N_u numbers)",
+            ))
+        }
+        (None, Some(_)) => {
+            return Err(Error::config(
+                file,
+                "plant.a",
+                "missing: plant.b needs plant.a (N_x rows of N_x numbers)",
+            ))
+        }
+        (Some(a), Some(b)) => {
+            if p.dt.is_some() {
+                return Err(Error::config(
+                    file,
+                    "plant.dt",
+                    "is the double integrator's sampling period: a plant given by plant.a and plant.b has none (remove it)",
+                ));
+            }
+            let n = a.len();
+            if n == 0 {
+                return Err(Error::config(file, "plant.a", "is empty: give N_x rows of N_x numbers"));
+            }
+            if let Some((r, row)) = a.iter().enumerate().find(|(_, r)| r.len() != n) {
+                return Err(Error::config(
+                    file,
+                    "plant.a",
+                    format!("is not square: row {r} has {} entries, A has {n} rows", row.len()),
+                ));
+            }
+            if b.len() != n {
+                return Err(Error::config(
+                    file,
+                    "plant.b",
+                    format!("has {} rows, A has {n} (B is N_x x N_u)", b.len()),
+                ));
+            }
+            let nu = b[0].len();
+            if nu == 0 {
+                return Err(Error::config(
+                    file,
+                    "plant.b",
+                    "has empty rows: give N_u >= 1 numbers per row",
+                ));
+            }
+            if let Some((r, row)) = b.iter().enumerate().find(|(_, r)| r.len() != nu) {
+                return Err(Error::config(
+                    file,
+                    "plant.b",
+                    format!("row {r} has {} entries, row 0 has {nu}", row.len()),
+                ));
+            }
+            for (key, m) in [("plant.a", a), ("plant.b", b)] {
+                if m.iter().flatten().any(|v| !v.is_finite()) {
+                    return Err(Error::config(file, key, "entries must be finite numbers"));
+                }
+            }
+        }
     }
     positive(file, "plant.process_noise", p.process_noise)?;
     positive(file, "plant.q_goal", p.q_goal)?;
     positive(file, "plant.r_goal", p.r_goal)?;
     positive(file, "plant.initial_covariance", p.initial_covariance)?;
+    let nx = p.nx();
     for (key, v) in [
-        ("plant.initial_state", &p.initial_state),
-        ("plant.x_desired", &p.x_desired),
+        ("plant.initial_state", &mut p.initial_state),
+        ("plant.x_desired", &mut p.x_desired),
     ] {
-        if v.len() != NX || v.iter().any(|x| !x.is_finite()) {
+        if v.is_empty() {
+            *v = vec![0.0; nx];
+        }
+        if v.len() != nx || v.iter().any(|x| !x.is_finite()) {
             return Err(Error::config(
                 file,
                 key,
-                format!("expected {NX} finite numbers, got {v:?}"),
+                format!("expected {nx} finite numbers (N_x), got {v:?}"),
             ));
         }
     }
@@ -881,8 +995,12 @@ fn validate_sensor(rs: &RawSensor, raw: &RawConfig, key: &dyn Fn(&str) -> String
             if rows.len() != obs_dim {
                 return Err(err("c", format!("has {} rows, obs_dim is {obs_dim}", rows.len())));
             }
-            if let Some((r, row)) = rows.iter().enumerate().find(|(_, r)| r.len() != NX) {
-                return Err(err("c", format!("row {r} has {} entries, expected {NX}", row.len())));
+            let nx = raw.plant.nx();
+            if let Some((r, row)) = rows.iter().enumerate().find(|(_, r)| r.len() != nx) {
+                return Err(err(
+                    "c",
+                    format!("row {r} has {} entries, expected N_x = {nx}", row.len()),
+                ));
             }
             if rows.iter().flatten().any(|v| !v.is_finite()) {
                 return Err(err("c", "entries must be finite".into()));
@@ -931,16 +1049,16 @@ fn operating_region(plant: &RawPlant, h: f64) -> crate::system::array::Region {
 /// doubling); `None` when the controller cannot be solved (the plant's
 /// validation reports that).
 fn stationary_position_std(p: &RawPlant) -> Option<f64> {
-    use crate::system::{lqr::Lqr, Plant};
-    let plant = Plant::double_integrator(p.dt, p.process_noise);
+    use crate::system::lqr::Lqr;
+    let plant = p.model();
     let lqr = Lqr::new(&plant, p.q_goal, p.r_goal).ok()?;
-    let mut ak = plant.a - plant.b * lqr.k;
+    let mut ak = &plant.a - &plant.b * &lqr.k;
     let mut sigma = plant.q_matrix();
     for _ in 0..64 {
-        let next = sigma + ak * sigma * ak.transpose();
-        let done = (next - sigma).norm() <= 1e-15 * next.norm();
+        let next = &sigma + &ak * &sigma * ak.transpose();
+        let done = (&next - &sigma).norm() <= 1e-15 * next.norm();
         sigma = next;
-        ak *= ak;
+        ak = &ak * &ak;
         if done {
             break;
         }
@@ -973,6 +1091,12 @@ fn resolve_array(rs: &mut RawSensor, plant: &RawPlant, key: &dyn Fn(&str) -> Str
         return Err(err(
             "c",
             "an array sensor has no C: its observation is h(position) (remove c, or use kind = \"linear\")".into(),
+        ));
+    }
+    if plant.explicit() {
+        return Err(err(
+            "kind",
+            "an array sensor observes the double integrator's position: not available with plant.a and plant.b".into(),
         ));
     }
     for (k, v) in [("antennas", rs.antennas), ("subcarriers", rs.subcarriers)] {
@@ -1647,7 +1771,7 @@ mod tests {
     fn defaults_are_the_papers() {
         let e = parse(BASE, "x.toml", "x", &[]).unwrap();
         assert_eq!(e.name(), "x");
-        assert_eq!(e.plant().dt, 0.1);
+        assert_eq!(e.plant().dt, Some(0.1));
         assert_eq!(e.plant().q_goal, 0.1);
         assert_eq!(e.plant().r_goal, 1.0);
         assert_eq!(e.simulation().train_rounds, 1000);
@@ -1705,21 +1829,23 @@ mod tests {
 
     #[test]
     fn plant_needs_positive_numbers_and_full_states() {
-        assert!(validate_plant(&RawPlant::default(), "f").is_ok());
+        let mut plant = RawPlant::default();
+        assert!(validate_plant(&mut plant, "f").is_ok());
+        assert_eq!((plant.dt, plant.x_desired.len()), (Some(0.1), 4), "defaults filled in");
         let e = validate_plant(
-            &RawPlant {
-                dt: f64::INFINITY,
+            &mut RawPlant {
+                dt: Some(f64::INFINITY),
                 ..RawPlant::default()
             },
             "f",
         )
         .unwrap_err();
         assert_eq!(e.to_string(), "f: plant.dt: must be a positive finite number, got inf");
-        let short = RawPlant {
+        let mut short = RawPlant {
             x_desired: vec![0.0; 3],
             ..RawPlant::default()
         };
-        assert!(validate_plant(&short, "f")
+        assert!(validate_plant(&mut short, "f")
             .unwrap_err()
             .to_string()
             .starts_with("f: plant.x_desired: expected 4"));

@@ -202,7 +202,7 @@ impl Evaluator<'_> {
         } else {
             let out = system.simulate(exp, links(), DataSet::Test, Mode::Online, false)?;
             UcReference {
-                per_round: Some(PerRound::of(&out.rounds, exp.simulation().steps, true)),
+                per_round: Some(PerRound::of(&out.rounds, exp.simulation().steps, exp.nx(), true)),
                 predicted: None,
                 spectral_radius,
             }
@@ -250,13 +250,13 @@ impl Evaluator<'_> {
             let out = system.simulate_seeded(exp, links(), DataSet::Test, point.mode, false, seed)?;
             let m = PointMetrics {
                 lost_track_rounds: out.lost_track_rounds,
-                ..PointMetrics::from_rounds(&out.rounds, steps, &active_obs, online)
+                ..PointMetrics::from_rounds(&out.rounds, steps, exp.nx(), &active_obs, online)
             };
             let entropy = entropy_per_step(&out.symbols, &quantizers);
             (
                 m,
                 None,
-                Some(Arc::new(PerRound::of(&out.rounds, steps, online))),
+                Some(Arc::new(PerRound::of(&out.rounds, steps, exp.nx(), online))),
                 entropy,
             )
         };
@@ -274,7 +274,7 @@ impl Evaluator<'_> {
             }),
             (true, _) => {
                 let out = system.simulate_seeded(exp, links(), DataSet::Selection, point.mode, false, seed)?;
-                let m = PointMetrics::from_rounds(&out.rounds, steps, &active_obs, online);
+                let m = PointMetrics::from_rounds(&out.rounds, steps, exp.nx(), &active_obs, online);
                 Some(Selection {
                     state_mse: mean(m.state_mse),
                     lqr_cost: mean(m.lqr_cost),

@@ -12,7 +12,7 @@ use std::time::Instant;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use nalgebra::{DMatrix, Matrix4};
+use nalgebra::DMatrix;
 
 use crate::compress::autoencoder::{self, TaskData, TrainEvent, TrainReport};
 use crate::compress::cache::{self, Lookup, ModelCache};
@@ -257,7 +257,7 @@ fn fit_one(
     exp: &Experiment,
     key: &FitKey,
     rec: &Recording,
-    weight: &Matrix4<f64>,
+    weight: &DMatrix<f64>,
     env: RunEnv<'_>,
 ) -> Result<(Arc<dyn Compressor>, FitReport)> {
     let recs = &rec.observations;
@@ -273,10 +273,7 @@ fn fit_one(
             owners.extend(key.obs_dims.iter().map(|&o| o as u64));
             let seed = streams::derive_seed(exp.seed(), Purpose::ModelInit, &owners);
             let label = format!("ae sensor={s} obs={} comp={k}", join(&key.obs_dims));
-            let task = rec.targets.as_ref().map(|t| TaskData {
-                targets: &t[s],
-                weight: *weight,
-            });
+            let task = rec.targets.as_ref().map(|t| TaskData { targets: &t[s], weight });
             let (mut ae, report, used, key) = fit_autoencoder(exp, &recs[s], task, k, seed, &label, env)?;
             if exp.raw.filter.model == FilterModel::DistortionAware {
                 residuals(&mut ae, &recs[s], env.cache.map(|c| (c, &key)), used.loaded(), env);
@@ -325,7 +322,7 @@ pub fn fit_all(
     // Every sensor set's recording, in parallel.
     // A task-trained autoencoder needs the filter's gains and errors too.
     let objective = exp.raw.autoencoder.loss.objective();
-    let weight = objective.map_or(Matrix4::identity(), |o| o.weight(&system.plant, &system.lqr));
+    let weight = objective.map_or_else(|| system.plant.eye(), |o| o.weight(&system.plant, &system.lqr));
     let recorded = sets
         .par_iter()
         .map(|(obs_dims, keys)| {

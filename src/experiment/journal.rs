@@ -306,6 +306,7 @@ mod tests {
             budgets: vec![1, 3],
             rule: Default::default(),
             bits: Vec::new(),
+            state_dim: crate::system::NX,
         };
         // Budget 1 from (0,0): (1,0) wins over (0,1); budget 2 from (1,0):
         // only (1,1), sensor 0 being full; budget 3: only (1,2).
@@ -341,6 +342,7 @@ mod tests {
             budgets: vec![2],
             rule: Default::default(),
             bits: Vec::new(),
+            state_dim: crate::system::NX,
         };
         // Budget 2: blocks (1,0) and (0,2); from (0,2) the block (1,2) does
         // not fit, so (0,2) is kept; its exchanges: (1,1).

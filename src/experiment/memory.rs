@@ -26,7 +26,6 @@ use crate::error::{Error, Result};
 use crate::experiment::config::Experiment;
 use crate::experiment::plan::{Plan, Unit};
 use crate::point::Method;
-use crate::system::NX;
 
 /// Bytes of one f64.
 const F64: f64 = 8.0;
@@ -86,7 +85,11 @@ impl MemoryEstimate {
             (sim.test_rounds as f64, "simulation.test_rounds")
         };
         let mut parts = Vec::new();
-        let matrices: f64 = exp.sensors.iter().map(|s| s.obs_dim as f64 * NX as f64 * F64).sum();
+        let matrices: f64 = exp
+            .sensors
+            .iter()
+            .map(|s| s.obs_dim as f64 * exp.nx() as f64 * F64)
+            .sum();
         let widest = (0..exp.sensors.len())
             .max_by_key(|&i| exp.sensors[i].obs_dim)
             .unwrap_or(0);
@@ -113,7 +116,7 @@ impl MemoryEstimate {
             parts.push(MemoryPart {
                 what: "task-loss targets (gains and errors of the training recordings)".into(),
                 key: "simulation.train_rounds".into(),
-                bytes: 2.0 * train * steps * (NX as f64 * recorded + NX as f64 * sets.len() as f64) * F64,
+                bytes: 2.0 * train * steps * (exp.nx() as f64 * recorded + exp.nx() as f64 * sets.len() as f64) * F64,
             });
         }
         let trained = fits
@@ -168,12 +171,12 @@ impl MemoryEstimate {
         parts.push(MemoryPart {
             what: "loop state of a chunk of rounds (one per thread)".into(),
             key: format!("sensors[{widest}].obs_dim"),
-            bytes: (CHUNK.min(test) * (5.0 * NX as f64 + 3.0 * used) + drawn) * F64 * threads as f64,
+            bytes: (CHUNK.min(test) * (5.0 * exp.nx() as f64 + 3.0 * used) + drawn) * F64 * threads as f64,
         });
         parts.push(MemoryPart {
             what: "Kalman gain schedules (one per thread, two for offline points)".into(),
             key: "simulation.steps".into(),
-            bytes: 2.0 * steps * NX as f64 * used * F64 * threads as f64,
+            bytes: 2.0 * steps * exp.nx() as f64 * used * F64 * threads as f64,
         });
         MemoryEstimate {
             peak_bytes: parts.iter().map(|p| p.bytes).sum(),

@@ -21,7 +21,6 @@ use crate::experiment::fit::FitKey;
 use crate::experiment::sweep::{self, AllocationSearch};
 use crate::point::{bits_label, join, Method, Mode, Point};
 use crate::simulation::streams::{self, Purpose};
-use crate::system::NX;
 
 /// Version of the row identity; bumped whenever what a row means changes.
 pub const ROW_FORMAT: u32 = 2;
@@ -159,7 +158,7 @@ struct CostModel<'a> {
 impl CostModel<'_> {
     /// One step of one link: the noise draws, y = Cx, the gain, and the compressor.
     fn link(&self, o: usize, k: usize, method: Method) -> f64 {
-        let base = o as f64 * (NORMAL_DRAW + 4.0 * NX as f64);
+        let base = o as f64 * (NORMAL_DRAW + 4.0 * self.exp.nx() as f64);
         base + match method {
             Method::Uc => 0.0,
             Method::Pca => 4.0 * (o * k) as f64,

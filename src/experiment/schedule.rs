@@ -19,7 +19,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
 
-use nalgebra::Matrix4;
+use nalgebra::DMatrix;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -254,7 +254,7 @@ fn fit_keys(exp: &Experiment) -> Vec<FitKey> {
 struct Candidate {
     split: Vec<usize>,
     compressors: Vec<Arc<dyn Compressor>>,
-    info: Matrix4<f64>,
+    info: DMatrix<f64>,
 }
 
 /// The candidates of every budget level, in level order.
@@ -316,7 +316,7 @@ fn candidate(
         })
         .collect();
     let refs: Vec<&dyn Compressor> = compressors.iter().map(|c| c.as_ref()).collect();
-    let mut info = Matrix4::zeros();
+    let mut info = DMatrix::zeros(system.plant.nx(), system.plant.nx());
     for link in system.links(obs, &refs) {
         let model = LoopSpec::measurement_model(
             std::slice::from_ref(&link),
@@ -432,7 +432,10 @@ pub fn run(exp: &Experiment, out_dir: &Path, env: RunEnv<'_>) -> Result<Option<S
             for &method in &sw.methods {
                 let cands = candidates(exp, &system, &fits, method, obs, &levels)?;
                 let count: usize = cands.iter().map(Vec::len).sum();
-                let infos: Vec<Vec<Matrix4<f64>>> = cands.iter().map(|c| c.iter().map(|c| c.info).collect()).collect();
+                let infos: Vec<Vec<DMatrix<f64>>> = cands
+                    .iter()
+                    .map(|c| c.iter().map(|c| c.info.clone()).collect())
+                    .collect();
                 let statics: Vec<usize> = infos.iter().map(|j| twin.static_choice(j, steps)).collect();
                 // The static rows, per mode: what the dynamic rows pair with.
                 let mut baseline: Vec<(Mode, Option<PerRound>, PointMetrics)> = Vec::new();
@@ -527,8 +530,8 @@ pub fn run(exp: &Experiment, out_dir: &Path, env: RunEnv<'_>) -> Result<Option<S
                                     let out = system.simulate_switching(exp, obs, sets, phase, block.clone())?;
                                     rounds.extend(out.rounds);
                                 }
-                                let per_round = PerRound::of(&rounds, steps, true);
-                                let mut m = PointMetrics::from_rounds(&rounds, steps, obs, true);
+                                let per_round = PerRound::of(&rounds, steps, exp.nx(), true);
+                                let mut m = PointMetrics::from_rounds(&rounds, steps, exp.nx(), obs, true);
                                 m.state_mse = clustered(&per_round.state_mse, &blocks);
                                 m.lqr_cost = clustered(&per_round.lqr_cost, &blocks);
                                 (m, Some(per_round))

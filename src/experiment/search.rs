@@ -432,6 +432,7 @@ mod tests {
             budgets: vec![4, 8],
             rule: BudgetRule::AtMost,
             bits: Vec::new(),
+            state_dim: crate::system::NX,
         };
         let cost = |c: &[usize]| {
             let gain: f64 = [30.0, 25.0, 20.0]

@@ -277,10 +277,22 @@ pub struct AllocationSearch {
     /// Bits per component of every sensor (empty: unquantised links).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub bits: Vec<u32>,
+    /// The plant's state dimension N_x, the local search's block size
+    /// (left out of manifests for the double integrator's 4).
+    #[serde(default = "double_integrator_states", skip_serializing_if = "is_double_integrator")]
+    pub state_dim: usize,
 }
 
 fn greedy() -> Search {
     Search::Greedy
+}
+
+fn double_integrator_states() -> usize {
+    NX
+}
+
+fn is_double_integrator(n: &usize) -> bool {
+    *n == NX
 }
 
 impl AllocationSearch {
@@ -323,7 +335,7 @@ impl AllocationSearch {
         let left = budget.saturating_sub(current.iter().sum());
         (0..self.obs_dims.len())
             .filter_map(|s| {
-                let add = NX.min(left).min(self.obs_dims[s] - current[s]);
+                let add = self.state_dim.min(left).min(self.obs_dims[s] - current[s]);
                 (add > 0).then(|| {
                     let mut comp_dims = current.to_vec();
                     comp_dims[s] += add;
@@ -339,7 +351,7 @@ impl AllocationSearch {
     pub fn exchanges(&self, current: &[usize]) -> Vec<Point> {
         let n = self.obs_dims.len();
         let mut out = Vec::new();
-        for step in [1, NX] {
+        for step in [1, self.state_dim] {
             for i in 0..n {
                 for j in (0..n).filter(|&j| j != i) {
                     if current[i] >= step && current[j] + step <= self.obs_dims[j] {
@@ -386,6 +398,7 @@ pub fn allocation_searches(exp: &Experiment) -> Vec<AllocationSearch> {
                         budgets: budgets.clone(),
                         rule: *rule,
                         bits: bits.clone(),
+                        state_dim: exp.nx(),
                     }),
                 }
             }

@@ -369,7 +369,7 @@ pub struct Runs<'a> {
 }
 
 /// A matrix by rows.
-pub fn by_rows<const R: usize, const C: usize>(m: &nalgebra::SMatrix<f64, R, C>) -> Vec<Vec<f64>> {
+pub fn by_rows(m: &nalgebra::DMatrix<f64>) -> Vec<Vec<f64>> {
     m.row_iter().map(|r| r.iter().copied().collect()).collect()
 }
 

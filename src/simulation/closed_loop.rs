@@ -25,7 +25,7 @@
 // Index loops over rounds (`for j in 0..n`) mirror the equations and vectorise.
 #![allow(clippy::needless_range_loop)]
 
-use nalgebra::{DMatrix, DVector, Matrix4};
+use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
 
 use crate::compress::quantizer::Quantizer;
@@ -39,7 +39,7 @@ use crate::system::array::ArraySensor;
 use crate::system::ekf::EkfModel;
 use crate::system::kalman::{FilterModel, GainSchedule, MeasurementModel};
 use crate::system::lqr::Lqr;
-use crate::system::{Plant, NU, NX};
+use crate::system::Plant;
 
 /// Which set of random streams a run draws from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -103,10 +103,10 @@ pub struct LoopSpec<'a> {
     pub reference_ekf: Option<&'a EkfModel>,
     /// The transmitting sensors, in sensor order.
     pub links: Vec<Link<'a>>,
-    /// Initial state x_0 (also x^_{0|0}).
-    pub x0: [f64; NX],
-    /// Target state x_desired.
-    pub x_desired: [f64; NX],
+    /// Initial state x_0 (also x^_{0|0}; N_x numbers).
+    pub x0: &'a [f64],
+    /// Target state x_desired (N_x numbers).
+    pub x_desired: &'a [f64],
     /// Number of rounds.
     pub rounds: usize,
     /// The index of the first round: the loop runs rounds `first_round ..
@@ -168,8 +168,9 @@ impl LoopSpec<'_> {
         filter: FilterModel,
     ) -> MeasurementModel {
         let m: usize = links.iter().map(|l| l.obs_dim()).sum();
+        let nx = links.first().map_or(0, |l| l.c.ncols());
         let aware = filter == FilterModel::DistortionAware;
-        let mut c = DMatrix::<f64>::zeros(m, NX);
+        let mut c = DMatrix::<f64>::zeros(m, nx);
         let mut r = DMatrix::<f64>::zeros(m, m);
         let mut encoders: Vec<Option<DMatrix<f64>>> = Vec::new();
         let mut added: Vec<f64> = Vec::new();
@@ -317,9 +318,9 @@ pub fn run(spec: &LoopSpec<'_>) -> LoopOutput {
 /// The per-round state of an EKF in a chunk.
 struct Tracking {
     /// Posterior covariances, one per round.
-    cov: Vec<Matrix4<f64>>,
+    cov: Vec<DMatrix<f64>>,
     /// Offline only: the reference filter's.
-    cov_ref: Vec<Matrix4<f64>>,
+    cov_ref: Vec<DMatrix<f64>>,
     /// Per round: has it lost track?
     lost: Vec<bool>,
     /// Scratch: the stacked Jacobian (`m x N_x`), innovation (`m`) and one
@@ -461,8 +462,8 @@ impl Chunk {
                 Vec::new()
             },
             x,
-            u: vec![0.0; NU * n],
-            tmp: vec![0.0; NX * n],
+            u: vec![0.0; spec.plant.nu() * n],
+            tmp: vec![0.0; spec.plant.nx() * n],
             y: spec.links.iter().map(|l| Batch::zeros(n, l.obs_dim())).collect(),
             yh: spec.links.iter().map(|l| Batch::zeros(n, l.obs_dim())).collect(),
             innov: vec![0.0; m * n],
@@ -487,7 +488,15 @@ impl Chunk {
                 .map(|l| l.sends_y() && spec.switching.is_none())
                 .collect(),
             noise: if xoshiro {
-                vec![0.0; spec.links.iter().map(|l| l.drawn_rows).max().unwrap_or(0).max(NX)]
+                vec![
+                    0.0;
+                    spec.links
+                        .iter()
+                        .map(|l| l.drawn_rows)
+                        .max()
+                        .unwrap_or(0)
+                        .max(spec.plant.nx())
+                ]
             } else {
                 Vec::new()
             },
@@ -495,9 +504,9 @@ impl Chunk {
             first_round: start as u64,
             backend,
             tracking: spec.ekf.map(|ekf| Tracking {
-                cov: vec![ekf.sigma0; n],
+                cov: vec![ekf.sigma0.clone(); n],
                 cov_ref: if spec.mode == Mode::Offline {
-                    vec![spec.reference_ekf.unwrap_or(ekf).sigma0; n]
+                    vec![spec.reference_ekf.unwrap_or(ekf).sigma0.clone(); n]
                 } else {
                     Vec::new()
                 },
@@ -511,21 +520,21 @@ impl Chunk {
                 spec.links
                     .iter()
                     .map(|l| Targets {
-                        gains: vec![0.0; n * spec.steps * NX * l.obs_dim()],
-                        errors: vec![0.0; n * spec.steps * NX],
+                        gains: vec![0.0; n * spec.steps * spec.plant.nx() * l.obs_dim()],
+                        errors: vec![0.0; n * spec.steps * spec.plant.nx()],
                     })
                     .collect()
             } else {
                 Vec::new()
             },
             step_gains: if spec.record && spec.record_targets && spec.ekf.is_some() {
-                vec![0.0; n * NX * m]
+                vec![0.0; n * spec.plant.nx() * m]
             } else {
                 Vec::new()
             },
         };
         // u_0 = -K (x^_{0|0} - x_desired)
-        control(spec.lqr, &chunk.xh, &spec.x_desired, &mut chunk.u, n);
+        control(spec.lqr, &chunk.xh, spec.x_desired, &mut chunk.u, n);
         chunk
     }
 
@@ -615,7 +624,7 @@ impl Chunk {
                     self.backend,
                     c.process,
                     step,
-                    0..NX as u32,
+                    0..plant.nx() as u32,
                     self.first_round,
                     q_std,
                     &mut self.tmp,
@@ -638,8 +647,8 @@ impl Chunk {
             None => {
                 let noise = &mut self.noise;
                 for j in 0..n {
-                    streams::fill_normal(&mut self.process_rng[j], q_std, &mut noise[..NX]);
-                    for i in 0..NX {
+                    streams::fill_normal(&mut self.process_rng[j], q_std, &mut noise[..plant.nx()]);
+                    for i in 0..plant.nx() {
                         self.tmp[i * n + j] = noise[i];
                     }
                     for (s, link) in spec.links.iter().enumerate() {
@@ -748,17 +757,17 @@ impl Chunk {
             self.record_targets(spec, gain, t);
         }
         let drive = if offline { &self.xh_ref } else { &self.xh };
-        control(spec.lqr, drive, &spec.x_desired, &mut self.u, n);
+        control(spec.lqr, drive, spec.x_desired, &mut self.u, n);
 
-        let xd = &spec.x_desired;
-        for i in 0..NX {
+        let xd = spec.x_desired;
+        for i in 0..spec.plant.nx() {
             let (x, xh) = (&self.x[i * n..(i + 1) * n], &self.xh[i * n..(i + 1) * n]);
             for j in 0..n {
                 self.state[j] += (xh[j] - x[j]) * (xh[j] - x[j]);
                 self.cost[j] += spec.lqr.q_goal * ((x[j] - xd[i]) * (x[j] - xd[i]));
             }
         }
-        for i in 0..NU {
+        for i in 0..spec.plant.nu() {
             let u = &self.u[i * n..(i + 1) * n];
             for j in 0..n {
                 self.cost[j] += spec.lqr.r_goal * (u[j] * u[j]);
@@ -773,6 +782,7 @@ impl Chunk {
     fn record_targets(&mut self, spec: &LoopSpec<'_>, gain: &[f64], t: usize) {
         let n = self.n;
         let m: usize = spec.links.iter().map(|l| l.obs_dim()).sum();
+        let nx = spec.plant.nx();
         let mut col = 0;
         for (link, rec) in spec.links.iter().zip(&mut self.targets) {
             let o = link.obs_dim();
@@ -781,12 +791,12 @@ impl Chunk {
                 let round_gain = if self.step_gains.is_empty() {
                     gain
                 } else {
-                    &self.step_gains[j * NX * m..(j + 1) * NX * m]
+                    &self.step_gains[j * nx * m..(j + 1) * nx * m]
                 };
-                for k in 0..NX {
-                    let at = (sample * NX + k) * o;
+                for k in 0..nx {
+                    let at = (sample * nx + k) * o;
                     rec.gains[at..at + o].copy_from_slice(&round_gain[k * m + col..k * m + col + o]);
-                    rec.errors[sample * NX + k] = self.xh[k * n + j] - self.x[k * n + j];
+                    rec.errors[sample * nx + k] = self.xh[k * n + j] - self.x[k * n + j];
                 }
             }
             col += o;
@@ -862,14 +872,41 @@ fn quantise(q: &Quantizer, state: &mut Quantising, z: &mut [f64], n: usize, at: 
     }
 }
 
+/// Runs `$body` with `$c` bound to the `$len` coefficients `$coeff` (of
+/// `$k` in `0..$len`) in a slice: on the stack, and of constant length for
+/// the double integrator's 4 states and 2 inputs, so the kernels in `$body`
+/// are unrolled for them. A macro, not a function taking a closure: the
+/// body is then compiled inside the caller's instruction set (the loop's
+/// AVX2 version), which a closure that is not inlined would not be.
+macro_rules! with_coeffs {
+    ($len:expr, |$k:ident| $coeff:expr, |$c:ident| $body:expr) => {{
+        let len: usize = $len;
+        const ON_STACK: usize = 16;
+        if len == 4 {
+            let $c: &[f64] = &std::array::from_fn::<f64, 4, _>(|$k| $coeff);
+            $body
+        } else if len == 2 {
+            let $c: &[f64] = &std::array::from_fn::<f64, 2, _>(|$k| $coeff);
+            $body
+        } else if len <= ON_STACK {
+            let buf: [f64; ON_STACK] = std::array::from_fn(|$k| if $k < len { $coeff } else { 0.0 });
+            let $c: &[f64] = &buf[..len];
+            $body
+        } else {
+            let buf: Vec<f64> = (0..len).map(|$k| $coeff).collect();
+            let $c: &[f64] = &buf;
+            $body
+        }
+    }};
+}
+
 /// out = A x + B u (+ out, which holds the process noise or zeros), all rounds.
 #[inline(always)]
 fn predict(plant: &Plant, x: &[f64], u: &[f64], out: &mut [f64], n: usize) {
-    for i in 0..NX {
+    for i in 0..plant.nx() {
         let o = &mut out[i * n..(i + 1) * n];
-        let a = [plant.a[(i, 0)], plant.a[(i, 1)], plant.a[(i, 2)], plant.a[(i, 3)]];
-        lincomb(o, &a, x, n);
-        lincomb(o, &[plant.b[(i, 0)], plant.b[(i, 1)]], u, n);
+        with_coeffs!(plant.nx(), |k| plant.a[(i, k)], |a| lincomb(o, a, x, n));
+        with_coeffs!(plant.nu(), |k| plant.b[(i, k)], |b| lincomb(o, b, u, n));
     }
 }
 
@@ -899,7 +936,7 @@ fn kalman_update(
     }
     let m = row;
     xh.copy_from_slice(pred);
-    for k in 0..NX {
+    for k in 0..spec.plant.nx() {
         lincomb(
             &mut xh[k * n..(k + 1) * n],
             &gain[k * m..(k + 1) * m],
@@ -914,7 +951,8 @@ fn kalman_update(
 /// position columns.
 fn constant_jacobian(links: &[Link<'_>]) -> DMatrix<f64> {
     let m: usize = links.iter().map(|l| l.obs_dim()).sum();
-    let mut jac = DMatrix::zeros(m, NX);
+    let nx = links.first().map_or(0, |l| l.c.ncols());
+    let mut jac = DMatrix::zeros(m, nx);
     let mut row = 0;
     for link in links {
         if link.array.is_none() {
@@ -940,12 +978,16 @@ impl EkfStep<'_, '_> {
     /// prediction; `reference`: the offline reference filter (its own
     /// covariances; its losses of track are not counted).
     fn update(&mut self, xh: &mut [f64], received: &[&Batch], reference: bool, mut gains: Option<&mut [f64]>) {
-        let n = xh.len() / NX;
+        let nx = self.spec.plant.nx();
+        let n = xh.len() / nx;
         self.pred.fill(0.0);
         predict(self.spec.plant, xh, self.u, self.pred, n);
         let t = &mut *self.track;
+        let mut xp = vec![0.0; nx];
         for j in 0..n {
-            let xp: [f64; NX] = std::array::from_fn(|i| self.pred[i * n + j]);
+            for (i, v) in xp.iter_mut().enumerate() {
+                *v = self.pred[i * n + j];
+            }
             let mut row = 0;
             for (link, y) in self.spec.links.iter().zip(received) {
                 let o = link.obs_dim();
@@ -955,7 +997,7 @@ impl EkfStep<'_, '_> {
                     None => {
                         for r in 0..o {
                             let mut hx = 0.0;
-                            for k in 0..NX {
+                            for k in 0..nx {
                                 hx += link.c[(r, k)] * xp[k];
                             }
                             t.innov[row + r] = y[r * n + j] - hx;
@@ -980,17 +1022,17 @@ impl EkfStep<'_, '_> {
                 None => self.ekf.update(cov, &t.jac, &t.innov),
                 Some(out) => {
                     let m = t.innov.len();
-                    let mut g = DMatrix::zeros(NX, m);
+                    let mut g = DMatrix::zeros(nx, m);
                     let r = self.ekf.update_with_gain(cov, &t.jac, &t.innov, Some(&mut g));
-                    for k in 0..NX {
+                    for k in 0..nx {
                         for c in 0..m {
-                            out[(j * NX + k) * m + c] = g[(k, c)];
+                            out[(j * nx + k) * m + c] = g[(k, c)];
                         }
                     }
                     r
                 }
             };
-            for i in 0..NX {
+            for i in 0..nx {
                 xh[i * n + j] = xp[i] + dx[i];
             }
             if !reference {
@@ -1002,13 +1044,13 @@ impl EkfStep<'_, '_> {
 
 /// u = -K (xh - x_desired), all rounds.
 #[inline(always)]
-fn control(lqr: &Lqr, xh: &[f64], xd: &[f64; NX], u: &mut [f64], n: usize) {
-    for i in 0..NU {
-        let neg_k = [-lqr.k[(i, 0)], -lqr.k[(i, 1)], -lqr.k[(i, 2)], -lqr.k[(i, 3)]];
-        let offset: f64 = (0..NX).map(|k| lqr.k[(i, k)] * xd[k]).sum();
+fn control(lqr: &Lqr, xh: &[f64], xd: &[f64], u: &mut [f64], n: usize) {
+    let (nu, nx) = lqr.k.shape();
+    for i in 0..nu {
+        let offset: f64 = (0..nx).map(|k| lqr.k[(i, k)] * xd[k]).sum();
         let ui = &mut u[i * n..(i + 1) * n];
         ui.fill(offset);
-        lincomb(ui, &neg_k, xh, n);
+        with_coeffs!(nx, |k| -lqr.k[(i, k)], |neg_k| lincomb(ui, neg_k, xh, n));
     }
 }
 
@@ -1016,8 +1058,8 @@ fn control(lqr: &Lqr, xh: &[f64], xd: &[f64; NX], u: &mut [f64], n: usize) {
 #[inline(always)]
 fn add_c_times(c: &DMatrix<f64>, x: &[f64], y: &mut [f64], n: usize, sign: f64) {
     for r in 0..c.nrows() {
-        let coeffs = [sign * c[(r, 0)], sign * c[(r, 1)], sign * c[(r, 2)], sign * c[(r, 3)]];
-        lincomb(&mut y[r * n..(r + 1) * n], &coeffs, x, n);
+        let out = &mut y[r * n..(r + 1) * n];
+        with_coeffs!(c.ncols(), |k| sign * c[(r, k)], |coeffs| lincomb(out, coeffs, x, n));
     }
 }
 
@@ -1025,11 +1067,12 @@ fn add_c_times(c: &DMatrix<f64>, x: &[f64], y: &mut [f64], n: usize, sign: f64) 
 mod tests {
     use std::ops::Range;
 
-    use nalgebra::{DVector, SVector};
+    use nalgebra::DVector;
 
     use super::*;
     use crate::compress::Identity;
     use crate::system::sensor::Sensor;
+    use crate::system::NX;
 
     /// The identity map, but reconstructing through `reconstruct` in chunks
     /// of 3 rounds (so the loop takes its compressed path with another chunking).
@@ -1067,7 +1110,7 @@ mod tests {
     fn setup(obs: usize) -> Setup {
         let plant = Plant::double_integrator(0.1, 1.0);
         let lqr = Lqr::new(&plant, 1.0, 0.01).unwrap();
-        let sensor = Sensor::draw(SEED, 0, 6, 0.02, 0.5);
+        let sensor = Sensor::draw(SEED, 0, 6, crate::system::NX, 0.02, 0.5);
         let id = Identity::new(obs);
         let links = [link(&sensor, obs, &id)];
         let model = LoopSpec::measurement_model(&links, |_| 0.5, FilterModel::Nominal);
@@ -1110,8 +1153,8 @@ mod tests {
             ekf: None,
             reference_ekf: None,
             links: vec![link],
-            x0: [1.0, -0.5, 0.2, 0.0],
-            x_desired: [0.0, 0.0, 0.3, 0.0],
+            x0: &[1.0, -0.5, 0.2, 0.0],
+            x_desired: &[0.0, 0.0, 0.3, 0.0],
             rounds: rounds.len(),
             first_round: rounds.start,
             steps: STEPS,
@@ -1134,22 +1177,22 @@ mod tests {
         let id = Identity::new(3);
         let out = run_on(&s, link(&s.sensor, 3, &id), 2, Mode::Online, generator);
         let c = s.sensor.c_rows(3);
-        let xd = SVector::<f64, 4>::from([0.0, 0.0, 0.3, 0.0]);
-        let mut x = SVector::<f64, 4>::from([1.0, -0.5, 0.2, 0.0]);
-        let mut xh = x;
-        let mut u = -s.lqr.k * (xh - xd);
+        let xd = DVector::from_column_slice(&[0.0, 0.0, 0.3, 0.0]);
+        let mut x = DVector::from_column_slice(&[1.0, -0.5, 0.2, 0.0]);
+        let mut xh = x.clone();
+        let mut u = -&s.lqr.k * (&xh - &xd);
         let (mut state, mut cost) = (0.0, 0.0);
         for t in 1..=STEPS {
             let (v, w) = draw(t);
-            x = s.plant.a * x + s.plant.b * u + SVector::<f64, 4>::from(v);
-            let y = &c * DVector::from_column_slice(x.as_slice()) + DVector::from_column_slice(&w);
-            let pred = s.plant.a * xh + s.plant.b * u;
+            x = &s.plant.a * &x + &s.plant.b * &u + DVector::from_column_slice(&v);
+            let y = &c * &x + DVector::from_column_slice(&w);
+            let pred = &s.plant.a * &xh + &s.plant.b * &u;
             let gain = DMatrix::from_row_slice(NX, 3, s.gains.gain(t));
-            let innov = y - &c * DVector::from_column_slice(pred.as_slice());
-            xh = pred + SVector::<f64, 4>::from_iterator((gain * innov).iter().copied());
-            u = -s.lqr.k * (xh - xd);
-            state += (xh - x).norm_squared();
-            cost += s.lqr.q_goal * (x - xd).norm_squared() + s.lqr.r_goal * u.norm_squared();
+            let innov = y - &c * &pred;
+            xh = pred + gain * innov;
+            u = -&s.lqr.k * (&xh - &xd);
+            state += (&xh - &x).norm_squared();
+            cost += s.lqr.q_goal * (&x - &xd).norm_squared() + s.lqr.r_goal * u.norm_squared();
         }
         let got = &out.rounds[1];
         assert!((got.state - state).abs() <= 1e-12 * state, "{} vs {state}", got.state);

@@ -18,8 +18,6 @@
 //! of every mean; the means are over the rounds that stayed bounded. When
 //! every round diverged, the means are empty.
 
-use crate::system::NX;
-
 /// Sums over the steps of one round.
 #[derive(Clone, Debug)]
 pub struct RoundSums {
@@ -98,12 +96,13 @@ pub struct PerRound {
 }
 
 impl PerRound {
-    /// The per-round levels of a run with `steps` steps (`with_cost`: online).
-    pub fn of(rounds: &[RoundSums], steps: usize, with_cost: bool) -> Self {
+    /// The per-round levels of a run with `steps` steps of a plant with `nx`
+    /// states (`with_cost`: online).
+    pub fn of(rounds: &[RoundSums], steps: usize, nx: usize, with_cost: bool) -> Self {
         let t = steps as f64;
         let keep = |r: &RoundSums, v: f64| (!r.diverged).then_some(v);
         PerRound {
-            state_mse: rounds.iter().map(|r| keep(r, r.state / (t * NX as f64))).collect(),
+            state_mse: rounds.iter().map(|r| keep(r, r.state / (t * nx as f64))).collect(),
             lqr_cost: rounds
                 .iter()
                 .map(|r| if with_cost { keep(r, r.cost / t) } else { None })
@@ -248,9 +247,10 @@ fn estimate(values: impl Iterator<Item = f64> + Clone) -> Option<Estimate> {
 }
 
 impl PointMetrics {
-    /// Averages per-round sums of a run with `steps` steps; `obs_dims[s]` is
-    /// sensor s's observation dimension; `with_cost` is false offline.
-    pub fn from_rounds(rounds: &[RoundSums], steps: usize, obs_dims: &[usize], with_cost: bool) -> Self {
+    /// Averages per-round sums of a run with `steps` steps of a plant with
+    /// `nx` states; `obs_dims[s]` is sensor s's observation dimension;
+    /// `with_cost` is false offline.
+    pub fn from_rounds(rounds: &[RoundSums], steps: usize, nx: usize, obs_dims: &[usize], with_cost: bool) -> Self {
         let ok: Vec<&RoundSums> = rounds.iter().filter(|r| !r.diverged).collect();
         let t = steps as f64;
         let recon_mse = obs_dims
@@ -260,14 +260,14 @@ impl PointMetrics {
             .collect();
         PointMetrics {
             recon_mse,
-            state_mse: estimate(ok.iter().map(|r| r.state / (t * NX as f64))),
+            state_mse: estimate(ok.iter().map(|r| r.state / (t * nx as f64))),
             lqr_cost: if with_cost {
                 estimate(ok.iter().map(|r| r.cost / t))
             } else {
                 None
             },
             diverged_rounds: rounds.len() - ok.len(),
-            state_mse_quantiles: Quantiles::of(ok.iter().map(|r| r.state / (t * NX as f64))),
+            state_mse_quantiles: Quantiles::of(ok.iter().map(|r| r.state / (t * nx as f64))),
             lqr_cost_quantiles: if with_cost {
                 Quantiles::of(ok.iter().map(|r| r.cost / t))
             } else {
@@ -310,7 +310,7 @@ mod tests {
         let mut c = a.clone();
         c.diverged = true;
         c.state = 1e300;
-        let m = PointMetrics::from_rounds(&[a, b, c], 10, &[2], true);
+        let m = PointMetrics::from_rounds(&[a, b, c], 10, 4, &[2], true);
         assert_eq!(m.diverged_rounds, 1);
         assert_eq!(m.recon_mse[0].unwrap().mean, 1.0);
         assert!((m.state_mse.unwrap().mean - 0.3).abs() < 1e-15);
@@ -322,6 +322,7 @@ mod tests {
                 ..RoundSums::new(1)
             }],
             10,
+            4,
             &[2],
             true,
         );

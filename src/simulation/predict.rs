@@ -28,17 +28,14 @@
 //! component lies outside the bound: a lower bound of the expected count,
 //! and a sharp one when the loop grows exponentially.
 
-use nalgebra::{DMatrix, DVector, SMatrix, SVector};
+use nalgebra::{DMatrix, DVector};
 
 use crate::error::{Error, Result};
 use crate::simulation::closed_loop::Link;
 use crate::simulation::metrics::{Estimate, PointMetrics};
 use crate::system::kalman::GainSchedule;
 use crate::system::lqr::Lqr;
-use crate::system::{Plant, NX};
-
-type M8 = SMatrix<f64, 8, 8>;
-type V8 = SVector<f64, 8>;
+use crate::system::Plant;
 
 /// The stacked links of a point as one linear measurement: y = C x + w,
 /// y^ = P y + c + D q.
@@ -59,7 +56,8 @@ struct Stacked {
 impl Stacked {
     fn new(links: &[Link<'_>]) -> Result<Self> {
         let m: usize = links.iter().map(|l| l.c.nrows()).sum();
-        let mut c = DMatrix::zeros(m, NX);
+        let nx = links.first().map_or(0, |l| l.c.ncols());
+        let mut c = DMatrix::zeros(m, nx);
         let mut p = DMatrix::zeros(m, m);
         let mut offset = DVector::zeros(m);
         let mut r = DMatrix::zeros(m, m);
@@ -98,59 +96,87 @@ impl Stacked {
     }
 }
 
-/// Embeds a 4x4 block at (row, col) of an 8x8 matrix.
-fn put(m: &mut M8, row: usize, col: usize, block: &SMatrix<f64, 4, 4>) {
-    m.fixed_view_mut::<4, 4>(row, col).copy_from(block);
+/// a b, summed as nalgebra sums products of small matrices (column by
+/// column of b, over the inner index in order), whatever the sizes: the
+/// stacked 2 N_x products then have the values they had when they were of
+/// fixed size (nalgebra hands larger dynamic products to a blocked kernel
+/// that sums in another order).
+fn product(a: &DMatrix<f64>, b: &DMatrix<f64>) -> DMatrix<f64> {
+    let (rows, inner) = a.shape();
+    let mut y = DMatrix::zeros(rows, b.ncols());
+    if inner == 0 {
+        return y;
+    }
+    for j in 0..b.ncols() {
+        let v = b[(0, j)];
+        for i in 0..rows {
+            y[(i, j)] = a[(i, 0)] * v;
+        }
+        for k in 1..inner {
+            let v = b[(k, j)];
+            for i in 0..rows {
+                y[(i, j)] += a[(i, k)] * v;
+            }
+        }
+    }
+    y
 }
 
-fn to4(m: &DMatrix<f64>) -> SMatrix<f64, 4, 4> {
-    SMatrix::<f64, 4, 4>::from_iterator(m.iter().copied())
-}
-
-/// One step's transition (F, g, G N G') for the gain `l` (`N_x x m`).
-fn transition(plant: &Plant, lqr: &Lqr, xd: &SVector<f64, 4>, st: &Stacked, l: &DMatrix<f64>) -> (M8, V8, M8) {
-    let a = plant.a;
-    let bk = plant.b * lqr.k;
+/// One step's transition (F, g, G N G') of the stacked state (2 N_x) for
+/// the gain `l` (`N_x x m`).
+fn transition(
+    plant: &Plant,
+    lqr: &Lqr,
+    xd: &DVector<f64>,
+    st: &Stacked,
+    l: &DMatrix<f64>,
+) -> (DMatrix<f64>, DVector<f64>, DMatrix<f64>) {
+    let n = plant.nx();
+    let a = &plant.a;
+    let bk = &plant.b * &lqr.k;
     let lp = l * &st.p; // N_x x m
-    let lpc = to4(&(&lp * &st.c));
-    let lc = to4(&(l * &st.c));
-    let eye = SMatrix::<f64, 4, 4>::identity();
-    let mut f = M8::zeros();
-    put(&mut f, 0, 0, &a);
-    put(&mut f, 0, 4, &(-bk));
-    put(&mut f, 4, 0, &(lpc * a));
-    put(&mut f, 4, 4, &((eye - lc) * (a - bk) - lpc * bk));
+    let lpc = &lp * &st.c;
+    let lc = l * &st.c;
+    let eye = plant.eye();
+    let mut f = DMatrix::zeros(2 * n, 2 * n);
+    f.view_mut((0, 0), (n, n)).copy_from(a);
+    f.view_mut((0, n), (n, n)).copy_from(&(-&bk));
+    f.view_mut((n, 0), (n, n)).copy_from(&(&lpc * a));
+    f.view_mut((n, n), (n, n))
+        .copy_from(&((&eye - &lc) * (a - &bk) - &lpc * &bk));
     let lcoff = l * &st.offset;
-    let mut g = V8::zeros();
-    let bkxd = bk * xd;
-    g.fixed_rows_mut::<4>(0).copy_from(&bkxd);
-    let est = (eye - lc) * bkxd + lpc * bkxd + SVector::<f64, 4>::from_iterator(lcoff.iter().copied());
-    g.fixed_rows_mut::<4>(4).copy_from(&est);
+    let mut g = DVector::zeros(2 * n);
+    let bkxd = &bk * xd;
+    g.rows_mut(0, n).copy_from(&bkxd);
+    let est = (&eye - &lc) * &bkxd + &lpc * &bkxd + lcoff;
+    g.rows_mut(n, n).copy_from(&est);
     let q = plant.q_matrix();
-    let lprl = to4(&(&lp * &st.r * lp.transpose() + l * &st.quant * l.transpose()));
-    let mut noise = M8::zeros();
-    put(&mut noise, 0, 0, &q);
-    put(&mut noise, 0, 4, &(q * lpc.transpose()));
-    put(&mut noise, 4, 0, &(lpc * q));
-    put(&mut noise, 4, 4, &(lpc * q * lpc.transpose() + lprl));
+    let lprl = &lp * &st.r * lp.transpose() + l * &st.quant * l.transpose();
+    let mut noise = DMatrix::zeros(2 * n, 2 * n);
+    noise.view_mut((0, 0), (n, n)).copy_from(&q);
+    noise.view_mut((0, n), (n, n)).copy_from(&(&q * lpc.transpose()));
+    noise.view_mut((n, 0), (n, n)).copy_from(&(&lpc * &q));
+    noise
+        .view_mut((n, n), (n, n))
+        .copy_from(&(&lpc * &q * lpc.transpose() + lprl));
     (f, g, noise)
 }
 
 /// The expected per-step sums at moments (m, S) of xi_t: (state, cost, recon per link).
-fn step_errors(lqr: &Lqr, xd: &SVector<f64, 4>, st: &Stacked, m: &V8, s: &M8) -> (f64, f64, Vec<f64>) {
-    let mx: SVector<f64, 4> = m.fixed_rows::<4>(0).into_owned();
-    let mh: SVector<f64, 4> = m.fixed_rows::<4>(4).into_owned();
-    let sxx: SMatrix<f64, 4, 4> = s.fixed_view::<4, 4>(0, 0).into_owned();
-    let shh: SMatrix<f64, 4, 4> = s.fixed_view::<4, 4>(4, 4).into_owned();
-    let sxh: SMatrix<f64, 4, 4> = s.fixed_view::<4, 4>(0, 4).into_owned();
-    let e = mh - mx;
-    let state = (sxx + shh - sxh - sxh.transpose()).trace() + e.norm_squared();
-    let dx = mx - xd;
-    let du = lqr.k * (mh - xd);
+fn step_errors(lqr: &Lqr, xd: &DVector<f64>, st: &Stacked, m: &DVector<f64>, s: &DMatrix<f64>) -> (f64, f64, Vec<f64>) {
+    let n = xd.len();
+    let mx = m.rows(0, n).into_owned();
+    let mh = m.rows(n, n).into_owned();
+    let sxx = s.view((0, 0), (n, n)).into_owned();
+    let shh = s.view((n, n), (n, n)).into_owned();
+    let sxh = s.view((0, n), (n, n)).into_owned();
+    let e = &mh - &mx;
+    let state = (&sxx + &shh - &sxh - sxh.transpose()).trace() + e.norm_squared();
+    let dx = &mx - xd;
+    let du = &lqr.k * (&mh - xd);
     let cost = lqr.q_goal * (sxx.trace() + dx.norm_squared())
-        + lqr.r_goal * ((lqr.k * shh * lqr.k.transpose()).trace() + du.norm_squared());
-    let sxx_d = DMatrix::from_column_slice(NX, NX, sxx.as_slice());
-    let mx_d = DVector::from_column_slice(mx.as_slice());
+        + lqr.r_goal * ((&lqr.k * &shh * lqr.k.transpose()).trace() + du.norm_squared());
+    let (sxx_d, mx_d) = (&sxx, &mx);
     let recon = st
         .blocks
         .iter()
@@ -162,8 +188,8 @@ fn step_errors(lqr: &Lqr, xd: &SVector<f64, 4>, st: &Stacked, m: &V8, s: &M8) ->
             let c = st.c.rows(at, o);
             let p = st.p.view((at, at), (o, o));
             let d = p - DMatrix::<f64>::identity(o, o); // y^ - y = D y + offset
-            let cov = c * &sxx_d * c.transpose() + st.r.view((at, at), (o, o));
-            let mean = &d * (c * &mx_d) + st.offset.rows(at, o);
+            let cov = c * sxx_d * c.transpose() + st.r.view((at, at), (o, o));
+            let mean = &d * (c * mx_d) + st.offset.rows(at, o);
             (&d * cov * d.transpose()).trace() + st.quant.view((at, at), (o, o)).trace() + mean.norm_squared()
         })
         .collect();
@@ -237,10 +263,10 @@ pub struct PredictSpec<'a> {
     /// The filter's steady-state gain (`N_x x m`); the horizon's last gain
     /// when the filter has no steady state.
     pub steady_gain: &'a DMatrix<f64>,
-    /// x_0 = x^_{0|0}.
-    pub x0: [f64; NX],
-    /// x_desired.
-    pub x_desired: [f64; NX],
+    /// x_0 = x^_{0|0} (N_x numbers).
+    pub x0: &'a [f64],
+    /// x_desired (N_x numbers).
+    pub x_desired: &'a [f64],
     /// Steps T.
     pub steps: usize,
     /// Rounds the simulation would run (scales the divergence estimate).
@@ -253,7 +279,7 @@ pub struct PredictSpec<'a> {
 pub fn predict(spec: &PredictSpec<'_>) -> Result<(PointMetrics, Outlook)> {
     let st = Stacked::new(spec.links)?;
     let metrics = horizon(spec, std::slice::from_ref(&st), |_| 0);
-    let xd = SVector::<f64, 4>::from(spec.x_desired);
+    let xd = DVector::from_column_slice(spec.x_desired);
     Ok((metrics, outlook(spec, &st, &xd)))
 }
 
@@ -273,27 +299,28 @@ pub fn predict_switching(spec: &PredictSpec<'_>, phases: &[Vec<Link<'_>>], phase
 /// `stacks[stack_of(t)]` and the gain L_t, and the expected per-step sums
 /// averaged as the simulation averages them.
 fn horizon(spec: &PredictSpec<'_>, stacks: &[Stacked], stack_of: impl Fn(usize) -> usize) -> PointMetrics {
-    let xd = SVector::<f64, 4>::from(spec.x_desired);
-    let mut m = V8::zeros();
-    m.fixed_rows_mut::<4>(0).copy_from(&SVector::<f64, 4>::from(spec.x0));
-    m.fixed_rows_mut::<4>(4).copy_from(&SVector::<f64, 4>::from(spec.x0));
-    let mut s = M8::zeros();
+    let n = spec.plant.nx();
+    let xd = DVector::from_column_slice(spec.x_desired);
+    let mut m = DVector::zeros(2 * n);
+    m.rows_mut(0, n).copy_from_slice(spec.x0);
+    m.rows_mut(n, n).copy_from_slice(spec.x0);
+    let mut s = DMatrix::zeros(2 * n, 2 * n);
     let (mut state, mut cost) = (0.0, 0.0);
     let mut recon = vec![0.0; stacks[0].blocks.len()];
     let mut p_out: f64 = 0.0;
     for t in 1..=spec.steps {
         let st = &stacks[stack_of(t)];
         let (f, g, noise) = transition(spec.plant, spec.lqr, &xd, st, &spec.gains.gain_matrix(t));
-        m = f * m + g;
-        s = f * s * f.transpose() + noise;
-        s = (s + s.transpose()) * 0.5;
+        m = &f * m + g;
+        s = product(&product(&f, &s), &f.transpose()) + noise;
+        s = (&s + s.transpose()) * 0.5;
         let (e, c, r) = step_errors(spec.lqr, &xd, st, &m, &s);
         state += e;
         cost += c;
         for (acc, v) in recon.iter_mut().zip(r) {
             *acc += v;
         }
-        for i in 0..8 {
+        for i in 0..2 * n {
             p_out = p_out.max(outside(m[i], s[(i, i)], spec.divergence_bound));
         }
     }
@@ -306,7 +333,7 @@ fn horizon(spec: &PredictSpec<'_>, stacks: &[Stacked], stack_of: impl Fn(usize) 
             .zip(&stacks[0].blocks)
             .map(|(v, &(_, o))| exact(v / (steps * o as f64)))
             .collect(),
-        state_mse: exact(state / (steps * NX as f64)),
+        state_mse: exact(state / (steps * n as f64)),
         lqr_cost: exact(cost / steps),
         diverged_rounds: diverged.min(spec.rounds),
         ..Default::default()
@@ -314,7 +341,7 @@ fn horizon(spec: &PredictSpec<'_>, stacks: &[Stacked], stack_of: impl Fn(usize) 
 }
 
 /// The largest modulus of the eigenvalues of `f`.
-fn radius_of(f: &M8) -> f64 {
+fn radius_of(f: &DMatrix<f64>) -> f64 {
     f.complex_eigenvalues().iter().map(|z| z.norm()).fold(0.0, f64::max)
 }
 
@@ -325,27 +352,28 @@ pub fn spectral_radius(
     plant: &Plant,
     lqr: &Lqr,
     links: &[Link<'_>],
-    x_desired: [f64; NX],
+    x_desired: &[f64],
     steady_gain: &DMatrix<f64>,
 ) -> Result<f64> {
     let st = Stacked::new(links)?;
-    let xd = SVector::<f64, 4>::from(x_desired);
+    let xd = DVector::from_column_slice(x_desired);
     Ok(radius_of(&transition(plant, lqr, &xd, &st, steady_gain).0))
 }
 
 /// Spectral radius of the steady-state loop and, if stable, its stationary levels.
-fn outlook(spec: &PredictSpec<'_>, st: &Stacked, xd: &SVector<f64, 4>) -> Outlook {
+fn outlook(spec: &PredictSpec<'_>, st: &Stacked, xd: &DVector<f64>) -> Outlook {
     let (f, g, noise) = transition(spec.plant, spec.lqr, xd, st, spec.steady_gain);
     let radius = radius_of(&f);
     let stationary = (radius < 1.0)
         .then(|| {
-            let mean = (M8::identity() - f).try_inverse()? * g;
+            let eye = DMatrix::identity(f.nrows(), f.ncols());
+            let mean = (eye - &f).try_inverse()? * g;
             // Doubling: S = sum_k F^k W F'^k, squared each pass.
             let (mut s, mut fk) = (noise, f);
             for _ in 0..64 {
-                let next = s + fk * s * fk.transpose();
-                fk = fk * fk;
-                let done = (next - s).norm() <= 1e-15 * next.norm();
+                let next = &s + product(&product(&fk, &s), &fk.transpose());
+                fk = product(&fk, &fk);
+                let done = (&next - &s).norm() <= 1e-15 * next.norm();
                 s = next;
                 if done {
                     break;
@@ -354,7 +382,7 @@ fn outlook(spec: &PredictSpec<'_>, st: &Stacked, xd: &SVector<f64, 4>) -> Outloo
             let (e, c, r) = step_errors(spec.lqr, xd, st, &mean, &s);
             Some(Stationary {
                 recon_mse: r.iter().zip(&st.blocks).map(|(v, &(_, o))| v / o as f64).collect(),
-                state_mse: e / NX as f64,
+                state_mse: e / xd.len() as f64,
                 lqr_cost: c,
             })
         })
@@ -420,9 +448,9 @@ mod steady_tests {
         // L3 = tr(P Q) + tr(K'(B'PB + R_goal)K Sigma_{t|t}) (the LQG cost split).
         let (plant, lqr) = (&system.plant, &system.lqr);
         let w = lqr.k.transpose()
-            * (plant.b.transpose() * lqr.p * plant.b + nalgebra::Matrix2::identity() * lqr.r_goal)
-            * lqr.k;
-        let l3 = (lqr.p * plant.q_matrix()).trace() + (w * ss.posterior).trace();
+            * (plant.b.transpose() * &lqr.p * &plant.b + nalgebra::DMatrix::identity(2, 2) * lqr.r_goal)
+            * &lqr.k;
+        let l3 = (&lqr.p * plant.q_matrix()).trace() + (w * &ss.posterior).trace();
         assert!(
             (stationary.lqr_cost - l3).abs() < 1e-9 * l3,
             "{} vs {l3}",

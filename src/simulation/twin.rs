@@ -27,7 +27,7 @@
 //! None looks at a test round: the covariance recursion of this linear
 //! model does not depend on the data.
 
-use nalgebra::{DMatrix, Matrix4};
+use nalgebra::DMatrix;
 
 use crate::system::lqr::Lqr;
 use crate::system::Plant;
@@ -35,21 +35,20 @@ use crate::system::Plant;
 /// The information per step J = H' R^-1 H of a processed measurement
 /// (H `m x N_x`, R `m x m`); zero for m = 0 (a split that sends nothing),
 /// `None` if R is not positive definite.
-pub fn information(h: &DMatrix<f64>, r: &DMatrix<f64>) -> Option<Matrix4<f64>> {
+pub fn information(h: &DMatrix<f64>, r: &DMatrix<f64>) -> Option<DMatrix<f64>> {
     if h.nrows() == 0 {
-        return Some(Matrix4::zeros());
+        return Some(DMatrix::zeros(h.ncols(), h.ncols()));
     }
     let chol = r.clone().cholesky()?;
-    let j = h.transpose() * chol.solve(h);
-    Some(Matrix4::from_iterator(j.iter().copied()))
+    Some(h.transpose() * chol.solve(h))
 }
 
 /// The twin of one experiment's plant and controller.
 pub struct Twin {
-    a: Matrix4<f64>,
-    q: Matrix4<f64>,
+    a: DMatrix<f64>,
+    q: DMatrix<f64>,
     /// W = K'(B'PB + R_goal)K, the weight of the posterior error in L3.
-    pub weight: Matrix4<f64>,
+    pub weight: DMatrix<f64>,
     /// Sigma_{0|0} = sigma0 I.
     sigma0: f64,
 }
@@ -62,7 +61,7 @@ impl Twin {
     /// The twin of `plant` under `lqr`, from Sigma_{0|0} = `sigma0` I.
     pub fn new(plant: &Plant, lqr: &Lqr, sigma0: f64) -> Twin {
         Twin {
-            a: plant.a,
+            a: plant.a.clone(),
             q: plant.q_matrix(),
             weight: lqr.error_weight(plant),
             sigma0,
@@ -70,32 +69,40 @@ impl Twin {
     }
 
     /// Sigma^- = A Sigma A' + Q.
-    fn prior(&self, post: &Matrix4<f64>) -> Matrix4<f64> {
-        self.a * post * self.a.transpose() + self.q
+    fn prior(&self, post: &DMatrix<f64>) -> DMatrix<f64> {
+        &self.a * post * self.a.transpose() + &self.q
+    }
+
+    /// Sigma_{0|0} = sigma0 I.
+    fn initial(&self) -> DMatrix<f64> {
+        DMatrix::identity(self.a.nrows(), self.a.nrows()) * self.sigma0
     }
 
     /// (Sigma^-^-1 + J)^-1, symmetrised (Q > 0 keeps Sigma^- invertible).
-    fn posterior(prior: &Matrix4<f64>, j: &Matrix4<f64>) -> Matrix4<f64> {
-        let inv = prior.try_inverse().expect("A Sigma A' + Q with Q > 0 is invertible");
+    fn posterior(prior: &DMatrix<f64>, j: &DMatrix<f64>) -> DMatrix<f64> {
+        let inv = prior
+            .clone()
+            .try_inverse()
+            .expect("A Sigma A' + Q with Q > 0 is invertible");
         Self::posterior_of(&inv, j)
     }
 
     /// tr(W Sigma).
-    fn cost(&self, sigma: &Matrix4<f64>) -> f64 {
-        (self.weight * sigma).trace()
+    fn cost(&self, sigma: &DMatrix<f64>) -> f64 {
+        (&self.weight * sigma).trace()
     }
 
     /// The stationary tr(W Sigma_{t|t}) of a split held for ever
     /// (`f64::INFINITY` when the recursion does not converge: the split
     /// leaves the plant undetectable and the covariance grows without bound).
-    pub fn stationary_cost(&self, j: &Matrix4<f64>) -> f64 {
-        let mut post = Matrix4::identity() * self.sigma0;
+    pub fn stationary_cost(&self, j: &DMatrix<f64>) -> f64 {
+        let mut post = self.initial();
         for _ in 0..100_000 {
             let next = Self::posterior(&self.prior(&post), j);
             if !next.trace().is_finite() || next.trace() >= DIVERGED {
                 break;
             }
-            if (next - post).norm() <= 1e-13 * next.norm() {
+            if (&next - &post).norm() <= 1e-13 * next.norm() {
                 return self.cost(&next);
             }
             post = next;
@@ -108,7 +115,7 @@ impl Twin {
     /// makes the plant detectable, e.g. a budget of 1 dim for the double
     /// integrator), the one with the least mean cost over `steps` steps held
     /// from Sigma_{0|0}.
-    pub fn static_choice(&self, candidates: &[Matrix4<f64>], steps: usize) -> usize {
+    pub fn static_choice(&self, candidates: &[DMatrix<f64>], steps: usize) -> usize {
         let costs: Vec<f64> = candidates.iter().map(|j| self.stationary_cost(j)).collect();
         if costs.iter().any(|c| c.is_finite()) {
             return argmin(&costs);
@@ -123,14 +130,14 @@ impl Twin {
     /// The dynamic policy's choice at every step: `candidates(t)` lists the
     /// information of the splits step t (from 0) allows; returns, per step,
     /// the index of the one chosen.
-    pub fn dynamic<'c>(&self, steps: usize, candidates: impl Fn(usize) -> &'c [Matrix4<f64>]) -> Vec<usize> {
-        let mut post = Matrix4::identity() * self.sigma0;
+    pub fn dynamic<'c>(&self, steps: usize, candidates: impl Fn(usize) -> &'c [DMatrix<f64>]) -> Vec<usize> {
+        let mut post = self.initial();
         (0..steps)
             .map(|t| {
                 let prior = self.prior(&post);
-                let posts: Vec<Matrix4<f64>> = candidates(t).iter().map(|j| Self::posterior(&prior, j)).collect();
+                let mut posts: Vec<DMatrix<f64>> = candidates(t).iter().map(|j| Self::posterior(&prior, j)).collect();
                 let i = argmin(&posts.iter().map(|p| self.cost(p)).collect::<Vec<_>>());
-                post = posts[i];
+                post = posts.swap_remove(i);
                 i
             })
             .collect()
@@ -146,17 +153,17 @@ impl Twin {
     /// index of the chosen split among `levels[path[t]]`.
     pub fn lookahead(
         &self,
-        levels: &[Vec<Matrix4<f64>>],
+        levels: &[Vec<DMatrix<f64>>],
         path: &[usize],
         horizon: usize,
         next: &dyn Fn(usize, usize) -> Vec<(usize, f64)>,
     ) -> Vec<usize> {
         let steps = path.len();
-        let mut post = Matrix4::identity() * self.sigma0;
+        let mut post = self.initial();
         (0..steps)
             .map(|t| {
                 let inv = self.prior_inverse(&post);
-                let options: Vec<(f64, Matrix4<f64>)> = levels[path[t]]
+                let mut options: Vec<(f64, DMatrix<f64>)> = levels[path[t]]
                     .iter()
                     .map(|j| {
                         let p = Self::posterior_of(&inv, j);
@@ -166,7 +173,7 @@ impl Twin {
                     .collect();
                 // The least (first of equals; NaN never wins), as `dynamic` picks.
                 let best = argmin(&options.iter().map(|o| o.0).collect::<Vec<_>>());
-                post = options[best].1;
+                post = options.swap_remove(best).1;
                 best
             })
             .collect()
@@ -178,11 +185,11 @@ impl Twin {
     #[allow(clippy::too_many_arguments)]
     fn expected(
         &self,
-        post: &Matrix4<f64>,
+        post: &DMatrix<f64>,
         t: usize,
         level: usize,
         left: usize,
-        levels: &[Vec<Matrix4<f64>>],
+        levels: &[Vec<DMatrix<f64>>],
         steps: usize,
         next: &dyn Fn(usize, usize) -> Vec<(usize, f64)>,
     ) -> f64 {
@@ -207,23 +214,23 @@ impl Twin {
     }
 
     /// (A Sigma A' + Q)^-1.
-    fn prior_inverse(&self, post: &Matrix4<f64>) -> Matrix4<f64> {
+    fn prior_inverse(&self, post: &DMatrix<f64>) -> DMatrix<f64> {
         self.prior(post)
             .try_inverse()
             .expect("A Sigma A' + Q with Q > 0 is invertible")
     }
 
     /// (inv + J)^-1, symmetrised: the posterior after a prior of inverse `inv`.
-    fn posterior_of(inv: &Matrix4<f64>, j: &Matrix4<f64>) -> Matrix4<f64> {
+    fn posterior_of(inv: &DMatrix<f64>, j: &DMatrix<f64>) -> DMatrix<f64> {
         let post = (inv + j).try_inverse().expect("Sigma^-^-1 + J is positive definite");
-        (post + post.transpose()) * 0.5
+        (&post + post.transpose()) * 0.5
     }
 
     /// The mean over steps of tr(W Sigma_{t|t}) when step t's split has
     /// information `info[t]`: what the twin expects a policy's estimation
     /// part of L3 to be, and its final posterior.
-    pub fn follow(&self, info: &[&Matrix4<f64>]) -> (f64, Matrix4<f64>) {
-        let mut post = Matrix4::identity() * self.sigma0;
+    pub fn follow(&self, info: &[&DMatrix<f64>]) -> (f64, DMatrix<f64>) {
+        let mut post = self.initial();
         let mut total = 0.0;
         for j in info {
             post = Self::posterior(&self.prior(&post), j);
@@ -255,7 +262,7 @@ mod tests {
         let plant = Plant::double_integrator(0.1, 1.0);
         let lqr = Lqr::new(&plant, 1.0, 0.01).unwrap();
         let twin = Twin::new(&plant, &lqr, 1e-4);
-        let s = Sensor::draw(3, 0, 6, 0.02, 2.0);
+        let s = Sensor::draw(3, 0, 6, crate::system::NX, 0.02, 2.0);
         let models: Vec<MeasurementModel> = [2, 6]
             .iter()
             .map(|&o| {
@@ -266,7 +273,7 @@ mod tests {
             .collect();
         let phase: Vec<usize> = (0..40).map(|t| usize::from(t % 3 == 0)).collect();
         let gains = GainSchedule::switching(&plant, &models, &phase, 1e-4).unwrap();
-        let info: Vec<Matrix4<f64>> = models
+        let info: Vec<DMatrix<f64>> = models
             .iter()
             .map(|m| {
                 let (h, r) = m.processed();
@@ -274,31 +281,32 @@ mod tests {
             })
             .collect();
         let (_, post) = twin.follow(&phase.iter().map(|&p| &info[p]).collect::<Vec<_>>());
-        let diff = (post - gains.final_posterior).norm() / post.norm();
+        let diff = (&post - &gains.final_posterior).norm() / post.norm();
         assert!(diff < 1e-9, "information form vs Joseph form: {diff:e}");
         // More information never costs more, stationary or step by step.
         assert!(twin.stationary_cost(&info[1]) < twin.stationary_cost(&info[0]));
         assert_eq!(twin.static_choice(&info, 40), 1);
         // No split detectable (one sees the x position only, one nothing):
         // the one that is least bad over the horizon, not the first.
-        let mut x_only = Matrix4::zeros();
+        let zero = DMatrix::zeros(4, 4);
+        let mut x_only = zero.clone();
         x_only[(0, 0)] = 1.0;
-        let blind = [Matrix4::zeros(), x_only];
+        let blind = [zero.clone(), x_only.clone()];
         assert!(blind.iter().all(|j| twin.stationary_cost(j).is_infinite()));
         assert_eq!(twin.static_choice(&blind, 40), 1);
         assert!(twin.dynamic(10, |_| &info[..]).iter().all(|&i| i == 1));
         // Lookahead: one step is the dynamic policy; over the whole of a
         // known path it is the least total the twin can reach, never above
         // the greedy policy's.
-        let mut y_only = Matrix4::zeros();
+        let mut y_only = zero.clone();
         y_only[(2, 2)] = 1.0;
-        let levels = vec![vec![x_only, y_only, info[0], Matrix4::zeros()], info.clone()];
+        let levels = vec![vec![x_only, y_only, info[0].clone(), zero.clone()], info.clone()];
         let path: Vec<usize> = [0, 0, 0, 1, 0, 0, 0, 0].to_vec();
         let known = |t: usize, _: usize| vec![(path[t + 1], 1.0)];
         let greedy = twin.dynamic(path.len(), |t| &levels[path[t]][..]);
         assert_eq!(twin.lookahead(&levels, &path, 1, &known), greedy);
         let total = |choice: &[usize]| {
-            let info: Vec<&Matrix4<f64>> = choice.iter().zip(&path).map(|(&k, &l)| &levels[l][k]).collect();
+            let info: Vec<&DMatrix<f64>> = choice.iter().zip(&path).map(|(&k, &l)| &levels[l][k]).collect();
             twin.follow(&info).0
         };
         let planned = twin.lookahead(&levels, &path, path.len(), &known);
@@ -324,6 +332,6 @@ mod tests {
             total(&planned)
         );
         // Nothing sent: the double integrator's covariance grows without bound.
-        assert_eq!(twin.stationary_cost(&Matrix4::zeros()), f64::INFINITY);
+        assert_eq!(twin.stationary_cost(&zero), f64::INFINITY);
     }
 }

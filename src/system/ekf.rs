@@ -20,7 +20,7 @@
 //! not depend on the data, and the EKF is the Kalman filter: the closed loop
 //! then runs the Kalman filter's shared gain schedule.
 
-use nalgebra::{DMatrix, DVector, Matrix4, Vector4};
+use nalgebra::{DMatrix, DVector};
 
 use crate::error::{Error, Result};
 use crate::system::kalman::MeasurementModel;
@@ -33,8 +33,8 @@ pub const LOST_SIGMAS: f64 = 10.0;
 /// processes, and its noise.
 #[derive(Clone, Debug)]
 pub struct EkfModel {
-    a: Matrix4<f64>,
-    q: Matrix4<f64>,
+    a: DMatrix<f64>,
+    q: DMatrix<f64>,
     /// Projection T (`m_z x m`), or `None`: the filter processes y^ itself.
     project: Option<DMatrix<f64>>,
     /// R_z^{-1} (`m_z x m_z`).
@@ -46,7 +46,7 @@ pub struct EkfModel {
     /// The NIS above which a round has lost track.
     lost_above: f64,
     /// The initial posterior covariance Sigma_{0|0}.
-    pub sigma0: Matrix4<f64>,
+    pub sigma0: DMatrix<f64>,
 }
 
 impl EkfModel {
@@ -60,7 +60,7 @@ impl EkfModel {
             .inverse();
         let mz = r_inv.nrows() as f64;
         Ok(EkfModel {
-            a: plant.a,
+            a: plant.a.clone(),
             q: plant.q_matrix(),
             project: model.project.clone(),
             r_inv_diagonal: (model.project.is_none()
@@ -71,7 +71,7 @@ impl EkfModel {
             .then(|| r_inv.diagonal()),
             r_inv,
             lost_above: mz + LOST_SIGMAS * (2.0 * mz).sqrt(),
-            sigma0: Matrix4::identity() * sigma0,
+            sigma0: plant.eye() * sigma0,
         })
     }
 
@@ -81,7 +81,7 @@ impl EkfModel {
     /// correction x^+ - x^- and whether the round lost track at this step
     /// (a covariance that stops being positive definite counts as lost, and
     /// the round keeps its prediction).
-    pub fn update(&self, cov: &mut Matrix4<f64>, h: &DMatrix<f64>, e: &DVector<f64>) -> (Vector4<f64>, bool) {
+    pub fn update(&self, cov: &mut DMatrix<f64>, h: &DMatrix<f64>, e: &DVector<f64>) -> (DVector<f64>, bool) {
         self.update_with_gain(cov, h, e, None)
     }
 
@@ -90,12 +90,12 @@ impl EkfModel {
     /// the round lost its positive definite covariance).
     pub fn update_with_gain(
         &self,
-        cov: &mut Matrix4<f64>,
+        cov: &mut DMatrix<f64>,
         h: &DMatrix<f64>,
         e: &DVector<f64>,
         gain: Option<&mut DMatrix<f64>>,
-    ) -> (Vector4<f64>, bool) {
-        let prior = self.a * *cov * self.a.transpose() + self.q;
+    ) -> (DVector<f64>, bool) {
+        let prior = &self.a * &*cov * self.a.transpose() + &self.q;
         let projected = self.project.as_ref().map(|t| (t * h, t * e));
         let (g, ez) = match &projected {
             Some((g, ez)) => (g, ez),
@@ -107,9 +107,8 @@ impl EkfModel {
         };
         let info = g.transpose() * &w;
         let b: DVector<f64> = w.transpose() * ez;
-        let b = Vector4::from_column_slice(b.as_slice());
-        let info = Matrix4::from_column_slice(info.as_slice());
         let post = prior
+            .clone()
             .cholesky()
             .map(|c| c.inverse() + info)
             .and_then(|lambda| lambda.cholesky())
@@ -119,18 +118,17 @@ impl EkfModel {
             if let Some(g) = gain {
                 g.fill(0.0);
             }
-            return (Vector4::zeros(), true);
+            return (DVector::zeros(self.a.nrows()), true);
         };
-        let post = (post + post.transpose()) * 0.5;
+        let post = (&post + post.transpose()) * 0.5;
         if let Some(g) = gain {
-            let p = DMatrix::from_column_slice(4, 4, post.as_slice());
-            let on_z = p * w.transpose();
+            let on_z = &post * w.transpose();
             match &self.project {
                 Some(t) => g.copy_from(&(on_z * t)),
                 None => g.copy_from(&on_z),
             }
         }
-        let dx = post * b;
+        let dx = &post * &b;
         let weighted = match &self.r_inv_diagonal {
             Some(d) => ez.component_mul(d),
             None => &self.r_inv * ez,
@@ -151,12 +149,12 @@ mod tests {
     #[test]
     fn on_a_linear_sensor_the_ekf_is_the_kalman_filter() {
         let plant = Plant::double_integrator(0.1, 1.0);
-        let s = Sensor::draw(5, 0, 6, 0.02, 0.7);
+        let s = Sensor::draw(5, 0, 6, NX, 0.02, 0.7);
         let model = MeasurementModel::diagonal(s.c.clone(), &[0.7; 6]);
         let steps = 30;
         let gains = GainSchedule::new(&plant, &model, 1e-4, steps).unwrap();
         let ekf = EkfModel::new(&plant, &model, 1e-4).unwrap();
-        let mut cov = ekf.sigma0;
+        let mut cov = ekf.sigma0.clone();
         for t in 1..=steps {
             // Any innovation: the correction is the gain times it.
             let e = DVector::from_fn(6, |i, _| (i as f64 + t as f64).sin());
@@ -175,17 +173,17 @@ mod tests {
             }
             assert!(!lost, "a unit innovation is well inside the covariance");
         }
-        let diff = (cov - gains.final_posterior).norm() / cov.norm();
+        let diff = (&cov - &gains.final_posterior).norm() / cov.norm();
         assert!(diff < 1e-10, "posterior differs by {diff:e}");
     }
 
     #[test]
     fn an_innovation_far_outside_the_covariance_loses_track() {
         let plant = Plant::double_integrator(0.1, 1.0);
-        let s = Sensor::draw(5, 0, 4, 0.02, 1.0);
+        let s = Sensor::draw(5, 0, 4, NX, 0.02, 1.0);
         let model = MeasurementModel::diagonal(s.c.clone(), &[1.0; 4]);
         let ekf = EkfModel::new(&plant, &model, 1e-4).unwrap();
-        let mut cov = ekf.sigma0;
+        let mut cov = ekf.sigma0.clone();
         let big = DVector::from_element(4, 100.0);
         assert!(ekf.update(&mut cov, &s.c, &big).1);
         let small = DVector::from_element(4, 1.0);

@@ -7,10 +7,10 @@
 //! and shared by every round; the per-round update is then
 //! x^_{t|t} = x^_{t|t-1} + L_t (y^_t - C x^_{t|t-1}).
 
-use nalgebra::{DMatrix, Matrix4};
+use nalgebra::DMatrix;
 
 use crate::error::{Error, Result};
-use crate::system::{lqr, Plant, NX};
+use crate::system::{lqr, Plant};
 
 /// What the filter is told about compression (`[filter] model`).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
@@ -88,10 +88,11 @@ impl MeasurementModel {
 /// so that row k of L_t is contiguous and x^_k += L_t[k, :] . e is a dot product.
 #[derive(Clone, Debug)]
 pub struct GainSchedule {
+    nx: usize,
     rows: usize,
     gains: Vec<f64>,
     /// Posterior covariance Sigma_{T|T} after the last step.
-    pub final_posterior: Matrix4<f64>,
+    pub final_posterior: DMatrix<f64>,
 }
 
 impl GainSchedule {
@@ -110,11 +111,11 @@ impl GainSchedule {
         let m = models.first().map_or(0, MeasurementModel::rows);
         debug_assert!(models.iter().all(|x| x.rows() == m), "every phase acts on the same y");
         let processed: Vec<(DMatrix<f64>, DMatrix<f64>)> = models.iter().map(MeasurementModel::processed).collect();
-        let a = plant.a_dyn();
-        let q = DMatrix::from_column_slice(NX, NX, plant.q_matrix().as_slice());
-        let eye = DMatrix::<f64>::identity(NX, NX);
-        let mut sigma = DMatrix::<f64>::identity(NX, NX) * sigma0;
-        let mut gains = Vec::with_capacity(phase.len() * NX * m);
+        let a = plant.a.clone();
+        let q = plant.q_matrix();
+        let eye = plant.eye();
+        let mut sigma = plant.eye() * sigma0;
+        let mut gains = Vec::with_capacity(phase.len() * plant.nx() * m);
         for &p in phase {
             let (c, r) = &processed[p];
             let prior = &a * &sigma * a.transpose() + &q;
@@ -130,21 +131,22 @@ impl GainSchedule {
             gains.extend_from_slice(models[p].on_y(l).transpose().as_slice());
         }
         Ok(GainSchedule {
+            nx: plant.nx(),
             rows: m,
             gains,
-            final_posterior: Matrix4::from_column_slice(sigma.as_slice()),
+            final_posterior: sigma,
         })
     }
 
     /// The gain L_t (`N_x x m`, acting on y), t counted from 1.
     pub fn gain_matrix(&self, t: usize) -> DMatrix<f64> {
-        DMatrix::from_row_slice(NX, self.rows, self.gain(t))
+        DMatrix::from_row_slice(self.nx, self.rows, self.gain(t))
     }
 
     /// The gain L_t (t counted from 1) as its N_x rows of `m` entries, one after another.
     #[inline]
     pub fn gain(&self, t: usize) -> &[f64] {
-        let len = NX * self.rows;
+        let len = self.nx * self.rows;
         &self.gains[(t - 1) * len..t * len]
     }
 }
@@ -153,17 +155,17 @@ impl GainSchedule {
 /// DARE for (A', H', Q, R_z), the posterior Sigma_{t|t}, and the gain on y.
 pub struct SteadyState {
     /// Prior covariance.
-    pub prior: Matrix4<f64>,
+    pub prior: DMatrix<f64>,
     /// Posterior covariance.
-    pub posterior: Matrix4<f64>,
+    pub posterior: DMatrix<f64>,
     /// Steady-state gain L (`N_x x m`, acting on y).
     pub gain: DMatrix<f64>,
 }
 
 /// Steady-state filter covariances and gain of `model`.
 pub fn steady(plant: &Plant, model: &MeasurementModel) -> Result<SteadyState> {
-    let a = plant.a_dyn();
-    let q = DMatrix::from_column_slice(NX, NX, plant.q_matrix().as_slice());
+    let a = &plant.a;
+    let q = plant.q_matrix();
     let (c, r) = model.processed();
     let prior = lqr::dare(&a.transpose(), &c.transpose(), &q, &r)?;
     let s = &c * &prior * c.transpose() + &r;
@@ -173,14 +175,14 @@ pub fn steady(plant: &Plant, model: &MeasurementModel) -> Result<SteadyState> {
     let l = &prior * c.transpose() * inv;
     let post = &prior - &l * &c * &prior;
     Ok(SteadyState {
-        prior: Matrix4::from_column_slice(prior.as_slice()),
-        posterior: Matrix4::from_column_slice(post.as_slice()),
+        prior,
+        posterior: post,
         gain: model.on_y(l),
     })
 }
 
 /// Steady-state filter covariances: the prior Sigma_{t|t-1} and the posterior Sigma_{t|t}.
-pub fn steady_state(plant: &Plant, model: &MeasurementModel) -> Result<(Matrix4<f64>, Matrix4<f64>)> {
+pub fn steady_state(plant: &Plant, model: &MeasurementModel) -> Result<(DMatrix<f64>, DMatrix<f64>)> {
     steady(plant, model).map(|s| (s.prior, s.posterior))
 }
 
@@ -192,11 +194,11 @@ mod tests {
     #[test]
     fn schedule_converges_to_the_filter_riccati_solution() {
         let plant = Plant::double_integrator(0.1, 1.0);
-        let s = Sensor::draw(1, 0, 20, 0.02, 1.0);
+        let s = Sensor::draw(1, 0, 20, crate::system::NX, 0.02, 1.0);
         let model = MeasurementModel::diagonal(s.c.clone(), &[1.0; 20]);
         let sched = GainSchedule::new(&plant, &model, 1e-4, 2000).unwrap();
         let (_, post) = steady_state(&plant, &model).unwrap();
-        let diff = (sched.final_posterior - post).norm() / post.norm();
+        let diff = (&sched.final_posterior - &post).norm() / post.norm();
         assert!(diff < 1e-8, "relative difference {diff:e}");
         assert!(post.symmetric_eigenvalues().iter().all(|&e| e > 0.0));
     }

@@ -1,10 +1,10 @@
 //! The controller: LQR gain from the discrete algebraic Riccati equation
 //! for the cost of eq. (4), J = sum_t x~_t' Q_goal x~_t + u_t' R_goal u_t.
 
-use nalgebra::{DMatrix, Matrix2x4, Matrix4};
+use nalgebra::DMatrix;
 
 use crate::error::{Error, Result};
-use crate::system::{Plant, NU, NX};
+use crate::system::Plant;
 
 /// Solves the DARE P = A'PA - A'PB (R + B'PB)^{-1} B'PA + Q by the
 /// structure-preserving doubling algorithm (quadratic convergence), and
@@ -61,10 +61,10 @@ pub fn dare_residual(a: &DMatrix<f64>, b: &DMatrix<f64>, q: &DMatrix<f64>, r: &D
 /// The LQR controller u_t = -K (x^_{t|t} - x_desired) (Sec. IV-A.3).
 #[derive(Clone, Debug)]
 pub struct Lqr {
-    /// Feedback gain K = (R_goal + B'PB)^{-1} B'PA.
-    pub k: Matrix2x4<f64>,
-    /// Riccati solution P.
-    pub p: Matrix4<f64>,
+    /// Feedback gain K = (R_goal + B'PB)^{-1} B'PA (`N_u x N_x`).
+    pub k: DMatrix<f64>,
+    /// Riccati solution P (`N_x x N_x`).
+    pub p: DMatrix<f64>,
     /// State weight Q_goal = q_goal I.
     pub q_goal: f64,
     /// Control weight R_goal = r_goal I.
@@ -74,10 +74,10 @@ pub struct Lqr {
 impl Lqr {
     /// Solves the control DARE for (A, B, q_goal I, r_goal I).
     pub fn new(plant: &Plant, q_goal: f64, r_goal: f64) -> Result<Self> {
-        let a = plant.a_dyn();
-        let b = plant.b_dyn();
-        let q = DMatrix::<f64>::identity(NX, NX) * q_goal;
-        let r = DMatrix::<f64>::identity(NU, NU) * r_goal;
+        let a = plant.a.clone();
+        let b = plant.b.clone();
+        let q = DMatrix::<f64>::identity(plant.nx(), plant.nx()) * q_goal;
+        let r = DMatrix::<f64>::identity(plant.nu(), plant.nu()) * r_goal;
         let p = dare(&a, &b, &q, &r)?;
         let bpb = &r + b.transpose() * &p * &b;
         let k = bpb
@@ -86,25 +86,20 @@ impl Lqr {
             * b.transpose()
             * &p
             * &a;
-        Ok(Lqr {
-            k: Matrix2x4::from_column_slice(k.as_slice()),
-            p: Matrix4::from_column_slice(p.as_slice()),
-            q_goal,
-            r_goal,
-        })
+        Ok(Lqr { k, p, q_goal, r_goal })
     }
 
     /// Weight of the posterior estimation error in the stationary cost:
     /// K'(B'PB + R_goal)K, so that J_ss = tr(P Q) + tr(W Sigma_{t|t}).
-    pub fn error_weight(&self, plant: &Plant) -> Matrix4<f64> {
-        let bpb = plant.b.transpose() * self.p * plant.b + nalgebra::Matrix2::identity() * self.r_goal;
-        self.k.transpose() * bpb * self.k
+    pub fn error_weight(&self, plant: &Plant) -> DMatrix<f64> {
+        let bpb = plant.b.transpose() * &self.p * &plant.b + DMatrix::identity(plant.nu(), plant.nu()) * self.r_goal;
+        self.k.transpose() * bpb * &self.k
     }
 
     /// Stationary expected cost per step of the LQG loop with posterior error
     /// covariance `sigma`: tr(P Q) + tr(K'(B'PB + R_goal)K Sigma).
-    pub fn stationary_cost(&self, plant: &Plant, sigma: &Matrix4<f64>) -> f64 {
-        (self.p * plant.q_matrix()).trace() + (self.error_weight(plant) * sigma).trace()
+    pub fn stationary_cost(&self, plant: &Plant, sigma: &DMatrix<f64>) -> f64 {
+        (&self.p * plant.q_matrix()).trace() + (self.error_weight(plant) * sigma).trace()
     }
 }
 
@@ -126,14 +121,14 @@ mod tests {
         let p = [2.756999, 0.0, 3.162673, 0.0,  0.0, 2.756999, 0.0, 3.162673,
                  3.162673, 0.0, 8.611354, 0.0,  0.0, 3.162673, 0.0, 8.611354];
         assert_close(lqr.p.as_slice(), &p, 1e-5);
-        let k = Matrix2x4::new(0.302982, 0.0, 0.835322, 0.0, 0.0, 0.302982, 0.0, 0.835322);
+        let k = nalgebra::Matrix2x4::new(0.302982, 0.0, 0.835322, 0.0, 0.0, 0.302982, 0.0, 0.835322);
         assert_close(lqr.k.as_slice(), k.as_slice(), 1e-5);
         let res = dare_residual(
-            &plant.a_dyn(),
-            &plant.b_dyn(),
+            &plant.a,
+            &plant.b,
             &(DMatrix::identity(4, 4) * 0.1),
             &DMatrix::identity(2, 2),
-            &DMatrix::from_column_slice(4, 4, lqr.p.as_slice()),
+            &lqr.p,
         );
         assert!(res < 1e-9, "residual {res:e}");
     }
@@ -142,7 +137,7 @@ mod tests {
     fn figure_weights_match_independent_solver() {
         let plant = Plant::double_integrator(0.1, 1.0);
         let lqr = Lqr::new(&plant, 1.0, 0.01).unwrap();
-        let k = Matrix2x4::new(5.893855, 0.0, 6.820941, 0.0, 0.0, 5.893855, 0.0, 6.820941);
+        let k = nalgebra::Matrix2x4::new(5.893855, 0.0, 6.820941, 0.0, 0.0, 5.893855, 0.0, 6.820941);
         assert_close(lqr.k.as_slice(), k.as_slice(), 1e-5);
     }
 

@@ -40,48 +40,79 @@ impl System {
     /// Builds the system of `exp`: solves the control DARE and draws every C^s.
     pub fn build(exp: &Experiment) -> Result<Self> {
         let p = exp.plant();
-        let plant = Plant::double_integrator(p.dt, p.process_noise);
-        // The double integrator is controllable for every dt and the weights
-        // are positive, so a failed Riccati solve means values too extreme for
-        // floating point: bad input, named by the most extreme of them.
+        let plant = p.model();
         let lqr = Lqr::new(&plant, p.q_goal, p.r_goal).map_err(|e| {
-            let extreme = [
-                ("plant.dt", p.dt),
-                ("plant.q_goal", p.q_goal),
-                ("plant.r_goal", p.r_goal),
-            ]
-            .into_iter()
-            .max_by(|a, b| a.1.log10().abs().total_cmp(&b.1.log10().abs()))
-            .expect("three candidates");
+            if p.explicit() {
+                return Error::config(
+                    &exp.source,
+                    "plant.a",
+                    format!(
+                        "(A, B) is not stabilisable: the control Riccati equation has no solution (q_goal = {}, r_goal = {})",
+                        number(p.q_goal),
+                        number(p.r_goal)
+                    ),
+                );
+            }
+            // The double integrator is controllable for every dt and the
+            // weights are positive, so a failed Riccati solve means values too
+            // extreme for floating point: bad input, named by the most extreme.
+            let dt = p.dt.unwrap_or(crate::experiment::config::RawPlant::DEFAULT_DT);
+            let extreme = [("plant.dt", dt), ("plant.q_goal", p.q_goal), ("plant.r_goal", p.r_goal)]
+                .into_iter()
+                .max_by(|a, b| a.1.log10().abs().total_cmp(&b.1.log10().abs()))
+                .expect("three candidates");
             Error::config(
                 &exp.source,
                 extreme.0,
                 format!(
                     "{} is too extreme for the control Riccati equation with dt = {}, q_goal = {}, r_goal = {} ({e})",
                     number(extreme.1),
-                    number(p.dt),
+                    number(dt),
                     number(p.q_goal),
                     number(p.r_goal)
                 ),
             )
         })?;
-        let sensors = exp
+        let nx = plant.nx();
+        let sensors: Vec<Sensor> = exp
             .sensors
             .iter()
             .enumerate()
             .map(|(i, s)| match (&s.array, &s.c) {
                 (Some(a), _) => {
                     let xd = exp.x_desired();
-                    Sensor::array(a.clone(), s.noise, [xd[0], xd[1]])
+                    Sensor::array(a.clone(), s.noise, [xd[0], xd[1]], nx)
                 }
                 (None, Some(rows)) => Sensor {
-                    c: DMatrix::from_row_slice(s.obs_dim, NX, rows),
+                    c: DMatrix::from_row_slice(s.obs_dim, nx, rows),
                     noise: s.noise,
                     array: None,
                 },
-                (None, None) => Sensor::draw(exp.seed(), i, s.obs_dim, s.c_variance, s.noise),
+                (None, None) => Sensor::draw(exp.seed(), i, s.obs_dim, nx, s.c_variance, s.noise),
             })
             .collect();
+        if p.explicit() {
+            // Detectable through every sensor's rows together: the filter
+            // Riccati equation (Q = q I > 0) has a stabilising solution.
+            let mut c = DMatrix::zeros(sensors.iter().map(Sensor::rows).sum(), nx);
+            let mut at = 0;
+            for s in &sensors {
+                c.rows_mut(at, s.rows()).copy_from(&s.c);
+                at += s.rows();
+            }
+            let noise: Vec<f64> = sensors
+                .iter()
+                .flat_map(|s| std::iter::repeat_n(s.noise, s.rows()))
+                .collect();
+            if kalman::steady(&plant, &MeasurementModel::diagonal(c, &noise)).is_err() {
+                return Err(Error::config(
+                    &exp.source,
+                    "plant.a",
+                    "(A, C) is not detectable through the sensors (every row of every sensor together): \
+                     the filter Riccati equation has no solution",
+                ));
+            }
+        }
         Ok(System { plant, lqr, sensors })
     }
 
@@ -382,7 +413,7 @@ impl System {
     /// `gains` and `steady_gain`.
     fn predict_spec<'a>(
         &'a self,
-        exp: &Experiment,
+        exp: &'a Experiment,
         links: &'a [Link<'a>],
         gains: &'a GainSchedule,
         steady_gain: &'a DMatrix<f64>,

@@ -5,7 +5,6 @@ use nalgebra::DMatrix;
 
 use crate::simulation::streams::{self, Purpose};
 use crate::system::array::ArraySensor;
-use crate::system::NX;
 
 /// One sensor: its full observation matrix and its noise variance.
 ///
@@ -24,26 +23,27 @@ pub struct Sensor {
 }
 
 impl Sensor {
-    /// Draws C^s with i.i.d. N(0, `variance`) entries (the paper: 1/50),
-    /// row by row from the stream of sensor `index`, so its first o rows do
-    /// not depend on how many rows are drawn.
-    pub fn draw(seed: u64, index: usize, rows: usize, variance: f64, noise: f64) -> Self {
+    /// Draws C^s (`rows x nx`) with i.i.d. N(0, `variance`) entries (the
+    /// paper: 1/50), row by row from the stream of sensor `index`, so its
+    /// first o rows do not depend on how many rows are drawn.
+    pub fn draw(seed: u64, index: usize, rows: usize, nx: usize, variance: f64, noise: f64) -> Self {
         let mut rng = streams::stream(seed, Purpose::ObservationMatrix, &[index as u64]);
-        let mut row_major = vec![0.0; rows * NX];
+        let mut row_major = vec![0.0; rows * nx];
         streams::fill_normal(&mut rng, variance.sqrt(), &mut row_major);
         Sensor {
-            c: DMatrix::from_row_slice(rows, NX, &row_major),
+            c: DMatrix::from_row_slice(rows, nx, &row_major),
             noise,
             array: None,
         }
     }
 
-    /// An array node with noise variance `noise`, `c` its Jacobian at position `at`.
-    pub fn array(array: ArraySensor, noise: f64, at: [f64; 2]) -> Self {
+    /// An array node with noise variance `noise`, `c` its Jacobian at
+    /// position `at` (the first two of the plant's `nx` states).
+    pub fn array(array: ArraySensor, noise: f64, at: [f64; 2], nx: usize) -> Self {
         let o = array.obs_dim();
         let mut jac = vec![0.0; 2 * o];
         array.jacobian(at, &mut jac);
-        let c = DMatrix::from_fn(o, NX, |r, k| if k < 2 { jac[2 * r + k] } else { 0.0 });
+        let c = DMatrix::from_fn(o, nx, |r, k| if k < 2 { jac[2 * r + k] } else { 0.0 });
         Sensor {
             c,
             noise,
@@ -65,13 +65,14 @@ impl Sensor {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::system::NX;
 
     #[test]
     fn draws_are_nested_and_seeded() {
-        let a = Sensor::draw(3, 0, 20, 1.0 / 50.0, 1.0);
-        let b = Sensor::draw(3, 0, 50, 1.0 / 50.0, 1.0);
+        let a = Sensor::draw(3, 0, 20, NX, 1.0 / 50.0, 1.0);
+        let b = Sensor::draw(3, 0, 50, NX, 1.0 / 50.0, 1.0);
         assert_eq!(a.c, b.c_rows(20));
-        let other = Sensor::draw(3, 1, 20, 1.0 / 50.0, 1.0);
+        let other = Sensor::draw(3, 1, 20, NX, 1.0 / 50.0, 1.0);
         assert_ne!(a.c, other.c);
         let var = b.c.iter().map(|v| v * v).sum::<f64>() / b.c.len() as f64;
         assert!((var - 0.02).abs() < 0.006, "entry variance {var}");

@@ -656,7 +656,13 @@ pub fn evaluate(
     let out = system
         .simulate(exp, system.links(&[obs], &[comp]), DataSet::Test, mode, false)
         .unwrap();
-    PointMetrics::from_rounds(&out.rounds, exp.simulation().steps, &[obs], mode == Mode::Online)
+    PointMetrics::from_rounds(
+        &out.rounds,
+        exp.simulation().steps,
+        exp.nx(),
+        &[obs],
+        mode == Mode::Online,
+    )
 }
 
 /// PCA fitted to `k` dims on the training rounds of an `obs`-row sensor.
