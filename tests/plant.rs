@@ -95,10 +95,7 @@ fn a_three_state_plant_runs_every_linear_method_as_predicted() {
         .unwrap();
     let mut compared = 0;
     for sim in rows.iter().filter(|r| r["mode"] == "online") {
-        let pred = rows
-            .iter()
-            .find(|r| r["mode"] == "predicted" && r["method"] == sim["method"] && r["comp_dims"] == sim["comp_dims"])
-            .unwrap();
+        let pred = partner(&rows, sim, "predicted", &["method", "comp_dims"]);
         if sim["diverged_rounds"] != "0" || pred["diverged_rounds"] != "0" {
             // Too few dims for two unstable modes: both must say so.
             assert!(sim["comp_dims"].parse::<usize>().unwrap() < 3, "{sim:?}");

@@ -41,12 +41,7 @@ fn predicted_rows_agree_with_simulated_rows_within_their_standard_errors() {
         let rows = d.csv("o/linear.csv");
         let mut compared = 0;
         for sim in rows.iter().filter(|r| r["mode"] == "online") {
-            let pred = rows
-                .iter()
-                .find(|r| {
-                    r["mode"] == "predicted" && r["method"] == sim["method"] && r["comp_dims"] == sim["comp_dims"]
-                })
-                .unwrap();
+            let pred = partner(&rows, sim, "predicted", &["method", "comp_dims"]);
             assert_eq!(sim["diverged_rounds"], "0");
             assert_eq!(num(pred, "state_mse_se"), 0.0, "a prediction has no sampling error");
             // A simulated row's steady-state loop is its predicted row's.

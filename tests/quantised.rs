@@ -27,13 +27,7 @@ const QUANTISED: &str = r#"
 fn pairs(rows: &[Row]) -> Vec<(&Row, &Row)> {
     rows.iter()
         .filter(|r| r["mode"] == "online")
-        .map(|sim| {
-            let pred = rows
-                .iter()
-                .find(|r| r["mode"] == "predicted" && r["method"] == sim["method"] && r["bits"] == sim["bits"])
-                .unwrap_or_else(|| panic!("no prediction for {} bits {}", sim["method"], sim["bits"]));
-            (sim, pred)
-        })
+        .map(|sim| (sim, partner(rows, sim, "predicted", &["method", "bits"])))
         .collect()
 }
 

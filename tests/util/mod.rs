@@ -398,6 +398,14 @@ pub fn num(row: &Row, col: &str) -> f64 {
     row[col].parse().unwrap_or_else(|_| panic!("{col} = {:?}", row[col]))
 }
 
+/// The row of `rows` in `mode` that agrees with `row` on every column of
+/// `same` (a simulated row's predicted partner, say).
+pub fn partner<'a>(rows: &'a [Row], row: &Row, mode: &str, same: &[&str]) -> &'a Row {
+    rows.iter()
+        .find(|r| r["mode"] == mode && same.iter().all(|&c| r[c] == row[c]))
+        .unwrap_or_else(|| panic!("no {mode} row with the {same:?} of {row:?}"))
+}
+
 /// The value of `col` in the one row with these coordinates.
 pub fn at(rows: &[Row], method: &str, mode: &str, obs: &str, comp: &str, col: &str) -> f64 {
     let hits: Vec<_> = rows
