@@ -176,7 +176,6 @@ fn step_errors(lqr: &Lqr, xd: &DVector<f64>, st: &Stacked, m: &DVector<f64>, s: 
     let du = &lqr.k * (&mh - xd);
     let cost = lqr.q_goal * (sxx.trace() + dx.norm_squared())
         + lqr.r_goal * ((&lqr.k * &shh * lqr.k.transpose()).trace() + du.norm_squared());
-    let (sxx_d, mx_d) = (&sxx, &mx);
     let recon = st
         .blocks
         .iter()
@@ -188,8 +187,8 @@ fn step_errors(lqr: &Lqr, xd: &DVector<f64>, st: &Stacked, m: &DVector<f64>, s: 
             let c = st.c.rows(at, o);
             let p = st.p.view((at, at), (o, o));
             let d = p - DMatrix::<f64>::identity(o, o); // y^ - y = D y + offset
-            let cov = c * sxx_d * c.transpose() + st.r.view((at, at), (o, o));
-            let mean = &d * (c * mx_d) + st.offset.rows(at, o);
+            let cov = c * &sxx * c.transpose() + st.r.view((at, at), (o, o));
+            let mean = &d * (c * &mx) + st.offset.rows(at, o);
             (&d * cov * d.transpose()).trace() + st.quant.view((at, at), (o, o)).trace() + mean.norm_squared()
         })
         .collect();

@@ -91,20 +91,16 @@ impl System {
                 (None, None) => Sensor::draw(exp.seed(), i, s.obs_dim, nx, s.c_variance, s.noise),
             })
             .collect();
+        let system = System { plant, lqr, sensors };
         if p.explicit() {
             // Detectable through every sensor's rows together: the filter
             // Riccati equation (Q = q I > 0) has a stabilising solution.
-            let mut c = DMatrix::zeros(sensors.iter().map(Sensor::rows).sum(), nx);
-            let mut at = 0;
-            for s in &sensors {
-                c.rows_mut(at, s.rows()).copy_from(&s.c);
-                at += s.rows();
-            }
-            let noise: Vec<f64> = sensors
-                .iter()
-                .flat_map(|s| std::iter::repeat_n(s.noise, s.rows()))
-                .collect();
-            if kalman::steady(&plant, &MeasurementModel::diagonal(c, &noise)).is_err() {
+            let rows: Vec<usize> = system.sensors.iter().map(Sensor::rows).collect();
+            let ids: Vec<Identity> = rows.iter().map(|&o| Identity::new(o)).collect();
+            let refs: Vec<&dyn Compressor> = ids.iter().map(|c| c as &dyn Compressor).collect();
+            let links = system.links(&rows, &refs);
+            let model = LoopSpec::measurement_model(&links, |s| system.sensors[s].noise, FilterModel::Nominal);
+            if kalman::steady(&system.plant, &model).is_err() {
                 return Err(Error::config(
                     &exp.source,
                     "plant.a",
@@ -113,7 +109,7 @@ impl System {
                 ));
             }
         }
-        Ok(System { plant, lqr, sensors })
+        Ok(system)
     }
 
     /// The links of a point: sensor s at `obs_dims[s]` rows with `compressors[s]`.
