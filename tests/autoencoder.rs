@@ -256,7 +256,11 @@ fn reduced_autoencoder_configs_match_their_golden_rows() {
 
 #[test]
 fn a_task_trained_autoencoder_is_trained_on_the_error_it_causes() {
-    use isac::compress::autoencoder::TaskData;
+    use isac::compress::autoencoder::{TaskData, TrainFor};
+    let task_for = |d| TrainFor {
+        task: Some(d),
+        link: None,
+    };
     use isac::compress::task::Objective;
     use isac::compress::task_loss::AeLoss;
     // Fig. 3's weights, obs 20, k = 2 < N_x: no reconstruction of 2 numbers
@@ -280,7 +284,7 @@ fn a_task_trained_autoencoder_is_trained_on_the_error_it_causes() {
         ..ae_settings()
     };
     let data = TaskData { targets: t, weight: &w };
-    let (ae, report) = isac::compress::Autoencoder::train_for(&rec[0], 2, &task, 3, Some(data), &|_| {}).unwrap();
+    let (ae, report) = isac::compress::Autoencoder::train_for(&rec[0], 2, &task, 3, task_for(data), &|_| {}).unwrap();
     let uncompressed = report
         .task_loss_uncompressed
         .expect("a task loss reports its reference");
@@ -294,7 +298,10 @@ fn a_task_trained_autoencoder_is_trained_on_the_error_it_causes() {
         "task-trained {task_l3} vs reconstruction-trained {plain_l3}"
     );
     // Its cache key is not the reconstruction model's.
-    let key = |d| isac::compress::Autoencoder::cache_key_for(&rec[0], 2, &task, 3, d);
+    let key = |d: Option<TaskData>| {
+        let target = TrainFor { task: d, link: None };
+        isac::compress::Autoencoder::cache_key_for(&rec[0], 2, &task, 3, target)
+    };
     assert_ne!(
         key(Some(data)),
         isac::compress::Autoencoder::cache_key(&rec[0], 2, &ae_settings(), 3)
@@ -314,7 +321,7 @@ fn a_task_trained_autoencoder_is_trained_on_the_error_it_causes() {
         weight: &w_state,
     };
     let (state_ae, state_report) =
-        isac::compress::Autoencoder::train_for(&rec[0], 4, &state, 3, Some(data), &|_| {}).unwrap();
+        isac::compress::Autoencoder::train_for(&rec[0], 4, &state, 3, task_for(data), &|_| {}).unwrap();
     let reference = state_report
         .task_loss_uncompressed
         .expect("a task loss reports its reference");
@@ -323,7 +330,7 @@ fn a_task_trained_autoencoder_is_trained_on_the_error_it_causes() {
     let (state_l2, uc_l2) = (l2(&state_ae), l2(&Identity::new(20)));
     assert!(state_l2 < 1.05 * uc_l2, "state-trained {state_l2} vs UC {uc_l2}");
     assert_ne!(
-        isac::compress::Autoencoder::cache_key_for(&rec[0], 2, &state, 3, Some(data)),
+        isac::compress::Autoencoder::cache_key_for(&rec[0], 2, &state, 3, task_for(data)),
         key(Some(TaskData { targets: t, weight: &w }))
     );
 }

@@ -131,6 +131,26 @@ fn bad_input_is_one_line_exit_2_and_damages_nothing() {
             "sweep[0].bits",
         ),
         (
+            "quantiser training on real-number links",
+            edit(
+                SMALL,
+                "seed = 3",
+                "seed = 3\n[autoencoder]\nquantizer_training = \"noise\"",
+            ),
+            vec![],
+            "autoencoder.quantizer_training",
+        ),
+        (
+            "unknown quantiser training",
+            edit(
+                SMALL,
+                "seed = 3",
+                "seed = 3\n[link]\nquantizer = \"dithered\"\n[autoencoder]\nquantizer_training = \"soft\"",
+            ),
+            vec![],
+            "quantizer_training",
+        ),
+        (
             "bit budgets without bits",
             edit(SMALL, "seed = 3", "seed = 3\n[link]\nquantizer = \"dithered\""),
             vec!["--set", "sweep.1.comp_dims=[]", "--set", "sweep.1.bit_budgets=[8]"],

@@ -388,6 +388,37 @@ fn the_local_and_predicted_searches_choose_what_exhaustive_search_chooses_with_f
 }
 
 #[test]
+fn the_autoencoders_local_search_chooses_what_exhaustive_search_chooses_on_four_sensors() {
+    // README, "Allocation search", the autoencoder on four sensors: in
+    // alloc4_ae_search, exhaustive search (69 splits) and local search (32)
+    // choose the same split at budgets 2-4 on the selection rounds, the
+    // README's; the autoencoder's (4, 0, 0, 0), PCA's choice, costs more.
+    let rows = committed("alloc4_ae_search");
+    let of = |search: &str| -> Vec<&Row> {
+        rows.iter()
+            .filter(|r| r["method"] == "ae" && r["mode"] == "online" && r["search"] == search)
+            .collect()
+    };
+    let (exhaustive, local) = (of(""), of("local"));
+    assert_eq!((exhaustive.len(), local.len()), (69, 32));
+    let choice = |rows: &[&Row], b: usize| -> String {
+        let tag = format!("lqr_cost@{b}");
+        let hits: Vec<&&Row> = rows.iter().filter(|r| r["best"].split(';').any(|t| t == tag)).collect();
+        assert_eq!(hits.len(), 1, "{tag}");
+        hits[0]["comp_dims"].clone()
+    };
+    for (b, split) in [(2, "2;0;0;0"), (3, "2;1;0;0"), (4, "2;1;1;0")] {
+        assert_eq!(choice(&exhaustive, b), split, "exhaustive at budget {b}");
+        assert_eq!(choice(&local, b), split, "local at budget {b}");
+    }
+    let l3 = |split: &str| num(exhaustive.iter().find(|r| r["comp_dims"] == split).unwrap(), "lqr_cost");
+    assert!(
+        l3("4;0;0;0") > l3("2;1;1;0") + 10.0 * 0.29,
+        "PCA's block split is worse for the AE"
+    );
+}
+
+#[test]
 fn fig4s_autoencoder_reconstructs_at_least_as_well_as_pca_but_controls_worse() {
     // README, finding 3: at k = 4, AE-online's recon MSE is at most PCA's at
     // every obs dim of Fig. 4 (to the printed 4 digits), while its state MSE

@@ -296,3 +296,85 @@ fn the_distortion_aware_filter_knows_the_quantisation_noise() {
         );
     }
 }
+
+/// A small autoencoder sweep on dithered links (obs 20, k = 3 at 2 and 4
+/// bits, offline and online), its models trained with
+/// `[autoencoder] quantizer_training = mode`.
+fn quantiser_trained(mode: &str) -> String {
+    format!(
+        r#"
+    [[sensors]]
+    obs_dim = 20
+    [simulation]
+    train_rounds = 100
+    test_rounds = 300
+    steps = 100
+    [link]
+    quantizer = "dithered"
+    [autoencoder]
+    hidden = [64, 64]
+    learning_rate = 1e-3
+    batch_size = 256
+    epochs = 30
+    patience = 5
+    quantizer_training = "{mode}"
+    [sweep]
+    methods = ["ae"]
+    modes = ["offline", "online"]
+    comp_dims = [3]
+    bits = [2, 4]
+"#
+    )
+}
+
+#[test]
+fn autoencoders_trained_with_the_link_quantiser_reconstruct_better_through_it() {
+    // README, "Quantised links": with the quantiser in training (noise or
+    // straight-through), one model per bits value, each cached under its
+    // own key; at 2 bits either reconstructs the observations better
+    // through the link than the model trained on real latents (offline L1,
+    // by more than 4 standard errors of the difference's larger part).
+    let d = Dir::new();
+    let mut offline = std::collections::HashMap::new();
+    for (name, mode) in [("plain", "none"), ("noise", "noise"), ("st", "straight-through")] {
+        d.create(&format!("{name}.toml"), quantiser_trained(mode));
+        d.isac(&["run", &format!("{name}.toml"), "--out", "o", "-q"]).ok();
+        let m = d.manifest(&format!("o/{name}.json"));
+        let mut bits: Vec<Option<u32>> = m.fits.iter().map(|f| f.key.bits).collect();
+        bits.sort();
+        let want = if mode == "none" {
+            vec![None]
+        } else {
+            vec![Some(2), Some(4)]
+        };
+        assert_eq!(
+            bits, want,
+            "{name}: one model per bits value only when trained with the quantiser"
+        );
+        let files: std::collections::BTreeSet<_> =
+            m.fits.iter().map(|f| f.cache.as_ref().unwrap().file.clone()).collect();
+        assert_eq!(files.len(), want.len(), "{name}: each model has its own cache file");
+        for r in d.csv(&format!("o/{name}.csv")) {
+            if r["mode"] == "offline" {
+                offline.insert(
+                    (name, r["bits"].clone()),
+                    (num(&r, "recon_mse"), num(&r, "recon_mse_se")),
+                );
+            }
+        }
+    }
+    let (plain, plain_se) = offline[&("plain", "2".to_string())];
+    for name in ["noise", "st"] {
+        let (l1, se) = offline[&(name, "2".to_string())];
+        assert!(
+            l1 + 4.0 * se.max(plain_se) < plain,
+            "{name} at 2 bits: L1 {l1} ± {se} vs the plain model's {plain} ± {plain_se}"
+        );
+    }
+    // Rerun: the models come from the cache, the rows are the same.
+    let before = rows_without_time(&d.join("o/noise.csv"));
+    d.isac(&["run", "noise.toml", "--out", "o2", "-q"]).ok();
+    let m = d.manifest("o2/noise.json");
+    assert!(m.fits.iter().all(|f| f.cache.as_ref().unwrap().loaded()));
+    assert_eq!(rows_without_time(&d.join("o2/noise.csv")), before);
+}

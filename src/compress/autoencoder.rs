@@ -9,7 +9,9 @@
 //!
 //! With `[autoencoder] loss = "state" | "control"` the same network is
 //! trained end to end on the one-step estimation error its reconstructions
-//! cause instead ([`super::task_loss`]).
+//! cause instead ([`super::task_loss`]). With `[autoencoder]
+//! quantizer_training = "noise" | "straight-through"` the link's quantiser
+//! is in the training loop ([`super::quantised_training`]).
 //!
 //! Weights are initialised from `isac`'s own random stream (PyTorch's
 //! default, U(-1/sqrt(fan_in), 1/sqrt(fan_in))) rather than burn's global
@@ -26,6 +28,7 @@ use burn::prelude::*;
 use rand::seq::SliceRandom;
 use rand_distr::{Distribution, Uniform};
 
+use super::quantised_training::{LinkModel, QuantizerTraining};
 use super::task_loss::{AeLoss, TaskLoss};
 use super::{cache, Batch, Compressor, Moments, Spread};
 use crate::error::{Error, Result};
@@ -85,6 +88,23 @@ pub struct AeSettings {
     /// reconstruction models stay what they were.
     #[serde(skip_serializing_if = "AeLoss::is_reconstruction")]
     pub loss: AeLoss,
+    /// Whether the link's quantiser is in the training loop: `none` (the
+    /// model meets it at evaluation only), `noise` or `straight-through`
+    /// ([`super::quantised_training`]); then one model per bits value.
+    /// Left out of the serialised settings when `none` (cache keys unchanged).
+    #[serde(skip_serializing_if = "QuantizerTraining::is_none")]
+    pub quantizer_training: QuantizerTraining,
+}
+
+/// What a model is trained for beyond eq. (2): a task loss's data, and the
+/// quantised link its latent is sent over (used when the settings'
+/// `quantizer_training` is not `none`).
+#[derive(Clone, Copy, Default)]
+pub struct TrainFor<'a> {
+    /// A task loss's data (`None`: the settings' reconstruction loss).
+    pub task: Option<TaskData<'a>>,
+    /// The link the latent is quantised on.
+    pub link: Option<LinkModel>,
 }
 
 /// A task loss's training data: each sample's filter gain and posterior
@@ -158,6 +178,7 @@ impl Default for AeSettings {
             decay: Decay::Cosine,
             standardise: Standardise::Global,
             loss: AeLoss::Reconstruction,
+            quantizer_training: QuantizerTraining::None,
         }
     }
 }
@@ -300,7 +321,9 @@ pub struct TrainReport {
     pub best_validation_mse: f64,
     /// PCA's reconstruction MSE with the same k on the same split (fitted on
     /// the training part, measured on the validation part): the bar a
-    /// trained model should reach (Sec. IV-B, "at least match PCA").
+    /// trained model should reach (Sec. IV-B, "at least match PCA"). With
+    /// `quantizer_training`, both this and `best_validation_mse` are
+    /// measured through the link (projections and latents quantised alike).
     pub pca_validation_mse: f64,
     /// Wall time, seconds.
     pub seconds: f64,
@@ -348,18 +371,22 @@ impl Autoencoder {
         seed: u64,
         observe: &dyn Fn(TrainEvent),
     ) -> Result<(Self, TrainReport)> {
-        Self::train_for(train, k, settings, seed, None, observe)
+        Self::train_for(train, k, settings, seed, TrainFor::default(), observe)
     }
 
-    /// [`Autoencoder::train`] with a task loss when `task` is given
+    /// [`Autoencoder::train`] with a task loss when `target.task` is given
     /// (`[autoencoder] loss = "state" | "control"`): the batch loss, the
-    /// validation loss and early stopping are the task loss's.
+    /// validation loss and early stopping are the task loss's. With
+    /// `quantizer_training` the latent of every batch is perturbed as
+    /// `target.link` would ([`LinkModel::perturbation`]), and validation
+    /// (and PCA's bar) sends the validation latents through the link's
+    /// quantiser, fitted on their own spread, with one fixed dither.
     pub fn train_for(
         train: &Batch,
         k: usize,
         settings: &AeSettings,
         seed: u64,
-        task: Option<TaskData<'_>>,
+        target: TrainFor<'_>,
         observe: &dyn Fn(TrainEvent),
     ) -> Result<(Self, TrainReport)> {
         let started = Instant::now();
@@ -369,6 +396,8 @@ impl Autoencoder {
                 "autoencoder needs 1 <= k <= obs dim and at least 2 samples (k = {k}, obs dim = {o}, samples = {n})"
             )));
         }
+        let link = trained_link(settings, target)?;
+        let through = link.as_ref().map(|l| Through { link: l, seed });
         // At least one validation and one training sample.
         let n_val = ((n as f64 * settings.validation_fraction).round() as usize).clamp(1, n - 1);
         let mean: Vec<f64> = train.column_iter().map(|c| c.mean()).collect();
@@ -385,9 +414,10 @@ impl Autoencoder {
             }
         };
         let data = standardise(train, &mean, &scale);
-        let task = task.map(|t| TaskLoss::new(t.targets, t.weight, &scale));
+        let task = target.task.map(|t| TaskLoss::new(t.targets, t.weight, &scale));
         let mut order: Vec<usize> = (0..n).collect();
         let mut shuffle_rng = streams::stream(seed, Purpose::ModelShuffle, &[]);
+        let mut link_rng = streams::stream(seed, Purpose::ModelQuantizer, &[0]);
         order.shuffle(&mut shuffle_rng);
         let (val_idx, train_idx) = order.split_at(n_val);
         let mut train_idx = train_idx.to_vec();
@@ -397,7 +427,7 @@ impl Autoencoder {
                 .collect()
         };
         let val_data = gather(val_idx);
-        let pca_validation_mse = pca_validation_mse(train, val_idx, &train_idx, k)?;
+        let pca_validation_mse = pca_validation_mse(train, val_idx, &train_idx, k, through)?;
 
         let device = cpu_device();
         let ad = device.clone().autodiff();
@@ -425,7 +455,25 @@ impl Autoencoder {
                     return Err(Error::Interrupted("training stopped before it finished".into()));
                 }
                 let x = Tensor::<2>::from_data(TensorData::new(gather(batch), [batch.len(), o]), &ad);
-                let y = model.forward(x.clone());
+                let y = match &link {
+                    None => model.forward(x.clone()),
+                    Some(l) => {
+                        let z = model.encode(x.clone());
+                        let shape = [batch.len(), k];
+                        let constant = |v: Vec<f32>| Tensor::<2>::from_data(TensorData::new(v, shape), &ad);
+                        // z + e sd(z): e a constant of the graph, the batch's sd differentiable.
+                        let e = match settings.quantizer_training {
+                            QuantizerTraining::Noise => l.noise(shape[0] * k, &mut link_rng),
+                            QuantizerTraining::StraightThrough => {
+                                let values = z.clone().into_data().try_into_vec::<f32>().expect("f32 latents");
+                                l.straight_through(&values, k, &mut link_rng)
+                            }
+                            QuantizerTraining::None => unreachable!("a link is modelled only when training with it"),
+                        };
+                        let sd = z.clone().var(0).add_scalar(1e-12).sqrt().expand(shape);
+                        model.decode(z + constant(e) * sd)
+                    }
+                };
                 let loss = match &task {
                     None => mse.forward(y, x, Reduction::Mean),
                     Some(t) => t.batch(batch, y - x, &ad),
@@ -445,8 +493,8 @@ impl Autoencoder {
             let samples_per_second = train_idx.len() as f64 / epoch_started.elapsed().as_secs_f64();
             let plain = model.valid();
             let val = match &task {
-                None => validation_mse(&plain, &val_data, o, &scale, &device),
-                Some(t) => t.value(val_idx, &errors(&plain, &val_data, o, &device)),
+                None => validation_mse(&plain, &val_data, o, &scale, &device, through),
+                Some(t) => t.value(val_idx, &errors(&plain, &val_data, o, &device, through)),
             };
             observe(TrainEvent::Epoch {
                 epoch,
@@ -501,18 +549,20 @@ impl Autoencoder {
     /// sensor matrix, noise, plant, weights, data seed, rounds and steps),
     /// `k`, the settings (architecture included) and the seed.
     pub fn cache_key(train: &Batch, k: usize, settings: &AeSettings, seed: u64) -> cache::Key {
-        Self::cache_key_for(train, k, settings, seed, None)
+        Self::cache_key_for(train, k, settings, seed, TrainFor::default())
     }
 
-    /// [`Autoencoder::cache_key`] of a model trained with `task` (its
-    /// targets and weight hashed too; `None`: the reconstruction key).
+    /// [`Autoencoder::cache_key`] of a model trained for `target` (a task
+    /// loss's targets and weight hashed too; with `quantizer_training`, the
+    /// link's bits, range and dither; neither: the reconstruction key).
     pub fn cache_key_for(
         train: &Batch,
         k: usize,
         settings: &AeSettings,
         seed: u64,
-        task: Option<TaskData<'_>>,
+        target: TrainFor<'_>,
     ) -> cache::Key {
+        let link = target.link.filter(|_| settings.quantizer_training.trains());
         let settings = serde_json::to_vec(settings).expect("settings serialise");
         let mut key = cache::KeyBuilder::new(CACHE_KIND);
         key.bytes(BACKEND.as_bytes())
@@ -522,10 +572,15 @@ impl Autoencoder {
             .u64(train.nrows() as u64)
             .u64(train.ncols() as u64)
             .f64s(train.iter().copied());
-        if let Some(t) = task {
+        if let Some(t) = target.task {
             key.f64s(t.weight.iter().copied())
                 .f64s(t.targets.gains.iter().copied())
                 .f64s(t.targets.errors.iter().copied());
+        }
+        if let Some(l) = link {
+            key.u64(u64::from(l.bits))
+                .f64s([l.range].into_iter())
+                .u64(u64::from(l.dithered));
         }
         key.finish()
     }
@@ -641,35 +696,103 @@ impl Autoencoder {
     }
 }
 
+/// The model's link in training: the settings' `quantizer_training` needs
+/// `target.link`; without it the link is not modelled.
+fn trained_link(settings: &AeSettings, target: TrainFor<'_>) -> Result<Option<LinkModel>> {
+    match (settings.quantizer_training.trains(), target.link) {
+        (false, _) => Ok(None),
+        (true, Some(l)) => Ok(Some(l)),
+        (true, None) => Err(Error::Numerical(
+            "quantizer_training needs the quantised link the model is trained for".into(),
+        )),
+    }
+}
+
+/// Validation through a quantised link: the link, and the model seed its
+/// fixed validation dither is drawn from.
+#[derive(Clone, Copy)]
+struct Through<'a> {
+    link: &'a LinkModel,
+    seed: u64,
+}
+
+impl Through<'_> {
+    /// The `n x k` latents `z` (row-major) as the link delivers them, with
+    /// the same dither at every validation.
+    fn quantise(&self, z: &mut [f32], k: usize) {
+        let mut rng = streams::stream(self.seed, Purpose::ModelQuantizer, &[1]);
+        self.link.quantise(z, k, &mut rng);
+    }
+}
+
 /// PCA's validation MSE with `k` components, fitted on the rows `fit` of
-/// `train` and measured on the rows `val`, in observation units.
-fn pca_validation_mse(train: &Batch, val: &[usize], fit: &[usize], k: usize) -> Result<f64> {
+/// `train` and measured on the rows `val`, in observation units; through
+/// the link when `through` is given (its projections quantised as the
+/// autoencoder's latents are at validation, with the same dither).
+fn pca_validation_mse(
+    train: &Batch,
+    val: &[usize],
+    fit: &[usize],
+    k: usize,
+    through: Option<Through<'_>>,
+) -> Result<f64> {
     let rows = |idx: &[usize]| Batch::from_fn(idx.len(), train.ncols(), |i, c| train[(idx[i], c)]);
     let pca = super::Pca::fit(&rows(fit), k)?;
     let val = rows(val);
-    let mut rec = Batch::zeros(val.nrows(), val.ncols());
-    pca.reconstruct(&val, &mut rec);
+    let mut rec = match through {
+        None => {
+            let mut rec = Batch::zeros(val.nrows(), val.ncols());
+            pca.reconstruct(&val, &mut rec);
+            rec
+        }
+        Some(t) => {
+            let z = pca.encode(&val);
+            let mut rows: Vec<f32> = (0..z.nrows())
+                .flat_map(|j| z.row(j).iter().map(|&v| v as f32).collect::<Vec<_>>())
+                .collect();
+            t.quantise(&mut rows, k);
+            pca.decode(&Batch::from_row_iterator(
+                z.nrows(),
+                k,
+                rows.iter().map(|&v| f64::from(v)),
+            ))
+        }
+    };
     rec -= &val;
     Ok(rec.iter().map(|e| e * e).sum::<f64>() / rec.len() as f64)
 }
 
-/// The network's outputs for the rows `val` (row-major, `o` per row), in
-/// chunks of 8192 rows.
-fn outputs(net: &Net, val: &[f32], o: usize, device: &Device) -> Vec<f32> {
-    let n = val.len() / o;
-    let mut out = Vec::with_capacity(val.len());
+/// `f` of the rows `rows` (row-major, `width` per row), in chunks of 8192 rows.
+fn chunked(rows: &[f32], width: usize, f: impl Fn(Tensor<2>) -> Tensor<2>, device: &Device) -> Vec<f32> {
+    let n = rows.len() / width;
+    let mut out = Vec::new();
     for start in (0..n).step_by(8192) {
         let len = 8192.min(n - start);
-        let rows = &val[start * o..(start + len) * o];
-        let x = Tensor::<2>::from_data(TensorData::new(rows.to_vec(), [len, o]), device);
-        out.extend(net.forward(x).into_data().try_into_vec::<f32>().expect("f32 output"));
+        let part = &rows[start * width..(start + len) * width];
+        let x = Tensor::<2>::from_data(TensorData::new(part.to_vec(), [len, width]), device);
+        out.extend(f(x).into_data().try_into_vec::<f32>().expect("f32 output"));
     }
     out
 }
 
+/// The network's outputs for the rows `val` (row-major, `o` per row);
+/// `through` a quantised link when given (the latents of all rows
+/// quantised together, [`Through::quantise`]).
+fn outputs(net: &Net, val: &[f32], o: usize, device: &Device, through: Option<Through<'_>>) -> Vec<f32> {
+    match through {
+        None => chunked(val, o, |x| net.forward(x), device),
+        Some(t) => {
+            let mut z = chunked(val, o, |x| net.encode(x), device);
+            let k = z.len() / (val.len() / o).max(1);
+            t.quantise(&mut z, k);
+            chunked(&z, k, |x| net.decode(x), device)
+        }
+    }
+}
+
 /// The standardised reconstruction errors y^ - y of the rows `val`.
-fn errors(net: &Net, val: &[f32], o: usize, device: &Device) -> Vec<f32> {
-    outputs(net, val, o, device)
+fn errors(net: &Net, val: &[f32], o: usize, device: &Device, through: Option<Through<'_>>) -> Vec<f32> {
+    outputs(net, val, o, device, through)
         .iter()
         .zip(val)
         .map(|(a, b)| a - b)
@@ -677,8 +800,15 @@ fn errors(net: &Net, val: &[f32], o: usize, device: &Device) -> Vec<f32> {
 }
 
 /// Validation MSE in observation units (standardised error times scale^2).
-fn validation_mse(net: &Net, val: &[f32], o: usize, scale: &[f64], device: &Device) -> f64 {
-    let y = outputs(net, val, o, device);
+fn validation_mse(
+    net: &Net,
+    val: &[f32],
+    o: usize,
+    scale: &[f64],
+    device: &Device,
+    through: Option<Through<'_>>,
+) -> f64 {
+    let y = outputs(net, val, o, device, through);
     let mut total = 0.0f64;
     for (i, (a, b)) in y.iter().zip(val).enumerate() {
         let d = (*a as f64 - *b as f64) * scale[i % o];

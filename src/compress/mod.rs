@@ -11,6 +11,7 @@ pub mod autoencoder;
 pub mod cache;
 pub mod identity;
 pub mod pca;
+pub mod quantised_training;
 pub mod quantizer;
 pub mod task;
 pub mod task_loss;

@@ -730,6 +730,13 @@ fn validate(mut raw: RawConfig, file: &str, default_name: &str, overrides: &[Str
     validate_plant(&mut raw.plant, file)?;
     validate_settings(&raw.simulation, &raw.autoencoder, file)?;
     validate_link(&raw.link, file)?;
+    if raw.autoencoder.quantizer_training.trains() && raw.link.unquantised() {
+        return Err(Error::config(
+            file,
+            "autoencoder.quantizer_training",
+            "trains with the link's quantiser, but links are not quantised: set [link] quantizer = \"uniform\" or \"dithered\"",
+        ));
+    }
     if raw.sensors.is_empty() {
         return Err(Error::config(
             file,

@@ -78,6 +78,8 @@ struct Compressors<'a> {
     identities: Vec<Identity>,
     point: &'a Point,
     fits: &'a Fits,
+    /// Autoencoders are trained per bits value (`[autoencoder] quantizer_training`).
+    per_bits: bool,
 }
 
 impl Compressors<'_> {
@@ -98,6 +100,7 @@ impl Compressors<'_> {
                         sensor: s,
                         method: m,
                         comp_dim: p.comp_dims[s],
+                        bits: p.bits.get(s).copied().filter(|_| self.per_bits && m == Method::Ae),
                     };
                     self.fits.fitted[&key].as_ref()
                 }
@@ -234,6 +237,7 @@ impl Evaluator<'_> {
             identities: point.obs_dims.iter().map(|&o| Identity::new(o)).collect(),
             point,
             fits: self.fits,
+            per_bits: exp.raw.autoencoder.quantizer_training.trains(),
         };
         let all = compressors.all();
         let quantizers = self.quantizers(point, &all)?;

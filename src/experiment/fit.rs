@@ -14,8 +14,10 @@ use serde::{Deserialize, Serialize};
 
 use nalgebra::DMatrix;
 
-use crate::compress::autoencoder::{self, TaskData, TrainEvent, TrainReport};
+use crate::compress::autoencoder::{self, TaskData, TrainEvent, TrainFor, TrainReport};
 use crate::compress::cache::{self, Lookup, ModelCache};
+use crate::compress::quantised_training::LinkModel;
+use crate::compress::quantizer::QuantizerKind;
 use crate::compress::{Autoencoder, Batch, Compressor, Moments, Pca};
 use crate::error::{Error, Result};
 use crate::experiment::config::Experiment;
@@ -38,6 +40,10 @@ pub struct FitKey {
     pub method: Method,
     /// Compression dim.
     pub comp_dim: usize,
+    /// Bits per component of the link an autoencoder is trained for
+    /// (`[autoencoder] quantizer_training`; `None`: trained without the link).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bits: Option<u32>,
 }
 
 /// The fitted compressors of a run.
@@ -164,14 +170,14 @@ fn residuals(
 fn fit_autoencoder(
     exp: &Experiment,
     train: &Batch,
-    task: Option<TaskData<'_>>,
+    target: TrainFor<'_>,
     k: usize,
     seed: u64,
     label: &str,
     env: RunEnv<'_>,
 ) -> Result<(Autoencoder, TrainReport, CacheUse, cache::Key)> {
     let settings = &exp.raw.autoencoder;
-    let key = Autoencoder::cache_key_for(train, k, settings, seed, task);
+    let key = Autoencoder::cache_key_for(train, k, settings, seed, target);
     let kind = autoencoder::CACHE_KIND;
     let mut status = CacheStatus::Disabled;
     if let Some(cache) = env.cache {
@@ -230,7 +236,7 @@ fn fit_autoencoder(
             bar.set_message(msg);
         }
     };
-    let (ae, report) = Autoencoder::train_for(train, k, settings, seed, task, &observe)?;
+    let (ae, report) = Autoencoder::train_for(train, k, settings, seed, target, &observe)?;
     bar.finish_and_clear();
     env.progress.log(&format!(
         "trained {label}: {} epochs, best validation mse {:.5} at epoch {}, {:.1} s ({:.0} samples/s)",
@@ -272,9 +278,17 @@ fn fit_one(
             let mut owners = vec![s as u64, k as u64];
             owners.extend(key.obs_dims.iter().map(|&o| o as u64));
             let seed = streams::derive_seed(exp.seed(), Purpose::ModelInit, &owners);
-            let label = format!("ae sensor={s} obs={} comp={k}", join(&key.obs_dims));
-            let task = rec.targets.as_ref().map(|t| TaskData { targets: &t[s], weight });
-            let (mut ae, report, used, key) = fit_autoencoder(exp, &recs[s], task, k, seed, &label, env)?;
+            let bits = key.bits.map_or_else(String::new, |b| format!(" bits={b}"));
+            let label = format!("ae sensor={s} obs={} comp={k}{bits}", join(&key.obs_dims));
+            let target = TrainFor {
+                task: rec.targets.as_ref().map(|t| TaskData { targets: &t[s], weight }),
+                link: key.bits.map(|bits| LinkModel {
+                    bits,
+                    range: exp.raw.link.range,
+                    dithered: exp.raw.link.quantizer == QuantizerKind::Dithered,
+                }),
+            };
+            let (mut ae, report, used, key) = fit_autoencoder(exp, &recs[s], target, k, seed, &label, env)?;
             if exp.raw.filter.model == FilterModel::DistortionAware {
                 residuals(&mut ae, &recs[s], env.cache.map(|c| (c, &key)), used.loaded(), env);
             }

@@ -98,8 +98,8 @@ impl MemoryEstimate {
             key: format!("sensors[{widest}].obs_dim"),
             bytes: 2.0 * matrices,
         });
-        let fits: Vec<_> = units.iter().flat_map(|u| u.fits()).collect();
-        let mut sets: Vec<Vec<usize>> = units.iter().flat_map(|u| u.recordings()).collect();
+        let fits: Vec<_> = units.iter().flat_map(|u| u.fits(exp)).collect();
+        let mut sets: Vec<Vec<usize>> = units.iter().flat_map(|u| u.recordings(exp)).collect();
         sets.sort();
         sets.dedup();
         let recorded: f64 = sets.iter().map(|o| o.iter().sum::<usize>() as f64).sum();

@@ -53,13 +53,16 @@ pub enum Unit {
 impl Unit {
     /// The compressors this unit needs fitted, in order, without repeats:
     /// a point's fitted sensors, or a greedy search's every (sensor, comp
-    /// dim) it may reach. The cost model and the fitting both use this.
-    pub fn fits(&self) -> Vec<FitKey> {
-        let key = |obs: &[usize], sensor: usize, method: Method, comp_dim: usize| FitKey {
+    /// dim) it may reach; an autoencoder per bits value when `exp` trains
+    /// it with the link's quantiser. The cost model and the fitting both use this.
+    pub fn fits(&self, exp: &Experiment) -> Vec<FitKey> {
+        let per_bits = exp.raw.autoencoder.quantizer_training.trains();
+        let key = |obs: &[usize], sensor: usize, method: Method, comp_dim: usize, bits: &[u32]| FitKey {
             obs_dims: obs.to_vec(),
             sensor,
             method,
             comp_dim,
+            bits: bits.get(sensor).copied().filter(|_| per_bits && method == Method::Ae),
         };
         match self {
             Unit::Point { point: p, .. } if p.method.is_fitted() => p
@@ -67,10 +70,10 @@ impl Unit {
                 .iter()
                 .enumerate()
                 .filter(|(_, &k)| k > 0)
-                .map(|(s, &k)| key(&p.obs_dims, s, p.method, k))
+                .map(|(s, &k)| key(&p.obs_dims, s, p.method, k, &p.bits))
                 .collect(),
             Unit::Greedy { search: g } if g.method.is_fitted() => (0..g.obs_dims.len())
-                .flat_map(|s| (1..=g.most().min(g.obs_dims[s])).map(move |k| key(&g.obs_dims, s, g.method, k)))
+                .flat_map(|s| (1..=g.most().min(g.obs_dims[s])).map(move |k| key(&g.obs_dims, s, g.method, k, &g.bits)))
                 .collect(),
             Unit::Point { .. } | Unit::Greedy { .. } => Vec::new(),
         }
@@ -87,8 +90,8 @@ impl Unit {
 
     /// The sensor sets whose training recordings this unit needs, without
     /// repeats: those of its fits, and its own when it is quantised.
-    pub fn recordings(&self) -> Vec<Vec<usize>> {
-        let mut out: Vec<Vec<usize>> = self.fits().into_iter().map(|k| k.obs_dims).collect();
+    pub fn recordings(&self, exp: &Experiment) -> Vec<Vec<usize>> {
+        let mut out: Vec<Vec<usize>> = self.fits(exp).into_iter().map(|k| k.obs_dims).collect();
         out.extend(self.quantised().map(<[usize]>::to_vec));
         out.sort();
         out.dedup();
@@ -204,7 +207,7 @@ impl CostModel<'_> {
 
     /// A unit's work on its own: its evaluations and every resource it needs.
     fn unit(&self, unit: &Unit) -> f64 {
-        self.own(unit) + resources(unit).iter().map(|r| self.resource(r)).sum::<f64>()
+        self.own(unit) + resources(unit, self.exp).iter().map(|r| self.resource(r)).sum::<f64>()
     }
 
     fn resource(&self, r: &Resource) -> f64 {
@@ -225,9 +228,9 @@ impl CostModel<'_> {
 }
 
 /// The shared resources a unit needs: its fits and their recordings.
-fn resources(unit: &Unit) -> Vec<Resource> {
-    let mut out: BTreeSet<Resource> = unit.fits().into_iter().map(Resource::Fit).collect();
-    out.extend(unit.recordings().into_iter().map(Resource::Recording));
+fn resources(unit: &Unit, exp: &Experiment) -> Vec<Resource> {
+    let mut out: BTreeSet<Resource> = unit.fits(exp).into_iter().map(Resource::Fit).collect();
+    out.extend(unit.recordings(exp).into_iter().map(Resource::Recording));
     out.into_iter().collect()
 }
 
@@ -362,7 +365,7 @@ impl Plan {
             .units
             .iter()
             .map(|u| {
-                resources(u)
+                resources(u, exp)
                     .into_iter()
                     .map(|r| {
                         let c = model.resource(&r);

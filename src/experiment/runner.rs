@@ -290,7 +290,7 @@ pub fn run(exp: &Experiment, out_dir: &Path, env: RunEnv<'_>, opts: RunOptions) 
     }
 
     // 2. Fits: every compressor the units to compute need, once.
-    let keys: Vec<FitKey> = resume.todo.iter().flat_map(|&u| plan.units[u].fits()).collect();
+    let keys: Vec<FitKey> = resume.todo.iter().flat_map(|&u| plan.units[u].fits(exp)).collect();
     let quantised: Vec<Vec<usize>> = resume
         .todo
         .iter()

@@ -240,6 +240,7 @@ fn fit_keys(exp: &Experiment) -> Vec<FitKey> {
                             sensor: s,
                             method,
                             comp_dim: k,
+                            bits: None,
                         });
                     }
                 }
@@ -310,6 +311,7 @@ fn candidate(
                     sensor: s,
                     method,
                     comp_dim: split[s],
+                    bits: None,
                 }]
                     .clone(),
             }

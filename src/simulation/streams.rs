@@ -69,6 +69,9 @@ pub enum Purpose {
     /// The Markov budget channel of a time-varying budget (no owners: one
     /// path per run, common to every method and policy).
     BudgetChannel = 12,
+    /// The noise or dither of a link's quantiser inside autoencoder
+    /// training (owner: none; seeded from the model's seed).
+    ModelQuantizer = 13,
 }
 
 /// SplitMix64 finaliser: a bijective mixer with good avalanche.
