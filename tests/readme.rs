@@ -135,11 +135,20 @@ fn the_bound_table_is_the_committed_bound_manifests() {
 #[test]
 fn the_bits_table_is_computed_from_the_committed_rows_and_bound() {
     // README, "Quantised links": the table `isac plot` writes to
-    // results/figures/bits.md, from results/bits.json and the Fig. 3 bound.
+    // results/figures/bits.md, from results/bits.json, the quantiser-trained
+    // autoencoders' runs and the Fig. 3 bound.
     let root = Dir::repo();
-    let run = manifest(&root.join("results/bits.json"));
+    let mut runs = vec![manifest(&root.join("results/bits.json"))];
+    for name in ["bits_ae_noise", "bits_ae_straight"] {
+        let path = root.join(format!("results/{name}.json"));
+        if path.exists() {
+            runs.push(manifest(&path));
+        }
+    }
+    let runs: Vec<&isac::output::manifest::Manifest> = runs.iter().collect();
     let bound = isac::bound::BoundManifest::read(&root.join("results/bound/fig3_bound.json")).unwrap();
-    let table = isac::output::rate::RateTable::of(&run, &bound, &[20]).expect("bits.json has quantised rows at obs 20");
+    let table =
+        isac::output::rate::RateTable::of(&runs, &bound, &[20]).expect("bits.json has quantised rows at obs 20");
     let text = table.markdown();
     let readme = std::fs::read_to_string(root.join("README.md")).unwrap();
     assert!(readme.contains(&text), "README's bits table is not\n{text}");

@@ -38,7 +38,7 @@ use crate::experiment::sweep;
 use crate::output::manifest::Provenance;
 use crate::output::results::write_typed;
 use crate::point::join;
-use crate::system::kalman::{self, MeasurementModel};
+use crate::system::kalman;
 use crate::system::System;
 use sdp::RateProblem;
 
@@ -67,16 +67,7 @@ impl LqgRate {
     /// The problem of `system` observed through the first `obs_dims[s]` rows
     /// of every sensor s, with the nominal (uncompressed) filter.
     pub fn of(system: &System, obs_dims: &[usize]) -> Result<Self> {
-        let nx = system.plant.nx();
-        let c = DMatrix::from_fn(obs_dims.iter().sum(), nx, |_, _| 0.0);
-        let (mut c, mut r) = (c, Vec::new());
-        let mut row = 0;
-        for (s, &o) in system.sensors.iter().zip(obs_dims) {
-            c.view_mut((row, 0), (o, nx)).copy_from(&s.c_rows(o));
-            r.extend(std::iter::repeat_n(s.noise, o));
-            row += o;
-        }
-        let model = MeasurementModel::diagonal(c, &r);
+        let model = system.uncompressed_model(obs_dims);
         let steady = kalman::steady(&system.plant, &model).map_err(|_| {
             Error::Numerical(format!(
                 "obs_dims {}: the filter has no steady state (the plant is not detectable through these rows)",

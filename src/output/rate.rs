@@ -4,6 +4,11 @@
 //! 5% (and 1%) of the unquantised loop, fixed-rate and entropy-coded, and
 //! how far that is from the information-theoretic limit.
 //!
+//! A scheme is a method of one run: Fig. 3's quantised sweep (`bits.json`)
+//! and the autoencoders trained with the quantiser in the loop
+//! (`bits_ae_noise.json`, `bits_ae_straight.json`) are schemes of their
+//! own, named by [`scheme_name`].
+//!
 //! Like with like: the bound is a stationary cost, so it is compared with
 //! the predictor's stationary L3 of each linear scheme (`outlook`); the
 //! simulated rows (finite horizon, from x_0) are compared with the
@@ -30,6 +35,8 @@ pub struct Cheapest {
 /// What one scheme needs, at each of [`TOLERANCES`].
 #[derive(Clone, Debug, PartialEq)]
 pub struct SchemeRate {
+    /// The scheme's name ([`scheme_name`]).
+    pub name: String,
     /// The method.
     pub method: Method,
     /// Simulated: fewest fixed-rate bits per step with L3 within the tolerance of UC's.
@@ -50,7 +57,7 @@ pub struct RateTable {
     pub j_lqg: f64,
     /// The bound's bits per step at each tolerance.
     pub bound: [f64; 2],
-    /// One entry per method of the sweep, in [`Method`] order.
+    /// One entry per scheme ([`schemes`] order).
     pub schemes: Vec<SchemeRate>,
 }
 
@@ -95,11 +102,52 @@ pub fn quantised_rows<'a>(run: &'a Manifest, obs_dims: &[usize]) -> (Vec<&'a Poi
     (rows, methods)
 }
 
+/// The name of `method`'s scheme in `run`: the method's, and for an
+/// autoencoder trained with the link's quantiser, the training too
+/// (`ae-noise`, `ae-straight-through`).
+pub fn scheme_name(run: &Manifest, method: Method) -> String {
+    let training = run.provenance.config.autoencoder.quantizer_training;
+    if method == Method::Ae && training.trains() {
+        let mode = serde_json::to_value(training).expect("serialises");
+        format!("{}-{}", method.name(), mode.as_str().unwrap_or_default())
+    } else {
+        method.name().to_string()
+    }
+}
+
+/// One scheme's quantised rows at some obs dims: its name, method and rows.
+pub struct Scheme<'a> {
+    /// [`scheme_name`].
+    pub name: String,
+    /// The method.
+    pub method: Method,
+    /// Its quantised rows, every mode.
+    pub rows: Vec<&'a PointRecord>,
+}
+
+/// The schemes of `runs` at `obs_dims`: each run's methods in [`Method`]
+/// order, the runs in the order given.
+pub fn schemes<'a>(runs: &[&'a Manifest], obs_dims: &[usize]) -> Vec<Scheme<'a>> {
+    let mut out = Vec::new();
+    for &run in runs {
+        let (rows, methods) = quantised_rows(run, obs_dims);
+        for method in methods {
+            out.push(Scheme {
+                name: scheme_name(run, method),
+                method,
+                rows: rows.iter().copied().filter(|r| r.point.method == method).collect(),
+            });
+        }
+    }
+    out
+}
+
 impl RateTable {
-    /// The table of the single-sensor quantised rows of `run` at the bound
-    /// curve of `bound` with the same obs dims (`None` when the bound has
-    /// no such curve or the run no quantised rows there).
-    pub fn of(run: &Manifest, bound: &BoundManifest, obs_dims: &[usize]) -> Option<RateTable> {
+    /// The table of the single-sensor quantised rows of `runs` (their
+    /// [`schemes`]) at the bound curve of `bound` with the same obs dims
+    /// (`None` when the bound has no such curve or the runs no quantised
+    /// rows there).
+    pub fn of(runs: &[&Manifest], bound: &BoundManifest, obs_dims: &[usize]) -> Option<RateTable> {
         let curve = bound.curves.iter().find(|c| c.obs_dims == obs_dims)?;
         let milestone = |tol: f64| {
             curve
@@ -109,8 +157,8 @@ impl RateTable {
                 .map(|m| m.bits_per_step)
         };
         let bound_bits = [milestone(TOLERANCES[0])?, milestone(TOLERANCES[1])?];
-        let (rows, methods) = quantised_rows(run, obs_dims);
-        if methods.is_empty() {
+        let schemes = schemes(runs, obs_dims);
+        if schemes.is_empty() {
             return None;
         }
         let within_uc = |r: &PointRecord, tol: f64| match (r.vs_uc.lqr_cost, uc_lqr_cost(r)) {
@@ -123,17 +171,14 @@ impl RateTable {
                 .and_then(|o| o.stationary.as_ref())
                 .is_some_and(|s| s.lqr_cost <= (1.0 + tol) * curve.j_lqg)
         };
-        let schemes = methods
+        let schemes = schemes
             .into_iter()
-            .map(|method| {
-                let of = |mode: Mode| {
-                    rows.iter()
-                        .copied()
-                        .filter(move |r| r.point.method == method && r.point.mode == mode)
-                };
+            .map(|scheme| {
+                let of = |mode: Mode| scheme.rows.iter().copied().filter(move |r| r.point.mode == mode);
                 let per_tol = |f: &dyn Fn(f64) -> Option<Cheapest>| [f(TOLERANCES[0]), f(TOLERANCES[1])];
                 SchemeRate {
-                    method,
+                    name: scheme.name.clone(),
+                    method: scheme.method,
                     fixed: per_tol(&|t| cheapest(of(Mode::Online), fixed_rate, |r| within_uc(r, t))),
                     entropy: per_tol(&|t| cheapest(of(Mode::Online), |r| r.entropy_bits_per_step, |r| within_uc(r, t))),
                     stationary: per_tol(&|t| cheapest(of(Mode::Predicted), fixed_rate, |r| stationary_within(r, t))),
@@ -174,7 +219,7 @@ impl RateTable {
             for s in &self.schemes {
                 out += &format!(
                     "| {} | {:.0}% | {} | {} | {} | {} |\n",
-                    s.method.name(),
+                    s.name,
                     tol * 100.0,
                     cell(&s.fixed[i]),
                     cell(&s.entropy[i]),

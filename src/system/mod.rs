@@ -96,11 +96,7 @@ impl System {
             // Detectable through every sensor's rows together: the filter
             // Riccati equation (Q = q I > 0) has a stabilising solution.
             let rows: Vec<usize> = system.sensors.iter().map(Sensor::rows).collect();
-            let ids: Vec<Identity> = rows.iter().map(|&o| Identity::new(o)).collect();
-            let refs: Vec<&dyn Compressor> = ids.iter().map(|c| c as &dyn Compressor).collect();
-            let links = system.links(&rows, &refs);
-            let model = LoopSpec::measurement_model(&links, |s| system.sensors[s].noise, FilterModel::Nominal);
-            if kalman::steady(&system.plant, &model).is_err() {
+            if kalman::steady(&system.plant, &system.uncompressed_model(&rows)).is_err() {
                 return Err(Error::config(
                     &exp.source,
                     "plant.a",
@@ -110,6 +106,16 @@ impl System {
             }
         }
         Ok(system)
+    }
+
+    /// The filter's measurement model of every sensor at `obs_dims[s]` rows,
+    /// uncompressed: stacked C and block-diagonal R (the loop's own
+    /// [`LoopSpec::measurement_model`] of identity links).
+    pub fn uncompressed_model(&self, obs_dims: &[usize]) -> MeasurementModel {
+        let ids: Vec<Identity> = obs_dims.iter().map(|&o| Identity::new(o)).collect();
+        let refs: Vec<&dyn Compressor> = ids.iter().map(|c| c as &dyn Compressor).collect();
+        let links = self.links(obs_dims, &refs);
+        LoopSpec::measurement_model(&links, |s| self.sensors[s].noise, FilterModel::Nominal)
     }
 
     /// The links of a point: sensor s at `obs_dims[s]` rows with `compressors[s]`.

@@ -952,6 +952,10 @@ fn frontier(mut points: Vec<(f64, f64)>) -> Vec<(f64, f64)> {
     out
 }
 
+/// The runs of the autoencoder trained with the link's quantiser
+/// (`configs/bits_ae_*.toml`) that the bits figure and table add to `bits.json`'s schemes.
+const QUANTISER_TRAINED: [&str; 2] = ["bits_ae_noise", "bits_ae_straight"];
+
 /// The bits figure's x range: rates above this are off the panel.
 const BITS_SHOWN: f64 = 64.0;
 
@@ -960,27 +964,30 @@ const BITS_SHOWN: f64 = 64.0;
 const COST_SHOWN: f64 = 2.0;
 
 /// Beyond the paper (`bits.png`, issue 16): L3 against bits per step at
-/// obs 20 for every quantised scheme of `bits.json`, as the lower envelope
-/// over comp dims and bits per component: simulated against fixed-rate and
-/// entropy-coded bits, with the unquantised UC loop; and the predictor's
-/// stationary L3 of the linear schemes against fixed-rate bits, with the
-/// bound of `isac bound` (`bound`, its curve at the same obs dims) and J_LQG.
-fn bits_figure(run: &Manifest, bound: &[BoundRow], obs: &[usize]) -> Vec<Panel> {
+/// obs 20 for every quantised scheme of `runs` (`bits.json`, then the
+/// quantiser-trained autoencoders' runs; [`rate::schemes`]), as the lower
+/// envelope over comp dims and bits per component: simulated against
+/// fixed-rate and entropy-coded bits, with the unquantised UC loop; and the
+/// predictor's stationary L3 of the linear schemes against fixed-rate bits,
+/// with the bound of `isac bound` (`bound`, its curve at the same obs dims)
+/// and J_LQG.
+fn bits_figure(runs: &[&Manifest], bound: &[BoundRow], obs: &[usize]) -> Vec<Panel> {
     use crate::point::Mode;
-    let (rows, methods) = rate::quantised_rows(run, obs);
-    let envelope = |name: String,
+    let schemes = rate::schemes(runs, obs);
+    let envelope = |scheme: &rate::Scheme,
                     mode: Mode,
                     x: &dyn Fn(&PointRecord) -> Option<f64>,
                     y: &dyn Fn(&PointRecord) -> Option<f64>,
                     cap: f64| {
-        let points: Vec<(f64, f64)> = rows
+        let points: Vec<(f64, f64)> = scheme
+            .rows
             .iter()
-            .filter(|r| r.point.method.name() == name && r.point.mode == mode)
+            .filter(|r| r.point.mode == mode)
             .filter_map(|r| Some((x(r)?, y(r)?)))
             .filter(|p| p.0 <= BITS_SHOWN && p.1 <= cap)
             .collect();
         Series {
-            name: format!("{name}-dithered"),
+            name: format!("{}-dithered", scheme.name),
             points: frontier(points),
             ..Series::default()
         }
@@ -990,8 +997,9 @@ fn bits_figure(run: &Manifest, bound: &[BoundRow], obs: &[usize]) -> Vec<Panel> 
     let l3 = |r: &PointRecord| r.lqr_cost.map(|e| e.mean);
     let stationary = |r: &PointRecord| r.outlook.as_ref()?.stationary.as_ref().map(|s| s.lqr_cost);
     // UC's unquantised L3 on the same rounds.
-    let uc = rows
+    let uc = schemes
         .iter()
+        .flat_map(|s| &s.rows)
         .find(|r| r.point.mode == Mode::Online)
         .and_then(|r| rate::uc_lqr_cost(r));
     let uc_level = || Series {
@@ -1010,17 +1018,9 @@ fn bits_figure(run: &Manifest, bound: &[BoundRow], obs: &[usize]) -> Vec<Panel> 
         ),
         ("L3, entropy-coded", &entropy, "bits per step (empirical entropy)"),
     ] {
-        let mut series: Vec<Series> = methods
+        let mut series: Vec<Series> = schemes
             .iter()
-            .map(|m| {
-                envelope(
-                    m.name().to_string(),
-                    Mode::Online,
-                    x,
-                    &l3,
-                    COST_SHOWN * uc.unwrap_or(f64::INFINITY),
-                )
-            })
+            .map(|s| envelope(s, Mode::Online, x, &l3, COST_SHOWN * uc.unwrap_or(f64::INFINITY)))
             .collect();
         series.push(uc_level());
         panels.push(Panel {
@@ -1039,10 +1039,10 @@ fn bits_figure(run: &Manifest, bound: &[BoundRow], obs: &[usize]) -> Vec<Panel> 
         .collect();
     let j_lqg = curve.iter().map(|p| p.1).fold(f64::INFINITY, f64::min);
     let cap = COST_SHOWN * j_lqg;
-    let mut series: Vec<Series> = methods
+    let mut series: Vec<Series> = schemes
         .iter()
-        .filter(|m| m.is_linear())
-        .map(|m| envelope(m.name().to_string(), Mode::Predicted, &fixed, &stationary, cap))
+        .filter(|s| s.method.is_linear())
+        .map(|s| envelope(s, Mode::Predicted, &fixed, &stationary, cap))
         .collect();
     let curve: Vec<(f64, f64)> = curve.into_iter().filter(|p| p.1 <= cap).collect();
     series.push(Series {
@@ -1150,10 +1150,19 @@ pub fn run(results: &Path, out: &Path, log: &dyn Fn(&str)) -> Result<Vec<PathBuf
     let (bits, bound) = (results.join("bits.json"), results.join("bound").join("fig3_bound"));
     let bound_csv = bound.with_extension("csv");
     if bits.exists() && bound_csv.exists() {
-        let run = Manifest::read(&bits)?;
+        // Fig. 3's quantised sweep, then the autoencoders trained with the
+        // quantiser in the loop, where their rows are committed.
+        let mut runs = vec![Manifest::read(&bits)?];
+        for name in QUANTISER_TRAINED {
+            let path = results.join(format!("{name}.json"));
+            if path.exists() {
+                runs.push(Manifest::read(&path)?);
+            }
+        }
+        let runs: Vec<&Manifest> = runs.iter().collect();
         let curve = read_bound(&bound_csv)?;
-        figures.push(("bits", bits_figure(&run, &curve, &[20])));
-        let table = RateTable::of(&run, &BoundManifest::read(&bound.with_extension("json"))?, &[20]);
+        figures.push(("bits", bits_figure(&runs, &curve, &[20])));
+        let table = RateTable::of(&runs, &BoundManifest::read(&bound.with_extension("json"))?, &[20]);
         if let Some(table) = table {
             let path = out.join("bits.md");
             crate::output::results::write_atomic(&path, table.markdown().as_bytes())?;
