@@ -95,7 +95,6 @@ impl EkfModel {
         e: &DVector<f64>,
         gain: Option<&mut DMatrix<f64>>,
     ) -> (DVector<f64>, bool) {
-        let prior = &self.a * &*cov * self.a.transpose() + &self.q;
         let projected = self.project.as_ref().map(|t| (t * h, t * e));
         let (g, ez) = match &projected {
             Some((g, ez)) => (g, ez),
@@ -107,14 +106,16 @@ impl EkfModel {
         };
         let info = g.transpose() * &w;
         let b: DVector<f64> = w.transpose() * ez;
-        let post = prior
-            .clone()
+        // The prior A P A' + Q is consumed by its factorisation and formed
+        // again only on the rare path where a factorisation fails.
+        let prior = || &self.a * &*cov * self.a.transpose() + &self.q;
+        let post = prior()
             .cholesky()
             .map(|c| c.inverse() + info)
             .and_then(|lambda| lambda.cholesky())
             .map(|c| c.inverse());
         let Some(post) = post else {
-            *cov = prior;
+            *cov = prior();
             if let Some(g) = gain {
                 g.fill(0.0);
             }
