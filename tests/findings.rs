@@ -3,6 +3,9 @@
 
 use crate::util::*;
 
+/// The runs of the autoencoder trained with the link's quantiser (`[autoencoder] quantizer_training`).
+const QUANTISER_TRAINED: [&str; 2] = ["bits_ae_noise", "bits_ae_straight"];
+
 #[test]
 fn committed_results_show_the_single_sensor_findings() {
     // Findings (1)-(4) of the paper as they hold in our committed data; the
@@ -416,6 +419,40 @@ fn the_autoencoders_local_search_chooses_what_exhaustive_search_chooses_on_four_
         l3("4;0;0;0") > l3("2;1;1;0") + 10.0 * 0.29,
         "PCA's block split is worse for the AE"
     );
+}
+
+#[test]
+fn the_autoencoder_trained_with_the_quantiser_needs_fewer_bits() {
+    // README, "Quantised links": the autoencoders trained with the link's
+    // quantiser (bits_ae_noise, bits_ae_straight: k 3, 4 at 3, 4, 6 bits)
+    // cost less than Fig. 3's models trained without it (bits.csv, the same
+    // test rounds and dither) at every (k, bits), where those break down
+    // (over 10x UC's L3) at 3 and 4 bits; noise-trained, k = 4 at 3 bits
+    // (12 bits per step) is within 5% of the unquantised UC loop.
+    let key = |r: &Row| (r["comp_dims"].clone(), r["bits"].clone());
+    let online = |name: &str| -> Vec<Row> {
+        committed(name)
+            .into_iter()
+            .filter(|r| r["method"] == "ae" && r["mode"] == "online")
+            .collect()
+    };
+    let plain = online("bits");
+    let uc = |r: &Row| num(r, "lqr_cost") - num(r, "lqr_cost_vs_uc");
+    for name in QUANTISER_TRAINED {
+        let rows = online(name);
+        assert_eq!(rows.len(), 6, "{name}");
+        for r in &rows {
+            let p = plain.iter().find(|p| key(p) == key(r)).expect("the same point in bits.csv");
+            assert!(num(r, "lqr_cost") < num(p, "lqr_cost"), "{name} {:?}", key(r));
+            if r["bits"] != "6" {
+                assert!(num(p, "lqr_cost") > 10.0 * uc(p), "bits {:?}", key(p));
+            }
+        }
+    }
+    let noise = online("bits_ae_noise");
+    let best = noise.iter().find(|r| key(r) == ("4".into(), "3".into())).unwrap();
+    assert!(num(best, "lqr_cost_vs_uc") <= 0.05 * uc(best));
+    assert_eq!(best["bits_per_step"], "12");
 }
 
 #[test]
