@@ -442,7 +442,10 @@ fn the_autoencoder_trained_with_the_quantiser_needs_fewer_bits() {
         let rows = online(name);
         assert_eq!(rows.len(), 6, "{name}");
         for r in &rows {
-            let p = plain.iter().find(|p| key(p) == key(r)).expect("the same point in bits.csv");
+            let p = plain
+                .iter()
+                .find(|p| key(p) == key(r))
+                .expect("the same point in bits.csv");
             assert!(num(r, "lqr_cost") < num(p, "lqr_cost"), "{name} {:?}", key(r));
             if r["bits"] != "6" {
                 assert!(num(p, "lqr_cost") > 10.0 * uc(p), "bits {:?}", key(p));
