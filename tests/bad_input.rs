@@ -141,6 +141,16 @@ fn bad_input_is_one_line_exit_2_and_damages_nothing() {
             "autoencoder.quantizer_training",
         ),
         (
+            "quantiser training on batches of one",
+            edit(
+                SMALL,
+                "seed = 3",
+                "seed = 3\n[link]\nquantizer = \"dithered\"\n[autoencoder]\nbatch_size = 1\nquantizer_training = \"noise\"",
+            ),
+            vec![],
+            "autoencoder.batch_size",
+        ),
+        (
             "unknown quantiser training",
             edit(
                 SMALL,

@@ -378,3 +378,33 @@ fn autoencoders_trained_with_the_link_quantiser_reconstruct_better_through_it() 
     assert!(m.fits.iter().all(|f| f.cache.as_ref().unwrap().loaded()));
     assert_eq!(rows_without_time(&d.join("o2/noise.csv")), before);
 }
+
+#[test]
+fn a_last_batch_of_one_row_does_not_break_quantiser_training() {
+    // 101 samples: 10 held out, 91 trained on in batches of 10, the last
+    // of one row, whose spread is undefined (it is sent unperturbed).
+    use isac::compress::autoencoder::TrainFor;
+    use isac::compress::quantised_training::{LinkModel, QuantizerTraining};
+    let y = nalgebra::DMatrix::from_fn(101, 4, |j, r| ((j * 7 + r * 3) % 11) as f64 + 0.1 * (j * r) as f64);
+    for mode in [QuantizerTraining::Noise, QuantizerTraining::StraightThrough] {
+        let settings = isac::compress::AeSettings {
+            hidden: vec![8],
+            batch_size: 10,
+            epochs: 3,
+            min_epochs: 1,
+            quantizer_training: mode,
+            ..Default::default()
+        };
+        let target = TrainFor {
+            task: None,
+            link: Some(LinkModel {
+                bits: 3,
+                range: 4.0,
+                dithered: true,
+            }),
+        };
+        let (_, report) = isac::compress::Autoencoder::train_for(&y, 2, &settings, 1, target, &|_| {})
+            .unwrap_or_else(|e| panic!("{mode:?}: {e}"));
+        assert!(report.best_validation_mse.is_finite(), "{mode:?}: {report:?}");
+    }
+}

@@ -363,7 +363,8 @@ fn standardise(y: &Batch, mean: &[f64], scale: &[f64]) -> Vec<f32> {
 
 impl Autoencoder {
     /// Trains on the rows of `train` (`N x obs_dim`) with latent dim `k`.
-    /// `seed` fixes the initialisation, the validation split and the shuffles.
+    /// `seed` fixes the initialisation, the validation split and the shuffles
+    /// (and, training with the link's quantiser, its noise and dither).
     pub fn train(
         train: &Batch,
         k: usize,
@@ -378,7 +379,8 @@ impl Autoencoder {
     /// (`[autoencoder] loss = "state" | "control"`): the batch loss, the
     /// validation loss and early stopping are the task loss's. With
     /// `quantizer_training` the latent of every batch is perturbed as
-    /// `target.link` would ([`LinkModel::perturbation`]), and validation
+    /// `target.link` would ([`LinkModel::noise`], [`LinkModel::straight_through`];
+    /// a batch of one row, whose spread is undefined, is sent as it is), and validation
     /// (and PCA's bar) sends the validation latents through the link's
     /// quantiser, fitted on their own spread, with one fixed dither.
     pub fn train_for(
@@ -455,7 +457,7 @@ impl Autoencoder {
                     return Err(Error::Interrupted("training stopped before it finished".into()));
                 }
                 let x = Tensor::<2>::from_data(TensorData::new(gather(batch), [batch.len(), o]), &ad);
-                let y = match &link {
+                let y = match link.as_ref().filter(|_| batch.len() > 1) {
                     None => model.forward(x.clone()),
                     Some(l) => {
                         let z = model.encode(x.clone());

@@ -737,6 +737,13 @@ fn validate(mut raw: RawConfig, file: &str, default_name: &str, overrides: &[Str
             "trains with the link's quantiser, but links are not quantised: set [link] quantizer = \"uniform\" or \"dithered\"",
         ));
     }
+    if raw.autoencoder.quantizer_training.trains() && raw.autoencoder.batch_size < 2 {
+        return Err(Error::config(
+            file,
+            "autoencoder.batch_size",
+            "must be at least 2 with quantizer_training (the link's step is set from each batch's spread)",
+        ));
+    }
     if raw.sensors.is_empty() {
         return Err(Error::config(
             file,
