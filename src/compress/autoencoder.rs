@@ -749,9 +749,7 @@ fn pca_validation_mse(
         }
         Some(t) => {
             let z = pca.encode(&val);
-            let mut rows: Vec<f32> = (0..z.nrows())
-                .flat_map(|j| z.row(j).iter().map(|&v| v as f32).collect::<Vec<_>>())
-                .collect();
+            let mut rows = row_major_f32(&z);
             t.quantise(&mut rows, k);
             pca.decode(&Batch::from_row_iterator(
                 z.nrows(),
@@ -762,6 +760,13 @@ fn pca_validation_mse(
     };
     rec -= &val;
     Ok(rec.iter().map(|e| e * e).sum::<f64>() / rec.len() as f64)
+}
+
+/// The rows of `z` (`n x k`, column-major f64) as row-major f32, the network's layout.
+fn row_major_f32(z: &Batch) -> Vec<f32> {
+    (0..z.nrows())
+        .flat_map(|j| (0..z.ncols()).map(move |c| z[(j, c)] as f32))
+        .collect()
 }
 
 /// `f` of the rows `rows` (row-major, `width` per row), in chunks of 8192 rows.
@@ -833,10 +838,7 @@ impl Compressor for Autoencoder {
     }
     fn decode(&self, z: &Batch) -> Batch {
         let n = z.nrows();
-        let rows: Vec<f32> = (0..n)
-            .flat_map(|j| (0..self.k).map(move |c| z[(j, c)] as f32))
-            .collect();
-        let y = self.forward_rows(rows, n, |net, x| net.decode(x), self.k);
+        let y = self.forward_rows(row_major_f32(z), n, |net, x| net.decode(x), self.k);
         let o = self.obs_dim();
         Batch::from_fn(n, o, |j, r| y[j * o + r] as f64 * self.scale[r] + self.mean[r])
     }

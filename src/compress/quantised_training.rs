@@ -109,7 +109,11 @@ impl LinkModel {
     /// What the link does to the `n x k` latents `z` (row-major): quantised
     /// in place by [`LinkModel::quantizer`] of `z`, with dither drawn from `rng`.
     pub fn quantise(&self, z: &mut [f32], k: usize, rng: &mut Stream) {
-        let q = self.quantizer(z, k);
+        Self::quantise_with(&self.quantizer(z, k), z, k, rng);
+    }
+
+    /// `z` (`n x k`, row-major) quantised in place by `q`, with dither drawn from `rng`.
+    fn quantise_with(q: &Quantizer, z: &mut [f32], k: usize, rng: &mut Stream) {
         let n = z.len() / k;
         let u = Uniform::new(0.0f64, 1.0).expect("valid bounds");
         let mut counts = vec![0u32; q.levels()];
@@ -130,7 +134,7 @@ impl LinkModel {
         let q = self.quantizer(z, k);
         let per_sd = self.step_per_sd();
         let mut sent = z.to_vec();
-        self.quantise(&mut sent, k, rng);
+        Self::quantise_with(&q, &mut sent, k, rng);
         sent.iter()
             .zip(z)
             .enumerate()

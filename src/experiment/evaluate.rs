@@ -10,6 +10,7 @@ use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
+use crate::compress::quantised_training::QuantizerTraining;
 use crate::compress::quantizer::{self, Quantizer, QuantizerKind};
 use crate::compress::{Compressor, Identity, TaskEncoder};
 use crate::error::{Error, Result};
@@ -78,8 +79,8 @@ struct Compressors<'a> {
     identities: Vec<Identity>,
     point: &'a Point,
     fits: &'a Fits,
-    /// Autoencoders are trained per bits value (`[autoencoder] quantizer_training`).
-    per_bits: bool,
+    /// `[autoencoder] quantizer_training` (autoencoders per bits value or not).
+    training: QuantizerTraining,
 }
 
 impl Compressors<'_> {
@@ -95,13 +96,7 @@ impl Compressors<'_> {
                     self.designed[s].as_ref().expect("a sending sensor has an encoder") as &dyn Compressor
                 }
                 m if m.is_fitted() && self.sends(s) => {
-                    let key = FitKey {
-                        obs_dims: p.obs_dims.clone(),
-                        sensor: s,
-                        method: m,
-                        comp_dim: p.comp_dims[s],
-                        bits: p.bits.get(s).copied().filter(|_| self.per_bits && m == Method::Ae),
-                    };
+                    let key = FitKey::new(&p.obs_dims, s, m, p.comp_dims[s], &p.bits, self.training);
                     self.fits.fitted[&key].as_ref()
                 }
                 _ => &self.identities[s] as &dyn Compressor,
@@ -237,7 +232,7 @@ impl Evaluator<'_> {
             identities: point.obs_dims.iter().map(|&o| Identity::new(o)).collect(),
             point,
             fits: self.fits,
-            per_bits: exp.raw.autoencoder.quantizer_training.trains(),
+            training: exp.raw.autoencoder.quantizer_training,
         };
         let all = compressors.all();
         let quantizers = self.quantizers(point, &all)?;

@@ -16,7 +16,7 @@ use nalgebra::DMatrix;
 
 use crate::compress::autoencoder::{self, TaskData, TrainEvent, TrainFor, TrainReport};
 use crate::compress::cache::{self, Lookup, ModelCache};
-use crate::compress::quantised_training::LinkModel;
+use crate::compress::quantised_training::{LinkModel, QuantizerTraining};
 use crate::compress::quantizer::QuantizerKind;
 use crate::compress::{Autoencoder, Batch, Compressor, Moments, Pca};
 use crate::error::{Error, Result};
@@ -44,6 +44,33 @@ pub struct FitKey {
     /// (`[autoencoder] quantizer_training`; `None`: trained without the link).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub bits: Option<u32>,
+}
+
+impl FitKey {
+    /// The key of sensor `sensor`'s `method` compressor at `comp_dim` in the
+    /// sensor set `obs_dims`, for a point whose links send `bits` per sensor
+    /// (empty when unquantised): an autoencoder trained with the link's
+    /// quantiser (`training`) is one model per bits value, every other fit one
+    /// for all bits.
+    pub fn new(
+        obs_dims: &[usize],
+        sensor: usize,
+        method: Method,
+        comp_dim: usize,
+        bits: &[u32],
+        training: QuantizerTraining,
+    ) -> FitKey {
+        FitKey {
+            obs_dims: obs_dims.to_vec(),
+            sensor,
+            method,
+            comp_dim,
+            bits: bits
+                .get(sensor)
+                .copied()
+                .filter(|_| training.trains() && method == Method::Ae),
+        }
+    }
 }
 
 /// The fitted compressors of a run.

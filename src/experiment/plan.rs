@@ -56,13 +56,9 @@ impl Unit {
     /// dim) it may reach; an autoencoder per bits value when `exp` trains
     /// it with the link's quantiser. The cost model and the fitting both use this.
     pub fn fits(&self, exp: &Experiment) -> Vec<FitKey> {
-        let per_bits = exp.raw.autoencoder.quantizer_training.trains();
-        let key = |obs: &[usize], sensor: usize, method: Method, comp_dim: usize, bits: &[u32]| FitKey {
-            obs_dims: obs.to_vec(),
-            sensor,
-            method,
-            comp_dim,
-            bits: bits.get(sensor).copied().filter(|_| per_bits && method == Method::Ae),
+        let training = exp.raw.autoencoder.quantizer_training;
+        let key = |obs: &[usize], sensor: usize, method: Method, comp_dim: usize, bits: &[u32]| {
+            FitKey::new(obs, sensor, method, comp_dim, bits, training)
         };
         match self {
             Unit::Point { point: p, .. } if p.method.is_fitted() => p

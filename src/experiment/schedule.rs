@@ -23,6 +23,7 @@ use nalgebra::DMatrix;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use crate::compress::quantised_training::QuantizerTraining;
 use crate::compress::{Compressor, Silent};
 use crate::error::{Error, Result};
 use crate::experiment::config::{Allocation, Experiment};
@@ -235,13 +236,7 @@ fn fit_keys(exp: &Experiment) -> Vec<FitKey> {
             for &method in sw.methods.iter().filter(|m| m.is_fitted()) {
                 for (s, &o) in obs.iter().enumerate() {
                     for k in 1..=most.min(o) {
-                        keys.push(FitKey {
-                            obs_dims: obs.clone(),
-                            sensor: s,
-                            method,
-                            comp_dim: k,
-                            bits: None,
-                        });
+                        keys.push(FitKey::new(obs, s, method, k, &[], QuantizerTraining::None));
                     }
                 }
             }
@@ -306,14 +301,7 @@ fn candidate(
             }
             match method {
                 Method::Task => Arc::new(designed[s].take().expect("a sending sensor has an encoder")),
-                _ => fits.fitted[&FitKey {
-                    obs_dims: obs.to_vec(),
-                    sensor: s,
-                    method,
-                    comp_dim: split[s],
-                    bits: None,
-                }]
-                    .clone(),
+                _ => fits.fitted[&FitKey::new(obs, s, method, split[s], &[], QuantizerTraining::None)].clone(),
             }
         })
         .collect();
