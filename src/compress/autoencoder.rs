@@ -94,6 +94,18 @@ pub struct AeSettings {
     /// Left out of the serialised settings when `none` (cache keys unchanged).
     #[serde(skip_serializing_if = "QuantizerTraining::is_none")]
     pub quantizer_training: QuantizerTraining,
+    /// The model's own seed: 0 (the default) derives the weight
+    /// initialisation, the shuffling and the validation split from the run
+    /// seed and the model's identity alone; any other value gives another
+    /// model on the same training data (the model-to-model spread of the
+    /// README's "Autoencoder" section). Left out of the serialised settings
+    /// when 0 (cache keys unchanged).
+    #[serde(skip_serializing_if = "is_zero")]
+    pub seed: u64,
+}
+
+fn is_zero(v: &u64) -> bool {
+    *v == 0
 }
 
 /// What a model is trained for beyond eq. (2): a task loss's data, and the
@@ -179,6 +191,7 @@ impl Default for AeSettings {
             standardise: Standardise::Global,
             loss: AeLoss::Reconstruction,
             quantizer_training: QuantizerTraining::None,
+            seed: 0,
         }
     }
 }

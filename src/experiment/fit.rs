@@ -304,6 +304,10 @@ fn fit_one(
         Method::Ae => {
             let mut owners = vec![s as u64, k as u64];
             owners.extend(key.obs_dims.iter().map(|&o| o as u64));
+            // A model seed of 0 keeps the owners (and so every committed model) as they were.
+            if exp.raw.autoencoder.seed != 0 {
+                owners.push(exp.raw.autoencoder.seed);
+            }
             let seed = streams::derive_seed(exp.seed(), Purpose::ModelInit, &owners);
             let bits = key.bits.map_or_else(String::new, |b| format!(" bits={b}"));
             let label = format!("ae sensor={s} obs={} comp={k}{bits}", join(&key.obs_dims));
