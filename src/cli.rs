@@ -9,7 +9,7 @@ use crate::compress::cache::ModelCache;
 use crate::error::{Error, Result};
 use crate::experiment::memory::{self, MemoryEstimate};
 use crate::experiment::plan::{Plan, Shard, MAX_SHARDS};
-use crate::experiment::{config, interrupt, merge, runner, schedule, sweep};
+use crate::experiment::{config, interrupt, merge, runner, schedule, sweep, training_curve};
 use crate::output::progress::Progress;
 use crate::output::{plot, summary};
 use crate::point::join;
@@ -253,6 +253,9 @@ fn run(args: &RunArgs, progress: &Progress) -> Result<()> {
         }
         if let Some(report) = ran.schedule {
             print(&schedule::table(&report.rows));
+        }
+        if let Some(report) = ran.snapshots {
+            print(&training_curve::table(&report.rows));
         }
     }
     Ok(())
@@ -504,6 +507,7 @@ fn config_files(dir: &Path) -> Result<Vec<PathBuf>> {
 struct Ran {
     sweep: Option<runner::RunReport>,
     schedule: Option<schedule::ScheduleReport>,
+    snapshots: Option<training_curve::SnapshotReport>,
 }
 
 /// Runs `exps` in order, logging one line per experiment.
@@ -549,7 +553,25 @@ fn run_all(
                 report.manifest_path.display()
             ));
         }
-        reports.push(Ran { sweep, schedule });
+        // After the sweep, whose training kept the snapshots in the cache.
+        let snapshots = match opts.shard {
+            Some(s) if s.index != 1 => None,
+            _ => training_curve::run(exp, out, env)?,
+        };
+        if let Some(report) = &snapshots {
+            progress.log(&format!(
+                "{}: {} training-snapshot rows -> {}, {}",
+                exp.name(),
+                report.rows.len(),
+                report.csv_path.display(),
+                report.manifest_path.display()
+            ));
+        }
+        reports.push(Ran {
+            sweep,
+            schedule,
+            snapshots,
+        });
     }
     Ok(reports)
 }

@@ -73,6 +73,80 @@ fn autoencoder_training_is_deterministic_for_a_seed() {
 }
 
 #[test]
+fn snapshots_are_the_weights_of_their_epoch_and_survive_the_model_file() {
+    use isac::compress::{AeSettings, Autoencoder, Batch};
+    let exp = small(8, 20, 100, "");
+    let system = System::build(&exp).unwrap();
+    let rec = system.record_training(&exp, &[8]).unwrap();
+    let plain = AeSettings {
+        hidden: vec![32, 32],
+        epochs: 5,
+        patience: 1,
+        min_epochs: 1,
+        ..Default::default()
+    };
+    // Early stopping may end the plain run before epoch 5; with a snapshot
+    // at 5 it cannot (training runs at least to the last snapshot).
+    let snapped = AeSettings {
+        snapshots: vec![1, 3, 5],
+        min_epochs: 5,
+        ..plain.clone()
+    };
+    let reference = AeSettings {
+        min_epochs: 5,
+        ..plain.clone()
+    };
+    let epochs = std::sync::Mutex::new(Vec::new());
+    let observe = |e: isac::compress::autoencoder::TrainEvent| {
+        if let isac::compress::autoencoder::TrainEvent::Epoch {
+            epoch, validation_mse, ..
+        } = e
+        {
+            epochs.lock().unwrap().push((epoch, validation_mse));
+        }
+    };
+    let (ae, report) = Autoencoder::train(&rec[0], 3, &snapped, 7, &observe).unwrap();
+    let (same, same_report) = Autoencoder::train(&rec[0], 3, &reference, 7, &|_| {}).unwrap();
+    let curve = epochs.into_inner().unwrap();
+    assert_eq!(report.epochs_run, 5, "{report:?}");
+    let probe = Batch::from_fn(16, 8, |i, j| ((i * 8 + j) as f64 * 0.1).sin());
+    let out = |m: &Autoencoder| {
+        let mut y = probe.clone();
+        m.reconstruct(&probe, &mut y);
+        y
+    };
+    // Keeping snapshots does not change the training.
+    assert_eq!(out(&ae), out(&same));
+    assert_eq!(report.best_validation_mse, same_report.best_validation_mse);
+    let snaps = ae.snapshots();
+    assert_eq!(snaps.iter().map(|s| s.epoch).collect::<Vec<_>>(), vec![1, 3, 5]);
+    for s in snaps {
+        // Each snapshot's validation loss is the one its epoch reported.
+        assert_eq!(
+            Some(&(s.epoch, s.validation_mse)),
+            curve.iter().find(|c| c.0 == s.epoch)
+        );
+        if s.epoch == report.best_epoch {
+            assert_eq!(out(&s.model), out(&ae), "the kept epoch's snapshot is the kept model");
+        }
+    }
+    assert_ne!(out(&snaps[0].model), out(&snaps[2].model), "epoch 1 is not epoch 5");
+    // The model file holds the snapshots bit for bit.
+    let (back, back_report) = Autoencoder::from_bytes(&ae.to_bytes(&report)).unwrap();
+    assert_eq!(back_report.best_epoch, report.best_epoch);
+    assert_eq!(out(&back), out(&ae));
+    assert_eq!(back.snapshots().len(), 3);
+    for (a, b) in snaps.iter().zip(back.snapshots()) {
+        assert_eq!((a.epoch, a.validation_mse), (b.epoch, b.validation_mse));
+        assert_eq!(out(&a.model), out(&b.model));
+    }
+    // A model without snapshots is written as before: no snapshot list.
+    let bytes = same.to_bytes(&same_report);
+    assert!(!String::from_utf8_lossy(&bytes[..200]).contains("snapshots"));
+    assert!(Autoencoder::from_bytes(&bytes).unwrap().0.snapshots().is_empty());
+}
+
+#[test]
 fn cached_models_are_reused_and_damaged_ones_retrained() {
     let d = Dir::new();
     d.create("ae.toml", SMALL_AE);

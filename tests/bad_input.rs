@@ -166,6 +166,34 @@ fn bad_input_is_one_line_exit_2_and_damages_nothing() {
             vec!["--set", "sweep.1.comp_dims=[]", "--set", "sweep.1.bit_budgets=[8]"],
             "sweep[1].bit_budgets",
         ),
+        (
+            "snapshot at epoch 0",
+            edit(SMALL, "seed = 3", "seed = 3\n[autoencoder]\nsnapshots = [0, 2]"),
+            vec![],
+            "autoencoder.snapshots",
+        ),
+        (
+            "snapshot beyond the epochs",
+            edit(SMALL, "seed = 3", "seed = 3\n[autoencoder]\nepochs = 4\nsnapshots = [2, 6]"),
+            vec![],
+            "autoencoder.snapshots",
+        ),
+        (
+            "snapshots not ascending",
+            edit(SMALL, "seed = 3", "seed = 3\n[autoencoder]\nsnapshots = [3, 2]"),
+            vec![],
+            "autoencoder.snapshots",
+        ),
+        (
+            "snapshots over a quantised link",
+            edit(
+                SMALL,
+                "seed = 3",
+                "seed = 3\n[link]\nquantizer = \"dithered\"\n[autoencoder]\nsnapshots = [1]",
+            ),
+            vec![],
+            "autoencoder.snapshots",
+        ),
     ];
     let mut report = String::new();
     for (what, text, extra, needle) in cases {

@@ -23,3 +23,4 @@ mod sensors;
 mod shards;
 mod snapshots;
 mod task;
+mod training_curve;

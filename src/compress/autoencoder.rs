@@ -102,6 +102,12 @@ pub struct AeSettings {
     /// when 0 (cache keys unchanged).
     #[serde(skip_serializing_if = "is_zero")]
     pub seed: u64,
+    /// Epochs (from 1, ascending) at which training keeps a copy of the
+    /// weights, each evaluated in the loop beside the kept model
+    /// ([`crate::experiment::training_curve`]); training then runs at least to
+    /// the last of them. Left out of the serialised settings when empty.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub snapshots: Vec<usize>,
 }
 
 fn is_zero(v: &u64) -> bool {
@@ -192,6 +198,7 @@ impl Default for AeSettings {
             loss: AeLoss::Reconstruction,
             quantizer_training: QuantizerTraining::None,
             seed: 0,
+            snapshots: Vec::new(),
         }
     }
 }
@@ -360,6 +367,27 @@ pub struct Autoencoder {
     standardise: Standardise,
     residual_cov: Option<DMatrix<f64>>,
     latent_spread: Option<Spread>,
+    snapshots: Vec<Snapshot>,
+}
+
+/// The weights at one epoch of a training (`[autoencoder] snapshots`): a
+/// model of its own, with the kept model's standardisation.
+#[derive(Debug, Clone)]
+pub struct Snapshot {
+    /// The epoch (from 1) the weights are from.
+    pub epoch: usize,
+    /// Their validation loss at that epoch (observation units; the task
+    /// loss for a task-trained model).
+    pub validation_mse: f64,
+    /// The model with those weights.
+    pub model: std::sync::Arc<Autoencoder>,
+}
+
+/// What the model file records of a snapshot (its weights follow the kept model's).
+#[derive(serde::Serialize, serde::Deserialize)]
+struct SnapshotHeader {
+    epoch: usize,
+    validation_mse: f64,
 }
 
 /// Converts a `n x o` batch (column-major) to standardised row-major f32.
@@ -456,6 +484,9 @@ impl Autoencoder {
             .init();
         let mse = MseLoss::new();
         let mut best: Option<(Net, f64, usize)> = None;
+        let mut kept: Vec<(usize, f64, Net)> = Vec::new();
+        // Early stopping cannot end training before the last snapshot.
+        let min_epochs = settings.min_epochs.max(settings.snapshots.last().copied().unwrap_or(0));
         let mut epochs_run = 0;
         let bs = settings.batch_size.max(1);
         let steps = train_idx.len().div_ceil(bs);
@@ -523,12 +554,13 @@ impl Autoencoder {
                     "autoencoder training diverged at epoch {epoch}"
                 )));
             }
+            if settings.snapshots.contains(&epoch) {
+                kept.push((epoch, val, plain.clone()));
+            }
             let improved = best.as_ref().is_none_or(|(_, b, _)| val < *b);
             if improved {
                 best = Some((plain, val, epoch));
-            } else if epoch >= settings.min_epochs
-                && epoch - best.as_ref().map_or(0, |b| b.2) >= settings.patience.max(1)
-            {
+            } else if epoch >= min_epochs && epoch - best.as_ref().map_or(0, |b| b.2) >= settings.patience.max(1) {
                 break;
             }
         }
@@ -544,19 +576,37 @@ impl Autoencoder {
             samples_per_second: (epochs_run * train_idx.len()) as f64 / seconds,
             task_loss_uncompressed: task.as_ref().map(|t| t.uncompressed(val_idx)),
         };
+        let model = |net| Autoencoder {
+            net,
+            device: device.clone(),
+            mean: mean.clone(),
+            scale: scale.clone(),
+            k,
+            standardise: settings.standardise,
+            residual_cov: None,
+            latent_spread: None,
+            snapshots: Vec::new(),
+        };
+        let snapshots = kept
+            .into_iter()
+            .map(|(epoch, validation_mse, net)| Snapshot {
+                epoch,
+                validation_mse,
+                model: std::sync::Arc::new(model(net)),
+            })
+            .collect();
         Ok((
             Autoencoder {
-                net,
-                device,
-                mean,
-                scale,
-                k,
-                standardise: settings.standardise,
-                residual_cov: None,
-                latent_spread: None,
+                snapshots,
+                ..model(net)
             },
             report,
         ))
+    }
+
+    /// The snapshots kept in training (`[autoencoder] snapshots`), by epoch.
+    pub fn snapshots(&self) -> &[Snapshot] {
+        &self.snapshots
     }
 
     /// The key a model trained by `train(train, k, settings, seed)` is cached
@@ -601,15 +651,27 @@ impl Autoencoder {
     }
 
     /// The model and its training report as bytes (for the cache): a JSON
-    /// header, then the f64 standardisation statistics, then the f32 layers.
+    /// header, then the f64 standardisation statistics, then the f32 layers,
+    /// then those of each snapshot (listed in the header only when there are any).
     pub fn to_bytes(&self, report: &TrainReport) -> Vec<u8> {
-        let header = serde_json::json!({
+        let mut header = serde_json::json!({
             "obs_dim": self.obs_dim(),
             "standardise": self.standardise,
             "k": self.k,
             "hidden": self.hidden(),
             "report": report,
         });
+        if !self.snapshots.is_empty() {
+            let snaps: Vec<SnapshotHeader> = self
+                .snapshots
+                .iter()
+                .map(|s| SnapshotHeader {
+                    epoch: s.epoch,
+                    validation_mse: s.validation_mse,
+                })
+                .collect();
+            header["snapshots"] = serde_json::to_value(snaps).expect("snapshots serialise");
+        }
         let header = serde_json::to_vec(&header).expect("header serialises");
         let mut out = Vec::new();
         out.extend_from_slice(&(header.len() as u64).to_le_bytes());
@@ -617,9 +679,11 @@ impl Autoencoder {
         for v in self.mean.iter().chain(&self.scale) {
             out.extend_from_slice(&v.to_le_bytes());
         }
-        for (w, b) in self.net.params() {
-            for v in w.iter().chain(&b) {
-                out.extend_from_slice(&v.to_le_bytes());
+        for net in std::iter::once(&self.net).chain(self.snapshots.iter().map(|s| &s.model.net)) {
+            for (w, b) in net.params() {
+                for v in w.iter().chain(&b) {
+                    out.extend_from_slice(&v.to_le_bytes());
+                }
             }
         }
         out
@@ -634,6 +698,8 @@ impl Autoencoder {
             standardise: Standardise,
             hidden: Vec<usize>,
             report: TrainReport,
+            #[serde(default)]
+            snapshots: Vec<SnapshotHeader>,
         }
         let mut rest = bytes;
         let mut take = |n: usize| -> std::result::Result<&[u8], String> {
@@ -659,30 +725,44 @@ impl Autoencoder {
         let mean = f64s(take(8 * h.obs_dim)?);
         let scale = f64s(take(8 * h.obs_dim)?);
         let dims = widths(h.obs_dim, h.k, &h.hidden);
-        let mut params = Vec::new();
-        for w in dims.windows(2) {
-            let weight = f32s(take(4 * w[0] * w[1])?);
-            let bias = f32s(take(4 * w[1])?);
-            params.push((weight, bias));
+        let device = cpu_device();
+        let mut nets = Vec::new();
+        for _ in 0..=h.snapshots.len() {
+            let mut params = Vec::new();
+            for w in dims.windows(2) {
+                let weight = f32s(take(4 * w[0] * w[1])?);
+                let bias = f32s(take(4 * w[1])?);
+                params.push((weight, bias));
+            }
+            nets.push(Net::from_params(&dims, params, &device));
         }
         if !rest.is_empty() {
             return Err(format!("model payload has {} trailing bytes", rest.len()));
         }
-        let device = cpu_device();
-        let net = Net::from_params(&dims, params, &device);
-        Ok((
-            Autoencoder {
-                net,
-                device,
-                mean,
-                scale,
-                k: h.k,
-                standardise: h.standardise,
-                residual_cov: None,
-                latent_spread: None,
-            },
-            h.report,
-        ))
+        let model = |net| Autoencoder {
+            net,
+            device: device.clone(),
+            mean: mean.clone(),
+            scale: scale.clone(),
+            k: h.k,
+            standardise: h.standardise,
+            residual_cov: None,
+            latent_spread: None,
+            snapshots: Vec::new(),
+        };
+        let mut nets = nets.into_iter();
+        let kept = model(nets.next().expect("the kept model's layers were read"));
+        let snapshots = h
+            .snapshots
+            .iter()
+            .zip(nets)
+            .map(|(s, net)| Snapshot {
+                epoch: s.epoch,
+                validation_mse: s.validation_mse,
+                model: std::sync::Arc::new(model(net)),
+            })
+            .collect();
+        Ok((Autoencoder { snapshots, ..kept }, h.report))
     }
 
     /// How the observations were scaled for training.

@@ -744,6 +744,7 @@ fn validate(mut raw: RawConfig, file: &str, default_name: &str, overrides: &[Str
             "must be at least 2 with quantizer_training (the link's step is set from each batch's spread)",
         ));
     }
+    validate_snapshots(&raw, file)?;
     if raw.sensors.is_empty() {
         return Err(Error::config(
             file,
@@ -951,6 +952,32 @@ fn validate_settings(s: &RawSimulation, ae: &AeSettings, file: &str) -> Result<(
             "autoencoder.warmup_epochs",
             format!("must be between 0 and epochs ({}), got {}", ae.epochs, ae.warmup_epochs),
         ));
+    }
+    Ok(())
+}
+
+/// `[autoencoder] snapshots`: ascending epochs within 1..=epochs, and only
+/// where a snapshot's loop is the kept model's (unquantised links, the
+/// nominal filter).
+fn validate_snapshots(raw: &RawConfig, file: &str) -> Result<()> {
+    let (snaps, epochs) = (&raw.autoencoder.snapshots, raw.autoencoder.epochs);
+    let err = |m: String| Err(Error::config(file, "autoencoder.snapshots", m));
+    if let Some(&e) = snaps.iter().find(|&&e| e == 0 || e > epochs) {
+        return err(format!("epochs count from 1 to epochs ({epochs}), got {e}"));
+    }
+    if let Some(w) = snaps.windows(2).find(|w| w[0] >= w[1]) {
+        return err(format!("must be strictly ascending, got {} then {}", w[0], w[1]));
+    }
+    if !snaps.is_empty() && !raw.link.unquantised() {
+        return err(
+            "snapshots over a quantised link are not implemented (each would need its own latent spread)".into(),
+        );
+    }
+    if !snaps.is_empty() && raw.filter.model == crate::system::kalman::FilterModel::DistortionAware {
+        return err(
+            "snapshots with the distortion-aware filter are not implemented (each would need its own error covariance)"
+                .into(),
+        );
     }
     Ok(())
 }

@@ -14,7 +14,7 @@ use serde::{Deserialize, Serialize};
 
 use nalgebra::DMatrix;
 
-use crate::compress::autoencoder::{self, TaskData, TrainEvent, TrainFor, TrainReport};
+use crate::compress::autoencoder::{self, Snapshot, TaskData, TrainEvent, TrainFor, TrainReport};
 use crate::compress::cache::{self, Lookup, ModelCache};
 use crate::compress::quantised_training::{LinkModel, QuantizerTraining};
 use crate::compress::quantizer::QuantizerKind;
@@ -143,6 +143,9 @@ pub struct RunEnv<'a> {
 pub struct Fits {
     /// Every fitted compressor by its key.
     pub fitted: Fitted,
+    /// The snapshots of every autoencoder trained with `[autoencoder]
+    /// snapshots`, by its key (empty otherwise).
+    pub snapshots: HashMap<FitKey, Vec<Snapshot>>,
     /// The training moments of the sensor sets of quantised units.
     pub moments: ObservationMoments,
     /// One report per fit, in the order of the sensor sets, then of need.
@@ -292,12 +295,13 @@ fn fit_one(
     rec: &Recording,
     weight: &DMatrix<f64>,
     env: RunEnv<'_>,
-) -> Result<(Arc<dyn Compressor>, FitReport)> {
+) -> Result<(Arc<dyn Compressor>, FitReport, Vec<Snapshot>)> {
     let recs = &rec.observations;
     let (s, k) = (key.sensor, key.comp_dim);
     let t = Instant::now();
     let mut training = None;
     let mut cache = None;
+    let mut snapshots = Vec::new();
     let c: Arc<dyn Compressor> = match key.method {
         Method::Pca => Arc::new(Pca::fit(&recs[s], k)?),
         Method::Uc | Method::Task => unreachable!("{} is not fitted to recordings", key.method.name()),
@@ -328,6 +332,7 @@ fn fit_one(
             }
             training = Some(report);
             cache = Some(used);
+            snapshots = ae.snapshots().to_vec();
             Arc::new(ae)
         }
     };
@@ -337,7 +342,7 @@ fn fit_one(
         training,
         cache,
     };
-    Ok((c, report))
+    Ok((c, report, snapshots))
 }
 
 /// Records the uncompressed training loop (all sensors) of every sensor set
@@ -404,6 +409,7 @@ pub fn fit_all(
     done.sort_by_key(|(n, _)| *n);
     let mut fits = Fits {
         fitted: HashMap::new(),
+        snapshots: HashMap::new(),
         moments: HashMap::new(),
         reports: Vec::new(),
         recording_seconds: recorded.iter().map(|r| r.seconds).sum(),
@@ -414,7 +420,10 @@ pub fn fit_all(
                 .insert(obs.to_vec(), rec.observations.par_iter().map(Moments::of).collect());
         }
     }
-    for (_, (c, report)) in done {
+    for (_, (c, report, snapshots)) in done {
+        if !snapshots.is_empty() {
+            fits.snapshots.insert(report.key.clone(), snapshots);
+        }
         fits.fitted.insert(report.key.clone(), c);
         fits.reports.push(report);
     }

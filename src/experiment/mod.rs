@@ -15,3 +15,4 @@ pub mod runner;
 pub mod schedule;
 pub mod search;
 pub mod sweep;
+pub mod training_curve;

@@ -424,7 +424,12 @@ pub fn committed_manifests() -> Vec<PathBuf> {
         .list("results")
         .into_iter()
         .filter(|p| p.extension().is_some_and(|e| e == "json"))
-        .filter(|p| !p.to_string_lossy().ends_with("_schedule.json"))
+        // The budget-schedule and epoch files have manifests of their own kinds.
+        .filter(|p| {
+            !["_schedule.json", "_epochs.json"]
+                .iter()
+                .any(|s| p.to_string_lossy().ends_with(s))
+        })
         .collect();
     out.sort();
     out

@@ -20,8 +20,10 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use crate::bound::{BoundManifest, BoundRow};
+use crate::compress::autoencoder::Standardise;
 use crate::error::{Error, Result};
 use crate::experiment::schedule::{PolicyRecord, ScheduleManifest, ScheduleRow};
+use crate::experiment::training_curve::EpochRow;
 use crate::output::manifest::{Manifest, PointRecord};
 use crate::output::rate::{self, RateTable};
 use crate::output::{paper, results, summary};
@@ -675,6 +677,90 @@ fn task_figure(nominal: &[Row], aware: &[Row]) -> Vec<Panel> {
     panels
 }
 
+/// The configs of the reconstruction-control trade-off over training
+/// (`ae_training.png`, issue 15): one per standardisation.
+const EPOCH_RUNS: [&str; 2] = ["ae_training", "ae_training_per_component"];
+
+/// Beyond the paper (`ae_training.png`, issue 15): L1 (offline), L2
+/// (online and offline) and L3 (online) of each autoencoder against the
+/// training epoch whose weights it uses, one series per (standardisation,
+/// comp dim), from the `<name>_epochs.csv` of [`EPOCH_RUNS`]; UC on the same
+/// rounds as a level (the row minus its paired difference).
+fn epochs_figure(runs: &[Vec<EpochRow>]) -> Vec<Panel> {
+    let rows: Vec<&EpochRow> = runs.iter().flatten().collect();
+    let first = |s: &str| s.split(';').next().and_then(|v| v.parse::<f64>().ok());
+    let mut keys: Vec<(bool, String)> = rows
+        .iter()
+        .map(|r| (r.standardise != Standardise::Global, r.comp_dims.clone()))
+        .collect();
+    keys.sort();
+    keys.dedup();
+    let panel = |title: &str, metric: &'static str, y_label: &'static str, mode: &str| {
+        let value = |r: &EpochRow| match metric {
+            "recon_mse" => first(&r.recon_mse),
+            "state_mse" => r.state_mse,
+            _ => r.lqr_cost,
+        };
+        let mut list: Vec<Series> = keys
+            .iter()
+            .map(|(per_component, k)| {
+                let name = if *per_component { "per-component" } else { "global" };
+                let mut points: Vec<(f64, f64)> = rows
+                    .iter()
+                    .filter(|r| {
+                        r.mode == mode && &r.comp_dims == k && (r.standardise != Standardise::Global) == *per_component
+                    })
+                    .filter_map(|r| value(r).map(|y| (r.epoch as f64, y)))
+                    .collect();
+                points.sort_by(|a, b| a.0.total_cmp(&b.0));
+                Series {
+                    name: format!("ae-{name} k={k}"),
+                    unstable: vec![false; points.len()],
+                    points,
+                    ..Series::default()
+                }
+            })
+            .collect();
+        let uc = rows.iter().find(|r| r.mode == mode).and_then(|r| match metric {
+            "state_mse" => Some(r.state_mse? - r.state_mse_vs_uc?),
+            "lqr_cost" => Some(r.lqr_cost? - r.lqr_cost_vs_uc?),
+            _ => None,
+        });
+        if let Some(v) = uc {
+            list.push(Series {
+                name: "uc".into(),
+                points: vec![(0.0, v)],
+                level: true,
+                ..Series::default()
+            });
+        }
+        Panel {
+            title: title.to_string(),
+            linear: false,
+            metric,
+            x_label: "training epoch of the weights",
+            y_label,
+            series: list,
+        }
+    };
+    vec![
+        panel("(a) L1, offline", "recon_mse", "L1 recon MSE", "offline"),
+        panel("(b) L2, online", "state_mse", "L2 state MSE", "online"),
+        panel("(c) L2, offline", "state_mse", "L2 state MSE", "offline"),
+        panel("(d) L3, online", "lqr_cost", "L3 LQR cost", "online"),
+    ]
+}
+
+/// Reads `OUT/<name>_epochs.csv` (typed rows); errors name the file.
+fn read_epochs(path: &Path) -> Result<Vec<EpochRow>> {
+    let bad = |msg: String| Error::io(path, "cannot read the epoch rows", std::io::Error::other(msg));
+    let mut reader = csv::Reader::from_path(path).map_err(|e| bad(e.to_string()))?;
+    reader
+        .deserialize()
+        .map(|r| r.map_err(|e| bad(e.to_string())))
+        .collect()
+}
+
 /// Beyond the paper (`nonlinear.png`, issue 17): one ISAC array node
 /// tracked by the EKF (`nonlinear.csv`; the distortion-aware EKF from
 /// `nonlinear_aware.csv`, and the task-trained autoencoder from
@@ -1177,6 +1263,15 @@ pub fn run(results: &Path, out: &Path, log: &dyn Fn(&str)) -> Result<Vec<PathBuf
     if let Some(two) = read_schedule(results, "fig7_markov")? {
         let eight = read_schedule(results, "alloc8_markov")?;
         figures.push(("allocation_time", allocation_figure(&two, eight.as_ref())));
+    }
+    let epoch_runs = EPOCH_RUNS
+        .iter()
+        .map(|name| results.join(format!("{name}_epochs.csv")))
+        .filter(|p| p.exists())
+        .map(|p| read_epochs(&p))
+        .collect::<Result<Vec<_>>>()?;
+    if !epoch_runs.is_empty() {
+        figures.push(("ae_training", epochs_figure(&epoch_runs)));
     }
     let table1 = results.join("table1.csv");
     if table1.exists() {
