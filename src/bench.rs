@@ -208,6 +208,12 @@ fn autoencoder_cases(train: &crate::compress::Batch, obs_dim: usize) -> Result<(
         upd_s * 1e3,
         1024.0 / step
     );
+    let n_val = ((train.nrows() as f64 * 0.01).round() as usize).clamp(1, train.nrows() - 1);
+    println!(
+        "ae vs PyTorch (same sitting):    python3 src/bench/ae_torch.py --obs {obs_dim} --k {k} --samples {} --threads {}",
+        train.nrows() - n_val,
+        rayon::current_num_threads()
+    );
     let ae = last.expect("trained");
     let probe = train.rows(0, 1000.min(train.nrows())).into_owned();
     let mut out = probe.clone();

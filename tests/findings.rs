@@ -553,3 +553,103 @@ fn the_task_encoders_local_and_predicted_searches_choose_what_exhaustive_search_
         }
     }
 }
+
+/// The model-to-model spread runs (README, "Autoencoder"): Fig. 3's
+/// autoencoder at k 3, 4, 5 with model seeds 0 (Fig. 3's own models) and 2
+/// (`configs/ae_spread_seed3.toml`, seed 3, is not run yet).
+const SPREAD: [(&str, &str); 2] = [("ae_spread", "0"), ("ae_spread_seed2", "2")];
+
+/// The README's spread table from the committed rows: per mode and k, each
+/// seed's L1 and its L2 and L3 paired to UC, the range over seeds, and the
+/// largest paired standard error of a row (what the range is judged against).
+fn spread_table() -> String {
+    let runs: Vec<Vec<Row>> = SPREAD.iter().map(|(name, _)| committed(name)).collect();
+    let seeds: Vec<&str> = SPREAD.iter().map(|s| s.1).collect();
+    let mut text = format!(
+        "| mode | k | L1, seeds {s} | L2 − UC, seeds {s} | L3 − UC, seeds {s} | range of L2 − UC / L3 − UC | largest paired SE |\n|---|---|---|---|---|---|---|\n",
+        s = seeds.join(", ")
+    );
+    for mode in ["online", "offline"] {
+        for k in ["3", "4", "5"] {
+            let of = |rows: &Vec<Row>| -> Row {
+                rows.iter()
+                    .find(|r| r["mode"] == mode && r["comp_dims"] == k && r["obs_dims"] == "20")
+                    .unwrap_or_else(|| panic!("no {mode} k {k} row"))
+                    .clone()
+            };
+            let rows: Vec<Row> = runs.iter().map(of).collect();
+            let col = |c: &str, digits: usize, sign: bool| -> (String, f64) {
+                let v: Vec<f64> = rows.iter().map(|r| num(r, c)).collect();
+                let shown: Vec<String> = v
+                    .iter()
+                    .map(|x| {
+                        if sign {
+                            format!("{x:+.digits$}")
+                        } else {
+                            format!("{x:.digits$}")
+                        }
+                    })
+                    .collect();
+                let range = v.iter().cloned().fold(f64::MIN, f64::max) - v.iter().cloned().fold(f64::MAX, f64::min);
+                (shown.join(" / "), range)
+            };
+            let (l1, _) = col("recon_mse", 4, false);
+            let (l2, r2) = col("state_mse_vs_uc", 4, true);
+            let online = mode == "online";
+            let (l3, r3) = if online {
+                col("lqr_cost_vs_uc", 3, true)
+            } else {
+                ("-".into(), 0.0)
+            };
+            let se_col = if online {
+                "lqr_cost_vs_uc_se"
+            } else {
+                "state_mse_vs_uc_se"
+            };
+            let se = rows.iter().map(|r| num(r, se_col)).fold(0.0, f64::max);
+            let ranges = if online {
+                format!("{r2:.4} / {r3:.3}")
+            } else {
+                format!("{r2:.4} / -")
+            };
+            let se = if online {
+                format!("{se:.3} (L3)")
+            } else {
+                format!("{se:.4} (L2)")
+            };
+            text.push_str(&format!("| {mode} | {k} | {l1} | {l2} | {l3} | {ranges} | {se} |\n"));
+        }
+    }
+    text
+}
+
+#[test]
+fn fig3s_models_retrained_from_an_empty_cache_give_the_committed_rows() {
+    // README, "Reproducibility across CPUs": configs/ae_spread.toml retrains
+    // Fig. 3's k = 3, 4, 5 models (seed 0) and its rows are Fig. 3's, field
+    // for field.
+    let (fig3, again) = (committed("fig3"), committed("ae_spread"));
+    assert_eq!(again.len(), 6);
+    for r in &again {
+        let f = fig3
+            .iter()
+            .find(|f| {
+                ["method", "mode", "obs_dims", "comp_dims"]
+                    .iter()
+                    .all(|c| f[*c] == r[*c])
+            })
+            .unwrap_or_else(|| panic!("no fig3 row for {r:?}"));
+        for (k, v) in r {
+            if !matches!(k.as_str(), "experiment" | "seconds" | "point_id" | "check" | "best") {
+                assert_eq!(&f[k], v, "{k} of {} k {}", r["mode"], r["comp_dims"]);
+            }
+        }
+    }
+}
+
+#[test]
+fn the_model_to_model_spread_table_is_the_committed_rows() {
+    let readme = std::fs::read_to_string(Dir::repo().join("README.md")).unwrap();
+    let table = spread_table();
+    assert!(readme.contains(&table), "README lacks the spread table:\n{table}");
+}
