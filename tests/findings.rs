@@ -653,3 +653,120 @@ fn the_model_to_model_spread_table_is_the_committed_rows() {
     let table = spread_table();
     assert!(readme.contains(&table), "README lacks the spread table:\n{table}");
 }
+
+/// The reconstruction-control trade-off over training (README, "Autoencoder"):
+/// the epoch rows of one training per model, by standardisation.
+const EPOCH_RUNS: [(&str, &str); 2] = [
+    ("ae_training", "global"),
+    ("ae_training_per_component", "per-component"),
+];
+
+/// The epochs the configs keep snapshots at.
+const SNAPSHOT_EPOCHS: [&str; 9] = ["1", "2", "3", "4", "6", "8", "12", "16", "24"];
+
+/// The committed epoch rows of `name` (`results/<name>_epochs.csv`).
+fn epoch_rows(name: &str) -> Vec<Row> {
+    Dir::repo().csv(&format!("results/{name}_epochs.csv"))
+}
+
+/// The README's epoch table from the committed rows: per model, its
+/// validation MSE, offline L1, and online L2 and L3 paired to UC at every
+/// snapshot epoch (the best of each marked in bold).
+fn epoch_table() -> String {
+    let mut text = format!(
+        "| model | level | {} |\n|---|---|{}\n",
+        SNAPSHOT_EPOCHS.join(" | "),
+        "---|".repeat(SNAPSHOT_EPOCHS.len())
+    );
+    for (name, standardise) in EPOCH_RUNS {
+        let rows = epoch_rows(name);
+        let mut ks: Vec<String> = rows.iter().map(|r| r["comp_dims"].clone()).collect();
+        ks.sort();
+        ks.dedup();
+        for k in &ks {
+            let at = |mode: &str, epoch: &str| -> &Row {
+                rows.iter()
+                    .find(|r| &r["comp_dims"] == k && r["mode"] == mode && r["epoch"] == epoch)
+                    .unwrap_or_else(|| panic!("{name}: no {mode} k {k} epoch {epoch} row"))
+            };
+            for (level, mode, col, digits, sign) in [
+                ("validation MSE", "offline", "validation_mse", 4, false),
+                ("L1 offline", "offline", "recon_mse", 4, false),
+                ("L2 − UC online", "online", "state_mse_vs_uc", 4, true),
+                ("L3 − UC online", "online", "lqr_cost_vs_uc", 3, true),
+            ] {
+                let v: Vec<f64> = SNAPSHOT_EPOCHS.iter().map(|e| num(at(mode, e), col)).collect();
+                let best = v.iter().cloned().fold(f64::MAX, f64::min);
+                let cells: Vec<String> = v
+                    .iter()
+                    .map(|x| {
+                        let s = if sign {
+                            format!("{x:+.digits$}")
+                        } else {
+                            format!("{x:.digits$}")
+                        };
+                        if *x == best {
+                            format!("**{s}**")
+                        } else {
+                            s
+                        }
+                    })
+                    .collect();
+                text.push_str(&format!(
+                    "| {standardise}, k = {k} | {level} | {} |\n",
+                    cells.join(" | ")
+                ));
+            }
+        }
+    }
+    text
+}
+
+#[test]
+fn the_epoch_table_is_the_committed_rows() {
+    let readme = std::fs::read_to_string(Dir::repo().join("README.md")).unwrap();
+    let table = epoch_table();
+    assert!(readme.contains(&table), "README lacks the epoch table:\n{table}");
+    // Where a model's kept epoch (its best validation epoch) is a snapshot,
+    // that snapshot's row is the point's row in the sweep's results, number
+    // for number; where it is not, no row is marked kept.
+    for (name, _) in EPOCH_RUNS {
+        let (sweep, epochs) = (committed(name), epoch_rows(name));
+        let manifest: serde_json::Value =
+            serde_json::from_str(&Dir::repo().read(&format!("results/{name}_epochs.json"))).unwrap();
+        assert_eq!(epochs.len(), sweep.len() * SNAPSHOT_EPOCHS.len(), "{name}");
+        for row in &sweep {
+            let model = manifest["models"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .find(|m| m["comp_dim"].as_u64().map(|k| k.to_string()).as_ref() == Some(&row["comp_dims"]))
+                .unwrap();
+            let best = model["training"]["best_epoch"].as_u64().unwrap().to_string();
+            let kept: Vec<&Row> = epochs
+                .iter()
+                .filter(|r| r["mode"] == row["mode"] && r["comp_dims"] == row["comp_dims"] && r["kept"] == "true")
+                .collect();
+            if !SNAPSHOT_EPOCHS.contains(&best.as_str()) {
+                assert!(kept.is_empty(), "{name}: kept epoch {best} is no snapshot: {row:?}");
+                continue;
+            }
+            assert_eq!(kept.len(), 1, "{name}: {row:?}");
+            assert_eq!(kept[0]["epoch"], best);
+            for col in [
+                "recon_mse",
+                "state_mse",
+                "lqr_cost",
+                "state_mse_vs_uc",
+                "lqr_cost_vs_uc",
+            ] {
+                let same = kept[0][col] == row[col] || kept[0][col].parse::<f64>().ok() == row[col].parse::<f64>().ok();
+                assert!(
+                    same,
+                    "{name} {} k {} {col}: {} against {}",
+                    row["mode"], row["comp_dims"], kept[0][col], row[col]
+                );
+            }
+        }
+    }
+}

@@ -681,11 +681,11 @@ fn task_figure(nominal: &[Row], aware: &[Row]) -> Vec<Panel> {
 /// (`ae_training.png`, issue 15): one per standardisation.
 const EPOCH_RUNS: [&str; 2] = ["ae_training", "ae_training_per_component"];
 
-/// Beyond the paper (`ae_training.png`, issue 15): L1 (offline), L2
-/// (online and offline) and L3 (online) of each autoencoder against the
+/// Beyond the paper (`ae_training.png`, issue 15): L1 (offline) and L2
+/// (online and offline) and L3 (online) paired to the uncompressed loop on
+/// the same rounds (UC is the zero line), of each autoencoder against the
 /// training epoch whose weights it uses, one series per (standardisation,
-/// comp dim), from the `<name>_epochs.csv` of [`EPOCH_RUNS`]; UC on the same
-/// rounds as a level (the row minus its paired difference).
+/// comp dim), from the `<name>_epochs.csv` of [`EPOCH_RUNS`]; linear axes.
 fn epochs_figure(runs: &[Vec<EpochRow>]) -> Vec<Panel> {
     let rows: Vec<&EpochRow> = runs.iter().flatten().collect();
     let first = |s: &str| s.split(';').next().and_then(|v| v.parse::<f64>().ok());
@@ -698,8 +698,8 @@ fn epochs_figure(runs: &[Vec<EpochRow>]) -> Vec<Panel> {
     let panel = |title: &str, metric: &'static str, y_label: &'static str, mode: &str| {
         let value = |r: &EpochRow| match metric {
             "recon_mse" => first(&r.recon_mse),
-            "state_mse" => r.state_mse,
-            _ => r.lqr_cost,
+            "state_mse" => r.state_mse_vs_uc,
+            _ => r.lqr_cost_vs_uc,
         };
         let mut list: Vec<Series> = keys
             .iter()
@@ -721,22 +721,17 @@ fn epochs_figure(runs: &[Vec<EpochRow>]) -> Vec<Panel> {
                 }
             })
             .collect();
-        let uc = rows.iter().find(|r| r.mode == mode).and_then(|r| match metric {
-            "state_mse" => Some(r.state_mse? - r.state_mse_vs_uc?),
-            "lqr_cost" => Some(r.lqr_cost? - r.lqr_cost_vs_uc?),
-            _ => None,
-        });
-        if let Some(v) = uc {
+        if metric != "recon_mse" {
             list.push(Series {
                 name: "uc".into(),
-                points: vec![(0.0, v)],
+                points: vec![(0.0, 0.0)],
                 level: true,
                 ..Series::default()
             });
         }
         Panel {
             title: title.to_string(),
-            linear: false,
+            linear: true,
             metric,
             x_label: "training epoch of the weights",
             y_label,
@@ -745,9 +740,9 @@ fn epochs_figure(runs: &[Vec<EpochRow>]) -> Vec<Panel> {
     };
     vec![
         panel("(a) L1, offline", "recon_mse", "L1 recon MSE", "offline"),
-        panel("(b) L2, online", "state_mse", "L2 state MSE", "online"),
-        panel("(c) L2, offline", "state_mse", "L2 state MSE", "offline"),
-        panel("(d) L3, online", "lqr_cost", "L3 LQR cost", "online"),
+        panel("(b) L2 - UC, online", "state_mse", "L2 minus UC's (paired)", "online"),
+        panel("(c) L2 - UC, offline", "state_mse", "L2 minus UC's (paired)", "offline"),
+        panel("(d) L3 - UC, online", "lqr_cost", "L3 minus UC's (paired)", "online"),
     ]
 }
 
