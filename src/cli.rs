@@ -553,10 +553,12 @@ fn run_all(
                 report.manifest_path.display()
             ));
         }
-        // After the sweep, whose training kept the snapshots in the cache.
+        // After the sweep, whose training kept the snapshots in the cache; not
+        // in a shard, which has not trained every model (an unsharded rerun
+        // after the merge writes them from the cache).
         let snapshots = match opts.shard {
-            Some(s) if s.index != 1 => None,
-            _ => training_curve::run(exp, out, env)?,
+            Some(_) => None,
+            None => training_curve::run(exp, out, env)?,
         };
         if let Some(report) = &snapshots {
             progress.log(&format!(

@@ -555,9 +555,8 @@ fn the_task_encoders_local_and_predicted_searches_choose_what_exhaustive_search_
 }
 
 /// The model-to-model spread runs (README, "Autoencoder"): Fig. 3's
-/// autoencoder at k 3, 4, 5 with model seeds 0 (Fig. 3's own models) and 2
-/// (`configs/ae_spread_seed3.toml`, seed 3, is not run yet).
-const SPREAD: [(&str, &str); 2] = [("ae_spread", "0"), ("ae_spread_seed2", "2")];
+/// autoencoder at k 3, 4, 5 with model seeds 0 (Fig. 3's own models), 2 and 3.
+const SPREAD: [(&str, &str); 3] = [("ae_spread", "0"), ("ae_spread_seed2", "2"), ("ae_spread_seed3", "3")];
 
 /// The README's spread table from the committed rows: per mode and k, each
 /// seed's L1 and its L2 and L3 paired to UC, the range over seeds, and the

@@ -445,6 +445,16 @@ mod tests {
                 assert!(!m.policies.is_empty(), "{}", path.display());
                 continue;
             }
+            // So has an epoch study's (`[autoencoder] snapshots`).
+            if format["format"] == crate::experiment::training_curve::FORMAT {
+                use crate::experiment::training_curve::TrainingManifest;
+                let m: TrainingManifest = serde_json::from_str(&text).unwrap();
+                let written = serde_json::to_vec(&m).unwrap();
+                let again: TrainingManifest = serde_json::from_slice(&written).unwrap();
+                assert!(serde_json::to_vec(&again).unwrap() == written, "{}", path.display());
+                assert!(m.models.iter().all(|s| !s.snapshots.is_empty()), "{}", path.display());
+                continue;
+            }
             let m = Manifest::read(&path).unwrap_or_else(|e| panic!("{e}"));
             assert_eq!(m.provenance.format, FORMAT, "{}", path.display());
             assert_eq!(m.provenance.format_version, VERSION);
