@@ -752,20 +752,8 @@ fn the_epoch_table_is_the_committed_rows() {
             }
             assert_eq!(kept.len(), 1, "{name}: {row:?}");
             assert_eq!(kept[0]["epoch"], best);
-            for col in [
-                "recon_mse",
-                "state_mse",
-                "lqr_cost",
-                "state_mse_vs_uc",
-                "lqr_cost_vs_uc",
-            ] {
-                let same = kept[0][col] == row[col] || kept[0][col].parse::<f64>().ok() == row[col].parse::<f64>().ok();
-                assert!(
-                    same,
-                    "{name} {} k {} {col}: {} against {}",
-                    row["mode"], row["comp_dims"], kept[0][col], row[col]
-                );
-            }
+            let what = format!("{name} {} k {}", row["mode"], row["comp_dims"]);
+            assert_same_levels(kept[0], row, &what);
         }
     }
 }

@@ -61,17 +61,7 @@ fn every_autoencoder_point_is_evaluated_at_every_snapshot_and_the_kept_epoch_is_
         assert_eq!(kept.len(), 1, "{row:?}");
         assert_eq!(kept[0]["epoch"], best);
         // The kept epoch's row is the sweep's row, number for number.
-        for col in [
-            "recon_mse",
-            "state_mse",
-            "lqr_cost",
-            "state_mse_vs_uc",
-            "lqr_cost_vs_uc",
-        ] {
-            let (a, b) = (&kept[0][col], &row[col]);
-            let same = a == b || a.parse::<f64>().ok() == b.parse::<f64>().ok();
-            assert!(same, "{col}: snapshot {a} against the row's {b}");
-        }
+        assert_same_levels(kept[0], row, &format!("{} k {}", row["mode"], row["comp_dims"]));
         // Each snapshot row's validation loss is its model's at that epoch.
         for r in &at {
             let snap = model["snapshots"]

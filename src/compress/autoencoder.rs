@@ -576,32 +576,43 @@ impl Autoencoder {
             samples_per_second: (epochs_run * train_idx.len()) as f64 / seconds,
             task_loss_uncompressed: task.as_ref().map(|t| t.uncompressed(val_idx)),
         };
-        let model = |net| Autoencoder {
+        let mut ae = Autoencoder {
             net,
-            device: device.clone(),
-            mean: mean.clone(),
-            scale: scale.clone(),
+            device,
+            mean,
+            scale,
             k,
             standardise: settings.standardise,
             residual_cov: None,
             latent_spread: None,
             snapshots: Vec::new(),
         };
-        let snapshots = kept
+        ae.snapshots = kept
             .into_iter()
-            .map(|(epoch, validation_mse, net)| Snapshot {
-                epoch,
-                validation_mse,
-                model: std::sync::Arc::new(model(net)),
-            })
+            .map(|(epoch, validation_mse, net)| ae.snapshot(epoch, validation_mse, net))
             .collect();
-        Ok((
-            Autoencoder {
-                snapshots,
-                ..model(net)
-            },
-            report,
-        ))
+        Ok((ae, report))
+    }
+
+    /// A snapshot of this model: the weights `net` of epoch `epoch`, with
+    /// this model's standardisation.
+    fn snapshot(&self, epoch: usize, validation_mse: f64, net: Net) -> Snapshot {
+        let model = Autoencoder {
+            net,
+            device: self.device.clone(),
+            mean: self.mean.clone(),
+            scale: self.scale.clone(),
+            k: self.k,
+            standardise: self.standardise,
+            residual_cov: None,
+            latent_spread: None,
+            snapshots: Vec::new(),
+        };
+        Snapshot {
+            epoch,
+            validation_mse,
+            model: std::sync::Arc::new(model),
+        }
     }
 
     /// The snapshots kept in training (`[autoencoder] snapshots`), by epoch.
@@ -739,30 +750,25 @@ impl Autoencoder {
         if !rest.is_empty() {
             return Err(format!("model payload has {} trailing bytes", rest.len()));
         }
-        let model = |net| Autoencoder {
-            net,
-            device: device.clone(),
-            mean: mean.clone(),
-            scale: scale.clone(),
+        let mut nets = nets.into_iter();
+        let mut ae = Autoencoder {
+            net: nets.next().expect("the kept model's layers were read"),
+            device,
+            mean,
+            scale,
             k: h.k,
             standardise: h.standardise,
             residual_cov: None,
             latent_spread: None,
             snapshots: Vec::new(),
         };
-        let mut nets = nets.into_iter();
-        let kept = model(nets.next().expect("the kept model's layers were read"));
-        let snapshots = h
+        ae.snapshots = h
             .snapshots
             .iter()
             .zip(nets)
-            .map(|(s, net)| Snapshot {
-                epoch: s.epoch,
-                validation_mse: s.validation_mse,
-                model: std::sync::Arc::new(model(net)),
-            })
+            .map(|(s, net)| ae.snapshot(s.epoch, s.validation_mse, net))
             .collect();
-        Ok((Autoencoder { snapshots, ..kept }, h.report))
+        Ok((ae, h.report))
     }
 
     /// How the observations were scaled for training.

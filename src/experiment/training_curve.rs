@@ -118,12 +118,15 @@ pub struct SnapshotReport {
     pub manifest_path: PathBuf,
 }
 
-/// The autoencoder points of `plan` that run a loop (online, offline).
-fn ae_points(plan: &Plan) -> Vec<&Point> {
+/// The autoencoder points of `plan` that run a loop (online, offline),
+/// each with the keys of the models it sends through.
+fn ae_points<'a>(plan: &'a Plan, exp: &Experiment) -> Vec<(&'a Point, Vec<FitKey>)> {
     plan.units
         .iter()
         .filter_map(|u| match u {
-            Unit::Point { point, .. } if point.method == Method::Ae && point.mode != Mode::Predicted => Some(point),
+            Unit::Point { point, .. } if point.method == Method::Ae && point.mode != Mode::Predicted => {
+                Some((point, u.fits(exp)))
+            }
             _ => None,
         })
         .collect()
@@ -145,51 +148,51 @@ pub fn run(exp: &Experiment, out_dir: &Path, env: RunEnv<'_>) -> Result<Option<S
         return Ok(None);
     }
     let plan = Plan::new(exp);
-    let points = ae_points(&plan);
+    let points = ae_points(&plan, exp);
     if points.is_empty() {
         return Ok(None);
     }
     let system = System::build(exp)?;
-    let keys: Vec<FitKey> = plan
-        .units
-        .iter()
-        .filter(|u| matches!(u, Unit::Point { point, .. } if points.contains(&point)))
-        .flat_map(|u| u.fits(exp))
-        .collect();
+    let keys: Vec<FitKey> = points.iter().flat_map(|(_, keys)| keys.iter().cloned()).collect();
     let fits = fit::fit_all(exp, &system, &keys, &[], env)?;
-    let sim = exp.simulation();
-    let mut rows = Vec::new();
-    for &epoch in epochs {
-        // The run's fits with every autoencoder replaced by its snapshot at `epoch`.
-        let mut at = Fits {
-            fitted: fits.fitted.clone(),
-            ..Fits::default()
-        };
-        let mut validation: HashMap<FitKey, f64> = HashMap::new();
-        for (key, snaps) in &fits.snapshots {
-            let s = snaps
-                .iter()
-                .find(|s| s.epoch == epoch)
-                .expect("training keeps every listed snapshot");
-            at.fitted.insert(key.clone(), s.model.clone() as Arc<dyn Compressor>);
-            validation.insert(key.clone(), s.validation_mse);
-        }
-        let eval = Evaluator::new(exp, &system, &at, &plan);
-        for point in &points {
-            let r = eval.evaluate(point, None, false)?;
-            let sending: Vec<FitKey> = plan
-                .units
-                .iter()
-                .find(|u| matches!(u, Unit::Point { point: p, .. } if p == *point))
-                .map(|u| u.fits(exp))
-                .unwrap_or_default();
-            let kept = sending.iter().all(|k| {
-                fits.reports
+    let best_epoch: HashMap<&FitKey, usize> = fits
+        .reports
+        .iter()
+        .filter_map(|f| f.training.as_ref().map(|t| (&f.key, t.best_epoch)))
+        .collect();
+    // Per snapshot epoch, the run's fits with every autoencoder replaced by
+    // its snapshot at that epoch.
+    let at: Vec<Fits> = epochs
+        .iter()
+        .map(|&epoch| {
+            let mut at = Fits {
+                fitted: fits.fitted.clone(),
+                ..Fits::default()
+            };
+            for (key, snaps) in &fits.snapshots {
+                let s = snaps
                     .iter()
-                    .find(|f| &f.key == k)
-                    .and_then(|f| f.training.as_ref())
-                    .is_some_and(|t| t.best_epoch == epoch)
-            });
+                    .find(|s| s.epoch == epoch)
+                    .expect("training keeps every listed snapshot");
+                at.fitted.insert(key.clone(), s.model.clone() as Arc<dyn Compressor>);
+            }
+            at
+        })
+        .collect();
+    let evaluators: Vec<Evaluator> = at.iter().map(|f| Evaluator::new(exp, &system, f, &plan)).collect();
+    let validation = |key: &FitKey, epoch: usize| {
+        fits.snapshots[key]
+            .iter()
+            .find(|s| s.epoch == epoch)
+            .map(|s| s.validation_mse)
+            .expect("training keeps every listed snapshot")
+    };
+    let sim = exp.simulation();
+    // Sweep order, then epoch.
+    let mut rows = Vec::new();
+    for (point, sending) in &points {
+        for (&epoch, eval) in epochs.iter().zip(&evaluators) {
+            let r = eval.evaluate(point, None, false)?;
             let show = |v: Vec<f64>| join(&v);
             rows.push(EpochRow {
                 experiment: exp.name().to_string(),
@@ -199,8 +202,8 @@ pub fn run(exp: &Experiment, out_dir: &Path, env: RunEnv<'_>) -> Result<Option<S
                 obs_dims: join(&point.obs_dims),
                 comp_dims: join(&point.comp_dims),
                 epoch,
-                validation_mse: show(sending.iter().map(|k| validation[k]).collect()),
-                kept,
+                validation_mse: show(sending.iter().map(|k| validation(k, epoch)).collect()),
+                kept: sending.iter().all(|k| best_epoch.get(k) == Some(&epoch)),
                 recon_mse: show(r.metrics.recon_mse.iter().flatten().map(|e| e.mean).collect()),
                 state_mse: mean(r.metrics.state_mse),
                 state_mse_se: se(r.metrics.state_mse),
@@ -224,13 +227,6 @@ pub fn run(exp: &Experiment, out_dir: &Path, env: RunEnv<'_>) -> Result<Option<S
             ));
         }
     }
-    // Sweep order, then epoch.
-    let order = |r: &EpochRow| {
-        points.iter().position(|p| {
-            join(&p.obs_dims) == r.obs_dims && join(&p.comp_dims) == r.comp_dims && p.mode.name() == r.mode
-        })
-    };
-    rows.sort_by_key(|r| (order(r), r.epoch));
     let mut models: Vec<ModelSnapshots> = fits
         .reports
         .iter()

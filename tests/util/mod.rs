@@ -394,6 +394,23 @@ pub fn rows_without_time(path: &Path) -> Vec<String> {
 }
 
 /// Column `col` of a row as a number.
+/// Asserts that an epoch row (`OUT/<name>_epochs.csv`) has the levels of
+/// the results row `row` of the same point, number for number (the two
+/// files print floats alike; an empty field only matches an empty field).
+pub fn assert_same_levels(epoch: &Row, row: &Row, what: &str) {
+    for col in [
+        "recon_mse",
+        "state_mse",
+        "lqr_cost",
+        "state_mse_vs_uc",
+        "lqr_cost_vs_uc",
+    ] {
+        let (a, b) = (&epoch[col], &row[col]);
+        let same = a == b || a.parse::<f64>().ok() == b.parse::<f64>().ok();
+        assert!(same, "{what} {col}: epoch row {a} against the results row's {b}");
+    }
+}
+
 pub fn num(row: &Row, col: &str) -> f64 {
     row[col].parse().unwrap_or_else(|_| panic!("{col} = {:?}", row[col]))
 }
