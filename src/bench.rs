@@ -236,7 +236,8 @@ fn autoencoder_cases(train: &crate::compress::Batch, obs_dim: usize) -> Result<(
 
 /// The CPU features found and the code paths they select.
 fn dispatch() -> String {
-    use crate::simulation::{kernels, noise};
+    use crate::simulation::kernels;
+    use crate::simulation::noise::Isa;
     #[cfg(target_arch = "x86_64")]
     let features = ["avx2", "fma", "avx512f"]
         .iter()
@@ -250,14 +251,14 @@ fn dispatch() -> String {
         .join(" ");
     #[cfg(not(target_arch = "x86_64"))]
     let features = String::new();
+    let cap = kernels::simd_cap();
     format!(
-        "cpu features: {features}; loop kernels: {}; counter-based noise: {}{}",
-        if kernels::avx2_available() { "avx2" } else { "portable" },
-        noise::Backend::select(!kernels::simd_allowed()).name(),
-        if kernels::simd_allowed() {
-            ""
-        } else {
-            " (ISAC_PORTABLE=1)"
+        "cpu features: {features}; loop kernels and counter-based noise: {}{}",
+        kernels::backend().name(),
+        match cap {
+            Isa::Avx512 => "",
+            Isa::Avx2 => " (ISAC_SIMD=avx2)",
+            Isa::Portable => " (ISAC_SIMD=portable or ISAC_PORTABLE=1)",
         }
     )
 }
@@ -299,7 +300,7 @@ fn normals(opts: &BenchOptions) {
         }
         std::hint::black_box(&out);
     });
-    let backend = noise::Backend::select(!kernels::simd_allowed());
+    let backend = kernels::backend();
     let key = noise::Key::from_u64(streams::derive_seed(1, streams::Purpose::TestSensor, &[0]));
     let philox_rate = time(&mut || {
         for t in 0..steps {

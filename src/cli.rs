@@ -202,6 +202,7 @@ pub fn execute(cli: Cli) -> Result<()> {
             .build_global()
             .map_err(|e| Error::config("--threads", "threads", e.to_string()))?;
     }
+    crate::simulation::kernels::check_env()?;
     let progress = Progress::new(cli.quiet);
     match cli.command {
         Command::Run(args) => run(&args, &progress),

@@ -240,6 +240,28 @@ fn bad_input_is_one_line_exit_2_and_damages_nothing() {
 }
 
 #[test]
+fn an_unknown_isac_simd_is_an_input_error_and_the_known_ones_run() {
+    let d = Dir::new();
+    d.create("small.toml", SMALL);
+    d.create("out/small.csv", "precious");
+    let out = d
+        .isac(&["run", "small.toml", "--out", "out"])
+        .env("ISAC_SIMD", "avx3")
+        .output();
+    assert_eq!(out.code(), Some(2), "{out}");
+    assert_eq!(
+        out.stderr.trim_end(),
+        "isac: error: environment: ISAC_SIMD: `avx3` is not one of portable, avx2, avx512f",
+        "{out}"
+    );
+    assert_eq!(d.read("out/small.csv"), "precious");
+    for ok in ["portable", "avx2", "avx512f"] {
+        let out = d.isac(&["check", "small.toml"]).env("ISAC_SIMD", ok).output();
+        assert_eq!(out.code(), Some(0), "{ok}: {out}");
+    }
+}
+
+#[test]
 fn bad_allocations_and_budgets_are_input_errors() {
     let d = Dir::new();
     let mut report = String::new();

@@ -42,7 +42,8 @@ fn run_writes_csv_and_manifest_and_is_deterministic() {
     assert_eq!(point_count(&m), 6);
     assert!(has_controller_gain(&m));
 
-    // Same rows with two threads, and on the portable (non-AVX2) code path.
+    // Same rows with two threads, on the portable code path, and with the
+    // instruction set capped at AVX2 (the default is the best the CPU has).
     let out = d
         .isac(&["run", "small.toml", "--out", "b", "--threads", "2", "-q"])
         .ok();
@@ -50,9 +51,13 @@ fn run_writes_csv_and_manifest_and_is_deterministic() {
     d.isac(&["run", "small.toml", "--out", "c"])
         .env("ISAC_PORTABLE", "1")
         .ok();
+    d.isac(&["run", "small.toml", "--out", "c2", "-q"])
+        .env("ISAC_SIMD", "avx2")
+        .ok();
     let a = d.rows("a/small.csv");
     assert_eq!(a, d.rows("b/small.csv"));
     assert_eq!(a, d.rows("c/small.csv"));
+    assert_eq!(a, d.rows("c2/small.csv"));
 
     // The same for quantised links (the dither has its own keyed stream).
     let quantised = edit(

@@ -6,6 +6,7 @@ use nalgebra::{DMatrix, DVector, SymmetricEigen};
 use super::{sign_fixed, Batch, Compressor, LinearMap};
 use crate::error::{Error, Result};
 use crate::simulation::kernels::{self, lincomb};
+use crate::simulation::noise::Isa;
 
 /// A fitted PCA compressor.
 #[derive(Clone, Debug)]
@@ -92,12 +93,15 @@ impl Compressor for Pca {
         y
     }
     fn reconstruct(&self, y: &Batch, out: &mut Batch) {
-        #[cfg(target_arch = "x86_64")]
-        if kernels::avx2_available() {
-            // SAFETY: the CPU supports AVX2, checked just above.
-            return unsafe { self.reconstruct_avx2(y, out) };
+        match kernels::backend().isa() {
+            // SAFETY: a backend's instruction set is one the CPU supports.
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx512 => unsafe { self.reconstruct_avx512(y, out) },
+            // SAFETY: likewise.
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx2 => unsafe { self.reconstruct_avx2(y, out) },
+            _ => self.reconstruct_rounds(y, out),
         }
-        self.reconstruct_rounds(y, out)
     }
     fn linear(&self) -> Option<LinearMap> {
         Some(LinearMap {
@@ -112,6 +116,12 @@ impl Pca {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     unsafe fn reconstruct_avx2(&self, y: &Batch, out: &mut Batch) {
+        self.reconstruct_rounds(y, out)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn reconstruct_avx512(&self, y: &Batch, out: &mut Batch) {
         self.reconstruct_rounds(y, out)
     }
 

@@ -9,6 +9,9 @@
 //!   recorded at once and kept while its compressors are fitted, `train_rounds
 //!   x steps x sum of its obs dims` numbers (twice, while a recording is
 //!   assembled from its chunks); it grows with `train_rounds` and `steps`;
+//! - the autoencoders' weights: every fitted model stays loaded, with a copy
+//!   per `[autoencoder] snapshots` epoch, and one training's gradients and
+//!   Adam moments (three more copies of the largest model);
 //! - one autoencoder training at a time: its single-precision copy of the data
 //!   (twice, standardised and shuffled) and, at inference, the network's
 //!   activations for all test rounds at once;
@@ -124,6 +127,35 @@ impl MemoryEstimate {
             .filter(|k| k.method == Method::Ae)
             .map(|k| k.obs_dims[k.sensor] as f64)
             .fold(0.0, f64::max);
+        // Every fitted autoencoder stays loaded for the run, with a copy of
+        // its weights per snapshot; one training at a time adds its
+        // gradients and Adam's two moments.
+        let weights = |k: &crate::experiment::fit::FitKey| {
+            let mut widths = vec![k.obs_dims[k.sensor]];
+            widths.extend(&ae.hidden);
+            widths.push(k.comp_dim);
+            widths.extend(ae.hidden.iter().rev());
+            widths.push(k.obs_dims[k.sensor]);
+            widths.windows(2).map(|w| (w[0] * w[1] + w[1]) as f64).sum::<f64>()
+        };
+        let mut models: Vec<_> = fits.iter().filter(|k| k.method == Method::Ae).collect();
+        models.sort();
+        models.dedup();
+        let stored: f64 = models.iter().map(|k| weights(k)).sum();
+        let largest = models.iter().map(|k| weights(k)).fold(0.0, f64::max);
+        if !models.is_empty() {
+            let copies = 1.0 + ae.snapshots.len() as f64;
+            parts.push(MemoryPart {
+                what: "autoencoder weights (every model, its snapshots, one training's optimiser state)".into(),
+                key: if ae.snapshots.is_empty() {
+                    "autoencoder.hidden"
+                } else {
+                    "autoencoder.snapshots"
+                }
+                .into(),
+                bytes: (copies * stored + 3.0 * largest) * F32,
+            });
+        }
         if trained > 0.0 {
             let hidden: f64 = ae.hidden.iter().map(|&h| h as f64).sum();
             parts.push(MemoryPart {
@@ -312,6 +344,30 @@ mod tests {
         let mut first = vec![false; plan.units.len()];
         first[0] = true;
         assert!(MemoryEstimate::of(&exp, &plan, &first, 2).peak_bytes < m4.peak_bytes);
+    }
+
+    #[test]
+    fn autoencoder_weights_count_every_model_and_each_snapshot() {
+        let ae = TEXT.replace("\"uc\", \"pca\"", "\"ae\"");
+        let part = |sets: &[String]| {
+            let exp = parse(&ae, "t.toml", "t", sets).unwrap();
+            let plan = Plan::new(&exp);
+            let m = MemoryEstimate::of(&exp, &plan, &vec![true; plan.units.len()], 2);
+            m.parts
+                .into_iter()
+                .find(|p| p.what.starts_with("autoencoder weights"))
+                .unwrap()
+        };
+        // obs 20 and 50 at k = 4 through one hidden layer of 8:
+        // 20-8-4-8-20 and 50-8-4-8-50.
+        let w = |o: f64| (o * 8.0 + 8.0) + (8.0 * 4.0 + 4.0) + (4.0 * 8.0 + 8.0) + (8.0 * o + o);
+        let (w20, w50) = (w(20.0), w(50.0));
+        let plain = part(&["autoencoder.hidden=[8]".into()]);
+        assert_eq!(plain.key, "autoencoder.hidden");
+        assert_eq!(plain.bytes, (w20 + w50 + 3.0 * w50) * 4.0);
+        let snaps = part(&["autoencoder.hidden=[8]".into(), "autoencoder.snapshots=[1, 2]".into()]);
+        assert_eq!(snaps.key, "autoencoder.snapshots");
+        assert_eq!(snaps.bytes, (3.0 * (w20 + w50) + 3.0 * w50) * 4.0);
     }
 
     #[test]

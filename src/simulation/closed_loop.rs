@@ -33,7 +33,7 @@ use crate::compress::{Batch, Compressor};
 use crate::point::Mode;
 use crate::simulation::kernels::{self, lincomb};
 use crate::simulation::metrics::RoundSums;
-use crate::simulation::noise::{self, Backend, Key};
+use crate::simulation::noise::{self, Backend, Isa, Key};
 use crate::simulation::streams::{self, Generator, Purpose, Stream};
 use crate::system::array::ArraySensor;
 use crate::system::ekf::EkfModel;
@@ -431,7 +431,7 @@ impl Chunk {
             })
             .collect();
         let key = |purpose: Purpose, owners: &[u64]| Key::from_u64(streams::derive_seed(spec.seed, purpose, owners));
-        let backend = Backend::select(!kernels::simd_allowed());
+        let backend = kernels::backend();
         let counter = (!xoshiro).then(|| Counter {
             process: key(proc_purpose, &[]),
             sensors: spec
@@ -538,19 +538,29 @@ impl Chunk {
         chunk
     }
 
-    /// Runs all steps, with AVX2 code where the CPU has it (see [`kernels`]).
+    /// Runs all steps, with AVX-512F or AVX2 code where the CPU has it
+    /// (see [`kernels`]; the chunk's backend).
     fn run(self, spec: &LoopSpec<'_>) -> ChunkOutput {
-        #[cfg(target_arch = "x86_64")]
-        if kernels::avx2_available() {
-            // SAFETY: the CPU supports AVX2, checked just above.
-            return unsafe { self.run_avx2(spec) };
+        match self.backend.isa() {
+            // SAFETY: a backend's instruction set is one the CPU supports.
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx512 => unsafe { self.run_avx512(spec) },
+            // SAFETY: likewise.
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx2 => unsafe { self.run_avx2(spec) },
+            _ => self.run_steps(spec),
         }
-        self.run_steps(spec)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     unsafe fn run_avx2(self, spec: &LoopSpec<'_>) -> ChunkOutput {
+        self.run_steps(spec)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn run_avx512(self, spec: &LoopSpec<'_>) -> ChunkOutput {
         self.run_steps(spec)
     }
 
@@ -760,17 +770,18 @@ impl Chunk {
         control(spec.lqr, drive, spec.x_desired, &mut self.u, n);
 
         let xd = spec.x_desired;
-        for i in 0..spec.plant.nx() {
-            let (x, xh) = (&self.x[i * n..(i + 1) * n], &self.xh[i * n..(i + 1) * n]);
-            for j in 0..n {
-                self.state[j] += (xh[j] - x[j]) * (xh[j] - x[j]);
-                self.cost[j] += spec.lqr.q_goal * ((x[j] - xd[i]) * (x[j] - xd[i]));
+        let (q_goal, r_goal) = (spec.lqr.q_goal, spec.lqr.r_goal);
+        let (state, cost) = (&mut self.state[..n], &mut self.cost[..n]);
+        for (i, (x, xh)) in self.x.chunks_exact(n).zip(self.xh.chunks_exact(n)).enumerate() {
+            let xdi = xd[i];
+            for (((s, c), &x), &xh) in state.iter_mut().zip(cost.iter_mut()).zip(x).zip(xh) {
+                *s += (xh - x) * (xh - x);
+                *c += q_goal * ((x - xdi) * (x - xdi));
             }
         }
-        for i in 0..spec.plant.nu() {
-            let u = &self.u[i * n..(i + 1) * n];
-            for j in 0..n {
-                self.cost[j] += spec.lqr.r_goal * (u[j] * u[j]);
+        for u in self.u.chunks_exact(n) {
+            for (c, &u) in cost.iter_mut().zip(u) {
+                *c += r_goal * (u * u);
             }
         }
         self.check_divergence(spec.divergence_bound, offline);
@@ -805,18 +816,28 @@ impl Chunk {
 
     /// A round whose state or estimate leaves the bound, or whose sums turn
     /// non-finite, is marked diverged (left out of the means) and reset so
-    /// that its numbers stay finite.
+    /// that its numbers stay finite. One vectorised pass finds whether any
+    /// round is bad; only then are the rounds looked at one by one.
     #[inline(always)]
     fn check_divergence(&mut self, bound: f64, offline: bool) {
         let n = self.n;
-        let mut bad = vec![false; n];
+        let mut any = false;
+        // Out of bounds, or NaN.
+        let out = |v: f64| v.is_nan() || v.abs() > bound;
         let buffers: [&[f64]; 3] = [&self.x, &self.xh, if offline { &self.xh_ref } else { &[] }];
+        for buf in buffers {
+            any |= buf.iter().fold(false, |a, &v| a | out(v));
+        }
+        let finite = |acc: &[f64]| acc.iter().fold(true, |a, v| a & v.is_finite());
+        any |= !finite(&self.state) || !finite(&self.cost) || !self.recon.iter().all(|acc| finite(acc));
+        if !any {
+            return;
+        }
+        let mut bad = vec![false; n];
         for buf in buffers {
             for col in buf.chunks_exact(n) {
                 for j in 0..n {
-                    // Written so that NaN counts as out of bounds.
-                    bad[j] |=
-                        col[j].abs().partial_cmp(&bound) != Some(std::cmp::Ordering::Less) && col[j].abs() != bound;
+                    bad[j] |= out(col[j]);
                 }
             }
         }
