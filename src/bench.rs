@@ -238,19 +238,7 @@ fn autoencoder_cases(train: &crate::compress::Batch, obs_dim: usize) -> Result<(
 fn dispatch() -> String {
     use crate::simulation::kernels;
     use crate::simulation::noise::Isa;
-    #[cfg(target_arch = "x86_64")]
-    let features = ["avx2", "fma", "avx512f"]
-        .iter()
-        .filter(|f| match **f {
-            "avx2" => std::is_x86_feature_detected!("avx2"),
-            "fma" => std::is_x86_feature_detected!("fma"),
-            _ => std::is_x86_feature_detected!("avx512f"),
-        })
-        .copied()
-        .collect::<Vec<_>>()
-        .join(" ");
-    #[cfg(not(target_arch = "x86_64"))]
-    let features = String::new();
+    let features = kernels::cpu_features().join(" ");
     let cap = kernels::simd_cap();
     format!(
         "cpu features: {features}; loop kernels and counter-based noise: {}{}",

@@ -24,3 +24,4 @@ mod shards;
 mod snapshots;
 mod task;
 mod training_curve;
+mod vector_units;

@@ -38,6 +38,10 @@ pub struct Provenance {
     pub isac_version: String,
     /// The git commit isac was built from (`unknown` outside a checkout).
     pub git_commit: String,
+    /// The CPU that ran it: its timings are this CPU's (absent from
+    /// manifests written before session 14).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cpu: Option<CpuRecord>,
     /// The config file.
     pub config_file: String,
     /// The command-line overrides (`--set`, `--methods`).
@@ -54,6 +58,30 @@ pub struct Provenance {
     pub sensors: Vec<SensorRecord>,
 }
 
+/// The CPU a manifest's run ran on, and the code path it chose.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct CpuRecord {
+    /// The model name (`/proc/cpuinfo`).
+    pub model: String,
+    /// Of the vector extensions isac dispatches on, those the CPU has.
+    pub features: Vec<String>,
+    /// The closed loop's, PCA's and the noise's code path
+    /// (`portable`, `avx2`, `avx512f`; see `ISAC_SIMD`).
+    pub simd: String,
+}
+
+impl CpuRecord {
+    /// This CPU, and the path `ISAC_SIMD` lets it take.
+    pub fn this() -> Self {
+        use crate::simulation::kernels;
+        CpuRecord {
+            model: kernels::cpu_model(),
+            features: kernels::cpu_features().into_iter().map(String::from).collect(),
+            simd: kernels::backend().name().to_string(),
+        }
+    }
+}
+
 impl Provenance {
     /// The provenance of a `format` manifest (layout `version`) of `exp`'s `system`.
     pub fn of(format: &str, version: u32, exp: &Experiment, system: &System) -> Self {
@@ -62,6 +90,7 @@ impl Provenance {
             format_version: version,
             isac_version: env!("CARGO_PKG_VERSION").to_string(),
             git_commit: env!("ISAC_GIT_COMMIT").to_string(),
+            cpu: Some(CpuRecord::this()),
             config_file: exp.source.clone(),
             overrides: exp.overrides.clone(),
             config: exp.raw.clone(),

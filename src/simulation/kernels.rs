@@ -49,6 +49,35 @@ pub fn backend() -> Backend {
     Backend::at_most(simd_cap())
 }
 
+/// The vector extensions isac dispatches on that this CPU has, of `avx2`,
+/// `fma`, `avx512f` (empty off x86-64).
+pub fn cpu_features() -> Vec<&'static str> {
+    #[cfg(target_arch = "x86_64")]
+    {
+        let has = [
+            ("avx2", std::is_x86_feature_detected!("avx2")),
+            ("fma", std::is_x86_feature_detected!("fma")),
+            ("avx512f", std::is_x86_feature_detected!("avx512f")),
+        ];
+        has.iter().filter(|(_, on)| *on).map(|(f, _)| *f).collect()
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        Vec::new()
+    }
+}
+
+/// The CPU's model name (`/proc/cpuinfo`), or `unknown`.
+pub fn cpu_model() -> String {
+    std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|t| {
+            let line = t.lines().find(|l| l.starts_with("model name"))?;
+            Some(line.split_once(':')?.1.trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown".into())
+}
+
 /// out[j] += sum_r coeffs[r] * rows[r*n + j] for every round j < n, summed
 /// in the order of r. Rounds go in blocks of 32 (then 8, then one by one)
 /// held in registers, so each output is loaded and stored once however many

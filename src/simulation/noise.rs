@@ -472,7 +472,8 @@ fn box_muller_lanes(u1: &[f64; LANES], u2: &[f64; LANES], scale: f64) -> ([f64; 
 /// Normals of one pair for rounds `first_round .. first_round + n` into the
 /// given outputs (`None`: not stored), Box–Muller (`ZIG = false`) or the
 /// ziggurat (`ZIG = true`; it skips an unneeded half and defers rejected
-/// lanes to the scalar slow path after the vector loop).
+/// lanes to the scalar slow path after the vector loop, through `pending`,
+/// empty on entry and on return).
 #[inline(always)]
 fn pair_generic<const R: usize, const ZIG: bool, const ISA: u8>(
     key: [u32; 2],
@@ -484,8 +485,8 @@ fn pair_generic<const R: usize, const ZIG: bool, const ISA: u8>(
     n: usize,
     mut even: Option<&mut [f64]>,
     mut odd: Option<&mut [f64]>,
+    pending: &mut Pending,
 ) {
-    let mut pending = Pending::new();
     let mut j = 0;
     while j < n {
         let m = (n - j).min(LANES);
@@ -562,7 +563,18 @@ fn pair_body<const R: usize, const ZIG: bool, const ISA: u8>(
 ) {
     let rk = round_keys::<R>(key.0);
     let n = even.len();
-    pair_generic::<R, ZIG, ISA>(key.0, &rk, step, pair, first_round, scale, n, Some(even), Some(odd));
+    pair_generic::<R, ZIG, ISA>(
+        key.0,
+        &rk,
+        step,
+        pair,
+        first_round,
+        scale,
+        n,
+        Some(even),
+        Some(odd),
+        &mut Pending::new(),
+    );
 }
 
 /// Generic body of [`Transform::fill`] (`ZIG`: the ziggurat, else Box–Muller).
@@ -577,24 +589,59 @@ fn fill_body<const R: usize, const ZIG: bool, const ISA: u8>(
 ) {
     let n = out.len() / comps.len().max(1);
     let rk = round_keys::<R>(key.0);
+    // One slow-path queue for all pairs (each pair empties it before the next).
+    let mut pending = Pending::new();
     let mut rest = out;
     let mut c = comps.start;
     while c < comps.end {
         let pair = c / 2;
         if c % 2 == 1 {
             let (o, r) = rest.split_at_mut(n);
-            pair_generic::<R, ZIG, ISA>(key.0, &rk, step, pair, first_round, scale, n, None, Some(o));
+            pair_generic::<R, ZIG, ISA>(
+                key.0,
+                &rk,
+                step,
+                pair,
+                first_round,
+                scale,
+                n,
+                None,
+                Some(o),
+                &mut pending,
+            );
             rest = r;
             c += 1;
         } else if c + 1 < comps.end {
             let (e, r) = rest.split_at_mut(n);
             let (o, r) = r.split_at_mut(n);
-            pair_generic::<R, ZIG, ISA>(key.0, &rk, step, pair, first_round, scale, n, Some(e), Some(o));
+            pair_generic::<R, ZIG, ISA>(
+                key.0,
+                &rk,
+                step,
+                pair,
+                first_round,
+                scale,
+                n,
+                Some(e),
+                Some(o),
+                &mut pending,
+            );
             rest = r;
             c += 2;
         } else {
             let (e, r) = rest.split_at_mut(n);
-            pair_generic::<R, ZIG, ISA>(key.0, &rk, step, pair, first_round, scale, n, Some(e), None);
+            pair_generic::<R, ZIG, ISA>(
+                key.0,
+                &rk,
+                step,
+                pair,
+                first_round,
+                scale,
+                n,
+                Some(e),
+                None,
+                &mut pending,
+            );
             rest = r;
             c += 1;
         }
@@ -1094,36 +1141,40 @@ impl Pending {
         odd: Option<&mut [f64]>,
     ) {
         let (mut even, mut odd) = (even, odd);
-        let n = self.n;
-        // Phase 1: independent, branch-free (the Philox and ln latencies overlap).
-        let mut first = [[0u32; 4]; PENDING];
-        let mut ln_y = [0.0; PENDING];
-        for k in 0..n {
-            let round = first_round.wrapping_add(u64::from(self.j[k]));
-            (first[k], ln_y[k]) = zig_slow_first::<R>(key, round, step, pair, self.half[k], self.w[k]);
-        }
-        // Phase 2: the decisions (and, rarely, further blocks).
-        for k in 0..n {
-            let j = self.j[k] as usize;
-            let round = first_round.wrapping_add(j as u64);
-            let z = zig_slow_finish::<R>(
-                key,
-                round,
-                step,
-                pair,
-                self.half[k],
-                self.w[k],
-                scale,
-                first[k],
-                ln_y[k],
-            );
-            let dst = if self.half[k] == 0 {
-                even.as_deref_mut()
-            } else {
-                odd.as_deref_mut()
-            };
-            if let Some(d) = dst {
-                d[j] = z;
+        // In batches of 8 (small scratch arrays, nothing large to clear).
+        const BATCH: usize = 8;
+        for start in (0..self.n).step_by(BATCH) {
+            let batch = start..(start + BATCH).min(self.n);
+            // Phase 1: independent, branch-free (the Philox and ln latencies overlap).
+            let mut first = [[0u32; 4]; BATCH];
+            let mut ln_y = [0.0; BATCH];
+            for (i, k) in batch.clone().enumerate() {
+                let round = first_round.wrapping_add(u64::from(self.j[k]));
+                (first[i], ln_y[i]) = zig_slow_first::<R>(key, round, step, pair, self.half[k], self.w[k]);
+            }
+            // Phase 2: the decisions (and, rarely, further blocks).
+            for (i, k) in batch.enumerate() {
+                let j = self.j[k] as usize;
+                let round = first_round.wrapping_add(j as u64);
+                let z = zig_slow_finish::<R>(
+                    key,
+                    round,
+                    step,
+                    pair,
+                    self.half[k],
+                    self.w[k],
+                    scale,
+                    first[i],
+                    ln_y[i],
+                );
+                let dst = if self.half[k] == 0 {
+                    even.as_deref_mut()
+                } else {
+                    odd.as_deref_mut()
+                };
+                if let Some(d) = dst {
+                    d[j] = z;
+                }
             }
         }
         self.n = 0;

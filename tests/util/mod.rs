@@ -595,8 +595,8 @@ pub fn cache_statuses(m: &Manifest) -> Vec<String> {
         .collect()
 }
 
-/// insta settings for a manifest snapshot: timings and the git commit
-/// redacted, and `dir` (where the run wrote) replaced by `[DIR]`.
+/// insta settings for a manifest snapshot: timings, the git commit and
+/// the CPU redacted, and `dir` (where the run wrote) replaced by `[DIR]`.
 pub fn manifest_snapshot_settings(dir: &Dir) -> insta::Settings {
     let mut s = snapshot_settings(dir);
     for selector in [
@@ -608,6 +608,7 @@ pub fn manifest_snapshot_settings(dir: &Dir) -> insta::Settings {
         s.add_redaction(selector, "[seconds]");
     }
     s.add_redaction(".git_commit", "[commit]");
+    s.add_redaction(".cpu", "[cpu]");
     s
 }
 
