@@ -593,6 +593,9 @@ fn fill_body<const R: usize, const ZIG: bool, const ISA: u8>(
     let mut pending = Pending::new();
     let mut rest = out;
     let mut c = comps.start;
+    // Three calls, each with its constant `None`/`Some` pattern, so that each
+    // copy of `pair_generic` drops the half it does not store (one call with
+    // the pattern as data ran 1.4% more instructions under callgrind).
     while c < comps.end {
         let pair = c / 2;
         if c % 2 == 1 {
