@@ -300,10 +300,25 @@ fn normals(opts: &BenchOptions) {
         "normals  xoshiro256++ ziggurat per round   {:>7.1} M/s (1 thread, {comps} components x {N} rounds)",
         streams_rate / 1e6
     );
+    // Philox4x32-7 (Random123's other tested round count): not a generator
+    // isac offers (it would change every row), measured to show what fewer
+    // rounds would give.
+    let philox7_rate = time(&mut || {
+        for t in 0..steps {
+            noise::Transform::Ziggurat.fill::<7>(backend, key, t as u32, 0..comps as u32, 0, 1.0, &mut out);
+        }
+        std::hint::black_box(&out);
+    });
     println!(
         "normals  philox4x32-10 ziggurat, {:<8} {:>7.1} M/s ({:.2}x; [simulation] generator = philox)",
         backend.name(),
         philox_rate / 1e6,
         philox_rate / streams_rate
+    );
+    println!(
+        "normals  philox4x32-7 ziggurat, {:<8}  {:>7.1} M/s ({:.2}x the 10-round rate; not offered: other streams)",
+        backend.name(),
+        philox7_rate / 1e6,
+        philox7_rate / philox_rate
     );
 }

@@ -184,3 +184,37 @@ fn the_counter_based_generator_gives_the_same_rows_on_any_thread_count_and_code_
         "xoshiro"
     );
 }
+
+#[test]
+fn bench_prints_every_case_and_the_code_path_it_took() {
+    let d = Dir::new();
+    let tiny = [
+        "bench",
+        "--rounds",
+        "64",
+        "--steps",
+        "10",
+        "--repeat",
+        "1",
+        "--threads",
+        "1",
+    ];
+    let out = d.isac(&tiny).ok();
+    for case in [
+        "closed_loop uc       online  philox",
+        "closed_loop pca k=4  online  philox",
+        "closed_loop pca k=4  offline philox",
+        "normals  philox4x32-10 ziggurat",
+        "normals  philox4x32-7 ziggurat",
+        "the EKF costs",
+        "predict     pca k=4  online",
+    ] {
+        assert!(out.stdout.contains(case), "`{case}` missing: {out}");
+    }
+    let out = d.isac(&tiny).env("ISAC_SIMD", "portable").ok();
+    assert!(
+        out.stdout
+            .contains("loop kernels and counter-based noise: portable (ISAC_SIMD=portable or ISAC_PORTABLE=1)"),
+        "{out}"
+    );
+}
