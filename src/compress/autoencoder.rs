@@ -222,6 +222,11 @@ fn widths(obs_dim: usize, k: usize, hidden: &[usize]) -> Vec<usize> {
     dims
 }
 
+/// Weights and biases of the network for `obs_dim`, `k` and `hidden`.
+pub fn parameter_count(obs_dim: usize, k: usize, hidden: &[usize]) -> usize {
+    widths(obs_dim, k, hidden).windows(2).map(|w| w[0] * w[1] + w[1]).sum()
+}
+
 /// One layer's parameters, row-major: weight `[d_in, d_out]`, bias `[d_out]`.
 type LayerParams = (Vec<f32>, Vec<f32>);
 

@@ -25,6 +25,7 @@
 //!   budget's choice in the manifest: it grows with `test_rounds` times the
 //!   number of splits.
 
+use crate::compress::autoencoder::parameter_count;
 use crate::error::{Error, Result};
 use crate::experiment::config::Experiment;
 use crate::experiment::plan::{Plan, Unit};
@@ -130,19 +131,15 @@ impl MemoryEstimate {
         // Every fitted autoencoder stays loaded for the run, with a copy of
         // its weights per snapshot; one training at a time adds its
         // gradients and Adam's two moments.
-        let weights = |k: &crate::experiment::fit::FitKey| {
-            let mut widths = vec![k.obs_dims[k.sensor]];
-            widths.extend(&ae.hidden);
-            widths.push(k.comp_dim);
-            widths.extend(ae.hidden.iter().rev());
-            widths.push(k.obs_dims[k.sensor]);
-            widths.windows(2).map(|w| (w[0] * w[1] + w[1]) as f64).sum::<f64>()
-        };
         let mut models: Vec<_> = fits.iter().filter(|k| k.method == Method::Ae).collect();
         models.sort();
         models.dedup();
-        let stored: f64 = models.iter().map(|k| weights(k)).sum();
-        let largest = models.iter().map(|k| weights(k)).fold(0.0, f64::max);
+        let sizes: Vec<f64> = models
+            .iter()
+            .map(|k| parameter_count(k.obs_dims[k.sensor], k.comp_dim, &ae.hidden) as f64)
+            .collect();
+        let stored: f64 = sizes.iter().sum();
+        let largest = sizes.iter().cloned().fold(0.0, f64::max);
         if !models.is_empty() {
             let copies = 1.0 + ae.snapshots.len() as f64;
             parts.push(MemoryPart {

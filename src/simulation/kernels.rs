@@ -44,9 +44,11 @@ pub fn check_env() -> crate::error::Result<()> {
 }
 
 /// The copy of the kernels to run: the best this CPU has within [`simd_cap`].
-/// The closed loop, PCA and the counter-based noise all use it.
+/// The closed loop, PCA and the counter-based noise all use it. Chosen once
+/// per process (PCA asks at every step), so the environment is read once.
 pub fn backend() -> Backend {
-    Backend::at_most(simd_cap())
+    static CHOSEN: std::sync::OnceLock<Backend> = std::sync::OnceLock::new();
+    *CHOSEN.get_or_init(|| Backend::at_most(simd_cap()))
 }
 
 /// The vector extensions isac dispatches on that this CPU has, of `avx2`,

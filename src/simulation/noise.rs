@@ -80,8 +80,8 @@
 //! # Usage from a lockstep (structure-of-arrays) loop
 //!
 //! ```
-//! use isac::simulation::noise::{self, Backend, Key};
-//! let backend = Backend::select(std::env::var_os("ISAC_PORTABLE").is_some_and(|v| v == "1"));
+//! use isac::simulation::noise::{self, Key};
+//! let backend = isac::simulation::kernels::backend(); // within ISAC_SIMD's cap
 //! let key = Key::from_u64(0x1234_5678_9abc_def0); // e.g. derive_seed(seed, purpose, &[sensor])
 //! let (n, obs_dim, step, first_round) = (128, 20, 7, 1024);
 //! let mut y = vec![0.0; obs_dim * n]; // component-major: y[c * n + j]
@@ -1295,16 +1295,6 @@ impl Backend {
     /// The fastest copy this CPU supports (AVX-512F, else AVX2, else portable).
     pub fn best() -> Self {
         Self::avx512().or_else(Self::avx2).unwrap_or(Self::portable())
-    }
-
-    /// [`Backend::portable`] if `force_portable` (e.g. `ISAC_PORTABLE=1`),
-    /// otherwise [`Backend::best`].
-    pub fn select(force_portable: bool) -> Self {
-        if force_portable {
-            Self::portable()
-        } else {
-            Self::best()
-        }
     }
 
     /// The instruction set this copy uses; the CPU is known to have it.

@@ -393,7 +393,6 @@ pub fn rows_without_time(path: &Path) -> Vec<String> {
         .collect()
 }
 
-/// Column `col` of a row as a number.
 /// Asserts that an epoch row (`OUT/<name>_epochs.csv`) has the levels of
 /// the results row `row` of the same point, number for number (the two
 /// files print floats alike; an empty field only matches an empty field).
@@ -411,6 +410,7 @@ pub fn assert_same_levels(epoch: &Row, row: &Row, what: &str) {
     }
 }
 
+/// Column `col` of a row as a number.
 pub fn num(row: &Row, col: &str) -> f64 {
     row[col].parse().unwrap_or_else(|_| panic!("{col} = {:?}", row[col]))
 }
