@@ -77,9 +77,14 @@ fn bound_bad_input_is_one_line_exit_2_and_damages_nothing() {
 
 #[test]
 fn committed_bounds_are_what_isac_bound_computes() {
-    // Every curve in results/bound/ is recomputed from its config and levels;
-    // the solver is deterministic, but BLAS kernels may differ in a last bit
-    // across CPUs, so the rates must agree to 1e-6 relative.
+    // Every curve in results/bound/ is recomputed from its config and levels.
+    // The solver is deterministic on one CPU, but OpenBLAS picks its kernels
+    // by CPU, and a last-bit difference moves the interior-point iterates and
+    // so where within its tolerance Clarabel stops: the budget levels
+    // (lqr_cost) must agree to 1e-6 relative, the rates to 1e-6 relative or
+    // 1e-5 bits (on an AMD EPYC against the committed Xeon curves the rates
+    // differed by up to 2.55e-6 bits, 2.7e-6 relative near 0.2 bits:
+    // results/logs/bound_cross_cpu_session15.log).
     let root = Dir::repo();
     let out = Dir::new();
     let manifests: Vec<_> = root
@@ -114,9 +119,15 @@ fn committed_bounds_are_what_isac_bound_computes() {
         assert_eq!(fresh.len(), committed.len(), "{name}");
         for (f, c) in fresh.iter().zip(&committed) {
             assert_eq!((&f.experiment, &f.obs_dims), (&c.experiment, &c.obs_dims), "{name}");
-            for (a, b) in [(f.lqr_cost, c.lqr_cost), (f.bits_per_step, c.bits_per_step)] {
-                assert!((a - b).abs() <= 1e-6 * b.abs(), "{name}: {f:?} vs committed {c:?}");
-            }
+            assert!(
+                (f.lqr_cost - c.lqr_cost).abs() <= 1e-6 * c.lqr_cost.abs(),
+                "{name}: {f:?} vs committed {c:?}"
+            );
+            let bits = (f.bits_per_step - c.bits_per_step).abs();
+            assert!(
+                bits <= 1e-6 * c.bits_per_step.abs() || bits <= 1e-5,
+                "{name}: {f:?} vs committed {c:?}"
+            );
         }
     }
 }

@@ -422,6 +422,60 @@ fn the_autoencoders_local_search_chooses_what_exhaustive_search_chooses_on_four_
 }
 
 #[test]
+fn the_autoencoders_predicted_search_comes_within_one_percent_of_exhaustive_search_with_few_simulations() {
+    // README, "Allocation search", the autoencoder's searches up to budget
+    // 10: in alloc4_ae_small, exhaustive search simulates 1000 splits, the
+    // local search 188 and the predicted search 27 (with 188 predictions on
+    // the models' linear models); the predicted and the local search choose
+    // exhaustive search's split at every budget but 6, where their
+    // (4, 2, 0, 0) is within 1% of its choice on both sets of rounds.
+    let rows = committed("alloc4_ae_small");
+    let of = |search: &str, mode: &str| -> Vec<&Row> {
+        rows.iter()
+            .filter(|r| r["method"] == "ae" && r["mode"] == mode && r["search"] == search)
+            .collect()
+    };
+    let (exhaustive, local, predicted) = (of("", "online"), of("local", "online"), of("predicted", "online"));
+    assert_eq!(
+        (
+            exhaustive.len(),
+            local.len(),
+            predicted.len(),
+            of("predicted", "predicted").len()
+        ),
+        (1000, 188, 27, 188)
+    );
+    assert!(
+        predicted.len() * 20 <= exhaustive.len(),
+        "at most 5% of the simulations"
+    );
+    let choice = |rows: &[&Row], b: usize| -> Row {
+        let tag = format!("lqr_cost@{b}");
+        let hits: Vec<&&Row> = rows.iter().filter(|r| r["best"].split(';').any(|t| t == tag)).collect();
+        assert_eq!(hits.len(), 1, "{tag}");
+        (*hits[0]).clone()
+    };
+    for b in 2..=10 {
+        let e = choice(&exhaustive, b);
+        for (name, rows) in [("local", &local), ("predicted", &predicted)] {
+            let c = choice(rows, b);
+            if b == 6 {
+                assert_eq!(
+                    (e["comp_dims"].as_str(), c["comp_dims"].as_str()),
+                    ("2;2;1;1", "4;2;0;0"),
+                    "{name}"
+                );
+            } else {
+                assert_eq!(c["comp_dims"], e["comp_dims"], "{name} at budget {b}");
+            }
+            for col in ["lqr_cost", "selection_lqr_cost"] {
+                assert!(num(&c, col) <= 1.01 * num(&e, col), "{name} at budget {b}: {col}");
+            }
+        }
+    }
+}
+
+#[test]
 fn the_autoencoder_trained_with_the_quantiser_needs_fewer_bits() {
     // README, "Quantised links": the autoencoders trained with the link's
     // quantiser (bits_ae_noise, bits_ae_straight: k 3, 4 at 3, 4, 6 bits)

@@ -242,3 +242,92 @@ fn local_and_predicted_searches_find_the_exhaustive_choice_and_resume_from_their
         assert_eq!(d.rows(&csv), whole, "{name}");
     }
 }
+
+#[test]
+fn the_autoencoders_predicted_search_simulates_few_splits_and_resumes_from_cached_linear_models() {
+    // Two sensors, the autoencoder, budgets 2 and 4: exhaustive search
+    // simulates every split; the predicted search predicts the local
+    // search's splits with each model's best linear model and simulates at
+    // most 3 per budget, the same rounds as exhaustive's (common random
+    // numbers); a second run loads the models and their linear models from
+    // the cache and gives the same rows; cut, the search resumes to them.
+    let config = r#"
+name = "ae_split"
+seed = 6
+[plant]
+q_goal = 1.0
+r_goal = 0.01
+[[sensors]]
+obs_dim = 6
+noise = 1.0
+[[sensors]]
+obs_dim = 6
+noise = 4.0
+[simulation]
+train_rounds = 20
+test_rounds = 100
+steps = 40
+[autoencoder]
+hidden = [16]
+epochs = 3
+[[sweep]]
+methods = ["ae"]
+budgets = [2, 4]
+[[sweep]]
+methods = ["ae"]
+budgets = [2, 4]
+search = "predicted"
+"#;
+    let d = Dir::new();
+    d.create("a.toml", config);
+    d.isac(&["run", "a.toml", "--out", "o", "--cache", "c", "-q"]).ok();
+    let rows = d.csv("o/ae_split.csv");
+    let of = |search: &str, mode: &str| -> Vec<Row> {
+        rows.iter()
+            .filter(|r| r["search"] == search && r["mode"] == mode)
+            .cloned()
+            .collect()
+    };
+    let (exhaustive, predictions, simulated) = (
+        of("", "online"),
+        of("predicted", "predicted"),
+        of("predicted", "online"),
+    );
+    assert_eq!(exhaustive.len(), 14, "every split of 1 to 4 dims");
+    assert!(!predictions.is_empty());
+    assert!(predictions
+        .iter()
+        .all(|r| r["method"] == "ae" && num(r, "lqr_cost") > 0.0));
+    assert!(simulated.len() <= 6, "{} simulations", simulated.len());
+    let same = ["recon_mse", "state_mse", "lqr_cost", "selection_lqr_cost"];
+    for r in &simulated {
+        let e = exhaustive
+            .iter()
+            .find(|e| e["comp_dims"] == r["comp_dims"])
+            .expect("exhaustive search simulates every split");
+        for col in same {
+            assert_eq!(r[col], e[col], "{} {col}", r["comp_dims"]);
+        }
+    }
+    for budget in [2, 4] {
+        let c = chosen(&simulated, "lqr_cost", budget);
+        assert_eq!(c.len(), 1, "budget {budget}");
+        let best = simulated
+            .iter()
+            .filter(|r| split(r).iter().sum::<usize>() <= budget)
+            .map(|r| num(r, "selection_lqr_cost"))
+            .fold(f64::INFINITY, f64::min);
+        assert_eq!(num(c[0], "selection_lqr_cost"), best, "budget {budget}");
+    }
+    let whole = rows_without_time(&d.join("o/ae_split.csv"));
+    d.isac(&["run", "a.toml", "--out", "again", "--cache", "c", "-q"]).ok();
+    assert!(cache_statuses(&d.manifest("again/ae_split.json"))
+        .iter()
+        .all(|s| s == "loaded"));
+    assert_eq!(rows_without_time(&d.join("again/ae_split.csv")), whole);
+    let text = d.read("o/ae_split.csv");
+    let lines: Vec<&str> = text.lines().collect();
+    d.create("o/ae_split.csv", lines[..lines.len() - 2].join("\n") + "\n");
+    d.isac(&["run", "a.toml", "--out", "o", "--cache", "c", "-q"]).ok();
+    assert_eq!(rows_without_time(&d.join("o/ae_split.csv")), whole);
+}

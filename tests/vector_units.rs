@@ -4,7 +4,9 @@
 //! autoencoder the same training, bit for bit: on an AVX-512 machine this
 //! compares the AVX-512 paths (the closed loop's, the noise's, burn's
 //! element-wise kernels') with the AVX2 ones. qemu-user is Debian's
-//! `qemu-user` package, which `.ci/run` installs.
+//! `qemu-user` package, which `.ci/run` installs. Nor do they depend on the
+//! CPU's cache geometry, which the matrix products' blocking was once read
+//! from (vendor/gemm-common/README.md).
 
 use crate::util::*;
 
@@ -33,6 +35,95 @@ obs_dims = [20]
 comp_dims = [4]
 "#;
 
+/// The autoencoder's trainings of a manifest: (epochs, best epoch, best
+/// validation MSE) per model.
+fn trainings(m: &isac::output::manifest::Manifest) -> Vec<(usize, usize, f64)> {
+    m.fits
+        .iter()
+        .filter_map(|f| {
+            f.training
+                .as_ref()
+                .map(|t| (t.epochs_run, t.best_epoch, t.best_validation_mse))
+        })
+        .collect()
+}
+
+#[cfg(target_os = "linux")]
+#[test]
+fn rows_and_training_are_the_same_whatever_the_cpus_l1_cache() {
+    // The same run natively and with /sys/devices/system/cpu replaced (in a
+    // mount namespace of its own, `unshare` from util-linux) by a copy whose
+    // L1 data caches are 48 KiB 12-way, as on recent Intel and AMD cores:
+    // unpatched, gemm blocked the 1024-wide products by 1024 there and by
+    // 512 on a 32 KiB 8-way L1, and the trained models differed.
+    let d = Dir::new();
+    d.create("wide.toml", WIDE);
+    let sys = std::path::Path::new("/sys/devices/system/cpu");
+    let mut copied = 0;
+    for cpu in std::fs::read_dir(sys).unwrap().map(|e| e.unwrap().path()) {
+        let name = cpu.file_name().unwrap().to_string_lossy().into_owned();
+        if !name.starts_with("cpu") || !cpu.join("cache").is_dir() {
+            continue;
+        }
+        for index in std::fs::read_dir(cpu.join("cache")).unwrap().map(|e| e.unwrap().path()) {
+            let index_name = index.file_name().unwrap().to_string_lossy().into_owned();
+            if !index_name.starts_with("index") {
+                continue;
+            }
+            let to = format!("fake/{name}/cache/{index_name}");
+            d.mkdir(&to);
+            for file in [
+                "type",
+                "level",
+                "size",
+                "ways_of_associativity",
+                "coherency_line_size",
+                "shared_cpu_list",
+            ] {
+                let text = std::fs::read_to_string(index.join(file)).unwrap_or_default();
+                d.create(&format!("{to}/{file}"), text);
+            }
+            if std::fs::read_to_string(index.join("level")).unwrap().trim() == "1" {
+                d.create(&format!("{to}/size"), "48K\n");
+                d.create(&format!("{to}/ways_of_associativity"), "12\n");
+                copied += 1;
+            }
+        }
+    }
+    assert!(copied > 0, "no L1 cache under {}", sys.display());
+    fn run(out: &str) -> String {
+        format!(
+            "{} run wide.toml --out {out} --cache {out} --threads 2 -q",
+            env!("CARGO_BIN_EXE_isac")
+        )
+    }
+    d.isac(&[
+        "run",
+        "wide.toml",
+        "--out",
+        "native",
+        "--cache",
+        "native",
+        "--threads",
+        "2",
+        "-q",
+    ])
+    .ok();
+    d.command("unshare")
+        .args(["--user", "--map-root-user", "--mount", "sh", "-c"])
+        .arg(format!("mount --bind fake {} && {}", sys.display(), run("l1")))
+        .ok();
+    assert_eq!(trainings(&d.manifest("native/wide.json")).len(), 1);
+    assert_eq!(
+        trainings(&d.manifest("native/wide.json")),
+        trainings(&d.manifest("l1/wide.json"))
+    );
+    assert_eq!(
+        rows_without_time(&d.join("native/wide.csv")),
+        rows_without_time(&d.join("l1/wide.csv"))
+    );
+}
+
 #[cfg(target_arch = "x86_64")]
 #[test]
 fn rows_and_training_are_the_same_on_a_cpu_without_avx512() {
@@ -60,16 +151,6 @@ fn rows_and_training_are_the_same_on_a_cpu_without_avx512() {
         rows_without_time(&d.join("native/wide.csv")),
         rows_without_time(&d.join("haswell/wide.csv"))
     );
-    let trained = |m: &isac::output::manifest::Manifest| {
-        m.fits
-            .iter()
-            .filter_map(|f| {
-                f.training
-                    .as_ref()
-                    .map(|t| (t.epochs_run, t.best_epoch, t.best_validation_mse))
-            })
-            .collect::<Vec<_>>()
-    };
-    assert_eq!(trained(&native).len(), 1);
-    assert_eq!(trained(&native), trained(&haswell));
+    assert_eq!(trainings(&native).len(), 1);
+    assert_eq!(trainings(&native), trainings(&haswell));
 }

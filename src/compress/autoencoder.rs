@@ -30,7 +30,7 @@ use rand_distr::{Distribution, Uniform};
 
 use super::quantised_training::{LinkModel, QuantizerTraining};
 use super::task_loss::{AeLoss, TaskLoss};
-use super::{cache, Batch, Compressor, Moments, Spread};
+use super::{cache, Batch, Compressor, Linearised, Moments, Spread};
 use crate::error::{Error, Result};
 use crate::simulation::closed_loop::Targets;
 use crate::simulation::streams::{self, Purpose};
@@ -48,6 +48,12 @@ pub fn cpu_device() -> Device {
 
 /// Name of the backend `cpu_device` returns.
 pub const BACKEND: &str = if cfg!(feature = "ndarray") { "ndarray" } else { "flex" };
+
+/// How the backend's matrix products are blocked, part of every model's
+/// cache key: the vendored gemm-common blocks for a fixed cache geometry on
+/// every x86-64 CPU (models trained before it were blocked for the
+/// machine's own L1 cache and are trained again).
+pub const BLOCKING: &str = "gemm-common 0.19.0, fixed x86 blocking";
 
 /// The cache kind of autoencoder models (file prefix).
 pub const CACHE_KIND: &str = "ae";
@@ -371,6 +377,8 @@ pub struct Autoencoder {
     k: usize,
     standardise: Standardise,
     residual_cov: Option<DMatrix<f64>>,
+    /// The reconstruction's best linear model on the training set, when measured.
+    linearised: Option<Linearised>,
     latent_spread: Option<Spread>,
     snapshots: Vec<Snapshot>,
 }
@@ -589,6 +597,7 @@ impl Autoencoder {
             k,
             standardise: settings.standardise,
             residual_cov: None,
+            linearised: None,
             latent_spread: None,
             snapshots: Vec::new(),
         };
@@ -610,6 +619,7 @@ impl Autoencoder {
             k: self.k,
             standardise: self.standardise,
             residual_cov: None,
+            linearised: None,
             latent_spread: None,
             snapshots: Vec::new(),
         };
@@ -647,6 +657,7 @@ impl Autoencoder {
         let settings = serde_json::to_vec(settings).expect("settings serialise");
         let mut key = cache::KeyBuilder::new(CACHE_KIND);
         key.bytes(BACKEND.as_bytes())
+            .bytes(BLOCKING.as_bytes())
             .u64(k as u64)
             .u64(seed)
             .bytes(&settings)
@@ -764,6 +775,7 @@ impl Autoencoder {
             k: h.k,
             standardise: h.standardise,
             residual_cov: None,
+            linearised: None,
             latent_spread: None,
             snapshots: Vec::new(),
         };
@@ -961,6 +973,9 @@ impl Compressor for Autoencoder {
     fn residual_covariance(&self) -> Option<&DMatrix<f64>> {
         self.residual_cov.as_ref()
     }
+    fn linearised(&self) -> Option<&Linearised> {
+        self.linearised.as_ref()
+    }
     fn latent_spread(&self, _observations: &Moments) -> Option<Spread> {
         self.latent_spread.clone()
     }
@@ -974,6 +989,21 @@ impl Autoencoder {
         self.reconstruct(train, &mut err);
         err -= train;
         self.residual_cov = Some(crate::compress::covariance(&err));
+    }
+
+    /// Fits the reconstruction's best linear model on the rows of `train`
+    /// ([`Linearised`], for the predicted search); left unset when their
+    /// covariance is singular.
+    pub fn measure_linearised(&mut self, train: &Batch) {
+        let mut yhat = Batch::zeros(train.nrows(), train.ncols());
+        self.reconstruct(train, &mut yhat);
+        self.linearised = Linearised::fit(train, &yhat);
+    }
+
+    /// Sets the linear model (one fitted before by
+    /// [`Autoencoder::measure_linearised`] on the same training rows).
+    pub fn set_linearised(&mut self, model: Linearised) {
+        self.linearised = Some(model);
     }
 
     /// Sets the reconstruction-error covariance (one measured before by

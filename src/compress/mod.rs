@@ -65,6 +65,12 @@ pub trait Compressor: Send + Sync {
     fn residual_covariance(&self) -> Option<&DMatrix<f64>> {
         None
     }
+    /// For a nonlinear compressor, its best linear model on the training
+    /// set when it was measured ([`Linearised`]: what the predicted search
+    /// predicts an autoencoder's loop with).
+    fn linearised(&self) -> Option<&Linearised> {
+        None
+    }
     /// The mean and standard deviation of each latent component on the
     /// training set, given the moments of the training observations: what
     /// a quantised link's range is fitted on. A linear compressor derives
@@ -152,6 +158,79 @@ pub fn covariance(x: &Batch) -> DMatrix<f64> {
     cov
 }
 
+/// The best linear model of a nonlinear compressor's reconstruction on its
+/// training rows (the Bussgang, or linear least-squares, decomposition):
+/// y^ = P y + c + e with P = Cov(y^, y) Cov(y)^-1 and c = E[y^] - P E[y],
+/// so that the remainder e has mean 0 and is uncorrelated with y on those
+/// rows. The predicted search treats e as white noise of covariance
+/// `noise`, independent of the loop (what the linear-Gaussian predictor
+/// needs); for a linear compressor P and c are its own map and e = 0.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Linearised {
+    /// P (`o x o`).
+    pub p: DMatrix<f64>,
+    /// c (`o`).
+    pub offset: DVector<f64>,
+    /// Cov(e) (`o x o`).
+    pub noise: DMatrix<f64>,
+}
+
+impl Linearised {
+    /// Fits the model to observations `y` and their reconstructions `yhat`
+    /// (the same rows, `n x o` each, n > o); `None` when Cov(y) is singular.
+    pub fn fit(y: &Batch, yhat: &Batch) -> Option<Linearised> {
+        let (n, o) = y.shape();
+        let (my, mh) = (y.row_mean().transpose(), yhat.row_mean().transpose());
+        let centre = |x: &Batch, m: &DVector<f64>| {
+            let mut c = x.clone();
+            for (r, mut col) in c.column_iter_mut().enumerate() {
+                col.add_scalar_mut(-m[r]);
+            }
+            c
+        };
+        let (cy, ch) = (centre(y, &my), centre(yhat, &mh));
+        let scale = 1.0 / (n.max(2) - 1) as f64;
+        let syy = cy.transpose() * &cy * scale;
+        let syh = cy.transpose() * &ch * scale; // Cov(y, y^), o x o
+        let shh = ch.transpose() * &ch * scale;
+        // P' = Cov(y)^-1 Cov(y, y^).
+        let p = syy.cholesky()?.solve(&syh).transpose();
+        let offset = &mh - &p * &my;
+        let noise = &shh - &p * &syh;
+        let noise = (&noise + noise.transpose()) * 0.5;
+        debug_assert_eq!(p.shape(), (o, o));
+        Some(Linearised { p, offset, noise })
+    }
+
+    /// The model's numbers (P, c, Cov(e), column-major) as little-endian
+    /// bytes, for the model cache.
+    pub fn to_bytes(&self) -> Vec<u8> {
+        self.p
+            .iter()
+            .chain(self.offset.iter())
+            .chain(self.noise.iter())
+            .flat_map(|v| v.to_le_bytes())
+            .collect()
+    }
+
+    /// The model [`Linearised::to_bytes`] wrote for obs dim `o`; `None`
+    /// when the length is not its.
+    pub fn from_bytes(bytes: &[u8], o: usize) -> Option<Linearised> {
+        if bytes.len() != 8 * (2 * o * o + o) {
+            return None;
+        }
+        let v: Vec<f64> = bytes
+            .chunks_exact(8)
+            .map(|b| f64::from_le_bytes(b.try_into().expect("8 bytes")))
+            .collect();
+        Some(Linearised {
+            p: DMatrix::from_column_slice(o, o, &v[..o * o]),
+            offset: DVector::from_column_slice(&v[o * o..o * o + o]),
+            noise: DMatrix::from_column_slice(o, o, &v[o * o + o..]),
+        })
+    }
+}
+
 /// A linear compressor: z = E (y - mu) and y^ = mu + D z.
 #[derive(Clone, Debug)]
 pub struct LinearMap {
@@ -169,5 +248,60 @@ impl LinearMap {
         let p = &self.decoder * &self.encoder;
         let c = &self.mean - &p * &self.mean;
         (p, c)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+    use rand_distr::{Distribution, StandardNormal};
+
+    fn rows(n: usize, o: usize, seed: u64) -> Batch {
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(seed);
+        let mix = DMatrix::from_fn(o, o, |i, j| if i == j { 2.0 } else { 0.3 * (i + j) as f64 / o as f64 });
+        let white = Batch::from_fn(n, o, |_, _| StandardNormal.sample(&mut rng));
+        white * mix.transpose() + Batch::from_fn(n, o, |_, j| j as f64)
+    }
+
+    #[test]
+    fn a_linear_compressors_linear_model_is_its_own_map_with_no_remainder() {
+        let y = rows(4000, 6, 1);
+        let pca = Pca::fit(&y, 3).unwrap();
+        let mut yhat = Batch::zeros(y.nrows(), y.ncols());
+        pca.reconstruct(&y, &mut yhat);
+        let lin = Linearised::fit(&y, &yhat).unwrap();
+        let (p, c) = pca.linear().unwrap().affine();
+        assert!((&lin.p - &p).amax() < 1e-9, "{}", (&lin.p - &p).amax());
+        assert!((&lin.offset - &c).amax() < 1e-9);
+        assert!(lin.noise.amax() < 1e-9);
+        assert_eq!(Linearised::from_bytes(&lin.to_bytes(), 6), Some(lin.clone()));
+        assert_eq!(Linearised::from_bytes(&lin.to_bytes()[8..], 6), None);
+    }
+
+    #[test]
+    fn a_nonlinear_maps_remainder_is_uncorrelated_with_its_input() {
+        let y = rows(4000, 5, 2);
+        let yhat = y.map(|v| v + 0.2 * v * v - (0.5 * v).sin());
+        let lin = Linearised::fit(&y, &yhat).unwrap();
+        let mut e = yhat.clone();
+        for j in 0..e.nrows() {
+            let fit = &lin.p * y.row(j).transpose() + &lin.offset;
+            for r in 0..e.ncols() {
+                e[(j, r)] -= fit[r];
+            }
+        }
+        let mut both = Batch::zeros(y.nrows(), 10);
+        both.columns_mut(0, 5).copy_from(&y);
+        both.columns_mut(5, 5).copy_from(&e);
+        let cov = covariance(&both);
+        assert!(
+            cov.view((0, 5), (5, 5)).amax() < 1e-9,
+            "Cov(y, e) = {}",
+            cov.view((0, 5), (5, 5))
+        );
+        assert!(e.row_mean().amax() < 1e-9);
+        assert!((cov.view((5, 5), (5, 5)) - &lin.noise).amax() < 1e-9);
+        assert!(lin.noise.trace() > 0.01, "a nonlinear map leaves a remainder");
     }
 }

@@ -580,6 +580,15 @@ impl Experiment {
         exp
     }
 
+    /// Whether a sweep searches the autoencoder's splits on the predictor
+    /// (`search = "predicted"`, [`crate::compress::Linearised`]): its models
+    /// then need their linear models measured.
+    pub fn predicts_autoencoders(&self) -> bool {
+        self.sweeps.iter().any(|sw| {
+            matches!(sw.allocation, Allocation::Budgets(_, Search::Predicted, _)) && sw.methods.contains(&Method::Ae)
+        })
+    }
+
     /// Refuses an experiment with an array sensor for `what` (a command
     /// built on the linear-Gaussian model: `isac predict`, `isac bound`).
     pub fn require_linear_sensors(&self, what: &str) -> Result<()> {
@@ -1429,13 +1438,23 @@ fn validate_allocation(
         return Err(err("search", "applies to budgets only".into()));
     }
     if rw.search == Search::Predicted {
-        if let Some(m) = rw.methods.iter().find(|m| !matches!(m, Method::Pca | Method::Task)) {
+        if let Some(m) = rw
+            .methods
+            .iter()
+            .find(|m| !matches!(m, Method::Pca | Method::Task | Method::Ae))
+        {
             return Err(err(
                 "search",
                 format!(
-                    "predicted drives the search by the exact predictor, which needs a linear compressor (pca, task), not {}",
+                    "predicted drives the search by the predictor, which needs a compressor (pca, task, ae), not {}",
                     m.name()
                 ),
+            ));
+        }
+        if rw.methods.contains(&Method::Ae) && !rw.bits.is_empty() {
+            return Err(err(
+                "search",
+                "predicted searches the autoencoder on unquantised links only (leave out bits)".into(),
             ));
         }
         if rw.modes.iter().any(|&m| m != Mode::Online) {
@@ -1996,8 +2015,8 @@ mod tests {
             .contains("or nothing"));
         for (text, needle) in [
             (
-                "methods = [\"ae\"]\nbudgets = [3]\nsearch = \"predicted\"",
-                "needs a linear compressor (pca, task), not ae",
+                "methods = [\"ae\"]\nbudgets = [3]\nbits = [4]\nsearch = \"predicted\"",
+                "the autoencoder on unquantised links only",
             ),
             (
                 "methods = [\"pca\"]\nmodes = [\"offline\"]\nbudgets = [3]\nsearch = \"predicted\"",

@@ -18,7 +18,7 @@ use crate::compress::autoencoder::{self, Snapshot, TaskData, TrainEvent, TrainFo
 use crate::compress::cache::{self, Lookup, ModelCache};
 use crate::compress::quantised_training::{LinkModel, QuantizerTraining};
 use crate::compress::quantizer::QuantizerKind;
-use crate::compress::{Autoencoder, Batch, Compressor, Moments, Pca};
+use crate::compress::{Autoencoder, Batch, Compressor, Linearised, Moments, Pca};
 use crate::error::{Error, Result};
 use crate::experiment::config::Experiment;
 use crate::output::progress::Progress;
@@ -158,40 +158,79 @@ pub struct Fits {
 /// its training set (keyed by the model's key).
 const RESIDUAL_KIND: &str = "ae-residual";
 
-/// Sets `ae`'s reconstruction-error covariance on its training set `train`
-/// (for the distortion-aware filter): for a model loaded from the cache
-/// (`loaded`), from the cache under the model's key when it is there; else
-/// measured (a forward pass over every training row) and stored (a store
-/// that fails is a warning: the run goes on). The stored numbers are the
-/// measured ones, bit for bit; a model trained in this run is always
-/// measured, so a covariance is never paired with a retrained model.
-fn residuals(
+/// The cache kind of an autoencoder's best linear model on its training
+/// set ([`Linearised`], keyed by the model's key).
+const LINEARISED_KIND: &str = "ae-linearised";
+
+/// Sets a measurement of `ae` on its training set, stored in the cache as
+/// `kind` under the model's key: for a model loaded from the cache
+/// (`loaded`), `restore` sets it from the stored bytes when they are there
+/// and well-formed (it returns false otherwise); else `measure` measures it
+/// (a forward pass over every training row) and returns the bytes to store
+/// (a store that fails is a warning: the run goes on). The stored numbers
+/// are the measured ones, bit for bit; a model trained in this run is
+/// always measured, so a measurement is never paired with a retrained model.
+fn measured(
     ae: &mut Autoencoder,
-    train: &Batch,
-    cache: Option<(&ModelCache, &cache::Key)>,
-    loaded: bool,
+    kind: &str,
+    (cache, loaded): (Option<(&ModelCache, &cache::Key)>, bool),
     env: RunEnv<'_>,
+    restore: impl FnOnce(&mut Autoencoder, &[u8]) -> bool,
+    measure: impl FnOnce(&mut Autoencoder) -> Option<Vec<u8>>,
 ) {
-    let o = train.ncols();
     if let Some((c, key)) = cache.filter(|_| loaded) {
-        if let Lookup::Hit(bytes) = c.load(RESIDUAL_KIND, key) {
-            if bytes.len() == 8 * o * o {
-                let values = bytes
-                    .chunks_exact(8)
-                    .map(|b| f64::from_le_bytes(b.try_into().expect("8 bytes")));
-                ae.set_residual_covariance(DMatrix::from_iterator(o, o, values));
+        if let Lookup::Hit(bytes) = c.load(kind, key) {
+            if restore(ae, &bytes) {
                 return;
             }
         }
     }
-    ae.measure_residuals(train);
-    if let (Some((c, key)), Some(cov)) = (cache, ae.residual_covariance()) {
-        let bytes: Vec<u8> = cov.iter().flat_map(|v| v.to_le_bytes()).collect();
-        if let Err(e) = c.store(RESIDUAL_KIND, key, &bytes) {
+    if let (Some((c, key)), Some(bytes)) = (cache, measure(ae)) {
+        if let Err(e) = c.store(kind, key, &bytes) {
             env.progress
-                .warn(&format!("{e} (the error covariance is measured again next time)"));
+                .warn(&format!("{e} (the {kind} measurement is made again next time)"));
         }
     }
+}
+
+/// Sets `ae`'s reconstruction-error covariance on its training set `train`
+/// (for the distortion-aware filter), from the cache or measured ([`measured`]).
+fn residuals(ae: &mut Autoencoder, train: &Batch, cache: (Option<(&ModelCache, &cache::Key)>, bool), env: RunEnv<'_>) {
+    let o = train.ncols();
+    let restore = |ae: &mut Autoencoder, bytes: &[u8]| {
+        if bytes.len() != 8 * o * o {
+            return false;
+        }
+        let values = bytes
+            .chunks_exact(8)
+            .map(|b| f64::from_le_bytes(b.try_into().expect("8 bytes")));
+        ae.set_residual_covariance(DMatrix::from_iterator(o, o, values));
+        true
+    };
+    let measure = |ae: &mut Autoencoder| {
+        ae.measure_residuals(train);
+        ae.residual_covariance()
+            .map(|cov| cov.iter().flat_map(|v| v.to_le_bytes()).collect())
+    };
+    measured(ae, RESIDUAL_KIND, cache, env, restore, measure);
+}
+
+/// Sets `ae`'s best linear model on its training set `train` (for the
+/// predicted search), from the cache or measured ([`measured`]).
+fn linearised(ae: &mut Autoencoder, train: &Batch, cache: (Option<(&ModelCache, &cache::Key)>, bool), env: RunEnv<'_>) {
+    let o = train.ncols();
+    let restore = |ae: &mut Autoencoder, bytes: &[u8]| match Linearised::from_bytes(bytes, o) {
+        Some(model) => {
+            ae.set_linearised(model);
+            true
+        }
+        None => false,
+    };
+    let measure = |ae: &mut Autoencoder| {
+        ae.measure_linearised(train);
+        ae.linearised().map(Linearised::to_bytes)
+    };
+    measured(ae, LINEARISED_KIND, cache, env, restore, measure);
 }
 
 /// Loads the autoencoder for (`train`, `k`, settings, `seed`) from the cache,
@@ -324,8 +363,12 @@ fn fit_one(
                 }),
             };
             let (mut ae, report, used, key) = fit_autoencoder(exp, &recs[s], target, k, seed, &label, env)?;
+            let cached = (env.cache.map(|c| (c, &key)), used.loaded());
             if exp.raw.filter.model == FilterModel::DistortionAware {
-                residuals(&mut ae, &recs[s], env.cache.map(|c| (c, &key)), used.loaded(), env);
+                residuals(&mut ae, &recs[s], cached, env);
+            }
+            if exp.predicts_autoencoders() {
+                linearised(&mut ae, &recs[s], cached, env);
             }
             if exp.raw.link.quantised() {
                 ae.measure_latents(&recs[s]);

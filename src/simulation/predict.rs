@@ -8,7 +8,11 @@
 //! sensor; q_t the quantisation noise of a quantised link, independent of
 //! everything with variance step^2/12 per component: exact with dither and
 //! no overload, an approximation without dither),
-//! u_t = -K (x^_{t|t} - x_d) and the filter's gain L_t:
+//! u_t = -K (x^_{t|t} - x_d) and the filter's gain L_t. An autoencoder's
+//! link (in the predicted search only) enters as its best linear model on
+//! its training set ([`crate::compress::Linearised`]: P and c fitted, the
+//! remainder e added like D q as white noise): a surrogate, not exact,
+//! since e depends on the state:
 //!
 //! - x_t = A x_{t-1} - B K x^_{t-1} + B K x_d + v
 //! - x^_t = (I - L C) p_t + L P C x_t + L P w_t + L c, p_t = (A - B K) x^_{t-1} + B K x_d
@@ -44,8 +48,9 @@ struct Stacked {
     p: DMatrix<f64>,
     offset: DVector<f64>,
     r: DMatrix<f64>,
-    /// Covariance of D q, the quantisation noise in y^ (`m x m`, zero for
-    /// unquantised links).
+    /// Covariance of the noise added to y^ independently of the loop: D q,
+    /// the quantisation noise, or a linearised autoencoder's remainder e
+    /// (`m x m`, zero for unquantised linear links).
     quant: DMatrix<f64>,
     /// Per link: first row and row count.
     blocks: Vec<(usize, usize)>,
@@ -66,20 +71,32 @@ impl Stacked {
         let mut at = 0;
         for l in links {
             let o = l.c.nrows();
-            let map = l
-                .compressor
-                .linear()
-                .ok_or_else(|| Error::Numerical("the predictor needs linear compressors (uc, pca, task)".into()))?;
-            let (pl, cl) = map.affine();
             c.rows_mut(at, o).copy_from(&l.c);
-            p.view_mut((at, at), (o, o)).copy_from(&pl);
-            offset.rows_mut(at, o).copy_from(&cl);
             r.view_mut((at, at), (o, o))
                 .copy_from(&(DMatrix::<f64>::identity(o, o) * (l.noise_std * l.noise_std)));
-            if let Some(q) = l.quantizer {
-                let d = &map.decoder;
-                let cov = d * DMatrix::from_diagonal(&q.noise_variance()) * d.transpose();
-                quant.view_mut((at, at), (o, o)).copy_from(&cov);
+            match (l.compressor.linear(), l.compressor.linearised()) {
+                (Some(map), _) => {
+                    let (pl, cl) = map.affine();
+                    p.view_mut((at, at), (o, o)).copy_from(&pl);
+                    offset.rows_mut(at, o).copy_from(&cl);
+                    if let Some(q) = l.quantizer {
+                        let d = &map.decoder;
+                        let cov = d * DMatrix::from_diagonal(&q.noise_variance()) * d.transpose();
+                        quant.view_mut((at, at), (o, o)).copy_from(&cov);
+                    }
+                }
+                // A nonlinear compressor by its best linear model, the
+                // remainder as white noise (the predicted search's surrogate).
+                (None, Some(lin)) if l.quantizer.is_none() => {
+                    p.view_mut((at, at), (o, o)).copy_from(&lin.p);
+                    offset.rows_mut(at, o).copy_from(&lin.offset);
+                    quant.view_mut((at, at), (o, o)).copy_from(&lin.noise);
+                }
+                _ => {
+                    return Err(Error::Numerical(
+                        "the predictor needs linear compressors (uc, pca, task) or an autoencoder's linear model on unquantised links".into(),
+                    ))
+                }
             }
             blocks.push((at, o));
             at += o;
@@ -255,7 +272,7 @@ pub struct PredictSpec<'a> {
     pub plant: &'a Plant,
     /// The controller.
     pub lqr: &'a Lqr,
-    /// The transmitting links (linear compressors).
+    /// The transmitting links (linear compressors, or linearised autoencoders).
     pub links: &'a [Link<'a>],
     /// The filter's gains, as the simulation uses them.
     pub gains: &'a GainSchedule,

@@ -495,6 +495,41 @@ pub const BELOW_PCA_BAR: &[BelowBar] = &[
         comp_dim: 4,
         readme: "the stated weights' model at obs 20 (k = 4) misses it",
     },
+    BelowBar {
+        configs: &["alloc4_ae_small"],
+        obs_dims: &[10, 10, 10, 10],
+        sensor: 0,
+        comp_dim: 10,
+        readme: "`alloc4_ae_small`'s four models at k = obs dim = 10 miss it",
+    },
+    BelowBar {
+        configs: &["alloc4_ae_small"],
+        obs_dims: &[10, 10, 10, 10],
+        sensor: 1,
+        comp_dim: 10,
+        readme: "`alloc4_ae_small`'s four models at k = obs dim = 10 miss it",
+    },
+    BelowBar {
+        configs: &["alloc4_ae_small"],
+        obs_dims: &[10, 10, 10, 10],
+        sensor: 2,
+        comp_dim: 10,
+        readme: "`alloc4_ae_small`'s four models at k = obs dim = 10 miss it",
+    },
+    BelowBar {
+        configs: &["alloc4_ae_small"],
+        obs_dims: &[10, 10, 10, 10],
+        sensor: 3,
+        comp_dim: 10,
+        readme: "`alloc4_ae_small`'s four models at k = obs dim = 10 miss it",
+    },
+    BelowBar {
+        configs: &["alloc4_ae_small"],
+        obs_dims: &[10, 10, 10, 10],
+        sensor: 0,
+        comp_dim: 9,
+        readme: "and its sensor-0 model at k = 9 misses it",
+    },
 ];
 
 /// The committed rows of results/<name>.csv when its autoencoder rows are
