@@ -144,15 +144,20 @@ pub fn sign_fixed(mut v: DVector<f64>) -> DVector<f64> {
     v
 }
 
-/// The sample covariance of the rows of `x` (`n x d`), n >= 2.
-pub fn covariance(x: &Batch) -> DMatrix<f64> {
-    let (n, d) = x.shape();
+/// The rows of `x` (`n x d`) less their mean.
+fn centred(x: &Batch) -> Batch {
     let mean = x.row_mean();
     let mut centred = x.clone();
-    for r in 0..d {
-        let m = mean[r];
-        centred.column_mut(r).add_scalar_mut(-m);
+    for (r, mut col) in centred.column_iter_mut().enumerate() {
+        col.add_scalar_mut(-mean[r]);
     }
+    centred
+}
+
+/// The sample covariance of the rows of `x` (`n x d`), n >= 2.
+pub fn covariance(x: &Batch) -> DMatrix<f64> {
+    let n = x.nrows();
+    let centred = centred(x);
     let mut cov = centred.transpose() * &centred / (n.max(2) - 1) as f64;
     cov = (&cov + cov.transpose()) * 0.5;
     cov
@@ -181,14 +186,7 @@ impl Linearised {
     pub fn fit(y: &Batch, yhat: &Batch) -> Option<Linearised> {
         let (n, o) = y.shape();
         let (my, mh) = (y.row_mean().transpose(), yhat.row_mean().transpose());
-        let centre = |x: &Batch, m: &DVector<f64>| {
-            let mut c = x.clone();
-            for (r, mut col) in c.column_iter_mut().enumerate() {
-                col.add_scalar_mut(-m[r]);
-            }
-            c
-        };
-        let (cy, ch) = (centre(y, &my), centre(yhat, &mh));
+        let (cy, ch) = (centred(y), centred(yhat));
         let scale = 1.0 / (n.max(2) - 1) as f64;
         let syy = cy.transpose() * &cy * scale;
         let syh = cy.transpose() * &ch * scale; // Cov(y, y^), o x o
