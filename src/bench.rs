@@ -186,6 +186,7 @@ fn autoencoder_cases(train: &crate::compress::Batch, obs_dim: usize) -> Result<(
             batch_size: batch,
             epochs: 1,
             validation_fraction: 0.01,
+            restarts_below_pca: 0,
             ..settings.clone()
         };
         let (ae, report) = Autoencoder::train(train, k, &s, 1, &|_| {})?;

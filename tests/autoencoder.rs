@@ -16,6 +16,7 @@ fn ae_settings() -> isac::compress::AeSettings {
         batch_size: 256,
         epochs: 30,
         patience: 5,
+        restarts_below_pca: 0,
         ..Default::default()
     }
 }
@@ -31,6 +32,21 @@ fn train_ae(
     let variance: f64 = rec[0].column_iter().map(|c| c.variance()).sum::<f64>() / obs as f64;
     let (ae, report) = isac::compress::Autoencoder::train(&rec[0], k, &ae_settings(), seed, &|_| {}).unwrap();
     (ae, report.best_validation_mse, variance)
+}
+
+/// The training rows of a small obs-8 sensor (20 rounds of 100 steps).
+fn small_training_rows() -> isac::compress::Batch {
+    let exp = small(8, 20, 100, "");
+    let system = System::build(&exp).unwrap();
+    system.record_training(&exp, &[8]).unwrap().remove(0)
+}
+
+/// A model's reconstruction of a fixed obs-8 probe: equal for equal models.
+fn on_probe(m: &isac::compress::Autoencoder) -> isac::compress::Batch {
+    let probe = isac::compress::Batch::from_fn(16, 8, |i, j| ((i * 8 + j) as f64 * 0.1).sin());
+    let mut y = probe.clone();
+    m.reconstruct(&probe, &mut y);
+    y
 }
 
 #[test]
@@ -62,27 +78,21 @@ fn autoencoder_training_is_deterministic_for_a_seed() {
     let (b, vb, _) = train_ae(&exp, &system, 8, 2, 3);
     let (c, _, _) = train_ae(&exp, &system, 8, 2, 4);
     assert_eq!(va, vb);
-    let probe = isac::compress::Batch::from_fn(16, 8, |i, j| ((i * 8 + j) as f64 * 0.1).sin());
-    let (mut ya, mut yb, mut yc) = (probe.clone(), probe.clone(), probe.clone());
-    a.reconstruct(&probe, &mut ya);
-    b.reconstruct(&probe, &mut yb);
-    c.reconstruct(&probe, &mut yc);
-    assert_eq!(ya, yb, "same seed, same model");
-    assert_ne!(ya, yc, "another seed, another model");
-    assert_eq!(a.encode(&probe).shape(), (16, 2));
+    assert_eq!(on_probe(&a), on_probe(&b), "same seed, same model");
+    assert_ne!(on_probe(&a), on_probe(&c), "another seed, another model");
+    assert_eq!(a.encode(&on_probe(&a)).shape(), (16, 2));
 }
 
 #[test]
 fn snapshots_are_the_weights_of_their_epoch_and_survive_the_model_file() {
-    use isac::compress::{AeSettings, Autoencoder, Batch};
-    let exp = small(8, 20, 100, "");
-    let system = System::build(&exp).unwrap();
-    let rec = system.record_training(&exp, &[8]).unwrap();
+    use isac::compress::{AeSettings, Autoencoder};
+    let rows = small_training_rows();
     let plain = AeSettings {
         hidden: vec![32, 32],
         epochs: 5,
         patience: 1,
         min_epochs: 1,
+        restarts_below_pca: 0,
         ..Default::default()
     };
     // Early stopping may end the plain run before epoch 5; with a snapshot
@@ -105,16 +115,11 @@ fn snapshots_are_the_weights_of_their_epoch_and_survive_the_model_file() {
             epochs.lock().unwrap().push((epoch, validation_mse));
         }
     };
-    let (ae, report) = Autoencoder::train(&rec[0], 3, &snapped, 7, &observe).unwrap();
-    let (same, same_report) = Autoencoder::train(&rec[0], 3, &reference, 7, &|_| {}).unwrap();
+    let (ae, report) = Autoencoder::train(&rows, 3, &snapped, 7, &observe).unwrap();
+    let (same, same_report) = Autoencoder::train(&rows, 3, &reference, 7, &|_| {}).unwrap();
     let curve = epochs.into_inner().unwrap();
     assert_eq!(report.epochs_run, 5, "{report:?}");
-    let probe = Batch::from_fn(16, 8, |i, j| ((i * 8 + j) as f64 * 0.1).sin());
-    let out = |m: &Autoencoder| {
-        let mut y = probe.clone();
-        m.reconstruct(&probe, &mut y);
-        y
-    };
+    let out = on_probe;
     // Keeping snapshots does not change the training.
     assert_eq!(out(&ae), out(&same));
     assert_eq!(report.best_validation_mse, same_report.best_validation_mse);
@@ -144,6 +149,86 @@ fn snapshots_are_the_weights_of_their_epoch_and_survive_the_model_file() {
     let bytes = same.to_bytes(&same_report);
     assert!(!String::from_utf8_lossy(&bytes[..200]).contains("snapshots"));
     assert!(Autoencoder::from_bytes(&bytes).unwrap().0.snapshots().is_empty());
+}
+
+#[test]
+fn a_model_below_pcas_bar_trains_on_in_warm_restarts_and_one_above_it_does_not() {
+    // `restarts_below_pca`: while the kept weights' validation MSE is above
+    // PCA's on the same split, training goes on for another cycle of
+    // `epochs` epochs; the first cycle is the schedule without restarts.
+    use isac::compress::autoencoder::TrainEvent;
+    use isac::compress::{AeSettings, Autoencoder};
+    let rows = small_training_rows();
+    // One epoch of a small network is far from PCA's bar.
+    let once = AeSettings {
+        hidden: vec![16],
+        batch_size: 64,
+        epochs: 1,
+        min_epochs: 1,
+        restarts_below_pca: 0,
+        ..Default::default()
+    };
+    let restarted = AeSettings {
+        restarts_below_pca: 3,
+        ..once.clone()
+    };
+    let curve = |s: &AeSettings, k: usize| {
+        let epochs = std::sync::Mutex::new(Vec::new());
+        let observe = |e: TrainEvent| {
+            if let TrainEvent::Epoch {
+                epoch, validation_mse, ..
+            } = e
+            {
+                epochs.lock().unwrap().push((epoch, validation_mse));
+            }
+        };
+        let (ae, report) = Autoencoder::train(&rows, k, s, 7, &observe).unwrap();
+        (ae, report, epochs.into_inner().unwrap())
+    };
+    let (_, base, base_curve) = curve(&once, 2);
+    assert!(
+        base.best_validation_mse > base.pca_validation_mse,
+        "the one-epoch model misses the bar: {base:?}"
+    );
+    let (_, more, more_curve) = curve(&restarted, 2);
+    assert!(more.epochs_run > 1, "{more:?}");
+    assert!(more.epochs_run <= 4, "at most 3 restarts: {more:?}");
+    assert_eq!(more_curve[0], base_curve[0], "the first cycle is the schedule");
+    assert_eq!(more_curve.len(), more.epochs_run);
+    assert!(
+        more.best_validation_mse < base.best_validation_mse,
+        "{more:?} vs {base:?}"
+    );
+    // It stops at the first cycle that reaches the bar, or after the last.
+    let reached = more_curve.iter().position(|c| c.1 <= more.pca_validation_mse);
+    assert_eq!(more.epochs_run, reached.map_or(4, |i| i + 1), "{more_curve:?}");
+    assert_eq!(more.pca_validation_mse, base.pca_validation_mse);
+    // At k = obs dim PCA is exact: no network reaches its bar, so no restart.
+    let (_, full, _) = curve(&restarted, 8);
+    assert!(full.best_validation_mse > full.pca_validation_mse);
+    assert_eq!(full.epochs_run, 1, "{full:?}");
+    // A model that reaches the bar in its schedule is the model without restarts.
+    let long = AeSettings {
+        hidden: vec![32, 32],
+        epochs: 30,
+        min_epochs: 30,
+        learning_rate: 3e-3,
+        ..once.clone()
+    };
+    let (plain, plain_report, _) = curve(&long, 2);
+    assert!(
+        plain_report.best_validation_mse <= plain_report.pca_validation_mse,
+        "{plain_report:?}"
+    );
+    let (again, again_report, _) = curve(
+        &AeSettings {
+            restarts_below_pca: 3,
+            ..long.clone()
+        },
+        2,
+    );
+    assert_eq!(again_report.epochs_run, plain_report.epochs_run);
+    assert_eq!(on_probe(&again), on_probe(&plain));
 }
 
 #[test]

@@ -317,6 +317,7 @@ fn quantiser_trained(mode: &str) -> String {
     batch_size = 256
     epochs = 30
     patience = 5
+    restarts_below_pca = 0
     quantizer_training = "{mode}"
     [sweep]
     methods = ["ae"]
@@ -392,6 +393,7 @@ fn a_last_batch_of_one_row_does_not_break_quantiser_training() {
             batch_size: 10,
             epochs: 3,
             min_epochs: 1,
+            restarts_below_pca: 0,
             quantizer_training: mode,
             ..Default::default()
         };

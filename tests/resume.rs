@@ -170,4 +170,40 @@ fn resumed_and_merged_runs_keep_every_row_and_outlook() {
     d.isac(&["merge", "s/linear"]).ok();
     assert_eq!(d.rows("s/linear.csv"), all);
     assert!(has_outlooks("s/linear.json"), "after a merge");
+
+    // A resumed run's manifest keeps the records of the models behind the
+    // rows it kept: the k = 2 model is not trained again (its rows are
+    // kept), and its fit is listed as the first run trained it.
+    d.create("ae.toml", SMALL_AE);
+    d.isac(&["run", "ae.toml", "--out", "a", "--cache", "c1", "-q"]).ok();
+    let fits = |name: &str| -> Vec<(usize, String, usize, f64)> {
+        d.manifest(name)
+            .fits
+            .iter()
+            .map(|f| {
+                let t = f.training.as_ref().expect("a trained model");
+                let status = format!("{:?}", f.cache.as_ref().expect("a cache record").status);
+                (f.key.comp_dim, status, t.epochs_run, t.best_validation_mse)
+            })
+            .collect()
+    };
+    let whole_fits = fits("a/small_ae.json");
+    assert_eq!(whole_fits.iter().map(|f| f.0).collect::<Vec<_>>(), vec![2, 4]);
+    let text = d.read("a/small_ae.csv");
+    let comp = column(&text, "comp_dims");
+    let kept: Vec<&str> = text
+        .lines()
+        .enumerate()
+        .filter(|(i, l)| *i == 0 || l.split(',').nth(comp) == Some("2"))
+        .map(|(_, l)| l)
+        .collect();
+    assert_eq!(kept.len(), 3, "{kept:?}");
+    d.create("a/small_ae.csv", kept.join("\n") + "\n");
+    let out = d.isac(&["run", "ae.toml", "--out", "a", "--cache", "c2"]).ok();
+    assert!(out.stderr.contains("trained ae sensor=0 obs=8 comp=4"), "{out}");
+    assert!(
+        !out.stderr.contains("comp=2"),
+        "the kept rows' model is not needed: {out}"
+    );
+    assert_eq!(fits("a/small_ae.json"), whole_fits);
 }

@@ -25,6 +25,7 @@ epochs = 6
 min_epochs = 2
 patience = 1
 snapshots = [1, 2, 4, 6]
+restarts_below_pca = 0
 [[sweep]]
 methods = ["ae"]
 modes = ["online", "offline"]

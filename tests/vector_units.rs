@@ -28,6 +28,7 @@ steps = 40
 [autoencoder]
 batch_size = 128
 epochs = 1
+restarts_below_pca = 0
 [[sweep]]
 methods = ["uc", "pca", "ae"]
 modes = ["online"]

@@ -81,6 +81,16 @@ pub struct AeSettings {
     pub min_epochs: usize,
     /// Linear learning-rate warm-up over this many epochs (may be fractional; 0: none).
     pub warmup_epochs: f64,
+    /// Warm restarts for a model that misses PCA's bar (Sec. IV-B, "at least
+    /// match PCA"): while the kept weights' validation MSE is above PCA's on
+    /// the same split, training goes on for another cycle of `epochs` epochs
+    /// (the same warm-up and decay, Adam's state kept; run to its end, as
+    /// its rate starts high again), at most this many times. Not for a task loss (no PCA bar) or k >= obs dim (PCA exact).
+    /// Left out of the serialised settings at its default, so the configs'
+    /// fingerprints and row identities stay what they were; the model cache
+    /// key carries it on its own.
+    #[serde(skip_serializing_if = "is_default_restarts")]
+    pub restarts_below_pca: usize,
     /// Learning-rate decay after the warm-up: `cosine` (to 0 at `epochs`) or `none`.
     pub decay: Decay,
     /// How observations are scaled for training: `global` (one scale for
@@ -118,6 +128,13 @@ pub struct AeSettings {
 
 fn is_zero(v: &u64) -> bool {
     *v == 0
+}
+
+/// The default of [`AeSettings::restarts_below_pca`].
+const DEFAULT_RESTARTS: usize = 2;
+
+fn is_default_restarts(v: &usize) -> bool {
+    *v == DEFAULT_RESTARTS
 }
 
 /// What a model is trained for beyond eq. (2): a task loss's data, and the
@@ -199,6 +216,7 @@ impl Default for AeSettings {
             patience: 3,
             min_epochs: 6,
             warmup_epochs: 0.5,
+            restarts_below_pca: DEFAULT_RESTARTS,
             decay: Decay::Cosine,
             standardise: Standardise::Global,
             loss: AeLoss::Reconstruction,
@@ -504,77 +522,95 @@ impl Autoencoder {
         let bs = settings.batch_size.max(1);
         let steps = train_idx.len().div_ceil(bs);
         let total_steps = steps * settings.epochs;
-        for epoch in 1..=settings.epochs {
-            epochs_run = epoch;
-            let epoch_started = Instant::now();
-            let mut loss_sum = 0.0;
-            train_idx.shuffle(&mut shuffle_rng);
-            for (step, batch) in train_idx.chunks(bs).enumerate() {
-                if crate::experiment::interrupt::requested() {
-                    return Err(Error::Interrupted("training stopped before it finished".into()));
-                }
-                let x = Tensor::<2>::from_data(TensorData::new(gather(batch), [batch.len(), o]), &ad);
-                let y = match link.as_ref().filter(|_| batch.len() > 1) {
-                    None => model.forward(x.clone()),
-                    Some(l) => {
-                        let z = model.encode(x.clone());
-                        let shape = [batch.len(), k];
-                        let constant = |v: Vec<f32>| Tensor::<2>::from_data(TensorData::new(v, shape), &ad);
-                        // z + e sd(z): e a constant of the graph, the batch's sd differentiable.
-                        let e = match settings.quantizer_training {
-                            QuantizerTraining::Noise => l.noise(shape[0] * k, &mut link_rng),
-                            QuantizerTraining::StraightThrough => {
-                                let values = z.clone().into_data().try_into_vec::<f32>().expect("f32 latents");
-                                l.straight_through(&values, k, &mut link_rng)
-                            }
-                            QuantizerTraining::None => unreachable!("a link is modelled only when training with it"),
-                        };
-                        let sd = z.clone().var(0).add_scalar(1e-12).sqrt().expand(shape);
-                        model.decode(z + constant(e) * sd)
-                    }
-                };
-                let loss = match &task {
-                    None => mse.forward(y, x, Reduction::Mean),
-                    Some(t) => t.batch(batch, y - x, &ad),
-                };
-                let value = loss.clone().into_scalar::<f32>() as f64;
-                loss_sum += value * batch.len() as f64;
-                let grads = GradientsParams::from_grads(loss.backward(), &model);
-                let rate = settings.rate_at((epoch - 1) * steps + step, total_steps);
-                model = optim.step(rate, model, grads);
-                observe(TrainEvent::Step {
-                    epoch,
-                    step: step + 1,
-                    steps,
-                    loss: value,
-                });
-            }
-            let samples_per_second = train_idx.len() as f64 / epoch_started.elapsed().as_secs_f64();
-            let plain = model.valid();
-            let val = match &task {
-                None => validation_mse(&plain, &val_data, o, &scale, &device, through),
-                Some(t) => t.value(val_idx, &errors(&plain, &val_data, o, &device, through)),
-            };
-            observe(TrainEvent::Epoch {
-                epoch,
-                epochs: settings.epochs,
-                train_loss: loss_sum / train_idx.len() as f64,
-                validation_mse: val,
-                samples_per_second,
-            });
-            if !val.is_finite() {
-                return Err(Error::Numerical(format!(
-                    "autoencoder training diverged at epoch {epoch}"
-                )));
-            }
-            if settings.snapshots.contains(&epoch) {
-                kept.push((epoch, val, plain.clone()));
-            }
-            let improved = best.as_ref().is_none_or(|(_, b, _)| val < *b);
-            if improved {
-                best = Some((plain, val, epoch));
-            } else if epoch >= min_epochs && epoch - best.as_ref().map_or(0, |b| b.2) >= settings.patience.max(1) {
+        // Cycle 0 is the schedule; each further one a warm restart while the
+        // kept model misses PCA's bar (`restarts_below_pca`).
+        let restarts = if task.is_some() || k >= o {
+            0
+        } else {
+            settings.restarts_below_pca
+        };
+        for cycle in 0..=restarts {
+            if cycle > 0 && best.as_ref().is_some_and(|(_, b, _)| *b <= pca_validation_mse) {
                 break;
+            }
+            let cycle_start = epochs_run;
+            for epoch in cycle_start + 1..=cycle_start + settings.epochs {
+                epochs_run = epoch;
+                let epoch_started = Instant::now();
+                let mut loss_sum = 0.0;
+                train_idx.shuffle(&mut shuffle_rng);
+                for (step, batch) in train_idx.chunks(bs).enumerate() {
+                    if crate::experiment::interrupt::requested() {
+                        return Err(Error::Interrupted("training stopped before it finished".into()));
+                    }
+                    let x = Tensor::<2>::from_data(TensorData::new(gather(batch), [batch.len(), o]), &ad);
+                    let y = match link.as_ref().filter(|_| batch.len() > 1) {
+                        None => model.forward(x.clone()),
+                        Some(l) => {
+                            let z = model.encode(x.clone());
+                            let shape = [batch.len(), k];
+                            let constant = |v: Vec<f32>| Tensor::<2>::from_data(TensorData::new(v, shape), &ad);
+                            // z + e sd(z): e a constant of the graph, the batch's sd differentiable.
+                            let e = match settings.quantizer_training {
+                                QuantizerTraining::Noise => l.noise(shape[0] * k, &mut link_rng),
+                                QuantizerTraining::StraightThrough => {
+                                    let values = z.clone().into_data().try_into_vec::<f32>().expect("f32 latents");
+                                    l.straight_through(&values, k, &mut link_rng)
+                                }
+                                QuantizerTraining::None => {
+                                    unreachable!("a link is modelled only when training with it")
+                                }
+                            };
+                            let sd = z.clone().var(0).add_scalar(1e-12).sqrt().expand(shape);
+                            model.decode(z + constant(e) * sd)
+                        }
+                    };
+                    let loss = match &task {
+                        None => mse.forward(y, x, Reduction::Mean),
+                        Some(t) => t.batch(batch, y - x, &ad),
+                    };
+                    let value = loss.clone().into_scalar::<f32>() as f64;
+                    loss_sum += value * batch.len() as f64;
+                    let grads = GradientsParams::from_grads(loss.backward(), &model);
+                    let rate = settings.rate_at((epoch - cycle_start - 1) * steps + step, total_steps);
+                    model = optim.step(rate, model, grads);
+                    observe(TrainEvent::Step {
+                        epoch,
+                        step: step + 1,
+                        steps,
+                        loss: value,
+                    });
+                }
+                let samples_per_second = train_idx.len() as f64 / epoch_started.elapsed().as_secs_f64();
+                let plain = model.valid();
+                let val = match &task {
+                    None => validation_mse(&plain, &val_data, o, &scale, &device, through),
+                    Some(t) => t.value(val_idx, &errors(&plain, &val_data, o, &device, through)),
+                };
+                observe(TrainEvent::Epoch {
+                    epoch,
+                    epochs: cycle_start + settings.epochs,
+                    train_loss: loss_sum / train_idx.len() as f64,
+                    validation_mse: val,
+                    samples_per_second,
+                });
+                if !val.is_finite() {
+                    return Err(Error::Numerical(format!(
+                        "autoencoder training diverged at epoch {epoch}"
+                    )));
+                }
+                if settings.snapshots.contains(&epoch) {
+                    kept.push((epoch, val, plain.clone()));
+                }
+                let improved = best.as_ref().is_none_or(|(_, b, _)| val < *b);
+                if improved {
+                    best = Some((plain, val, epoch));
+                } else if cycle == 0
+                    && epoch >= min_epochs
+                    && epoch - best.as_ref().map_or(0, |b| b.2) >= settings.patience.max(1)
+                {
+                    break;
+                }
             }
         }
         let (net, best_val, best_epoch) =
@@ -654,10 +690,14 @@ impl Autoencoder {
         target: TrainFor<'_>,
     ) -> cache::Key {
         let link = target.link.filter(|_| settings.quantizer_training.trains());
+        let restarts = settings.restarts_below_pca as u64;
         let settings = serde_json::to_vec(settings).expect("settings serialise");
         let mut key = cache::KeyBuilder::new(CACHE_KIND);
         key.bytes(BACKEND.as_bytes())
             .bytes(BLOCKING.as_bytes())
+            // Models trained before the warm restarts below PCA's bar are trained again.
+            .bytes(b"restarts_below_pca")
+            .u64(restarts)
             .u64(k as u64)
             .u64(seed)
             .bytes(&settings)

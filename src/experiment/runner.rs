@@ -330,9 +330,10 @@ pub fn run(exp: &Experiment, out_dir: &Path, env: RunEnv<'_>, opts: RunOptions) 
         count: s.count,
         units: (0..n).filter(|&u| mine[u]).collect(),
     });
+    let all_fits = with_kept_fits(&manifest_path, fits.reports.clone(), &plan, exp, &mine, &resume.todo);
     let runs = Runs {
         memory,
-        fits: &fits.reports,
+        fits: &all_fits,
         recording_seconds: fits.recording_seconds,
         total_seconds: started.elapsed().as_secs_f64(),
         reused,
@@ -353,4 +354,47 @@ pub fn run(exp: &Experiment, out_dir: &Path, env: RunEnv<'_>, opts: RunOptions) 
         .cloned()
         .collect();
     Ok(report(results, fits.reports, fits.recording_seconds, reused, computed))
+}
+
+/// This run's fits and, when it resumed, the earlier manifest's records of
+/// the fits behind the rows it kept (fitted by the earlier run, not again),
+/// so that the manifest describes every model behind its file's rows.
+fn with_kept_fits(
+    manifest_path: &Path,
+    mut fits: Vec<FitReport>,
+    plan: &Plan,
+    exp: &Experiment,
+    mine: &[bool],
+    todo: &[usize],
+) -> Vec<FitReport> {
+    let kept: std::collections::BTreeSet<FitKey> = (0..plan.units.len())
+        .filter(|u| mine[*u] && !todo.contains(u))
+        .flat_map(|u| plan.units[u].fits(exp))
+        .collect();
+    if kept.is_empty() {
+        return fits;
+    }
+    let Ok(earlier) = Manifest::read(manifest_path) else {
+        return fits;
+    };
+    for f in earlier.fits {
+        if kept.contains(&f.key) && !fits.iter().any(|r| r.key == f.key) {
+            fits.push(f);
+        }
+    }
+    // In the order a fresh run lists them: by sensor set, then as the
+    // sweep first needs them.
+    let mut order: Vec<FitKey> = Vec::new();
+    for key in (0..plan.units.len())
+        .filter(|u| mine[*u])
+        .flat_map(|u| plan.units[u].fits(exp))
+    {
+        if !order.contains(&key) {
+            order.push(key);
+        }
+    }
+    order.sort_by(|a, b| a.obs_dims.cmp(&b.obs_dims));
+    let at = |k: &FitKey| order.iter().position(|o| o == k).unwrap_or(usize::MAX);
+    fits.sort_by_key(|f| at(&f.key));
+    fits
 }

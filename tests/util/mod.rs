@@ -373,17 +373,20 @@ pub fn csv_rows(path: &Path) -> Vec<Row> {
         .collect()
 }
 
+/// The position of column `name` in the header of CSV `text`.
+pub fn column(text: &str, name: &str) -> usize {
+    let header = text.lines().next().expect("a header");
+    header
+        .split(',')
+        .position(|c| c == name)
+        .unwrap_or_else(|| panic!("no column {name} in {header}"))
+}
+
 /// The lines of a CSV file without the `seconds` column (the only one that
 /// varies between runs of the same config).
 pub fn rows_without_time(path: &Path) -> Vec<String> {
     let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    let at = text
-        .lines()
-        .next()
-        .unwrap()
-        .split(',')
-        .position(|c| c == "seconds")
-        .unwrap();
+    let at = column(&text, "seconds");
     text.lines()
         .map(|l| {
             let mut fields: Vec<&str> = l.split(',').collect();
@@ -479,7 +482,9 @@ pub struct BelowBar {
 }
 
 /// The committed models below PCA's bar: training failures, reported in the
-/// README, until the protocol is fixed for them.
+/// README. All were trained before the warm restarts below the bar
+/// (`[autoencoder] restarts_below_pca`, session 16); the paper-scale rerun
+/// retrains them (but the k = obs dim ones, where PCA is exact).
 pub const BELOW_PCA_BAR: &[BelowBar] = &[
     BelowBar {
         configs: &[],
