@@ -85,7 +85,8 @@ pub struct AeSettings {
     /// match PCA"): while the kept weights' validation MSE is above PCA's on
     /// the same split, training goes on for another cycle of `epochs` epochs
     /// (the same warm-up and decay, Adam's state kept; run to its end, as
-    /// its rate starts high again), at most this many times. Not for a task loss (no PCA bar) or k >= obs dim (PCA exact).
+    /// its rate starts high again), at most this many times. Not for a task
+    /// loss (no PCA bar) or k >= obs dim (PCA exact).
     /// Left out of the serialised settings at its default, so the configs'
     /// fingerprints and row identities stay what they were; the model cache
     /// key carries it on its own.

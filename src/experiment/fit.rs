@@ -388,6 +388,20 @@ fn fit_one(
     Ok((c, report, snapshots))
 }
 
+/// The fits of `keys` by sensor set (in obs-dims order), each set's in
+/// the order the keys first name them, without repeats: the order in which
+/// [`fit_all`] makes and reports them.
+pub fn by_sensor_set(keys: &[FitKey]) -> BTreeMap<&[usize], Vec<&FitKey>> {
+    let mut sets: BTreeMap<&[usize], Vec<&FitKey>> = BTreeMap::new();
+    for key in keys {
+        let list = sets.entry(&key.obs_dims).or_default();
+        if !list.contains(&key) {
+            list.push(key);
+        }
+    }
+    sets
+}
+
 /// Records the uncompressed training loop (all sensors) of every sensor set
 /// among `keys` and `quantised` and fits each key's compressor (repeats
 /// fitted once); for the sets of `quantised`, the moments of every
@@ -401,13 +415,7 @@ pub fn fit_all(
     quantised: &[Vec<usize>],
     env: RunEnv<'_>,
 ) -> Result<Fits> {
-    let mut sets: BTreeMap<&[usize], Vec<&FitKey>> = BTreeMap::new();
-    for key in keys {
-        let list = sets.entry(&key.obs_dims).or_default();
-        if !list.contains(&key) {
-            list.push(key);
-        }
-    }
+    let mut sets = by_sensor_set(keys);
     for obs in quantised {
         sets.entry(obs).or_default();
     }

@@ -382,19 +382,13 @@ fn with_kept_fits(
             fits.push(f);
         }
     }
-    // In the order a fresh run lists them: by sensor set, then as the
-    // sweep first needs them.
-    let mut order: Vec<FitKey> = Vec::new();
-    for key in (0..plan.units.len())
+    // In the order a fresh run lists them.
+    let needed: Vec<FitKey> = (0..plan.units.len())
         .filter(|u| mine[*u])
         .flat_map(|u| plan.units[u].fits(exp))
-    {
-        if !order.contains(&key) {
-            order.push(key);
-        }
-    }
-    order.sort_by(|a, b| a.obs_dims.cmp(&b.obs_dims));
-    let at = |k: &FitKey| order.iter().position(|o| o == k).unwrap_or(usize::MAX);
+        .collect();
+    let order: Vec<&FitKey> = fit::by_sensor_set(&needed).into_values().flatten().collect();
+    let at = |k: &FitKey| order.iter().position(|o| *o == k).unwrap_or(usize::MAX);
     fits.sort_by_key(|f| at(&f.key));
     fits
 }
