@@ -152,6 +152,55 @@ fn snapshots_are_the_weights_of_their_epoch_and_survive_the_model_file() {
 }
 
 #[test]
+fn the_report_records_every_epoch_and_a_stopped_training_is_the_start_of_the_whole() {
+    // `TrainReport::history`: one record per epoch, the kept epoch's the
+    // least validation loss, carried through the model cache; `stop_after`
+    // ends a training on its schedule, so its epochs are the first of the
+    // whole training's (what the regression test holds committed models to).
+    use isac::compress::autoencoder::TrainFor;
+    use isac::compress::{AeSettings, Autoencoder};
+    let rows = small_training_rows();
+    let s = AeSettings {
+        hidden: vec![16],
+        batch_size: 64,
+        epochs: 4,
+        min_epochs: 4,
+        restarts_below_pca: 0,
+        ..Default::default()
+    };
+    let (ae, full) = Autoencoder::train(&rows, 3, &s, 5, &|_| {}).unwrap();
+    assert_eq!(full.epochs_run, 4, "{full:?}");
+    let epochs: Vec<usize> = full.history.iter().map(|e| e.epoch).collect();
+    assert_eq!(epochs, [1, 2, 3, 4]);
+    let least = full
+        .history
+        .iter()
+        .map(|e| e.validation_mse)
+        .fold(f64::INFINITY, f64::min);
+    assert_eq!(full.best_validation_mse, least, "{full:?}");
+    assert_eq!(full.history[full.best_epoch - 1].validation_mse, least);
+    assert!(full
+        .history
+        .iter()
+        .all(|e| e.train_loss.is_finite() && e.train_loss > 0.0));
+    let (_, back) = Autoencoder::from_bytes(&ae.to_bytes(&full)).unwrap();
+    assert_eq!(back.history, full.history, "the cache keeps the history");
+
+    let stopped = TrainFor {
+        stop_after: Some(2),
+        ..Default::default()
+    };
+    let (_, start) = Autoencoder::train_for(&rows, 3, &s, 5, stopped, &|_| {}).unwrap();
+    assert_eq!(start.epochs_run, 2, "{start:?}");
+    assert_eq!(start.history[..], full.history[..2]);
+    assert_eq!(start.pca_validation_mse, full.pca_validation_mse);
+    assert!(
+        Autoencoder::cache_key_for(&rows, 3, &s, 5, stopped) != Autoencoder::cache_key(&rows, 3, &s, 5),
+        "a stopped training is not cached as the whole"
+    );
+}
+
+#[test]
 fn a_model_below_pcas_bar_trains_on_in_warm_restarts_and_one_above_it_does_not() {
     // `restarts_below_pca`: while the kept weights' validation MSE is above
     // PCA's on the same split, training goes on for another cycle of
@@ -418,7 +467,7 @@ fn a_task_trained_autoencoder_is_trained_on_the_error_it_causes() {
     use isac::compress::autoencoder::{TaskData, TrainFor};
     let task_for = |d| TrainFor {
         task: Some(d),
-        link: None,
+        ..Default::default()
     };
     use isac::compress::task::Objective;
     use isac::compress::task_loss::AeLoss;
@@ -458,7 +507,10 @@ fn a_task_trained_autoencoder_is_trained_on_the_error_it_causes() {
     );
     // Its cache key is not the reconstruction model's.
     let key = |d: Option<TaskData>| {
-        let target = TrainFor { task: d, link: None };
+        let target = TrainFor {
+            task: d,
+            ..Default::default()
+        };
         isac::compress::Autoencoder::cache_key_for(&rec[0], 2, &task, 3, target)
     };
     assert_ne!(

@@ -404,6 +404,7 @@ fn a_last_batch_of_one_row_does_not_break_quantiser_training() {
                 range: 4.0,
                 dithered: true,
             }),
+            ..Default::default()
         };
         let (_, report) = isac::compress::Autoencoder::train_for(&y, 2, &settings, 1, target, &|_| {})
             .unwrap_or_else(|e| panic!("{mode:?}: {e}"));

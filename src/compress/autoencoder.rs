@@ -147,6 +147,11 @@ pub struct TrainFor<'a> {
     pub task: Option<TaskData<'a>>,
     /// The link the latent is quantised on.
     pub link: Option<LinkModel>,
+    /// End training after this many epochs, the schedule (warm-up, decay
+    /// over `epochs`) unchanged: the start of a training, to hold it to a
+    /// committed record (`history`) without running it all. `None`: train
+    /// to the end.
+    pub stop_after: Option<usize>,
 }
 
 /// A task loss's training data: each sample's filter gain and posterior
@@ -384,6 +389,23 @@ pub struct TrainReport {
     /// uncompressed filter's own weighted error), its reference.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub task_loss_uncompressed: Option<f64>,
+    /// Every epoch run, in order: its mean training loss and validation
+    /// loss, exact (empty for a model cached before it was recorded).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub history: Vec<EpochRecord>,
+}
+
+/// One epoch of a training, as [`TrainReport::history`] records it.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct EpochRecord {
+    /// Epoch, from 1 (counting on through warm restarts).
+    pub epoch: usize,
+    /// Mean training loss of the epoch's batches (standardised units; the
+    /// task loss for a task-trained model).
+    pub train_loss: f64,
+    /// Validation loss after the epoch (observation units, as
+    /// `best_validation_mse`).
+    pub validation_mse: f64,
 }
 
 /// A trained autoencoder.
@@ -520,6 +542,7 @@ impl Autoencoder {
         // Early stopping cannot end training before the last snapshot.
         let min_epochs = settings.min_epochs.max(settings.snapshots.last().copied().unwrap_or(0));
         let mut epochs_run = 0;
+        let mut history = Vec::new();
         let bs = settings.batch_size.max(1);
         let steps = train_idx.len().div_ceil(bs);
         let total_steps = steps * settings.epochs;
@@ -530,7 +553,8 @@ impl Autoencoder {
         } else {
             settings.restarts_below_pca
         };
-        for cycle in 0..=restarts {
+        let stop_after = target.stop_after.unwrap_or(usize::MAX);
+        'cycles: for cycle in 0..=restarts {
             if cycle > 0 && best.as_ref().is_some_and(|(_, b, _)| *b <= pca_validation_mse) {
                 break;
             }
@@ -588,10 +612,16 @@ impl Autoencoder {
                     None => validation_mse(&plain, &val_data, o, &scale, &device, through),
                     Some(t) => t.value(val_idx, &errors(&plain, &val_data, o, &device, through)),
                 };
+                let train_loss = loss_sum / train_idx.len() as f64;
+                history.push(EpochRecord {
+                    epoch,
+                    train_loss,
+                    validation_mse: val,
+                });
                 observe(TrainEvent::Epoch {
                     epoch,
                     epochs: cycle_start + settings.epochs,
-                    train_loss: loss_sum / train_idx.len() as f64,
+                    train_loss,
                     validation_mse: val,
                     samples_per_second,
                 });
@@ -606,7 +636,12 @@ impl Autoencoder {
                 let improved = best.as_ref().is_none_or(|(_, b, _)| val < *b);
                 if improved {
                     best = Some((plain, val, epoch));
-                } else if cycle == 0
+                }
+                if epoch >= stop_after {
+                    break 'cycles;
+                }
+                if !improved
+                    && cycle == 0
                     && epoch >= min_epochs
                     && epoch - best.as_ref().map_or(0, |b| b.2) >= settings.patience.max(1)
                 {
@@ -625,6 +660,7 @@ impl Autoencoder {
             seconds,
             samples_per_second: (epochs_run * train_idx.len()) as f64 / seconds,
             task_loss_uncompressed: task.as_ref().map(|t| t.uncompressed(val_idx)),
+            history,
         };
         let mut ae = Autoencoder {
             net,
@@ -714,6 +750,9 @@ impl Autoencoder {
             key.u64(u64::from(l.bits))
                 .f64s([l.range].into_iter())
                 .u64(u64::from(l.dithered));
+        }
+        if let Some(n) = target.stop_after {
+            key.bytes(b"stop_after").u64(n as u64);
         }
         key.finish()
     }

@@ -326,6 +326,19 @@ struct Recording {
     seconds: f64,
 }
 
+/// The seed an autoencoder of `key` is trained with (its initialisation,
+/// validation split and shuffles): derived from the experiment's seed, the
+/// sensor, k, the sensor set and `[autoencoder] seed`.
+pub fn model_seed(exp: &Experiment, key: &FitKey) -> u64 {
+    let mut owners = vec![key.sensor as u64, key.comp_dim as u64];
+    owners.extend(key.obs_dims.iter().map(|&o| o as u64));
+    // A model seed of 0 keeps the owners (and so every committed model) as they were.
+    if exp.raw.autoencoder.seed != 0 {
+        owners.push(exp.raw.autoencoder.seed);
+    }
+    streams::derive_seed(exp.seed(), Purpose::ModelInit, &owners)
+}
+
 /// Fits one compressor on the recording `rec` of its sensor set; a
 /// task-trained autoencoder's loss weighs errors by `weight`.
 fn fit_one(
@@ -345,13 +358,7 @@ fn fit_one(
         Method::Pca => Arc::new(Pca::fit(&recs[s], k)?),
         Method::Uc | Method::Task => unreachable!("{} is not fitted to recordings", key.method.name()),
         Method::Ae => {
-            let mut owners = vec![s as u64, k as u64];
-            owners.extend(key.obs_dims.iter().map(|&o| o as u64));
-            // A model seed of 0 keeps the owners (and so every committed model) as they were.
-            if exp.raw.autoencoder.seed != 0 {
-                owners.push(exp.raw.autoencoder.seed);
-            }
-            let seed = streams::derive_seed(exp.seed(), Purpose::ModelInit, &owners);
+            let seed = model_seed(exp, key);
             let bits = key.bits.map_or_else(String::new, |b| format!(" bits={b}"));
             let label = format!("ae sensor={s} obs={} comp={k}{bits}", join(&key.obs_dims));
             let target = TrainFor {
@@ -361,6 +368,7 @@ fn fit_one(
                     range: exp.raw.link.range,
                     dithered: exp.raw.link.quantizer == QuantizerKind::Dithered,
                 }),
+                stop_after: None,
             };
             let (mut ae, report, used, key) = fit_autoencoder(exp, &recs[s], target, k, seed, &label, env)?;
             let cached = (env.cache.map(|c| (c, &key)), used.loaded());
