@@ -520,9 +520,11 @@ fn run_all(
     progress: &Progress,
 ) -> Result<Vec<Ran>> {
     let cache = (!models.no_cache).then(|| ModelCache::resolve(models.cache.as_deref()));
+    let trained = crate::experiment::fit::Trained::default();
     let env = crate::experiment::fit::RunEnv {
         progress,
         cache: cache.as_ref(),
+        trained: Some(&trained),
     };
     let mut reports = Vec::new();
     for exp in exps {

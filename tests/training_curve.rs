@@ -86,6 +86,16 @@ fn every_autoencoder_point_is_evaluated_at_every_snapshot_and_the_kept_epoch_is_
     let out = d.isac(&["run", "curve.toml", "--out", "o"]).ok();
     assert!(!out.stderr.contains("trained ae"), "nothing is retrained: {out}");
     assert_eq!(rows_without_col(&d.read("o/curve_epochs.csv"), "seconds"), first);
+    // Without a cache each model is trained once, by the sweep, and its
+    // snapshots serve the epoch rows: the same rows.
+    let out = d.isac(&["run", "curve.toml", "--out", "n", "--no-cache"]).ok();
+    assert_eq!(
+        out.stderr.matches("trained ae").count(),
+        2,
+        "one training per model: {out}"
+    );
+    assert_eq!(out.stderr.matches("trained earlier in this run").count(), 2, "{out}");
+    assert_eq!(rows_without_col(&d.read("n/curve_epochs.csv"), "seconds"), first);
 }
 
 /// The CSV text without column `col`.

@@ -135,6 +135,29 @@ pub struct RunEnv<'a> {
     pub progress: &'a Progress,
     /// The model cache (`None`: train every model, store nothing).
     pub cache: Option<&'a ModelCache>,
+    /// Without a cache, the models trained so far in this invocation, so
+    /// that its budget schedules and training snapshots use the sweep's
+    /// models instead of training them again (`None`: keep none).
+    pub trained: Option<&'a Trained>,
+}
+
+/// The autoencoders trained in one invocation without a model cache
+/// (`--no-cache`), held in memory as the cache would hold them (model and
+/// training report, [`Autoencoder::to_bytes`]) under their cache keys.
+#[derive(Default)]
+pub struct Trained(std::sync::Mutex<HashMap<cache::Key, Vec<u8>>>);
+
+impl Trained {
+    fn get(&self, key: &cache::Key) -> Option<(Autoencoder, TrainReport)> {
+        let held = self.0.lock().expect("trained models lock");
+        held.get(key)
+            .map(|bytes| Autoencoder::from_bytes(bytes).expect("a model held in memory reads back"))
+    }
+
+    fn keep(&self, key: cache::Key, ae: &Autoencoder, report: &TrainReport) {
+        let bytes = ae.to_bytes(report);
+        self.0.lock().expect("trained models lock").insert(key, bytes);
+    }
 }
 
 /// The compressors fitted for a run, what each cost, and the time spent
@@ -272,6 +295,14 @@ fn fit_autoencoder(
             }
             None => CacheStatus::Trained,
         };
+    } else if let Some((ae, report)) = env.trained.and_then(|t| t.get(&key)) {
+        env.progress
+            .log(&format!("{label}: the model trained earlier in this run (no cache)"));
+        let used = CacheUse {
+            status: CacheStatus::Disabled,
+            file: None,
+        };
+        return Ok((ae, report, used, key));
     }
     let bar = env.progress.bar(0, label.to_string(), "steps");
     let started = Instant::now();
@@ -314,6 +345,8 @@ fn fit_autoencoder(
     let mut file = None;
     if let Some(cache) = env.cache {
         file = Some(cache.store(kind, &key, &ae.to_bytes(&report))?);
+    } else if let Some(trained) = env.trained {
+        trained.keep(key, &ae, &report);
     }
     Ok((ae, report, CacheUse { status, file }, key))
 }

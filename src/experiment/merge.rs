@@ -328,6 +328,7 @@ mod tests {
         let env = RunEnv {
             progress: &progress,
             cache: None,
+            trained: None,
         };
         let whole = dir.path().join("whole");
         run(&exp, &whole, env, RunOptions::default()).unwrap();
