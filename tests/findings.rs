@@ -35,8 +35,9 @@ fn committed_results_show_the_single_sensor_findings() {
         }
     }
     // (2) Below N_x, L2 and L3 rise sharply: for PCA from k = 3 down; for
-    // our AE only from k = 2 down (its k = 3 and k = 4 models are within a
-    // few percent of each other, k = 3 the lower: README, finding 2).
+    // our AE (session 17's models) only from k = 1 down (its k = 3 and k = 4
+    // models are within a few percent of each other, k = 3 the lower, and
+    // its k = 2 model keeps the loop near them: README, finding 2).
     for method in ["pca", "ae"] {
         let state = |k: &str| at(&fig3, method, "online", "20", k, "state_mse");
         assert!(state("1") > 100.0 * state("4"), "{method}");
@@ -45,7 +46,12 @@ fn committed_results_show_the_single_sensor_findings() {
         }
     }
     let ae = |k: &str| at(&fig3, "ae", "online", "20", k, "state_mse");
-    assert!(ae("2") > 50.0 * ae("3"), "the AE's sharp rise is below k = 3");
+    assert!(
+        ae("2") < 1.5 * ae("3"),
+        "the AE's k = 2 model is within 50% of its k = 3 one"
+    );
+    assert!(ae("1") > 1e4 * ae("2"), "the AE's sharp rise is below k = 2");
+    assert!(ae("3") < ae("4"), "AE k = 3 below k = 4");
     assert!((ae("3") / ae("4") - 1.0).abs() < 0.05, "AE k = 3 and 4 within 5%");
     assert!(
         at(&fig3, "pca", "online", "20", "3", "state_mse") > 100.0 * at(&fig3, "pca", "online", "20", "4", "state_mse")

@@ -3,19 +3,25 @@
 
 use crate::util::*;
 
-/// Configs too slow to rerun whole in the suite (the task design per split
-/// dominates: alloc4_task_search's 1000 exhaustive splits take 10 minutes),
-/// rerun on fewer budgets instead: every row of the reduced run must be a
-/// committed row, field for field (a point's row does not depend on which
-/// other points run), but for the `best` marks that the other budgets set.
-const REDUCED: &[(&str, &[&str])] = &[(
-    "alloc4_task_search",
-    &[
-        "sweep.0.budgets=[2, 3]",
-        "sweep.1.budgets=[2, 3]",
-        "sweep.2.budgets=[2, 3]",
-    ],
-)];
+/// Configs too slow to rerun whole in the suite, rerun on fewer budgets
+/// instead: every row of the reduced run must be a committed row, field for
+/// field (a point's row does not depend on which other points run), but for
+/// the `best` marks that the other budgets set. alloc4_task_search: the task
+/// design per split dominates (its 1000 exhaustive splits take 10 minutes);
+/// bits_alloc: its 1506 choices of (k, bits) per sensor within 32 bits take
+/// about 10 minutes on 2 cores, the 101 within 8 bits (every bits value, k
+/// up to 8) half a minute.
+const REDUCED: &[(&str, &[&str])] = &[
+    (
+        "alloc4_task_search",
+        &[
+            "sweep.0.budgets=[2, 3]",
+            "sweep.1.budgets=[2, 3]",
+            "sweep.2.budgets=[2, 3]",
+        ],
+    ),
+    ("bits_alloc", &["sweep.0.bit_budgets=[8]"]),
+];
 
 /// Every row of `fresh` is the committed row of its `point_id`, `best`,
 /// `check` and `seconds` aside.
@@ -92,4 +98,44 @@ fn committed_results_are_what_the_committed_configs_produce() {
             assert_eq!(a, b, "{name}: committed row differs from a rerun");
         }
     }
+}
+
+#[test]
+fn fig3s_committed_model_at_k4_starts_training_to_the_bit_as_it_was_trained() {
+    // The committed AE rows come from models trained to the same bits on
+    // every x86-64 CPU (README, "Autoencoder"). Fig. 3's obs-20, k = 4
+    // model, retrained here for the first epoch of its schedule only, must
+    // give the training loss, validation loss and PCA bar its manifest
+    // records, exactly: a change of data, seed, schedule, kernel or
+    // blocking shows at the first epoch.
+    use isac::compress::autoencoder::{Autoencoder, TrainFor};
+    use isac::experiment::config;
+    use isac::experiment::fit::{self, FitKey};
+    use isac::point::Method;
+    use isac::system::System;
+    let root = Dir::repo();
+    let m = manifest(&root.join("results/fig3.json"));
+    let committed = m
+        .fits
+        .iter()
+        .find(|f| f.key.method == Method::Ae && f.key.comp_dim == 4 && f.key.obs_dims == [20])
+        .and_then(|f| f.training.clone())
+        .expect("results/fig3.json records the training of its obs-20, k = 4 model");
+    assert!(
+        !committed.history.is_empty(),
+        "results/fig3.json's k = 4 model has no epoch history (trained before it was recorded)"
+    );
+    let exp = config::load(&root.join(config_file(&m)), &overrides(&m)).unwrap();
+    let system = System::build(&exp).unwrap();
+    let rows = system.record_training(&exp, &[20]).unwrap().remove(0);
+    let settings = &exp.raw.autoencoder;
+    let key = FitKey::new(&[20], 0, Method::Ae, 4, &[], settings.quantizer_training);
+    let target = TrainFor {
+        stop_after: Some(1),
+        ..Default::default()
+    };
+    let (_, fresh) = Autoencoder::train_for(&rows, 4, settings, fit::model_seed(&exp, &key), target, &|_| {}).unwrap();
+    assert_eq!(fresh.epochs_run, 1, "{fresh:?}");
+    assert_eq!(fresh.history[..], committed.history[..1], "the first epoch");
+    assert_eq!(fresh.pca_validation_mse, committed.pca_validation_mse, "PCA's bar");
 }
