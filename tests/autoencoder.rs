@@ -244,6 +244,11 @@ fn a_model_below_pcas_bar_trains_on_in_warm_restarts_and_one_above_it_does_not()
     assert!(more.epochs_run <= 4, "at most 3 restarts: {more:?}");
     assert_eq!(more_curve[0], base_curve[0], "the first cycle is the schedule");
     assert_eq!(more_curve.len(), more.epochs_run);
+    let history: Vec<(usize, f64)> = more.history.iter().map(|e| (e.epoch, e.validation_mse)).collect();
+    assert_eq!(
+        history, more_curve,
+        "the report's history counts on through the restarts"
+    );
     assert!(
         more.best_validation_mse < base.best_validation_mse,
         "{more:?} vs {base:?}"
