@@ -49,6 +49,19 @@ fn on_probe(m: &isac::compress::Autoencoder) -> isac::compress::Batch {
     y
 }
 
+/// A 16-unit network trained for `epochs` epochs at batch 64, no early
+/// stopping before them and no warm restarts: seconds on `small_training_rows`.
+fn tiny(epochs: usize) -> isac::compress::AeSettings {
+    isac::compress::AeSettings {
+        hidden: vec![16],
+        batch_size: 64,
+        epochs,
+        min_epochs: epochs,
+        restarts_below_pca: 0,
+        ..Default::default()
+    }
+}
+
 #[test]
 fn autoencoder_learns_and_is_lossless_for_control_at_the_state_dimension() {
     let exp = small(20, 100, 200, "");
@@ -106,18 +119,8 @@ fn snapshots_are_the_weights_of_their_epoch_and_survive_the_model_file() {
         min_epochs: 5,
         ..plain.clone()
     };
-    let epochs = std::sync::Mutex::new(Vec::new());
-    let observe = |e: isac::compress::autoencoder::TrainEvent| {
-        if let isac::compress::autoencoder::TrainEvent::Epoch {
-            epoch, validation_mse, ..
-        } = e
-        {
-            epochs.lock().unwrap().push((epoch, validation_mse));
-        }
-    };
-    let (ae, report) = Autoencoder::train(&rows, 3, &snapped, 7, &observe).unwrap();
+    let (ae, report) = Autoencoder::train(&rows, 3, &snapped, 7, &|_| {}).unwrap();
     let (same, same_report) = Autoencoder::train(&rows, 3, &reference, 7, &|_| {}).unwrap();
-    let curve = epochs.into_inner().unwrap();
     assert_eq!(report.epochs_run, 5, "{report:?}");
     let out = on_probe;
     // Keeping snapshots does not change the training.
@@ -128,8 +131,12 @@ fn snapshots_are_the_weights_of_their_epoch_and_survive_the_model_file() {
     for s in snaps {
         // Each snapshot's validation loss is the one its epoch reported.
         assert_eq!(
-            Some(&(s.epoch, s.validation_mse)),
-            curve.iter().find(|c| c.0 == s.epoch)
+            Some((s.epoch, s.validation_mse)),
+            report
+                .history
+                .iter()
+                .find(|e| e.epoch == s.epoch)
+                .map(|e| (e.epoch, e.validation_mse))
         );
         if s.epoch == report.best_epoch {
             assert_eq!(out(&s.model), out(&ae), "the kept epoch's snapshot is the kept model");
@@ -158,16 +165,9 @@ fn the_report_records_every_epoch_and_a_stopped_training_is_the_start_of_the_who
     // ends a training on its schedule, so its epochs are the first of the
     // whole training's (what the regression test holds committed models to).
     use isac::compress::autoencoder::TrainFor;
-    use isac::compress::{AeSettings, Autoencoder};
+    use isac::compress::Autoencoder;
     let rows = small_training_rows();
-    let s = AeSettings {
-        hidden: vec![16],
-        batch_size: 64,
-        epochs: 4,
-        min_epochs: 4,
-        restarts_below_pca: 0,
-        ..Default::default()
-    };
+    let s = tiny(4);
     let (ae, full) = Autoencoder::train(&rows, 3, &s, 5, &|_| {}).unwrap();
     assert_eq!(full.epochs_run, 4, "{full:?}");
     let epochs: Vec<usize> = full.history.iter().map(|e| e.epoch).collect();
@@ -209,14 +209,7 @@ fn a_model_below_pcas_bar_trains_on_in_warm_restarts_and_one_above_it_does_not()
     use isac::compress::{AeSettings, Autoencoder};
     let rows = small_training_rows();
     // One epoch of a small network is far from PCA's bar.
-    let once = AeSettings {
-        hidden: vec![16],
-        batch_size: 64,
-        epochs: 1,
-        min_epochs: 1,
-        restarts_below_pca: 0,
-        ..Default::default()
-    };
+    let once = tiny(1);
     let restarted = AeSettings {
         restarts_below_pca: 3,
         ..once.clone()
