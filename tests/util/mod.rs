@@ -487,13 +487,6 @@ pub struct BelowBar {
 /// retrains them (but the k = obs dim ones, where PCA is exact).
 pub const BELOW_PCA_BAR: &[BelowBar] = &[
     BelowBar {
-        configs: &[],
-        obs_dims: &[50],
-        sensor: 0,
-        comp_dim: 4,
-        readme: "Fig. 4's model at obs 50 (k = 4) misses the bar",
-    },
-    BelowBar {
         configs: &["lossless_ae_stated_nominal", "lossless_ae_stated_aware"],
         obs_dims: &[20],
         sensor: 0,
