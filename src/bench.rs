@@ -6,6 +6,8 @@
 
 use std::time::Instant;
 
+mod fma_peak;
+
 use crate::compress::{Compressor, Identity, Pca};
 use crate::error::Result;
 use crate::experiment::config;
@@ -180,6 +182,28 @@ fn autoencoder_cases(train: &crate::compress::Batch, obs_dim: usize) -> Result<(
             "system"
         }
     );
+    let threads = rayon::current_num_threads();
+    let mut fma = None;
+    for width in [fma_peak::Width::Avx2, fma_peak::Width::Avx512] {
+        let Some(g) = fma_peak::gflops(width, threads, 3) else {
+            println!("fma f32 peak {:<8} not on this CPU", width.name());
+            continue;
+        };
+        let used = width == fma_peak::Width::Avx2;
+        if used {
+            fma = Some(g);
+        }
+        println!(
+            "fma f32 peak {:<8} {threads} threads {g:>7.1} GFLOP/s  ({:.1} on 1 thread; {})",
+            width.name(),
+            fma_peak::gflops(width, 1, 3).unwrap_or(0.0),
+            if used {
+                "the width gemm's kernels run at"
+            } else {
+                "not used by training: gemm's x86-v4 feature is off"
+            }
+        );
+    }
     let mut last = None;
     for batch in [256, 1024] {
         let s = AeSettings {
@@ -192,9 +216,10 @@ fn autoencoder_cases(train: &crate::compress::Batch, obs_dim: usize) -> Result<(
         let (ae, report) = Autoencoder::train(train, k, &s, 1, &|_| {})?;
         let gflops = report.samples_per_second * 3.0 * fwd / 1e9;
         println!(
-            "ae train batch {batch:<5}            {:>7.0} samples/s  {gflops:>6.1} GFLOP/s  {:.0}% of peak",
+            "ae train batch {batch:<5}            {:>7.0} samples/s  {gflops:>6.1} GFLOP/s  {:.0}% of the gemm peak, {}",
             report.samples_per_second,
-            100.0 * gflops / peak
+            100.0 * gflops / peak,
+            fma.map_or("no fma peak".into(), |f| format!("{:.0}% of the avx2 fma peak", 100.0 * gflops / f))
         );
         last = Some(ae);
     }
