@@ -189,7 +189,8 @@ pub struct BenchArgs {
     /// Timed repeats after one warm-up; the best is reported.
     #[arg(long, default_value_t = 5)]
     pub repeat: usize,
-    /// Also measure autoencoder training (batch 256 and 1024), inference and the GEMM peak.
+    /// Also measure autoencoder training (batch 256 and 1024), inference, the GEMM peak and the
+    /// CPU's FP32 FMA peak.
     #[arg(long)]
     pub ae: bool,
 }
