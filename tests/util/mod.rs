@@ -487,13 +487,6 @@ pub struct BelowBar {
 /// retrains them (but the k = obs dim ones, where PCA is exact).
 pub const BELOW_PCA_BAR: &[BelowBar] = &[
     BelowBar {
-        configs: &["lossless_ae_stated_nominal", "lossless_ae_stated_aware"],
-        obs_dims: &[20],
-        sensor: 0,
-        comp_dim: 4,
-        readme: "the stated weights' model at obs 20 (k = 4) misses it",
-    },
-    BelowBar {
         configs: &["alloc4_ae_small"],
         obs_dims: &[10, 10, 10, 10],
         sensor: 0,
