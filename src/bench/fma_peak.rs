@@ -95,41 +95,41 @@ fn chains(width: Width, iters: u64) -> f32 {
     }
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-fn chains_avx2(iters: u64) -> f32 {
-    use std::arch::x86_64::*;
-    let b = _mm256_set1_ps(0.999_999);
-    let c = _mm256_set1_ps(1e-7);
-    let mut a = [_mm256_setzero_ps(); CHAINS as usize];
-    for (i, v) in a.iter_mut().enumerate() {
-        *v = _mm256_set1_ps(i as f32);
-    }
-    for _ in 0..iters {
-        for v in a.iter_mut() {
-            *v = _mm256_fmadd_ps(*v, b, c);
+/// One chain kernel per width, the same loop over that width's intrinsics:
+/// 12 accumulators from a = i, each `iters` times a <- a * b + c, then the
+/// sum of their first lanes (so the work cannot be optimised away).
+macro_rules! chain_kernel {
+    ($name:ident, $features:literal, $set1:ident, $fmadd:ident, $first:ident) => {
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = $features)]
+        fn $name(iters: u64) -> f32 {
+            use std::arch::x86_64::*;
+            let (b, c) = ($set1(0.999_999), $set1(1e-7));
+            let mut a: [_; CHAINS as usize] = std::array::from_fn(|i| $set1(i as f32));
+            for _ in 0..iters {
+                for v in a.iter_mut() {
+                    *v = $fmadd(*v, b, c);
+                }
+            }
+            a.iter().map(|v| $first(*v)).sum()
         }
-    }
-    a.iter().map(|v| _mm256_cvtss_f32(*v)).sum()
+    };
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-fn chains_avx512(iters: u64) -> f32 {
-    use std::arch::x86_64::*;
-    let b = _mm512_set1_ps(0.999_999);
-    let c = _mm512_set1_ps(1e-7);
-    let mut a = [_mm512_setzero_ps(); CHAINS as usize];
-    for (i, v) in a.iter_mut().enumerate() {
-        *v = _mm512_set1_ps(i as f32);
-    }
-    for _ in 0..iters {
-        for v in a.iter_mut() {
-            *v = _mm512_fmadd_ps(*v, b, c);
-        }
-    }
-    a.iter().map(|v| _mm512_cvtss_f32(*v)).sum()
-}
+chain_kernel!(
+    chains_avx2,
+    "avx2,fma",
+    _mm256_set1_ps,
+    _mm256_fmadd_ps,
+    _mm256_cvtss_f32
+);
+chain_kernel!(
+    chains_avx512,
+    "avx512f",
+    _mm512_set1_ps,
+    _mm512_fmadd_ps,
+    _mm512_cvtss_f32
+);
 
 #[cfg(test)]
 mod tests {
@@ -137,7 +137,7 @@ mod tests {
 
     #[test]
     fn the_chains_compute_what_they_count() {
-        // 3 rounds of a <- a * b + c from a = i, in f64 against the kernel.
+        // 3 rounds of a <- a * b + c from a = i, fused in scalar f32, against the kernel.
         for width in [Width::Avx2, Width::Avx512] {
             if !width.available() {
                 continue;
