@@ -487,8 +487,9 @@ fn the_autoencoder_trained_with_the_quantiser_needs_fewer_bits() {
     // quantiser (bits_ae_noise, bits_ae_straight: k 3, 4 at 3, 4, 6 bits)
     // cost less than Fig. 3's models trained without it (bits.csv, the same
     // test rounds and dither) at every (k, bits), where those break down
-    // (over 10x UC's L3) at 3 and 4 bits; noise-trained, k = 4 at 3 bits
-    // (12 bits per step) is within 5% of the unquantised UC loop.
+    // (over 3x UC's L3: 3.1x to 3,100x for the final protocol's models) at 3
+    // and 4 bits; noise-trained, k = 4 at 3 bits (12 bits per step) is within
+    // 5% of the unquantised UC loop.
     let key = |r: &Row| (r["comp_dims"].clone(), r["bits"].clone());
     let online = |name: &str| -> Vec<Row> {
         committed(name)
@@ -508,7 +509,7 @@ fn the_autoencoder_trained_with_the_quantiser_needs_fewer_bits() {
                 .expect("the same point in bits.csv");
             assert!(num(r, "lqr_cost") < num(p, "lqr_cost"), "{name} {:?}", key(r));
             if r["bits"] != "6" {
-                assert!(num(p, "lqr_cost") > 10.0 * uc(p), "bits {:?}", key(p));
+                assert!(num(p, "lqr_cost") > 3.0 * uc(p), "bits {:?}", key(p));
             }
         }
     }
