@@ -482,9 +482,10 @@ pub struct BelowBar {
 }
 
 /// The committed models below PCA's bar: training failures, reported in the
-/// README. All were trained before the warm restarts below the bar
-/// (`[autoencoder] restarts_below_pca`, session 16); the paper-scale rerun
-/// retrains them (but the k = obs dim ones, where PCA is exact).
+/// README. Only the k = obs dim models of `alloc4_ae_small` are left: PCA
+/// is the identity there (error 0), which a ReLU network only approaches;
+/// the warm restarts below the bar (`[autoencoder] restarts_below_pca`,
+/// session 16) took every other model of the reruns below it.
 pub const BELOW_PCA_BAR: &[BelowBar] = &[
     BelowBar {
         configs: &["alloc4_ae_small"],
@@ -513,13 +514,6 @@ pub const BELOW_PCA_BAR: &[BelowBar] = &[
         sensor: 3,
         comp_dim: 10,
         readme: "`alloc4_ae_small`'s four models at k = obs dim = 10 miss it",
-    },
-    BelowBar {
-        configs: &["alloc4_ae_small"],
-        obs_dims: &[10, 10, 10, 10],
-        sensor: 0,
-        comp_dim: 9,
-        readme: "and its sensor-0 model at k = 9 misses it",
     },
 ];
 
