@@ -484,8 +484,9 @@ pub struct BelowBar {
 /// The committed models below PCA's bar: training failures, reported in the
 /// README. Only the k = obs dim models of `alloc4_ae_small` are left: PCA
 /// is the identity there (error 0), which a ReLU network only approaches;
-/// the warm restarts below the bar (`[autoencoder] restarts_below_pca`,
-/// session 16) took every other model of the reruns below it.
+/// every other committed model reaches the bar (the reruns' failures were
+/// taken below it by the warm restarts, `[autoencoder] restarts_below_pca`,
+/// session 16).
 pub const BELOW_PCA_BAR: &[BelowBar] = &[
     BelowBar {
         configs: &["alloc4_ae_small"],
