@@ -2,14 +2,55 @@
 """Compare a rerun of one config against the committed results (issue 15).
 
 usage: rerun_compare.py NEW_DIR NAME [COMMITTED_DIR]
+       rerun_compare.py --cache CACHE_DIR NAME [COMMITTED_DIR]
 
 Rows: keyed by point_id (or method/mode/policy/schedule/obs_dims where the
 file has none); every field but `seconds` is compared. Fits: every trained
 fit in NEW_DIR/NAME.json is compared, history entry by history entry, with
 each committed manifest's fit that has the same cache file basename, and
 checked against PCA's validation bar (not for loss = "control" models).
+
+With --cache, no rerun manifest is needed (a run stopped before it wrote
+one): every autoencoder fit of the committed NAME.json is looked up in
+CACHE_DIR by its cache file basename, and the training history in that
+file's own header is compared with the manifest's.
 """
-import csv, glob, json, os, sys
+import csv, glob, json, os, struct, sys
+
+# The cache file: 52 bytes of envelope (magic, format version, key, payload
+# length; src/compress/cache.rs), then the payload, whose first 8 bytes are
+# the length of its JSON header (src/compress/autoencoder.rs).
+ENVELOPE = 8 + 4 + 32 + 8
+
+def cache_header(path):
+    with open(path, "rb") as f:
+        b = f.read()
+    (n,) = struct.unpack_from("<Q", b, ENVELOPE)
+    return json.loads(b[ENVELOPE + 8 : ENVELOPE + 8 + n])
+
+if sys.argv[1] == "--cache":
+    cache_dir, name = sys.argv[2], sys.argv[3]
+    old_dir = sys.argv[4] if len(sys.argv) > 4 else os.path.join(os.path.dirname(__file__), "..")
+    man = json.load(open(os.path.join(old_dir, name + ".json")))
+    same = differ = absent = 0
+    for f in man.get("fits", []) or []:
+        t = f.get("training")
+        c = os.path.basename((f.get("cache") or {}).get("file", ""))
+        if not t or not t.get("history") or not c:
+            continue
+        label = f"sensor {f.get('sensor')} obs {f.get('obs_dims')} k {f.get('comp_dim')}"
+        path = os.path.join(cache_dir, c)
+        if not os.path.exists(path):
+            absent += 1
+            print(f"  fit {label}: {c} not in {cache_dir}")
+            continue
+        h = cache_header(path)["report"]["history"]
+        ok = h == t["history"]
+        same += ok
+        differ += not ok
+        print(f"  fit {label}: cache file history {'identical to' if ok else 'DIFFERS from'} {name}.json")
+    print(f"== {name}.json against {cache_dir}: {same} histories identical, {differ} differ, {absent} not in the cache")
+    sys.exit(0)
 
 new_dir, name = sys.argv[1], sys.argv[2]
 old_dir = sys.argv[3] if len(sys.argv) > 3 else os.path.join(os.path.dirname(__file__), "..")
