@@ -309,19 +309,23 @@ fn committed_task_trained_rows_say_what_the_readme_says() {
         .iter()
         .all(|f| f.training.as_ref().is_some_and(|t| t.task_loss_uncompressed.is_some())));
     // On the array node (nonlinear_task) the control-trained autoencoder is
-    // within 1% of UC from comp 2, like the reconstruction-trained one of
-    // nonlinear.csv, but not below it at comp 2 and 3; at comp 1 both stay
-    // far from UC (which is ahead there depends on the models: session 9's
-    // task-trained one against session 22's reconstruction-trained one); the
-    // NIS test flags nearly every round of it (its code is not y plus small
-    // noise).
+    // within 1% of UC at every comp dim from 2 but 4 (a heavy tail there),
+    // and above the reconstruction-trained one of nonlinear.csv at every comp
+    // dim from 2; at comp 1 both stay far from UC, the reconstruction-trained
+    // one ahead on the final protocol (session 8's and 9's models had the
+    // other order); the NIS test flags nearly every round of it (its code is
+    // not y plus small noise).
     if let (Some(task), Some(recon)) = (committed_ae("nonlinear_task"), committed_ae("nonlinear")) {
         let l3 = |rows: &[Row], k: usize| at(rows, "ae", "online", "32", &k.to_string(), "lqr_cost");
         let uc = at(&task, "uc", "online", "32", "32", "lqr_cost");
-        assert!(l3(&task, 2) < 1.01 * uc && l3(&task, 1) > 10.0 * uc && l3(&recon, 1) > 10.0 * uc);
-        for k in [2, 3] {
+        for k in [2, 3, 5, 6, 8] {
+            assert!(l3(&task, k) < 1.01 * uc, "k {k}: {} vs {uc}", l3(&task, k));
+        }
+        assert!(l3(&task, 4) > 1.01 * uc);
+        for k in [2, 3, 4, 5, 6, 8] {
             assert!(l3(&task, k) > l3(&recon, k), "k {k}");
         }
+        assert!(l3(&recon, 1) > 10.0 * uc && l3(&task, 1) > l3(&recon, 1));
         let m = manifest(&Dir::repo().join("results/nonlinear_task.json"));
         let lost: Vec<usize> = m.points.iter().filter_map(|p| p.lost_track_rounds).collect();
         assert!(lost[1..].iter().all(|&n| n > 900), "{lost:?}");
