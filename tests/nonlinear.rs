@@ -333,8 +333,9 @@ fn committed_task_trained_rows_say_what_the_readme_says() {
     // On the array and the linear node together (nonlinear_two_task, the
     // same rounds as nonlinear_two): within 5% of the fused UC loop from
     // comp 2, where the reconstruction-trained one needs 3; closer than it
-    // at every comp dim; within 1% at none up to 6; at comp 1 far from UC
-    // but 50 times below the reconstruction-trained model.
+    // at every comp dim; within 1% at none up to 6; at comp 1 a stable loop
+    // (within 50% of UC, more than 5% above it), 1000 times below the
+    // reconstruction-trained model.
     if let (Some(task), Some(recon)) = (committed_ae("nonlinear_two_task"), committed_ae("nonlinear_two")) {
         let l3 = |rows: &[Row], k: usize| at(rows, "ae", "online", "32;20", &format!("{k};{k}"), "lqr_cost");
         let uc = at(&task, "uc", "online", "32;20", "32;20", "lqr_cost");
@@ -352,6 +353,7 @@ fn committed_task_trained_rows_say_what_the_readme_says() {
             );
             assert!(l3(&task, k) < l3(&recon, k), "k {k}");
         }
-        assert!(l3(&task, 1) > 10.0 * uc && 50.0 * l3(&task, 1) < l3(&recon, 1));
+        assert!(l3(&task, 1) < 1.5 * uc && l3(&task, 1) > 1.05 * uc, "comp 1: {}", l3(&task, 1));
+        assert!(1000.0 * l3(&task, 1) < l3(&recon, 1));
     }
 }
