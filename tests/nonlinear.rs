@@ -353,7 +353,11 @@ fn committed_task_trained_rows_say_what_the_readme_says() {
             );
             assert!(l3(&task, k) < l3(&recon, k), "k {k}");
         }
-        assert!(l3(&task, 1) < 1.5 * uc && l3(&task, 1) > 1.05 * uc, "comp 1: {}", l3(&task, 1));
+        assert!(
+            l3(&task, 1) < 1.5 * uc && l3(&task, 1) > 1.05 * uc,
+            "comp 1: {}",
+            l3(&task, 1)
+        );
         assert!(1000.0 * l3(&task, 1) < l3(&recon, 1));
     }
 }
