@@ -23,14 +23,22 @@ import csv, glob, json, os, struct, sys
 ENVELOPE = 8 + 4 + 32 + 8
 
 def cache_header(path):
+    """The JSON header of a cache file (read without its weights)."""
     with open(path, "rb") as f:
-        b = f.read()
-    (n,) = struct.unpack_from("<Q", b, ENVELOPE)
-    return json.loads(b[ENVELOPE + 8 : ENVELOPE + 8 + n])
+        f.seek(ENVELOPE)
+        (n,) = struct.unpack("<Q", f.read(8))
+        return json.loads(f.read(n))
 
-if sys.argv[1] == "--cache":
-    cache_dir, name = sys.argv[2], sys.argv[3]
-    old_dir = sys.argv[4] if len(sys.argv) > 4 else os.path.join(os.path.dirname(__file__), "..")
+args = sys.argv[1:]
+cache_dir = None
+if args and args[0] == "--cache":
+    cache_dir, args = args[1], args[2:]
+else:
+    new_dir, args = args[0], args[1:]
+name = args[0]
+old_dir = args[1] if len(args) > 1 else os.path.join(os.path.dirname(__file__), "..")
+
+if cache_dir is not None:
     man = json.load(open(os.path.join(old_dir, name + ".json")))
     same = differ = absent = 0
     for f in man.get("fits", []) or []:
@@ -52,8 +60,6 @@ if sys.argv[1] == "--cache":
     print(f"== {name}.json against {cache_dir}: {same} histories identical, {differ} differ, {absent} not in the cache")
     sys.exit(0)
 
-new_dir, name = sys.argv[1], sys.argv[2]
-old_dir = sys.argv[3] if len(sys.argv) > 3 else os.path.join(os.path.dirname(__file__), "..")
 
 def rows(path):
     with open(path) as f:
