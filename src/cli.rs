@@ -172,6 +172,10 @@ pub struct RunArgs {
     /// it and compute only the missing ones).
     #[arg(long)]
     pub fresh: bool,
+    /// Also write OUT/<name>_rounds.csv: L2 and L3 of every test round of every simulated row,
+    /// for paired comparisons across configs. Computes every point again (as --fresh).
+    #[arg(long)]
+    pub rounds: bool,
 }
 
 /// Arguments of `isac bench`.
@@ -245,6 +249,7 @@ fn run(args: &RunArgs, progress: &Progress) -> Result<()> {
     let opts = runner::RunOptions {
         shard: args.shard.as_deref().map(Shard::parse).transpose()?,
         fresh: args.fresh,
+        rounds: args.rounds,
     };
     for ran in run_all(&exps, &args.out, &args.models, opts, progress)? {
         if progress.quiet() {
@@ -272,6 +277,7 @@ fn reproduce(args: &ReproduceArgs, progress: &Progress) -> Result<()> {
     let opts = runner::RunOptions {
         shard: None,
         fresh: args.fresh,
+        rounds: false,
     };
     let ran = run_all(&exps, &args.out, &args.models, opts, progress)?;
     let reports: Vec<&runner::RunReport> = ran.iter().filter_map(|r| r.sweep.as_ref()).collect();
@@ -309,6 +315,7 @@ fn predict(args: &PredictArgs, progress: &Progress) -> Result<()> {
     let opts = runner::RunOptions {
         shard: None,
         fresh: true,
+        rounds: false,
     };
     let models = ModelArgs {
         cache: None,
@@ -542,6 +549,13 @@ fn run_all(
                 report.csv_path.display(),
                 report.manifest_path.display()
             ));
+            if let Some((path, rows)) = &report.rounds {
+                progress.log(&format!(
+                    "{}: the test rounds of {rows} rows -> {}",
+                    exp.name(),
+                    path.display()
+                ));
+            }
         }
         // One shard runs the budget schedules (they are not split: seconds of work).
         let schedule = match opts.shard {

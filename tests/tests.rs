@@ -17,6 +17,7 @@ mod quantised;
 mod readme;
 mod regression;
 mod resume;
+mod rounds;
 mod run;
 mod schedule;
 mod sensors;

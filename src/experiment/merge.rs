@@ -335,7 +335,17 @@ mod tests {
         let parts = dir.path().join("parts");
         for index in 1..=3 {
             let shard = Some(Shard { index, count: 3 });
-            run(&exp, &parts, env, RunOptions { shard, fresh: false }).unwrap();
+            run(
+                &exp,
+                &parts,
+                env,
+                RunOptions {
+                    shard,
+                    fresh: false,
+                    rounds: false,
+                },
+            )
+            .unwrap();
         }
         // Shard 2 moved away: merge names it and writes nothing.
         let away = dir.path().join("away.csv");

@@ -23,6 +23,7 @@ use crate::experiment::plan::{Plan, Shard, Unit};
 use crate::experiment::search;
 use crate::output::manifest::{Manifest, Runs, ShardRecord};
 use crate::output::results::{self, PointResult, RowContext};
+use crate::output::rounds;
 use crate::point::Mode;
 use crate::system::System;
 
@@ -47,6 +48,8 @@ pub struct RunReport {
     /// The rows computed by this invocation, in sweep order (none when
     /// every row was kept).
     pub computed: Vec<PointResult>,
+    /// The per-round file written (`--rounds`) and how many rows it holds.
+    pub rounds: Option<(PathBuf, usize)>,
 }
 
 /// How a run is split over machines and whether it resumes.
@@ -56,6 +59,11 @@ pub struct RunOptions {
     pub shard: Option<Shard>,
     /// Recompute every point, replacing the results file (`--fresh`).
     pub fresh: bool,
+    /// Also write every simulated row's per-round values to
+    /// `OUT/<name>_rounds.csv` ([`crate::output::rounds`], `--rounds`).
+    /// The results file does not keep them, so every point is computed
+    /// again, as with `fresh` (the models come from the cache).
+    pub rounds: bool,
 }
 
 /// The final bytes of a results file: header and every row.
@@ -99,7 +107,7 @@ impl Resume {
         env: RunEnv<'_>,
     ) -> Result<Self> {
         let n = plan.units.len();
-        let existing = if opts.fresh {
+        let existing = if opts.fresh || opts.rounds {
             journal::Existing {
                 complete: vec![false; n],
                 ..Default::default()
@@ -158,6 +166,8 @@ struct Units<'a> {
     journal: Journal,
     record: &'a (dyn Fn(&PointResult) -> Vec<String> + Sync),
     env: RunEnv<'a>,
+    /// Keep every row's per-round values (`--rounds`).
+    keep_rounds: bool,
 }
 
 impl Units<'_> {
@@ -186,8 +196,9 @@ impl Units<'_> {
                 }
                 let mut r = self.eval.evaluate(p, None, !groups.is_empty())?;
                 // Per-round values serve the paired differences to a budget's
-                // choice (manifest) only: kept for the rows that compete.
-                if groups.is_empty() {
+                // choice (manifest) only: kept for the rows that compete, and
+                // for every row with `--rounds`.
+                if groups.is_empty() && !self.keep_rounds {
                     r.per_round = None;
                 }
                 self.journal.append(&[(self.record)(&r)])?;
@@ -216,7 +227,7 @@ impl Units<'_> {
                 self.eval.exp.name(),
                 self.eval.plan.units[u].label()
             ));
-            let Some(rows) = search::run(&self.eval, search)? else {
+            let Some(rows) = search::run(&self.eval, search, self.keep_rounds)? else {
                 break;
             };
             self.journal.append(&rows.iter().map(self.record).collect::<Vec<_>>())?;
@@ -254,8 +265,9 @@ pub fn run(exp: &Experiment, out_dir: &Path, env: RunEnv<'_>, opts: RunOptions) 
         .map_or_else(|| exp.name().to_string(), |s| s.stem(exp.name()));
     let csv_path = out_dir.join(format!("{stem}.csv"));
     let manifest_path = out_dir.join(format!("{stem}.json"));
+    let rounds_path = out_dir.join(format!("{stem}_rounds.csv"));
     let report =
-        |results: Vec<PointResult>, fits: Vec<FitReport>, recording_seconds: f64, reused, computed| RunReport {
+        |results: Vec<PointResult>, fits: Vec<FitReport>, recording_seconds: f64, reused, computed, rounds| RunReport {
             results,
             fits,
             recording_seconds,
@@ -265,6 +277,7 @@ pub fn run(exp: &Experiment, out_dir: &Path, env: RunEnv<'_>, opts: RunOptions) 
             reused,
             name: exp.name().to_string(),
             computed,
+            rounds,
         };
 
     // 1. Resume state.
@@ -278,7 +291,7 @@ pub fn run(exp: &Experiment, out_dir: &Path, env: RunEnv<'_>, opts: RunOptions) 
             results.len(),
             csv_path.display()
         ));
-        return Ok(report(results, Vec::new(), 0.0, reused, Vec::new()));
+        return Ok(report(results, Vec::new(), 0.0, reused, Vec::new(), None));
     }
     if reused > 0 {
         env.progress.log(&format!(
@@ -306,6 +319,7 @@ pub fn run(exp: &Experiment, out_dir: &Path, env: RunEnv<'_>, opts: RunOptions) 
         journal: Journal::start(&csv_path, &resume.kept)?,
         record: &record,
         env,
+        keep_rounds: opts.rounds,
     };
     for (u, r) in units.points(&resume.todo)? {
         resume.rows_of[u].push(r);
@@ -341,6 +355,10 @@ pub fn run(exp: &Experiment, out_dir: &Path, env: RunEnv<'_>, opts: RunOptions) 
     let manifest = Manifest::new(exp, &system, &plan, shard, &results, &runs);
     results::write_atomic(&csv_path, &csv)?;
     manifest.write(&manifest_path)?;
+    let rounds = opts
+        .rounds
+        .then(|| rounds::write(&rounds_path, &plan, &results).map(|n| (rounds_path.clone(), n)))
+        .transpose()?;
     let mut computing = vec![false; n];
     for &u in &resume.todo {
         computing[u] = true;
@@ -353,7 +371,14 @@ pub fn run(exp: &Experiment, out_dir: &Path, env: RunEnv<'_>, opts: RunOptions) 
         })
         .cloned()
         .collect();
-    Ok(report(results, fits.reports, fits.recording_seconds, reused, computed))
+    Ok(report(
+        results,
+        fits.reports,
+        fits.recording_seconds,
+        reused,
+        computed,
+        rounds,
+    ))
 }
 
 /// This run's fits and, when it resumed, the earlier manifest's records of

@@ -36,7 +36,7 @@ pub fn argmin<T>(items: &[T], value: impl Fn(&T) -> Option<f64>) -> Option<usize
 /// Returns every candidate of every step, in the order evaluated; the
 /// chosen splits are marked by [`assemble`]. `None` when a stop was asked
 /// for before the search finished.
-pub fn greedy(eval: &Evaluator<'_>, search: &AllocationSearch) -> Result<Option<Vec<PointResult>>> {
+pub fn greedy(eval: &Evaluator<'_>, search: &AllocationSearch, keep_rounds: bool) -> Result<Option<Vec<PointResult>>> {
     let mut current = vec![0; search.obs_dims.len()];
     let objective = Metric::objective(search.mode);
     let mut rows = Vec::new();
@@ -53,14 +53,25 @@ pub fn greedy(eval: &Evaluator<'_>, search: &AllocationSearch) -> Result<Option<
             break;
         }
         current = evaluated[step_winner(&evaluated, objective)].point.comp_dims.clone();
-        rows.extend(evaluated.into_iter().map(|r| PointResult { per_round: None, ..r }));
+        rows.extend(evaluated.into_iter().map(|r| without_rounds(r, keep_rounds)));
     }
     Ok(Some(rows))
 }
 
+/// `r` without its per-round values, unless `keep` (`--rounds`): a search
+/// keeps only its rows' means.
+fn without_rounds(r: PointResult, keep: bool) -> PointResult {
+    if keep {
+        r
+    } else {
+        PointResult { per_round: None, ..r }
+    }
+}
+
 /// Runs an allocation search of any kind on `eval` (see [`greedy`],
-/// [`local`] and [`predicted`]).
-pub fn run(eval: &Evaluator<'_>, search: &AllocationSearch) -> Result<Option<Vec<PointResult>>> {
+/// [`local`] and [`predicted`]); `keep_rounds`: its rows keep their
+/// per-round values.
+pub fn run(eval: &Evaluator<'_>, search: &AllocationSearch, keep_rounds: bool) -> Result<Option<Vec<PointResult>>> {
     // Evaluates points in parallel for the search (on the selection rounds
     // too when `selecting`); `None` once a stop is asked for.
     let oracle = |points: &[Point], selecting: bool| -> Result<Option<Vec<PointResult>>> {
@@ -71,14 +82,12 @@ pub fn run(eval: &Evaluator<'_>, search: &AllocationSearch) -> Result<Option<Vec
             .par_iter()
             .map(|p| eval.evaluate(p, Some(search.kind), selecting))
             .collect::<Result<Vec<_>>>()?;
-        Ok(Some(
-            rows.into_iter().map(|r| PointResult { per_round: None, ..r }).collect(),
-        ))
+        Ok(Some(rows.into_iter().map(|r| without_rounds(r, keep_rounds)).collect()))
     };
     match search.kind {
         Search::Local => local(search, |p| oracle(p, true)),
         Search::Predicted => predicted(search, |p| oracle(p, false), |p| oracle(p, true)),
-        Search::Greedy | Search::Exhaustive => greedy(eval, search),
+        Search::Greedy | Search::Exhaustive => greedy(eval, search, keep_rounds),
     }
 }
 
@@ -531,7 +540,7 @@ mod tests {
         let system = System::build(&exp).unwrap();
         let fitted = Default::default();
         let eval = Evaluator::new(&exp, &system, &fitted, &plan);
-        let rows = greedy(&eval, search).unwrap().unwrap();
+        let rows = greedy(&eval, search, false).unwrap().unwrap();
         // Every step's candidates: two per budget, each grown from the step before's winner.
         let budgets: Vec<usize> = rows.iter().map(|r| r.point.budget()).collect();
         assert_eq!(budgets, [1, 1, 2, 2, 3, 3]);

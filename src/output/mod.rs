@@ -9,4 +9,5 @@ pub mod plot;
 pub mod progress;
 pub mod rate;
 pub mod results;
+pub mod rounds;
 pub mod summary;
