@@ -399,9 +399,10 @@ fn the_local_and_predicted_searches_choose_what_exhaustive_search_chooses_with_f
 #[test]
 fn the_autoencoders_local_search_chooses_what_exhaustive_search_chooses_on_four_sensors() {
     // README, "Allocation search", the autoencoder on four sensors: in
-    // alloc4_ae_search, exhaustive search (69 splits) and local search (32)
+    // alloc4_ae_search, exhaustive search (69 splits) and local search (30)
     // choose the same split at budgets 2-4 on the selection rounds, the
-    // README's; the autoencoder's (4, 0, 0, 0), PCA's choice, costs more.
+    // README's, by L3 and (exhaustive) by L2 alike; the autoencoder's
+    // (4, 0, 0, 0), PCA's choice, costs more, beyond ten standard errors.
     let rows = committed("alloc4_ae_search");
     let of = |search: &str| -> Vec<&Row> {
         rows.iter()
@@ -409,22 +410,27 @@ fn the_autoencoders_local_search_chooses_what_exhaustive_search_chooses_on_four_
             .collect()
     };
     let (exhaustive, local) = (of(""), of("local"));
-    assert_eq!((exhaustive.len(), local.len()), (69, 32));
-    let choice = |rows: &[&Row], b: usize| -> String {
-        let tag = format!("lqr_cost@{b}");
+    assert_eq!((exhaustive.len(), local.len()), (69, 30));
+    let choice_by = |rows: &[&Row], metric: &str, b: usize| -> String {
+        let tag = format!("{metric}@{b}");
         let hits: Vec<&&Row> = rows.iter().filter(|r| r["best"].split(';').any(|t| t == tag)).collect();
         assert_eq!(hits.len(), 1, "{tag}");
         hits[0]["comp_dims"].clone()
     };
-    for (b, split) in [(2, "2;0;0;0"), (3, "2;1;0;0"), (4, "2;1;1;0")] {
-        assert_eq!(choice(&exhaustive, b), split, "exhaustive at budget {b}");
-        assert_eq!(choice(&local, b), split, "local at budget {b}");
+    for (b, split) in [(2, "2;0;0;0"), (3, "2;1;0;0"), (4, "2;2;0;0")] {
+        assert_eq!(choice_by(&exhaustive, "lqr_cost", b), split, "exhaustive at budget {b}");
+        assert_eq!(choice_by(&local, "lqr_cost", b), split, "local at budget {b}");
+        assert_eq!(choice_by(&exhaustive, "state_mse", b), split, "by L2 at budget {b}");
     }
-    let l3 = |split: &str| num(exhaustive.iter().find(|r| r["comp_dims"] == split).unwrap(), "lqr_cost");
+    let row = |split: &str| exhaustive.iter().find(|r| r["comp_dims"] == split).unwrap();
+    let (block, chosen) = (row("4;0;0;0"), row("2;2;0;0"));
     assert!(
-        l3("4;0;0;0") > l3("2;1;1;0") + 10.0 * 0.29,
+        num(block, "lqr_cost") > num(chosen, "lqr_cost") + 10.0 * num(block, "lqr_cost_se"),
         "PCA's block split is worse for the AE"
     );
+    // The README quotes the two L3s.
+    assert_eq!(format!("{:.2}", num(block, "lqr_cost")), "41.67");
+    assert_eq!(format!("{:.2}", num(chosen, "lqr_cost")), "36.57");
 }
 
 #[test]
