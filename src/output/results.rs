@@ -511,14 +511,20 @@ pub fn write_typed<R: serde::Serialize, M: serde::Serialize>(
     (manifest_path, manifest): (&Path, &M),
     what: (&'static str, &'static str),
 ) -> Result<()> {
-    let mut w = csv::Writer::from_writer(Vec::new());
-    for row in rows {
-        w.serialize(row).map_err(|e| Error::encoding(what.0, e))?;
-    }
-    let bytes = w.into_inner().map_err(|e| Error::encoding(what.0, e.into_error()))?;
+    let bytes = typed_csv_bytes(rows, what.0)?;
     let json = pretty_json(manifest).map_err(|e| Error::encoding(what.1, e))?;
     write_atomic(csv_path, &bytes)?;
     write_atomic(manifest_path, &json)
+}
+
+/// Typed `rows` as CSV bytes, the header from their field names (none
+/// without rows); `what` names the file in errors.
+pub fn typed_csv_bytes<R: serde::Serialize>(rows: &[R], what: &'static str) -> Result<Vec<u8>> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    for row in rows {
+        w.serialize(row).map_err(|e| Error::encoding(what, e))?;
+    }
+    w.into_inner().map_err(|e| Error::encoding(what, e.into_error()))
 }
 
 /// `value` as pretty-printed JSON, except that an array of numbers,

@@ -17,10 +17,10 @@
 
 use std::path::Path;
 
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::experiment::config::Search;
 use crate::experiment::plan::Plan;
-use crate::output::results::{write_atomic, PointResult};
+use crate::output::results::{typed_csv_bytes, write_atomic, PointResult};
 use crate::point::join;
 
 /// One test round of one row.
@@ -56,21 +56,26 @@ pub fn rows(plan: &Plan, results: &[PointResult]) -> Vec<RoundRow> {
         let Some(per_round) = &r.per_round else {
             continue;
         };
+        // The row's identity and coordinates, once for all its rounds.
         let p = &r.point;
-        let point_id = plan.row_id(p, r.search);
-        let search = r.search.map_or("", Search::name).to_string();
+        let row = RoundRow {
+            point_id: plan.row_id(p, r.search),
+            method: p.method.name().to_string(),
+            mode: p.mode.name().to_string(),
+            search: r.search.map_or("", Search::name).to_string(),
+            obs_dims: join(&p.obs_dims),
+            comp_dims: join(&p.comp_dims),
+            bits: join(&p.bits),
+            round: 0,
+            state_mse: None,
+            lqr_cost: None,
+        };
         for (round, (state_mse, lqr_cost)) in per_round.state_mse.iter().zip(&per_round.lqr_cost).enumerate() {
             out.push(RoundRow {
-                point_id: point_id.clone(),
-                method: p.method.name().to_string(),
-                mode: p.mode.name().to_string(),
-                search: search.clone(),
-                obs_dims: join(&p.obs_dims),
-                comp_dims: join(&p.comp_dims),
-                bits: join(&p.bits),
                 round,
                 state_mse: *state_mse,
                 lqr_cost: *lqr_cost,
+                ..row.clone()
             });
         }
     }
@@ -81,17 +86,12 @@ pub fn rows(plan: &Plan, results: &[PointResult]) -> Vec<RoundRow> {
 /// how many rows had them.
 pub fn write(path: &Path, plan: &Plan, results: &[PointResult]) -> Result<usize> {
     let lines = rows(plan, results);
-    let mut w = csv::Writer::from_writer(Vec::new());
-    if lines.is_empty() {
+    let bytes = if lines.is_empty() {
         // The header alone, so that a reader finds the columns.
-        w.write_record(COLUMNS).map_err(|e| Error::encoding("rounds CSV", e))?;
-    }
-    for line in &lines {
-        w.serialize(line).map_err(|e| Error::encoding("rounds CSV", e))?;
-    }
-    let bytes = w
-        .into_inner()
-        .map_err(|e| Error::encoding("rounds CSV", e.into_error()))?;
+        format!("{}\n", COLUMNS.join(",")).into_bytes()
+    } else {
+        typed_csv_bytes(&lines, "rounds CSV")?
+    };
     write_atomic(path, &bytes)?;
     Ok(results.iter().filter(|r| r.per_round.is_some()).count())
 }
@@ -128,9 +128,7 @@ mod tests {
             state_mse: Some(1.5),
             lqr_cost: None,
         };
-        let mut w = csv::Writer::from_writer(Vec::new());
-        w.serialize(&row).unwrap();
-        let text = String::from_utf8(w.into_inner().unwrap()).unwrap();
+        let text = String::from_utf8(typed_csv_bytes(&[row], "rounds CSV").unwrap()).unwrap();
         let mut lines = text.lines();
         assert_eq!(lines.next().unwrap(), COLUMNS.join(","));
         assert_eq!(lines.next().unwrap(), "p,pca,online,,20,4,,3,1.5,");
