@@ -288,7 +288,7 @@ fn committed_task_trained_rows_say_what_the_readme_says() {
     // control-trained autoencoder keeps the loop within 10% of UC, where the
     // best linear encoder's loop is unstable; from comp 2 on the linear task
     // encoder is closer to UC, and the task-trained AE beats Fig. 3's
-    // reconstruction-trained one at every comp dim.
+    // reconstruction-trained one in L3 at every comp dim.
     let Some(rows) = committed_ae("task_ae") else { return };
     let fig3 = committed("fig3");
     let l3 = |rows: &[Row], method: &str, k: usize| at(rows, method, "online", "20", &k.to_string(), "lqr_cost");
@@ -301,6 +301,19 @@ fn committed_task_trained_rows_say_what_the_readme_says() {
     }
     for k in 1..=4 {
         assert!(l3(&rows, "ae", k) < l3(&fig3, "ae", k), "k {k}");
+    }
+    // It pays in L2: at comp 2-4 its state error is over 4 times UC's and
+    // over 4 above the reconstruction-trained model's (the control weight
+    // leaves the estimate free where the controller does not look).
+    let l2 = |rows: &[Row], method: &str, k: usize| at(rows, method, "online", "20", &k.to_string(), "state_mse");
+    let uc_l2 = at(&rows, "uc", "online", "20", "20", "state_mse");
+    for k in 2..=4 {
+        assert!(
+            l2(&rows, "ae", k) > 4.0 * uc_l2,
+            "k {k}: {} vs {uc_l2}",
+            l2(&rows, "ae", k)
+        );
+        assert!(l2(&rows, "ae", k) > l2(&fig3, "ae", k) + 4.0, "k {k}");
     }
     // Its models are trained on the task loss (and say so).
     let m = manifest(&Dir::repo().join("results/task_ae.json"));
