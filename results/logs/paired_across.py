@@ -6,13 +6,15 @@
 PAIR is `METHOD:COMP_DIMS[:SEARCH]=METHOD:COMP_DIMS[:SEARCH]`, a row of A and a
 row of B, each the online row with those coordinates (`ae:2;1;1;0=pca:4;0;0;0`;
 SEARCH empty for a sweep point). Prints, per pair and level (L2 state_mse, L3
-lqr_cost), each row's mean over its bounded rounds and the mean and standard
-error of A - B over the rounds where both are bounded. The two configs must
+lqr_cost), each row's mean over its bounded rounds, and over the rounds where
+both are bounded the mean and standard error of A - B, its median, and in how
+many rounds A is below B. The two configs must
 share seed, plant, sensors and [simulation] (README, Outputs, Rounds CSV);
 the script checks only that both rows have the same number of rounds.
 """
 import csv
 import math
+import statistics
 import sys
 
 
@@ -55,7 +57,11 @@ def main():
             ma = mean_se([x for x in va if x is not None])[0]
             mb = mean_se([y for y in vb if y is not None])[0]
             md, se = mean_se(d)
-            print(f"{sa:>22} - {sb:<22} {col:>9}: {ma:.4f} - {mb:.4f}: {md:+.4f} +- {se:.4f} ({len(d)} rounds)")
+            below = sum(x < 0 for x in d)
+            print(
+                f"{sa:>22} - {sb:<22} {col:>9}: {ma:.4f} - {mb:.4f}: {md:+.4f} +- {se:.4f}"
+                f" ({len(d)} rounds; median {statistics.median(d):+.4f}; A < B in {below})"
+            )
 
 
 main()
