@@ -8,10 +8,10 @@ use std::time::Instant;
 
 mod fma_peak;
 
+use crate::base::error::Result;
+use crate::base::point::Mode;
 use crate::compress::{Compressor, Identity, Pca};
-use crate::error::Result;
-use crate::experiment::config;
-use crate::point::Mode;
+use crate::config;
 use crate::simulation::closed_loop::DataSet;
 use crate::system::System;
 
@@ -262,13 +262,12 @@ fn autoencoder_cases(train: &crate::compress::Batch, obs_dim: usize) -> Result<(
 
 /// The CPU features found and the code paths they select.
 fn dispatch() -> String {
-    use crate::simulation::kernels;
-    use crate::simulation::noise::Isa;
-    let features = kernels::cpu_features().join(" ");
-    let cap = kernels::simd_cap();
+    use crate::base::isa::{self, Isa};
+    let features = isa::cpu_features().join(" ");
+    let cap = isa::simd_cap();
     format!(
         "cpu features: {features}; loop kernels and counter-based noise: {}{}",
-        kernels::backend().name(),
+        isa::backend().name(),
         match cap {
             Isa::Avx512 => "",
             Isa::Avx2 => " (ISAC_SIMD=avx2)",
@@ -281,11 +280,12 @@ fn dispatch() -> String {
 /// 128 rounds, `obs_dim + N_x` components per step, component-major): the
 /// per-round xoshiro256++ streams with rand_distr's ziggurat the loop uses
 /// today, against the counter-based Philox4x32-10 ziggurat of
-/// [`crate::simulation::noise`] on the backend this CPU dispatches to.
+/// [`crate::random::noise`] on the backend this CPU dispatches to.
 fn normals(opts: &BenchOptions) {
-    use crate::simulation::{kernels, noise, streams};
+    use crate::base::isa;
+    use crate::random::{noise, streams};
     const N: usize = 128;
-    let comps = opts.obs_dim + crate::system::NX;
+    let comps = opts.obs_dim + crate::model::NX;
     let steps = 200;
     let mut out = vec![0.0; comps * N];
     let time = |f: &mut dyn FnMut()| {
@@ -314,7 +314,7 @@ fn normals(opts: &BenchOptions) {
         }
         std::hint::black_box(&out);
     });
-    let backend = kernels::backend();
+    let backend = isa::backend();
     let key = noise::Key::from_u64(streams::derive_seed(1, streams::Purpose::TestSensor, &[0]));
     let philox_rate = time(&mut || {
         for t in 0..steps {

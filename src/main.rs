@@ -8,8 +8,8 @@ use clap::Parser;
 static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 fn main() {
-    let cli = isac::cli::Cli::parse();
-    if let Err(err) = isac::cli::execute(cli) {
+    let cli = isac::app::Cli::parse();
+    if let Err(err) = isac::app::execute(cli) {
         eprintln!("isac: error: {err}");
         std::process::exit(err.exit_code());
     }

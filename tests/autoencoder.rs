@@ -2,9 +2,9 @@
 //! the state dimension, determinism), the model cache (reuse, damage,
 //! concurrent trainings) and the reduced configs' golden rows.
 
+use isac::base::point::Mode;
 use isac::compress::{Compressor, Identity};
-use isac::experiment::config;
-use isac::point::Mode;
+use isac::config;
 use isac::system::System;
 
 use crate::util::*;
@@ -467,8 +467,8 @@ fn a_task_trained_autoencoder_is_trained_on_the_error_it_causes() {
         task: Some(d),
         ..Default::default()
     };
-    use isac::compress::task::Objective;
     use isac::compress::task_loss::AeLoss;
+    use isac::model::lqr::Objective;
     // Fig. 3's weights, obs 20, k = 2 < N_x: no reconstruction of 2 numbers
     // is lossless, but a code for the controller can be nearly so.
     let exp = small(20, 100, 200, "[plant]\nq_goal = 1.0\nr_goal = 0.01\n");

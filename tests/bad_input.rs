@@ -4,7 +4,7 @@
 
 use std::fmt::Write;
 
-use isac::experiment::config;
+use isac::config;
 use rand::{RngExt, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 

@@ -1,7 +1,7 @@
 //! `isac bound`: the rate-cost curve end to end, read back as a researcher
 //! would (CSV columns, manifest), and its bad input.
 
-use isac::bound::{BoundManifest, BoundRow};
+use isac::experiment::bound::{BoundManifest, BoundRow};
 
 use crate::util::*;
 
@@ -27,7 +27,7 @@ fn bound_writes_a_monotone_curve_per_obs_dims_and_a_manifest() {
         );
     }
     let m: BoundManifest = serde_json::from_str(&d.read("out/small_bound.json")).unwrap();
-    assert_eq!(m.provenance.format, isac::bound::FORMAT);
+    assert_eq!(m.provenance.format, isac::experiment::bound::FORMAT);
     assert_eq!(m.curves.len(), 1);
     let curve = &m.curves[0];
     // The grid spans J_LQG (1 + 1e-3) to 3 J_LQG.

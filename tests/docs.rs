@@ -116,11 +116,12 @@ fn the_bound_table_is_the_committed_bound_manifests() {
     assert!(lines.len() >= 4, "{lines:?}");
     for line in lines {
         let path = Dir::repo().join(format!("results/bound/{}_bound.json", line[0]));
-        let m: isac::bound::BoundManifest = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+        let m: isac::experiment::bound::BoundManifest =
+            serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
         let curve = m
             .curves
             .iter()
-            .find(|c| isac::point::join(&c.obs_dims) == line[1])
+            .find(|c| isac::base::point::join(&c.obs_dims) == line[1])
             .unwrap_or_else(|| panic!("{}: no curve at obs dims {}", path.display(), line[1]));
         let values = [curve.j_lqg]
             .into_iter()
@@ -149,7 +150,7 @@ fn the_bits_table_is_computed_from_the_committed_rows_and_bound() {
         }
     }
     let runs: Vec<&isac::output::manifest::Manifest> = runs.iter().collect();
-    let bound = isac::bound::BoundManifest::read(&root.join("results/bound/fig3_bound.json")).unwrap();
+    let bound = isac::experiment::bound::BoundManifest::read(&root.join("results/bound/fig3_bound.json")).unwrap();
     let table =
         isac::output::rate::RateTable::of(&runs, &bound, &[20]).expect("bits.json has quantised rows at obs 20");
     let text = table.markdown();
@@ -302,7 +303,7 @@ fn the_configs_readme_lists_every_config_with_its_manifests_cost() {
     let listing = root.read("configs/README.md");
     let rows = table(&listing, "| config | what it computes |");
     // The configs `isac reproduce` runs, in its order.
-    let configs: Vec<String> = isac::cli::config_files(&root.join("configs"))
+    let configs: Vec<String> = isac::app::reproduce::config_files(&root.join("configs"))
         .unwrap()
         .into_iter()
         .map(|p| {
@@ -319,7 +320,7 @@ fn the_configs_readme_lists_every_config_with_its_manifests_cost() {
     assert_eq!(listed, configs, "configs/README.md lists every config, in path order");
     for row in &rows {
         let config = root.join("configs").join(row[0].split('`').nth(1).unwrap());
-        let exp = isac::experiment::config::load(&config, &[]).unwrap();
+        let exp = isac::config::load(&config, &[]).unwrap();
         let name = &exp.raw.name;
         let results = row[2].split('`').nth(1).unwrap().trim_end_matches('*').to_string();
         // Sweep and schedule manifests alike: read the fields they share.

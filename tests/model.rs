@@ -2,10 +2,10 @@
 //! steady-state Riccati predictions, PCA's losslessness at the state
 //! dimension, common random numbers, and divergence counting.
 
+use isac::base::point::Mode;
 use isac::compress::Identity;
-use isac::experiment::config;
-use isac::point::Mode;
-use isac::system::kalman;
+use isac::config;
+use isac::model::kalman;
 use isac::system::System;
 
 use crate::util::*;

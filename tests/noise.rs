@@ -4,7 +4,7 @@
 
 use core::ops::Range;
 
-use isac::simulation::noise::{self, Backend, Key};
+use isac::random::noise::{self, Backend, Key};
 
 const N_ROUNDS: usize = 128;
 

@@ -1,7 +1,7 @@
 //! Nonlinear ISAC sensing: array nodes, the extended Kalman
 //! filter, their defaults and their refusals.
 
-use isac::experiment::config;
+use isac::config;
 
 use crate::util::*;
 

@@ -108,10 +108,10 @@ fn fig3s_committed_model_at_k4_starts_training_to_the_bit_as_it_was_trained() {
     // give the training loss, validation loss and PCA bar its manifest
     // records, exactly: a change of data, seed, schedule, kernel or
     // blocking shows at the first epoch.
+    use isac::base::point::Method;
     use isac::compress::autoencoder::{Autoencoder, TrainFor};
-    use isac::experiment::config;
+    use isac::config;
     use isac::experiment::fit::{self, FitKey};
-    use isac::point::Method;
     use isac::system::System;
     let root = Dir::repo();
     let m = manifest(&root.join("results/fig3.json"));

@@ -12,7 +12,7 @@
 use std::fmt;
 use std::path::{Path, PathBuf};
 
-use crate::error::{Error, Result};
+use crate::base::error::{Error, Result};
 
 /// First bytes of every cache file.
 const MAGIC: &[u8; 8] = b"ISACMDL\0";
@@ -157,7 +157,7 @@ impl ModelCache {
     pub fn store(&self, kind: &str, key: &Key, payload: &[u8]) -> Result<PathBuf> {
         let path = self.path(kind, key);
         std::fs::create_dir_all(&self.dir).map_err(|e| Error::io(&self.dir, "cannot create the cache folder", e))?;
-        crate::output::atomic::write(&path, &pack(key, payload))
+        crate::base::atomic::write(&path, &pack(key, payload))
             .map_err(|e| Error::write(&path, "cannot write the cache file", e))?;
         Ok(path)
     }

@@ -13,6 +13,7 @@ pub mod identity;
 pub mod pca;
 pub mod quantised_training;
 pub mod quantizer;
+pub mod targets;
 pub mod task;
 pub mod task_loss;
 
@@ -21,6 +22,7 @@ use nalgebra::{DMatrix, DVector};
 pub use autoencoder::{AeSettings, Autoencoder};
 pub use identity::{Identity, Silent};
 pub use pca::Pca;
+pub use targets::Targets;
 pub use task::TaskEncoder;
 
 /// Rounds per call for compressors without a preference (the closed loop's

@@ -4,9 +4,9 @@
 use nalgebra::{DMatrix, DVector, SymmetricEigen};
 
 use super::{sign_fixed, Batch, Compressor, LinearMap};
-use crate::error::{Error, Result};
-use crate::simulation::kernels::{self, lincomb};
-use crate::simulation::noise::Isa;
+use crate::base::error::{Error, Result};
+use crate::base::isa;
+use crate::base::lincomb::lincomb;
 
 /// A fitted PCA compressor.
 #[derive(Clone, Debug)]
@@ -93,16 +93,9 @@ impl Compressor for Pca {
         y
     }
     fn reconstruct(&self, y: &Batch, out: &mut Batch) {
-        match kernels::backend().isa() {
-            // SAFETY: a backend's instruction set is one the CPU supports.
-            #[cfg(target_arch = "x86_64")]
-            Isa::Avx512 => unsafe { self.reconstruct_avx512(y, out) },
-            // SAFETY: likewise.
-            #[cfg(target_arch = "x86_64")]
-            Isa::Avx2 => unsafe { self.reconstruct_avx2(y, out) },
-            _ => self.reconstruct_rounds(y, out),
-        }
+        isa::dispatch(isa::backend(), || self.reconstruct_rounds(y, out))
     }
+
     fn linear(&self) -> Option<LinearMap> {
         Some(LinearMap {
             encoder: self.basis.transpose(),
@@ -113,18 +106,6 @@ impl Compressor for Pca {
 }
 
 impl Pca {
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    unsafe fn reconstruct_avx2(&self, y: &Batch, out: &mut Batch) {
-        self.reconstruct_rounds(y, out)
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f")]
-    unsafe fn reconstruct_avx512(&self, y: &Batch, out: &mut Batch) {
-        self.reconstruct_rounds(y, out)
-    }
-
     /// Component by component over all rounds: z_j = sum_r V[r,j] y_r - (V'mu)_j,
     /// y^_r = mu_r + sum_j V[r,j] z_j.
     #[inline(always)]
@@ -146,7 +127,7 @@ impl Pca {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::simulation::streams::{self, Purpose};
+    use crate::random::streams::{self, Purpose};
 
     fn data(o: usize, n: usize) -> Batch {
         let mut rng = streams::stream(9, Purpose::TestSensor, &[0, 0]);

@@ -31,33 +31,9 @@
 use rand_distr::{Distribution, Uniform};
 
 use super::quantizer::Quantizer;
-use crate::simulation::streams::Stream;
+use crate::random::streams::Stream;
 
-/// `[autoencoder] quantizer_training`.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum QuantizerTraining {
-    /// Trained on real latents; the link quantises the trained model's
-    /// latent at evaluation only (the default).
-    #[default]
-    None,
-    /// Additive uniform noise of the link's step on every latent component.
-    Noise,
-    /// The link's quantiser in the forward pass, the identity in the backward pass.
-    StraightThrough,
-}
-
-impl QuantizerTraining {
-    /// True for `none`.
-    pub fn is_none(&self) -> bool {
-        *self == QuantizerTraining::None
-    }
-
-    /// True when the quantiser is in the training loop (one model per bits value).
-    pub fn trains(&self) -> bool {
-        !self.is_none()
-    }
-}
+pub use crate::config::QuantizerTraining;
 
 /// The quantised link a model is trained for: the point's bits per
 /// component and the `[link]` range and dither.
@@ -153,7 +129,7 @@ impl LinkModel {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::simulation::streams::{stream, Purpose};
+    use crate::random::streams::{stream, Purpose};
 
     /// 4000 rows of two components with sds 1 and 10, row-major.
     fn latents() -> Vec<f32> {

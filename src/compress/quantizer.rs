@@ -16,7 +16,7 @@
 //!
 //! With `uniform`, d = 0. With `dithered` (subtractive dither), d is drawn
 //! uniformly on [-step_c/2, step_c/2) from a stream sensor and fusion
-//! centre share ([`crate::simulation::streams::Purpose`] `Dither`): while
+//! centre share ([`crate::random::streams::Purpose`] `Dither`): while
 //! z_c + d stays inside the range (no overload) the error z^_c - z_c is
 //! then exactly uniform on [-step_c/2, step_c/2) and independent of z
 //! (Schuchman 1964), so the loop stays linear-Gaussian in second moments
@@ -27,23 +27,8 @@
 use nalgebra::DVector;
 
 use super::Spread;
-use serde::{Deserialize, Serialize};
 
-/// The quantiser of a link (`[link] quantizer`).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum QuantizerKind {
-    /// Real numbers are transmitted (the paper; the default).
-    #[default]
-    None,
-    /// A uniform mid-rise quantiser without dither.
-    Uniform,
-    /// The uniform quantiser with subtractive dither.
-    Dithered,
-}
-
-/// The largest `bits` per component (the symbol histograms have 2^bits bins).
-pub const MAX_BITS: u32 = 16;
+pub use crate::config::{QuantizerKind, MAX_BITS};
 
 /// A fitted quantiser of one link's `dim` components.
 #[derive(Clone, Debug, PartialEq)]

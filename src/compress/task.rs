@@ -37,35 +37,18 @@
 //! is what a nominal filter is fed; the distortion-aware filter uses z itself.
 
 use nalgebra::{DMatrix, DVector, SymmetricEigen};
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 
 use super::{sign_fixed, Batch, Compressor, LinearMap};
-use crate::error::{Error, Result};
+use crate::base::error::{Error, Result};
+use crate::base::point::Point;
+use crate::config::Experiment;
 #[cfg(test)]
-use crate::system::kalman::{self, MeasurementModel};
-use crate::system::lqr::Lqr;
-use crate::system::Plant;
-
-/// What the task-aware encoder minimises (`[task] objective`).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Objective {
-    /// L2: tr(Sigma_{t|t}).
-    State,
-    /// L3: tr(K'(B'PB + R_goal)K Sigma_{t|t}).
-    #[default]
-    Control,
-}
-
-impl Objective {
-    /// The weight W of the posterior error.
-    pub fn weight(self, plant: &Plant, lqr: &Lqr) -> DMatrix<f64> {
-        match self {
-            Objective::State => plant.eye(),
-            Objective::Control => lqr.error_weight(plant),
-        }
-    }
-}
+use crate::model::kalman::{self, MeasurementModel};
+#[cfg(test)]
+use crate::model::lqr::Lqr;
+use crate::model::Plant;
+use crate::system::System;
 
 /// A designed task-aware encoder of one sensor.
 #[derive(Clone, Debug)]
@@ -491,16 +474,38 @@ pub fn design(
     Ok((out, DesignReport { evaluations, objective }))
 }
 
+impl System {
+    /// The task-aware encoders of a point (`None` for sensors that send nothing).
+    pub fn task_encoders(&self, exp: &Experiment, point: &Point) -> Result<Vec<Option<TaskEncoder>>> {
+        let rows: Vec<DMatrix<f64>> = self
+            .sensors
+            .iter()
+            .zip(&point.obs_dims)
+            .map(|(s, &o)| s.c_rows(o))
+            .collect();
+        let sensors: Vec<TaskSensor<'_>> = rows
+            .iter()
+            .zip(&self.sensors)
+            .zip(&point.comp_dims)
+            .map(|((c, s), &k)| TaskSensor { c, noise: s.noise, k })
+            .collect();
+        let w = exp.raw.task.objective.weight(&self.plant, &self.lqr);
+        let (sigma0, steps) = (exp.plant().initial_covariance, exp.simulation().steps);
+        Ok(design(&self.plant, &w, &sensors, sigma0, steps)?.0)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::system::sensor::Sensor;
+    use crate::model::lqr::Objective;
+    use crate::model::sensor::Sensor;
 
     #[test]
     fn lossless_at_the_state_dimension_and_best_below_it() {
         let plant = Plant::double_integrator(0.1, 1.0);
         let lqr = Lqr::new(&plant, 1.0, 0.01).unwrap();
-        let sensor = Sensor::draw(1, 0, 20, crate::system::NX, 0.02, 1.0);
+        let sensor = Sensor::draw(1, 0, 20, crate::model::NX, 0.02, 1.0);
         let full = {
             let model = MeasurementModel::diagonal(sensor.c.clone(), &[1.0; 20]);
             kalman::steady(&plant, &model).unwrap().posterior
@@ -530,7 +535,7 @@ mod tests {
                 assert_eq!(enc[0].as_ref().unwrap().latent_dim(), k);
                 assert!(report.objective <= previous * (1.0 + 1e-9), "more dims never hurt");
                 previous = report.objective;
-                if k >= crate::system::NX {
+                if k >= crate::model::NX {
                     let gap = (report.objective - uc) / uc;
                     assert!(gap.abs() < 1e-9, "{objective:?} k={k}: lossless, gap {gap:e}");
                 } else {
@@ -547,7 +552,7 @@ mod tests {
 #[cfg(test)]
 mod search {
     use super::*;
-    use crate::system::sensor::Sensor;
+    use crate::model::sensor::Sensor;
 
     #[test]
     fn the_design_is_no_worse_than_a_grid_over_every_subspace() {
@@ -555,7 +560,7 @@ mod search {
         // over the normal's hyperspherical angles covers Gr(3, 4). (A
         // 40 x 40 x 80 grid gave 11.5820 against the design's 11.5798.)
         let plant = Plant::double_integrator(0.1, 1.0);
-        let sensor = Sensor::draw(1, 0, 20, crate::system::NX, 0.02, 1.0);
+        let sensor = Sensor::draw(1, 0, 20, crate::model::NX, 0.02, 1.0);
         let one = [TaskSensor {
             c: &sensor.c,
             noise: 1.0,
@@ -584,7 +589,7 @@ mod search {
                         a.sin() * b.sin() * c.cos(),
                         a.sin() * b.sin() * c.sin(),
                     ];
-                    let rot = chart(&DMatrix::from_row_slice(1, crate::system::NX, &normal));
+                    let rot = chart(&DMatrix::from_row_slice(1, crate::model::NX, &normal));
                     let g = rot.columns(1, 3).transpose().into_owned();
                     grid = grid.min(problem.objective(&[Some(g)]));
                 }

@@ -16,36 +16,8 @@
 use burn::prelude::*;
 use nalgebra::DMatrix;
 
-use crate::simulation::closed_loop::Targets;
-
-/// `[autoencoder] loss`: what the autoencoder is trained to minimise.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum AeLoss {
-    /// The reconstruction MSE of eq. (2) (the paper).
-    #[default]
-    Reconstruction,
-    /// The one-step state-estimation error (W = I).
-    State,
-    /// The one-step error weighted as L3 weighs it (W = K'(B'PB + R_goal)K).
-    Control,
-}
-
-impl AeLoss {
-    /// True for the paper's reconstruction loss.
-    pub fn is_reconstruction(&self) -> bool {
-        *self == AeLoss::Reconstruction
-    }
-
-    /// The task objective of a task loss (`None`: reconstruction).
-    pub fn objective(self) -> Option<crate::compress::task::Objective> {
-        match self {
-            AeLoss::Reconstruction => None,
-            AeLoss::State => Some(crate::compress::task::Objective::State),
-            AeLoss::Control => Some(crate::compress::task::Objective::Control),
-        }
-    }
-}
+use crate::compress::Targets;
+pub use crate::config::AeLoss;
 
 /// The task loss of one sensor's training set, prepared for training: per
 /// sample, f_i (`q` values) and M_i (`q x o`, in the standardised units the

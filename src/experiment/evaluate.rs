@@ -10,16 +10,17 @@ use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
+use crate::base::error::{Error, Result};
+use crate::base::point::{Method, Mode, Point};
 use crate::compress::quantised_training::QuantizerTraining;
 use crate::compress::quantizer::{self, Quantizer, QuantizerKind};
 use crate::compress::{Compressor, Identity, TaskEncoder};
-use crate::error::{Error, Result};
-use crate::experiment::config::{Experiment, Search};
+use crate::config::{Experiment, Search};
 use crate::experiment::fit::{FitKey, Fits};
 use crate::experiment::plan::Plan;
-use crate::output::results::{PointResult, Selection, VersusUc};
-use crate::point::{Method, Mode, Point};
-use crate::simulation::closed_loop::{DataSet, Link};
+use crate::experiment::row::{PointResult, Selection, VersusUc};
+use crate::simulation::closed_loop::DataSet;
+use crate::simulation::link::Link;
 use crate::simulation::metrics::{difference, Estimate, Levels, PerRound, PointMetrics};
 use crate::system::System;
 

@@ -14,18 +14,18 @@ use serde::{Deserialize, Serialize};
 
 use nalgebra::DMatrix;
 
+use crate::base::error::{Error, Result};
+use crate::base::point::{join, Method};
+use crate::base::progress::Progress;
 use crate::compress::autoencoder::{self, Snapshot, TaskData, TrainEvent, TrainFor, TrainReport};
 use crate::compress::cache::{self, Lookup, ModelCache};
 use crate::compress::quantised_training::{LinkModel, QuantizerTraining};
 use crate::compress::quantizer::QuantizerKind;
+use crate::compress::Targets;
 use crate::compress::{Autoencoder, Batch, Compressor, Linearised, Moments, Pca};
-use crate::error::{Error, Result};
-use crate::experiment::config::Experiment;
-use crate::output::progress::Progress;
-use crate::point::{join, Method};
-use crate::simulation::closed_loop::Targets;
-use crate::simulation::streams::{self, Purpose};
-use crate::system::kalman::FilterModel;
+use crate::config::Experiment;
+use crate::model::kalman::FilterModel;
+use crate::random::streams::{self, Purpose};
 use crate::system::System;
 
 /// One compressor to fit: the sensor set it is recorded in (obs dims of

@@ -18,10 +18,10 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
-use crate::error::{Error, Result};
+use crate::base::error::{Error, Result};
+use crate::config::points::AllocationSearch;
 use crate::experiment::plan::{Plan, Unit};
-use crate::experiment::sweep::AllocationSearch;
-use crate::output::results::{self, PointResult, RowContext};
+use crate::experiment::row::{self, PointResult, RowContext};
 
 /// What a results file already holds.
 #[derive(Debug, Default)]
@@ -74,7 +74,7 @@ pub fn read(path: &Path, plan: &Plan, mine: &[bool], ctx: &RowContext) -> Result
     }
     // The header is written atomically with the file: anything else first
     // means the file is not a results file of this isac version.
-    let header = results::csv_bytes(&[])?;
+    let header = row::csv_bytes(&[])?;
     if !bytes.starts_with(&header) {
         return Err(Error::Io {
             path: path.to_path_buf(),
@@ -105,7 +105,7 @@ pub fn read(path: &Path, plan: &Plan, mine: &[bool], ctx: &RowContext) -> Result
         })?;
         let line = rec.position().map_or(0, |p| p.line());
         let fields: Vec<String> = rec.iter().map(str::to_string).collect();
-        let row = results::parse_record(&fields).map_err(|why| damaged(path, line, &why))?;
+        let row = row::parse_record(&fields).map_err(|why| damaged(path, line, &why))?;
         let r = &row.result;
         let label = r.point.label();
         if row.context != *ctx {
@@ -180,10 +180,10 @@ pub fn read(path: &Path, plan: &Plan, mine: &[bool], ctx: &RowContext) -> Result
 /// search are appended in one write, so a file cut inside them lacks a
 /// later step's candidates.
 fn search_complete(search: &AllocationSearch, rows: &[&PointResult]) -> bool {
-    if search.kind != crate::experiment::config::Search::Greedy {
+    if search.kind != crate::config::Search::Greedy {
         return replay_complete(search, rows);
     }
-    let objective = crate::point::Metric::objective(search.mode);
+    let objective = crate::base::point::Metric::objective(search.mode);
     let mut current = vec![0; search.obs_dims.len()];
     for budget in 1..=search.most() {
         let expected = search.candidates(&current);
@@ -211,7 +211,7 @@ fn search_complete(search: &AllocationSearch, rows: &[&PointResult]) -> bool {
 /// ([`crate::experiment::search::local`], [`crate::experiment::search::predicted`]),
 /// it finds every split it asks for among them, and there are no others.
 fn replay_complete(search: &AllocationSearch, rows: &[&PointResult]) -> bool {
-    let lookup = |points: &[crate::point::Point]| {
+    let lookup = |points: &[crate::base::point::Point]| {
         let found: Option<Vec<PointResult>> = points
             .iter()
             .map(|p| rows.iter().find(|r| r.point == *p).map(|r| (*r).clone()))
@@ -219,7 +219,7 @@ fn replay_complete(search: &AllocationSearch, rows: &[&PointResult]) -> bool {
         Ok(found)
     };
     let replay = match search.kind {
-        crate::experiment::config::Search::Predicted => crate::experiment::search::predicted(search, lookup, lookup),
+        crate::config::Search::Predicted => crate::experiment::search::predicted(search, lookup, lookup),
         _ => crate::experiment::search::local(search, lookup),
     };
     matches!(replay, Ok(Some(found)) if found.len() == rows.len())
@@ -245,9 +245,9 @@ impl Journal {
     /// `kept` rows (the valid rows of a previous run, or none), then opens
     /// the file for appending.
     pub fn start(path: &Path, kept: &[Vec<String>]) -> Result<Journal> {
-        let mut bytes = results::csv_bytes(&[])?;
+        let mut bytes = row::csv_bytes(&[])?;
         bytes.extend(lines(kept)?);
-        results::write_atomic(path, &bytes)?;
+        crate::base::files::write_atomic(path, &bytes)?;
         let file = std::fs::OpenOptions::new()
             .append(true)
             .open(path)
@@ -272,9 +272,9 @@ impl Journal {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::experiment::config::Search;
-    use crate::output::results::Selection;
-    use crate::point::{Method, Mode, Point};
+    use crate::base::point::{Method, Mode, Point};
+    use crate::config::Search;
+    use crate::experiment::row::Selection;
     use crate::simulation::metrics::PointMetrics;
 
     /// A greedy row with selection L3 `sel`.
@@ -306,7 +306,7 @@ mod tests {
             budgets: vec![1, 3],
             rule: Default::default(),
             bits: Vec::new(),
-            state_dim: crate::system::NX,
+            state_dim: crate::model::NX,
         };
         // Budget 1 from (0,0): (1,0) wins over (0,1); budget 2 from (1,0):
         // only (1,1), sensor 0 being full; budget 3: only (1,2).
@@ -342,7 +342,7 @@ mod tests {
             budgets: vec![2],
             rule: Default::default(),
             bits: Vec::new(),
-            state_dim: crate::system::NX,
+            state_dim: crate::model::NX,
         };
         // Budget 2: blocks (1,0) and (0,2); from (0,2) the block (1,2) does
         // not fit, so (0,2) is kept; its exchanges: (1,1).

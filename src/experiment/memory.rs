@@ -25,11 +25,11 @@
 //!   budget's choice in the manifest: it grows with `test_rounds` times the
 //!   number of splits.
 
+use crate::base::error::{Error, Result};
+use crate::base::point::Method;
 use crate::compress::autoencoder::parameter_count;
-use crate::error::{Error, Result};
-use crate::experiment::config::Experiment;
+use crate::config::Experiment;
 use crate::experiment::plan::{Plan, Unit};
-use crate::point::Method;
 
 /// Bytes of one f64.
 const F64: f64 = 8.0;
@@ -334,7 +334,7 @@ pub fn machine_limit() -> Result<Option<Limit>> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::experiment::config::parse;
+    use crate::config::parse;
 
     const TEXT: &str = r#"
         [[sensors]]

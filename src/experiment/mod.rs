@@ -3,16 +3,14 @@
 //! points evaluated (and budgets searched), and the rows journalled so an
 //! interrupted or sharded sweep resumes and merges into the same file.
 
-pub mod config;
+pub mod bound;
 pub mod evaluate;
 pub mod fit;
-pub mod interrupt;
 pub mod journal;
 pub mod memory;
-pub mod merge;
 pub mod plan;
-pub mod runner;
+pub mod provenance;
+pub mod row;
 pub mod schedule;
 pub mod search;
-pub mod sweep;
 pub mod training_curve;

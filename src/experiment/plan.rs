@@ -14,13 +14,16 @@ use std::collections::{BTreeSet, HashMap};
 
 use serde::{Deserialize, Serialize};
 
+use crate::base::error::{Error, Result};
+use crate::base::point::{bits_label, join, Method, Mode, Point};
 use crate::compress::autoencoder;
-use crate::error::{Error, Result};
-use crate::experiment::config::{Experiment, Search};
+use crate::config::points::{self, AllocationSearch};
+use crate::config::{Experiment, Search};
 use crate::experiment::fit::FitKey;
-use crate::experiment::sweep::{self, AllocationSearch};
-use crate::point::{bits_label, join, Method, Mode, Point};
-use crate::simulation::streams::{self, Purpose};
+use crate::random::streams::{self, Purpose};
+
+/// Splits per budget that a predicted search simulates.
+pub const CONFIRMED: usize = 3;
 
 /// Version of the row identity; bumped whenever what a row means changes.
 pub const ROW_FORMAT: u32 = 2;
@@ -274,7 +277,7 @@ impl Plan {
     pub fn new(exp: &Experiment) -> Plan {
         let fingerprint = fingerprint(exp);
         let version = env!("CARGO_PKG_VERSION").to_string();
-        let groups = sweep::budget_groups(exp);
+        let groups = points::budget_groups(exp);
         let mut groups_of: HashMap<Point, Vec<usize>> = HashMap::new();
         for (g, group) in groups.iter().enumerate() {
             for p in &group.points {
@@ -284,7 +287,7 @@ impl Plan {
                 }
             }
         }
-        let mut units: Vec<Unit> = sweep::points(exp)
+        let mut units: Vec<Unit> = points::points(exp)
             .into_iter()
             .map(|point| Unit::Point {
                 id: row_id(&version, &fingerprint, &point, None),
@@ -293,7 +296,7 @@ impl Plan {
             })
             .collect();
         units.extend(
-            sweep::allocation_searches(exp)
+            points::allocation_searches(exp)
                 .into_iter()
                 .map(|search| Unit::Greedy { search }),
         );
@@ -310,8 +313,8 @@ impl Plan {
     }
 
     /// The mark of the chosen split of budget group `g` by `metric`.
-    pub fn group_mark(&self, g: usize, metric: crate::point::Metric) -> crate::point::Best {
-        crate::point::Best {
+    pub fn group_mark(&self, g: usize, metric: crate::base::point::Metric) -> crate::base::point::Best {
+        crate::base::point::Best {
             metric,
             budget: self.group_budgets[g],
             in_bits: self.group_in_bits.get(g).copied().unwrap_or(false),
@@ -458,10 +461,7 @@ fn search_evaluations(g: &AllocationSearch) -> Vec<Point> {
             while let Some(next) = g.blocks(&current, b).pop() {
                 current = next.comp_dims;
             }
-            out.extend(std::iter::repeat_n(
-                g.point(current),
-                crate::experiment::search::CONFIRMED,
-            ));
+            out.extend(std::iter::repeat_n(g.point(current), CONFIRMED));
         }
         return out;
     }
@@ -585,7 +585,7 @@ impl Shard {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::experiment::config::parse;
+    use crate::config::parse;
 
     const TEXT: &str = r#"
         [[sensors]]

@@ -1,6 +1,6 @@
 //! Budgets that change over time (`[sweep] budget_schedule`):
 //! per sweep, method and obs-dims setting, the budget paths r_1..r_T (one,
-//! or one per block of test rounds; [`crate::simulation::budget`]), every
+//! or one per block of test rounds; [`crate::model::budget`]), every
 //! split each budget allows (sum_s dim(z^s) = r_t), the digital twin's
 //! static, dynamic and lookahead policies over them
 //! ([`crate::simulation::twin`]), and each policy's loop,
@@ -23,20 +23,18 @@ use nalgebra::DMatrix;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use crate::base::error::{Error, Result};
+use crate::base::files::write_typed;
+use crate::base::point::{join, Method, Mode, Point};
 use crate::compress::quantised_training::QuantizerTraining;
 use crate::compress::{Compressor, Silent};
-use crate::error::{Error, Result};
-use crate::experiment::config::{Allocation, Experiment};
+use crate::config::{Allocation, Experiment};
 use crate::experiment::fit::{self, FitKey, Fits, RunEnv};
-use crate::experiment::sweep;
-use crate::output::manifest::Provenance;
-use crate::output::results::write_typed;
-use crate::point::{join, Method, Mode, Point};
-use crate::simulation::budget::{self, BudgetSchedule, Policy};
-use crate::simulation::closed_loop::LoopSpec;
+use crate::experiment::provenance::Provenance;
+use crate::model::budget::{self, BudgetSchedule, Policy};
+use crate::model::kalman::FilterModel;
 use crate::simulation::metrics::{clustered, difference, Estimate, Levels, PerRound, PointMetrics};
 use crate::simulation::twin::{self, Twin};
-use crate::system::kalman::FilterModel;
 use crate::system::System;
 
 /// The schedule manifest's `format` field.
@@ -199,7 +197,11 @@ pub fn summary(exp: &Experiment) -> Vec<String> {
     for (i, schedule, policies, horizon) in schedules(exp) {
         let sw = &exp.sweeps[i];
         for obs in &sw.obs_dims {
-            let count: u128 = schedule.levels().iter().map(|&l| sweep::split_count(l, obs)).sum();
+            let count: u128 = schedule
+                .levels()
+                .iter()
+                .map(|&l| crate::config::splits::split_count(l, obs))
+                .sum();
             for method in &sw.methods {
                 let modes: Vec<&str> = sw.modes.iter().map(|m| m.name()).collect();
                 let names: Vec<String> = policies
@@ -265,7 +267,7 @@ fn candidates(
     levels
         .iter()
         .map(|&level| {
-            sweep::splits(level, obs)
+            crate::config::splits::splits(level, obs)
                 .into_par_iter()
                 .map(|split| candidate(exp, system, fits, method, obs, split))
                 .collect::<Result<Vec<_>>>()
@@ -308,7 +310,7 @@ fn candidate(
     let refs: Vec<&dyn Compressor> = compressors.iter().map(|c| c.as_ref()).collect();
     let mut info = DMatrix::zeros(system.plant.nx(), system.plant.nx());
     for link in system.links(obs, &refs) {
-        let model = LoopSpec::measurement_model(
+        let model = crate::simulation::link::measurement_model(
             std::slice::from_ref(&link),
             |s| system.sensors[s].noise,
             FilterModel::DistortionAware,
@@ -572,7 +574,7 @@ pub fn run(exp: &Experiment, out_dir: &Path, env: RunEnv<'_>) -> Result<Option<S
         policies: records,
         total_seconds: started.elapsed().as_secs_f64(),
     };
-    crate::output::results::prepare_dir(out_dir)?;
+    crate::base::files::prepare_dir(out_dir)?;
     let csv_path = out_dir.join(format!("{}_schedule.csv", exp.name()));
     let manifest_path = out_dir.join(format!("{}_schedule.json", exp.name()));
     write_typed(

@@ -10,14 +10,14 @@ use std::collections::{BTreeMap, HashMap};
 
 use rayon::prelude::*;
 
-use crate::error::Result;
-use crate::experiment::config::{BudgetRule, Search};
+use crate::base::error::Result;
+use crate::base::interrupt;
+use crate::base::point::{Best, Metric, Point};
+use crate::config::points::AllocationSearch;
+use crate::config::{BudgetRule, Search};
 use crate::experiment::evaluate::Evaluator;
-use crate::experiment::interrupt;
-use crate::experiment::plan::{Plan, Unit};
-use crate::experiment::sweep::AllocationSearch;
-use crate::output::results::PointResult;
-use crate::point::{Best, Metric, Point};
+use crate::experiment::plan::{Plan, Unit, CONFIRMED};
+use crate::experiment::row::PointResult;
 
 /// Index of the smallest finite `value` (the first on ties).
 pub fn argmin<T>(items: &[T], value: impl Fn(&T) -> Option<f64>) -> Option<usize> {
@@ -91,9 +91,6 @@ pub fn run(eval: &Evaluator<'_>, search: &AllocationSearch, keep_rounds: bool) -
     }
 }
 
-/// Splits per budget that a predicted search simulates.
-pub const CONFIRMED: usize = 3;
-
 /// The predictor-driven search (`search = "predicted"`, linear methods):
 /// [`local`] with `predict` (the exact predictor, the points in mode
 /// `predicted`) as its oracle, then, for each listed budget, the
@@ -107,7 +104,7 @@ where
     S: FnMut(&[Point]) -> Result<Option<Vec<PointResult>>>,
 {
     let ahead = AllocationSearch {
-        mode: crate::point::Mode::Predicted,
+        mode: crate::base::point::Mode::Predicted,
         ..search.clone()
     };
     let Some(mut rows) = local(&ahead, predict)? else {
@@ -332,8 +329,8 @@ pub fn assemble(plan: &Plan, mut rows_of: Vec<Vec<PointResult>>, mine: &[bool], 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::experiment::config::parse;
-    use crate::point::Point;
+    use crate::base::point::Point;
+    use crate::config::parse;
     use crate::simulation::metrics::{Estimate, PointMetrics};
     use crate::system::System;
 
@@ -358,7 +355,7 @@ mod tests {
         let e = |mean| Estimate { mean, std_err: 0.0 };
         PointResult {
             best: vec![Best::of(Metric::StateMse, 9)],
-            selection: Some(crate::output::results::Selection {
+            selection: Some(crate::experiment::row::Selection {
                 lqr_cost: sel.0,
                 state_mse: Some(sel.1),
             }),
@@ -390,7 +387,7 @@ mod tests {
     }
 
     fn marks(rows: &[PointResult]) -> Vec<String> {
-        rows.iter().map(|r| crate::point::join(&r.best)).collect()
+        rows.iter().map(|r| crate::base::point::join(&r.best)).collect()
     }
 
     #[test]
@@ -435,13 +432,13 @@ mod tests {
         // lowers the cost, so a one-dimension step is blind, a block is not.
         let search = AllocationSearch {
             kind: Search::Local,
-            method: crate::point::Method::Pca,
-            mode: crate::point::Mode::Online,
+            method: crate::base::point::Method::Pca,
+            mode: crate::base::point::Mode::Online,
             obs_dims: vec![6, 6, 6],
             budgets: vec![4, 8],
             rule: BudgetRule::AtMost,
             bits: Vec::new(),
-            state_dim: crate::system::NX,
+            state_dim: crate::model::NX,
         };
         let cost = |c: &[usize]| {
             let gain: f64 = [30.0, 25.0, 20.0]
@@ -458,7 +455,7 @@ mod tests {
                 points
                     .iter()
                     .map(|p| PointResult {
-                        selection: Some(crate::output::results::Selection {
+                        selection: Some(crate::experiment::row::Selection {
                             state_mse: None,
                             lqr_cost: Some(cost(&p.comp_dims) + noise * p.comp_dims[2] as f64),
                         }),
@@ -486,7 +483,7 @@ mod tests {
         // The exhaustive optimum of every budget, by brute force.
         for b in [4, 8] {
             let mut best: Option<(f64, Vec<usize>)> = None;
-            for split in crate::experiment::sweep::allowed(b, &search.obs_dims, BudgetRule::AtMost) {
+            for split in crate::config::splits::allowed(b, &search.obs_dims, BudgetRule::AtMost) {
                 let v = cost(&split);
                 if best.as_ref().is_none_or(|(w, _)| v < *w) {
                     best = Some((v, split));
@@ -494,7 +491,7 @@ mod tests {
             }
             assert_eq!(chosen(b), best.map(|b| b.1), "budget {b}");
         }
-        let exhaustive = crate::experiment::sweep::allowed(8, &search.obs_dims, BudgetRule::AtMost).len();
+        let exhaustive = crate::config::splits::allowed(8, &search.obs_dims, BudgetRule::AtMost).len();
         assert!(
             rows.len() * 4 < exhaustive,
             "{} evaluations of {exhaustive}",
@@ -510,7 +507,7 @@ mod tests {
             .unwrap();
         let (ahead, simulated): (Vec<&PointResult>, Vec<&PointResult>) = found
             .iter()
-            .partition(|r| r.point.mode == crate::point::Mode::Predicted);
+            .partition(|r| r.point.mode == crate::base::point::Mode::Predicted);
         assert_eq!(ahead.len(), rows.len(), "the local search's path, on the predictor");
         assert!(simulated.len() <= CONFIRMED * search.budgets.len() && !simulated.is_empty());
         assert!(simulated.iter().all(|r| r.point.mode == search.mode));

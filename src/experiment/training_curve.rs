@@ -14,16 +14,16 @@ use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
 
+use crate::base::error::Result;
+use crate::base::files::write_typed;
+use crate::base::point::{join, Method, Mode, Point};
 use crate::compress::autoencoder::{Standardise, TrainReport};
 use crate::compress::Compressor;
-use crate::error::Result;
-use crate::experiment::config::Experiment;
+use crate::config::Experiment;
 use crate::experiment::evaluate::Evaluator;
 use crate::experiment::fit::{self, FitKey, Fits, RunEnv};
 use crate::experiment::plan::{Plan, Unit};
-use crate::output::manifest::Provenance;
-use crate::output::results::write_typed;
-use crate::point::{join, Method, Mode, Point};
+use crate::experiment::provenance::Provenance;
 use crate::simulation::metrics::Estimate;
 use crate::system::System;
 
@@ -245,7 +245,7 @@ pub fn run(exp: &Experiment, out_dir: &Path, env: RunEnv<'_>) -> Result<Option<S
         provenance: Provenance::of(FORMAT, VERSION, exp, &system),
         models,
     };
-    crate::output::results::prepare_dir(out_dir)?;
+    crate::base::files::prepare_dir(out_dir)?;
     let csv_path = out_dir.join(format!("{}_epochs.csv", exp.name()));
     let manifest_path = out_dir.join(format!("{}_epochs.json", exp.name()));
     write_typed(

@@ -9,13 +9,14 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::{Error, Result};
-use crate::experiment::config::{Experiment, RawConfig};
+use crate::base::error::{Error, Result};
+use crate::base::point::{Best, Metric, Mode, Point};
+use crate::config::Experiment;
 use crate::experiment::fit::FitReport;
 use crate::experiment::memory::MemoryEstimate;
 use crate::experiment::plan::{Plan, Unit};
-use crate::output::results::{self, PointResult, RowContext, Selection, VersusUc};
-use crate::point::{Best, Metric, Mode, Point};
+use crate::experiment::provenance::Provenance;
+use crate::experiment::row::{self, PointResult, RowContext, Selection, VersusUc};
 use crate::simulation::metrics::{paired, Estimate, Quantiles};
 use crate::simulation::predict::Outlook;
 use crate::system::System;
@@ -25,97 +26,6 @@ pub const FORMAT: &str = "isac-manifest";
 
 /// Version of the manifest layout; bumped on any incompatible change.
 pub const VERSION: u32 = 3;
-
-/// What every manifest (a run's, `isac bound`'s) opens with: which writer,
-/// which config, and the model it built (its keys at the manifest's top level).
-#[derive(Clone, Debug, Serialize, Deserialize)]
-pub struct Provenance {
-    /// The manifest kind ([`FORMAT`] for a run's).
-    pub format: String,
-    /// The layout version of that kind ([`VERSION`] for a run's).
-    pub format_version: u32,
-    /// The isac version that wrote it.
-    pub isac_version: String,
-    /// The git commit isac was built from (`unknown` outside a checkout).
-    pub git_commit: String,
-    /// The CPU that ran it: its timings are this CPU's (absent from
-    /// some committed manifests, e.g. `results/alloc4.json`).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub cpu: Option<CpuRecord>,
-    /// The config file.
-    pub config_file: String,
-    /// The command-line overrides (`--set`, `--methods`).
-    pub overrides: Vec<String>,
-    /// The resolved config (defaults and overrides applied).
-    pub config: RawConfig,
-    /// The master seed.
-    pub seed: u64,
-    /// The plant's A and B.
-    pub plant: PlantRecord,
-    /// The LQR gain and the control DARE's solution.
-    pub controller: ControllerRecord,
-    /// Every sensor's noise and drawn (or given) C^s.
-    pub sensors: Vec<SensorRecord>,
-}
-
-/// The CPU a manifest's run ran on, and the code path it chose.
-#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
-pub struct CpuRecord {
-    /// The model name (`/proc/cpuinfo`).
-    pub model: String,
-    /// Of the vector extensions isac dispatches on, those the CPU has.
-    pub features: Vec<String>,
-    /// The closed loop's, PCA's and the noise's code path
-    /// (`portable`, `avx2`, `avx512f`; see `ISAC_SIMD`).
-    pub simd: String,
-}
-
-impl CpuRecord {
-    /// This CPU, and the path `ISAC_SIMD` lets it take.
-    pub fn this() -> Self {
-        use crate::simulation::kernels;
-        CpuRecord {
-            model: kernels::cpu_model(),
-            features: kernels::cpu_features().into_iter().map(String::from).collect(),
-            simd: kernels::backend().name().to_string(),
-        }
-    }
-}
-
-impl Provenance {
-    /// The provenance of a `format` manifest (layout `version`) of `exp`'s `system`.
-    pub fn of(format: &str, version: u32, exp: &Experiment, system: &System) -> Self {
-        Provenance {
-            format: format.to_string(),
-            format_version: version,
-            isac_version: env!("CARGO_PKG_VERSION").to_string(),
-            git_commit: env!("ISAC_GIT_COMMIT").to_string(),
-            cpu: Some(CpuRecord::this()),
-            config_file: exp.source.clone(),
-            overrides: exp.overrides.clone(),
-            config: exp.raw.clone(),
-            seed: exp.seed(),
-            plant: PlantRecord {
-                a: by_rows(&system.plant.a),
-                b: by_rows(&system.plant.b),
-            },
-            controller: ControllerRecord {
-                k: by_rows(&system.lqr.k),
-                p: by_rows(&system.lqr.p),
-            },
-            sensors: system
-                .sensors
-                .iter()
-                .enumerate()
-                .map(|(index, s)| SensorRecord {
-                    index,
-                    noise: s.noise,
-                    c: s.c.row_iter().map(|r| r.iter().copied().collect()).collect(),
-                })
-                .collect(),
-        }
-    }
-}
 
 /// A manifest (`OUT/<name>.json`).
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -153,40 +63,6 @@ pub struct Manifest {
     pub merged_from: Vec<String>,
 }
 
-/// `plant`: x_{t+1} = A x_t + B u_t + v_t.
-#[derive(Clone, Debug, Serialize, Deserialize)]
-pub struct PlantRecord {
-    /// A, by rows.
-    #[serde(rename = "A")]
-    pub a: Vec<Vec<f64>>,
-    /// B, by rows.
-    #[serde(rename = "B")]
-    pub b: Vec<Vec<f64>>,
-}
-
-/// `controller`: u = -K (x^ - x_desired), P the control DARE's solution.
-#[derive(Clone, Debug, Serialize, Deserialize)]
-pub struct ControllerRecord {
-    /// K, by rows.
-    #[serde(rename = "K")]
-    pub k: Vec<Vec<f64>>,
-    /// P, by rows.
-    #[serde(rename = "P")]
-    pub p: Vec<Vec<f64>>,
-}
-
-/// `sensors[]`: y^s = C^s x + w^s, w^s ~ N(0, noise I).
-#[derive(Clone, Debug, Serialize, Deserialize)]
-pub struct SensorRecord {
-    /// Sensor index.
-    pub index: usize,
-    /// r_s.
-    pub noise: f64,
-    /// C^s, by rows (all `obs_dim` rows drawn).
-    #[serde(rename = "C")]
-    pub c: Vec<Vec<f64>>,
-}
-
 /// `shard`: one shard of a split sweep.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ShardRecord {
@@ -210,7 +86,7 @@ pub struct PointRecord {
     pub point: Point,
     /// The allocation search that found it (`greedy`, `local`), or absent.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub search: Option<crate::experiment::config::Search>,
+    pub search: Option<crate::config::Search>,
     /// Evaluation wall time, seconds.
     pub seconds: f64,
     /// L1 per sensor (`None`: the sensor sends nothing).
@@ -222,7 +98,7 @@ pub struct PointRecord {
     /// Rounds left out of the means.
     pub diverged_rounds: usize,
     /// With the EKF: rounds whose filter lost track (kept in the means; see
-    /// [`crate::system::ekf`]); absent when the Kalman filter ran.
+    /// [`crate::model::ekf`]); absent when the Kalman filter ran.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub lost_track_rounds: Option<usize>,
     /// The budgets (and metrics) for which the row is the chosen split.
@@ -397,11 +273,6 @@ pub struct Runs<'a> {
     pub reused: usize,
 }
 
-/// A matrix by rows.
-pub fn by_rows(m: &nalgebra::DMatrix<f64>) -> Vec<Vec<f64>> {
-    m.row_iter().map(|r| r.iter().copied().collect()).collect()
-}
-
 impl Manifest {
     /// The manifest of a run of `exp` (or of one `shard` of it).
     pub fn new(
@@ -414,7 +285,7 @@ impl Manifest {
     ) -> Manifest {
         Manifest {
             provenance: Provenance::of(FORMAT, VERSION, exp, system),
-            columns: results::COLUMNS.iter().map(|c| c.to_string()).collect(),
+            columns: row::COLUMNS.iter().map(|c| c.to_string()).collect(),
             plan: plan.clone(),
             shard,
             points: points(results, plan),
@@ -443,10 +314,10 @@ impl Manifest {
     }
 
     /// Writes the manifest to `path` atomically (pretty-printed JSON, scalar
-    /// arrays on one line: [`results::pretty_json`]).
+    /// arrays on one line: [`crate::base::files::pretty_json`]).
     pub fn write(&self, path: &Path) -> Result<()> {
-        let json = results::pretty_json(self).map_err(|e| Error::encoding("manifest", e))?;
-        results::write_atomic(path, &json)
+        let json = crate::base::files::pretty_json(self).map_err(|e| Error::encoding("manifest", e))?;
+        crate::base::files::write_atomic(path, &json)
     }
 }
 
@@ -487,7 +358,7 @@ mod tests {
             let m = Manifest::read(&path).unwrap_or_else(|e| panic!("{e}"));
             assert_eq!(m.provenance.format, FORMAT, "{}", path.display());
             assert_eq!(m.provenance.format_version, VERSION);
-            assert_eq!(m.columns, results::COLUMNS, "{}", path.display());
+            assert_eq!(m.columns, row::COLUMNS, "{}", path.display());
             let rows: Vec<usize> = m.points.iter().map(|p| p.row).collect();
             assert_eq!(rows, (0..m.points.len()).collect::<Vec<_>>(), "{}", path.display());
             // Written and read again: the same manifest, to the last bit of

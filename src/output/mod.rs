@@ -2,12 +2,9 @@
 //! written atomically; the progress bars and log lines; the figures; and the
 //! paper-vs-isac table printed at the end of a run.
 
-pub mod atomic;
 pub mod manifest;
 pub mod paper;
 pub mod plot;
-pub mod progress;
 pub mod rate;
-pub mod results;
 pub mod rounds;
 pub mod summary;

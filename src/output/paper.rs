@@ -5,8 +5,8 @@
 
 use std::collections::BTreeMap;
 
-use crate::output::results::PointResult;
-use crate::point::Method;
+use crate::base::point::Method;
+use crate::experiment::row::PointResult;
 
 /// `figure,panel,metric,series,x,y`, one value a line.
 const VALUES: &str = include_str!("../../results/paper/values.csv");

@@ -14,9 +14,9 @@
 //! simulated rows (finite horizon, from x_0) are compared with the
 //! unquantised UC loop on the same rounds (`lqr_cost_vs_uc`).
 
-use crate::bound::BoundManifest;
+use crate::base::point::{Method, Mode};
+use crate::experiment::bound::BoundManifest;
 use crate::output::manifest::{Manifest, PointRecord};
-use crate::point::{Method, Mode};
 
 /// The cost ratios a scheme is measured at: within 5% and within 1%.
 pub const TOLERANCES: [f64; 2] = [0.05, 0.01];

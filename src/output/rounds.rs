@@ -17,11 +17,12 @@
 
 use std::path::Path;
 
-use crate::error::Result;
-use crate::experiment::config::Search;
+use crate::base::error::Result;
+use crate::base::files::{typed_csv_bytes, write_atomic};
+use crate::base::point::join;
+use crate::config::Search;
 use crate::experiment::plan::Plan;
-use crate::output::results::{typed_csv_bytes, write_atomic, PointResult};
-use crate::point::join;
+use crate::experiment::row::PointResult;
 
 /// One test round of one row.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]

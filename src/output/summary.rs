@@ -3,9 +3,9 @@
 //! the paper reports the same point (`results/paper/values.csv`), the
 //! paper's number beside ours in brackets.
 
+use crate::base::point::{join, Method};
+use crate::experiment::row::PointResult;
 use crate::output::paper;
-use crate::output::results::PointResult;
-use crate::point::{join, Method};
 use crate::simulation::metrics::Estimate;
 
 /// `mean ± se`, four significant digits, or `-` when undefined.
@@ -122,7 +122,7 @@ pub fn table(name: &str, rows: &[PointResult], all: &[PointResult]) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::point::{Best, Metric, Mode, Point};
+    use crate::base::point::{Best, Metric, Mode, Point};
     use crate::simulation::metrics::PointMetrics;
 
     fn row(method: Method, obs: usize, comp: usize, l3: f64) -> PointResult {

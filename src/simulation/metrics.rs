@@ -29,7 +29,7 @@ pub struct RoundSums {
     pub cost: f64,
     /// The round left the divergence bound.
     pub diverged: bool,
-    /// The EKF lost track of the round ([`crate::system::ekf`]); it stays in the means.
+    /// The EKF lost track of the round ([`crate::model::ekf`]); it stays in the means.
     pub lost: bool,
 }
 

@@ -2,11 +2,9 @@
 //! its vectorised kernels and random streams, the three error levels, and
 //! the exact predictor of the linear-Gaussian loop.
 
-pub mod budget;
 pub mod closed_loop;
-pub mod kernels;
+pub mod link;
 pub mod metrics;
-pub mod noise;
 pub mod predict;
-pub mod streams;
+pub mod run;
 pub mod twin;

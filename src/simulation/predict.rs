@@ -34,12 +34,12 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use crate::error::{Error, Result};
-use crate::simulation::closed_loop::Link;
+use crate::base::error::{Error, Result};
+use crate::model::kalman::GainSchedule;
+use crate::model::lqr::Lqr;
+use crate::model::Plant;
+use crate::simulation::link::Link;
 use crate::simulation::metrics::{Estimate, PointMetrics};
-use crate::system::kalman::GainSchedule;
-use crate::system::lqr::Lqr;
-use crate::system::Plant;
 
 /// The stacked links of a point as one linear measurement: y = C x + w,
 /// y^ = P y + c + D q.
@@ -435,9 +435,10 @@ mod tests {
 #[cfg(test)]
 mod steady_tests {
     use crate::compress::{Compressor, Identity};
-    use crate::experiment::config::parse;
-    use crate::system::kalman::{self, FilterModel};
-    use crate::system::{System, NX};
+    use crate::config::parse;
+    use crate::model::kalman::{self, FilterModel};
+    use crate::model::NX;
+    use crate::system::System;
 
     #[test]
     fn uc_predictions_reach_the_filter_and_control_riccati_steady_state() {
@@ -447,11 +448,8 @@ mod steady_tests {
         let id = Identity::new(6);
         let links = system.links(&[6], &[&id as &dyn Compressor]);
         let (metrics, outlook) = system.predict(&exp, &links).unwrap();
-        let model = crate::simulation::closed_loop::LoopSpec::measurement_model(
-            &links,
-            |s| system.sensors[s].noise,
-            FilterModel::Nominal,
-        );
+        let model =
+            crate::simulation::link::measurement_model(&links, |s| system.sensors[s].noise, FilterModel::Nominal);
         let ss = kalman::steady(&system.plant, &model).unwrap();
         let l2 = ss.posterior.trace() / NX as f64;
         let stationary = outlook.stationary.expect("UC at obs 6 is stable");

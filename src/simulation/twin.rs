@@ -29,8 +29,8 @@
 
 use nalgebra::DMatrix;
 
-use crate::system::lqr::Lqr;
-use crate::system::Plant;
+use crate::model::lqr::Lqr;
+use crate::model::Plant;
 
 /// The information per step J = H' R^-1 H of a processed measurement
 /// (H `m x N_x`, R `m x m`); zero for m = 0 (a split that sends nothing),
@@ -254,15 +254,15 @@ fn argmin(values: &[f64]) -> usize {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::system::kalman::{GainSchedule, MeasurementModel};
-    use crate::system::sensor::Sensor;
+    use crate::model::kalman::{GainSchedule, MeasurementModel};
+    use crate::model::sensor::Sensor;
 
     #[test]
     fn the_twin_carries_the_kalman_filters_covariance() {
         let plant = Plant::double_integrator(0.1, 1.0);
         let lqr = Lqr::new(&plant, 1.0, 0.01).unwrap();
         let twin = Twin::new(&plant, &lqr, 1e-4);
-        let s = Sensor::draw(3, 0, 6, crate::system::NX, 0.02, 2.0);
+        let s = Sensor::draw(3, 0, 6, crate::model::NX, 0.02, 2.0);
         let models: Vec<MeasurementModel> = [2, 6]
             .iter()
             .map(|&o| {

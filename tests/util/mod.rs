@@ -12,9 +12,9 @@ use std::fmt;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 
+use isac::base::point::Mode;
 use isac::compress::{Compressor, Pca};
-use isac::experiment::config;
-use isac::point::Mode;
+use isac::config;
 use isac::simulation::closed_loop::DataSet;
 use isac::simulation::metrics::PointMetrics;
 use isac::system::System;

@@ -29,24 +29,25 @@ use rand::seq::SliceRandom;
 use rand_distr::{Distribution, Uniform};
 
 use super::quantised_training::{LinkModel, QuantizerTraining};
-use super::task_loss::{AeLoss, TaskLoss};
+use super::task_loss::TaskLoss;
 use super::{cache, Batch, Compressor, Linearised, Moments, Spread};
-use crate::error::{Error, Result};
-use crate::simulation::closed_loop::Targets;
-use crate::simulation::streams::{self, Purpose};
+use crate::base::error::{Error, Result};
+use crate::compress::Targets;
+use crate::random::streams::{self, Purpose};
 use nalgebra::DMatrix;
 
 mod format;
 mod net;
 mod profile;
-mod settings;
 mod train;
+mod train_for;
 
 pub use self::net::parameter_count;
 use self::net::*;
 pub use self::profile::*;
-pub use self::settings::*;
 use self::train::*;
+pub use self::train_for::*;
+pub use crate::config::{AeSettings, Decay, Standardise, DEFAULT_RESTARTS};
 
 /// The CPU backend's device; the one place the backend is named (flex; the
 /// `ndarray` feature switches to the deprecated burn-ndarray for comparison).

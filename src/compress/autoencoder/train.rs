@@ -126,7 +126,7 @@ impl Autoencoder {
                 let mut loss_sum = 0.0;
                 train_idx.shuffle(&mut shuffle_rng);
                 for (step, batch) in train_idx.chunks(bs).enumerate() {
-                    if crate::experiment::interrupt::requested() {
+                    if crate::base::interrupt::requested() {
                         return Err(Error::Interrupted("training stopped before it finished".into()));
                     }
                     let x = Tensor::<2>::from_data(TensorData::new(gather(batch), [batch.len(), o]), &ad);

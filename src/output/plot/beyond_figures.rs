@@ -236,7 +236,7 @@ pub(super) fn bits_alloc_figure(run: &Manifest) -> Vec<Panel> {
     let (rows, _) = rate::quantised_rows(run, &[20, 20]);
     let online: Vec<&PointRecord> = rows
         .into_iter()
-        .filter(|r| r.point.mode == crate::point::Mode::Online)
+        .filter(|r| r.point.mode == crate::base::point::Mode::Online)
         .collect();
     let uc = online.iter().find_map(|r| rate::uc_lqr_cost(r));
     let cap = COST_SHOWN * uc.unwrap_or(f64::INFINITY);
@@ -439,7 +439,7 @@ pub(super) const COST_SHOWN: f64 = 2.0;
 /// with the bound of `isac bound` (`bound`, its curve at the same obs dims)
 /// and J_LQG.
 pub(super) fn bits_figure(runs: &[&Manifest], bound: &[BoundRow], obs: &[usize]) -> Vec<Panel> {
-    use crate::point::Mode;
+    use crate::base::point::Mode;
     let schemes = rate::schemes(runs, obs);
     let envelope = |scheme: &rate::Scheme,
                     mode: Mode,

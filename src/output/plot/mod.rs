@@ -19,16 +19,17 @@ use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use crate::bound::{BoundManifest, BoundRow};
+use crate::base::error::{Error, Result};
+use crate::base::point::{join, Method};
 use crate::compress::autoencoder::Standardise;
-use crate::error::{Error, Result};
+use crate::experiment::bound::{BoundManifest, BoundRow};
+use crate::experiment::row as results;
 use crate::experiment::schedule::{PolicyRecord, ScheduleManifest, ScheduleRow};
 use crate::experiment::training_curve::EpochRow;
+use crate::model::budget::Policy;
 use crate::output::manifest::{Manifest, PointRecord};
 use crate::output::rate::{self, RateTable};
-use crate::output::{paper, results, summary};
-use crate::point::{join, Method};
-use crate::simulation::budget::Policy;
+use crate::output::{paper, summary};
 
 mod beyond_figures;
 mod draw;
@@ -146,7 +147,7 @@ pub fn run(results: &Path, out: &Path, log: &dyn Fn(&str)) -> Result<Vec<PathBuf
         let table = RateTable::of(&runs, &BoundManifest::read(&bound.with_extension("json"))?, &[20]);
         if let Some(table) = table {
             let path = out.join("bits.md");
-            crate::output::results::write_atomic(&path, table.markdown().as_bytes())?;
+            crate::base::files::write_atomic(&path, table.markdown().as_bytes())?;
             log(&format!("bits: {}", path.display()));
             written.push(path);
         }
@@ -172,7 +173,7 @@ pub fn run(results: &Path, out: &Path, log: &dyn Fn(&str)) -> Result<Vec<PathBuf
     if table1.exists() {
         let text = table(&table1)?;
         let path = out.join("table1.txt");
-        crate::output::results::write_atomic(&path, text.as_bytes())?;
+        crate::base::files::write_atomic(&path, text.as_bytes())?;
         log(&format!("table1: {}", path.display()));
         written.push(path);
     }
@@ -189,7 +190,7 @@ pub fn run(results: &Path, out: &Path, log: &dyn Fn(&str)) -> Result<Vec<PathBuf
             &panels,
         )
         .map_err(|e| fail(&svg, e.to_string()))?;
-        crate::output::results::write_atomic(&svg, text.as_bytes())?;
+        crate::base::files::write_atomic(&svg, text.as_bytes())?;
         let tmp = out.join(format!(".{fig}.tmp.png"));
         draw(&BitMapBackend::new(&tmp, size).into_drawing_area(), fig, &panels)
             .map_err(|e| fail(&png, e.to_string()))?;

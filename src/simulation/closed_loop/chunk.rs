@@ -120,7 +120,7 @@ impl Chunk {
             })
             .collect();
         let key = |purpose: Purpose, owners: &[u64]| Key::from_u64(streams::derive_seed(spec.seed, purpose, owners));
-        let backend = kernels::backend();
+        let backend = isa::backend();
         let counter = (!xoshiro).then(|| Counter {
             process: key(proc_purpose, &[]),
             sensors: spec
@@ -228,29 +228,10 @@ impl Chunk {
     }
 
     /// Runs all steps, with AVX-512F or AVX2 code where the CPU has it
-    /// (see [`kernels`]; the chunk's backend).
+    /// (the chunk's backend, [`isa::dispatch`]).
     pub(super) fn run(self, spec: &LoopSpec<'_>) -> ChunkOutput {
-        match self.backend.isa() {
-            // SAFETY: a backend's instruction set is one the CPU supports.
-            #[cfg(target_arch = "x86_64")]
-            Isa::Avx512 => unsafe { self.run_avx512(spec) },
-            // SAFETY: likewise.
-            #[cfg(target_arch = "x86_64")]
-            Isa::Avx2 => unsafe { self.run_avx2(spec) },
-            _ => self.run_steps(spec),
-        }
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    pub(super) unsafe fn run_avx2(self, spec: &LoopSpec<'_>) -> ChunkOutput {
-        self.run_steps(spec)
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f")]
-    pub(super) unsafe fn run_avx512(self, spec: &LoopSpec<'_>) -> ChunkOutput {
-        self.run_steps(spec)
+        let backend = self.backend;
+        isa::dispatch(backend, move || self.run_steps(spec))
     }
 
     #[inline(always)]

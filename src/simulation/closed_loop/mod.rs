@@ -3,13 +3,13 @@
 //! Per time step t = 1..T, for every round at once:
 //! 1. plant: x_t = A x_{t-1} + B u_{t-1} + v_{t-1}           (Sec. IV-A.1)
 //! 2. sensors: y_t^s = C^s x_t + w_t^s                         (eq. (2));
-//!    an array node: y_t^s = h^s(x_t) + w_t^s ([`crate::system::array`])
+//!    an array node: y_t^s = h^s(x_t) + w_t^s ([`crate::model::array`])
 //! 3. compression: y^_t^s = F_rec(F_comp(y_t^s)), one batch call per sensor;
 //!    on a quantised link, F_rec(Q(F_comp(y_t^s))) with the link's quantiser
 //!    Q ([`crate::compress::quantizer`]; UC quantises y itself), every
 //!    symbol sent counted for the link's entropy
 //! 4. Kalman update: x^_{t|t} = x^_{t|t-1} + L_t (y^_t - C x^_{t|t-1});
-//!    with array nodes, the EKF's per-round update ([`crate::system::ekf`])
+//!    with array nodes, the EKF's per-round update ([`crate::model::ekf`])
 //! 5. control: u_t = -K (x^_{t|t} - x_desired)                 (eq. (4))
 //! 6. the three error levels accumulate per round (see [`crate::simulation::metrics`]).
 //!
@@ -28,18 +28,20 @@
 use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
 
+use crate::base::isa::{self, Backend};
+use crate::base::lincomb::lincomb;
+use crate::base::point::Mode;
 use crate::compress::quantizer::Quantizer;
+use crate::compress::Targets;
 use crate::compress::{Batch, Compressor};
-use crate::point::Mode;
-use crate::simulation::kernels::{self, lincomb};
+use crate::model::ekf::EkfModel;
+use crate::model::kalman::GainSchedule;
+use crate::model::lqr::Lqr;
+use crate::model::Plant;
+use crate::random::noise::{self, Key};
+use crate::random::streams::{self, Generator, Purpose, Stream};
+use crate::simulation::link::Link;
 use crate::simulation::metrics::RoundSums;
-use crate::simulation::noise::{self, Backend, Isa, Key};
-use crate::simulation::streams::{self, Generator, Purpose, Stream};
-use crate::system::array::ArraySensor;
-use crate::system::ekf::EkfModel;
-use crate::system::kalman::{FilterModel, GainSchedule, MeasurementModel};
-use crate::system::lqr::Lqr;
-use crate::system::Plant;
 
 #[macro_use]
 mod steps;
@@ -62,38 +64,6 @@ pub enum DataSet {
     /// The rounds a best split or a search's step is chosen on
     /// (`[simulation] selection_rounds`), independent of the test rounds.
     Selection,
-}
-
-/// One sensor as a point uses it.
-pub struct Link<'a> {
-    /// Index of the sensor in the config: selects its noise streams.
-    pub sensor_index: usize,
-    /// The first `obs_dim` rows of C^s.
-    pub c: DMatrix<f64>,
-    /// Standard deviation of each noise component, sqrt(r_s).
-    pub noise_std: f64,
-    /// Normals drawn per step for this sensor (its full row count, so that
-    /// noise is nested across observation dims); only the first `obs_dim` are used.
-    pub drawn_rows: usize,
-    /// The compressor applied to this sensor's observations.
-    pub compressor: &'a dyn Compressor,
-    /// The quantiser of what it transmits (`None`: real numbers).
-    pub quantizer: Option<&'a Quantizer>,
-    /// An array node: y = h(position) + w (`c` is then h's Jacobian at the
-    /// target, unused by the loop); `None`: y = C x + w.
-    pub array: Option<ArraySensor>,
-}
-
-impl Link<'_> {
-    fn obs_dim(&self) -> usize {
-        self.c.nrows()
-    }
-
-    /// True when the fusion centre receives y itself (UC on an unquantised
-    /// link): no compression step, no reconstruction error.
-    pub fn sends_y(&self) -> bool {
-        self.compressor.is_identity() && self.quantizer.is_none()
-    }
 }
 
 /// Everything a closed-loop run needs.
@@ -164,88 +134,6 @@ pub struct Switching<'a> {
     pub rounds: std::ops::Range<usize>,
 }
 
-impl LoopSpec<'_> {
-    /// The stacked measurement model the filter uses for these links.
-    ///
-    /// Nominal: the stacked C and the block-diagonal R, whatever the
-    /// compressors. Distortion-aware: a linear compressor's rows are
-    /// processed as z = E y^ (projection E, so H = E C and R_z = E R E'); a
-    /// nonlinear one's noise block is R + its measured reconstruction-error
-    /// covariance; a quantised link adds its quantisation noise step^2/12
-    /// to each processed component (of z, or of y for UC).
-    pub fn measurement_model(
-        links: &[Link<'_>],
-        noise_var: impl Fn(usize) -> f64,
-        filter: FilterModel,
-    ) -> MeasurementModel {
-        let m: usize = links.iter().map(|l| l.obs_dim()).sum();
-        let nx = links.first().map_or(0, |l| l.c.ncols());
-        let aware = filter == FilterModel::DistortionAware;
-        let mut c = DMatrix::<f64>::zeros(m, nx);
-        let mut r = DMatrix::<f64>::zeros(m, m);
-        let mut encoders: Vec<Option<DMatrix<f64>>> = Vec::new();
-        let mut added: Vec<f64> = Vec::new();
-        let mut row = 0;
-        for l in links {
-            let o = l.obs_dim();
-            c.rows_mut(row, o).copy_from(&l.c);
-            let mut block = DMatrix::<f64>::identity(o, o) * noise_var(l.sensor_index);
-            let mut encoder = None;
-            if aware && !l.compressor.is_identity() {
-                match (l.compressor.linear(), l.compressor.residual_covariance()) {
-                    (Some(map), _) => encoder = Some(map.encoder),
-                    (None, Some(cov)) => block += cov,
-                    (None, None) => {}
-                }
-            }
-            let processed = encoder.as_ref().map_or(o, |e| e.nrows());
-            match l.quantizer.filter(|_| aware) {
-                Some(q) => added.extend(q.noise_variance().iter()),
-                None => added.extend(std::iter::repeat_n(0.0, processed)),
-            }
-            r.view_mut((row, row), (o, o)).copy_from(&block);
-            encoders.push(encoder);
-            row += o;
-        }
-        let project = encoders.iter().any(Option::is_some).then(|| {
-            let rows: usize = links
-                .iter()
-                .zip(&encoders)
-                .map(|(l, e)| e.as_ref().map_or(l.obs_dim(), |e| e.nrows()))
-                .sum();
-            let mut t = DMatrix::<f64>::zeros(rows, m);
-            let (mut at, mut col) = (0, 0);
-            for (l, e) in links.iter().zip(&encoders) {
-                let o = l.obs_dim();
-                let block = e.clone().unwrap_or_else(|| DMatrix::identity(o, o));
-                t.view_mut((at, col), (block.nrows(), o)).copy_from(&block);
-                at += block.nrows();
-                col += o;
-            }
-            t
-        });
-        let added = added
-            .iter()
-            .any(|&a| a != 0.0)
-            .then(|| nalgebra::DVector::from_vec(added));
-        MeasurementModel { c, r, project, added }
-    }
-}
-
-/// What the filter did with one link's recorded observations, sample by
-/// sample in the recordings' order: the gain on them and the posterior
-/// error they led to, so that the posterior error an observation's
-/// reconstruction error d would have caused, in a one-step update from the
-/// same prior with the gain held fixed, is `error + gain d`.
-#[derive(Clone, Debug, Default)]
-pub struct Targets {
-    /// Per sample i, the link's block of the gain, G_i (`N_x x o`, row-major
-    /// at `[i * N_x * o ..]`).
-    pub gains: Vec<f64>,
-    /// Per sample i, x^_{t|t} - x_t (`N_x` values at `[i * N_x ..]`).
-    pub errors: Vec<f64>,
-}
-
 /// What a run returns: per-round sums, and the recordings if asked for.
 pub struct LoopOutput {
     /// Per-round sums of the three error levels.
@@ -258,7 +146,7 @@ pub struct LoopOutput {
     /// Per link, how often each symbol was sent: component c's counts at
     /// `[c * levels .. (c + 1) * levels]` (empty for an unquantised link).
     pub symbols: Vec<Vec<u64>>,
-    /// With the EKF: the rounds that lost track ([`crate::system::ekf`]);
+    /// With the EKF: the rounds that lost track ([`crate::model::ekf`]);
     /// `None`: the Kalman filter ran.
     pub lost_track_rounds: Option<usize>,
 }

@@ -6,8 +6,9 @@ use nalgebra::DVector;
 
 use super::*;
 use crate::compress::Identity;
-use crate::system::sensor::Sensor;
-use crate::system::NX;
+use crate::model::kalman::FilterModel;
+use crate::model::sensor::Sensor;
+use crate::model::NX;
 
 /// The identity map, but reconstructing through `reconstruct` in chunks
 /// of 3 rounds (so the loop takes its compressed path with another chunking).
@@ -45,10 +46,10 @@ const SEED: u64 = 11;
 fn setup(obs: usize) -> Setup {
     let plant = Plant::double_integrator(0.1, 1.0);
     let lqr = Lqr::new(&plant, 1.0, 0.01).unwrap();
-    let sensor = Sensor::draw(SEED, 0, 6, crate::system::NX, 0.02, 0.5);
+    let sensor = Sensor::draw(SEED, 0, 6, crate::model::NX, 0.02, 0.5);
     let id = Identity::new(obs);
     let links = [link(&sensor, obs, &id)];
-    let model = LoopSpec::measurement_model(&links, |_| 0.5, FilterModel::Nominal);
+    let model = crate::simulation::link::measurement_model(&links, |_| 0.5, FilterModel::Nominal);
     let gains = GainSchedule::new(&plant, &model, 1e-4, STEPS).unwrap();
     Setup {
         plant,

@@ -1,0 +1,318 @@
+//! The loops a [`System`] runs on a point's links: the training recordings
+//! compressors are fitted on, the simulated test and selection rounds, a
+//! budget schedule's switching loop, and the exact prediction of a linear
+//! loop, each with the filter the config chooses.
+
+use nalgebra::DMatrix;
+
+use crate::base::error::{Error, Result};
+use crate::base::point::Mode;
+use crate::compress::{Batch, Compressor, Identity, Targets};
+use crate::config::Experiment;
+use crate::model::ekf::EkfModel;
+use crate::model::kalman::{self, FilterModel, GainSchedule, MeasurementModel};
+use crate::simulation::closed_loop::{self, DataSet, LoopSpec};
+use crate::simulation::link::{measurement_model, Link};
+use crate::simulation::metrics::PointMetrics;
+use crate::simulation::predict::{self, Outlook, PredictSpec};
+use crate::system::System;
+
+impl System {
+    /// The links of a point: sensor s at `obs_dims[s]` rows with `compressors[s]`.
+    pub fn links<'a>(&self, obs_dims: &[usize], compressors: &[&'a dyn Compressor]) -> Vec<Link<'a>> {
+        self.sensors
+            .iter()
+            .enumerate()
+            .zip(obs_dims.iter().zip(compressors))
+            .map(|((i, s), (&o, &c))| Link {
+                sensor_index: i,
+                c: s.c_rows(o),
+                noise_std: s.noise.sqrt(),
+                drawn_rows: s.rows(),
+                compressor: c,
+                quantizer: None,
+                array: s.array.clone(),
+            })
+            .collect()
+    }
+
+    /// Records the uncompressed closed loop on the training streams at
+    /// `obs_dims`: per sensor, every observation (`train_rounds*steps x obs_dim`),
+    /// the data compressors are fitted on.
+    pub fn record_training(&self, exp: &Experiment, obs_dims: &[usize]) -> Result<Vec<Batch>> {
+        Ok(self.record_training_with(exp, obs_dims, false)?.0)
+    }
+
+    /// [`System::record_training`], with each sensor's [`Targets`] when
+    /// `targets` (the training data of a task-trained autoencoder).
+    pub fn record_training_with(
+        &self,
+        exp: &Experiment,
+        obs_dims: &[usize],
+        targets: bool,
+    ) -> Result<(Vec<Batch>, Option<Vec<Targets>>)> {
+        let ids: Vec<Identity> = obs_dims.iter().map(|&o| Identity::new(o)).collect();
+        let refs: Vec<&dyn Compressor> = ids.iter().map(|c| c as &dyn Compressor).collect();
+        let links = self.links(obs_dims, &refs);
+        let out = self.run_loop(
+            exp,
+            links,
+            DataSet::Train,
+            Mode::Online,
+            (true, targets),
+            exp.seed(),
+            None,
+        )?;
+        Ok((out.recordings.expect("recording was requested"), out.targets))
+    }
+
+    /// Runs the closed loop on `links` for `rounds` rounds of `exp`'s
+    /// horizon, every stream seeded from the run seed.
+    pub fn simulate(
+        &self,
+        exp: &Experiment,
+        links: Vec<Link<'_>>,
+        data: DataSet,
+        mode: Mode,
+        record: bool,
+    ) -> Result<closed_loop::LoopOutput> {
+        self.simulate_seeded(exp, links, data, mode, record, exp.seed())
+    }
+
+    /// [`System::simulate`] with the streams seeded from `seed`.
+    pub fn simulate_seeded(
+        &self,
+        exp: &Experiment,
+        links: Vec<Link<'_>>,
+        data: DataSet,
+        mode: Mode,
+        record: bool,
+        seed: u64,
+    ) -> Result<closed_loop::LoopOutput> {
+        self.run_loop(exp, links, data, mode, (record, false), seed, None)
+    }
+
+    /// The closed loop of a budget schedule on the test rounds `rounds`
+    /// (online, the run seed): per phase one compressor per sensor at
+    /// `obs_dims`, step t (from 1) in phase `phase[t - 1]`; the filter's
+    /// gains follow the same sequence.
+    pub fn simulate_switching(
+        &self,
+        exp: &Experiment,
+        obs_dims: &[usize],
+        phases: &[Vec<&dyn Compressor>],
+        phase: &[usize],
+        rounds: std::ops::Range<usize>,
+    ) -> Result<closed_loop::LoopOutput> {
+        let switching = closed_loop::Switching {
+            phase,
+            phases: phases.to_vec(),
+            rounds,
+        };
+        let links = self.links(obs_dims, &phases[0]);
+        self.run_loop(
+            exp,
+            links,
+            DataSet::Test,
+            Mode::Online,
+            (false, false),
+            exp.seed(),
+            Some(&switching),
+        )
+    }
+
+    /// The exact expected L2 and L3 of the loop of
+    /// [`System::simulate_switching`] (linear compressors only).
+    pub fn predict_switching(
+        &self,
+        exp: &Experiment,
+        obs_dims: &[usize],
+        phases: &[Vec<&dyn Compressor>],
+        phase: &[usize],
+    ) -> Result<PointMetrics> {
+        let links = self.phase_links(obs_dims, phases);
+        let gains = self.switching_gains(exp, &links, phase)?;
+        let steady_gain = gains.gain_matrix(exp.simulation().steps);
+        predict::predict_switching(&self.predict_spec(exp, &links[0], &gains, &steady_gain), &links, phase)
+    }
+
+    /// Per phase, the links of every sensor at `obs_dims` with that phase's compressors.
+    fn phase_links<'a>(&self, obs_dims: &[usize], phases: &[Vec<&'a dyn Compressor>]) -> Vec<Vec<Link<'a>>> {
+        phases.iter().map(|p| self.links(obs_dims, p)).collect()
+    }
+
+    /// The filter's gains when step t processes the links of phase
+    /// `phase[t - 1]` (each phase's model under the config's filter).
+    fn switching_gains(&self, exp: &Experiment, links: &[Vec<Link<'_>>], phase: &[usize]) -> Result<GainSchedule> {
+        let filter = exp.raw.filter.model;
+        let models: Vec<MeasurementModel> = links
+            .iter()
+            .map(|l| measurement_model(l, |s| self.sensors[s].noise, filter))
+            .collect();
+        GainSchedule::switching(&self.plant, &models, phase, exp.plant().initial_covariance)
+    }
+
+    /// The closed loop of [`System::simulate_seeded`]; `record` is (keep the
+    /// observations, keep their [`Targets`] too); `switching`: a split that
+    /// changes per step (online, Kalman filter), whose gains replace the
+    /// links' own.
+    #[allow(clippy::too_many_arguments)]
+    fn run_loop(
+        &self,
+        exp: &Experiment,
+        links: Vec<Link<'_>>,
+        data: DataSet,
+        mode: Mode,
+        record: (bool, bool),
+        seed: u64,
+        switching: Option<&closed_loop::Switching<'_>>,
+    ) -> Result<closed_loop::LoopOutput> {
+        let (record, record_targets) = record;
+        let sim = exp.simulation();
+        let filter = match data {
+            DataSet::Train => FilterModel::Nominal,
+            DataSet::Test | DataSet::Selection => exp.raw.filter.model,
+        };
+        // A switching split's gains follow its phases (its links are linear:
+        // no EKF); otherwise the links' own model and gains.
+        let (model, gains) = match switching {
+            None => {
+                let (m, g) = self.filter(exp, &links, filter)?;
+                (Some(m), g)
+            }
+            Some(w) => {
+                let obs: Vec<usize> = links.iter().map(|l| l.c.nrows()).collect();
+                (
+                    None,
+                    self.switching_gains(exp, &self.phase_links(&obs, &w.phases), w.phase)?,
+                )
+            }
+        };
+        // Offline, the loop is driven by the uncompressed filter: nominal gains.
+        let reference = (mode == Mode::Offline && filter != FilterModel::Nominal)
+            .then(|| self.filter(exp, &links, FilterModel::Nominal))
+            .transpose()?;
+        // The EKF replaces the shared gains when an array node is in the loop
+        // (with every link linear it is the Kalman filter), on the same models.
+        let arrays = links.iter().any(|l| l.array.is_some());
+        let sigma0 = exp.plant().initial_covariance;
+        let ekf_of = |m: &MeasurementModel| EkfModel::new(&self.plant, m, sigma0);
+        let ekf = model.as_ref().filter(|_| arrays).map(ekf_of).transpose()?;
+        let reference_ekf = reference
+            .as_ref()
+            .filter(|_| arrays)
+            .map(|(m, _)| ekf_of(m))
+            .transpose()?;
+        let spec = LoopSpec {
+            plant: &self.plant,
+            lqr: &self.lqr,
+            gains: &gains,
+            reference_gains: reference.as_ref().map(|(_, g)| g),
+            ekf: ekf.as_ref(),
+            reference_ekf: reference_ekf.as_ref(),
+            links,
+            x0: exp.x0(),
+            x_desired: exp.x_desired(),
+            rounds: match (data, switching) {
+                (_, Some(w)) => w.rounds.len(),
+                (DataSet::Train, None) => sim.train_rounds,
+                (DataSet::Test, None) => sim.test_rounds,
+                (DataSet::Selection, None) => sim.selection_rounds(),
+            },
+            first_round: switching.map_or(0, |w| w.rounds.start),
+            steps: sim.steps,
+            seed,
+            data,
+            mode,
+            divergence_bound: sim.divergence_bound,
+            record,
+            record_targets,
+            generator: sim.generator,
+            switching,
+        };
+        Ok(closed_loop::run(&spec))
+    }
+
+    /// The filter's measurement model of `links` under `filter`, and its
+    /// gain schedule over the experiment's horizon.
+    fn filter(
+        &self,
+        exp: &Experiment,
+        links: &[Link<'_>],
+        filter: FilterModel,
+    ) -> Result<(MeasurementModel, GainSchedule)> {
+        let model = measurement_model(links, |s| self.sensors[s].noise, filter);
+        let sigma0 = exp.plant().initial_covariance;
+        let gains = GainSchedule::new(&self.plant, &model, sigma0, exp.simulation().steps)?;
+        Ok((model, gains))
+    }
+
+    /// The filter's steady-state gain for `model`; without a steady state
+    /// (too few rows to make the plant detectable) the horizon's last gain
+    /// (from `gains`, or a schedule computed for it).
+    fn steady_gain(
+        &self,
+        exp: &Experiment,
+        model: &MeasurementModel,
+        gains: Option<&GainSchedule>,
+    ) -> Result<DMatrix<f64>> {
+        let steps = exp.simulation().steps;
+        match kalman::steady(&self.plant, model) {
+            Ok(s) => Ok(s.gain),
+            Err(_) => match gains {
+                Some(g) => Ok(g.gain_matrix(steps)),
+                None => {
+                    let sigma0 = exp.plant().initial_covariance;
+                    Ok(GainSchedule::new(&self.plant, model, sigma0, steps)?.gain_matrix(steps))
+                }
+            },
+        }
+    }
+
+    /// The spectral radius of the steady-state loop on `links` (linear
+    /// compressors only) with the filter the simulation would use: the
+    /// predictor's [`Outlook::spectral_radius`], without predicting the horizon.
+    /// Not defined with an array node (its loop is not linear): an error.
+    pub fn spectral_radius(&self, exp: &Experiment, links: &[Link<'_>]) -> Result<f64> {
+        if links.iter().any(|l| l.array.is_some()) {
+            return Err(Error::Numerical(
+                "no spectral radius: an array node's loop is not linear".into(),
+            ));
+        }
+        let model = measurement_model(links, |s| self.sensors[s].noise, exp.raw.filter.model);
+        let gain = self.steady_gain(exp, &model, None)?;
+        predict::spectral_radius(&self.plant, &self.lqr, links, exp.x_desired(), &gain)
+    }
+
+    /// The exact expected error levels of the loop on `links` (linear
+    /// compressors only), with the filter the simulation would use.
+    pub fn predict(&self, exp: &Experiment, links: &[Link<'_>]) -> Result<(PointMetrics, Outlook)> {
+        let (model, gains) = self.filter(exp, links, exp.raw.filter.model)?;
+        let steady_gain = self.steady_gain(exp, &model, Some(&gains))?;
+        predict::predict(&self.predict_spec(exp, links, &gains, &steady_gain))
+    }
+
+    /// What the predictor needs of `exp`'s loop on `links` with the filter's
+    /// `gains` and `steady_gain`.
+    fn predict_spec<'a>(
+        &'a self,
+        exp: &'a Experiment,
+        links: &'a [Link<'a>],
+        gains: &'a GainSchedule,
+        steady_gain: &'a DMatrix<f64>,
+    ) -> PredictSpec<'a> {
+        let sim = exp.simulation();
+        PredictSpec {
+            plant: &self.plant,
+            lqr: &self.lqr,
+            links,
+            gains,
+            steady_gain,
+            x0: exp.x0(),
+            x_desired: exp.x_desired(),
+            steps: sim.steps,
+            rounds: sim.test_rounds,
+            divergence_bound: sim.divergence_bound,
+        }
+    }
+}
