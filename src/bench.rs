@@ -278,9 +278,9 @@ fn dispatch() -> String {
 
 /// Normal draws per second on one thread, in the loop's pattern (a chunk of
 /// 128 rounds, `obs_dim + N_x` components per step, component-major): the
-/// per-round xoshiro256++ streams with rand_distr's ziggurat the loop uses
-/// today, against the counter-based Philox4x32-10 ziggurat of
-/// [`crate::random::noise`] on the backend this CPU dispatches to.
+/// per-round xoshiro256++ streams with rand_distr's ziggurat (`generator =
+/// "xoshiro"`), against the counter-based Philox4x32-10 ziggurat of
+/// [`crate::random::noise`] (the default) on the backend this CPU dispatches to.
 fn normals(opts: &BenchOptions) {
     use crate::base::isa;
     use crate::random::{noise, streams};

@@ -484,6 +484,25 @@ pub fn parse_record(fields: &[String]) -> std::result::Result<ParsedRow, String>
     })
 }
 
+/// Every row of the results file `path`, each parsed and checked
+/// ([`parse_record`]); errors name the file and line.
+pub fn read(path: &std::path::Path) -> Result<Vec<PointResult>> {
+    let bad = |msg: String| Error::io(path, "cannot read results", std::io::Error::other(msg));
+    let mut reader = csv::Reader::from_path(path).map_err(|e| bad(e.to_string()))?;
+    let mut rows = Vec::new();
+    for rec in reader.records() {
+        let rec = rec.map_err(|e| bad(e.to_string()))?;
+        let fields: Vec<String> = rec.iter().map(str::to_string).collect();
+        let line = rec.position().map_or(0, |p| p.line());
+        rows.push(
+            parse_record(&fields)
+                .map_err(|why| bad(format!("line {line}: {why}")))?
+                .result,
+        );
+    }
+    Ok(rows)
+}
+
 /// The whole CSV file as bytes.
 pub fn csv_bytes(records: &[Vec<String>]) -> Result<Vec<u8>> {
     let mut w = csv::Writer::from_writer(Vec::new());

@@ -13,14 +13,52 @@ use crate::model::Plant;
 ///
 /// The filter Riccati equation is the same equation for (A', C', Q, R).
 pub fn dare(a: &DMatrix<f64>, b: &DMatrix<f64>, q: &DMatrix<f64>, r: &DMatrix<f64>) -> Result<DMatrix<f64>> {
-    let n = a.nrows();
     let r_inv = r
         .clone()
         .cholesky()
         .ok_or_else(|| Error::Numerical("DARE: R is not positive definite".into()))?
         .inverse();
+    let p = doubling(a, b * r_inv * b.transpose(), q)?;
+    let res = dare_residual(a, b, q, r, &p);
+    if !res.is_finite() || res > 1e-9 {
+        return Err(not_converged(res));
+    }
+    Ok(p)
+}
+
+/// The DARE of [`dare`] in information form, G = B R^{-1} B' given:
+/// P = A'P(I + G P)^{-1}A + Q. For the filter, (A', G = J, Q) with J =
+/// H' R^{-1} H the information a measurement adds per step (which may be
+/// singular: a split that leaves states unobserved); its solution is the
+/// stationary prior covariance, and an error means no stationary
+/// covariance exists ((A, H) not detectable).
+pub fn dare_information(a: &DMatrix<f64>, g: &DMatrix<f64>, q: &DMatrix<f64>) -> Result<DMatrix<f64>> {
+    let p = doubling(a, g.clone(), q)?;
+    let n = a.nrows();
+    // A'P(I + GP)^{-1}A + Q - P, relative to max(1, ||P||).
+    let res = match (DMatrix::<f64>::identity(n, n) + g * &p).lu().try_inverse() {
+        Some(inv) => (a.transpose() * &p * inv * a + q - &p).norm() / p.norm().max(1.0),
+        None => f64::INFINITY,
+    };
+    if !res.is_finite() || res > 1e-9 {
+        return Err(not_converged(res));
+    }
+    Ok(p)
+}
+
+/// The error of a DARE whose solution fails its residual check.
+fn not_converged(res: f64) -> Error {
+    Error::Numerical(format!(
+        "DARE did not converge (relative residual {res:e}); is (A, B) stabilisable?"
+    ))
+}
+
+/// The doubling iteration of [`dare`] on (A, G, Q): at most 100 doublings
+/// (2^100 steps of the Riccati recursion), until H_k settles.
+fn doubling(a: &DMatrix<f64>, g: DMatrix<f64>, q: &DMatrix<f64>) -> Result<DMatrix<f64>> {
+    let n = a.nrows();
     let mut ak = a.clone();
-    let mut gk = b * r_inv * b.transpose();
+    let mut gk = g;
     let mut hk = q.clone();
     let eye = DMatrix::<f64>::identity(n, n);
     for _ in 0..100 {
@@ -38,12 +76,6 @@ pub fn dare(a: &DMatrix<f64>, b: &DMatrix<f64>, q: &DMatrix<f64>, r: &DMatrix<f6
         if change <= 1e-14 * hk.norm().max(1.0) {
             break;
         }
-    }
-    let res = dare_residual(a, b, q, r, &hk);
-    if !res.is_finite() || res > 1e-9 {
-        return Err(Error::Numerical(format!(
-            "DARE did not converge (relative residual {res:e}); is (A, B) stabilisable?"
-        )));
     }
     Ok(hk)
 }

@@ -1,6 +1,6 @@
-//! What a person or a script reads: the CSV rows and the typed manifest,
-//! written atomically; the progress bars and log lines; the figures; and the
-//! paper-vs-isac table printed at the end of a run.
+//! What a person or a script reads beside the rows: the typed manifest,
+//! the per-round file, the figures, the bits-against-the-bound table, and
+//! the paper-vs-isac table printed at the end of a run.
 
 pub mod manifest;
 pub mod paper;

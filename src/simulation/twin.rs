@@ -29,7 +29,7 @@
 
 use nalgebra::DMatrix;
 
-use crate::model::lqr::Lqr;
+use crate::model::lqr::{self, Lqr};
 use crate::model::Plant;
 
 /// The information per step J = H' R^-1 H of a processed measurement
@@ -96,18 +96,21 @@ impl Twin {
     /// (`f64::INFINITY` when the recursion does not converge: the split
     /// leaves the plant undetectable and the covariance grows without bound).
     pub fn stationary_cost(&self, j: &DMatrix<f64>) -> f64 {
-        let mut post = self.initial();
-        for _ in 0..100_000 {
-            let next = Self::posterior(&self.prior(&post), j);
-            if !next.trace().is_finite() || next.trace() >= DIVERGED {
-                break;
+        // The stationary prior solves the filter DARE in information form
+        // (the controller's solver, [`lqr::dare_information`]); the
+        // posterior follows from it.
+        match lqr::dare_information(&self.a.transpose(), j, &self.q) {
+            Ok(prior) => {
+                let post = Self::posterior(&prior, j);
+                let cost = self.cost(&post);
+                if cost.is_finite() && post.trace() < DIVERGED {
+                    cost
+                } else {
+                    f64::INFINITY
+                }
             }
-            if (&next - &post).norm() <= 1e-13 * next.norm() {
-                return self.cost(&next);
-            }
-            post = next;
+            Err(_) => f64::INFINITY,
         }
-        f64::INFINITY
     }
 
     /// The index of the split with the least stationary cost (the first of
@@ -256,6 +259,25 @@ mod tests {
     use super::*;
     use crate::model::kalman::{GainSchedule, MeasurementModel};
     use crate::model::sensor::Sensor;
+
+    #[test]
+    fn the_stationary_cost_is_the_limit_of_the_recursion_held() {
+        let plant = Plant::double_integrator(0.1, 1.0);
+        let lqr = Lqr::new(&plant, 1.0, 0.01).unwrap();
+        let twin = Twin::new(&plant, &lqr, 1e-4);
+        let s = Sensor::draw(3, 0, 6, crate::model::NX, 0.02, 2.0);
+        for rows in [2, 3, 6] {
+            let model = MeasurementModel::diagonal(s.c_rows(rows), &vec![2.0; rows]);
+            let (h, r) = model.processed();
+            let j = information(&h, &r).unwrap();
+            let (_, held) = twin.follow(&vec![&j; 20_000]);
+            let (limit, stationary) = (twin.cost(&held), twin.stationary_cost(&j));
+            assert!(
+                (stationary - limit).abs() <= 1e-9 * limit,
+                "{rows} rows: stationary {stationary}, recursion {limit}"
+            );
+        }
+    }
 
     #[test]
     fn the_twin_carries_the_kalman_filters_covariance() {

@@ -23,7 +23,7 @@ use crate::base::error::{Error, Result};
 use crate::base::point::{join, Method};
 use crate::compress::autoencoder::Standardise;
 use crate::experiment::bound::{BoundManifest, BoundRow};
-use crate::experiment::row as results;
+use crate::experiment::row;
 use crate::experiment::schedule::{PolicyRecord, ScheduleManifest, ScheduleRow};
 use crate::experiment::training_curve::EpochRow;
 use crate::model::budget::Policy;
@@ -54,16 +54,7 @@ const PANEL: (u32, u32) = (520, 440);
 /// Table I as text: every row of `path` (a results CSV, each row checked),
 /// with L2 and L3 and the paper's values beside them ([`summary::table`]).
 fn table(path: &Path) -> Result<String> {
-    let bad = |msg: String| Error::io(path, "cannot read results", std::io::Error::other(msg));
-    let mut reader = csv::Reader::from_path(path).map_err(|e| bad(e.to_string()))?;
-    let mut rows = Vec::new();
-    for rec in reader.records() {
-        let rec = rec.map_err(|e| bad(e.to_string()))?;
-        let fields: Vec<String> = rec.iter().map(str::to_string).collect();
-        let line = rec.position().map_or(0, |p| p.line());
-        let row = results::parse_record(&fields).map_err(|why| bad(format!("line {line}: {why}")))?;
-        rows.push(row.result);
-    }
+    let rows = row::read(path)?;
     Ok(summary::table("table1", &rows, &rows))
 }
 

@@ -1,4 +1,4 @@
-//! The rows of a results CSV as the figures need them, and their reader.
+//! The rows of a results CSV as the figures need them.
 
 #[allow(unused_imports)]
 use super::*;
@@ -27,69 +27,22 @@ impl Row {
     }
 }
 
-pub(super) fn parse_dims(s: &str) -> Vec<usize> {
-    s.split(';').filter_map(|v| v.parse().ok()).collect()
-}
-
-pub(super) fn parse_opt(s: &str) -> Option<f64> {
-    s.parse().ok()
-}
-
-/// Reads the rows of `path`; errors name the file.
+/// Reads the rows of `path` through the typed results reader (every row
+/// checked); errors name the file.
 pub(super) fn read_rows(path: &Path) -> Result<Vec<Row>> {
-    let bad = |msg: String| Error::io(path, "cannot read results", std::io::Error::other(msg));
-    let mut reader = csv::Reader::from_path(path).map_err(|e| bad(e.to_string()))?;
-    let header: Vec<String> = reader
-        .headers()
-        .map_err(|e| bad(e.to_string()))?
-        .iter()
-        .map(String::from)
-        .collect();
-    let col = |name: &str| {
-        header
-            .iter()
-            .position(|h| h == name)
-            .ok_or_else(|| bad(format!("no column `{name}`")))
-    };
-    let cols = [
-        "method",
-        "mode",
-        "obs_dims",
-        "comp_dims",
-        "budget",
-        "recon_mse",
-        "state_mse",
-        "lqr_cost",
-        "best",
-        "spectral_radius",
-    ]
-    .map(col);
-    let idx = cols.into_iter().collect::<Result<Vec<usize>>>()?;
-    let mut rows = Vec::new();
-    for rec in reader.records() {
-        let rec = rec.map_err(|e| bad(e.to_string()))?;
-        let f = |i: usize| rec.get(idx[i]).unwrap_or("");
-        let (obs, comp) = (parse_dims(f(2)), parse_dims(f(3)));
-        if obs.is_empty() || obs.len() != comp.len() {
-            let line = rec.position().map_or(0, |p| p.line());
-            return Err(bad(format!(
-                "line {line}: obs_dims `{}` and comp_dims `{}` do not parse",
-                f(2),
-                f(3)
-            )));
-        }
-        rows.push(Row {
-            method: f(0).to_string(),
-            mode: f(1).to_string(),
-            obs,
-            comp,
-            budget: f(4).parse().unwrap_or(0),
-            recon: f(5).split(';').map(parse_opt).collect(),
-            state: parse_opt(f(6)),
-            lqr: parse_opt(f(7)),
-            best: f(8).to_string(),
-            radius: parse_opt(f(9)),
-        });
-    }
-    Ok(rows)
+    Ok(row::read(path)?
+        .into_iter()
+        .map(|r| Row {
+            method: r.point.method.name().to_string(),
+            mode: r.point.mode.name().to_string(),
+            budget: r.point.budget(),
+            recon: r.metrics.recon_mse.iter().map(|e| e.map(|e| e.mean)).collect(),
+            state: r.metrics.state_mse.map(|e| e.mean),
+            lqr: r.metrics.lqr_cost.map(|e| e.mean),
+            best: join(&r.best),
+            radius: r.spectral_radius,
+            obs: r.point.obs_dims,
+            comp: r.point.comp_dims,
+        })
+        .collect())
 }
