@@ -7,6 +7,7 @@ mod autoencoder;
 mod bad_input;
 mod bound;
 mod layers;
+mod lossy;
 mod model;
 mod noise;
 mod nonlinear;

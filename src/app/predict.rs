@@ -70,6 +70,22 @@ pub fn command(args: &PredictArgs, progress: &Progress) -> Result<()> {
                 r.metrics.diverged_rounds,
                 radius
             ));
+            if let Some(i) = r.outlook.as_ref().and_then(|o| o.intermittent.as_ref()) {
+                let bound = |v: Option<f64>| v.map_or("unbounded".to_string(), |v| format!("{v:.6e}"));
+                text.push_str(&format!(
+                    "    loss {}: arrival {}, critical arrival in [{:.4}, {:.4}], stationary state_mse in [{}, {}]\n",
+                    r.point.loss.map_or(0.0, |p| p.get()),
+                    i.arrival
+                        .iter()
+                        .map(|a| format!("{a:.4}"))
+                        .collect::<Vec<_>>()
+                        .join(";"),
+                    i.critical_lower,
+                    i.critical_upper,
+                    bound(i.state_mse_lower),
+                    bound(i.state_mse_upper)
+                ));
+            }
         }
         print(&text);
     }

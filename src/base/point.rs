@@ -101,6 +101,40 @@ pub struct Point {
     /// links transmit real numbers (`[link] quantizer = "none"`).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub bits: Vec<u32>,
+    /// Every link's packet-loss probability at this point (`[sweep]
+    /// losses`); `None`: the config's `[link]` and `[[sensors]] loss`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub loss: Option<Prob>,
+    /// Every link's delay in steps at this point (`[sweep] delays`);
+    /// `None`: the config's `[link] delay`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub delay: Option<usize>,
+}
+
+/// A probability held by its bits, so that a [`Point`] holding one stays
+/// `Eq` and `Hash` (values are finite, validated in [0, 1)).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(from = "f64", into = "f64")]
+pub struct Prob(u64);
+
+impl Prob {
+    /// The probability.
+    pub fn get(self) -> f64 {
+        f64::from_bits(self.0)
+    }
+}
+
+impl From<f64> for Prob {
+    fn from(p: f64) -> Prob {
+        // +0.0 and -0.0 are one probability.
+        Prob((p + 0.0).to_bits())
+    }
+}
+
+impl From<Prob> for f64 {
+    fn from(p: Prob) -> f64 {
+        p.get()
+    }
 }
 
 impl Point {
@@ -122,8 +156,12 @@ impl Point {
 
     /// A short human-readable label, e.g. `pca online obs=20 comp=4` (` bits=8` when quantised).
     pub fn label(&self) -> String {
+        let channel = match (self.loss, self.delay) {
+            (None, None) => String::new(),
+            (loss, delay) => format!(" loss={} delay={}", loss.map_or(0.0, Prob::get), delay.unwrap_or(0)),
+        };
         format!(
-            "{} {} obs={} comp={}{}",
+            "{} {} obs={} comp={}{}{channel}",
             self.method.name(),
             self.mode.name(),
             join(&self.obs_dims),

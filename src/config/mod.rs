@@ -11,13 +11,14 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use crate::base::error::{number, Error, Result};
-use crate::base::point::{Method, Mode};
+use crate::base::point::{Method, Mode, Point, Prob};
 use crate::model::budget::{BudgetSchedule, Policy};
 use crate::model::{Plant, NX};
 use nalgebra::DMatrix;
 
 mod array;
 mod autoencoder;
+mod channel;
 mod load;
 pub mod points;
 mod schedules;
@@ -30,6 +31,7 @@ mod validate;
 
 use self::array::*;
 pub use self::autoencoder::*;
+use self::channel::*;
 pub use self::load::*;
 pub use self::schedules::*;
 pub use self::schema::*;
@@ -51,6 +53,8 @@ pub struct SensorSpec {
     pub c: Option<Vec<f64>>,
     /// An array node (`kind = "array"`): its observation is h(position).
     pub array: Option<crate::model::array::ArraySensor>,
+    /// Its own independent packet-loss probability (`[[sensors]] loss`).
+    pub loss: Option<f64>,
 }
 
 /// One validated sweep.
@@ -67,6 +71,11 @@ pub struct Sweep {
     /// Bits per component of every sensor, one entry per sensor, per point
     /// (a single empty entry: unquantised links).
     pub bits: Vec<Vec<u32>>,
+    /// Every link's loss probability per point (`[sweep] losses`; empty:
+    /// the config's channel).
+    pub losses: Vec<f64>,
+    /// Every link's fixed delay per point (`[sweep] delays`; empty: the config's).
+    pub delays: Vec<usize>,
 }
 
 /// A validated experiment.
@@ -82,9 +91,55 @@ pub struct Experiment {
     pub sensors: Vec<SensorSpec>,
     /// Sweeps.
     pub sweeps: Vec<Sweep>,
+    /// The channel of every link (`[link]` loss and delay), unless a
+    /// sensor's `loss` or a point's swept loss or delay overrides it.
+    pub channel: crate::model::channel::LinkChannel,
 }
 
 impl Experiment {
+    /// The channel sensor `sensor`'s link crosses at `point`: the loss
+    /// model of `[link]` (Bernoulli at the point's `loss`, the swept or the
+    /// configured one, or the Gilbert-Elliott chain), a sensor's own
+    /// `loss` over it, and the delay (fixed at the point's `delay`, or the
+    /// configured distribution).
+    pub fn channel(&self, sensor: usize, point: &Point) -> crate::model::channel::LinkChannel {
+        use crate::model::channel::{DelayModel, LossModel};
+        let mut c = self.channel.clone();
+        if let LossModel::Bernoulli { p } = &mut c.loss {
+            if let Some(q) = point.loss {
+                *p = q.get();
+            }
+        }
+        if let Some(p) = self.sensors[sensor].loss {
+            c.loss = LossModel::Bernoulli { p };
+        }
+        if let (DelayModel::Fixed(d), Some(q)) = (&mut c.delay, point.delay) {
+            *d = q;
+        }
+        c
+    }
+
+    /// The channel coordinates of a point with the swept `loss` and `delay`
+    /// (`None`: not swept): both `None` on an ideal channel, else every
+    /// link's loss probability (the Gilbert-Elliott chain's mean) and its
+    /// delay (a random delay's longest), the swept values over the config's.
+    pub fn channel_coordinates(&self, loss: Option<f64>, delay: Option<usize>) -> (Option<Prob>, Option<usize>) {
+        let link_loss = loss.unwrap_or_else(|| self.channel.loss.mean_loss());
+        let link_delay = delay.unwrap_or_else(|| self.channel.delay.max());
+        let own = self.sensors.iter().any(|s| s.loss.is_some_and(|p| p > 0.0));
+        let random_delay = matches!(self.channel.delay, crate::model::channel::DelayModel::Random { .. });
+        let bursty = !matches!(self.channel.loss, crate::model::channel::LossModel::Bernoulli { .. });
+        if link_loss == 0.0 && link_delay == 0 && !own && !random_delay && !bursty {
+            return (None, None);
+        }
+        (Some(Prob::from(link_loss)), Some(link_delay))
+    }
+
+    /// True when some link of `point` loses or delays packets.
+    pub fn lossy(&self, point: &Point) -> bool {
+        (0..self.sensors.len()).any(|s| !self.channel(s, point).is_ideal())
+    }
+
     /// Leaves out every point whose method is not in `methods` (`--methods`).
     pub fn keep_methods(&mut self, methods: &[Method]) {
         for sw in &mut self.sweeps {

@@ -5,7 +5,7 @@
 //! online point per obs dim (its comp dim is its obs dim). Points repeated
 //! across sweeps are evaluated once, at their first position.
 
-use crate::base::point::{Method, Mode, Point};
+use crate::base::point::{Method, Mode, Point, Prob};
 use crate::config::splits::{allowed, bit_splits, Setting};
 use crate::config::{Allocation, BudgetRule, Experiment, Search, Sweep};
 use crate::model::NX;
@@ -68,24 +68,48 @@ fn method_modes(sw: &Sweep) -> impl Iterator<Item = (Method, Mode)> + '_ {
 pub fn points(exp: &Experiment) -> Vec<Point> {
     let mut out: Vec<Point> = Vec::new();
     for sw in &exp.sweeps {
-        for (method, mode) in method_modes(sw) {
-            for obs in &sw.obs_dims {
-                for (comp_dims, bits) in settings(sw, method, obs) {
-                    let p = Point {
-                        method,
-                        mode,
-                        obs_dims: obs.clone(),
-                        comp_dims,
-                        bits,
-                    };
-                    if !out.contains(&p) {
-                        out.push(p);
+        for (loss, delay) in channels(exp, sw) {
+            for (method, mode) in method_modes(sw) {
+                for obs in &sw.obs_dims {
+                    for (comp_dims, bits) in settings(sw, method, obs) {
+                        let p = Point {
+                            method,
+                            mode,
+                            obs_dims: obs.clone(),
+                            comp_dims,
+                            bits,
+                            loss,
+                            delay,
+                        };
+                        if !out.contains(&p) {
+                            out.push(p);
+                        }
                     }
                 }
             }
         }
     }
     out
+}
+
+/// The channel coordinates of a sweep's points, swept losses outermost:
+/// every (loss, delay) of `[sweep] losses` x `delays`, the config's where a
+/// list is absent ([`Experiment::channel_coordinates`]).
+fn channels(exp: &Experiment, sw: &Sweep) -> Vec<(Option<Prob>, Option<usize>)> {
+    let losses: Vec<Option<f64>> = if sw.losses.is_empty() {
+        vec![None]
+    } else {
+        sw.losses.iter().map(|&p| Some(p)).collect()
+    };
+    let delays: Vec<Option<usize>> = if sw.delays.is_empty() {
+        vec![None]
+    } else {
+        sw.delays.iter().map(|&d| Some(d)).collect()
+    };
+    losses
+        .iter()
+        .flat_map(|&l| delays.iter().map(move |&d| exp.channel_coordinates(l, d)))
+        .collect()
 }
 
 /// The points among which a best split is marked: the splits one budget
@@ -104,24 +128,28 @@ pub struct BudgetGroup {
 pub fn budget_groups(exp: &Experiment) -> Vec<BudgetGroup> {
     let mut out = Vec::new();
     for sw in &exp.sweeps {
-        for (method, mode) in method_modes(sw) {
-            for obs in &sw.obs_dims {
-                for (budget, in_bits, allowed) in marked_budgets(sw, obs) {
-                    let points = allowed
-                        .into_iter()
-                        .map(|(comp_dims, bits)| Point {
-                            method,
-                            mode,
-                            obs_dims: obs.clone(),
-                            comp_dims,
-                            bits,
-                        })
-                        .collect();
-                    out.push(BudgetGroup {
-                        budget,
-                        in_bits,
-                        points,
-                    });
+        for (loss, delay) in channels(exp, sw) {
+            for (method, mode) in method_modes(sw) {
+                for obs in &sw.obs_dims {
+                    for (budget, in_bits, allowed) in marked_budgets(sw, obs) {
+                        let points = allowed
+                            .into_iter()
+                            .map(|(comp_dims, bits)| Point {
+                                method,
+                                mode,
+                                obs_dims: obs.clone(),
+                                comp_dims,
+                                bits,
+                                loss,
+                                delay,
+                            })
+                            .collect();
+                        out.push(BudgetGroup {
+                            budget,
+                            in_bits,
+                            points,
+                        });
+                    }
                 }
             }
         }
@@ -185,6 +213,13 @@ pub struct AllocationSearch {
     /// (left out of manifests for the double integrator's 4).
     #[serde(default = "double_integrator_states", skip_serializing_if = "is_double_integrator")]
     pub state_dim: usize,
+    /// Every link's loss probability on a lossy or late channel (the
+    /// points' `loss`; `None`: ideal).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub loss: Option<Prob>,
+    /// Every link's delay on a lossy or late channel (the points' `delay`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub delay: Option<usize>,
 }
 
 fn greedy() -> Search {
@@ -228,6 +263,8 @@ impl AllocationSearch {
             obs_dims: self.obs_dims.clone(),
             comp_dims,
             bits: self.bits.clone(),
+            loss: self.loss,
+            delay: self.delay,
         }
     }
 
@@ -303,6 +340,8 @@ pub fn allocation_searches(exp: &Experiment) -> Vec<AllocationSearch> {
                         rule: *rule,
                         bits: bits.clone(),
                         state_dim: exp.nx(),
+                        loss: exp.channel_coordinates(None, None).0,
+                        delay: exp.channel_coordinates(None, None).1,
                     }),
                 }
             }

@@ -34,10 +34,10 @@ pub struct RawConfig {
     #[serde(default)]
     pub task: RawTask,
     /// `[link]`: what a transmitted component is (a real number, or a
-    /// quantised symbol of `bits` bits). Left out of the resolved config
-    /// when links are not quantised (its other keys then mean nothing), so
-    /// unquantised rows keep their identities.
-    #[serde(default, skip_serializing_if = "RawLink::unquantised")]
+    /// quantised symbol of `bits` bits) and the channel it crosses. Left
+    /// out of the resolved config when links send real numbers over an
+    /// ideal channel, so those rows keep their identities.
+    #[serde(default, skip_serializing_if = "RawLink::unquantised_and_ideal")]
     pub link: RawLink,
     /// `[sweep]` or `[[sweep]]` (normalised to a list).
     #[serde(default)]
@@ -182,7 +182,8 @@ pub struct RawTask {
 }
 
 /// `[link]`: the quantiser every link applies to what it transmits
-/// ([`crate::compress::quantizer`]).
+/// ([`crate::compress::quantizer`]), and the channel it crosses: packet
+/// losses and delays ([`crate::model::channel`]).
 #[derive(Clone, Debug, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RawLink {
@@ -193,6 +194,20 @@ pub struct RawLink {
     /// Clipping range, in training standard deviations either side of
     /// each component's training mean.
     pub range: f64,
+    /// Each packet is lost with this probability, independently (0: none).
+    #[serde(skip_serializing_if = "is_zero_f64")]
+    pub loss: f64,
+    /// `bernoulli` (independent losses at `loss`, the default) or
+    /// `gilbert-elliott` (bursts, `[link.gilbert_elliott]`).
+    #[serde(skip_serializing_if = "LossKind::is_bernoulli")]
+    pub loss_model: LossKind,
+    /// The Gilbert-Elliott chain's stay and loss probabilities.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub gilbert_elliott: Option<RawGilbertElliott>,
+    /// A packet's delay in steps: a number, or `{ max = D, probabilities =
+    /// [p_0, ..., p_D] }` (0: none).
+    #[serde(skip_serializing_if = "RawDelay::is_zero")]
+    pub delay: RawDelay,
 }
 
 impl Default for RawLink {
@@ -201,8 +216,81 @@ impl Default for RawLink {
             quantizer: QuantizerKind::None,
             bits: 8,
             range: 4.0,
+            loss: 0.0,
+            loss_model: LossKind::Bernoulli,
+            gilbert_elliott: None,
+            delay: RawDelay::Fixed(0),
         }
     }
+}
+
+fn is_zero_f64(v: &f64) -> bool {
+    *v == 0.0
+}
+
+/// `[link] loss_model`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LossKind {
+    /// Independent losses at `[link] loss`.
+    #[default]
+    Bernoulli,
+    /// A two-state Markov chain of good and bad states (`[link.gilbert_elliott]`).
+    GilbertElliott,
+}
+
+impl LossKind {
+    fn is_bernoulli(&self) -> bool {
+        *self == LossKind::Bernoulli
+    }
+}
+
+/// `[link.gilbert_elliott]`: the bursty channel's two states.
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawGilbertElliott {
+    /// P(good at t + 1 | good at t), in [0, 1).
+    pub stay_good: f64,
+    /// P(bad at t + 1 | bad at t), in [0, 1).
+    pub stay_bad: f64,
+    /// The loss probability in the good state (default 0).
+    #[serde(default)]
+    pub loss_good: f64,
+    /// The loss probability in the bad state (default 1).
+    #[serde(default = "one")]
+    pub loss_bad: f64,
+}
+
+/// `[link] delay`: fixed steps, or a distribution over 0..=max steps.
+#[derive(Clone, Debug, PartialEq, Deserialize, Serialize)]
+#[serde(untagged)]
+pub enum RawDelay {
+    /// Every packet `d` steps late (a negative value is refused by validation).
+    Fixed(i64),
+    /// Delay i with probability `probabilities[i]`.
+    Random(RawRandomDelay),
+}
+
+impl Default for RawDelay {
+    fn default() -> Self {
+        RawDelay::Fixed(0)
+    }
+}
+
+impl RawDelay {
+    fn is_zero(&self) -> bool {
+        *self == RawDelay::Fixed(0)
+    }
+}
+
+/// `[link] delay = { max, probabilities }`.
+#[derive(Clone, Debug, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawRandomDelay {
+    /// The longest delay D.
+    pub max: i64,
+    /// P(delay = i) for i = 0..=D (D + 1 numbers summing to 1).
+    pub probabilities: Vec<f64>,
 }
 
 impl RawLink {
@@ -214,6 +302,16 @@ impl RawLink {
     /// True when links transmit quantised symbols.
     pub fn quantised(&self) -> bool {
         !self.unquantised()
+    }
+
+    /// True when links transmit real numbers over an ideal channel (the
+    /// paper): the table is then left out of the resolved config.
+    pub fn unquantised_and_ideal(&self) -> bool {
+        self.unquantised()
+            && self.loss == 0.0
+            && self.loss_model == LossKind::Bernoulli
+            && self.gilbert_elliott.is_none()
+            && self.delay == RawDelay::Fixed(0)
     }
 }
 
@@ -241,6 +339,10 @@ pub struct RawSensor {
     /// absent: `[link] bits`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub bits: Option<u32>,
+    /// This sensor's packet-loss probability (independent losses),
+    /// overriding `[link]`'s loss model and `[sweep] losses`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub loss: Option<f64>,
     /// Array: the node's position [px, py] (default: 3 H below the
     /// region's centre, H the region's larger half-extent).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -278,6 +380,7 @@ impl Default for RawSensor {
             c_variance: default_c_variance(),
             c: None,
             bits: None,
+            loss: None,
             position: None,
             antennas: None,
             subcarriers: None,
@@ -423,6 +526,13 @@ pub struct RawSweep {
     /// With the `lookahead` policy: the steps it plans over (default 3).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub lookahead: Option<usize>,
+    /// Packet-loss probabilities to sweep: each value is every link's
+    /// independent loss, overriding `[link] loss` (not a sensor's own).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub losses: Vec<f64>,
+    /// Fixed delays in steps to sweep, overriding `[link] delay`.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub delays: Vec<i64>,
 }
 
 /// The allocation search over a budget (`[sweep] search`).

@@ -104,12 +104,15 @@ pub(super) fn validate_sweep(
         ));
     }
     let bits = validate_bits(rw, sensors, raw, key, file)?;
+    let (losses, delays) = validate_sweep_channel(rw, raw, key, file)?;
     Ok(Sweep {
         methods: rw.methods.clone(),
         modes: rw.modes.clone(),
         obs_dims,
         allocation,
         bits,
+        losses,
+        delays,
     })
 }
 

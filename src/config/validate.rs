@@ -66,12 +66,14 @@ pub(super) fn validate(mut raw: RawConfig, file: &str, default_name: &str, overr
             validate_sweep(rw, &sensors, &raw, &key, file)
         })
         .collect::<Result<Vec<_>>>()?;
+    let channel = validate_channel(&raw, file)?;
     Ok(Experiment {
         source: file.to_string(),
         raw,
         overrides: overrides.to_vec(),
         sensors,
         sweeps,
+        channel,
     })
 }
 
@@ -317,6 +319,9 @@ pub(super) fn validate_sensor(
     }
     positive(file, &key("noise"), rs.noise)?;
     positive(file, &key("c_variance"), rs.c_variance)?;
+    if let Some(p) = rs.loss {
+        check_loss(file, &key("loss"), p)?;
+    }
     let c = match &rs.c {
         None => None,
         Some(rows) => {
@@ -359,6 +364,7 @@ pub(super) fn validate_sensor(
         c_variance: rs.c_variance,
         c,
         array,
+        loss: rs.loss,
     })
 }
 

@@ -11,7 +11,7 @@ use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 use crate::base::error::{Error, Result};
-use crate::base::point::{Method, Mode, Point};
+use crate::base::point::{Method, Mode, Point, Prob};
 use crate::compress::quantised_training::QuantizerTraining;
 use crate::compress::quantizer::{self, Quantizer, QuantizerKind};
 use crate::compress::{Compressor, Identity, TaskEncoder};
@@ -67,7 +67,7 @@ impl UcReference {
 }
 
 /// Which uncompressed loop: its obs dims, and whether it is predicted.
-type UcKey = (Vec<usize>, bool);
+type UcKey = (Vec<usize>, bool, Option<Prob>, Option<usize>);
 
 /// A run's uncompressed references, by (obs dims, predicted).
 #[derive(Debug, Default)]
@@ -148,6 +148,7 @@ impl Evaluator<'_> {
             .filter(|l| point.comp_dims[l.sensor_index] > 0)
             .map(|l| Link {
                 quantizer: quantizers[l.sensor_index].as_ref(),
+                channel: self.exp.channel(l.sensor_index, point),
                 ..l
             })
             .collect()
@@ -182,16 +183,28 @@ impl Evaluator<'_> {
 
     /// The uncompressed loop at `obs_dims` (simulated on the test rounds
     /// with the run seed, or predicted), once per run.
-    fn uc_reference(&self, obs_dims: &[usize], predicted: bool) -> Result<Arc<UcReference>> {
-        let key = (obs_dims.to_vec(), predicted);
+    fn uc_reference(&self, point: &Point, predicted: bool) -> Result<Arc<UcReference>> {
+        let obs_dims = &point.obs_dims[..];
+        let key = (obs_dims.to_vec(), predicted, point.loss, point.delay);
         if let Some(r) = self.uc.0.lock().expect("uc references").get(&key) {
             return Ok(r.clone());
         }
         let (exp, system) = (self.exp, self.system);
         let ids: Vec<Identity> = obs_dims.iter().map(|&o| Identity::new(o)).collect();
         let refs: Vec<&dyn Compressor> = ids.iter().map(|c| c as &dyn Compressor).collect();
-        let links = || system.links(obs_dims, &refs);
-        let spectral_radius = system.spectral_radius(exp, &links()).ok();
+        // Over the point's channel: the paired differences isolate compression.
+        let links = || -> Vec<Link<'_>> {
+            system
+                .links(obs_dims, &refs)
+                .into_iter()
+                .map(|l| Link {
+                    channel: exp.channel(l.sensor_index, point),
+                    ..l
+                })
+                .collect()
+        };
+        let lossy = exp.lossy(point);
+        let spectral_radius = system.spectral_radius(exp, &links()).ok().filter(|_| !lossy);
         let reference = if predicted {
             UcReference {
                 per_round: None,
@@ -243,8 +256,13 @@ impl Evaluator<'_> {
         let steps = exp.simulation().steps;
         let online = point.mode == Mode::Online;
         let seed = self.seed(point, search);
+        let mut arrival_rate = None;
         let (mut metrics, outlook, per_round, entropy) = if point.mode == Mode::Predicted {
-            let (m, o) = system.predict(exp, &links())?;
+            let (m, o) = if exp.lossy(point) {
+                system.predict_intermittent(exp, &links())?
+            } else {
+                system.predict(exp, &links())?
+            };
             (m, Some(o), None, None)
         } else {
             let out = system.simulate_seeded(exp, links(), DataSet::Test, point.mode, false, seed)?;
@@ -253,6 +271,13 @@ impl Evaluator<'_> {
                 ..PointMetrics::from_rounds(&out.rounds, steps, exp.nx(), &active_obs, online)
             };
             let entropy = entropy_per_step(&out.symbols, &quantizers);
+            arrival_rate = out.arrival_rate.map(|rates| {
+                let mut per_sensor = vec![None; point.obs_dims.len()];
+                for (&s, r) in active.iter().zip(rates) {
+                    per_sensor[s] = Some(r);
+                }
+                per_sensor
+            });
             (
                 m,
                 None,
@@ -284,13 +309,14 @@ impl Evaluator<'_> {
         let paired_rows = exp.simulation().common_noise && !Self::is_reference(point);
         let needs_uc = paired_rows || (point.method.is_linear() && point.mode == Mode::Offline);
         let uc = needs_uc
-            .then(|| self.uc_reference(&point.obs_dims, point.mode == Mode::Predicted))
+            .then(|| self.uc_reference(point, point.mode == Mode::Predicted))
             .transpose()?;
         let vs_uc = match uc.as_deref().filter(|_| paired_rows) {
             Some(uc) => uc.versus(&metrics, per_round.as_deref()),
             None => VersusUc::default(),
         };
-        let spectral_radius = match (point.method.is_linear(), point.mode) {
+        // A lossy loop is not time-invariant: no steady-state spectral radius.
+        let spectral_radius = match (point.method.is_linear() && !exp.lossy(point), point.mode) {
             (false, _) => None,
             (true, Mode::Predicted) => outlook.as_ref().map(|o| o.spectral_radius),
             // Offline, the loop that runs is the uncompressed one.
@@ -305,6 +331,7 @@ impl Evaluator<'_> {
             selection,
             per_round,
             entropy_bits_per_step: entropy,
+            arrival_rate,
             ..PointResult::new(point.clone(), metrics, started.elapsed().as_secs_f64())
         })
     }

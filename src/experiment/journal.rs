@@ -285,6 +285,8 @@ mod tests {
             obs_dims: vec![1, 3],
             comp_dims: comp_dims.to_vec(),
             bits: Vec::new(),
+            loss: None,
+            delay: None,
         };
         PointResult {
             search: Some(Search::Greedy),
@@ -307,6 +309,8 @@ mod tests {
             rule: Default::default(),
             bits: Vec::new(),
             state_dim: crate::model::NX,
+            loss: None,
+            delay: None,
         };
         // Budget 1 from (0,0): (1,0) wins over (0,1); budget 2 from (1,0):
         // only (1,1), sensor 0 being full; budget 3: only (1,2).
@@ -343,6 +347,8 @@ mod tests {
             rule: Default::default(),
             bits: Vec::new(),
             state_dim: crate::model::NX,
+            loss: None,
+            delay: None,
         };
         // Budget 2: blocks (1,0) and (0,2); from (0,2) the block (1,2) does
         // not fit, so (0,2) is kept; its exchanges: (1,1).

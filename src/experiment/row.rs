@@ -6,7 +6,7 @@
 //! CSV columns, in [`COLUMNS`] order (documented in docs/outputs.md):
 //! `experiment,method,mode,search,obs_dims,comp_dims,budget,`
 //! `bits,bits_per_step,entropy_bits_per_step,seed,rounds,steps,`
-//! `recon_mse,state_mse,lqr_cost,recon_mse_se,state_mse_se,lqr_cost_se,`
+//! `loss,delay,arrival_rate,recon_mse,state_mse,lqr_cost,recon_mse_se,state_mse_se,lqr_cost_se,`
 //! `state_mse_vs_uc,state_mse_vs_uc_se,lqr_cost_vs_uc,lqr_cost_vs_uc_se,`
 //! `state_mse_median,state_mse_p90,lqr_cost_median,lqr_cost_p90,`
 //! `spectral_radius,selection_state_mse,selection_lqr_cost,`
@@ -28,7 +28,13 @@
 //! entropy coder of each component's marginal would spend; simulated rows
 //! only) are empty when links transmit real numbers. `best` lists `metric@budget` marks: the
 //! budgets for which the row is the chosen split, by that metric, on the
-//! selection rounds. `point_id` is the row's identity
+//! selection rounds. `loss` and `delay` are every link's packet-loss
+//! probability and delay in steps on a channel that loses or delays
+//! packets (a Gilbert-Elliott chain's mean loss, a random delay's longest;
+//! a sensor's own `loss` overrides `loss` for its link), and
+//! `arrival_rate` the fraction of each sensor's packets that arrived within
+//! the horizon (simulated rows); all three are empty on ideal links.
+//! `point_id` is the row's identity
 //! ([`crate::experiment::plan`]); `check` is a BLAKE3 checksum of every
 //! other field but `seconds`, so a row edited by hand is detected when the
 //! file is read back (resume, merge).
@@ -36,12 +42,12 @@
 use std::sync::Arc;
 
 use crate::base::error::{Error, Result};
-use crate::base::point::{join, Best, Metric, Point};
+use crate::base::point::{join, Best, Metric, Point, Prob};
 use crate::config::Search;
 use crate::simulation::metrics::{Estimate, PerRound, PointMetrics, Quantiles};
 
 /// The CSV header.
-pub const COLUMNS: [&str; 35] = [
+pub const COLUMNS: [&str; 38] = [
     "experiment",
     "method",
     "mode",
@@ -55,6 +61,9 @@ pub const COLUMNS: [&str; 35] = [
     "seed",
     "rounds",
     "steps",
+    "loss",
+    "delay",
+    "arrival_rate",
     "recon_mse",
     "state_mse",
     "lqr_cost",
@@ -158,6 +167,10 @@ pub struct PointResult {
     /// Quantised, simulated rows: the empirical entropy of the symbols
     /// sent, bits per step (CSV `entropy_bits_per_step`).
     pub entropy_bits_per_step: Option<f64>,
+    /// Simulated rows behind lossy or late links: per sensor, the fraction
+    /// of its packets that arrived within the horizon (CSV `arrival_rate`;
+    /// `None` for a sensor that sends nothing).
+    pub arrival_rate: Option<Vec<Option<f64>>>,
 }
 
 impl PointResult {
@@ -175,6 +188,7 @@ impl PointResult {
             selection: None,
             per_round: None,
             entropy_bits_per_step: None,
+            arrival_rate: None,
         }
     }
 
@@ -239,11 +253,33 @@ fn fmt_recon(recon: &[Option<Estimate>], part: fn(&Estimate) -> f64) -> String {
     }
 }
 
-/// The checksum of a row's fields, `seconds` and `check` left out.
+/// The channel columns (`loss`, `delay`, `arrival_rate`).
+const CHANNEL: [usize; 3] = [col("loss"), col("delay"), col("arrival_rate")];
+
+/// The checksum of a row's fields, `seconds` and `check` left out. Each
+/// field is hashed with its index among the other columns, the channel
+/// columns numbered after them and left out when empty, so that a row of
+/// an ideal link has the checksum it had before the channel columns.
 fn row_check(fields: &[String]) -> String {
     let mut h = blake3::Hasher::new();
-    for (i, f) in fields.iter().enumerate().filter(|(i, _)| *i != SECONDS && *i != CHECK) {
-        h.update(&(i as u64).to_le_bytes());
+    let mut index = 0u64;
+    let mut channel = Vec::new();
+    for (i, f) in fields.iter().enumerate() {
+        if let Some(k) = CHANNEL.iter().position(|&c| c == i) {
+            if !f.is_empty() {
+                channel.push((COLUMNS.len() as u64 - 3 + k as u64, f));
+            }
+            continue;
+        }
+        if i != SECONDS && i != CHECK {
+            h.update(&index.to_le_bytes());
+            h.update(&(f.len() as u64).to_le_bytes());
+            h.update(f.as_bytes());
+        }
+        index += 1;
+    }
+    for (i, f) in channel {
+        h.update(&i.to_le_bytes());
         h.update(&(f.len() as u64).to_le_bytes());
         h.update(f.as_bytes());
     }
@@ -294,6 +330,14 @@ pub fn csv_record(ctx: &RowContext, r: &PointResult, id: &str) -> Vec<String> {
         ctx.seed.to_string(),
         ctx.rounds.to_string(),
         ctx.steps.to_string(),
+        r.point.loss.map_or(String::new(), |p| p.get().to_string()),
+        r.point.delay.map_or(String::new(), |d| d.to_string()),
+        r.arrival_rate.as_ref().map_or(String::new(), |a| {
+            a.iter()
+                .map(|v| v.map_or(String::new(), |v| v.to_string()))
+                .collect::<Vec<_>>()
+                .join(";")
+        }),
         fmt_recon(&m.recon_mse, mean),
         fmt_opt(m.state_mse, mean),
         fmt_opt(m.lqr_cost, mean),
@@ -418,12 +462,42 @@ pub fn parse_record(fields: &[String]) -> std::result::Result<ParsedRow, String>
     if !bits.is_empty() && bits.len() != sensors {
         return Err(format!("bits has {} entries for {sensors} sensors", bits.len()));
     }
+    let loss = opt("loss")?;
+    if loss.is_some_and(|p| !(0.0..1.0).contains(&p)) {
+        return Err(bad("loss"));
+    }
+    let delay = match f("delay") {
+        "" => None,
+        d => Some(d.parse::<usize>().map_err(|_| bad("delay"))?),
+    };
+    if loss.is_some() != delay.is_some() {
+        return Err("loss and delay disagree on being defined".into());
+    }
+    let arrival_rate = match f("arrival_rate") {
+        "" => None,
+        a => Some(
+            a.split(';')
+                .map(|v| {
+                    if v.is_empty() {
+                        Ok(None)
+                    } else {
+                        float("arrival_rate", v).map(Some)
+                    }
+                })
+                .collect::<std::result::Result<Vec<Option<f64>>, _>>()?,
+        ),
+    };
+    if arrival_rate.as_ref().is_some_and(|a| a.len() != sensors) {
+        return Err(format!("arrival_rate has entries for other than {sensors} sensors"));
+    }
     let point = Point {
         method: f("method").parse().map_err(|_| bad("method"))?,
         mode: crate::base::point::Mode::parse(f("mode")).ok_or_else(|| bad("mode"))?,
         obs_dims,
         comp_dims,
         bits,
+        loss: loss.map(Prob::from),
+        delay,
     };
     let total = point.comp_dims.iter().try_fold(0usize, |a, &k| a.checked_add(k));
     if total != Some(num("budget")?) {
@@ -468,6 +542,7 @@ pub fn parse_record(fields: &[String]) -> std::result::Result<ParsedRow, String>
             },
             spectral_radius: opt("spectral_radius")?,
             entropy_bits_per_step: opt("entropy_bits_per_step")?,
+            arrival_rate,
             selection: (sel_l2.is_some() || sel_l3.is_some()).then_some(Selection {
                 state_mse: sel_l2,
                 lqr_cost: sel_l3,
@@ -541,6 +616,8 @@ mod tests {
                     obs_dims: vec![20, 20],
                     comp_dims: vec![4, 2],
                     bits: vec![8, 3],
+                    loss: None,
+                    delay: None,
                 },
                 PointMetrics {
                     recon_mse: vec![e(0.5, 0.0), e(1.25, 0.0)],
@@ -566,7 +643,7 @@ mod tests {
         assert_eq!(
             rec.join(","),
             format!(
-                "e,pca,offline,,20;20,4;2,6,8;3,38,30.5,7,10,20,0.5;1.25,1.5,,0;0,0.1,,0.25,0.05,,,1,2.5,,,0.5,\
+                "e,pca,offline,,20;20,4;2,6,8;3,38,30.5,7,10,20,,,,0.5;1.25,1.5,,0;0,0.1,,0.25,0.05,,,1,2.5,,,0.5,\
                  1.75,,0,0.123,state_mse@6,00ff,{check}"
             )
         );
@@ -595,5 +672,47 @@ mod tests {
             edited[i].push('1');
             assert!(parse_record(&edited).is_err(), "edit of {} not caught", COLUMNS[i]);
         }
+
+        // Behind a lossy link: the channel columns round-trip, and are part
+        // of the check; an ideal row's check is the one it had without them.
+        let lossy = PointResult {
+            point: Point {
+                loss: Some(Prob::from(0.25)),
+                delay: Some(2),
+                ..r.point.clone()
+            },
+            arrival_rate: Some(vec![Some(0.75), None]),
+            ..r.clone()
+        };
+        let rec = csv_record(&ctx, &lossy, "00ff");
+        let at = |name: &str| rec[col(name)].as_str();
+        assert_eq!((at("loss"), at("delay"), at("arrival_rate")), ("0.25", "2", "0.75;"));
+        let back = parse_record(&rec).unwrap();
+        assert_eq!(back.result.point, lossy.point);
+        assert_eq!(back.result.arrival_rate, lossy.arrival_rate);
+        let mut edited = rec.clone();
+        edited[col("arrival_rate")] = "0.5;".into();
+        assert!(parse_record(&edited).is_err(), "an edited arrival rate is caught");
+        // The checksum of the layout without channel columns (each field
+        // hashed with its index there): an ideal row's check is unchanged.
+        let ideal = csv_record(&ctx, &r, "00ff");
+        let legacy: Vec<&String> = ideal
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| !CHANNEL.contains(i))
+            .map(|(_, f)| f)
+            .collect();
+        let (seconds, checked) = (SECONDS - 3, CHECK - 3);
+        let mut h = blake3::Hasher::new();
+        for (i, f) in legacy
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| *i != seconds && *i != checked)
+        {
+            h.update(&(i as u64).to_le_bytes());
+            h.update(&(f.len() as u64).to_le_bytes());
+            h.update(f.as_bytes());
+        }
+        assert_eq!(check, h.finalize().to_hex()[..16], "an ideal row's check");
     }
 }

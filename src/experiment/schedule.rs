@@ -292,6 +292,8 @@ fn candidate(
                 obs_dims: obs.to_vec(),
                 comp_dims: split.clone(),
                 bits: Vec::new(),
+                loss: None,
+                delay: None,
             },
         )?,
         _ => Vec::new(),

@@ -439,6 +439,8 @@ mod tests {
             rule: BudgetRule::AtMost,
             bits: Vec::new(),
             state_dim: crate::model::NX,
+            loss: None,
+            delay: None,
         };
         let cost = |c: &[usize]| {
             let gain: f64 = [30.0, 25.0, 20.0]

@@ -5,7 +5,9 @@
 
 pub mod array;
 pub mod budget;
+pub mod channel;
 pub mod ekf;
+pub mod intermittent;
 pub mod kalman;
 pub mod lapack;
 pub mod lqr;

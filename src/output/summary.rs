@@ -134,6 +134,8 @@ mod tests {
                 obs_dims: vec![obs],
                 comp_dims: vec![comp],
                 bits: Vec::new(),
+                loss: None,
+                delay: None,
             },
             PointMetrics {
                 recon_mse: vec![e(0.8)],

@@ -72,6 +72,9 @@ pub enum Purpose {
     /// The noise or dither of a link's quantiser inside autoencoder
     /// training (owner: none; seeded from the model's seed).
     ModelQuantizer = 13,
+    /// The losses and delays of a link's packets (owners: data set (0
+    /// train, 1 test, 2 selection), sensor index; counter-based: (round, step)).
+    Channel = 14,
 }
 
 /// SplitMix64 finaliser: a bijective mixer with good avalanche.

@@ -7,6 +7,7 @@ use nalgebra::DMatrix;
 use crate::compress::quantizer::Quantizer;
 use crate::compress::Compressor;
 use crate::model::array::ArraySensor;
+use crate::model::channel::LinkChannel;
 use crate::model::kalman::{FilterModel, MeasurementModel};
 
 /// One sensor as a point uses it.
@@ -27,6 +28,8 @@ pub struct Link<'a> {
     /// An array node: y = h(position) + w (`c` is then h's Jacobian at the
     /// target, unused by the loop); `None`: y = C x + w.
     pub array: Option<ArraySensor>,
+    /// The channel its packets cross (ideal: every packet at once).
+    pub channel: LinkChannel,
 }
 
 impl Link<'_> {
@@ -106,4 +109,19 @@ pub fn measurement_model(
         .any(|&a| a != 0.0)
         .then(|| nalgebra::DVector::from_vec(added));
     MeasurementModel { c, r, project, added }
+}
+
+/// The rows each link contributes to what the filter processes under
+/// `filter` (its k latent rows when a distortion-aware filter processes a
+/// linear compressor's z, its o rows otherwise), in the order of
+/// [`measurement_model`]'s processed model.
+pub fn processed_rows(links: &[Link<'_>], filter: FilterModel) -> Vec<usize> {
+    let aware = filter == FilterModel::DistortionAware;
+    links
+        .iter()
+        .map(|l| match l.compressor.linear() {
+            Some(map) if aware && !l.compressor.is_identity() => map.encoder.nrows(),
+            _ => l.obs_dim(),
+        })
+        .collect()
 }

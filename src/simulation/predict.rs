@@ -253,6 +253,28 @@ pub struct Outlook {
     pub spectral_radius: f64,
     /// Stationary error levels (`None` when unstable).
     pub stationary: Option<Stationary>,
+    /// Behind links that lose packets: the intermittent filter's bounds
+    /// ([`crate::model::intermittent`]); the spectral radius and the
+    /// stationary levels are then those of the loop whose every packet arrives.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub intermittent: Option<IntermittentOutlook>,
+}
+
+/// The stationary bounds of the Kalman filter with intermittent
+/// observations at a point's arrival probabilities.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct IntermittentOutlook {
+    /// Per sending link, the probability that its packet arrives.
+    pub arrival: Vec<f64>,
+    /// The critical arrival probability (a common one for every link) is
+    /// at least this, 1 - 1/rho(A)^2 ...
+    pub critical_lower: f64,
+    /// ... and at most this, the least at which the MARE converges.
+    pub critical_upper: f64,
+    /// The stationary expected L2 is at least this (`null`: unbounded) ...
+    pub state_mse_lower: Option<f64>,
+    /// ... and at most this (`null`: the MARE has no fixed point).
+    pub state_mse_upper: Option<f64>,
 }
 
 /// Stationary expected error levels (per step, t -> infinity).
@@ -406,6 +428,7 @@ fn outlook(spec: &PredictSpec<'_>, st: &Stacked, xd: &DVector<f64>) -> Outlook {
     Outlook {
         spectral_radius: radius,
         stationary,
+        intermittent: None,
     }
 }
 

@@ -9,12 +9,13 @@ use crate::base::error::{Error, Result};
 use crate::base::point::Mode;
 use crate::compress::{Batch, Compressor, Identity, Targets};
 use crate::config::Experiment;
+use crate::model::channel::LinkChannel;
 use crate::model::ekf::EkfModel;
 use crate::model::kalman::{self, FilterModel, GainSchedule, MeasurementModel};
 use crate::simulation::closed_loop::{self, DataSet, LoopSpec};
-use crate::simulation::link::{measurement_model, Link};
+use crate::simulation::link::{measurement_model, processed_rows, Link};
 use crate::simulation::metrics::PointMetrics;
-use crate::simulation::predict::{self, Outlook, PredictSpec};
+use crate::simulation::predict::{self, IntermittentOutlook, Outlook, PredictSpec};
 use crate::system::System;
 
 impl System {
@@ -32,6 +33,7 @@ impl System {
                 compressor: c,
                 quantizer: None,
                 array: s.array.clone(),
+                channel: LinkChannel::ideal(),
             })
             .collect()
     }
@@ -194,13 +196,20 @@ impl System {
             .transpose()?;
         // The EKF replaces the shared gains when an array node is in the loop
         // (with every link linear it is the Kalman filter), on the same models.
+        // Behind links that lose or delay packets (test and selection
+        // rounds; the training recordings see every packet) each round has
+        // its own gains: the filter runs round by round too.
         let arrays = links.iter().any(|l| l.array.is_some());
+        let channels: Option<Vec<LinkChannel>> =
+            (data != DataSet::Train && switching.is_none() && links.iter().any(|l| !l.channel.is_ideal()))
+                .then(|| links.iter().map(|l| l.channel.clone()).collect());
+        let per_round = arrays || channels.is_some();
         let sigma0 = exp.plant().initial_covariance;
         let ekf_of = |m: &MeasurementModel| EkfModel::new(&self.plant, m, sigma0);
-        let ekf = model.as_ref().filter(|_| arrays).map(ekf_of).transpose()?;
+        let ekf = model.as_ref().filter(|_| per_round).map(ekf_of).transpose()?;
         let reference_ekf = reference
             .as_ref()
-            .filter(|_| arrays)
+            .filter(|_| per_round)
             .map(|(m, _)| ekf_of(m))
             .transpose()?;
         let spec = LoopSpec {
@@ -229,6 +238,7 @@ impl System {
             record_targets,
             generator: sim.generator,
             switching,
+            channels: channels.as_deref(),
         };
         Ok(closed_loop::run(&spec))
     }
@@ -314,5 +324,71 @@ impl System {
             rounds: sim.test_rounds,
             divergence_bound: sim.divergence_bound,
         }
+    }
+
+    /// The exact levels of the loop on `links` with every packet arriving
+    /// ([`System::predict`]), with the intermittent filter's stationary
+    /// bounds at the links' independent losses
+    /// ([`crate::model::intermittent`]); the expected levels under loss
+    /// have no closed form, so the metrics are left empty.
+    pub fn predict_intermittent(&self, exp: &Experiment, links: &[Link<'_>]) -> Result<(PointMetrics, Outlook)> {
+        use crate::model::channel::LossModel;
+        use crate::model::intermittent::{self, Block};
+        let filter = exp.raw.filter.model;
+        let model = measurement_model(links, |s| self.sensors[s].noise, filter);
+        let (h, r) = model.processed();
+        let mut at = 0;
+        let mut blocks = Vec::new();
+        for (l, rows) in links.iter().zip(processed_rows(links, filter)) {
+            let refuse = |key: &str, what: &str| {
+                Error::config(
+                    &exp.source,
+                    key,
+                    format!("{what}: the intermittent filter's bounds (isac predict) assume independent losses and no delay"),
+                )
+            };
+            if l.channel.delay.max() > 0 {
+                return Err(refuse("link.delay", "delays packets"));
+            }
+            let LossModel::Bernoulli { p } = l.channel.loss else {
+                return Err(refuse("link.loss_model", "loses packets in bursts"));
+            };
+            blocks.push(Block {
+                rows: at..at + rows,
+                arrival: 1.0 - p,
+            });
+            at += rows;
+        }
+        let (a, q) = (&self.plant.a, self.plant.q_matrix());
+        let b = intermittent::bounds(a, &q, &h, &r, &blocks);
+        let nx = self.plant.nx() as f64;
+        let finite = |v: f64| v.is_finite().then_some(v / nx);
+        let ideal: Vec<Link<'_>> = links
+            .iter()
+            .map(|l| Link {
+                channel: LinkChannel::ideal(),
+                c: l.c.clone(),
+                array: l.array.clone(),
+                ..*l
+            })
+            .collect();
+        let (_, mut outlook) = self.predict(exp, &ideal)?;
+        outlook.intermittent = Some(IntermittentOutlook {
+            arrival: blocks.iter().map(|b| b.arrival).collect(),
+            critical_lower: intermittent::critical_lower(a),
+            critical_upper: intermittent::critical_upper(a, &q, &h, &r, &blocks),
+            state_mse_lower: finite(b.posterior_lower),
+            state_mse_upper: finite(b.posterior_upper),
+        });
+        let metrics = PointMetrics {
+            recon_mse: vec![None; links.len()],
+            state_mse: None,
+            lqr_cost: None,
+            diverged_rounds: 0,
+            state_mse_quantiles: None,
+            lqr_cost_quantiles: None,
+            lost_track_rounds: None,
+        };
+        Ok((metrics, outlook))
     }
 }

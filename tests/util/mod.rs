@@ -634,6 +634,11 @@ pub fn point_std_err(m: &Manifest, i: usize, metric: &str) -> f64 {
     .std_err
 }
 
+/// Predicted point `i`'s intermittent-filter bounds, behind lossy links.
+pub fn intermittent(m: &Manifest, i: usize) -> Option<isac::simulation::predict::IntermittentOutlook> {
+    m.points[i].outlook.as_ref().and_then(|o| o.intermittent.clone())
+}
+
 /// The spectral radius of predicted point `i`'s closed loop, if it has an outlook.
 pub fn spectral_radius(m: &Manifest, i: usize) -> Option<f64> {
     m.points[i].outlook.as_ref().map(|o| o.spectral_radius)

@@ -39,6 +39,8 @@ pub(super) struct Counter {
 
 pub(super) struct ChunkOutput {
     pub(super) rounds: Vec<RoundSums>,
+    /// Per link, the packets that arrived within the horizon (lossy links).
+    pub(super) used: Vec<u64>,
     pub(super) recordings: Vec<Batch>,
     pub(super) targets: Vec<Targets>,
     pub(super) symbols: Vec<Vec<u32>>,
@@ -95,6 +97,9 @@ pub(super) struct Chunk {
     /// With the EKF and `record_targets`: every round's gain on y^ this
     /// step (`N_x x m` each, row-major, round after round).
     pub(super) step_gains: Vec<f64>,
+    /// Behind lossy or late links: the packets' fates, and the filter fed
+    /// y^ (and offline the reference filter fed y).
+    pub(super) lossy: Option<(Arrivals, LossyFilter, Option<LossyFilter>)>,
 }
 
 impl Chunk {
@@ -221,6 +226,14 @@ impl Chunk {
             } else {
                 Vec::new()
             },
+            lossy: spec.channels.map(|channels| {
+                let ekf = spec.ekf.expect("lossy links run the filter round by round");
+                let arrivals = Arrivals::new(spec, channels, data_id, n);
+                let main = LossyFilter::new(spec, ekf, arrivals.window, n);
+                let reference = (spec.mode == Mode::Offline)
+                    .then(|| LossyFilter::new(spec, spec.reference_ekf.unwrap_or(ekf), arrivals.window, n));
+                (arrivals, main, reference)
+            }),
         };
         // u_0 = -K (x^_{0|0} - x_desired)
         control(spec.lqr, &chunk.xh, spec.x_desired, &mut chunk.u, n);
@@ -262,8 +275,15 @@ impl Chunk {
                 lost: self.tracking.as_ref().is_some_and(|t| t.lost[j]),
             })
             .collect();
+        let used = match &self.lossy {
+            Some((a, ..)) => (0..spec.links.len())
+                .map(|s| a.used[s * self.n..(s + 1) * self.n].iter().map(|&u| u64::from(u)).sum())
+                .collect(),
+            None => Vec::new(),
+        };
         ChunkOutput {
             rounds,
+            used,
             recordings: self.recordings,
             targets: self.targets,
             symbols: self
@@ -392,8 +412,17 @@ impl Chunk {
             .collect();
         let offline = spec.mode == Mode::Offline;
         let measured: Vec<&Batch> = self.y.iter().collect();
-        match (spec.ekf, self.tracking.as_mut()) {
-            (Some(ekf), Some(track)) => {
+        match (spec.ekf, self.tracking.as_mut(), self.lossy.as_mut()) {
+            (Some(ekf), Some(track), Some((arrivals, main, reference))) => {
+                let channels = spec.channels.expect("lossy links have channels");
+                arrivals.send(spec, channels, self.first_round, t, &self.u);
+                main.step(spec, ekf, arrivals, t, &received, &mut self.xh, track, true);
+                if let Some(reference) = reference {
+                    let ekf = spec.reference_ekf.unwrap_or(ekf);
+                    reference.step(spec, ekf, arrivals, t, &measured, &mut self.xh_ref, track, false);
+                }
+            }
+            (Some(ekf), Some(track), None) => {
                 let mut filter = EkfStep {
                     spec,
                     ekf,
@@ -521,6 +550,13 @@ impl Chunk {
         }
         for (j, _) in bad.iter().enumerate().filter(|(_, b)| **b) {
             self.diverged[j] = true;
+            if let Some((_, main, reference)) = &mut self.lossy {
+                let nx = self.x.len() / n;
+                main.reset(j, nx);
+                if let Some(r) = reference {
+                    r.reset(j, nx);
+                }
+            }
             for buf in [&mut self.x, &mut self.xh, &mut self.xh_ref, &mut self.u] {
                 for col in buf.chunks_exact_mut(n) {
                     col[j] = 0.0;

@@ -34,6 +34,7 @@ use crate::base::point::Mode;
 use crate::compress::quantizer::Quantizer;
 use crate::compress::Targets;
 use crate::compress::{Batch, Compressor};
+use crate::model::channel::LinkChannel;
 use crate::model::ekf::EkfModel;
 use crate::model::kalman::GainSchedule;
 use crate::model::lqr::Lqr;
@@ -47,11 +48,13 @@ use crate::simulation::metrics::RoundSums;
 mod steps;
 mod chunk;
 mod ekf_step;
+mod lossy;
 #[cfg(test)]
 mod tests;
 
 use self::chunk::*;
 use self::ekf_step::*;
+use self::lossy::*;
 use self::steps::*;
 
 /// Which set of random streams a run draws from.
@@ -115,6 +118,10 @@ pub struct LoopSpec<'a> {
     /// A split that changes per step (a budget schedule); `None`: each
     /// link's `compressor` at every step.
     pub switching: Option<&'a Switching<'a>>,
+    /// Per link, a channel that loses or delays packets (`None`: every link
+    /// ideal). The filter is then run round by round ([`LoopSpec::ekf`]
+    /// must be given) with the packets that arrived.
+    pub channels: Option<&'a [LinkChannel]>,
 }
 
 /// A split that changes per step (`[sweep] budget_schedule`): at step t
@@ -149,6 +156,9 @@ pub struct LoopOutput {
     /// With the EKF: the rounds that lost track ([`crate::model::ekf`]);
     /// `None`: the Kalman filter ran.
     pub lost_track_rounds: Option<usize>,
+    /// Behind lossy or late links: per link, the fraction of its packets
+    /// that arrived within the horizon (`None`: ideal links).
+    pub arrival_rate: Option<Vec<f64>>,
 }
 
 /// Runs the closed loop for `spec.rounds` rounds of `spec.steps` steps.
@@ -196,7 +206,11 @@ pub fn run(spec: &LoopSpec<'_>) -> LoopOutput {
             })
             .collect()
     });
+    let mut used = vec![0u64; spec.links.len()];
     for out in outs {
+        for (total, part) in used.iter_mut().zip(&out.used) {
+            *total += part;
+        }
         rounds.extend(out.rounds);
         for (total, part) in symbols.iter_mut().zip(&out.symbols) {
             for (t, &c) in total.iter_mut().zip(part) {
@@ -204,12 +218,21 @@ pub fn run(spec: &LoopSpec<'_>) -> LoopOutput {
             }
         }
     }
-    let lost_track_rounds = spec.ekf.map(|_| rounds.iter().filter(|r| r.lost).count());
+    let arrays = spec.links.iter().any(|l| l.array.is_some());
+    let lost_track_rounds = spec
+        .ekf
+        .filter(|_| arrays)
+        .map(|_| rounds.iter().filter(|r| r.lost).count());
+    let arrival_rate = spec.channels.map(|_| {
+        let sent = (spec.rounds * spec.steps).max(1) as f64;
+        used.iter().map(|&u| u as f64 / sent).collect()
+    });
     LoopOutput {
         rounds,
         recordings,
         targets,
         symbols,
         lost_track_rounds,
+        arrival_rate,
     }
 }

@@ -6,6 +6,7 @@ use nalgebra::DVector;
 
 use super::*;
 use crate::compress::Identity;
+use crate::model::channel::LinkChannel;
 use crate::model::kalman::FilterModel;
 use crate::model::sensor::Sensor;
 use crate::model::NX;
@@ -69,6 +70,7 @@ fn link<'a>(sensor: &Sensor, obs: usize, c: &'a dyn Compressor) -> Link<'a> {
         compressor: c,
         quantizer: None,
         array: None,
+        channel: LinkChannel::ideal(),
     }
 }
 
@@ -102,6 +104,7 @@ fn run_from(s: &Setup, link: Link<'_>, rounds: Range<usize>, mode: Mode, generat
         record_targets: false,
         generator,
         switching: None,
+        channels: None,
     })
 }
 
