@@ -69,6 +69,26 @@ fn an_ideal_channel_in_the_sweep_gives_the_rows_of_no_channel() {
             ("", "", "")
         );
     }
+    // A loss too rare to happen takes the round-by-round filter, which
+    // agrees with the ideal link's shared gains to rounding.
+    let rare = edit(SMALL, "comp_dims = [2, 4]", "comp_dims = [2, 4]\nlosses = [1e-12]");
+    d.create("rare.toml", edit(&rare, "name = \"small\"", "name = \"rare\""));
+    d.isac(&["run", "rare.toml", "--out", "a"]).ok();
+    let (ideal, rare) = (d.csv("a/small.csv"), d.csv("a/rare.csv"));
+    let online = |rows: &[Row], k: &str| -> Row {
+        rows.iter()
+            .find(|r| r["method"] == "pca" && r["mode"] == "online" && r["comp_dims"] == k)
+            .cloned()
+            .unwrap()
+    };
+    for k in ["2", "4"] {
+        let (a, b) = (online(&ideal, k), online(&rare, k));
+        assert_eq!(value(&b, "arrival_rate"), 1.0);
+        for key in ["state_mse", "lqr_cost", "recon_mse"] {
+            let (x, y) = (value(&a, key), value(&b, key));
+            assert!((x - y).abs() <= 1e-12 * x.abs(), "k = {k}, {key}: {x} against {y}");
+        }
+    }
 }
 
 #[test]
@@ -216,7 +236,19 @@ fn bad_channel_keys_are_one_line_errors_naming_the_key() {
             link("loss = 0.2\nloss_model = \"gilbert-elliott\"\ngilbert_elliott = { stay_good = 0.9, stay_bad = 0.5 }"),
             "link.loss",
         ),
-        ("an event trigger", link("trigger = { kind = \"innovation\" }"), "trigger"),
+        ("a trigger without a threshold", link("trigger = { kind = \"innovation\" }"), "link.trigger.threshold"),
+        ("a trigger's threshold", link("trigger = { kind = \"innovation\", threshold = -1 }"), "link.trigger.threshold"),
+        ("an unknown trigger", link("trigger = { kind = \"clock\", threshold = 1 }"), "trigger"),
+        (
+            "a trigger behind a lossy link",
+            link("loss = 0.1\ntrigger = { kind = \"innovation\", threshold = 1 }"),
+            "link.trigger",
+        ),
+        (
+            "a trigger offline",
+            edit(SMALL, "comp_dims = [2, 4]", "comp_dims = [2, 4]\nthresholds = [1.0]"),
+            "sweep[1].modes",
+        ),
     ];
     for (what, text, key) in cases {
         d.create("small.toml", &text);
@@ -230,5 +262,86 @@ fn bad_channel_keys_are_one_line_errors_naming_the_key() {
         );
         assert!(!err.contains("panicked"), "{what}: {out}");
         assert_eq!(d.read("out/small.csv"), "precious", "{what}");
+    }
+}
+
+#[test]
+fn event_triggered_sending_sends_at_the_rate_its_threshold_gives_and_costs_with_it() {
+    // UC of 8 rows: under the Gaussian approximation of the prior the
+    // whitened innovation's 8 components are independent standard
+    // normals, so a step sends with probability 1 - (1 - 2 Q(d))^8 (Wu et
+    // al., IEEE TAC 2013).
+    let d = Dir::new();
+    let text = edit(
+        SMALL,
+        "methods = [\"uc\"]\nobs_dims = [2, 8]",
+        "methods = [\"uc\"]\nobs_dims = [8]\nthresholds = [1.0, 1.5, 2.0]",
+    );
+    d.create("small.toml", edit(&text, "test_rounds = 30", "test_rounds = 300"));
+    d.isac(&["run", "small.toml", "--out", "a"]).ok();
+    let rows = d.csv("a/small.csv");
+    let uc: Vec<&Row> = rows.iter().filter(|r| r["method"] == "uc").collect();
+    assert_eq!(uc.len(), 3);
+    let mut last = (1.0, 0.0);
+    for r in &uc {
+        let threshold = value(r, "threshold");
+        // erf(d / sqrt 2) by its series, to 1e-12 for d <= 3.
+        let x = threshold / std::f64::consts::SQRT_2;
+        let mut term = x;
+        let mut erf = 0.0;
+        for n in 0..60 {
+            erf += term / (2 * n + 1) as f64;
+            term *= -x * x / (n + 1) as f64;
+        }
+        erf *= 2.0 / std::f64::consts::PI.sqrt();
+        let predicted = 1.0 - erf.powi(8);
+        let tx = value(r, "tx_rate");
+        assert!(
+            (tx - predicted).abs() < 0.05,
+            "threshold {threshold}: sends {tx}, predicted {predicted}"
+        );
+        // Every packet sent arrives (no loss), and the rarer the sending,
+        // the larger the error.
+        assert_eq!(value(r, "arrival_rate"), 1.0);
+        let l2 = value(r, "state_mse");
+        assert!(tx < last.0 && l2 > last.1, "{r:?}");
+        last = (tx, l2);
+    }
+}
+
+#[test]
+fn the_ekf_of_an_array_node_and_the_distortion_aware_filter_run_behind_lossy_links() {
+    let array = edit(ARRAY, "comp_dims = [1, 8]", "comp_dims = [8]\nlosses = [0.0, 0.3]");
+    let aware = edit(
+        &edit(
+            SMALL,
+            "[simulation]",
+            "[filter]\nmodel = \"distortion-aware\"\n[simulation]",
+        ),
+        "comp_dims = [2, 4]",
+        "comp_dims = [2, 4]\nlosses = [0.0, 0.3]",
+    );
+    let d = Dir::new();
+    for (name, text) in [("array", array), ("small", aware)] {
+        d.create(&format!("{name}.toml"), text.as_str());
+        d.isac(&["run", &format!("{name}.toml"), "--out", "a"]).ok();
+        for r in d.csv(&format!("a/{name}.csv")).iter().filter(|r| r["loss"] == "0.3") {
+            let ideal = d
+                .csv(&format!("a/{name}.csv"))
+                .into_iter()
+                .find(|i| {
+                    i["loss"].is_empty()
+                        && i["method"] == r["method"]
+                        && i["comp_dims"] == r["comp_dims"]
+                        && i["mode"] == r["mode"]
+                })
+                .unwrap();
+            let rate = value(r, "arrival_rate");
+            assert!((rate - 0.7).abs() < 0.05, "{name}: {r:?}");
+            assert!(
+                value(r, "state_mse") > value(&ideal, "state_mse"),
+                "{name}: {r:?} against {ideal:?}"
+            );
+        }
     }
 }

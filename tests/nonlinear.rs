@@ -7,28 +7,6 @@ use crate::util::*;
 
 /// One array node, every array key at its default, tracked by the EKF:
 /// UC and PCA, online and offline.
-const ARRAY: &str = r#"
-name = "array"
-seed = 6
-[plant]
-q_goal = 1.0
-r_goal = 0.01
-[filter]
-kind = "ekf"
-[[sensors]]
-kind = "array"
-[simulation]
-train_rounds = 60
-test_rounds = 80
-steps = 100
-[[sweep]]
-methods = ["uc"]
-[[sweep]]
-methods = ["pca"]
-modes = ["online", "offline"]
-comp_dims = [1, 8]
-"#;
-
 #[test]
 fn array_defaults_are_derived_from_the_loop_and_recorded() {
     let exp = config::parse(ARRAY, "a.toml", "a", &[]).unwrap();

@@ -104,35 +104,39 @@ pub struct Point {
     /// Every link's packet-loss probability at this point (`[sweep]
     /// losses`); `None`: the config's `[link]` and `[[sensors]] loss`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub loss: Option<Prob>,
+    pub loss: Option<Exact>,
     /// Every link's delay in steps at this point (`[sweep] delays`);
     /// `None`: the config's `[link] delay`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub delay: Option<usize>,
+    /// The innovation threshold of event-triggered sending at this point
+    /// (`[sweep] thresholds` or `[link] trigger`); `None`: every step sends.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub threshold: Option<Exact>,
 }
 
-/// A probability held by its bits, so that a [`Point`] holding one stays
-/// `Eq` and `Hash` (values are finite, validated in [0, 1)).
+/// A finite number held by its bits (a loss probability, a trigger's
+/// threshold), so that a [`Point`] holding one stays `Eq` and `Hash`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
 #[serde(from = "f64", into = "f64")]
-pub struct Prob(u64);
+pub struct Exact(u64);
 
-impl Prob {
-    /// The probability.
+impl Exact {
+    /// The number.
     pub fn get(self) -> f64 {
         f64::from_bits(self.0)
     }
 }
 
-impl From<f64> for Prob {
-    fn from(p: f64) -> Prob {
-        // +0.0 and -0.0 are one probability.
-        Prob((p + 0.0).to_bits())
+impl From<f64> for Exact {
+    fn from(p: f64) -> Exact {
+        // +0.0 and -0.0 are one number.
+        Exact((p + 0.0).to_bits())
     }
 }
 
-impl From<Prob> for f64 {
-    fn from(p: Prob) -> f64 {
+impl From<Exact> for f64 {
+    fn from(p: Exact) -> f64 {
         p.get()
     }
 }
@@ -156,10 +160,13 @@ impl Point {
 
     /// A short human-readable label, e.g. `pca online obs=20 comp=4` (` bits=8` when quantised).
     pub fn label(&self) -> String {
-        let channel = match (self.loss, self.delay) {
+        let mut channel = match (self.loss, self.delay) {
             (None, None) => String::new(),
-            (loss, delay) => format!(" loss={} delay={}", loss.map_or(0.0, Prob::get), delay.unwrap_or(0)),
+            (loss, delay) => format!(" loss={} delay={}", loss.map_or(0.0, Exact::get), delay.unwrap_or(0)),
         };
+        if let Some(d) = self.threshold {
+            channel += &format!(" threshold={}", d.get());
+        }
         format!(
             "{} {} obs={} comp={}{}{channel}",
             self.method.name(),

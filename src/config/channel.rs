@@ -138,7 +138,8 @@ pub(super) fn validate_channel(raw: &RawConfig, file: &str) -> Result<LinkChanne
             }
         }
     };
-    let channel = LinkChannel { loss, delay };
+    let trigger = validate_trigger(raw, file)?;
+    let channel = LinkChannel { loss, delay, trigger };
     if lossy_config(raw) && raw.sweep.iter().any(|s| s.budget_schedule.is_some()) {
         return Err(Error::config(
             file,
@@ -147,6 +148,46 @@ pub(super) fn validate_channel(raw: &RawConfig, file: &str) -> Result<LinkChanne
         ));
     }
     Ok(channel)
+}
+
+/// `[link] trigger`: an innovation threshold, alone on its link (no
+/// loss, no delay, real numbers, linear sensors).
+fn validate_trigger(raw: &RawConfig, file: &str) -> Result<Option<f64>> {
+    let Some(t) = &raw.link.trigger else {
+        return Ok(None);
+    };
+    let threshold = t.threshold.ok_or_else(|| {
+        Error::config(
+            file,
+            "link.trigger.threshold",
+            "missing: an innovation trigger needs its threshold (in standard deviations of the whitened innovation)",
+        )
+    })?;
+    positive(file, "link.trigger.threshold", threshold)?;
+    check_trigger_alone(raw, "link.trigger", file)?;
+    Ok(Some(threshold))
+}
+
+/// Event-triggered sending's limits: a link that sends real numbers to the
+/// Kalman filter, every packet arriving at once.
+fn check_trigger_alone(raw: &RawConfig, key: &str, file: &str) -> Result<()> {
+    let refuse = |why: &str| {
+        Err(Error::config(
+            file,
+            key,
+            format!("event-triggered sending {why} is not implemented"),
+        ))
+    };
+    if lossy_config(raw) {
+        return refuse("over a link that loses or delays packets");
+    }
+    if raw.link.quantised() {
+        return refuse("of quantised symbols");
+    }
+    if raw.sensors.iter().any(|s| s.kind == SensorKind::Array) {
+        return refuse("from an array node");
+    }
+    Ok(())
 }
 
 /// True when the config's own channel loses or delays packets (`[link]`
@@ -166,7 +207,7 @@ pub(super) fn validate_sweep_channel(
     raw: &RawConfig,
     key: &dyn Fn(&str) -> String,
     file: &str,
-) -> Result<(Vec<f64>, Vec<usize>)> {
+) -> Result<(Vec<f64>, Vec<usize>, Vec<f64>)> {
     if !rw.losses.is_empty() && raw.link.loss_model == LossKind::GilbertElliott {
         return Err(Error::config(
             file,
@@ -189,7 +230,36 @@ pub(super) fn validate_sweep_channel(
         .iter()
         .map(|&d| check_delay(file, &key("delays"), d, raw.simulation.steps))
         .collect::<Result<Vec<usize>>>()?;
-    let channel_swept = !rw.losses.is_empty() || !rw.delays.is_empty();
+    for &d in &rw.thresholds {
+        positive(file, &key("thresholds"), d)?;
+    }
+    let triggered = !rw.thresholds.is_empty() || raw.link.trigger.is_some();
+    if triggered {
+        check_trigger_alone(
+            raw,
+            &if rw.thresholds.is_empty() {
+                "link.trigger".to_string()
+            } else {
+                key("thresholds")
+            },
+            file,
+        )?;
+        if !rw.losses.is_empty() || !rw.delays.is_empty() {
+            return Err(Error::config(
+                file,
+                key("thresholds"),
+                "event-triggered sending over swept losses or delays is not implemented",
+            ));
+        }
+        if rw.modes.contains(&Mode::Predicted) || rw.modes.contains(&Mode::Offline) {
+            return Err(Error::config(
+                file,
+                key("modes"),
+                "event-triggered sending runs online only (predicted: the silent steps make the filter nonlinear; offline: the loop's own filter would decide)",
+            ));
+        }
+    }
+    let channel_swept = !rw.losses.is_empty() || !rw.delays.is_empty() || !rw.thresholds.is_empty();
     if channel_swept && rw.budget_schedule.is_some() {
         return Err(Error::config(
             file,
@@ -220,5 +290,5 @@ pub(super) fn validate_sweep_channel(
             "\"predicted\" needs the exact predictor, which has no closed form under packet loss or delay: use \"local\"",
         ));
     }
-    Ok((rw.losses.clone(), delays))
+    Ok((rw.losses.clone(), delays, rw.thresholds.clone()))
 }

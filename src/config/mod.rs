@@ -11,7 +11,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use crate::base::error::{number, Error, Result};
-use crate::base::point::{Method, Mode, Point, Prob};
+use crate::base::point::{Exact, Method, Mode, Point};
 use crate::model::budget::{BudgetSchedule, Policy};
 use crate::model::{Plant, NX};
 use nalgebra::DMatrix;
@@ -76,6 +76,9 @@ pub struct Sweep {
     pub losses: Vec<f64>,
     /// Every link's fixed delay per point (`[sweep] delays`; empty: the config's).
     pub delays: Vec<usize>,
+    /// Event-triggered sending's thresholds per point (`[sweep]
+    /// thresholds`; empty: `[link] trigger`'s).
+    pub thresholds: Vec<f64>,
 }
 
 /// A validated experiment.
@@ -116,6 +119,9 @@ impl Experiment {
         if let (DelayModel::Fixed(d), Some(q)) = (&mut c.delay, point.delay) {
             *d = q;
         }
+        if let Some(d) = point.threshold {
+            c.trigger = Some(d.get());
+        }
         c
     }
 
@@ -123,7 +129,7 @@ impl Experiment {
     /// (`None`: not swept): both `None` on an ideal channel, else every
     /// link's loss probability (the Gilbert-Elliott chain's mean) and its
     /// delay (a random delay's longest), the swept values over the config's.
-    pub fn channel_coordinates(&self, loss: Option<f64>, delay: Option<usize>) -> (Option<Prob>, Option<usize>) {
+    pub fn channel_coordinates(&self, loss: Option<f64>, delay: Option<usize>) -> (Option<Exact>, Option<usize>) {
         let link_loss = loss.unwrap_or_else(|| self.channel.loss.mean_loss());
         let link_delay = delay.unwrap_or_else(|| self.channel.delay.max());
         let own = self.sensors.iter().any(|s| s.loss.is_some_and(|p| p > 0.0));
@@ -132,7 +138,7 @@ impl Experiment {
         if link_loss == 0.0 && link_delay == 0 && !own && !random_delay && !bursty {
             return (None, None);
         }
-        (Some(Prob::from(link_loss)), Some(link_delay))
+        (Some(Exact::from(link_loss)), Some(link_delay))
     }
 
     /// True when some link of `point` loses or delays packets.

@@ -5,7 +5,7 @@
 //! online point per obs dim (its comp dim is its obs dim). Points repeated
 //! across sweeps are evaluated once, at their first position.
 
-use crate::base::point::{Method, Mode, Point, Prob};
+use crate::base::point::{Exact, Method, Mode, Point};
 use crate::config::splits::{allowed, bit_splits, Setting};
 use crate::config::{Allocation, BudgetRule, Experiment, Search, Sweep};
 use crate::model::NX;
@@ -68,7 +68,7 @@ fn method_modes(sw: &Sweep) -> impl Iterator<Item = (Method, Mode)> + '_ {
 pub fn points(exp: &Experiment) -> Vec<Point> {
     let mut out: Vec<Point> = Vec::new();
     for sw in &exp.sweeps {
-        for (loss, delay) in channels(exp, sw) {
+        for (loss, delay, threshold) in channels(exp, sw) {
             for (method, mode) in method_modes(sw) {
                 for obs in &sw.obs_dims {
                     for (comp_dims, bits) in settings(sw, method, obs) {
@@ -80,6 +80,7 @@ pub fn points(exp: &Experiment) -> Vec<Point> {
                             bits,
                             loss,
                             delay,
+                            threshold,
                         };
                         if !out.contains(&p) {
                             out.push(p);
@@ -93,9 +94,10 @@ pub fn points(exp: &Experiment) -> Vec<Point> {
 }
 
 /// The channel coordinates of a sweep's points, swept losses outermost:
-/// every (loss, delay) of `[sweep] losses` x `delays`, the config's where a
-/// list is absent ([`Experiment::channel_coordinates`]).
-fn channels(exp: &Experiment, sw: &Sweep) -> Vec<(Option<Prob>, Option<usize>)> {
+/// every (loss, delay, threshold) of `[sweep] losses` x `delays` x
+/// `thresholds`, the config's where a list is absent
+/// ([`Experiment::channel_coordinates`], `[link] trigger`).
+fn channels(exp: &Experiment, sw: &Sweep) -> Vec<(Option<Exact>, Option<usize>, Option<Exact>)> {
     let losses: Vec<Option<f64>> = if sw.losses.is_empty() {
         vec![None]
     } else {
@@ -106,10 +108,19 @@ fn channels(exp: &Experiment, sw: &Sweep) -> Vec<(Option<Prob>, Option<usize>)> 
     } else {
         sw.delays.iter().map(|&d| Some(d)).collect()
     };
-    losses
-        .iter()
-        .flat_map(|&l| delays.iter().map(move |&d| exp.channel_coordinates(l, d)))
-        .collect()
+    let thresholds: Vec<Option<Exact>> = if sw.thresholds.is_empty() {
+        vec![exp.channel.trigger.map(Exact::from)]
+    } else {
+        sw.thresholds.iter().map(|&d| Some(Exact::from(d))).collect()
+    };
+    let mut out = Vec::new();
+    for &l in &losses {
+        for &d in &delays {
+            let (loss, delay) = exp.channel_coordinates(l, d);
+            out.extend(thresholds.iter().map(|&t| (loss, delay, t)));
+        }
+    }
+    out
 }
 
 /// The points among which a best split is marked: the splits one budget
@@ -128,7 +139,7 @@ pub struct BudgetGroup {
 pub fn budget_groups(exp: &Experiment) -> Vec<BudgetGroup> {
     let mut out = Vec::new();
     for sw in &exp.sweeps {
-        for (loss, delay) in channels(exp, sw) {
+        for (loss, delay, threshold) in channels(exp, sw) {
             for (method, mode) in method_modes(sw) {
                 for obs in &sw.obs_dims {
                     for (budget, in_bits, allowed) in marked_budgets(sw, obs) {
@@ -142,6 +153,7 @@ pub fn budget_groups(exp: &Experiment) -> Vec<BudgetGroup> {
                                 bits,
                                 loss,
                                 delay,
+                                threshold,
                             })
                             .collect();
                         out.push(BudgetGroup {
@@ -216,10 +228,13 @@ pub struct AllocationSearch {
     /// Every link's loss probability on a lossy or late channel (the
     /// points' `loss`; `None`: ideal).
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub loss: Option<Prob>,
+    pub loss: Option<Exact>,
     /// Every link's delay on a lossy or late channel (the points' `delay`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub delay: Option<usize>,
+    /// Event-triggered sending's threshold (the points' `threshold`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub threshold: Option<Exact>,
 }
 
 fn greedy() -> Search {
@@ -265,6 +280,7 @@ impl AllocationSearch {
             bits: self.bits.clone(),
             loss: self.loss,
             delay: self.delay,
+            threshold: self.threshold,
         }
     }
 
@@ -342,6 +358,7 @@ pub fn allocation_searches(exp: &Experiment) -> Vec<AllocationSearch> {
                         state_dim: exp.nx(),
                         loss: exp.channel_coordinates(None, None).0,
                         delay: exp.channel_coordinates(None, None).1,
+                        threshold: exp.channel.trigger.map(Exact::from),
                     }),
                 }
             }

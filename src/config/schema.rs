@@ -208,6 +208,29 @@ pub struct RawLink {
     /// [p_0, ..., p_D] }` (0: none).
     #[serde(skip_serializing_if = "RawDelay::is_zero")]
     pub delay: RawDelay,
+    /// Event-triggered sending: `{ kind = "innovation", threshold = d }`
+    /// (none: every step sends).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub trigger: Option<RawTrigger>,
+}
+
+/// `[link] trigger`.
+#[derive(Clone, Debug, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawTrigger {
+    /// `innovation`: send when the whitened innovation is large.
+    pub kind: TriggerKind,
+    /// Send when the largest component of the whitened innovation exceeds this (> 0).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub threshold: Option<f64>,
+}
+
+/// `[link] trigger.kind`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TriggerKind {
+    /// The sensor's innovation against the fusion centre's prediction.
+    Innovation,
 }
 
 impl Default for RawLink {
@@ -220,6 +243,7 @@ impl Default for RawLink {
             loss_model: LossKind::Bernoulli,
             gilbert_elliott: None,
             delay: RawDelay::Fixed(0),
+            trigger: None,
         }
     }
 }
@@ -312,6 +336,7 @@ impl RawLink {
             && self.loss_model == LossKind::Bernoulli
             && self.gilbert_elliott.is_none()
             && self.delay == RawDelay::Fixed(0)
+            && self.trigger.is_none()
     }
 }
 
@@ -533,6 +558,9 @@ pub struct RawSweep {
     /// Fixed delays in steps to sweep, overriding `[link] delay`.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub delays: Vec<i64>,
+    /// Event-triggered sending's thresholds to sweep, overriding `[link] trigger`.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub thresholds: Vec<f64>,
 }
 
 /// The allocation search over a budget (`[sweep] search`).

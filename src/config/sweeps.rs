@@ -104,7 +104,7 @@ pub(super) fn validate_sweep(
         ));
     }
     let bits = validate_bits(rw, sensors, raw, key, file)?;
-    let (losses, delays) = validate_sweep_channel(rw, raw, key, file)?;
+    let (losses, delays, thresholds) = validate_sweep_channel(rw, raw, key, file)?;
     Ok(Sweep {
         methods: rw.methods.clone(),
         modes: rw.modes.clone(),
@@ -113,6 +113,7 @@ pub(super) fn validate_sweep(
         bits,
         losses,
         delays,
+        thresholds,
     })
 }
 

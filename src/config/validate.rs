@@ -50,6 +50,7 @@ pub(super) fn validate(mut raw: RawConfig, file: &str, default_name: &str, overr
             "no sweep: add a [sweep] table with methods = [...]",
         ));
     }
+    let channel = validate_channel(&raw, file)?;
     let multi = raw.sweep.len() > 1;
     let sweeps = raw
         .sweep
@@ -66,7 +67,6 @@ pub(super) fn validate(mut raw: RawConfig, file: &str, default_name: &str, overr
             validate_sweep(rw, &sensors, &raw, &key, file)
         })
         .collect::<Result<Vec<_>>>()?;
-    let channel = validate_channel(&raw, file)?;
     Ok(Experiment {
         source: file.to_string(),
         raw,

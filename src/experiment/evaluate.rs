@@ -11,7 +11,7 @@ use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 use crate::base::error::{Error, Result};
-use crate::base::point::{Method, Mode, Point, Prob};
+use crate::base::point::{Exact, Method, Mode, Point};
 use crate::compress::quantised_training::QuantizerTraining;
 use crate::compress::quantizer::{self, Quantizer, QuantizerKind};
 use crate::compress::{Compressor, Identity, TaskEncoder};
@@ -67,7 +67,7 @@ impl UcReference {
 }
 
 /// Which uncompressed loop: its obs dims, and whether it is predicted.
-type UcKey = (Vec<usize>, bool, Option<Prob>, Option<usize>);
+type UcKey = (Vec<usize>, bool, Option<Exact>, Option<usize>);
 
 /// A run's uncompressed references, by (obs dims, predicted).
 #[derive(Debug, Default)]
@@ -256,7 +256,7 @@ impl Evaluator<'_> {
         let steps = exp.simulation().steps;
         let online = point.mode == Mode::Online;
         let seed = self.seed(point, search);
-        let mut arrival_rate = None;
+        let (mut arrival_rate, mut tx_rate) = (None, None);
         let (mut metrics, outlook, per_round, entropy) = if point.mode == Mode::Predicted {
             let (m, o) = if exp.lossy(point) {
                 system.predict_intermittent(exp, &links())?
@@ -271,13 +271,15 @@ impl Evaluator<'_> {
                 ..PointMetrics::from_rounds(&out.rounds, steps, exp.nx(), &active_obs, online)
             };
             let entropy = entropy_per_step(&out.symbols, &quantizers);
-            arrival_rate = out.arrival_rate.map(|rates| {
-                let mut per_sensor = vec![None; point.obs_dims.len()];
+            let per_sensor = |rates: Vec<f64>| {
+                let mut out = vec![None; point.obs_dims.len()];
                 for (&s, r) in active.iter().zip(rates) {
-                    per_sensor[s] = Some(r);
+                    out[s] = Some(r);
                 }
-                per_sensor
-            });
+                out
+            };
+            arrival_rate = out.arrival_rate.map(per_sensor);
+            tx_rate = out.tx_rate.map(per_sensor);
             (
                 m,
                 None,
@@ -332,6 +334,7 @@ impl Evaluator<'_> {
             per_round,
             entropy_bits_per_step: entropy,
             arrival_rate,
+            tx_rate,
             ..PointResult::new(point.clone(), metrics, started.elapsed().as_secs_f64())
         })
     }

@@ -287,6 +287,7 @@ mod tests {
             bits: Vec::new(),
             loss: None,
             delay: None,
+            threshold: None,
         };
         PointResult {
             search: Some(Search::Greedy),
@@ -311,6 +312,7 @@ mod tests {
             state_dim: crate::model::NX,
             loss: None,
             delay: None,
+            threshold: None,
         };
         // Budget 1 from (0,0): (1,0) wins over (0,1); budget 2 from (1,0):
         // only (1,1), sensor 0 being full; budget 3: only (1,2).
@@ -349,6 +351,7 @@ mod tests {
             state_dim: crate::model::NX,
             loss: None,
             delay: None,
+            threshold: None,
         };
         // Budget 2: blocks (1,0) and (0,2); from (0,2) the block (1,2) does
         // not fit, so (0,2) is kept; its exchanges: (1,1).

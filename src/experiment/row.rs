@@ -6,7 +6,7 @@
 //! CSV columns, in [`COLUMNS`] order (documented in docs/outputs.md):
 //! `experiment,method,mode,search,obs_dims,comp_dims,budget,`
 //! `bits,bits_per_step,entropy_bits_per_step,seed,rounds,steps,`
-//! `loss,delay,arrival_rate,recon_mse,state_mse,lqr_cost,recon_mse_se,state_mse_se,lqr_cost_se,`
+//! `loss,delay,arrival_rate,threshold,tx_rate,recon_mse,state_mse,lqr_cost,recon_mse_se,state_mse_se,lqr_cost_se,`
 //! `state_mse_vs_uc,state_mse_vs_uc_se,lqr_cost_vs_uc,lqr_cost_vs_uc_se,`
 //! `state_mse_median,state_mse_p90,lqr_cost_median,lqr_cost_p90,`
 //! `spectral_radius,selection_state_mse,selection_lqr_cost,`
@@ -32,8 +32,11 @@
 //! probability and delay in steps on a channel that loses or delays
 //! packets (a Gilbert-Elliott chain's mean loss, a random delay's longest;
 //! a sensor's own `loss` overrides `loss` for its link), and
-//! `arrival_rate` the fraction of each sensor's packets that arrived within
-//! the horizon (simulated rows); all three are empty on ideal links.
+//! `arrival_rate` the fraction of each sensor's packets sent that arrived
+//! within the horizon (simulated rows); all three are empty on ideal
+//! links. `threshold` is event-triggered sending's innovation threshold and
+//! `tx_rate` the fraction of steps at which each sensor sent (simulated
+//! rows); both empty when every step sends.
 //! `point_id` is the row's identity
 //! ([`crate::experiment::plan`]); `check` is a BLAKE3 checksum of every
 //! other field but `seconds`, so a row edited by hand is detected when the
@@ -42,12 +45,12 @@
 use std::sync::Arc;
 
 use crate::base::error::{Error, Result};
-use crate::base::point::{join, Best, Metric, Point, Prob};
+use crate::base::point::{join, Best, Exact, Metric, Point};
 use crate::config::Search;
 use crate::simulation::metrics::{Estimate, PerRound, PointMetrics, Quantiles};
 
 /// The CSV header.
-pub const COLUMNS: [&str; 38] = [
+pub const COLUMNS: [&str; 40] = [
     "experiment",
     "method",
     "mode",
@@ -64,6 +67,8 @@ pub const COLUMNS: [&str; 38] = [
     "loss",
     "delay",
     "arrival_rate",
+    "threshold",
+    "tx_rate",
     "recon_mse",
     "state_mse",
     "lqr_cost",
@@ -171,6 +176,9 @@ pub struct PointResult {
     /// of its packets that arrived within the horizon (CSV `arrival_rate`;
     /// `None` for a sensor that sends nothing).
     pub arrival_rate: Option<Vec<Option<f64>>>,
+    /// Simulated rows of event-triggered sending: per sensor, the fraction
+    /// of steps at which it sent (CSV `tx_rate`).
+    pub tx_rate: Option<Vec<Option<f64>>>,
 }
 
 impl PointResult {
@@ -189,6 +197,7 @@ impl PointResult {
             per_round: None,
             entropy_bits_per_step: None,
             arrival_rate: None,
+            tx_rate: None,
         }
     }
 
@@ -253,8 +262,14 @@ fn fmt_recon(recon: &[Option<Estimate>], part: fn(&Estimate) -> f64) -> String {
     }
 }
 
-/// The channel columns (`loss`, `delay`, `arrival_rate`).
-const CHANNEL: [usize; 3] = [col("loss"), col("delay"), col("arrival_rate")];
+/// The channel columns (`loss`, `delay`, `arrival_rate`, `threshold`, `tx_rate`).
+const CHANNEL: [usize; 5] = [
+    col("loss"),
+    col("delay"),
+    col("arrival_rate"),
+    col("threshold"),
+    col("tx_rate"),
+];
 
 /// The checksum of a row's fields, `seconds` and `check` left out. Each
 /// field is hashed with its index among the other columns, the channel
@@ -267,7 +282,7 @@ fn row_check(fields: &[String]) -> String {
     for (i, f) in fields.iter().enumerate() {
         if let Some(k) = CHANNEL.iter().position(|&c| c == i) {
             if !f.is_empty() {
-                channel.push((COLUMNS.len() as u64 - 3 + k as u64, f));
+                channel.push(((COLUMNS.len() - CHANNEL.len() + k) as u64, f));
             }
             continue;
         }
@@ -284,6 +299,17 @@ fn row_check(fields: &[String]) -> String {
         h.update(f.as_bytes());
     }
     h.finalize().to_hex()[..16].to_string()
+}
+
+/// A per-sensor rate column: `;`-joined, an empty entry for a sensor that
+/// sends nothing, an empty field when the row has none.
+fn per_sensor(rates: Option<&[Option<f64>]>) -> String {
+    rates.map_or(String::new(), |a| {
+        a.iter()
+            .map(|v| v.map_or(String::new(), |v| v.to_string()))
+            .collect::<Vec<_>>()
+            .join(";")
+    })
 }
 
 /// The fields every row of an experiment shares.
@@ -332,12 +358,9 @@ pub fn csv_record(ctx: &RowContext, r: &PointResult, id: &str) -> Vec<String> {
         ctx.steps.to_string(),
         r.point.loss.map_or(String::new(), |p| p.get().to_string()),
         r.point.delay.map_or(String::new(), |d| d.to_string()),
-        r.arrival_rate.as_ref().map_or(String::new(), |a| {
-            a.iter()
-                .map(|v| v.map_or(String::new(), |v| v.to_string()))
-                .collect::<Vec<_>>()
-                .join(";")
-        }),
+        per_sensor(r.arrival_rate.as_deref()),
+        r.point.threshold.map_or(String::new(), |d| d.get().to_string()),
+        per_sensor(r.tx_rate.as_deref()),
         fmt_recon(&m.recon_mse, mean),
         fmt_opt(m.state_mse, mean),
         fmt_opt(m.lqr_cost, mean),
@@ -473,22 +496,30 @@ pub fn parse_record(fields: &[String]) -> std::result::Result<ParsedRow, String>
     if loss.is_some() != delay.is_some() {
         return Err("loss and delay disagree on being defined".into());
     }
-    let arrival_rate = match f("arrival_rate") {
-        "" => None,
-        a => Some(
-            a.split(';')
-                .map(|v| {
-                    if v.is_empty() {
-                        Ok(None)
-                    } else {
-                        float("arrival_rate", v).map(Some)
-                    }
-                })
-                .collect::<std::result::Result<Vec<Option<f64>>, _>>()?,
-        ),
+    let rates = |name: &str| -> std::result::Result<Option<Vec<Option<f64>>>, String> {
+        let parsed = match f(name) {
+            "" => None,
+            a => Some(
+                a.split(';')
+                    .map(|v| {
+                        if v.is_empty() {
+                            Ok(None)
+                        } else {
+                            float(name, v).map(Some)
+                        }
+                    })
+                    .collect::<std::result::Result<Vec<Option<f64>>, _>>()?,
+            ),
+        };
+        if parsed.as_ref().is_some_and(|a| a.len() != sensors) {
+            return Err(format!("{name} has entries for other than {sensors} sensors"));
+        }
+        Ok(parsed)
     };
-    if arrival_rate.as_ref().is_some_and(|a| a.len() != sensors) {
-        return Err(format!("arrival_rate has entries for other than {sensors} sensors"));
+    let (arrival_rate, tx_rate) = (rates("arrival_rate")?, rates("tx_rate")?);
+    let threshold = opt("threshold")?;
+    if threshold.is_some_and(|d| d <= 0.0) {
+        return Err(bad("threshold"));
     }
     let point = Point {
         method: f("method").parse().map_err(|_| bad("method"))?,
@@ -496,8 +527,9 @@ pub fn parse_record(fields: &[String]) -> std::result::Result<ParsedRow, String>
         obs_dims,
         comp_dims,
         bits,
-        loss: loss.map(Prob::from),
+        loss: loss.map(Exact::from),
         delay,
+        threshold: threshold.map(Exact::from),
     };
     let total = point.comp_dims.iter().try_fold(0usize, |a, &k| a.checked_add(k));
     if total != Some(num("budget")?) {
@@ -543,6 +575,7 @@ pub fn parse_record(fields: &[String]) -> std::result::Result<ParsedRow, String>
             spectral_radius: opt("spectral_radius")?,
             entropy_bits_per_step: opt("entropy_bits_per_step")?,
             arrival_rate,
+            tx_rate,
             selection: (sel_l2.is_some() || sel_l3.is_some()).then_some(Selection {
                 state_mse: sel_l2,
                 lqr_cost: sel_l3,
@@ -618,6 +651,7 @@ mod tests {
                     bits: vec![8, 3],
                     loss: None,
                     delay: None,
+                    threshold: None,
                 },
                 PointMetrics {
                     recon_mse: vec![e(0.5, 0.0), e(1.25, 0.0)],
@@ -643,7 +677,7 @@ mod tests {
         assert_eq!(
             rec.join(","),
             format!(
-                "e,pca,offline,,20;20,4;2,6,8;3,38,30.5,7,10,20,,,,0.5;1.25,1.5,,0;0,0.1,,0.25,0.05,,,1,2.5,,,0.5,\
+                "e,pca,offline,,20;20,4;2,6,8;3,38,30.5,7,10,20,,,,,,0.5;1.25,1.5,,0;0,0.1,,0.25,0.05,,,1,2.5,,,0.5,\
                  1.75,,0,0.123,state_mse@6,00ff,{check}"
             )
         );
@@ -677,7 +711,7 @@ mod tests {
         // of the check; an ideal row's check is the one it had without them.
         let lossy = PointResult {
             point: Point {
-                loss: Some(Prob::from(0.25)),
+                loss: Some(Exact::from(0.25)),
                 delay: Some(2),
                 ..r.point.clone()
             },
@@ -702,7 +736,7 @@ mod tests {
             .filter(|(i, _)| !CHANNEL.contains(i))
             .map(|(_, f)| f)
             .collect();
-        let (seconds, checked) = (SECONDS - 3, CHECK - 3);
+        let (seconds, checked) = (SECONDS - CHANNEL.len(), CHECK - CHANNEL.len());
         let mut h = blake3::Hasher::new();
         for (i, f) in legacy
             .iter()

@@ -294,6 +294,7 @@ fn candidate(
                 bits: Vec::new(),
                 loss: None,
                 delay: None,
+                threshold: None,
             },
         )?,
         _ => Vec::new(),

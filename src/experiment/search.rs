@@ -441,6 +441,7 @@ mod tests {
             state_dim: crate::model::NX,
             loss: None,
             delay: None,
+            threshold: None,
         };
         let cost = |c: &[usize]| {
             let gain: f64 = [30.0, 25.0, 20.0]

@@ -113,13 +113,18 @@ impl DelayModel {
     }
 }
 
-/// One link's channel: its losses and its delays.
+/// One link's channel: its losses and its delays, and whether its sensor
+/// sends only when its innovation is large.
 #[derive(Clone, Debug, PartialEq)]
 pub struct LinkChannel {
     /// How packets are lost.
     pub loss: LossModel,
     /// How late the others arrive.
     pub delay: DelayModel,
+    /// Event-triggered sending: the sensor sends at a step only when its
+    /// whitened innovation's largest component exceeds this threshold
+    /// (`None`: every step).
+    pub trigger: Option<f64>,
 }
 
 /// The counter-based rounds of a Philox draw of the channel (the noise's).
@@ -131,12 +136,13 @@ impl LinkChannel {
         LinkChannel {
             loss: LossModel::Bernoulli { p: 0.0 },
             delay: DelayModel::Fixed(0),
+            trigger: None,
         }
     }
 
-    /// True for the ideal link.
+    /// True for the ideal link that sends every step.
     pub fn is_ideal(&self) -> bool {
-        self.loss.lossless() && self.delay == DelayModel::Fixed(0)
+        self.loss.lossless() && self.delay == DelayModel::Fixed(0) && self.trigger.is_none()
     }
 
     /// The fate of the packet a link sends at `step` (from 1) of `round`:
@@ -197,6 +203,7 @@ mod tests {
             delay: DelayModel::Random {
                 probabilities: vec![0.5, 0.25, 0.25],
             },
+            trigger: None,
         };
         let f = fates(&c, 200, 200);
         let n = f.len() as f64;
@@ -223,6 +230,7 @@ mod tests {
         let c = LinkChannel {
             loss: ge,
             delay: DelayModel::Fixed(0),
+            trigger: None,
         };
         let f = fates(&c, 200, 200);
         let lost: Vec<bool> = f.iter().map(Option::is_none).collect();

@@ -82,18 +82,32 @@ impl EkfModel {
     /// (a covariance that stops being positive definite counts as lost, and
     /// the round keeps its prediction).
     pub fn update(&self, cov: &mut DMatrix<f64>, h: &DMatrix<f64>, e: &DVector<f64>) -> (DVector<f64>, bool) {
-        self.update_with_gain(cov, h, e, None)
+        self.update_with_gain(cov, h, e, None, None)
+    }
+
+    /// [`EkfModel::update`] with `extra` information (`N_x x N_x`) added to
+    /// the measurement's, from what the filter learns of a silent step.
+    pub fn update_with_info(
+        &self,
+        cov: &mut DMatrix<f64>,
+        h: &DMatrix<f64>,
+        e: &DVector<f64>,
+        extra: &DMatrix<f64>,
+    ) -> (DVector<f64>, bool) {
+        self.update_with_gain(cov, h, e, None, Some(extra))
     }
 
     /// [`EkfModel::update`], writing the step's gain on y^,
     /// L = P+ G' R_z^{-1} T (`N_x x m`), into `gain` when given (zero when
-    /// the round lost its positive definite covariance).
+    /// the round lost its positive definite covariance); `extra`: more
+    /// information, as in [`EkfModel::update_with_info`].
     pub fn update_with_gain(
         &self,
         cov: &mut DMatrix<f64>,
         h: &DMatrix<f64>,
         e: &DVector<f64>,
         gain: Option<&mut DMatrix<f64>>,
+        extra: Option<&DMatrix<f64>>,
     ) -> (DVector<f64>, bool) {
         let projected = self.project.as_ref().map(|t| (t * h, t * e));
         let (g, ez) = match &projected {
@@ -104,7 +118,10 @@ impl EkfModel {
             Some(d) => DMatrix::from_fn(g.nrows(), g.ncols(), |i, k| d[i] * g[(i, k)]),
             None => &self.r_inv * g,
         };
-        let info = g.transpose() * &w;
+        let mut info = g.transpose() * &w;
+        if let Some(x) = extra {
+            info += x;
+        }
         let b: DVector<f64> = w.transpose() * ez;
         // The prior A P A' + Q is consumed by its factorisation and formed
         // again only on the rare path where a factorisation fails.
@@ -160,7 +177,7 @@ mod tests {
             // Any innovation: the correction is the gain times it.
             let e = DVector::from_fn(6, |i, _| (i as f64 + t as f64).sin());
             let mut gain = DMatrix::zeros(NX, 6);
-            let (dx, lost) = ekf.update_with_gain(&mut cov, &s.c, &e, Some(&mut gain));
+            let (dx, lost) = ekf.update_with_gain(&mut cov, &s.c, &e, Some(&mut gain), None);
             let want = gains.gain_matrix(t) * &e;
             assert!(
                 (&gain - gains.gain_matrix(t)).norm() <= 1e-9 * gain.norm(),

@@ -41,6 +41,13 @@ pub struct RoundRow {
     pub comp_dims: String,
     /// Per-sensor bits, `;`-joined (empty for real-valued links).
     pub bits: String,
+    /// Every link's loss probability (empty on ideal links; the results
+    /// file's `loss`).
+    pub loss: String,
+    /// Every link's delay in steps (empty on ideal links).
+    pub delay: String,
+    /// Event-triggered sending's threshold (empty when every step sends).
+    pub threshold: String,
     /// The test round, from 0.
     pub round: usize,
     /// The round's state MSE (L2, eq. (9)); `None` when its loop diverged.
@@ -67,6 +74,9 @@ pub fn rows(plan: &Plan, results: &[PointResult]) -> Vec<RoundRow> {
             obs_dims: join(&p.obs_dims),
             comp_dims: join(&p.comp_dims),
             bits: join(&p.bits),
+            loss: p.loss.map_or(String::new(), |l| l.get().to_string()),
+            delay: p.delay.map_or(String::new(), |d| d.to_string()),
+            threshold: p.threshold.map_or(String::new(), |d| d.get().to_string()),
             round: 0,
             state_mse: None,
             lqr_cost: None,
@@ -98,7 +108,7 @@ pub fn write(path: &Path, plan: &Plan, results: &[PointResult]) -> Result<usize>
 }
 
 /// The header of a rounds file.
-pub const COLUMNS: [&str; 10] = [
+pub const COLUMNS: [&str; 13] = [
     "point_id",
     "method",
     "mode",
@@ -106,6 +116,9 @@ pub const COLUMNS: [&str; 10] = [
     "obs_dims",
     "comp_dims",
     "bits",
+    "loss",
+    "delay",
+    "threshold",
     "round",
     "state_mse",
     "lqr_cost",
@@ -125,6 +138,9 @@ mod tests {
             obs_dims: "20".into(),
             comp_dims: "4".into(),
             bits: String::new(),
+            loss: "0.25".into(),
+            delay: "1".into(),
+            threshold: String::new(),
             round: 3,
             state_mse: Some(1.5),
             lqr_cost: None,
@@ -132,6 +148,6 @@ mod tests {
         let text = String::from_utf8(typed_csv_bytes(&[row], "rounds CSV").unwrap()).unwrap();
         let mut lines = text.lines();
         assert_eq!(lines.next().unwrap(), COLUMNS.join(","));
-        assert_eq!(lines.next().unwrap(), "p,pca,online,,20,4,,3,1.5,");
+        assert_eq!(lines.next().unwrap(), "p,pca,online,,20,4,,0.25,1,,3,1.5,");
     }
 }

@@ -136,6 +136,7 @@ mod tests {
                 bits: Vec::new(),
                 loss: None,
                 delay: None,
+                threshold: None,
             },
             PointMetrics {
                 recon_mse: vec![e(0.8)],

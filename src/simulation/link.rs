@@ -125,3 +125,37 @@ pub fn processed_rows(links: &[Link<'_>], filter: FilterModel) -> Vec<usize> {
         })
         .collect()
 }
+
+/// One link's part of the processed model: what the filter processes of
+/// it is z_s = T_s y_s (T_s = I when the filter processes y itself) with
+/// z_s = H_s x + noise of covariance R_s.
+#[derive(Clone, Debug)]
+pub struct LinkBlock {
+    /// H_s (`m_s x N_x`).
+    pub h: DMatrix<f64>,
+    /// R_s (`m_s x m_s`).
+    pub r: DMatrix<f64>,
+    /// T_s (`m_s x o_s`); `None`: the identity.
+    pub project: Option<DMatrix<f64>>,
+}
+
+/// Every link's [`LinkBlock`] of [`measurement_model`]'s processed model
+/// under `filter` (its blocks are the links', the noise block-diagonal).
+pub fn link_blocks(links: &[Link<'_>], noise_var: impl Fn(usize) -> f64, filter: FilterModel) -> Vec<LinkBlock> {
+    let model = measurement_model(links, noise_var, filter);
+    let (h, r) = model.processed();
+    let rows = processed_rows(links, filter);
+    let (mut at, mut col) = (0, 0);
+    let mut out = Vec::new();
+    for (l, m) in links.iter().zip(rows) {
+        let o = l.obs_dim();
+        out.push(LinkBlock {
+            h: h.rows(at, m).into_owned(),
+            r: r.view((at, at), (m, m)).into_owned(),
+            project: model.project.as_ref().map(|t| t.view((at, col), (m, o)).into_owned()),
+        });
+        at += m;
+        col += o;
+    }
+    out
+}

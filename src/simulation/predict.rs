@@ -226,7 +226,7 @@ fn outside(mean: f64, var: f64, bound: f64) -> f64 {
 
 /// The complementary error function (W. J. Cody's rational Chebyshev
 /// approximation as in Numerical Recipes' `erfcc`: relative error < 1.2e-7).
-fn erfc(x: f64) -> f64 {
+pub(crate) fn erfc(x: f64) -> f64 {
     let z = x.abs();
     let t = 1.0 / (1.0 + 0.5 * z);
     let r = t

@@ -13,7 +13,7 @@ use crate::model::channel::LinkChannel;
 use crate::model::ekf::EkfModel;
 use crate::model::kalman::{self, FilterModel, GainSchedule, MeasurementModel};
 use crate::simulation::closed_loop::{self, DataSet, LoopSpec};
-use crate::simulation::link::{measurement_model, processed_rows, Link};
+use crate::simulation::link::{link_blocks, measurement_model, processed_rows, Link};
 use crate::simulation::metrics::PointMetrics;
 use crate::simulation::predict::{self, IntermittentOutlook, Outlook, PredictSpec};
 use crate::system::System;
@@ -204,6 +204,8 @@ impl System {
             (data != DataSet::Train && switching.is_none() && links.iter().any(|l| !l.channel.is_ideal()))
                 .then(|| links.iter().map(|l| l.channel.clone()).collect());
         let per_round = arrays || channels.is_some();
+        let triggered = channels.as_ref().is_some_and(|c| c.iter().any(|c| c.trigger.is_some()));
+        let blocks = triggered.then(|| link_blocks(&links, |s| self.sensors[s].noise, filter));
         let sigma0 = exp.plant().initial_covariance;
         let ekf_of = |m: &MeasurementModel| EkfModel::new(&self.plant, m, sigma0);
         let ekf = model.as_ref().filter(|_| per_round).map(ekf_of).transpose()?;
@@ -239,6 +241,7 @@ impl System {
             generator: sim.generator,
             switching,
             channels: channels.as_deref(),
+            blocks: blocks.as_deref(),
         };
         Ok(closed_loop::run(&spec))
     }

@@ -139,3 +139,26 @@ modes = ["online", "predicted"]
 obs_dims = [12]
 comp_dims = [1, 2, 3, 4, 5]
 "#;
+
+/// One ISAC array node tracked by the EKF: UC, and PCA at k = 1 and 8 online and offline.
+pub const ARRAY: &str = r#"
+name = "array"
+seed = 6
+[plant]
+q_goal = 1.0
+r_goal = 0.01
+[filter]
+kind = "ekf"
+[[sensors]]
+kind = "array"
+[simulation]
+train_rounds = 60
+test_rounds = 80
+steps = 100
+[[sweep]]
+methods = ["uc"]
+[[sweep]]
+methods = ["pca"]
+modes = ["online", "offline"]
+comp_dims = [1, 8]
+"#;

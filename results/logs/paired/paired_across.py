@@ -3,9 +3,11 @@
 
     python3 results/logs/paired/paired_across.py A_rounds.csv B_rounds.csv PAIR [PAIR ...]
 
-PAIR is `METHOD:COMP_DIMS[:SEARCH]=METHOD:COMP_DIMS[:SEARCH]`, a row of A and a
-row of B, each the online row with those coordinates (`ae:2;1;1;0=pca:4;0;0;0`;
-SEARCH empty for a sweep point). Prints, per pair and level (L2 state_mse, L3
+PAIR is `METHOD:COMP_DIMS[:SEARCH[:LOSS[:DELAY[:THRESHOLD]]]]=...`, a row of A
+and a row of B, each the online row with those coordinates
+(`ae:2;1;1;0=pca:4;0;0;0`; SEARCH empty for a sweep point; LOSS, DELAY and
+THRESHOLD as in the files' `loss`, `delay` and `threshold` columns, empty on an
+ideal link: `pca:4:::=pca:4::0.2:0`). A and B may be one file. Prints, per pair and level (L2 state_mse, L3
 lqr_cost), each row's mean over its bounded rounds, and over the rounds where
 both are bounded the mean and standard error of A - B, its median, and in how
 many rounds A is below B. The two configs must
@@ -20,11 +22,14 @@ import sys
 
 def row(path, spec):
     method, comp, *rest = spec.split(":")
-    search = rest[0] if rest else ""
+    rest += [""] * (4 - len(rest))
+    want = (method, "online", comp, *rest[:4])
     out = {}
     with open(path, newline="") as f:
         for r in csv.DictReader(f):
-            if (r["method"], r["mode"], r["comp_dims"], r["search"]) == (method, "online", comp, search):
+            have = (r["method"], r["mode"], r["comp_dims"], r["search"])
+            have += tuple(r.get(c, "") for c in ("loss", "delay", "threshold"))
+            if have == want:
                 out[int(r["round"])] = r
     if not out:
         sys.exit(f"{path}: no online row {spec}")

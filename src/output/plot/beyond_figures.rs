@@ -1,6 +1,6 @@
 //! The figures beyond the paper: the task encoder, the training curves,
-//! nonlinear sensing, the rate in bits, the two-sensor case in bits, and
-//! budgets over time.
+//! nonlinear sensing, the rate in bits, the two-sensor case in bits,
+//! budgets over time, and links that lose and delay packets.
 
 #[allow(unused_imports)]
 use super::*;
@@ -533,5 +533,92 @@ pub(super) fn bits_figure(runs: &[&Manifest], bound: &[BoundRow], obs: &[usize])
         y_label: "L3 LQR cost",
         series,
     });
+    panels
+}
+
+/// One x axis of the lossy figure: its rows, its label, and each row's x.
+type Axis<'r> = (&'r [Row], &'static str, fn(&Row) -> f64);
+
+/// Beyond the paper (`lossy.png`): L2 and L3 of UC, PCA, the task-aware
+/// encoder and the autoencoder at each comp dim, online at obs 20, against
+/// every link's loss probability (`lossy.csv`; an ideal row is loss 0) and
+/// against its delay in steps (`lossy_delay.csv`, when present); log
+/// axes (the unstable loops' costs are orders of magnitude above the
+/// others'). With `lossy_trigger.csv`: L3 against the dims sent per step, each
+/// event-triggered scheme over its thresholds beside each scheme sending
+/// every step over its comp dims (log axis).
+pub(super) fn lossy_figure(losses: &[Row], delays: Option<&[Row]>, trigger: Option<&[Row]>) -> Vec<Panel> {
+    let mut panels = Vec::new();
+    let axes: [Axis<'_>; 2] = [
+        (losses, "loss probability", |r| r.loss.unwrap_or(0.0)),
+        (delays.unwrap_or(&[]), "delay (steps)", |r| r.delay.unwrap_or(0) as f64),
+    ];
+    for (rows, x_label, x) in axes.into_iter().filter(|a| !a.0.is_empty()) {
+        for (m, y_label) in [("state_mse", "L2 state MSE"), ("lqr_cost", "L3 LQR cost")] {
+            let mut list = vec![series(
+                "uc",
+                rows,
+                |r| is(r, "uc", "online"),
+                |r| metric(r, m, 0).map(|y| (x(r), y)),
+            )];
+            for method in ["pca", "task", "ae"] {
+                let mut ks: Vec<usize> = rows.iter().filter(|r| r.method == method).map(|r| r.comp[0]).collect();
+                ks.sort_unstable();
+                ks.dedup();
+                for k in ks {
+                    list.push(series(
+                        format!("{method} k={k}"),
+                        rows,
+                        |r| is(r, method, "online") && r.comp[0] == k,
+                        |r| metric(r, m, 0).map(|y| (x(r), y)),
+                    ));
+                }
+            }
+            panels.push(Panel {
+                linear: false,
+                title: format!("{} against the {}", if m == "lqr_cost" { "L3" } else { "L2" }, x_label),
+                metric: m,
+                x_label,
+                y_label,
+                series: list,
+            });
+        }
+    }
+    if let Some(rows) = trigger {
+        let mut list = Vec::new();
+        for method in ["uc", "pca", "task", "ae"] {
+            let mut ks: Vec<usize> = rows
+                .iter()
+                .filter(|r| r.method == method && r.threshold.is_some())
+                .map(|r| r.comp[0])
+                .collect();
+            ks.sort_unstable();
+            ks.dedup();
+            for k in ks {
+                list.push(series(
+                    format!("{method} k={k} triggered"),
+                    rows,
+                    |r| is(r, method, "online") && r.comp[0] == k && r.threshold.is_some(),
+                    |r| r.lqr.map(|y| (r.dims_per_step, y)),
+                ));
+            }
+            if method != "uc" {
+                list.push(series(
+                    format!("{method} every step"),
+                    rows,
+                    |r| is(r, method, "online") && r.threshold.is_none(),
+                    |r| r.lqr.map(|y| (r.dims_per_step, y)),
+                ));
+            }
+        }
+        panels.push(Panel {
+            linear: false,
+            title: "L3 against the dims sent per step".into(),
+            metric: "lqr_cost",
+            x_label: "dims sent per step",
+            y_label: "L3 LQR cost",
+            series: list,
+        });
+    }
     panels
 }

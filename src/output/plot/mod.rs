@@ -5,7 +5,8 @@
 //! and the rate in bits (`bits.png` and the table `bits.md`, from `bits.json`
 //! and `bound/fig3_bound.*`), and budgets that change over time
 //! (`allocation_time.png`, from `fig7_markov_schedule.*` and
-//! `alloc8_markov_schedule.*`). Our series are
+//! `alloc8_markov_schedule.*`), and links that lose and delay packets
+//! (`lossy.png`, from `lossy.csv` and `lossy_delay.csv`). Our series are
 //! lines with filled markers, crosses where the row's steady-state loop is
 //! unstable (`spectral_radius` >= 1: its mean depends on the horizon); the
 //! paper's values (`results/paper/values.csv`) are hollow markers of the
@@ -86,6 +87,11 @@ pub fn run(results: &Path, out: &Path, log: &dyn Fn(&str)) -> Result<Vec<PathBuf
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, "cannot create the figure folder", e))?;
     let mut written = Vec::new();
     let mut figures: Vec<(&str, Vec<Panel>)> = Vec::new();
+    // The rows of an optional results file of `results`.
+    let optional = |name: &str| -> Result<Option<Vec<Row>>> {
+        let path = results.join(name);
+        path.exists().then(|| read_rows(&path)).transpose()
+    };
     for fig in ["fig3", "fig4", "fig5", "fig6", "fig7"] {
         let csv = results.join(format!("{fig}.csv"));
         if !csv.exists() {
@@ -100,10 +106,6 @@ pub fn run(results: &Path, out: &Path, log: &dyn Fn(&str)) -> Result<Vec<PathBuf
     }
     let nonlinear = results.join("nonlinear.csv");
     if nonlinear.exists() {
-        let optional = |name: &str| -> Result<Option<Vec<Row>>> {
-            let path = results.join(name);
-            path.exists().then(|| read_rows(&path)).transpose()
-        };
         let (aware, two) = (optional("nonlinear_aware.csv")?, optional("nonlinear_two.csv")?);
         // Its autoencoder rows may still be pending (UC only): no series then.
         let has_ae = |rows: &Vec<Row>| rows.iter().any(|r| r.method == "ae");
@@ -142,6 +144,14 @@ pub fn run(results: &Path, out: &Path, log: &dyn Fn(&str)) -> Result<Vec<PathBuf
             log(&format!("bits: {}", path.display()));
             written.push(path);
         }
+    }
+    let lossy = results.join("lossy.csv");
+    if lossy.exists() {
+        let (delays, trigger) = (optional("lossy_delay.csv")?, optional("lossy_trigger.csv")?);
+        figures.push((
+            "lossy",
+            lossy_figure(&read_rows(&lossy)?, delays.as_deref(), trigger.as_deref()),
+        ));
     }
     let bits_alloc = results.join("bits_alloc.json");
     if bits_alloc.exists() {

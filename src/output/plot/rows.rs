@@ -17,6 +17,14 @@ pub(super) struct Row {
     pub(super) best: String,
     /// Spectral radius of the steady-state loop (linear rows).
     pub(super) radius: Option<f64>,
+    /// Every link's loss probability and delay (lossy links; `None`: ideal).
+    pub(super) loss: Option<f64>,
+    pub(super) delay: Option<usize>,
+    /// Event-triggered sending's threshold (`None`: every step sends).
+    pub(super) threshold: Option<f64>,
+    /// Dims sent per step on average: sum_s comp_s times its sensor's
+    /// fraction of steps sent.
+    pub(super) dims_per_step: f64,
 }
 
 impl Row {
@@ -41,6 +49,16 @@ pub(super) fn read_rows(path: &Path) -> Result<Vec<Row>> {
             lqr: r.metrics.lqr_cost.map(|e| e.mean),
             best: join(&r.best),
             radius: r.spectral_radius,
+            loss: r.point.loss.map(|p| p.get()),
+            delay: r.point.delay,
+            threshold: r.point.threshold.map(|d| d.get()),
+            dims_per_step: r
+                .point
+                .comp_dims
+                .iter()
+                .enumerate()
+                .map(|(s, &k)| k as f64 * r.tx_rate.as_ref().and_then(|t| t[s]).unwrap_or(1.0))
+                .sum(),
             obs: r.point.obs_dims,
             comp: r.point.comp_dims,
         })

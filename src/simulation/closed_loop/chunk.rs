@@ -39,7 +39,9 @@ pub(super) struct Counter {
 
 pub(super) struct ChunkOutput {
     pub(super) rounds: Vec<RoundSums>,
-    /// Per link, the packets that arrived within the horizon (lossy links).
+    /// Per link, the packets sent and those that arrived within the
+    /// horizon (lossy links).
+    pub(super) sent: Vec<u64>,
     pub(super) used: Vec<u64>,
     pub(super) recordings: Vec<Batch>,
     pub(super) targets: Vec<Targets>,
@@ -275,14 +277,18 @@ impl Chunk {
                 lost: self.tracking.as_ref().is_some_and(|t| t.lost[j]),
             })
             .collect();
-        let used = match &self.lossy {
-            Some((a, ..)) => (0..spec.links.len())
-                .map(|s| a.used[s * self.n..(s + 1) * self.n].iter().map(|&u| u64::from(u)).sum())
-                .collect(),
-            None => Vec::new(),
+        let total = |counts: &[u32]| -> Vec<u64> {
+            (0..spec.links.len())
+                .map(|s| counts[s * self.n..(s + 1) * self.n].iter().map(|&u| u64::from(u)).sum())
+                .collect()
+        };
+        let (sent, used) = match &self.lossy {
+            Some((a, ..)) => (total(&a.sent), total(&a.used)),
+            None => (Vec::new(), Vec::new()),
         };
         ChunkOutput {
             rounds,
+            sent,
             used,
             recordings: self.recordings,
             targets: self.targets,

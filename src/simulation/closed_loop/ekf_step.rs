@@ -69,7 +69,7 @@ impl EkfStep<'_, '_> {
                 Some(out) => {
                     let m = t.innov.len();
                     let mut g = DMatrix::zeros(nx, m);
-                    let r = self.ekf.update_with_gain(cov, &t.jac, &t.innov, Some(&mut g));
+                    let r = self.ekf.update_with_gain(cov, &t.jac, &t.innov, Some(&mut g), None);
                     for k in 0..nx {
                         for c in 0..m {
                             out[(j * nx + k) * m + c] = g[(k, c)];

@@ -34,7 +34,10 @@ pub(super) struct Arrivals {
     arrive: Vec<Vec<usize>>,
     /// `[link * n + round]`: the Gilbert-Elliott chain is in its bad state.
     bad: Vec<bool>,
-    /// `[link * n + round]`: packets that arrive within the horizon.
+    /// `[link * n + round]`: packets sent (every step's, but the silent
+    /// steps of event-triggered sending).
+    pub(super) sent: Vec<u32>,
+    /// `[link * n + round]`: packets sent that arrive within the horizon.
     pub(super) used: Vec<u32>,
     /// `[slot][round * nu ..]`: u_{k-1}, the control step k's prediction uses.
     u_prev: Vec<Vec<f64>>,
@@ -60,6 +63,7 @@ impl Arrivals {
                 .collect(),
             arrive: vec![vec![NEVER; n * links]; window],
             bad: vec![false; links * n],
+            sent: vec![0; links * n],
             used: vec![0; links * n],
             u_prev: vec![vec![0.0; n * nu]; window],
         }
@@ -83,6 +87,7 @@ impl Arrivals {
                 let fate = c.packet(self.keys[s], first_round + j as u64, t as u32, &mut self.bad[s * n + j]);
                 let at = fate.map_or(NEVER, |d| t + d);
                 self.arrive[slot][j * links + s] = at;
+                self.sent[s * n + j] += 1;
                 if at <= spec.steps {
                     self.used[s * n + j] += 1;
                 }
@@ -128,7 +133,7 @@ impl LossyFilter {
         &mut self,
         spec: &LoopSpec<'_>,
         ekf: &EkfModel,
-        arrivals: &Arrivals,
+        arrivals: &mut Arrivals,
         t: usize,
         sent: &[&Batch],
         xh: &mut [f64],
@@ -175,13 +180,21 @@ impl LossyFilter {
                     *p = v;
                 }
                 let ys = &self.y[ks][j * m..(j + 1) * m];
+                // Event-triggered sending (no delay: the window is this step).
+                let extra = match spec.blocks.filter(|_| k == t && count_lost) {
+                    Some(blocks) => silent_steps(spec, blocks, arrivals, &cov, &xp, ys, (ks, j, n)),
+                    None => None,
+                };
                 let mut row = 0;
                 for (s, link) in spec.links.iter().enumerate() {
                     let arrived = arrivals.arrive[ks][j * links + s] <= t;
                     observe_link(link, &xp, &ys[row..row + link.obs_dim()], row, arrived, track);
                     row += link.obs_dim();
                 }
-                let (dx, lost) = ekf.update(&mut cov, &track.jac, &track.innov);
+                let (dx, lost) = match &extra {
+                    Some(info) => ekf.update_with_info(&mut cov, &track.jac, &track.innov, info),
+                    None => ekf.update(&mut cov, &track.jac, &track.innov),
+                };
                 for i in 0..nx {
                     x[i] = xp[i] + dx[i];
                 }
@@ -207,6 +220,82 @@ impl LossyFilter {
     pub(super) fn reset(&mut self, j: usize, nx: usize) {
         self.anchor_x[j * nx..(j + 1) * nx].fill(0.0);
     }
+}
+
+/// Event-triggered sending at one round's step (Wu, Jia, Johansson and
+/// Shi, IEEE TAC 2013): each triggered sensor whitens its innovation
+/// e_s = T_s (y^_s - C_s x^-) with S_s = H_s P- H_s' + R_s (it can compute
+/// the fusion centre's prediction: the fusion centre broadcasts u) and
+/// sends only when a component of L_s^{-1} e_s (S_s = L_s L_s') exceeds its
+/// threshold d. A silent step tells the filter that every whitened
+/// component lay in [-d, d]: under the Gaussian approximation of the
+/// prior, that is a measurement equal to the prediction whose covariance
+/// is (1 - beta(d)) S_s, beta(d) = 2 d phi(d) / (1 - 2 Q(d)), so the mean
+/// stays and P loses (1 - beta) P- H_s' S_s^{-1} H_s P-. In information
+/// form that is H_s' R'^{-1} H_s with R' = (R_s + beta H_s P- H_s') /
+/// (1 - beta), returned summed over the silent links (`None`: none). A
+/// silent link's packet is marked as never arriving. `at` is (window slot,
+/// round, rounds).
+#[allow(clippy::too_many_arguments)]
+fn silent_steps(
+    spec: &LoopSpec<'_>,
+    blocks: &[LinkBlock],
+    arrivals: &mut Arrivals,
+    post: &DMatrix<f64>,
+    xp: &[f64],
+    ys: &[f64],
+    at: (usize, usize, usize),
+) -> Option<DMatrix<f64>> {
+    let (slot, j, n) = at;
+    let channels = spec.channels.expect("triggered links have channels");
+    let links = spec.links.len();
+    let plant = spec.plant;
+    let prior = &plant.a * post * plant.a.transpose() + plant.q_matrix();
+    let mut extra: Option<DMatrix<f64>> = None;
+    let mut row = 0;
+    for (s, (link, b)) in spec.links.iter().zip(blocks).enumerate() {
+        let o = link.obs_dim();
+        let y = &ys[row..row + o];
+        row += o;
+        let Some(d) = channels[s].trigger else { continue };
+        let raw = DVector::from_fn(o, |r, _| {
+            y[r] - (0..xp.len()).map(|k| link.c[(r, k)] * xp[k]).sum::<f64>()
+        });
+        let e = match &b.project {
+            Some(t) => t * raw,
+            None => raw,
+        };
+        let hp = &b.h * &prior;
+        let hph = &hp * b.h.transpose();
+        let Some(chol) = (&hph + &b.r).cholesky() else { continue };
+        let Some(w) = chol.l().solve_lower_triangular(&e) else {
+            continue;
+        };
+        if w.iter().any(|v| v.abs() > d) {
+            continue;
+        }
+        arrivals.arrive[slot][j * links + s] = NEVER;
+        arrivals.sent[s * n + j] -= 1;
+        arrivals.used[s * n + j] -= 1;
+        let beta = truncated_variance_loss(d);
+        let Some(r_inv) = ((&b.r + hph * beta) / (1.0 - beta)).cholesky().map(|c| c.inverse()) else {
+            continue;
+        };
+        let add = b.h.transpose() * r_inv * &b.h;
+        extra = Some(match extra {
+            Some(x) => x + add,
+            None => add,
+        });
+    }
+    extra
+}
+
+/// beta(d) = 2 d phi(d) / (1 - 2 Q(d)): the share of a standard normal's
+/// variance lost by knowing it lies in [-d, d] (its variance there is 1 - beta).
+pub(super) fn truncated_variance_loss(d: f64) -> f64 {
+    let phi = (-0.5 * d * d).exp() / (2.0 * std::f64::consts::PI).sqrt();
+    let inside = 1.0 - crate::simulation::predict::erfc(d / std::f64::consts::SQRT_2);
+    2.0 * d * phi / inside
 }
 
 /// The rows `row..row + o` of the stacked Jacobian and innovation for one

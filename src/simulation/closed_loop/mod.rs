@@ -41,7 +41,7 @@ use crate::model::lqr::Lqr;
 use crate::model::Plant;
 use crate::random::noise::{self, Key};
 use crate::random::streams::{self, Generator, Purpose, Stream};
-use crate::simulation::link::Link;
+use crate::simulation::link::{Link, LinkBlock};
 use crate::simulation::metrics::RoundSums;
 
 #[macro_use]
@@ -122,6 +122,9 @@ pub struct LoopSpec<'a> {
     /// ideal). The filter is then run round by round ([`LoopSpec::ekf`]
     /// must be given) with the packets that arrived.
     pub channels: Option<&'a [LinkChannel]>,
+    /// With event-triggered sending: every link's block of the processed
+    /// model, in which its sensor whitens its innovation.
+    pub blocks: Option<&'a [LinkBlock]>,
 }
 
 /// A split that changes per step (`[sweep] budget_schedule`): at step t
@@ -156,9 +159,12 @@ pub struct LoopOutput {
     /// With the EKF: the rounds that lost track ([`crate::model::ekf`]);
     /// `None`: the Kalman filter ran.
     pub lost_track_rounds: Option<usize>,
-    /// Behind lossy or late links: per link, the fraction of its packets
-    /// that arrived within the horizon (`None`: ideal links).
+    /// Behind lossy or late links: per link, the fraction of the packets it
+    /// sent that arrived within the horizon (`None`: ideal links).
     pub arrival_rate: Option<Vec<f64>>,
+    /// With event-triggered sending: per link, the fraction of steps at
+    /// which it sent.
+    pub tx_rate: Option<Vec<f64>>,
 }
 
 /// Runs the closed loop for `spec.rounds` rounds of `spec.steps` steps.
@@ -206,9 +212,12 @@ pub fn run(spec: &LoopSpec<'_>) -> LoopOutput {
             })
             .collect()
     });
-    let mut used = vec![0u64; spec.links.len()];
+    let (mut sent, mut used) = (vec![0u64; spec.links.len()], vec![0u64; spec.links.len()]);
     for out in outs {
         for (total, part) in used.iter_mut().zip(&out.used) {
+            *total += part;
+        }
+        for (total, part) in sent.iter_mut().zip(&out.sent) {
             *total += part;
         }
         rounds.extend(out.rounds);
@@ -224,9 +233,18 @@ pub fn run(spec: &LoopSpec<'_>) -> LoopOutput {
         .filter(|_| arrays)
         .map(|_| rounds.iter().filter(|r| r.lost).count());
     let arrival_rate = spec.channels.map(|_| {
-        let sent = (spec.rounds * spec.steps).max(1) as f64;
-        used.iter().map(|&u| u as f64 / sent).collect()
+        used.iter()
+            .zip(&sent)
+            .map(|(&u, &s)| u as f64 / s.max(1) as f64)
+            .collect()
     });
+    let tx_rate = spec
+        .channels
+        .filter(|c| c.iter().any(|c| c.trigger.is_some()))
+        .map(|_| {
+            let steps = (spec.rounds * spec.steps).max(1) as f64;
+            sent.iter().map(|&s| s as f64 / steps).collect()
+        });
     LoopOutput {
         rounds,
         recordings,
@@ -234,5 +252,6 @@ pub fn run(spec: &LoopSpec<'_>) -> LoopOutput {
         symbols,
         lost_track_rounds,
         arrival_rate,
+        tx_rate,
     }
 }

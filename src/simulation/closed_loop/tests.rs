@@ -105,6 +105,7 @@ fn run_from(s: &Setup, link: Link<'_>, rounds: Range<usize>, mode: Mode, generat
         generator,
         switching: None,
         channels: None,
+        blocks: None,
     })
 }
 
