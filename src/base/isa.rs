@@ -4,7 +4,7 @@
 //! Batches store each component as a contiguous run over the rounds, so the
 //! closed loop and PCA are sums of scaled rows ([`crate::base::lincomb`]).
 //! Their hot paths are compiled three times (portable, AVX2, AVX-512F) by
-//! [`dispatch`] (the noise's by its own `multiversion!` macro), and
+//! [`dispatch!`] (the noise's by its own `multiversion!` macro), and
 //! [`backend`] picks one at run time, so the binary stays portable. No FMA
 //! is used: the wider copies only widen the vectors, every operation and
 //! its order stay the same, so the results are bit-identical to the
@@ -85,32 +85,43 @@ impl Backend {
     }
 }
 
-/// Runs `body` in the copy compiled for `backend`'s instruction set: the
-/// closure is inlined into a function with that target feature enabled, so
-/// the vector loops inside it (written for any width) use its registers.
-#[inline(always)]
-pub fn dispatch<R>(backend: Backend, body: impl FnOnce() -> R) -> R {
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    unsafe fn avx2<R>(body: impl FnOnce() -> R) -> R {
-        body()
-    }
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f")]
-    unsafe fn avx512<R>(body: impl FnOnce() -> R) -> R {
-        body()
-    }
-    match backend.0 {
-        // SAFETY: a `Backend` of an instruction set other than the portable
-        // one is only built after the CPU was found to support it.
+/// Runs `body` with its arguments in the copy compiled for `backend`'s
+/// instruction set: `dispatch!(backend, fn(chunk: Chunk = self, spec:
+/// &LoopSpec<'_> = spec) -> ChunkOutput { chunk.run_steps(spec) })`. The
+/// body becomes an `#[inline(always)]` function that three wrappers call
+/// (portable, `#[target_feature(enable = "avx2")]`, `"avx512f"`), so it is
+/// compiled inside each instruction set; a closure handed to a
+/// target-feature function would not be (its loops stay baseline SSE2).
+#[macro_export]
+macro_rules! dispatch {
+    ($backend:expr, fn($($arg:ident: $ty:ty = $val:expr),* $(,)?) -> $ret:ty $body:block) => {{
+        #[inline(always)]
+        fn body($($arg: $ty),*) -> $ret $body
         #[cfg(target_arch = "x86_64")]
-        Isa::Avx512 => unsafe { avx512(body) },
-        // SAFETY: likewise.
+        #[target_feature(enable = "avx2")]
+        unsafe fn avx2($($arg: $ty),*) -> $ret {
+            body($($arg),*)
+        }
         #[cfg(target_arch = "x86_64")]
-        Isa::Avx2 => unsafe { avx2(body) },
-        _ => body(),
-    }
+        #[target_feature(enable = "avx512f")]
+        unsafe fn avx512($($arg: $ty),*) -> $ret {
+            body($($arg),*)
+        }
+        // The arguments are evaluated here, outside the unsafe blocks.
+        let ($($arg,)*) = ($($val,)*);
+        match $crate::base::isa::Backend::isa($backend) {
+            // SAFETY: a `Backend` of an instruction set other than the
+            // portable one is only built after the CPU was found to support it.
+            #[cfg(target_arch = "x86_64")]
+            $crate::base::isa::Isa::Avx512 => unsafe { avx512($($arg),*) },
+            // SAFETY: likewise.
+            #[cfg(target_arch = "x86_64")]
+            $crate::base::isa::Isa::Avx2 => unsafe { avx2($($arg),*) },
+            _ => body($($arg),*),
+        }
+    }};
 }
+pub use dispatch;
 
 /// The highest instruction set the environment allows: `ISAC_PORTABLE=1`
 /// forces the portable path, `ISAC_SIMD` caps it (unset: no cap; a value

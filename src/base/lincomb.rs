@@ -1,6 +1,6 @@
 //! The one kernel the closed loop and PCA share: a sum of scaled rows over
 //! the rounds, laid out so that the compiler vectorises it across rounds in
-//! whichever instruction set [`crate::base::isa::dispatch`] compiled the
+//! whichever instruction set [`crate::base::isa::dispatch!`] compiled the
 //! caller for. Every output is the same sum in the same order of rows on
 //! every path, so the paths agree bit for bit.
 

@@ -93,7 +93,9 @@ impl Compressor for Pca {
         y
     }
     fn reconstruct(&self, y: &Batch, out: &mut Batch) {
-        isa::dispatch(isa::backend(), || self.reconstruct_rounds(y, out))
+        isa::dispatch!(isa::backend(), fn(pca: &Pca = self, y: &Batch = y, out: &mut Batch = out) -> () {
+            pca.reconstruct_rounds(y, out)
+        })
     }
 
     fn linear(&self) -> Option<LinearMap> {

@@ -243,10 +243,12 @@ impl Chunk {
     }
 
     /// Runs all steps, with AVX-512F or AVX2 code where the CPU has it
-    /// (the chunk's backend, [`isa::dispatch`]).
+    /// (the chunk's backend, [`isa::dispatch!`]).
     pub(super) fn run(self, spec: &LoopSpec<'_>) -> ChunkOutput {
         let backend = self.backend;
-        isa::dispatch(backend, move || self.run_steps(spec))
+        isa::dispatch!(backend, fn(chunk: Chunk = self, spec: &LoopSpec<'_> = spec) -> ChunkOutput {
+            chunk.run_steps(spec)
+        })
     }
 
     #[inline(always)]
