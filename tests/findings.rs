@@ -980,3 +980,36 @@ fn a_second_sensor_is_worth_more_behind_lossy_links() {
         );
     }
 }
+
+#[test]
+fn in_bits_event_triggered_sending_wins_below_four_bits_per_step() {
+    // docs/lossy-links.md, "In bits": the least L3 at each budget of
+    // average bits per step, periodic (bits.csv) against triggered.
+    let periodic: Vec<(f64, f64)> = committed("bits")
+        .iter()
+        .filter(|r| r["mode"] == "online" && ["uc", "pca", "task"].contains(&r["method"].as_str()))
+        .map(|r| (num(r, "bits_per_step"), num(r, "lqr_cost")))
+        .collect();
+    let triggered: Vec<(f64, f64)> = committed("lossy_trigger_bits")
+        .iter()
+        .map(|r| (num(r, "bits_per_step") * num(r, "tx_rate"), num(r, "lqr_cost")))
+        .collect();
+    let best = |rows: &[(f64, f64)], budget: f64| {
+        rows.iter()
+            .filter(|(b, _)| *b <= budget)
+            .map(|(_, l3)| *l3)
+            .fold(f64::INFINITY, f64::min)
+    };
+    for budget in [2.0, 3.0] {
+        assert!(
+            best(&triggered, budget) < best(&periodic, budget),
+            "{budget} bits per step"
+        );
+    }
+    for budget in [4.0, 8.0, 12.0] {
+        assert!(
+            best(&periodic, budget) < best(&triggered, budget),
+            "{budget} bits per step"
+        );
+    }
+}

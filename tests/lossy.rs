@@ -345,3 +345,36 @@ fn the_ekf_of_an_array_node_and_the_distortion_aware_filter_run_behind_lossy_lin
         }
     }
 }
+
+#[test]
+fn a_triggered_quantised_link_counts_the_bits_of_the_steps_it_sends() {
+    let d = Dir::new();
+    let text = format!(
+        "{}\n[link]\nquantizer = \"dithered\"\nbits = 4\n",
+        edit(
+            &edit(SMALL, "modes = [\"online\", \"offline\"]\n", ""),
+            "comp_dims = [2, 4]",
+            "comp_dims = [4]\nthresholds = [1.0, 2.0]",
+        )
+    );
+    d.create("small.toml", text.as_str());
+    d.isac(&["run", "small.toml", "--out", "a"]).ok();
+    let rows: Vec<Row> = d
+        .csv("a/small.csv")
+        .into_iter()
+        .filter(|r| r["method"] == "pca")
+        .collect();
+    assert_eq!(rows.len(), 2);
+    for r in &rows {
+        let (tx, fixed, entropy) = (
+            value(r, "tx_rate"),
+            value(r, "bits_per_step"),
+            value(r, "entropy_bits_per_step"),
+        );
+        assert_eq!(fixed, 16.0, "4 components at 4 bits when a step sends");
+        // The entropy of the symbols sent, at most their fixed rate, times
+        // the share of steps sent.
+        assert!(entropy > 0.0 && entropy <= fixed * tx + 1e-9, "{r:?}");
+    }
+    assert!(value(&rows[1], "tx_rate") < value(&rows[0], "tx_rate"));
+}

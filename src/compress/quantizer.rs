@@ -84,11 +84,27 @@ impl Quantizer {
     /// dithered), and counts each symbol sent in `counts` (`levels()` bins).
     #[inline]
     pub fn apply(&self, c: usize, z: &mut [f64], dither: &[f64], counts: &mut [u32]) {
+        self.apply_keeping(c, z, dither, counts, None)
+    }
+
+    /// [`Quantizer::apply`], also writing each round's symbol into `symbols`
+    /// when given (one per entry of `z`).
+    pub fn apply_keeping(
+        &self,
+        c: usize,
+        z: &mut [f64],
+        dither: &[f64],
+        counts: &mut [u32],
+        mut symbols: Option<&mut [u32]>,
+    ) {
         let (lo, step) = (self.lo[c], self.step[c]);
         if step <= 0.0 {
             // A constant component: its training value is sent, in one symbol.
             z.fill(lo);
             counts[0] += z.len() as u32;
+            if let Some(s) = symbols {
+                s.fill(0);
+            }
             return;
         }
         let top = (self.levels() - 1) as f64;
@@ -97,6 +113,9 @@ impl Quantizer {
             let d = if self.dithered { (dither[j] - 0.5) * step } else { 0.0 };
             let i = ((*v + d - lo) * inv).floor().clamp(0.0, top);
             counts[i as usize] += 1;
+            if let Some(s) = symbols.as_deref_mut() {
+                s[j] = i as u32;
+            }
             *v = lo + (i + 0.5) * step - d;
         }
     }

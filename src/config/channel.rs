@@ -181,9 +181,6 @@ fn check_trigger_alone(raw: &RawConfig, key: &str, file: &str) -> Result<()> {
     if lossy_config(raw) {
         return refuse("over a link that loses or delays packets");
     }
-    if raw.link.quantised() {
-        return refuse("of quantised symbols");
-    }
     if raw.sensors.iter().any(|s| s.kind == SensorKind::Array) {
         return refuse("from an array node");
     }

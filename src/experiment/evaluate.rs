@@ -270,7 +270,7 @@ impl Evaluator<'_> {
                 lost_track_rounds: out.lost_track_rounds,
                 ..PointMetrics::from_rounds(&out.rounds, steps, exp.nx(), &active_obs, online)
             };
-            let entropy = entropy_per_step(&out.symbols, &quantizers);
+            let entropy = entropy_per_step(&out.symbols, &quantizers, out.tx_rate.as_deref());
             let per_sensor = |rates: Vec<f64>| {
                 let mut out = vec![None; point.obs_dims.len()];
                 for (&s, r) in active.iter().zip(rates) {
@@ -343,17 +343,22 @@ impl Evaluator<'_> {
 /// The empirical entropy of a simulated point's symbols, in bits per step:
 /// per component, the entropy of the histogram of its symbols over every
 /// round and step, summed over components and links (`None` unquantised).
-fn entropy_per_step(symbols: &[Vec<u64>], quantizers: &[Option<Quantizer>]) -> Option<f64> {
+fn entropy_per_step(symbols: &[Vec<u64>], quantizers: &[Option<Quantizer>], sent: Option<&[f64]>) -> Option<f64> {
     let sending: Vec<&Quantizer> = quantizers.iter().flatten().collect();
     if sending.is_empty() {
         return None;
     }
     let total = symbols
         .iter()
-        .filter(|s| !s.is_empty())
+        .enumerate()
+        .filter(|(_, s)| !s.is_empty())
         .zip(sending)
-        .flat_map(|(counts, q)| counts.chunks(q.levels()))
-        .map(quantizer::entropy_bits)
+        .map(|((l, counts), q)| {
+            // Event-triggered sending: the symbols of the steps sent, times
+            // the share of steps sent.
+            let share = sent.map_or(1.0, |t| t[l]);
+            share * counts.chunks(q.levels()).map(quantizer::entropy_bits).sum::<f64>()
+        })
         .sum();
     Some(total)
 }

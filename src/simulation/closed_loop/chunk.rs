@@ -28,6 +28,10 @@ pub(super) struct Quantising {
     pub(super) u: [Vec<f64>; 2],
     /// Symbol counts (see [`LoopOutput::symbols`]).
     pub(super) counts: Vec<u32>,
+    /// With event-triggered sending: this step's symbol of every round,
+    /// component by component, so that a silent step's are taken back out
+    /// of `counts` (empty otherwise).
+    pub(super) symbols: Vec<u32>,
 }
 
 /// The counter-based noise of a chunk: the normal of (key, round, step,
@@ -144,6 +148,11 @@ impl Chunk {
                     dither: key(Purpose::Dither, &[data_id, l.sensor_index as u64]),
                     u: [vec![0.0; n], vec![0.0; n]],
                     counts: vec![0; q.dim() * q.levels()],
+                    symbols: if l.channel.trigger.is_some() {
+                        vec![0; q.dim() * n]
+                    } else {
+                        Vec::new()
+                    },
                 })
             })
             .collect();
@@ -425,6 +434,23 @@ impl Chunk {
                 let channels = spec.channels.expect("lossy links have channels");
                 arrivals.send(spec, channels, self.first_round, t, &self.u);
                 main.step(spec, ekf, arrivals, t, &received, &mut self.xh, track, true);
+                // A silent step's symbols were not sent: out of the counts.
+                let slot = t % arrivals.window;
+                let links = spec.links.len();
+                for (s, state) in self.quant.iter_mut().enumerate() {
+                    let (Some(state), Some(q)) = (state.as_mut(), spec.links[s].quantizer) else {
+                        continue;
+                    };
+                    if state.symbols.is_empty() {
+                        continue;
+                    }
+                    let levels = q.levels();
+                    for j in (0..n).filter(|&j| arrivals.silent(slot, j * links + s)) {
+                        for c in 0..q.dim() {
+                            state.counts[c * levels + state.symbols[c * n + j] as usize] -= 1;
+                        }
+                    }
+                }
                 if let Some(reference) = reference {
                     let ekf = spec.reference_ekf.unwrap_or(ekf);
                     reference.step(spec, ekf, arrivals, t, &measured, &mut self.xh_ref, track, false);

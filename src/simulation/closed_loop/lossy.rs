@@ -44,6 +44,12 @@ pub(super) struct Arrivals {
 }
 
 impl Arrivals {
+    /// True when the packet at `index` (`round * links + link`) of window
+    /// slot `slot` was never sent or never arrives.
+    pub(super) fn silent(&self, slot: usize, index: usize) -> bool {
+        self.arrive[slot][index] == NEVER
+    }
+
     pub(super) fn new(spec: &LoopSpec<'_>, channels: &[LinkChannel], data_id: u64, n: usize) -> Self {
         let window = channels.iter().map(|c| c.delay.max()).max().unwrap_or(0) + 1;
         let links = spec.links.len();

@@ -24,11 +24,13 @@ pub(super) fn quantise(q: &Quantizer, state: &mut Quantising, z: &mut [f64], n: 
                 u2,
             );
         }
-        q.apply(
+        let symbols = (!state.symbols.is_empty()).then(|| &mut state.symbols[c * n..(c + 1) * n]);
+        q.apply_keeping(
             c,
             &mut z[c * n..(c + 1) * n],
             &state.u[c % 2],
             &mut state.counts[c * levels..(c + 1) * levels],
+            symbols,
         );
     }
 }
