@@ -67,7 +67,7 @@ impl UcReference {
 }
 
 /// Which uncompressed loop: its obs dims, and whether it is predicted.
-type UcKey = (Vec<usize>, bool, Option<Exact>, Option<usize>);
+type UcKey = (Vec<usize>, bool, Option<Exact>, Option<usize>, Option<Exact>);
 
 /// A run's uncompressed references, by (obs dims, predicted).
 #[derive(Debug, Default)]
@@ -185,7 +185,7 @@ impl Evaluator<'_> {
     /// with the run seed, or predicted), once per run.
     fn uc_reference(&self, point: &Point, predicted: bool) -> Result<Arc<UcReference>> {
         let obs_dims = &point.obs_dims[..];
-        let key = (obs_dims.to_vec(), predicted, point.loss, point.delay);
+        let key = (obs_dims.to_vec(), predicted, point.loss, point.delay, point.threshold);
         if let Some(r) = self.uc.0.lock().expect("uc references").get(&key) {
             return Ok(r.clone());
         }
@@ -348,17 +348,18 @@ fn entropy_per_step(symbols: &[Vec<u64>], quantizers: &[Option<Quantizer>], sent
     if sending.is_empty() {
         return None;
     }
-    let total = symbols
-        .iter()
-        .enumerate()
-        .filter(|(_, s)| !s.is_empty())
-        .zip(sending)
-        .map(|((l, counts), q)| {
-            // Event-triggered sending: the symbols of the steps sent, times
-            // the share of steps sent.
-            let share = sent.map_or(1.0, |t| t[l]);
-            share * counts.chunks(q.levels()).map(quantizer::entropy_bits).sum::<f64>()
-        })
-        .sum();
+    let links = symbols.iter().enumerate().filter(|(_, s)| !s.is_empty()).zip(sending);
+    let total = match sent {
+        // One sum over every component of every link, in that order.
+        None => links
+            .flat_map(|((_, counts), q)| counts.chunks(q.levels()))
+            .map(quantizer::entropy_bits)
+            .sum(),
+        // Event-triggered sending: each link's symbols of the steps sent,
+        // times its share of steps sent.
+        Some(share) => links
+            .map(|((l, counts), q)| share[l] * counts.chunks(q.levels()).map(quantizer::entropy_bits).sum::<f64>())
+            .sum(),
+    };
     Some(total)
 }
