@@ -68,24 +68,11 @@ fn method_modes(sw: &Sweep) -> impl Iterator<Item = (Method, Mode)> + '_ {
 pub fn points(exp: &Experiment) -> Vec<Point> {
     let mut out: Vec<Point> = Vec::new();
     for sw in &exp.sweeps {
-        for (loss, delay, threshold) in channels(exp, sw) {
-            for (method, mode) in method_modes(sw) {
-                for obs in &sw.obs_dims {
-                    for (comp_dims, bits) in settings(sw, method, obs) {
-                        let p = Point {
-                            method,
-                            mode,
-                            obs_dims: obs.clone(),
-                            comp_dims,
-                            bits,
-                            loss,
-                            delay,
-                            threshold,
-                        };
-                        if !out.contains(&p) {
-                            out.push(p);
-                        }
-                    }
+        for (channel, method, mode, obs) in cells(exp, sw) {
+            for (comp_dims, bits) in settings(sw, method, obs) {
+                let p = point(method, mode, obs, (comp_dims, bits), channel);
+                if !out.contains(&p) {
+                    out.push(p);
                 }
             }
         }
@@ -93,11 +80,38 @@ pub fn points(exp: &Experiment) -> Vec<Point> {
     out
 }
 
+/// A point's channel coordinates: every link's loss, delay and trigger
+/// threshold ([`Point::loss`], [`Point::delay`], [`Point::threshold`]).
+type Channel = (Option<Exact>, Option<usize>, Option<Exact>);
+
+/// Every (channel, method, mode, obs dims) of a sweep, in expansion order:
+/// channels outermost, then methods and modes, then obs dims.
+fn cells<'s>(exp: &Experiment, sw: &'s Sweep) -> impl Iterator<Item = (Channel, Method, Mode, &'s Vec<usize>)> {
+    channels(exp, sw).into_iter().flat_map(move |c| {
+        method_modes(sw).flat_map(move |(method, mode)| sw.obs_dims.iter().map(move |obs| (c, method, mode, obs)))
+    })
+}
+
+/// The point of `method` and `mode` at `obs` with (comp dims, bits) `setting` over `channel`.
+fn point(method: Method, mode: Mode, obs: &[usize], setting: Setting, channel: Channel) -> Point {
+    let (loss, delay, threshold) = channel;
+    Point {
+        method,
+        mode,
+        obs_dims: obs.to_vec(),
+        comp_dims: setting.0,
+        bits: setting.1,
+        loss,
+        delay,
+        threshold,
+    }
+}
+
 /// The channel coordinates of a sweep's points, swept losses outermost:
 /// every (loss, delay, threshold) of `[sweep] losses` x `delays` x
 /// `thresholds`, the config's where a list is absent
 /// ([`Experiment::channel_coordinates`], `[link] trigger`).
-fn channels(exp: &Experiment, sw: &Sweep) -> Vec<(Option<Exact>, Option<usize>, Option<Exact>)> {
+fn channels(exp: &Experiment, sw: &Sweep) -> Vec<Channel> {
     let losses: Vec<Option<f64>> = if sw.losses.is_empty() {
         vec![None]
     } else {
@@ -139,30 +153,17 @@ pub struct BudgetGroup {
 pub fn budget_groups(exp: &Experiment) -> Vec<BudgetGroup> {
     let mut out = Vec::new();
     for sw in &exp.sweeps {
-        for (loss, delay, threshold) in channels(exp, sw) {
-            for (method, mode) in method_modes(sw) {
-                for obs in &sw.obs_dims {
-                    for (budget, in_bits, allowed) in marked_budgets(sw, obs) {
-                        let points = allowed
-                            .into_iter()
-                            .map(|(comp_dims, bits)| Point {
-                                method,
-                                mode,
-                                obs_dims: obs.clone(),
-                                comp_dims,
-                                bits,
-                                loss,
-                                delay,
-                                threshold,
-                            })
-                            .collect();
-                        out.push(BudgetGroup {
-                            budget,
-                            in_bits,
-                            points,
-                        });
-                    }
-                }
+        for (channel, method, mode, obs) in cells(exp, sw) {
+            for (budget, in_bits, allowed) in marked_budgets(sw, obs) {
+                let points = allowed
+                    .into_iter()
+                    .map(|setting| point(method, mode, obs, setting, channel))
+                    .collect();
+                out.push(BudgetGroup {
+                    budget,
+                    in_bits,
+                    points,
+                });
             }
         }
     }
@@ -272,16 +273,14 @@ impl AllocationSearch {
 
     /// The point of split `comp_dims`.
     pub fn point(&self, comp_dims: Vec<usize>) -> Point {
-        Point {
-            method: self.method,
-            mode: self.mode,
-            obs_dims: self.obs_dims.clone(),
-            comp_dims,
-            bits: self.bits.clone(),
-            loss: self.loss,
-            delay: self.delay,
-            threshold: self.threshold,
-        }
+        let channel = (self.loss, self.delay, self.threshold);
+        point(
+            self.method,
+            self.mode,
+            &self.obs_dims,
+            (comp_dims, self.bits.clone()),
+            channel,
+        )
     }
 
     /// The block moves of a local search from `current` at `budget`: per
@@ -329,6 +328,8 @@ impl AllocationSearch {
 /// union of its budgets.
 pub fn allocation_searches(exp: &Experiment) -> Vec<AllocationSearch> {
     let mut out = Vec::new();
+    // Searches sweep no channel lists: the config's channel.
+    let (loss, delay) = exp.channel_coordinates(None, None);
     for sw in &exp.sweeps {
         let Allocation::Budgets(budgets, kind @ (Search::Greedy | Search::Local | Search::Predicted), rule) =
             &sw.allocation
@@ -356,8 +357,8 @@ pub fn allocation_searches(exp: &Experiment) -> Vec<AllocationSearch> {
                         rule: *rule,
                         bits: bits.clone(),
                         state_dim: exp.nx(),
-                        loss: exp.channel_coordinates(None, None).0,
-                        delay: exp.channel_coordinates(None, None).1,
+                        loss,
+                        delay,
                         threshold: exp.channel.trigger.map(Exact::from),
                     }),
                 }

@@ -36,32 +36,10 @@ impl EkfStep<'_, '_> {
             }
             let mut row = 0;
             for (link, y) in self.spec.links.iter().zip(received) {
-                let o = link.obs_dim();
+                // The rows that do not change were set once ([`constant_jacobian`]).
                 let y = y.as_slice();
-                match &link.array {
-                    // A linear link's rows of the Jacobian are its C, set once.
-                    None => {
-                        for r in 0..o {
-                            let mut hx = 0.0;
-                            for k in 0..nx {
-                                hx += link.c[(r, k)] * xp[k];
-                            }
-                            t.innov[row + r] = y[r * n + j] - hx;
-                        }
-                    }
-                    // An array's position columns change per round; its
-                    // velocity columns are zero, set once.
-                    Some(a) => {
-                        let (h, jac) = t.buf.split_at_mut(o);
-                        a.observe_with_jacobian([xp[0], xp[1]], h, &mut jac[..2 * o]);
-                        for r in 0..o {
-                            t.jac[(row + r, 0)] = jac[2 * r];
-                            t.jac[(row + r, 1)] = jac[2 * r + 1];
-                            t.innov[row + r] = y[r * n + j] - h[r];
-                        }
-                    }
-                }
-                row += o;
+                observe_link(link, &xp, |r| y[r * n + j], row, false, t);
+                row += link.obs_dim();
             }
             let cov = if reference { &mut t.cov_ref[j] } else { &mut t.cov[j] };
             let (dx, lost) = match gains.as_deref_mut() {
@@ -83,6 +61,53 @@ impl EkfStep<'_, '_> {
             }
             if !reference {
                 t.lost[j] |= lost;
+            }
+        }
+    }
+}
+
+/// Rows `row..row + o` of the stacked Jacobian and innovation for one
+/// link, linearised at the prediction `xp` with its observation `y(r)`,
+/// r < o: y - C xp for a linear link, y - h(xp) and h's Jacobian in the
+/// position columns for an array node. With `all_rows`, also the rows that
+/// do not change (a linear link's C, an array's zero velocity columns);
+/// without, they are left as they are.
+#[inline(always)]
+pub(super) fn observe_link(
+    link: &Link<'_>,
+    xp: &[f64],
+    y: impl Fn(usize) -> f64,
+    row: usize,
+    all_rows: bool,
+    t: &mut Tracking,
+) {
+    let o = link.obs_dim();
+    let nx = xp.len();
+    match &link.array {
+        None => {
+            for r in 0..o {
+                let mut hx = 0.0;
+                for k in 0..nx {
+                    if all_rows {
+                        t.jac[(row + r, k)] = link.c[(r, k)];
+                    }
+                    hx += link.c[(r, k)] * xp[k];
+                }
+                t.innov[row + r] = y(r) - hx;
+            }
+        }
+        Some(a) => {
+            let (h, jac) = t.buf.split_at_mut(o);
+            a.observe_with_jacobian([xp[0], xp[1]], h, &mut jac[..2 * o]);
+            for r in 0..o {
+                t.jac[(row + r, 0)] = jac[2 * r];
+                t.jac[(row + r, 1)] = jac[2 * r + 1];
+                if all_rows {
+                    for k in 2..nx {
+                        t.jac[(row + r, k)] = 0.0;
+                    }
+                }
+                t.innov[row + r] = y(r) - h[r];
             }
         }
     }

@@ -167,6 +167,11 @@ impl LossyFilter {
             }
         }
         let start = t.saturating_sub(window - 1).max(1);
+        // Q for event-triggered sending's priors, formed once per step.
+        let q = match spec.blocks {
+            Some(_) => spec.plant.q_matrix(),
+            None => DMatrix::zeros(0, 0),
+        };
         let mut x = vec![0.0; nx];
         let mut xp = vec![0.0; nx];
         for j in 0..n {
@@ -188,13 +193,17 @@ impl LossyFilter {
                 let ys = &self.y[ks][j * m..(j + 1) * m];
                 // Event-triggered sending (no delay: the window is this step).
                 let extra = match spec.blocks.filter(|_| k == t && count_lost) {
-                    Some(blocks) => silent_steps(spec, blocks, arrivals, &cov, &xp, ys, (ks, j, n)),
+                    Some(blocks) => silent_steps(spec, blocks, arrivals, (&cov, &q), &xp, ys, (ks, j, n)),
                     None => None,
                 };
                 let mut row = 0;
                 for (s, link) in spec.links.iter().enumerate() {
-                    let arrived = arrivals.arrive[ks][j * links + s] <= t;
-                    observe_link(link, &xp, &ys[row..row + link.obs_dim()], row, arrived, track);
+                    if arrivals.arrive[ks][j * links + s] <= t {
+                        let y = &ys[row..row + link.obs_dim()];
+                        observe_link(link, &xp, |r| y[r], row, true, track);
+                    } else {
+                        drop_link(link, row, track);
+                    }
                     row += link.obs_dim();
                 }
                 let (dx, lost) = match &extra {
@@ -240,14 +249,14 @@ impl LossyFilter {
 /// stays and P loses (1 - beta) P- H_s' S_s^{-1} H_s P-. In information
 /// form that is H_s' R'^{-1} H_s with R' = (R_s + beta H_s P- H_s') /
 /// (1 - beta), returned summed over the silent links (`None`: none). A
-/// silent link's packet is marked as never arriving. `at` is (window slot,
-/// round, rounds).
+/// silent link's packet is marked as never arriving. `(post, q)` is the
+/// round's last posterior and Q; `at` is (window slot, round, rounds).
 #[allow(clippy::too_many_arguments)]
 fn silent_steps(
     spec: &LoopSpec<'_>,
     blocks: &[LinkBlock],
     arrivals: &mut Arrivals,
-    post: &DMatrix<f64>,
+    (post, q): (&DMatrix<f64>, &DMatrix<f64>),
     xp: &[f64],
     ys: &[f64],
     at: (usize, usize, usize),
@@ -256,7 +265,7 @@ fn silent_steps(
     let channels = spec.channels.expect("triggered links have channels");
     let links = spec.links.len();
     let plant = spec.plant;
-    let prior = &plant.a * post * plant.a.transpose() + plant.q_matrix();
+    let prior = &plant.a * post * plant.a.transpose() + q;
     let mut extra: Option<DMatrix<f64>> = None;
     let mut row = 0;
     for (s, (link, b)) in spec.links.iter().zip(blocks).enumerate() {
@@ -304,45 +313,11 @@ pub(super) fn truncated_variance_loss(d: f64) -> f64 {
     2.0 * d * phi / inside
 }
 
-/// The rows `row..row + o` of the stacked Jacobian and innovation for one
-/// link, linearised at the prediction `xp` with the link's observation
-/// `y` (`o` values): C and y - C xp for a linear link, the array's
-/// Jacobian and y - h(xp) for an array node; zero when its packet has not
-/// `arrived`.
-pub(super) fn observe_link(link: &Link<'_>, xp: &[f64], y: &[f64], row: usize, arrived: bool, t: &mut Tracking) {
-    let o = link.obs_dim();
-    let nx = xp.len();
-    if !arrived {
-        for r in 0..o {
-            for k in 0..nx {
-                t.jac[(row + r, k)] = 0.0;
-            }
-            t.innov[row + r] = 0.0;
-        }
-        return;
-    }
-    match &link.array {
-        None => {
-            for r in 0..o {
-                let mut hx = 0.0;
-                for k in 0..nx {
-                    t.jac[(row + r, k)] = link.c[(r, k)];
-                    hx += link.c[(r, k)] * xp[k];
-                }
-                t.innov[row + r] = y[r] - hx;
-            }
-        }
-        Some(a) => {
-            let (h, jac) = t.buf.split_at_mut(o);
-            a.observe_with_jacobian([xp[0], xp[1]], h, &mut jac[..2 * o]);
-            for r in 0..o {
-                t.jac[(row + r, 0)] = jac[2 * r];
-                t.jac[(row + r, 1)] = jac[2 * r + 1];
-                for k in 2..nx {
-                    t.jac[(row + r, k)] = 0.0;
-                }
-                t.innov[row + r] = y[r] - h[r];
-            }
-        }
+/// Rows `row..row + o` of the stacked Jacobian and innovation of a link
+/// whose packet has not arrived: zero, so that it adds nothing.
+fn drop_link(link: &Link<'_>, row: usize, t: &mut Tracking) {
+    for r in row..row + link.obs_dim() {
+        t.jac.row_mut(r).fill(0.0);
+        t.innov[r] = 0.0;
     }
 }
