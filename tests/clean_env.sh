@@ -64,8 +64,10 @@ unshare --mount --propagation private bash -euo pipefail -c '
             cargo build --release
             echo clean_env: build \$(( \$(date +%s) - start )) s
             ldd target/release/isac
-            ./target/release/isac run configs/fig3.toml --methods uc,pca --out /tmp/out -q
-            ./target/release/isac bound configs/fig3.toml --out /tmp/out -q
+            out=\$(mktemp -d)
+            ./target/release/isac run configs/fig3.toml --methods uc,pca --out \$out -q
+            ./target/release/isac bound configs/fig3.toml --out \$out -q
+            rm -rf \$out
             start=\$(date +%s)
             cargo test --release
             echo clean_env: tests \$(( \$(date +%s) - start )) s
