@@ -6,6 +6,7 @@ mod util;
 mod autoencoder;
 mod bad_input;
 mod bound;
+mod innovation;
 mod layers;
 mod lossy;
 mod model;

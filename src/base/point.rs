@@ -16,6 +16,11 @@ pub enum Method {
     /// The task-aware linear encoder: designed for the estimation error the
     /// controller weighs (`[task] objective`), not for reconstruction.
     Task,
+    /// The innovation code that reaches the rate bound: the sensor codes
+    /// its Kalman filter's innovation along the rate program's directions,
+    /// dithered and entropy coded, for a target cost ratio
+    /// ([`crate::model::innovation`]).
+    Innovation,
 }
 
 impl std::str::FromStr for Method {
@@ -26,7 +31,10 @@ impl std::str::FromStr for Method {
             "pca" => Ok(Method::Pca),
             "ae" => Ok(Method::Ae),
             "task" => Ok(Method::Task),
-            _ => Err(format!("unknown method `{s}` (expected uc, pca, ae or task)")),
+            "innovation" => Ok(Method::Innovation),
+            _ => Err(format!(
+                "unknown method `{s}` (expected uc, pca, ae, task or innovation)"
+            )),
         }
     }
 }
@@ -39,13 +47,16 @@ impl Method {
             Method::Pca => "pca",
             Method::Ae => "ae",
             Method::Task => "task",
+            Method::Innovation => "innovation",
         }
     }
 
     /// True for compressors that are linear maps (UC, PCA, task): the
-    /// closed loop is then linear-Gaussian and the predictor is exact.
+    /// closed loop is then linear-Gaussian and the predictor is exact. The
+    /// innovation code is linear in second moments too, but it is no
+    /// compressor of y: its loop is its own ([`Method::Innovation`]).
     pub fn is_linear(self) -> bool {
-        self != Method::Ae
+        matches!(self, Method::Uc | Method::Pca | Method::Task)
     }
 
     /// True for compressors fitted to training recordings (PCA, AE); UC
@@ -113,6 +124,10 @@ pub struct Point {
     /// (`[sweep] thresholds` or `[link] trigger`); `None`: every step sends.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub threshold: Option<Exact>,
+    /// The innovation code's target cost J / J_LQG (`[sweep] cost_ratios`);
+    /// `None` for every other method.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cost_ratio: Option<Exact>,
 }
 
 /// A finite number held by its bits (a loss probability, a trigger's
@@ -166,6 +181,9 @@ impl Point {
         };
         if let Some(d) = self.threshold {
             channel += &format!(" threshold={}", d.get());
+        }
+        if let Some(r) = self.cost_ratio {
+            channel += &format!(" cost_ratio={}", r.get());
         }
         format!(
             "{} {} obs={} comp={}{}{channel}",

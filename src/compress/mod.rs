@@ -9,6 +9,7 @@
 
 pub mod autoencoder;
 pub mod cache;
+pub mod entropy_coder;
 pub mod identity;
 pub mod pca;
 pub mod quantised_training;

@@ -79,6 +79,8 @@ pub struct Sweep {
     /// Event-triggered sending's thresholds per point (`[sweep]
     /// thresholds`; empty: `[link] trigger`'s).
     pub thresholds: Vec<f64>,
+    /// The innovation code's target costs J / J_LQG (`[sweep] cost_ratios`).
+    pub cost_ratios: Vec<f64>,
 }
 
 /// A validated experiment.

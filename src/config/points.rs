@@ -23,16 +23,31 @@ fn settings(sw: &Sweep, method: Method, obs: &[usize]) -> Vec<Setting> {
         return out;
     }
     let splits = allocations(sw, method, obs).unwrap_or_default();
+    if method == Method::Innovation {
+        // The code brings its own quantiser: no bits per component.
+        return splits.into_iter().map(|k| (k, Vec::new())).collect();
+    }
     splits
         .into_iter()
         .flat_map(|k| sw.bits.iter().map(move |b| (k.clone(), b.clone())))
         .collect()
 }
 
+/// The cost ratios of a sweep's points of `method`: `[sweep] cost_ratios`
+/// for the innovation code, none for every other method.
+fn cost_ratios(sw: &Sweep, method: Method) -> Vec<Option<Exact>> {
+    if method == Method::Innovation {
+        sw.cost_ratios.iter().map(|&r| Some(Exact::from(r))).collect()
+    } else {
+        vec![None]
+    }
+}
+
 /// The comp dims per sensor a sweep gives at `obs` (`None` for budgets
 /// searched greedily: their points are found while the search runs).
 fn allocations(sw: &Sweep, method: Method, obs: &[usize]) -> Option<Vec<Vec<usize>>> {
     Some(match (&sw.allocation, method) {
+        (_, Method::Innovation) => vec![obs.to_vec()],
         (Allocation::Explicit(list), _) => list.clone(),
         (_, Method::Uc) => vec![obs.to_vec()],
         (Allocation::Uniform(ks), _) => ks.iter().map(|&k| vec![k; obs.len()]).collect(),
@@ -70,9 +85,14 @@ pub fn points(exp: &Experiment) -> Vec<Point> {
     for sw in &exp.sweeps {
         for (channel, method, mode, obs) in cells(exp, sw) {
             for (comp_dims, bits) in settings(sw, method, obs) {
-                let p = point(method, mode, obs, (comp_dims, bits), channel);
-                if !out.contains(&p) {
-                    out.push(p);
+                for ratio in cost_ratios(sw, method) {
+                    let p = Point {
+                        cost_ratio: ratio,
+                        ..point(method, mode, obs, (comp_dims.clone(), bits.clone()), channel)
+                    };
+                    if !out.contains(&p) {
+                        out.push(p);
+                    }
                 }
             }
         }
@@ -104,6 +124,7 @@ fn point(method: Method, mode: Mode, obs: &[usize], setting: Setting, channel: C
         loss,
         delay,
         threshold,
+        cost_ratio: None,
     }
 }
 

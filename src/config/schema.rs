@@ -302,7 +302,7 @@ impl Default for RawDelay {
 }
 
 impl RawDelay {
-    fn is_zero(&self) -> bool {
+    pub(crate) fn is_zero(&self) -> bool {
         *self == RawDelay::Fixed(0)
     }
 }
@@ -561,6 +561,10 @@ pub struct RawSweep {
     /// Event-triggered sending's thresholds to sweep, overriding `[link] trigger`.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub thresholds: Vec<f64>,
+    /// The innovation code's target costs J / J_LQG (each above 1), one
+    /// point per ratio (`method = "innovation"` only).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub cost_ratios: Vec<f64>,
 }
 
 /// The allocation search over a budget (`[sweep] search`).

@@ -72,6 +72,11 @@ pub(super) fn validate_sweep(
                 "task (its encoder is designed from C)",
             ),
             (
+                "methods",
+                rw.methods.contains(&Method::Innovation),
+                "innovation (the rate program it is designed from is linear-Gaussian)",
+            ),
+            (
                 "modes",
                 rw.modes.contains(&Mode::Predicted),
                 "predicted (the exact predictor is linear-Gaussian)",
@@ -105,6 +110,7 @@ pub(super) fn validate_sweep(
     }
     let bits = validate_bits(rw, sensors, raw, key, file)?;
     let (losses, delays, thresholds) = validate_sweep_channel(rw, raw, key, file)?;
+    validate_cost_ratios(rw, sensors, raw, &|k, m| err(k, m))?;
     Ok(Sweep {
         methods: rw.methods.clone(),
         modes: rw.modes.clone(),
@@ -114,7 +120,73 @@ pub(super) fn validate_sweep(
         losses,
         delays,
         thresholds,
+        cost_ratios: rw.cost_ratios.clone(),
     })
+}
+
+/// `[sweep] cost_ratios` and the innovation code's other needs: ratios
+/// above 1, given exactly when the sweep has `innovation`; online only;
+/// the Kalman filter; ideal links.
+fn validate_cost_ratios(
+    rw: &RawSweep,
+    sensors: &[SensorSpec],
+    raw: &RawConfig,
+    err: &dyn Fn(&str, String) -> Error,
+) -> Result<()> {
+    let innovation = rw.methods.contains(&Method::Innovation);
+    if !innovation {
+        return match rw.cost_ratios.is_empty() {
+            true => Ok(()),
+            false => Err(err("cost_ratios", "applies to method innovation only".into())),
+        };
+    }
+    if rw.cost_ratios.is_empty() {
+        return Err(err(
+            "cost_ratios",
+            "is empty: method innovation is designed for target costs J / J_LQG, e.g. cost_ratios = [1.05, 1.10]"
+                .into(),
+        ));
+    }
+    if let Some(r) = rw.cost_ratios.iter().find(|r| !(r.is_finite() && **r > 1.0)) {
+        return Err(err(
+            "cost_ratios",
+            format!("{r} must be a number above 1: at J_LQG itself (ratio 1) no finite rate suffices"),
+        ));
+    }
+    if rw.modes.iter().any(|&m| m != Mode::Online) {
+        return Err(err(
+            "modes",
+            "method innovation is simulated online only (modes = [\"online\"])".into(),
+        ));
+    }
+    if raw.filter.kind == FilterKind::Ekf {
+        return Err(err(
+            "methods",
+            "innovation needs the Kalman filter (filter.kind = \"kalman\"): its rate program is linear-Gaussian".into(),
+        ));
+    }
+    let link = &raw.link;
+    let lossy = link.loss > 0.0
+        || link.loss_model != LossKind::Bernoulli
+        || !link.delay.is_zero()
+        || link.trigger.is_some()
+        || sensors.iter().any(|s| s.loss.is_some())
+        || !rw.losses.is_empty()
+        || !rw.delays.is_empty()
+        || !rw.thresholds.is_empty();
+    if lossy {
+        return Err(err(
+            "methods",
+            "innovation over links that lose, delay or trigger packets is not implemented: its coded stream needs every packet".into(),
+        ));
+    }
+    if !rw.budgets.is_empty() || !rw.bit_budgets.is_empty() || rw.budget_schedule.is_some() {
+        return Err(err(
+            "methods",
+            "innovation sends its coded innovation, not a split: list it in a sweep without budgets".into(),
+        ));
+    }
+    Ok(())
 }
 
 /// A sweep's bits per sensor: one setting per `[sweep] bits` value (every
@@ -253,7 +325,7 @@ pub(super) fn validate_allocation(
         }
         return Ok(Allocation::Budgets(rw.budgets.clone(), rw.search, rw.budget_rule));
     }
-    let compressing = rw.methods.iter().any(|m| *m != Method::Uc);
+    let compressing = rw.methods.iter().any(|m| !matches!(m, Method::Uc | Method::Innovation));
     if compressing && rw.comp_dims.is_empty() {
         return Err(err(
             "comp_dims",

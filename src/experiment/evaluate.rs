@@ -17,6 +17,7 @@ use crate::compress::quantizer::{self, Quantizer, QuantizerKind};
 use crate::compress::{Compressor, Identity, TaskEncoder};
 use crate::config::{Experiment, Search};
 use crate::experiment::fit::{FitKey, Fits};
+use crate::experiment::innovation;
 use crate::experiment::plan::Plan;
 use crate::experiment::row::{PointResult, Selection, VersusUc};
 use crate::simulation::closed_loop::DataSet;
@@ -236,6 +237,9 @@ impl Evaluator<'_> {
     /// allocated 0 dims sends nothing: it is left out of the filter's
     /// measurement model, and its recon MSE is empty.
     pub fn evaluate(&self, point: &Point, search: Option<Search>, selecting: bool) -> Result<PointResult> {
+        if point.method == Method::Innovation {
+            return self.evaluate_innovation(point, search);
+        }
         let (exp, system) = (self.exp, self.system);
         let started = Instant::now();
         let compressors = Compressors {
@@ -335,6 +339,57 @@ impl Evaluator<'_> {
             entropy_bits_per_step: entropy,
             arrival_rate,
             tx_rate,
+            ..PointResult::new(point.clone(), metrics, started.elapsed().as_secs_f64())
+        })
+    }
+}
+
+impl Evaluator<'_> {
+    /// Evaluates an innovation point on the test rounds: its design, its
+    /// loop, the coded streams' bits per step, the paired difference to the
+    /// uncompressed loop, and the bound at the cost ratio it reaches.
+    fn evaluate_innovation(&self, point: &Point, search: Option<Search>) -> Result<PointResult> {
+        let (exp, system) = (self.exp, self.system);
+        let started = Instant::now();
+        let identities: Vec<Identity> = point.obs_dims.iter().map(|&o| Identity::new(o)).collect();
+        let links = || innovation::links(system, point, &identities);
+        let design = innovation::design(exp, system, point, &links())?;
+        let seed = self.seed(point, search);
+        let out = system.simulate_innovation(exp, links(), &design.code, DataSet::Test, seed)?;
+        let (bits, mismatched) = out.coded.unwrap_or_default();
+        if mismatched > 0 {
+            return Err(Error::Numerical(format!(
+                "{}: {mismatched} rounds' coded streams did not decode to the symbols sent",
+                point.label()
+            )));
+        }
+        let sim = exp.simulation();
+        let mut metrics = PointMetrics::from_rounds(&out.rounds, sim.steps, exp.nx(), &point.obs_dims, true);
+        metrics.recon_mse = vec![None; point.obs_dims.len()];
+        let per_round = Arc::new(PerRound::of(&out.rounds, sim.steps, exp.nx(), true));
+        let paired = exp.simulation().common_noise;
+        let uc = self.uc_reference(point, false)?;
+        let vs_uc = match paired {
+            true => uc.versus(&metrics, Some(&per_round)),
+            false => VersusUc::default(),
+        };
+        // The cost ratio reached: the row's L3 over the uncompressed loop's
+        // on the same rounds; the bound is read at that ratio times J_LQG.
+        let uc_cost = uc.per_round.as_ref().and_then(|r| {
+            let kept: Vec<f64> = r.lqr_cost.iter().flatten().copied().collect();
+            (!kept.is_empty()).then(|| kept.iter().sum::<f64>() / kept.len() as f64)
+        });
+        let reached = mean(metrics.lqr_cost).zip(uc_cost).map(|(own, uc)| own / uc);
+        let bound_bits_per_step = reached
+            .filter(|&r| r > 1.0)
+            .map(|r| design.rate.bits_at(r * design.rate.j_lqg))
+            .transpose()?;
+        Ok(PointResult {
+            search,
+            vs_uc,
+            per_round: Some(per_round),
+            coded_bits_per_step: Some(bits as f64 / (sim.test_rounds * sim.steps) as f64),
+            bound_bits_per_step,
             ..PointResult::new(point.clone(), metrics, started.elapsed().as_secs_f64())
         })
     }

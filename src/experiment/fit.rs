@@ -389,7 +389,9 @@ fn fit_one(
     let mut snapshots = Vec::new();
     let c: Arc<dyn Compressor> = match key.method {
         Method::Pca => Arc::new(Pca::fit(&recs[s], k)?),
-        Method::Uc | Method::Task => unreachable!("{} is not fitted to recordings", key.method.name()),
+        Method::Uc | Method::Task | Method::Innovation => {
+            unreachable!("{} is not fitted to recordings", key.method.name())
+        }
         Method::Ae => {
             let seed = model_seed(exp, key);
             let bits = key.bits.map_or_else(String::new, |b| format!(" bits={b}"));

@@ -288,6 +288,7 @@ mod tests {
             loss: None,
             delay: None,
             threshold: None,
+            cost_ratio: None,
         };
         PointResult {
             search: Some(Search::Greedy),

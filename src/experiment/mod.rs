@@ -6,6 +6,7 @@
 pub mod bound;
 pub mod evaluate;
 pub mod fit;
+pub mod innovation;
 pub mod journal;
 pub mod memory;
 pub mod plan;

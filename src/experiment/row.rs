@@ -5,7 +5,7 @@
 //!
 //! CSV columns, in [`COLUMNS`] order (documented in docs/outputs.md):
 //! `experiment,method,mode,search,obs_dims,comp_dims,budget,`
-//! `bits,bits_per_step,entropy_bits_per_step,seed,rounds,steps,`
+//! `bits,bits_per_step,entropy_bits_per_step,cost_ratio,coded_bits_per_step,bound_bits_per_step,seed,rounds,steps,`
 //! `loss,delay,arrival_rate,threshold,tx_rate,recon_mse,state_mse,lqr_cost,recon_mse_se,state_mse_se,lqr_cost_se,`
 //! `state_mse_vs_uc,state_mse_vs_uc_se,lqr_cost_vs_uc,lqr_cost_vs_uc_se,`
 //! `state_mse_median,state_mse_p90,lqr_cost_median,lqr_cost_p90,`
@@ -36,7 +36,12 @@
 //! within the horizon (simulated rows); all three are empty on ideal
 //! links. `threshold` is event-triggered sending's innovation threshold and
 //! `tx_rate` the fraction of steps at which each sensor sent (simulated
-//! rows); both empty when every step sends.
+//! rows); both empty when every step sends. `cost_ratio` is the innovation
+//! code's target J / J_LQG, `coded_bits_per_step` the length of its coded
+//! streams per step (every round's stream, sealed, over rounds times
+//! steps), and `bound_bits_per_step` the rate bound at the cost the row
+//! reaches (J_LQG times its L3 over the uncompressed loop's on the same
+//! rounds); all three empty for other methods.
 //! `point_id` is the row's identity
 //! ([`crate::experiment::plan`]); `check` is a BLAKE3 checksum of every
 //! other field but `seconds`, so a row edited by hand is detected when the
@@ -50,7 +55,7 @@ use crate::config::Search;
 use crate::simulation::metrics::{Estimate, PerRound, PointMetrics, Quantiles};
 
 /// The CSV header.
-pub const COLUMNS: [&str; 40] = [
+pub const COLUMNS: [&str; 43] = [
     "experiment",
     "method",
     "mode",
@@ -61,6 +66,9 @@ pub const COLUMNS: [&str; 40] = [
     "bits",
     "bits_per_step",
     "entropy_bits_per_step",
+    "cost_ratio",
+    "coded_bits_per_step",
+    "bound_bits_per_step",
     "seed",
     "rounds",
     "steps",
@@ -179,6 +187,10 @@ pub struct PointResult {
     /// Simulated rows of event-triggered sending: per sensor, the fraction
     /// of steps at which it sent (CSV `tx_rate`).
     pub tx_rate: Option<Vec<Option<f64>>>,
+    /// Innovation rows: the coded streams' bits per step (CSV `coded_bits_per_step`).
+    pub coded_bits_per_step: Option<f64>,
+    /// Innovation rows: the rate bound at the cost reached (CSV `bound_bits_per_step`).
+    pub bound_bits_per_step: Option<f64>,
 }
 
 impl PointResult {
@@ -198,6 +210,8 @@ impl PointResult {
             entropy_bits_per_step: None,
             arrival_rate: None,
             tx_rate: None,
+            coded_bits_per_step: None,
+            bound_bits_per_step: None,
         }
     }
 
@@ -262,27 +276,33 @@ fn fmt_recon(recon: &[Option<Estimate>], part: fn(&Estimate) -> f64) -> String {
     }
 }
 
-/// The channel columns (`loss`, `delay`, `arrival_rate`, `threshold`, `tx_rate`).
-const CHANNEL: [usize; 5] = [
+/// The columns hashed only when given: the channel columns (`loss`,
+/// `delay`, `arrival_rate`, `threshold`, `tx_rate`), then the innovation
+/// code's (`cost_ratio`, `coded_bits_per_step`, `bound_bits_per_step`).
+const OPTIONAL: [usize; 8] = [
     col("loss"),
     col("delay"),
     col("arrival_rate"),
     col("threshold"),
     col("tx_rate"),
+    col("cost_ratio"),
+    col("coded_bits_per_step"),
+    col("bound_bits_per_step"),
 ];
 
 /// The checksum of a row's fields, `seconds` and `check` left out. Each
-/// field is hashed with its index among the other columns, the channel
-/// columns numbered after them and left out when empty, so that a row of
-/// an ideal link has the checksum it had before the channel columns.
+/// field is hashed with its index among the other columns, the optional
+/// columns numbered after them, in [`OPTIONAL`] order, and left out when
+/// empty, so that a row without them has the checksum of a file without
+/// those columns.
 fn row_check(fields: &[String]) -> String {
     let mut h = blake3::Hasher::new();
     let mut index = 0u64;
     let mut channel = Vec::new();
     for (i, f) in fields.iter().enumerate() {
-        if let Some(k) = CHANNEL.iter().position(|&c| c == i) {
+        if let Some(k) = OPTIONAL.iter().position(|&c| c == i) {
             if !f.is_empty() {
-                channel.push(((COLUMNS.len() - CHANNEL.len() + k) as u64, f));
+                channel.push(((COLUMNS.len() - OPTIONAL.len() + k) as u64, f));
             }
             continue;
         }
@@ -353,6 +373,9 @@ pub fn csv_record(ctx: &RowContext, r: &PointResult, id: &str) -> Vec<String> {
         join(&r.point.bits),
         fmt_bits_per_step(&r.point),
         fmt_f64(r.entropy_bits_per_step),
+        r.point.cost_ratio.map_or(String::new(), |c| c.get().to_string()),
+        fmt_f64(r.coded_bits_per_step),
+        fmt_f64(r.bound_bits_per_step),
         ctx.seed.to_string(),
         ctx.rounds.to_string(),
         ctx.steps.to_string(),
@@ -521,6 +544,10 @@ pub fn parse_record(fields: &[String]) -> std::result::Result<ParsedRow, String>
     if threshold.is_some_and(|d| d <= 0.0) {
         return Err(bad("threshold"));
     }
+    let cost_ratio = opt("cost_ratio")?;
+    if cost_ratio.is_some_and(|r| r <= 1.0) {
+        return Err(bad("cost_ratio"));
+    }
     let point = Point {
         method: f("method").parse().map_err(|_| bad("method"))?,
         mode: crate::base::point::Mode::parse(f("mode")).ok_or_else(|| bad("mode"))?,
@@ -530,6 +557,7 @@ pub fn parse_record(fields: &[String]) -> std::result::Result<ParsedRow, String>
         loss: loss.map(Exact::from),
         delay,
         threshold: threshold.map(Exact::from),
+        cost_ratio: cost_ratio.map(Exact::from),
     };
     let total = point.comp_dims.iter().try_fold(0usize, |a, &k| a.checked_add(k));
     if total != Some(num("budget")?) {
@@ -576,6 +604,8 @@ pub fn parse_record(fields: &[String]) -> std::result::Result<ParsedRow, String>
             entropy_bits_per_step: opt("entropy_bits_per_step")?,
             arrival_rate,
             tx_rate,
+            coded_bits_per_step: opt("coded_bits_per_step")?,
+            bound_bits_per_step: opt("bound_bits_per_step")?,
             selection: (sel_l2.is_some() || sel_l3.is_some()).then_some(Selection {
                 state_mse: sel_l2,
                 lqr_cost: sel_l3,
@@ -652,6 +682,7 @@ mod tests {
                     loss: None,
                     delay: None,
                     threshold: None,
+                    cost_ratio: None,
                 },
                 PointMetrics {
                     recon_mse: vec![e(0.5, 0.0), e(1.25, 0.0)],
@@ -677,7 +708,7 @@ mod tests {
         assert_eq!(
             rec.join(","),
             format!(
-                "e,pca,offline,,20;20,4;2,6,8;3,38,30.5,7,10,20,,,,,,0.5;1.25,1.5,,0;0,0.1,,0.25,0.05,,,1,2.5,,,0.5,\
+                "e,pca,offline,,20;20,4;2,6,8;3,38,30.5,,,,7,10,20,,,,,,0.5;1.25,1.5,,0;0,0.1,,0.25,0.05,,,1,2.5,,,0.5,\
                  1.75,,0,0.123,state_mse@6,00ff,{check}"
             )
         );
@@ -733,10 +764,10 @@ mod tests {
         let legacy: Vec<&String> = ideal
             .iter()
             .enumerate()
-            .filter(|(i, _)| !CHANNEL.contains(i))
+            .filter(|(i, _)| !OPTIONAL.contains(i))
             .map(|(_, f)| f)
             .collect();
-        let (seconds, checked) = (SECONDS - CHANNEL.len(), CHECK - CHANNEL.len());
+        let (seconds, checked) = (SECONDS - OPTIONAL.len(), CHECK - OPTIONAL.len());
         let mut h = blake3::Hasher::new();
         for (i, f) in legacy
             .iter()

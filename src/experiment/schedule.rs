@@ -295,6 +295,7 @@ fn candidate(
                 loss: None,
                 delay: None,
                 threshold: None,
+                cost_ratio: None,
             },
         )?,
         _ => Vec::new(),

@@ -93,6 +93,9 @@ pub struct GainSchedule {
     gains: Vec<f64>,
     /// Posterior covariance Sigma_{T|T} after the last step.
     pub final_posterior: DMatrix<f64>,
+    /// Per step t (index t - 1), Sigma^-_t - Sigma^+_t: the covariance of the
+    /// estimate's correction L_t nu_t (what an innovation code describes).
+    pub sources: Vec<DMatrix<f64>>,
 }
 
 impl GainSchedule {
@@ -116,6 +119,7 @@ impl GainSchedule {
         let eye = plant.eye();
         let mut sigma = plant.eye() * sigma0;
         let mut gains = Vec::with_capacity(phase.len() * plant.nx() * m);
+        let mut sources = Vec::with_capacity(phase.len());
         for &p in phase {
             let (c, r) = &processed[p];
             let prior = &a * &sigma * a.transpose() + &q;
@@ -128,6 +132,8 @@ impl GainSchedule {
             let ilc = &eye - &l * c;
             let post = &ilc * &prior * ilc.transpose() + &l * r * l.transpose();
             sigma = (&post + post.transpose()) * 0.5;
+            let source = &prior - &sigma;
+            sources.push((&source + source.transpose()) * 0.5);
             gains.extend_from_slice(models[p].on_y(l).transpose().as_slice());
         }
         Ok(GainSchedule {
@@ -135,6 +141,7 @@ impl GainSchedule {
             rows: m,
             gains,
             final_posterior: sigma,
+            sources,
         })
     }
 

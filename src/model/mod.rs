@@ -7,6 +7,7 @@ pub mod array;
 pub mod budget;
 pub mod channel;
 pub mod ekf;
+pub mod innovation;
 pub mod intermittent;
 pub mod kalman;
 pub mod lapack;

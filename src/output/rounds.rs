@@ -8,7 +8,7 @@
 //! of the per-round differences.
 //!
 //! Columns (in [`RoundRow`] order): `point_id` (the results file's), the
-//! row's coordinates `method,mode,search,obs_dims,comp_dims,bits`, then
+//! row's coordinates `method,mode,search,obs_dims,comp_dims,bits,loss,delay,threshold,cost_ratio`, then
 //! `round` (from 0), `state_mse` (the round's L2) and `lqr_cost` (its L3,
 //! the mean stage cost over its steps). Both are empty for a round whose
 //! loop diverged; `lqr_cost` is empty offline. The row's `state_mse` and
@@ -48,6 +48,8 @@ pub struct RoundRow {
     pub delay: String,
     /// Event-triggered sending's threshold (empty when every step sends).
     pub threshold: String,
+    /// The innovation code's target cost ratio (empty for other methods).
+    pub cost_ratio: String,
     /// The test round, from 0.
     pub round: usize,
     /// The round's state MSE (L2, eq. (9)); `None` when its loop diverged.
@@ -77,6 +79,7 @@ pub fn rows(plan: &Plan, results: &[PointResult]) -> Vec<RoundRow> {
             loss: p.loss.map_or(String::new(), |l| l.get().to_string()),
             delay: p.delay.map_or(String::new(), |d| d.to_string()),
             threshold: p.threshold.map_or(String::new(), |d| d.get().to_string()),
+            cost_ratio: p.cost_ratio.map_or(String::new(), |r| r.get().to_string()),
             round: 0,
             state_mse: None,
             lqr_cost: None,
@@ -108,7 +111,7 @@ pub fn write(path: &Path, plan: &Plan, results: &[PointResult]) -> Result<usize>
 }
 
 /// The header of a rounds file.
-pub const COLUMNS: [&str; 13] = [
+pub const COLUMNS: [&str; 14] = [
     "point_id",
     "method",
     "mode",
@@ -119,6 +122,7 @@ pub const COLUMNS: [&str; 13] = [
     "loss",
     "delay",
     "threshold",
+    "cost_ratio",
     "round",
     "state_mse",
     "lqr_cost",
@@ -141,6 +145,7 @@ mod tests {
             loss: "0.25".into(),
             delay: "1".into(),
             threshold: String::new(),
+            cost_ratio: String::new(),
             round: 3,
             state_mse: Some(1.5),
             lqr_cost: None,
@@ -148,6 +153,6 @@ mod tests {
         let text = String::from_utf8(typed_csv_bytes(&[row], "rounds CSV").unwrap()).unwrap();
         let mut lines = text.lines();
         assert_eq!(lines.next().unwrap(), COLUMNS.join(","));
-        assert_eq!(lines.next().unwrap(), "p,pca,online,,20,4,,0.25,1,,3,1.5,");
+        assert_eq!(lines.next().unwrap(), "p,pca,online,,20,4,,0.25,1,,,3,1.5,");
     }
 }

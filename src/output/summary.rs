@@ -137,6 +137,7 @@ mod tests {
                 loss: None,
                 delay: None,
                 threshold: None,
+                cost_ratio: None,
             },
             PointMetrics {
                 recon_mse: vec![e(0.8)],

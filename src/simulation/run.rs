@@ -11,6 +11,7 @@ use crate::compress::{Batch, Compressor, Identity, Targets};
 use crate::config::Experiment;
 use crate::model::channel::LinkChannel;
 use crate::model::ekf::EkfModel;
+use crate::model::innovation::InnovationCode;
 use crate::model::kalman::{self, FilterModel, GainSchedule, MeasurementModel};
 use crate::simulation::closed_loop::{self, DataSet, LoopSpec};
 use crate::simulation::link::{link_blocks, measurement_model, processed_rows, Link};
@@ -64,6 +65,7 @@ impl System {
             (true, targets),
             exp.seed(),
             None,
+            None,
         )?;
         Ok((out.recordings.expect("recording was requested"), out.targets))
     }
@@ -91,7 +93,29 @@ impl System {
         record: bool,
         seed: u64,
     ) -> Result<closed_loop::LoopOutput> {
-        self.run_loop(exp, links, data, mode, (record, false), seed, None)
+        self.run_loop(exp, links, data, mode, (record, false), seed, None, None)
+    }
+
+    /// The closed loop of the innovation code `code` on the linear
+    /// uncompressed `links` (online, seeded from `seed`): their filter is
+    /// the encoder's (one encoder sees every link), the fusion centre's
+    /// estimate from the coded innovations drives the controller.
+    pub fn simulate_innovation(
+        &self,
+        exp: &Experiment,
+        links: Vec<Link<'_>>,
+        code: &InnovationCode,
+        data: DataSet,
+        seed: u64,
+    ) -> Result<closed_loop::LoopOutput> {
+        self.run_loop(exp, links, data, Mode::Online, (false, false), seed, None, Some(code))
+    }
+
+    /// The driving covariances W~_t = Sigma^-_t - Sigma^+_t, t = 1..T, of the
+    /// source x^_{t|t} an innovation code describes: the test filter's on
+    /// the linear `links`, over the experiment's horizon.
+    pub fn innovation_sources(&self, exp: &Experiment, links: &[Link<'_>]) -> Result<Vec<DMatrix<f64>>> {
+        Ok(self.filter(exp, links, exp.raw.filter.model)?.1.sources)
     }
 
     /// The closed loop of a budget schedule on the test rounds `rounds`
@@ -120,6 +144,7 @@ impl System {
             (false, false),
             exp.seed(),
             Some(&switching),
+            None,
         )
     }
 
@@ -168,6 +193,7 @@ impl System {
         record: (bool, bool),
         seed: u64,
         switching: Option<&closed_loop::Switching<'_>>,
+        innovation: Option<&InnovationCode>,
     ) -> Result<closed_loop::LoopOutput> {
         let (record, record_targets) = record;
         let sim = exp.simulation();
@@ -242,6 +268,7 @@ impl System {
             switching,
             channels: channels.as_deref(),
             blocks: blocks.as_deref(),
+            innovation,
         };
         Ok(closed_loop::run(&spec))
     }

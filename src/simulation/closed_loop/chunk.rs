@@ -50,6 +50,8 @@ pub(super) struct ChunkOutput {
     pub(super) recordings: Vec<Batch>,
     pub(super) targets: Vec<Targets>,
     pub(super) symbols: Vec<Vec<u32>>,
+    /// With an innovation code: its streams' bits and mismatched rounds.
+    pub(super) coded: Option<(u64, usize)>,
 }
 
 /// The state of `n` rounds advancing together, structure of arrays: every
@@ -106,6 +108,8 @@ pub(super) struct Chunk {
     /// Behind lossy or late links: the packets' fates, and the filter fed
     /// y^ (and offline the reference filter fed y).
     pub(super) lossy: Option<(Arrivals, LossyFilter, Option<LossyFilter>)>,
+    /// With an innovation code: the fusion centre's estimate and the symbols.
+    pub(super) innovation: Option<Innovating>,
 }
 
 impl Chunk {
@@ -245,6 +249,10 @@ impl Chunk {
                     .then(|| LossyFilter::new(spec, spec.reference_ekf.unwrap_or(ekf), arrivals.window, n));
                 (arrivals, main, reference)
             }),
+            innovation: spec.innovation.map(|code| {
+                let sensor = spec.links.first().map_or(0, |l| l.sensor_index as u64);
+                Innovating::new(spec, code, key(Purpose::Dither, &[data_id, sensor]), n)
+            }),
         };
         // u_0 = -K (x^_{0|0} - x_desired)
         control(spec.lqr, &chunk.xh, spec.x_desired, &mut chunk.u, n);
@@ -297,6 +305,11 @@ impl Chunk {
             Some((a, ..)) => (total(&a.sent), total(&a.used)),
             None => (Vec::new(), Vec::new()),
         };
+        let coded = self
+            .innovation
+            .take()
+            .zip(spec.innovation)
+            .map(|(state, code)| state.finish(code));
         ChunkOutput {
             rounds,
             sent,
@@ -308,6 +321,7 @@ impl Chunk {
                 .into_iter()
                 .map(|q| q.map_or_else(Vec::new, |q| q.counts))
                 .collect(),
+            coded,
         }
     }
 
@@ -499,13 +513,23 @@ impl Chunk {
         if !self.targets.is_empty() {
             self.record_targets(spec, gain, t);
         }
-        let drive = if offline { &self.xh_ref } else { &self.xh };
+        // The innovation code: the fusion centre's estimate drives the
+        // controller and is the one L2 measures.
+        if let (Some(code), Some(state)) = (spec.innovation, self.innovation.as_mut()) {
+            state.step(spec, code, &self.xh, &self.u, t, (self.backend, self.first_round));
+        }
+        let estimate = match &self.innovation {
+            Some(state) => &state.xc,
+            None => &self.xh,
+        };
+        let drive = if offline { &self.xh_ref } else { estimate };
         control(spec.lqr, drive, spec.x_desired, &mut self.u, n);
 
         let xd = spec.x_desired;
         let (q_goal, r_goal) = (spec.lqr.q_goal, spec.lqr.r_goal);
         let (state, cost) = (&mut self.state[..n], &mut self.cost[..n]);
-        for (i, (x, xh)) in self.x.chunks_exact(n).zip(self.xh.chunks_exact(n)).enumerate() {
+        let estimate = self.innovation.as_ref().map_or(&self.xh, |s| &s.xc);
+        for (i, (x, xh)) in self.x.chunks_exact(n).zip(estimate.chunks_exact(n)).enumerate() {
             let xdi = xd[i];
             for (((s, c), &x), &xh) in state.iter_mut().zip(cost.iter_mut()).zip(x).zip(xh) {
                 *s += (xh - x) * (xh - x);
@@ -557,7 +581,8 @@ impl Chunk {
         let mut any = false;
         // Out of bounds, or NaN.
         let out = |v: f64| v.is_nan() || v.abs() > bound;
-        let buffers: [&[f64]; 3] = [&self.x, &self.xh, if offline { &self.xh_ref } else { &[] }];
+        let coded: &[f64] = self.innovation.as_ref().map_or(&[], |s| &s.xc);
+        let buffers: [&[f64]; 4] = [&self.x, &self.xh, if offline { &self.xh_ref } else { &[] }, coded];
         for buf in buffers {
             any |= buf.iter().fold(false, |a, &v| a | out(v));
         }
@@ -584,6 +609,9 @@ impl Chunk {
         }
         for (j, _) in bad.iter().enumerate().filter(|(_, b)| **b) {
             self.diverged[j] = true;
+            if let Some(state) = &mut self.innovation {
+                state.reset(j);
+            }
             if let Some((_, main, reference)) = &mut self.lossy {
                 let nx = self.x.len() / n;
                 main.reset(j, nx);

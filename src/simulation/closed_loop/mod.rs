@@ -36,6 +36,7 @@ use crate::compress::Targets;
 use crate::compress::{Batch, Compressor};
 use crate::model::channel::LinkChannel;
 use crate::model::ekf::EkfModel;
+use crate::model::innovation::InnovationCode;
 use crate::model::kalman::GainSchedule;
 use crate::model::lqr::Lqr;
 use crate::model::Plant;
@@ -48,12 +49,14 @@ use crate::simulation::metrics::RoundSums;
 mod steps;
 mod chunk;
 mod ekf_step;
+mod innovation_step;
 mod lossy;
 #[cfg(test)]
 mod tests;
 
 use self::chunk::*;
 use self::ekf_step::*;
+use self::innovation_step::*;
 use self::lossy::*;
 use self::steps::*;
 
@@ -125,6 +128,10 @@ pub struct LoopSpec<'a> {
     /// With event-triggered sending: every link's block of the processed
     /// model, in which its sensor whitens its innovation.
     pub blocks: Option<&'a [LinkBlock]>,
+    /// The innovation code of a single linear link (`method =
+    /// "innovation"`): the link's filter is the sensor's own, and the fusion
+    /// centre's estimate from the coded innovations drives the controller.
+    pub innovation: Option<&'a InnovationCode>,
 }
 
 /// A split that changes per step (`[sweep] budget_schedule`): at step t
@@ -165,6 +172,10 @@ pub struct LoopOutput {
     /// With event-triggered sending: per link, the fraction of steps at
     /// which it sent.
     pub tx_rate: Option<Vec<f64>>,
+    /// With an innovation code: the coded streams' total length in bits
+    /// over every round, and the rounds whose stream did not decode to the
+    /// symbols sent (0 unless the coder is broken).
+    pub coded: Option<(u64, usize)>,
 }
 
 /// Runs the closed loop for `spec.rounds` rounds of `spec.steps` steps.
@@ -213,7 +224,12 @@ pub fn run(spec: &LoopSpec<'_>) -> LoopOutput {
             .collect()
     });
     let (mut sent, mut used) = (vec![0u64; spec.links.len()], vec![0u64; spec.links.len()]);
+    let mut coded = spec.innovation.map(|_| (0u64, 0usize));
     for out in outs {
+        if let (Some(total), Some(part)) = (coded.as_mut(), out.coded) {
+            total.0 += part.0;
+            total.1 += part.1;
+        }
         for (total, part) in used.iter_mut().zip(&out.used) {
             *total += part;
         }
@@ -253,5 +269,6 @@ pub fn run(spec: &LoopSpec<'_>) -> LoopOutput {
         lost_track_rounds,
         arrival_rate,
         tx_rate,
+        coded,
     }
 }

@@ -106,6 +106,7 @@ fn run_from(s: &Setup, link: Link<'_>, rounds: Range<usize>, mode: Mode, generat
         switching: None,
         channels: None,
         blocks: None,
+        innovation: None,
     })
 }
 

@@ -1,0 +1,52 @@
+//! The innovation code of a point (`method = "innovation"`): the rate
+//! program of `isac bound` ([`crate::experiment::bound::LqgRate`]) solved at
+//! the point's target cost J = ratio x J_LQG, and the code realising its
+//! optimum over the experiment's horizon ([`crate::model::innovation`]).
+//!
+//! One encoder sees every sensor's observation (the centralised encoder of
+//! the bound): its Kalman filter is the uncompressed loop's, and its
+//! posterior x^_{t|t} is the source the code describes.
+
+use crate::base::error::{Error, Result};
+use crate::base::point::Point;
+use crate::compress::{Compressor, Identity};
+use crate::config::Experiment;
+use crate::experiment::bound::LqgRate;
+use crate::model::innovation::InnovationCode;
+use crate::simulation::link::Link;
+use crate::system::System;
+
+/// A point's design: the rate problem at its obs dims, the code, and the
+/// bound's rate at the target cost.
+pub struct Design {
+    /// The rate problem (J_LQG, the source, the error weight).
+    pub rate: LqgRate,
+    /// The code.
+    pub code: InnovationCode,
+    /// The bound at the target cost, bits per step.
+    pub target_bits: f64,
+}
+
+/// The uncompressed links of `point`'s sensors (every sensor sends all its
+/// rows to the one encoder), over `identities`.
+pub fn links<'a>(system: &System, point: &Point, identities: &'a [Identity]) -> Vec<Link<'a>> {
+    let refs: Vec<&dyn Compressor> = identities.iter().map(|c| c as &dyn Compressor).collect();
+    system.links(&point.obs_dims, &refs)
+}
+
+/// The design of an innovation point of `exp`.
+pub fn design(exp: &Experiment, system: &System, point: &Point, links: &[Link<'_>]) -> Result<Design> {
+    let ratio = point
+        .cost_ratio
+        .ok_or_else(|| Error::Numerical(format!("{}: an innovation point needs a cost ratio", point.label())))?
+        .get();
+    let rate = LqgRate::of(system, &point.obs_dims)?;
+    let solution = rate.problem.min_bits((ratio - 1.0) * rate.j_lqg)?;
+    let sources = system.innovation_sources(exp, links)?;
+    let code = InnovationCode::design(&rate.problem.a, &rate.problem.w, &solution.posterior, &sources)?;
+    Ok(Design {
+        rate,
+        code,
+        target_bits: solution.bits,
+    })
+}

@@ -1,0 +1,144 @@
+//! The innovation code's step ([`crate::model::innovation`]), all rounds
+//! of a chunk at once: the sensor's own Kalman filter has updated x^_{t|t}
+//! (the chunk's `xh`); the sensor forms the innovation of the coded
+//! directions against the fusion centre's prediction, quantises it with
+//! subtractive dither, and the fusion centre updates its estimate x~, which
+//! drives the controller. Each round's symbols are range coded as one
+//! stream at the chunk's end ([`crate::compress::entropy_coder`]), and the
+//! stream is decoded and checked against the symbols sent.
+
+#[allow(unused_imports)]
+use super::*;
+
+use crate::compress::entropy_coder::{self, StreamEncoder, SymbolModel};
+use crate::model::innovation::InnovationCode;
+
+/// The largest |symbol| of a coded component: a quantised innovation
+/// beyond SUPPORT steps is clipped (both ends use the clipped symbol).
+pub const SUPPORT: i32 = 4096;
+
+/// The innovation code's state in a chunk.
+pub(super) struct Innovating {
+    /// The fusion centre's estimates x~_t (component-major, `N_x x n`).
+    pub(super) xc: Vec<f64>,
+    /// Scratch: the prediction x~^-_t, then the quantised innovations (`r x n`).
+    pred: Vec<f64>,
+    q: Vec<f64>,
+    /// Key of the dither stream, and one component pair's uniforms.
+    dither: Key,
+    u: [Vec<f64>; 2],
+    /// Per round, its symbols and the means of their models (d / Delta),
+    /// step by step, component by component.
+    symbols: Vec<Vec<i32>>,
+    means: Vec<Vec<f64>>,
+}
+
+impl Innovating {
+    pub(super) fn new(spec: &LoopSpec<'_>, code: &InnovationCode, dither: Key, n: usize) -> Self {
+        let per_round = spec.steps * code.rank();
+        Innovating {
+            xc: spec.x0.iter().flat_map(|&v| std::iter::repeat_n(v, n)).collect(),
+            pred: vec![0.0; spec.plant.nx() * n],
+            q: vec![0.0; code.rank() * n],
+            dither,
+            u: [vec![0.0; n], vec![0.0; n]],
+            symbols: vec![Vec::with_capacity(per_round); n],
+            means: vec![Vec::with_capacity(per_round); n],
+        }
+    }
+
+    /// Step t: code x^_{t|t} (`xh`) against the prediction from x~_{t-1} and
+    /// u_{t-1} (`u`), and update x~_t.
+    #[inline(always)]
+    pub(super) fn step(
+        &mut self,
+        spec: &LoopSpec<'_>,
+        code: &InnovationCode,
+        xh: &[f64],
+        u: &[f64],
+        t: usize,
+        at: (Backend, u64),
+    ) {
+        let n = self.u[0].len();
+        let nx = spec.plant.nx();
+        self.pred.fill(0.0);
+        predict(spec.plant, &self.xc, u, &mut self.pred, n);
+        for i in 0..code.rank() {
+            if i % 2 == 0 {
+                let [u1, u2] = &mut self.u;
+                noise::uniform_pair_r::<{ noise::ROUNDS }>(at.0, self.dither, t as u32, (i / 2) as u32, at.1, u1, u2);
+            }
+            let q = &mut self.q[i * n..(i + 1) * n];
+            q.fill(0.0);
+            for k in 0..nx {
+                let c = code.c[(i, k)];
+                let (x, p) = (&xh[k * n..(k + 1) * n], &self.pred[k * n..(k + 1) * n]);
+                for j in 0..n {
+                    q[j] += c * (x[j] - p[j]);
+                }
+            }
+            let (step, uniform) = (code.step[i], &self.u[i % 2]);
+            let top = f64::from(SUPPORT);
+            for j in 0..n {
+                let shift = uniform[j] - 0.5;
+                let m = (q[j] / step + shift).round().clamp(-top, top);
+                self.symbols[j].push(m as i32);
+                self.means[j].push(shift);
+                q[j] = (m - shift) * step;
+            }
+        }
+        let gain = &code.gains[t - 1];
+        self.xc.copy_from_slice(&self.pred);
+        for k in 0..nx {
+            let xc = &mut self.xc[k * n..(k + 1) * n];
+            for i in 0..code.rank() {
+                let g = gain[(k, i)];
+                let q = &self.q[i * n..(i + 1) * n];
+                for j in 0..n {
+                    xc[j] += g * q[j];
+                }
+            }
+        }
+    }
+
+    /// Round j diverged: its estimate restarts at 0, like the loop's.
+    pub(super) fn reset(&mut self, j: usize) {
+        let n = self.u[0].len();
+        for col in self.xc.chunks_exact_mut(n) {
+            col[j] = 0.0;
+        }
+    }
+
+    /// Codes every round's symbols as one stream: the total length in bits,
+    /// and the rounds whose stream did not decode to the symbols sent.
+    pub(super) fn finish(self, code: &InnovationCode) -> (u64, usize) {
+        let r = code.rank();
+        let models = |means: &[f64]| -> Vec<SymbolModel> {
+            means
+                .iter()
+                .enumerate()
+                .map(|(at, &mean)| {
+                    let (t, i) = (at / r, at % r);
+                    SymbolModel {
+                        mean,
+                        sd: code.sd[t][i] / code.step[i],
+                    }
+                })
+                .collect()
+        };
+        let (mut bits, mut mismatched) = (0, 0);
+        for (symbols, means) in self.symbols.iter().zip(&self.means) {
+            let models = models(means);
+            let mut enc = StreamEncoder::new(-SUPPORT, SUPPORT);
+            for (&s, &m) in symbols.iter().zip(&models) {
+                enc.push(s, m);
+            }
+            bits += enc.bits();
+            let decoded = entropy_coder::decode(enc.finish(), -SUPPORT, SUPPORT, models);
+            if decoded.as_ref().map_or(true, |d| d != symbols) {
+                mismatched += 1;
+            }
+        }
+        (bits, mismatched)
+    }
+}
