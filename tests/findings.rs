@@ -1013,3 +1013,68 @@ fn in_bits_event_triggered_sending_wins_below_four_bits_per_step() {
         );
     }
 }
+
+#[test]
+fn the_innovation_code_comes_within_a_bit_of_the_bound_at_every_committed_cost() {
+    // docs/innovation-coding.md: on Fig. 3's sensor at obs 4, 10, 20 and 50
+    // and on Table I's two sensors, at every cost ratio from 1.01 to 1.5,
+    // the coded streams are 0.5 to 0.61 bits per step above the bound at
+    // the cost each row reaches, and reach their designed cost ratio to
+    // within 1.1% (the finite horizon's L3 over the uncompressed loop's).
+    let mut rows = 0;
+    for name in ["innovation", "innovation_two"] {
+        let all = committed(name);
+        for r in all.iter().filter(|r| r["method"] == "innovation") {
+            let num = |k: &str| {
+                r[k].parse::<f64>()
+                    .unwrap_or_else(|_| panic!("{name} {k} = `{}`", r[k]))
+            };
+            let uc = all
+                .iter()
+                .find(|u| u["method"] == "uc" && u["obs_dims"] == r["obs_dims"])
+                .unwrap_or_else(|| panic!("{name}: a uc row at obs {}", r["obs_dims"]));
+            let uc_cost: f64 = uc["lqr_cost"].parse().unwrap();
+            let gap = num("coded_bits_per_step") - num("bound_bits_per_step");
+            assert!(
+                (0.5..0.61).contains(&gap),
+                "{name} obs {} ratio {}: {gap} bits above the bound",
+                r["obs_dims"],
+                r["cost_ratio"]
+            );
+            let reached = num("lqr_cost") / uc_cost;
+            assert!(
+                (reached / num("cost_ratio") - 1.0).abs() < 0.011,
+                "{name} obs {} ratio {}: reached {reached}",
+                r["obs_dims"],
+                r["cost_ratio"]
+            );
+            rows += 1;
+        }
+    }
+    assert_eq!(rows, 30);
+    // Against the best fixed linear code of quantised-links.md's table: the
+    // task encoder reaches 5% at 6 bits per step (4.35 entropy-coded); the
+    // innovation code at obs 20 at 1.05 sends 2.73.
+    let fig3 = committed("innovation");
+    let at = fig3
+        .iter()
+        .find(|r| r["method"] == "innovation" && r["obs_dims"] == "20" && r["cost_ratio"] == "1.05")
+        .unwrap();
+    let coded: f64 = at["coded_bits_per_step"].parse().unwrap();
+    assert_eq!(format!("{coded:.2}"), "2.73");
+    assert!(coded < 4.35);
+    // Table I's two sensors coded together, at 1.05: 2.74 coded, bound 2.17.
+    let two = committed("innovation_two");
+    let at = two
+        .iter()
+        .find(|r| r["method"] == "innovation" && r["cost_ratio"] == "1.05")
+        .unwrap();
+    let (coded, bound): (f64, f64) = (
+        at["coded_bits_per_step"].parse().unwrap(),
+        at["bound_bits_per_step"].parse().unwrap(),
+    );
+    assert_eq!(
+        (format!("{coded:.2}"), format!("{bound:.2}")),
+        ("2.74".into(), "2.17".into())
+    );
+}
