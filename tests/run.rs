@@ -13,7 +13,7 @@ fn run_writes_csv_and_manifest_and_is_deterministic() {
     assert_eq!(
         lines.next().unwrap(),
         "experiment,method,mode,search,obs_dims,comp_dims,budget,bits,bits_per_step,entropy_bits_per_step,\
-         seed,rounds,steps,loss,delay,arrival_rate,threshold,tx_rate,\
+         cost_ratio,coded_bits_per_step,bound_bits_per_step,seed,rounds,steps,loss,delay,arrival_rate,threshold,tx_rate,\
          recon_mse,state_mse,lqr_cost,recon_mse_se,state_mse_se,lqr_cost_se,\
          state_mse_vs_uc,state_mse_vs_uc_se,lqr_cost_vs_uc,lqr_cost_vs_uc_se,\
          state_mse_median,state_mse_p90,lqr_cost_median,lqr_cost_p90,\
@@ -23,17 +23,17 @@ fn run_writes_csv_and_manifest_and_is_deterministic() {
     let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
     assert_eq!(rows.len(), 6);
     assert_eq!(
-        &rows[0][..18],
-        ["small", "uc", "online", "", "2", "2", "2", "", "", "", "3", "30", "60", "", "", "", "", ""]
+        &rows[0][..21],
+        ["small", "uc", "online", "", "2", "2", "2", "", "", "", "", "", "", "3", "30", "60", "", "", "", "", ""]
     );
-    assert_eq!(rows[0][18], "0");
+    assert_eq!(rows[0][21], "0");
     assert_eq!(&rows[4][1..6], ["pca", "offline", "", "8", "2"]);
-    assert_eq!(rows[4][20], "", "offline rows have no lqr_cost");
+    assert_eq!(rows[4][23], "", "offline rows have no lqr_cost");
     for r in &rows {
-        assert_eq!(r.len(), 40);
-        assert!(r[19].parse::<f64>().unwrap() > 0.0);
-        assert!(r[22].parse::<f64>().unwrap() > 0.0, "state_mse_se");
-        assert_eq!(r[38].len(), 16, "point_id");
+        assert_eq!(r.len(), 43);
+        assert!(r[22].parse::<f64>().unwrap() > 0.0);
+        assert!(r[25].parse::<f64>().unwrap() > 0.0, "state_mse_se");
+        assert_eq!(r[41].len(), 16, "point_id");
     }
     let m = d.manifest("a/small.json");
     assert_eq!(format_version(&m), 3);
