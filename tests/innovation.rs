@@ -131,17 +131,5 @@ fn bad_innovation_input_is_a_one_line_error_naming_the_key() {
             "sweep[2].methods",
         ),
     ];
-    for (what, text, key) in cases {
-        d.create("scalar.toml", &text);
-        let out = d.isac(&["run", "scalar.toml", "--out", "out"]).output();
-        assert_eq!(out.code(), Some(2), "{what}: {out}");
-        let err = out.stderr.trim_end();
-        assert_eq!(err.lines().count(), 1, "{what}: one line: {out}");
-        assert!(
-            err.contains(key) && err.contains("scalar.toml"),
-            "{what}: names {key} and the file: {err}"
-        );
-        assert!(!err.contains("panicked"), "{what}: {out}");
-        assert_eq!(d.read("out/scalar.csv"), "precious", "{what}");
-    }
+    assert_refused(&d, "scalar", cases);
 }

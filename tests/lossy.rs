@@ -250,19 +250,7 @@ fn bad_channel_keys_are_one_line_errors_naming_the_key() {
             "sweep[1].modes",
         ),
     ];
-    for (what, text, key) in cases {
-        d.create("small.toml", &text);
-        let out = d.isac(&["run", "small.toml", "--out", "out"]).output();
-        assert_eq!(out.code(), Some(2), "{what}: {out}");
-        let err = out.stderr.trim_end();
-        assert_eq!(err.lines().count(), 1, "{what}: one line: {out}");
-        assert!(
-            err.contains(key) && err.contains("small.toml"),
-            "{what}: names {key} and the file: {err}"
-        );
-        assert!(!err.contains("panicked"), "{what}: {out}");
-        assert_eq!(d.read("out/small.csv"), "precious", "{what}");
-    }
+    assert_refused(&d, "small", cases);
 }
 
 #[test]

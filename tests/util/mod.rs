@@ -766,3 +766,24 @@ pub fn fit_pca(exp: &config::Experiment, system: &System, obs: usize, k: usize) 
     let rec = system.record_training(exp, &[obs]).unwrap();
     Pca::fit(&rec[0], k).unwrap()
 }
+
+/// Runs `isac run NAME.toml --out out` in `d` on each case's config text
+/// (what it is, the text, the key its error must name) and requires each to
+/// fail with exit 2 and one line naming the key and the file, without a
+/// panic, leaving `out/NAME.csv` (written by the caller) as `precious`.
+pub fn assert_refused(d: &Dir, name: &str, cases: Vec<(&str, String, &str)>) {
+    let (file, csv) = (format!("{name}.toml"), format!("out/{name}.csv"));
+    for (what, text, key) in cases {
+        d.create(&file, &text);
+        let out = d.isac(&["run", &file, "--out", "out"]).output();
+        assert_eq!(out.code(), Some(2), "{what}: {out}");
+        let err = out.stderr.trim_end();
+        assert_eq!(err.lines().count(), 1, "{what}: one line: {out}");
+        assert!(
+            err.contains(key) && err.contains(&file),
+            "{what}: names {key} and the file: {err}"
+        );
+        assert!(!err.contains("panicked"), "{what}: {out}");
+        assert_eq!(d.read(&csv), "precious", "{what}");
+    }
+}
