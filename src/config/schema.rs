@@ -302,7 +302,7 @@ impl Default for RawDelay {
 }
 
 impl RawDelay {
-    pub(crate) fn is_zero(&self) -> bool {
+    fn is_zero(&self) -> bool {
         *self == RawDelay::Fixed(0)
     }
 }
@@ -331,11 +331,16 @@ impl RawLink {
     /// True when links transmit real numbers over an ideal channel (the
     /// paper): the table is then left out of the resolved config.
     pub fn unquantised_and_ideal(&self) -> bool {
-        self.unquantised()
-            && self.loss == 0.0
+        self.unquantised() && self.ideal()
+    }
+
+    /// True when the link loses, delays and withholds no packet (no loss,
+    /// no Gilbert-Elliott chain, no delay, no trigger).
+    pub fn ideal(&self) -> bool {
+        self.loss == 0.0
             && self.loss_model == LossKind::Bernoulli
             && self.gilbert_elliott.is_none()
-            && self.delay == RawDelay::Fixed(0)
+            && self.delay.is_zero()
             && self.trigger.is_none()
     }
 }

@@ -165,11 +165,7 @@ fn validate_cost_ratios(
             "innovation needs the Kalman filter (filter.kind = \"kalman\"): its rate program is linear-Gaussian".into(),
         ));
     }
-    let link = &raw.link;
-    let lossy = link.loss > 0.0
-        || link.loss_model != LossKind::Bernoulli
-        || !link.delay.is_zero()
-        || link.trigger.is_some()
+    let lossy = !raw.link.ideal()
         || sensors.iter().any(|s| s.loss.is_some())
         || !rw.losses.is_empty()
         || !rw.delays.is_empty()

@@ -22,7 +22,7 @@ use crate::experiment::plan::Plan;
 use crate::experiment::row::{PointResult, Selection, VersusUc};
 use crate::simulation::closed_loop::DataSet;
 use crate::simulation::link::Link;
-use crate::simulation::metrics::{difference, Estimate, Levels, PerRound, PointMetrics};
+use crate::simulation::metrics::{difference, estimate, Estimate, Levels, PerRound, PointMetrics};
 use crate::system::System;
 
 /// What a point is evaluated with: the experiment, its system, the fitted
@@ -367,18 +367,19 @@ impl Evaluator<'_> {
         let mut metrics = PointMetrics::from_rounds(&out.rounds, sim.steps, exp.nx(), &point.obs_dims, true);
         metrics.recon_mse = vec![None; point.obs_dims.len()];
         let per_round = Arc::new(PerRound::of(&out.rounds, sim.steps, exp.nx(), true));
-        let paired = exp.simulation().common_noise;
         let uc = self.uc_reference(point, false)?;
-        let vs_uc = match paired {
-            true => uc.versus(&metrics, Some(&per_round)),
-            false => VersusUc::default(),
+        let vs_uc = if sim.common_noise {
+            uc.versus(&metrics, Some(&per_round))
+        } else {
+            VersusUc::default()
         };
         // The cost ratio reached: the row's L3 over the uncompressed loop's
-        // on the same rounds; the bound is read at that ratio times J_LQG.
-        let uc_cost = uc.per_round.as_ref().and_then(|r| {
-            let kept: Vec<f64> = r.lqr_cost.iter().flatten().copied().collect();
-            (!kept.is_empty()).then(|| kept.iter().sum::<f64>() / kept.len() as f64)
-        });
+        // on the same rounds (its row's L3); the bound is read at that ratio
+        // times J_LQG.
+        let uc_cost = uc
+            .per_round
+            .as_ref()
+            .and_then(|r| mean(estimate(r.lqr_cost.iter().flatten().copied())));
         let reached = mean(metrics.lqr_cost).zip(uc_cost).map(|(own, uc)| own / uc);
         let bound_bits_per_step = reached
             .filter(|&r| r > 1.0)

@@ -16,15 +16,12 @@ use crate::model::innovation::InnovationCode;
 use crate::simulation::link::Link;
 use crate::system::System;
 
-/// A point's design: the rate problem at its obs dims, the code, and the
-/// bound's rate at the target cost.
+/// A point's design: the rate problem at its obs dims, and the code.
 pub struct Design {
     /// The rate problem (J_LQG, the source, the error weight).
     pub rate: LqgRate,
     /// The code.
     pub code: InnovationCode,
-    /// The bound at the target cost, bits per step.
-    pub target_bits: f64,
 }
 
 /// The uncompressed links of `point`'s sensors (every sensor sends all its
@@ -44,9 +41,5 @@ pub fn design(exp: &Experiment, system: &System, point: &Point, links: &[Link<'_
     let solution = rate.problem.min_bits((ratio - 1.0) * rate.j_lqg)?;
     let sources = system.innovation_sources(exp, links)?;
     let code = InnovationCode::design(&rate.problem.a, &rate.problem.w, &solution.posterior, &sources)?;
-    Ok(Design {
-        rate,
-        code,
-        target_bits: solution.bits,
-    })
+    Ok(Design { rate, code })
 }

@@ -37,8 +37,9 @@ use nalgebra::{DMatrix, SymmetricEigen};
 use crate::base::error::{Error, Result};
 
 /// Coded directions whose signal-to-noise ratio s_i falls below this share
-/// of the largest carry no information worth a symbol (the program's
-/// optimum has rank r below N_x; the solver leaves such s_i at round-off).
+/// of the largest (of 1, when the largest is below 1) carry no information
+/// worth a symbol (the program's optimum has rank r below N_x; the solver
+/// leaves such s_i at round-off).
 pub const RANK_TOLERANCE: f64 = 1e-6;
 
 /// The innovation code of one design: its coded directions, its quantiser
@@ -59,8 +60,6 @@ pub struct InnovationCode {
     pub sd: Vec<Vec<f64>>,
     /// Per step t (index t - 1): the covariance P_t of x~_t - x^_t.
     pub posterior: Vec<DMatrix<f64>>,
-    /// The design's stationary P (the rate program's optimum).
-    pub target: DMatrix<f64>,
 }
 
 impl InnovationCode {
@@ -135,7 +134,6 @@ impl InnovationCode {
             gains,
             sd,
             posterior,
-            target: p.clone(),
         })
     }
 

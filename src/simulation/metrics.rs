@@ -229,7 +229,9 @@ pub struct PointMetrics {
     pub lost_track_rounds: Option<usize>,
 }
 
-fn estimate(values: impl Iterator<Item = f64> + Clone) -> Option<Estimate> {
+/// The mean of `values` and its standard error (`None` when empty): the
+/// estimate every row's levels are.
+pub fn estimate(values: impl Iterator<Item = f64> + Clone) -> Option<Estimate> {
     let n = values.clone().count();
     if n == 0 {
         return None;

@@ -518,17 +518,13 @@ impl Chunk {
         if let (Some(code), Some(state)) = (spec.innovation, self.innovation.as_mut()) {
             state.step(spec, code, &self.xh, &self.u, t, (self.backend, self.first_round));
         }
-        let estimate = match &self.innovation {
-            Some(state) => &state.xc,
-            None => &self.xh,
-        };
+        let estimate = self.innovation.as_ref().map_or(&self.xh, |s| &s.xc);
         let drive = if offline { &self.xh_ref } else { estimate };
         control(spec.lqr, drive, spec.x_desired, &mut self.u, n);
 
         let xd = spec.x_desired;
         let (q_goal, r_goal) = (spec.lqr.q_goal, spec.lqr.r_goal);
         let (state, cost) = (&mut self.state[..n], &mut self.cost[..n]);
-        let estimate = self.innovation.as_ref().map_or(&self.xh, |s| &s.xc);
         for (i, (x, xh)) in self.x.chunks_exact(n).zip(estimate.chunks_exact(n)).enumerate() {
             let xdi = xd[i];
             for (((s, c), &x), &xh) in state.iter_mut().zip(cost.iter_mut()).zip(x).zip(xh) {

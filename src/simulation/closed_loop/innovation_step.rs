@@ -21,8 +21,10 @@ pub const SUPPORT: i32 = 4096;
 pub(super) struct Innovating {
     /// The fusion centre's estimates x~_t (component-major, `N_x x n`).
     pub(super) xc: Vec<f64>,
-    /// Scratch: the prediction x~^-_t, then the quantised innovations (`r x n`).
+    /// Scratch: the prediction x~^-_t, x^_{t|t} - x~^-_t (`N_x x n` each),
+    /// and the quantised innovations (`r x n`).
     pred: Vec<f64>,
+    diff: Vec<f64>,
     q: Vec<f64>,
     /// Key of the dither stream, and one component pair's uniforms.
     dither: Key,
@@ -39,6 +41,7 @@ impl Innovating {
         Innovating {
             xc: spec.x0.iter().flat_map(|&v| std::iter::repeat_n(v, n)).collect(),
             pred: vec![0.0; spec.plant.nx() * n],
+            diff: vec![0.0; spec.plant.nx() * n],
             q: vec![0.0; code.rank() * n],
             dither,
             u: [vec![0.0; n], vec![0.0; n]],
@@ -63,6 +66,9 @@ impl Innovating {
         let nx = spec.plant.nx();
         self.pred.fill(0.0);
         predict(spec.plant, &self.xc, u, &mut self.pred, n);
+        for ((d, &x), &p) in self.diff.iter_mut().zip(xh).zip(&self.pred) {
+            *d = x - p;
+        }
         for i in 0..code.rank() {
             if i % 2 == 0 {
                 let [u1, u2] = &mut self.u;
@@ -70,13 +76,7 @@ impl Innovating {
             }
             let q = &mut self.q[i * n..(i + 1) * n];
             q.fill(0.0);
-            for k in 0..nx {
-                let c = code.c[(i, k)];
-                let (x, p) = (&xh[k * n..(k + 1) * n], &self.pred[k * n..(k + 1) * n]);
-                for j in 0..n {
-                    q[j] += c * (x[j] - p[j]);
-                }
-            }
+            with_coeffs!(nx, |k| code.c[(i, k)], |c| lincomb(q, c, &self.diff, n));
             let (step, uniform) = (code.step[i], &self.u[i % 2]);
             let top = f64::from(SUPPORT);
             for j in 0..n {
@@ -87,17 +87,12 @@ impl Innovating {
                 q[j] = (m - shift) * step;
             }
         }
+        // x~_t = x~^-_t + K_t q_t
         let gain = &code.gains[t - 1];
         self.xc.copy_from_slice(&self.pred);
         for k in 0..nx {
             let xc = &mut self.xc[k * n..(k + 1) * n];
-            for i in 0..code.rank() {
-                let g = gain[(k, i)];
-                let q = &self.q[i * n..(i + 1) * n];
-                for j in 0..n {
-                    xc[j] += g * q[j];
-                }
-            }
+            with_coeffs!(code.rank(), |i| gain[(k, i)], |g| lincomb(xc, g, &self.q, n));
         }
     }
 

@@ -128,8 +128,8 @@ pub struct LoopSpec<'a> {
     /// With event-triggered sending: every link's block of the processed
     /// model, in which its sensor whitens its innovation.
     pub blocks: Option<&'a [LinkBlock]>,
-    /// The innovation code of a single linear link (`method =
-    /// "innovation"`): the link's filter is the sensor's own, and the fusion
+    /// The innovation code (`method = "innovation"`) of the linear,
+    /// uncompressed `links`: their filter is the encoder's, and the fusion
     /// centre's estimate from the coded innovations drives the controller.
     pub innovation: Option<&'a InnovationCode>,
 }
