@@ -189,7 +189,8 @@ fn autoencoder_cases(train: &crate::compress::Batch, obs_dim: usize) -> Result<(
             println!("fma f32 peak {:<8} not on this CPU", width.name());
             continue;
         };
-        let used = width == fma_peak::Width::Avx2;
+        let wide = autoencoder::gemm_runs_avx512();
+        let used = (width == fma_peak::Width::Avx512) == wide;
         if used {
             fma = Some(g);
         }
@@ -199,8 +200,10 @@ fn autoencoder_cases(train: &crate::compress::Batch, obs_dim: usize) -> Result<(
             fma_peak::gflops(width, 1, 3).unwrap_or(0.0),
             if used {
                 "the width gemm's kernels run at"
+            } else if wide {
+                "not used by training: gemm runs AVX-512"
             } else {
-                "not used by training: gemm's x86-v4 feature is off"
+                "not used by training: ISAC_SIMD caps gemm at AVX2"
             }
         );
     }

@@ -4,4 +4,6 @@
 
 mod util;
 
+mod gemm_kernels;
+
 mod vector_units;

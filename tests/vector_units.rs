@@ -17,7 +17,7 @@ use crate::util::*;
 /// The paper's network (512-1024-512) at obs 20, k = 4, on a few hundred
 /// training samples: the products have the paper's widths, and the whole
 /// run takes seconds natively and about a minute emulated.
-const WIDE: &str = r#"
+pub(crate) const WIDE: &str = r#"
 name = "wide"
 seed = 1
 [plant]
@@ -42,7 +42,7 @@ comp_dims = [4]
 
 /// The autoencoder's trainings of a manifest: (epochs, best epoch, best
 /// validation MSE) per model.
-fn trainings(m: &isac::output::manifest::Manifest) -> Vec<(usize, usize, f64)> {
+pub(crate) fn trainings(m: &isac::output::manifest::Manifest) -> Vec<(usize, usize, f64)> {
     m.fits
         .iter()
         .filter_map(|f| {

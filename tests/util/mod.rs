@@ -218,6 +218,11 @@ impl TestCommand {
         self
     }
 
+    pub fn env_remove(&mut self, key: &str) -> &mut Self {
+        self.cmd.env_remove(key);
+        self
+    }
+
     pub fn envs(&mut self, vars: &[(&str, &str)]) -> &mut Self {
         for (k, v) in vars {
             self.cmd.env(k, v);

@@ -1,0 +1,189 @@
+//! gemm's AVX-512 kernel gives the AVX2 kernel's bits. The training's
+//! matrix products run on gemm's AVX-512 micro-kernel where the CPU has
+//! AVX-512F and on its AVX2 one elsewhere (or under `ISAC_SIMD=avx2`); the
+//! patched gemm-common hands every product whose sums would reduce across
+//! SIMD lanes to the AVX2 kernel (vendor/gemm-common/README.md). Each test
+//! compares the two kernels in two processes of the same binary, so it needs
+//! a CPU with AVX-512F; on one without it prints why and passes (both
+//! processes would run the AVX2 kernel).
+
+use crate::util::*;
+use crate::vector_units::{trainings, WIDE};
+use std::process::Command;
+
+/// The environment variable that makes `products_match_a_double_precision_reference`
+/// also write the hash of every product to the file it names.
+const HASHES_TO: &str = "ISAC_TEST_GEMM_HASHES_TO";
+
+/// Inner dimensions around the SIMD widths, the micro-kernels' tile sizes,
+/// the horizontal kernels' 16 x 16 limit and the 512-deep k-blocking.
+const DIMS: [usize; 16] = [1, 2, 3, 4, 5, 8, 15, 16, 17, 33, 64, 65, 100, 257, 513, 1025];
+
+/// A deterministic uniform value in [-1, 1) (a linear congruential step).
+fn next(state: &mut u64) -> f32 {
+    *state = state
+        .wrapping_mul(6364136223846793005)
+        .wrapping_add(1442695040888963407);
+    ((*state >> 40) as f32 / (1u32 << 24) as f32) * 2.0 - 1.0
+}
+
+/// FNV-1a over the bits of a product.
+fn hash(v: &[f32]) -> u64 {
+    v.iter()
+        .flat_map(|x| x.to_bits().to_le_bytes())
+        .fold(0xcbf29ce484222325, |h, b| (h ^ b as u64).wrapping_mul(0x100000001b3))
+}
+
+#[test]
+fn products_match_a_double_precision_reference() {
+    // Every shape of DIMS^3 up to 2^24 multiply-adds, in the eight layouts
+    // (row- or column-major lhs, rhs and destination), with and without
+    // reading the destination, serial and on two threads, through the gemm
+    // entry burn's flex backend calls. Each product is checked against a
+    // double-precision one (those up to 2^20 multiply-adds); with HASHES_TO set, the hashes are written.
+    let gemm = gemm_f32::gemm::f32::get_gemm_fn();
+    let mut seed = 1;
+    let mut hashes = String::new();
+    let mut worst = 0f64;
+    for &m in &DIMS {
+        for &n in &DIMS {
+            for &k in &DIMS {
+                if m * n * k > 1 << 24 {
+                    continue;
+                }
+                let lhs: Vec<f32> = (0..m * k).map(|_| next(&mut seed)).collect();
+                let rhs: Vec<f32> = (0..k * n).map(|_| next(&mut seed)).collect();
+                let init: Vec<f32> = (0..m * n).map(|_| next(&mut seed)).collect();
+                for layout in 0..8 {
+                    let (lhs_cs, lhs_rs) = if layout & 1 == 0 { (1, k) } else { (m, 1) };
+                    let (rhs_cs, rhs_rs) = if layout & 2 == 0 { (1, n) } else { (k, 1) };
+                    let (dst_cs, dst_rs) = if layout & 4 == 0 { (1, n) } else { (m, 1) };
+                    for (read_dst, alpha, beta) in [(false, 0.0f32, 1.0f32), (true, 0.5, -1.5)] {
+                        for parallelism in [gemm_common::Parallelism::None, gemm_common::Parallelism::Rayon(2)] {
+                            let mut dst = init.clone();
+                            // SAFETY: every stride pair addresses its m x k,
+                            // k x n or m x n buffer within bounds.
+                            unsafe {
+                                gemm(
+                                    m,
+                                    n,
+                                    k,
+                                    dst.as_mut_ptr(),
+                                    dst_cs as isize,
+                                    dst_rs as isize,
+                                    read_dst,
+                                    lhs.as_ptr(),
+                                    lhs_cs as isize,
+                                    lhs_rs as isize,
+                                    rhs.as_ptr(),
+                                    rhs_cs as isize,
+                                    rhs_rs as isize,
+                                    alpha,
+                                    beta,
+                                    false,
+                                    false,
+                                    false,
+                                    parallelism,
+                                );
+                            }
+                            hashes += &format!("{m} {n} {k} {layout} {read_dst} {:016x}\n", hash(&dst));
+                            if matches!(parallelism, gemm_common::Parallelism::Rayon(_)) || m * n * k > 1 << 20 {
+                                continue;
+                            }
+                            for i in 0..m {
+                                for j in 0..n {
+                                    let dot: f64 = (0..k)
+                                        .map(|p| {
+                                            lhs[i * lhs_rs + p * lhs_cs] as f64 * rhs[p * rhs_rs + j * rhs_cs] as f64
+                                        })
+                                        .sum();
+                                    let want = alpha as f64 * init[i * dst_rs + j * dst_cs] as f64 + beta as f64 * dot;
+                                    let err = (dst[i * dst_rs + j * dst_cs] as f64 - want).abs() / (k as f64 + 1.0);
+                                    worst = worst.max(err);
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+    assert!(worst < 1e-6, "a product is off by {worst} per multiply-add");
+    if let Some(path) = std::env::var_os(HASHES_TO) {
+        std::fs::write(path, hashes).unwrap();
+    }
+}
+
+#[test]
+fn the_avx512_and_avx2_kernels_give_the_same_products_to_the_bit() {
+    if !is_avx512() {
+        eprintln!("skipped: this CPU has no AVX-512F, so gemm runs its AVX2 kernel only");
+        return;
+    }
+    let d = Dir::new();
+    let run = |cap: Option<&str>, file: &str| {
+        let mut c = Command::new(std::env::current_exe().unwrap());
+        c.args([
+            "--exact",
+            "gemm_kernels::products_match_a_double_precision_reference",
+            "--test-threads",
+            "1",
+        ])
+        .env(HASHES_TO, d.join(file))
+        .env_remove("ISAC_SIMD");
+        if let Some(cap) = cap {
+            c.env("ISAC_SIMD", cap);
+        }
+        let out = c.output().unwrap();
+        assert!(
+            out.status.success(),
+            "{}{}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        );
+        std::fs::read_to_string(d.join(file)).unwrap()
+    };
+    let (wide, narrow) = (run(None, "avx512.txt"), run(Some("avx2"), "avx2.txt"));
+    assert!(wide.lines().count() > 10_000, "{} products", wide.lines().count());
+    let differ: Vec<_> = wide
+        .lines()
+        .zip(narrow.lines())
+        .filter(|(a, b)| a != b)
+        .take(5)
+        .collect();
+    assert!(differ.is_empty(), "AVX-512 against AVX2 products: {differ:?}");
+    assert_eq!(wide.lines().count(), narrow.lines().count());
+}
+
+#[test]
+fn training_is_the_same_on_the_avx512_and_avx2_kernels() {
+    // The paper's network trained natively (gemm's AVX-512 kernel on an
+    // AVX-512 CPU) and under ISAC_SIMD=avx2: the same rows and trainings.
+    if !is_avx512() {
+        eprintln!("skipped: this CPU has no AVX-512F, so gemm runs its AVX2 kernel only");
+        return;
+    }
+    let d = Dir::new();
+    d.create("wide.toml", WIDE);
+    fn run(out: &str) -> Vec<&str> {
+        vec!["run", "wide.toml", "--out", out, "--cache", out, "--threads", "2", "-q"]
+    }
+    d.isac(&run("wide")).env_remove("ISAC_SIMD").ok();
+    d.isac(&run("narrow")).env("ISAC_SIMD", "avx2").ok();
+    let (wide, narrow) = (d.manifest("wide/wide.json"), d.manifest("narrow/wide.json"));
+    assert_eq!(narrow.provenance.cpu.as_ref().unwrap().simd, "avx2");
+    assert_eq!(
+        rows_without_time(&d.join("wide/wide.csv")),
+        rows_without_time(&d.join("narrow/wide.csv"))
+    );
+    assert_eq!(trainings(&wide).len(), 1);
+    assert_eq!(trainings(&wide), trainings(&narrow));
+}
+
+/// Whether this CPU has AVX-512F.
+fn is_avx512() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    return std::arch::is_x86_feature_detected!("avx512f");
+    #[cfg(not(target_arch = "x86_64"))]
+    false
+}
