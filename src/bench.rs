@@ -192,7 +192,7 @@ fn autoencoder_cases(train: &crate::compress::Batch, obs_dim: usize) -> Result<(
         let wide = autoencoder::gemm_runs_avx512();
         let used = (width == fma_peak::Width::Avx512) == wide;
         if used {
-            fma = Some(g);
+            fma = Some((g, width.name()));
         }
         println!(
             "fma f32 peak {:<8} {threads} threads {g:>7.1} GFLOP/s  ({:.1} on 1 thread; {})",
@@ -222,7 +222,7 @@ fn autoencoder_cases(train: &crate::compress::Batch, obs_dim: usize) -> Result<(
             "ae train batch {batch:<5}            {:>7.0} samples/s  {gflops:>6.1} GFLOP/s  {:.0}% of the gemm peak, {}",
             report.samples_per_second,
             100.0 * gflops / peak,
-            fma.map_or("no fma peak".into(), |f| format!("{:.0}% of the avx2 fma peak", 100.0 * gflops / f))
+            fma.map_or("no fma peak".into(), |(f, name)| format!("{:.0}% of the {name} fma peak", 100.0 * gflops / f))
         );
         last = Some(ae);
     }

@@ -6,6 +6,7 @@ mod util;
 mod autoencoder;
 mod bad_input;
 mod bound;
+mod entropy_coded_links;
 mod innovation;
 mod layers;
 mod lossy;

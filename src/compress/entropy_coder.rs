@@ -99,6 +99,53 @@ pub fn information_bits(symbol: i32, model: SymbolModel, lo: i32, hi: i32) -> f6
     24.0 - f64::from(p.get()).log2()
 }
 
+/// The streams of a chunk of rounds over one support `lo..=hi`: each
+/// round's symbols and their models, kept in order, then coded as one
+/// sealed stream per round, decoded and compared with the symbols sent.
+pub struct RoundStreams {
+    lo: i32,
+    hi: i32,
+    symbols: Vec<Vec<i32>>,
+    models: Vec<Vec<SymbolModel>>,
+}
+
+impl RoundStreams {
+    /// `rounds` empty streams over `lo..=hi`, room for `per_round` symbols each.
+    pub fn new(rounds: usize, per_round: usize, lo: i32, hi: i32) -> Self {
+        RoundStreams {
+            lo,
+            hi,
+            symbols: vec![Vec::with_capacity(per_round); rounds],
+            models: vec![Vec::with_capacity(per_round); rounds],
+        }
+    }
+
+    /// Appends `symbol`, to be coded with `model`, to round `round`'s stream.
+    #[inline]
+    pub fn push(&mut self, round: usize, symbol: i32, model: SymbolModel) {
+        self.symbols[round].push(symbol);
+        self.models[round].push(model);
+    }
+
+    /// Codes every round's stream: the total length in bits (seals
+    /// included), and the number of rounds whose stream did not decode to
+    /// the symbols sent.
+    pub fn finish(self) -> (u64, usize) {
+        let (mut bits, mut mismatched) = (0, 0);
+        for (symbols, models) in self.symbols.iter().zip(self.models) {
+            let mut enc = StreamEncoder::new(self.lo, self.hi);
+            for (&s, &m) in symbols.iter().zip(&models) {
+                enc.push(s, m);
+            }
+            bits += enc.bits();
+            if decode(enc.finish(), self.lo, self.hi, models).map_or(true, |d| &d != symbols) {
+                mismatched += 1;
+            }
+        }
+        (bits, mismatched)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -165,6 +212,24 @@ mod tests {
                 "sd {sd}: {per} vs {capacity}"
             );
         }
+    }
+
+    #[test]
+    fn round_streams_code_each_round_alone() {
+        // Two rounds coded together equal each coded in a stream of its own.
+        let (a, ma) = stream(300, 1.5);
+        let (b, mb) = stream(700, 0.2);
+        let mut both = RoundStreams::new(2, 700, -64, 64);
+        let mut alone = [RoundStreams::new(1, 300, -64, 64), RoundStreams::new(1, 700, -64, 64)];
+        for (round, (symbols, models)) in [(&a, &ma), (&b, &mb)].into_iter().enumerate() {
+            for (&s, &m) in symbols.iter().zip(models) {
+                both.push(round, s, m);
+                alone[round].push(0, s, m);
+            }
+        }
+        let [first, second] = alone.map(RoundStreams::finish);
+        assert_eq!(both.finish(), (first.0 + second.0, 0));
+        assert!(first.0 > 0 && second.0 > 0);
     }
 
     #[test]

@@ -26,6 +26,7 @@
 
 use nalgebra::DVector;
 
+use super::entropy_coder::SymbolModel;
 use super::Spread;
 
 pub use crate::config::{QuantizerKind, MAX_BITS};
@@ -41,6 +42,8 @@ pub struct Quantizer {
     pub lo: Vec<f64>,
     /// Step of each component, 2 range sd_c / 2^bits (0 for a constant component).
     pub step: Vec<f64>,
+    /// The clipping range, in training standard deviations either side of the mean.
+    pub range: f64,
 }
 
 impl Quantizer {
@@ -55,6 +58,24 @@ impl Quantizer {
             bits,
             lo: mean.iter().zip(sd).map(|(m, s)| m - range * s).collect(),
             step: sd.iter().map(|s| 2.0 * range * s / levels).collect(),
+            range,
+        }
+    }
+
+    /// The model both ends of an entropy-coded link give a symbol
+    /// (`[link] coding = "entropy"`), from what they share: the component
+    /// as its training distribution N(mu_c, sd_c^2), in symbol units. With
+    /// v = (z_c - lo_c) / step_c ~ N(2^bits / 2, (2^bits / (2 range))^2)
+    /// and the symbol floor(v + u - 1/2) for the dither uniform u (1/2
+    /// undithered), the symbol is m when v + u - 1 lies in [m - 1/2, m + 1/2):
+    /// a Gaussian of mean 2^bits / 2 + u - 1 over unit bins. The same for
+    /// every non-constant component.
+    pub fn symbol_model(&self, u: f64) -> SymbolModel {
+        let levels = self.levels() as f64;
+        let u = if self.dithered { u } else { 0.5 };
+        SymbolModel {
+            mean: levels / 2.0 + u - 1.0,
+            sd: levels / (2.0 * self.range),
         }
     }
 

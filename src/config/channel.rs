@@ -139,6 +139,7 @@ pub(super) fn validate_channel(raw: &RawConfig, file: &str) -> Result<LinkChanne
         }
     };
     let trigger = validate_trigger(raw, file)?;
+    validate_coding(raw, file)?;
     let channel = LinkChannel { loss, delay, trigger };
     if lossy_config(raw) && raw.sweep.iter().any(|s| s.budget_schedule.is_some()) {
         return Err(Error::config(
@@ -166,6 +167,24 @@ fn validate_trigger(raw: &RawConfig, file: &str) -> Result<Option<f64>> {
     positive(file, "link.trigger.threshold", threshold)?;
     check_trigger_alone(raw, "link.trigger", file)?;
     Ok(Some(threshold))
+}
+
+/// `[link] coding = "entropy"`: a quantised link whose every packet is sent
+/// and arrives (its rounds are coded as streams).
+fn validate_coding(raw: &RawConfig, file: &str) -> Result<()> {
+    if raw.link.coding == LinkCoding::None {
+        return Ok(());
+    }
+    let refuse = |why: &str| Err(Error::config(file, "link.coding", why.to_string()));
+    if raw.link.quantizer == QuantizerKind::None {
+        return refuse(
+            "\"entropy\" codes a quantised link's symbols: set link.quantizer to \"uniform\" or \"dithered\"",
+        );
+    }
+    if lossy_config(raw) || raw.link.trigger.is_some() {
+        return refuse("entropy coding over a link that loses, delays or withholds packets is not implemented");
+    }
+    Ok(())
 }
 
 /// Event-triggered sending's limits: a link that sends real numbers to the
@@ -257,6 +276,13 @@ pub(super) fn validate_sweep_channel(
         }
     }
     let channel_swept = !rw.losses.is_empty() || !rw.delays.is_empty() || !rw.thresholds.is_empty();
+    if channel_swept && raw.link.coding == LinkCoding::Entropy {
+        return Err(Error::config(
+            file,
+            "link.coding",
+            "entropy coding over swept losses, delays or thresholds is not implemented",
+        ));
+    }
     if channel_swept && rw.budget_schedule.is_some() {
         return Err(Error::config(
             file,

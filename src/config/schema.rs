@@ -212,6 +212,29 @@ pub struct RawLink {
     /// (none: every step sends).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub trigger: Option<RawTrigger>,
+    /// `none` (fixed-rate symbols, the default) or `entropy` (each quantised
+    /// link's symbols range coded, one stream per round; CSV
+    /// `coded_bits_per_step`).
+    #[serde(skip_serializing_if = "LinkCoding::is_none")]
+    pub coding: LinkCoding,
+}
+
+/// `[link] coding`: how a quantised link's symbols are sent.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LinkCoding {
+    /// `bits` bits per component, fixed rate.
+    #[default]
+    None,
+    /// Range coded with the quantiser's training distribution as the model
+    /// ([`crate::compress::quantizer::Quantizer::symbol_model`]).
+    Entropy,
+}
+
+impl LinkCoding {
+    fn is_none(&self) -> bool {
+        *self == LinkCoding::None
+    }
 }
 
 /// `[link] trigger`.
@@ -244,6 +267,7 @@ impl Default for RawLink {
             gilbert_elliott: None,
             delay: RawDelay::Fixed(0),
             trigger: None,
+            coding: LinkCoding::None,
         }
     }
 }

@@ -260,7 +260,7 @@ impl Evaluator<'_> {
         let steps = exp.simulation().steps;
         let online = point.mode == Mode::Online;
         let seed = self.seed(point, search);
-        let (mut arrival_rate, mut tx_rate) = (None, None);
+        let (mut arrival_rate, mut tx_rate, mut coded) = (None, None, None);
         let (mut metrics, outlook, per_round, entropy) = if point.mode == Mode::Predicted {
             let (m, o) = if exp.lossy(point) {
                 system.predict_intermittent(exp, &links())?
@@ -275,6 +275,7 @@ impl Evaluator<'_> {
                 ..PointMetrics::from_rounds(&out.rounds, steps, exp.nx(), &active_obs, online)
             };
             let entropy = entropy_per_step(&out.symbols, &quantizers, out.tx_rate.as_deref());
+            coded = coded_bits_per_step(exp, point, out.coded)?;
             let per_sensor = |rates: Vec<f64>| {
                 let mut out = vec![None; point.obs_dims.len()];
                 for (&s, r) in active.iter().zip(rates) {
@@ -337,6 +338,7 @@ impl Evaluator<'_> {
             selection,
             per_round,
             entropy_bits_per_step: entropy,
+            coded_bits_per_step: coded,
             arrival_rate,
             tx_rate,
             ..PointResult::new(point.clone(), metrics, started.elapsed().as_secs_f64())
@@ -356,13 +358,7 @@ impl Evaluator<'_> {
         let design = innovation::design(exp, system, point, &links())?;
         let seed = self.seed(point, search);
         let out = system.simulate_innovation(exp, links(), &design.code, DataSet::Test, seed)?;
-        let (bits, mismatched) = out.coded.unwrap_or_default();
-        if mismatched > 0 {
-            return Err(Error::Numerical(format!(
-                "{}: {mismatched} rounds' coded streams did not decode to the symbols sent",
-                point.label()
-            )));
-        }
+        let coded_bits_per_step = coded_bits_per_step(exp, point, out.coded)?;
         let sim = exp.simulation();
         let mut metrics = PointMetrics::from_rounds(&out.rounds, sim.steps, exp.nx(), &point.obs_dims, true);
         metrics.recon_mse = vec![None; point.obs_dims.len()];
@@ -389,11 +385,28 @@ impl Evaluator<'_> {
             search,
             vs_uc,
             per_round: Some(per_round),
-            coded_bits_per_step: Some(bits as f64 / (sim.test_rounds * sim.steps) as f64),
+            coded_bits_per_step,
             bound_bits_per_step,
             ..PointResult::new(point.clone(), metrics, started.elapsed().as_secs_f64())
         })
     }
+}
+
+/// The coded streams' length of a point's test rounds, in bits per step
+/// (`None` when nothing was coded); an error if a stream did not decode to
+/// the symbols sent.
+fn coded_bits_per_step(exp: &Experiment, point: &Point, coded: Option<(u64, usize)>) -> Result<Option<f64>> {
+    let Some((bits, mismatched)) = coded else {
+        return Ok(None);
+    };
+    if mismatched > 0 {
+        return Err(Error::Numerical(format!(
+            "{}: {mismatched} rounds' coded streams did not decode to the symbols sent",
+            point.label()
+        )));
+    }
+    let sim = exp.simulation();
+    Ok(Some(bits as f64 / (sim.test_rounds * sim.steps) as f64))
 }
 
 /// The empirical entropy of a simulated point's symbols, in bits per step:

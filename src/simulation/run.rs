@@ -8,7 +8,7 @@ use nalgebra::DMatrix;
 use crate::base::error::{Error, Result};
 use crate::base::point::Mode;
 use crate::compress::{Batch, Compressor, Identity, Targets};
-use crate::config::Experiment;
+use crate::config::{Experiment, LinkCoding};
 use crate::model::channel::LinkChannel;
 use crate::model::ekf::EkfModel;
 use crate::model::innovation::InnovationCode;
@@ -269,6 +269,8 @@ impl System {
             channels: channels.as_deref(),
             blocks: blocks.as_deref(),
             innovation,
+            // The coded bits a row reports are its test rounds'.
+            entropy_coding: exp.raw.link.coding == LinkCoding::Entropy && data == DataSet::Test,
         };
         Ok(closed_loop::run(&spec))
     }

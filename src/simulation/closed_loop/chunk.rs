@@ -32,6 +32,9 @@ pub(super) struct Quantising {
     /// component by component, so that a silent step's are taken back out
     /// of `counts` (empty otherwise).
     pub(super) symbols: Vec<u32>,
+    /// With `[link] coding = "entropy"`: every round's coded stream
+    /// ([`Quantizer::symbol_model`]).
+    pub(super) streams: Option<RoundStreams>,
 }
 
 /// The counter-based noise of a chunk: the normal of (key, round, step,
@@ -152,11 +155,14 @@ impl Chunk {
                     dither: key(Purpose::Dither, &[data_id, l.sensor_index as u64]),
                     u: [vec![0.0; n], vec![0.0; n]],
                     counts: vec![0; q.dim() * q.levels()],
-                    symbols: if l.channel.trigger.is_some() {
+                    symbols: if l.channel.trigger.is_some() || spec.entropy_coding {
                         vec![0; q.dim() * n]
                     } else {
                         Vec::new()
                     },
+                    streams: spec
+                        .entropy_coding
+                        .then(|| RoundStreams::new(n, spec.steps * q.dim(), 0, q.levels() as i32 - 1)),
                 })
             })
             .collect();
@@ -305,11 +311,12 @@ impl Chunk {
             Some((a, ..)) => (total(&a.sent), total(&a.used)),
             None => (Vec::new(), Vec::new()),
         };
-        let coded = self
-            .innovation
-            .take()
-            .zip(spec.innovation)
-            .map(|(state, code)| state.finish(code));
+        let mut coded = self.innovation.take().map(Innovating::finish);
+        for streams in self.quant.iter_mut().flatten().filter_map(|q| q.streams.take()) {
+            let (bits, mismatched) = streams.finish();
+            let total = coded.get_or_insert((0, 0));
+            *total = (total.0 + bits, total.1 + mismatched);
+        }
         ChunkOutput {
             rounds,
             sent,

@@ -10,7 +10,7 @@
 #[allow(unused_imports)]
 use super::*;
 
-use crate::compress::entropy_coder::{self, StreamEncoder, SymbolModel};
+use crate::compress::entropy_coder::{RoundStreams, SymbolModel};
 use crate::model::innovation::InnovationCode;
 
 /// The largest |symbol| of a coded component: a quantised innovation
@@ -29,10 +29,9 @@ pub(super) struct Innovating {
     /// Key of the dither stream, and one component pair's uniforms.
     dither: Key,
     u: [Vec<f64>; 2],
-    /// Per round, its symbols and the means of their models (d / Delta),
-    /// step by step, component by component.
-    symbols: Vec<Vec<i32>>,
-    means: Vec<Vec<f64>>,
+    /// Per round, its symbols and their models (mean d / Delta, sd the
+    /// innovation's prior sd in steps), step by step, component by component.
+    streams: RoundStreams,
 }
 
 impl Innovating {
@@ -45,8 +44,7 @@ impl Innovating {
             q: vec![0.0; code.rank() * n],
             dither,
             u: [vec![0.0; n], vec![0.0; n]],
-            symbols: vec![Vec::with_capacity(per_round); n],
-            means: vec![Vec::with_capacity(per_round); n],
+            streams: RoundStreams::new(n, per_round, -SUPPORT, SUPPORT),
         }
     }
 
@@ -78,12 +76,12 @@ impl Innovating {
             q.fill(0.0);
             with_coeffs!(nx, |k| code.c[(i, k)], |c| lincomb(q, c, &self.diff, n));
             let (step, uniform) = (code.step[i], &self.u[i % 2]);
+            let sd = code.sd[t - 1][i] / step;
             let top = f64::from(SUPPORT);
             for j in 0..n {
                 let shift = uniform[j] - 0.5;
                 let m = (q[j] / step + shift).round().clamp(-top, top);
-                self.symbols[j].push(m as i32);
-                self.means[j].push(shift);
+                self.streams.push(j, m as i32, SymbolModel { mean: shift, sd });
                 q[j] = (m - shift) * step;
             }
         }
@@ -106,34 +104,7 @@ impl Innovating {
 
     /// Codes every round's symbols as one stream: the total length in bits,
     /// and the rounds whose stream did not decode to the symbols sent.
-    pub(super) fn finish(self, code: &InnovationCode) -> (u64, usize) {
-        let r = code.rank();
-        let models = |means: &[f64]| -> Vec<SymbolModel> {
-            means
-                .iter()
-                .enumerate()
-                .map(|(at, &mean)| {
-                    let (t, i) = (at / r, at % r);
-                    SymbolModel {
-                        mean,
-                        sd: code.sd[t][i] / code.step[i],
-                    }
-                })
-                .collect()
-        };
-        let (mut bits, mut mismatched) = (0, 0);
-        for (symbols, means) in self.symbols.iter().zip(&self.means) {
-            let models = models(means);
-            let mut enc = StreamEncoder::new(-SUPPORT, SUPPORT);
-            for (&s, &m) in symbols.iter().zip(&models) {
-                enc.push(s, m);
-            }
-            bits += enc.bits();
-            let decoded = entropy_coder::decode(enc.finish(), -SUPPORT, SUPPORT, models);
-            if decoded.as_ref().map_or(true, |d| d != symbols) {
-                mismatched += 1;
-            }
-        }
-        (bits, mismatched)
+    pub(super) fn finish(self) -> (u64, usize) {
+        self.streams.finish()
     }
 }

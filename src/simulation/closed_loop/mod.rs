@@ -31,6 +31,7 @@ use rayon::prelude::*;
 use crate::base::isa::{self, Backend};
 use crate::base::lincomb::lincomb;
 use crate::base::point::Mode;
+use crate::compress::entropy_coder::RoundStreams;
 use crate::compress::quantizer::Quantizer;
 use crate::compress::Targets;
 use crate::compress::{Batch, Compressor};
@@ -132,6 +133,9 @@ pub struct LoopSpec<'a> {
     /// uncompressed `links`: their filter is the encoder's, and the fusion
     /// centre's estimate from the coded innovations drives the controller.
     pub innovation: Option<&'a InnovationCode>,
+    /// Range code every quantised link's symbols, one stream per round and
+    /// link ([`Quantizer::symbol_model`]; `[link] coding = "entropy"`).
+    pub entropy_coding: bool,
 }
 
 /// A split that changes per step (`[sweep] budget_schedule`): at step t
@@ -172,9 +176,9 @@ pub struct LoopOutput {
     /// With event-triggered sending: per link, the fraction of steps at
     /// which it sent.
     pub tx_rate: Option<Vec<f64>>,
-    /// With an innovation code: the coded streams' total length in bits
-    /// over every round, and the rounds whose stream did not decode to the
-    /// symbols sent (0 unless the coder is broken).
+    /// With an innovation code or entropy-coded quantised links: the coded
+    /// streams' total length in bits over every round, and the rounds whose
+    /// stream did not decode to the symbols sent (0 unless the coder is broken).
     pub coded: Option<(u64, usize)>,
 }
 
@@ -224,7 +228,9 @@ pub fn run(spec: &LoopSpec<'_>) -> LoopOutput {
             .collect()
     });
     let (mut sent, mut used) = (vec![0u64; spec.links.len()], vec![0u64; spec.links.len()]);
-    let mut coded = spec.innovation.map(|_| (0u64, 0usize));
+    let mut coded = (spec.innovation.is_some()
+        || spec.entropy_coding && spec.links.iter().any(|l| l.quantizer.is_some()))
+    .then_some((0u64, 0usize));
     for out in outs {
         if let (Some(total), Some(part)) = (coded.as_mut(), out.coded) {
             total.0 += part.0;

@@ -32,6 +32,13 @@ pub(super) fn quantise(q: &Quantizer, state: &mut Quantising, z: &mut [f64], n: 
             &mut state.counts[c * levels..(c + 1) * levels],
             symbols,
         );
+        if let Some(streams) = state.streams.as_mut().filter(|_| q.step[c] > 0.0) {
+            // A constant component's one symbol costs nothing: both ends know it.
+            let (symbols, u) = (&state.symbols[c * n..(c + 1) * n], &state.u[c % 2]);
+            for j in 0..n {
+                streams.push(j, symbols[j] as i32, q.symbol_model(u[j]));
+            }
+        }
     }
 }
 

@@ -107,6 +107,7 @@ fn run_from(s: &Setup, link: Link<'_>, rounds: Range<usize>, mode: Mode, generat
         channels: None,
         blocks: None,
         innovation: None,
+        entropy_coding: false,
     })
 }
 
