@@ -4,6 +4,7 @@
 
 mod util;
 
+mod coded_findings;
 mod docs;
 mod findings;
 mod regression;
