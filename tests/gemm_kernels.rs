@@ -8,7 +8,7 @@
 //! processes would run the AVX2 kernel).
 
 use crate::util::*;
-use crate::vector_units::{trainings, WIDE};
+use crate::vector_units::{assert_same_wide_runs, wide_run, WIDE};
 use std::process::Command;
 
 /// The environment variable that makes `products_match_a_double_precision_reference`
@@ -116,8 +116,7 @@ fn products_match_a_double_precision_reference() {
 
 #[test]
 fn the_avx512_and_avx2_kernels_give_the_same_products_to_the_bit() {
-    if !is_avx512() {
-        eprintln!("skipped: this CPU has no AVX-512F, so gemm runs its AVX2 kernel only");
+    if !has_avx512_or_says_why() {
         return;
     }
     let d = Dir::new();
@@ -159,31 +158,24 @@ fn the_avx512_and_avx2_kernels_give_the_same_products_to_the_bit() {
 fn training_is_the_same_on_the_avx512_and_avx2_kernels() {
     // The paper's network trained natively (gemm's AVX-512 kernel on an
     // AVX-512 CPU) and under ISAC_SIMD=avx2: the same rows and trainings.
-    if !is_avx512() {
-        eprintln!("skipped: this CPU has no AVX-512F, so gemm runs its AVX2 kernel only");
+    if !has_avx512_or_says_why() {
         return;
     }
     let d = Dir::new();
     d.create("wide.toml", WIDE);
-    fn run(out: &str) -> Vec<&str> {
-        vec!["run", "wide.toml", "--out", out, "--cache", out, "--threads", "2", "-q"]
-    }
-    d.isac(&run("wide")).env_remove("ISAC_SIMD").ok();
-    d.isac(&run("narrow")).env("ISAC_SIMD", "avx2").ok();
-    let (wide, narrow) = (d.manifest("wide/wide.json"), d.manifest("narrow/wide.json"));
+    d.isac(&wide_run("wide")).env_remove("ISAC_SIMD").ok();
+    d.isac(&wide_run("narrow")).env("ISAC_SIMD", "avx2").ok();
+    let narrow = d.manifest("narrow/wide.json");
     assert_eq!(narrow.provenance.cpu.as_ref().unwrap().simd, "avx2");
-    assert_eq!(
-        rows_without_time(&d.join("wide/wide.csv")),
-        rows_without_time(&d.join("narrow/wide.csv"))
-    );
-    assert_eq!(trainings(&wide).len(), 1);
-    assert_eq!(trainings(&wide), trainings(&narrow));
+    assert_same_wide_runs(&d, "wide", "narrow");
 }
 
-/// Whether this CPU has AVX-512F.
-fn is_avx512() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    return std::arch::is_x86_feature_detected!("avx512f");
-    #[cfg(not(target_arch = "x86_64"))]
-    false
+/// Whether this CPU has AVX-512F; when it has not, prints why the calling
+/// test passes without comparing (both processes would run the AVX2 kernel).
+fn has_avx512_or_says_why() -> bool {
+    let has = isac::base::isa::Backend::avx512().is_some();
+    if !has {
+        eprintln!("skipped: this CPU has no AVX-512F, so gemm runs its AVX2 kernel only");
+    }
+    has
 }

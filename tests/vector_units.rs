@@ -40,6 +40,26 @@ obs_dims = [20]
 comp_dims = [4]
 "#;
 
+/// `isac run wide.toml` into (and with its model cache in) `out`.
+pub(crate) fn wide_run(out: &str) -> Vec<&str> {
+    vec!["run", "wide.toml", "--out", out, "--cache", out, "--threads", "2", "-q"]
+}
+
+/// The WIDE runs into `a` and `b` in `d` gave the same rows and the same
+/// one training.
+pub(crate) fn assert_same_wide_runs(d: &Dir, a: &str, b: &str) {
+    assert_eq!(
+        rows_without_time(&d.join(format!("{a}/wide.csv"))),
+        rows_without_time(&d.join(format!("{b}/wide.csv")))
+    );
+    let (a, b) = (
+        d.manifest(&format!("{a}/wide.json")),
+        d.manifest(&format!("{b}/wide.json")),
+    );
+    assert_eq!(trainings(&a).len(), 1);
+    assert_eq!(trainings(&a), trainings(&b));
+}
+
 /// The autoencoder's trainings of a manifest: (epochs, best epoch, best
 /// validation MSE) per model.
 pub(crate) fn trainings(m: &isac::output::manifest::Manifest) -> Vec<(usize, usize, f64)> {
@@ -100,37 +120,17 @@ fn rows_and_training_are_the_same_whatever_the_cpus_l1_cache() {
         }
     }
     assert!(copied > 0, "no L1 cache under {}", sys.display());
-    fn run(out: &str) -> String {
-        format!(
-            "{} run wide.toml --out {out} --cache {out} --threads 2 -q",
-            env!("CARGO_BIN_EXE_isac")
-        )
-    }
-    d.isac(&[
-        "run",
-        "wide.toml",
-        "--out",
-        "native",
-        "--cache",
-        "native",
-        "--threads",
-        "2",
-        "-q",
-    ])
-    .ok();
+    d.isac(&wide_run("native")).ok();
     d.command("unshare")
         .args(["--user", "--map-root-user", "--mount", "sh", "-c"])
-        .arg(format!("mount --bind fake {} && {}", sys.display(), run("l1")))
+        .arg(format!(
+            "mount --bind fake {} && {} {}",
+            sys.display(),
+            env!("CARGO_BIN_EXE_isac"),
+            wide_run("l1").join(" ")
+        ))
         .ok();
-    assert_eq!(trainings(&d.manifest("native/wide.json")).len(), 1);
-    assert_eq!(
-        trainings(&d.manifest("native/wide.json")),
-        trainings(&d.manifest("l1/wide.json"))
-    );
-    assert_eq!(
-        rows_without_time(&d.join("native/wide.csv")),
-        rows_without_time(&d.join("l1/wide.csv"))
-    );
+    assert_same_wide_runs(&d, "native", "l1");
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -145,16 +145,13 @@ fn rows_and_training_are_the_same_on_a_cpu_without_avx512() {
     }
     let d = Dir::new();
     d.create("wide.toml", WIDE);
-    fn run(out: &str) -> Vec<&str> {
-        vec!["run", "wide.toml", "--out", out, "--cache", out, "--threads", "2", "-q"]
-    }
-    d.isac(&run("native")).ok();
+    d.isac(&wide_run("native")).ok();
     let mut emulated = d.command("qemu-x86_64");
     emulated
         .args(["-cpu", "Haswell", env!("CARGO_BIN_EXE_isac")])
-        .args(run("haswell"));
+        .args(wide_run("haswell"));
     emulated.ok();
-    let (native, haswell) = (d.manifest("native/wide.json"), d.manifest("haswell/wide.json"));
+    let haswell = d.manifest("haswell/wide.json");
     let features = |m: &isac::output::manifest::Manifest| m.provenance.cpu.clone().expect("a CPU record").features;
     assert!(
         !features(&haswell).contains(&"avx512f".to_string()),
@@ -162,10 +159,5 @@ fn rows_and_training_are_the_same_on_a_cpu_without_avx512() {
     );
     assert!(features(&haswell).contains(&"avx2".to_string()));
     assert_eq!(haswell.provenance.cpu.as_ref().unwrap().simd, "avx2");
-    assert_eq!(
-        rows_without_time(&d.join("native/wide.csv")),
-        rows_without_time(&d.join("haswell/wide.csv"))
-    );
-    assert_eq!(trainings(&native).len(), 1);
-    assert_eq!(trainings(&native), trainings(&haswell));
+    assert_same_wide_runs(&d, "native", "haswell");
 }

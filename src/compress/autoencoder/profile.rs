@@ -68,8 +68,5 @@ pub fn gemm_gflops(n: usize, reps: usize) -> f64 {
 /// on a CPU with AVX-512F unless `ISAC_SIMD` caps it (`avx2`, `portable`).
 /// The products are bit-identical either way (vendor/gemm-common/README.md).
 pub fn gemm_runs_avx512() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    return std::arch::is_x86_feature_detected!("avx512f") && gemm_common::wide_kernels_allowed();
-    #[cfg(not(target_arch = "x86_64"))]
-    false
+    crate::base::isa::Backend::avx512().is_some() && gemm_common::wide_kernels_allowed()
 }

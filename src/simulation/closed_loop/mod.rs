@@ -228,13 +228,12 @@ pub fn run(spec: &LoopSpec<'_>) -> LoopOutput {
             .collect()
     });
     let (mut sent, mut used) = (vec![0u64; spec.links.len()], vec![0u64; spec.links.len()]);
-    let mut coded = (spec.innovation.is_some()
-        || spec.entropy_coding && spec.links.iter().any(|l| l.quantizer.is_some()))
-    .then_some((0u64, 0usize));
+    // The chunks that coded anything say so; their streams' totals add up.
+    let mut coded: Option<(u64, usize)> = None;
     for out in outs {
-        if let (Some(total), Some(part)) = (coded.as_mut(), out.coded) {
-            total.0 += part.0;
-            total.1 += part.1;
+        if let Some(part) = out.coded {
+            let total = coded.get_or_insert((0, 0));
+            *total = (total.0 + part.0, total.1 + part.1);
         }
         for (total, part) in used.iter_mut().zip(&out.used) {
             *total += part;
