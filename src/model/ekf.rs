@@ -22,6 +22,9 @@
 
 use nalgebra::{DMatrix, DVector};
 
+mod lanes;
+pub use lanes::{LaneScratch, Lanes};
+
 use crate::base::error::{Error, Result};
 use crate::model::kalman::MeasurementModel;
 use crate::model::Plant;

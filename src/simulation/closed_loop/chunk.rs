@@ -6,10 +6,19 @@ use super::*;
 
 /// The per-round state of an EKF in a chunk.
 pub(super) struct Tracking {
-    /// Posterior covariances, one per round.
-    pub(super) cov: Vec<DMatrix<f64>>,
+    /// Posterior covariances, one lane per round.
+    pub(super) cov: Lanes,
     /// Offline only: the reference filter's.
-    pub(super) cov_ref: Vec<DMatrix<f64>>,
+    pub(super) cov_ref: Lanes,
+    /// Every round's stacked Jacobian and innovation, and the corrections
+    /// and losses of track of one update ([`EkfModel::update_lanes`]).
+    pub(super) jac_lanes: Lanes,
+    pub(super) innov_lanes: Lanes,
+    pub(super) dx: Vec<f64>,
+    pub(super) lost_now: Vec<bool>,
+    /// The update's scratch, for the filter fed y^ and the reference filter.
+    pub(super) scratch: LaneScratch,
+    pub(super) scratch_ref: LaneScratch,
     /// Per round: has it lost track?
     pub(super) lost: Vec<bool>,
     /// Scratch: the stacked Jacobian (`m x N_x`), innovation (`m`) and one
@@ -219,12 +228,18 @@ impl Chunk {
             first_round: start as u64,
             backend,
             tracking: spec.ekf.map(|ekf| Tracking {
-                cov: vec![ekf.sigma0.clone(); n],
+                cov: Lanes::broadcast(&ekf.sigma0, n),
                 cov_ref: if spec.mode == Mode::Offline {
-                    vec![spec.reference_ekf.unwrap_or(ekf).sigma0.clone(); n]
+                    Lanes::broadcast(&spec.reference_ekf.unwrap_or(ekf).sigma0, n)
                 } else {
-                    Vec::new()
+                    Lanes::default()
                 },
+                jac_lanes: Lanes::broadcast(&constant_jacobian(&spec.links), n),
+                innov_lanes: Lanes::zeros(m, 1, n),
+                dx: vec![0.0; spec.plant.nx() * n],
+                lost_now: vec![false; n],
+                scratch: LaneScratch::default(),
+                scratch_ref: LaneScratch::default(),
                 lost: vec![false; n],
                 jac: constant_jacobian(&spec.links),
                 innov: DVector::zeros(m),

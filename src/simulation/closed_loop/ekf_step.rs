@@ -1,9 +1,10 @@
-//! The EKF's measurement update of a chunk, round by round.
+//! The EKF's measurement update of a chunk, all rounds at once
+//! ([`EkfModel::update_lanes`]: each round's bits are the per-round update's).
 
 #[allow(unused_imports)]
 use super::*;
 
-/// One EKF measurement update for all rounds of a chunk, round by round.
+/// One EKF measurement update for all rounds of a chunk.
 pub(super) struct EkfStep<'s, 'a> {
     pub(super) spec: &'s LoopSpec<'a>,
     pub(super) ekf: &'s EkfModel,
@@ -16,14 +17,9 @@ impl EkfStep<'_, '_> {
     /// Predicts x^_{t|t-1} from `xh` and the controls, then corrects each
     /// round with the stacked `received` observations, linearised at its
     /// prediction; `reference`: the offline reference filter (its own
-    /// covariances; its losses of track are not counted).
-    pub(super) fn update(
-        &mut self,
-        xh: &mut [f64],
-        received: &[&Batch],
-        reference: bool,
-        mut gains: Option<&mut [f64]>,
-    ) {
+    /// covariances; its losses of track are not counted); `gains`: every
+    /// round's gain on y^ (`N_x x m`, row-major, round after round).
+    pub(super) fn update(&mut self, xh: &mut [f64], received: &[&Batch], reference: bool, gains: Option<&mut [f64]>) {
         let nx = self.spec.plant.nx();
         let n = xh.len() / nx;
         self.pred.fill(0.0);
@@ -36,31 +32,46 @@ impl EkfStep<'_, '_> {
             }
             let mut row = 0;
             for (link, y) in self.spec.links.iter().zip(received) {
-                // The rows that do not change were set once ([`constant_jacobian`]).
+                // The rows that do not change were set once ([`constant_jacobian`]),
+                // in every lane: only an array's position columns move.
                 let y = y.as_slice();
                 observe_link(link, &xp, |r| y[r * n + j], row, false, t);
-                row += link.obs_dim();
-            }
-            let cov = if reference { &mut t.cov_ref[j] } else { &mut t.cov[j] };
-            let (dx, lost) = match gains.as_deref_mut() {
-                None => self.ekf.update(cov, &t.jac, &t.innov),
-                Some(out) => {
-                    let m = t.innov.len();
-                    let mut g = DMatrix::zeros(nx, m);
-                    let r = self.ekf.update_with_gain(cov, &t.jac, &t.innov, Some(&mut g), None);
-                    for k in 0..nx {
-                        for c in 0..m {
-                            out[(j * nx + k) * m + c] = g[(k, c)];
-                        }
+                let o = link.obs_dim();
+                if link.array.is_some() {
+                    for r in row..row + o {
+                        t.jac_lanes.at_mut(r, 0)[j] = t.jac[(r, 0)];
+                        t.jac_lanes.at_mut(r, 1)[j] = t.jac[(r, 1)];
                     }
-                    r
                 }
-            };
-            for i in 0..nx {
-                xh[i * n + j] = xp[i] + dx[i];
+                row += o;
             }
-            if !reference {
-                t.lost[j] |= lost;
+            t.innov_lanes.set_vector_lane(j, t.innov.as_slice());
+        }
+        let (cov, scratch) = if reference {
+            (&mut t.cov_ref, &mut t.scratch_ref)
+        } else {
+            (&mut t.cov, &mut t.scratch)
+        };
+        self.ekf.update_lanes(
+            cov,
+            &t.jac_lanes,
+            &t.innov_lanes,
+            scratch,
+            &mut t.dx,
+            &mut t.lost_now,
+            gains,
+        );
+        for (x, (p, d)) in xh
+            .chunks_exact_mut(n)
+            .zip(self.pred.chunks_exact(n).zip(t.dx.chunks_exact(n)))
+        {
+            for j in 0..n {
+                x[j] = p[j] + d[j];
+            }
+        }
+        if !reference {
+            for (l, &now) in t.lost.iter_mut().zip(&t.lost_now) {
+                *l |= now;
             }
         }
     }

@@ -36,7 +36,7 @@ use crate::compress::quantizer::Quantizer;
 use crate::compress::Targets;
 use crate::compress::{Batch, Compressor};
 use crate::model::channel::LinkChannel;
-use crate::model::ekf::EkfModel;
+use crate::model::ekf::{EkfModel, LaneScratch, Lanes};
 use crate::model::innovation::InnovationCode;
 use crate::model::kalman::GainSchedule;
 use crate::model::lqr::Lqr;
