@@ -4,7 +4,10 @@
 
 mod util;
 
+mod autoencoder_findings;
+mod channel_findings;
 mod coded_findings;
 mod docs;
 mod findings;
+mod innovation_findings;
 mod regression;

@@ -1,6 +1,7 @@
 //! The innovation code (`method = "innovation"`): on a scalar plant its
 //! coded rate against the rate bound's closed form, its simulated cost
-//! against the cost it is designed for, and bad input refused.
+//! against the cost it is designed for, the same for one encoder per
+//! sensor (`innovation-per-sensor`), and bad input refused.
 
 use isac::experiment::bound::BoundManifest;
 
@@ -82,6 +83,42 @@ fn on_a_scalar_plant_the_code_comes_within_a_bit_of_the_closed_form_bound_at_its
 }
 
 #[test]
+fn one_encoder_per_sensor_reaches_its_designed_cost_above_the_centralised_bound() {
+    // Two sensors of the scalar plant, each coding its own observation's
+    // innovation against the fusion centre's prediction.
+    let two = edit(
+        SCALAR,
+        "[simulation]",
+        "[[sensors]]\nobs_dim = 1\nc = [[1.0]]\nnoise = 2.0\n[simulation]",
+    )
+    .replace("methods = [\"innovation\"]", "methods = [\"innovation-per-sensor\"]");
+    let d = Dir::new();
+    d.create("scalar.toml", &two);
+    d.isac(&["run", "scalar.toml", "--out", "a", "-q"]).ok();
+    d.isac(&["bound", "scalar.toml", "--out", "a", "-q"]).ok();
+    let bound = BoundManifest::read(&d.join("a/scalar_bound.json")).unwrap();
+    let j_lqg = bound.curves[0].j_lqg;
+    let rows = d.csv("a/scalar.csv");
+    let coded: Vec<&Row> = rows.iter().filter(|r| r["method"] == "innovation-per-sensor").collect();
+    assert_eq!(coded.len(), 3);
+    for r in coded {
+        let ratio = value(r, "cost_ratio");
+        let (cost, se) = (value(r, "lqr_cost"), value(r, "lqr_cost_se"));
+        assert!(
+            (cost - ratio * j_lqg).abs() < 4.0 * se,
+            "ratio {ratio}: L3 {cost} +- {se} against {}",
+            ratio * j_lqg
+        );
+        // No causal scheme goes below the bound at the cost it reaches.
+        let (bits, bound_bits) = (value(r, "coded_bits_per_step"), value(r, "bound_bits_per_step"));
+        assert!(
+            bits > bound_bits,
+            "ratio {ratio}: {bits} coded against the bound {bound_bits}"
+        );
+    }
+}
+
+#[test]
 fn bad_innovation_input_is_a_one_line_error_naming_the_key() {
     let d = Dir::new();
     d.create("out/scalar.csv", "precious");
@@ -122,6 +159,12 @@ fn bad_innovation_input_is_a_one_line_error_naming_the_key() {
         (
             "a lossy link",
             format!("{SCALAR}\n[link]\nloss = 0.1\n"),
+            "sweep[1].methods",
+        ),
+        (
+            "one encoder per sensor under the EKF",
+            edit(SCALAR, "[[sensors]]", "[filter]\nkind = \"ekf\"\n[[sensors]]")
+                .replace("\"innovation\"", "\"innovation-per-sensor\""),
             "sweep[1].methods",
         ),
         (

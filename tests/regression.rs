@@ -21,6 +21,7 @@ const REDUCED: &[(&str, &[&str])] = &[
         ],
     ),
     ("bits_alloc", &["sweep.0.bit_budgets=[8]"]),
+    ("bits_alloc_coded", &["sweep.0.bit_budgets=[8]"]),
 ];
 
 /// Every row of `fresh` is the committed row of its `point_id`, `best`,

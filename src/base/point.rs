@@ -21,6 +21,11 @@ pub enum Method {
     /// dithered and entropy coded, for a target cost ratio
     /// ([`crate::model::innovation`]).
     Innovation,
+    /// The innovation code with one encoder per sensor: each sensor codes
+    /// its own observation's innovation against the fusion centre's
+    /// prediction ([`crate::model::per_sensor_innovation`]).
+    #[serde(rename = "innovation-per-sensor")]
+    InnovationPerSensor,
 }
 
 impl std::str::FromStr for Method {
@@ -32,8 +37,9 @@ impl std::str::FromStr for Method {
             "ae" => Ok(Method::Ae),
             "task" => Ok(Method::Task),
             "innovation" => Ok(Method::Innovation),
+            "innovation-per-sensor" => Ok(Method::InnovationPerSensor),
             _ => Err(format!(
-                "unknown method `{s}` (expected uc, pca, ae, task or innovation)"
+                "unknown method `{s}` (expected uc, pca, ae, task, innovation or innovation-per-sensor)"
             )),
         }
     }
@@ -48,7 +54,14 @@ impl Method {
             Method::Ae => "ae",
             Method::Task => "task",
             Method::Innovation => "innovation",
+            Method::InnovationPerSensor => "innovation-per-sensor",
         }
+    }
+
+    /// True for the innovation codes (one encoder, or one per sensor):
+    /// their loop is their own, designed for a cost ratio.
+    pub fn is_innovation(self) -> bool {
+        matches!(self, Method::Innovation | Method::InnovationPerSensor)
     }
 
     /// True for compressors that are linear maps (UC, PCA, task): the

@@ -23,7 +23,7 @@ fn settings(sw: &Sweep, method: Method, obs: &[usize]) -> Vec<Setting> {
         return out;
     }
     let splits = allocations(sw, method, obs).unwrap_or_default();
-    if method == Method::Innovation {
+    if method.is_innovation() {
         // The code brings its own quantiser: no bits per component.
         return splits.into_iter().map(|k| (k, Vec::new())).collect();
     }
@@ -36,7 +36,7 @@ fn settings(sw: &Sweep, method: Method, obs: &[usize]) -> Vec<Setting> {
 /// The cost ratios of a sweep's points of `method`: `[sweep] cost_ratios`
 /// for the innovation code, none for every other method.
 fn cost_ratios(sw: &Sweep, method: Method) -> Vec<Option<Exact>> {
-    if method == Method::Innovation {
+    if method.is_innovation() {
         sw.cost_ratios.iter().map(|&r| Some(Exact::from(r))).collect()
     } else {
         vec![None]
@@ -47,7 +47,7 @@ fn cost_ratios(sw: &Sweep, method: Method) -> Vec<Option<Exact>> {
 /// searched greedily: their points are found while the search runs).
 fn allocations(sw: &Sweep, method: Method, obs: &[usize]) -> Option<Vec<Vec<usize>>> {
     Some(match (&sw.allocation, method) {
-        (_, Method::Innovation) => vec![obs.to_vec()],
+        (_, m) if m.is_innovation() => vec![obs.to_vec()],
         (Allocation::Explicit(list), _) => list.clone(),
         (_, Method::Uc) => vec![obs.to_vec()],
         (Allocation::Uniform(ks), _) => ks.iter().map(|&k| vec![k; obs.len()]).collect(),

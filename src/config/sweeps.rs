@@ -73,7 +73,7 @@ pub(super) fn validate_sweep(
             ),
             (
                 "methods",
-                rw.methods.contains(&Method::Innovation),
+                rw.methods.iter().any(|m| m.is_innovation()),
                 "innovation (the rate program it is designed from is linear-Gaussian)",
             ),
             (
@@ -133,11 +133,14 @@ fn validate_cost_ratios(
     raw: &RawConfig,
     err: &dyn Fn(&str, String) -> Error,
 ) -> Result<()> {
-    let innovation = rw.methods.contains(&Method::Innovation);
+    let innovation = rw.methods.iter().any(|m| m.is_innovation());
     if !innovation {
         return match rw.cost_ratios.is_empty() {
             true => Ok(()),
-            false => Err(err("cost_ratios", "applies to method innovation only".into())),
+            false => Err(err(
+                "cost_ratios",
+                "applies to methods innovation and innovation-per-sensor only".into(),
+            )),
         };
     }
     if rw.cost_ratios.is_empty() {
@@ -321,7 +324,7 @@ pub(super) fn validate_allocation(
         }
         return Ok(Allocation::Budgets(rw.budgets.clone(), rw.search, rw.budget_rule));
     }
-    let compressing = rw.methods.iter().any(|m| !matches!(m, Method::Uc | Method::Innovation));
+    let compressing = rw.methods.iter().any(|m| !(*m == Method::Uc || m.is_innovation()));
     if compressing && rw.comp_dims.is_empty() {
         return Err(err(
             "comp_dims",

@@ -16,6 +16,7 @@ use crate::compress::quantised_training::QuantizerTraining;
 use crate::compress::quantizer::{self, Quantizer, QuantizerKind};
 use crate::compress::{Compressor, Identity, TaskEncoder};
 use crate::config::{Experiment, Search};
+use crate::experiment::bound::LqgRate;
 use crate::experiment::fit::{FitKey, Fits};
 use crate::experiment::innovation;
 use crate::experiment::plan::Plan;
@@ -237,7 +238,7 @@ impl Evaluator<'_> {
     /// allocated 0 dims sends nothing: it is left out of the filter's
     /// measurement model, and its recon MSE is empty.
     pub fn evaluate(&self, point: &Point, search: Option<Search>, selecting: bool) -> Result<PointResult> {
-        if point.method == Method::Innovation {
+        if point.method.is_innovation() {
             return self.evaluate_innovation(point, search);
         }
         let (exp, system) = (self.exp, self.system);
@@ -330,6 +331,11 @@ impl Evaluator<'_> {
             (true, Mode::Offline) => uc.as_ref().and_then(|u| u.spectral_radius),
             (true, Mode::Online) => system.spectral_radius(exp, &links()).ok(),
         };
+        // Coded rows: the bound at the cost reached, as for the innovation code.
+        let bound_bits_per_step = match (coded, uc.as_deref().filter(|_| paired_rows)) {
+            (Some(_), Some(uc)) => bound_at_cost_reached(&LqgRate::of(system, &point.obs_dims)?, &metrics, uc),
+            _ => None,
+        };
         Ok(PointResult {
             search,
             outlook,
@@ -339,6 +345,7 @@ impl Evaluator<'_> {
             per_round,
             entropy_bits_per_step: entropy,
             coded_bits_per_step: coded,
+            bound_bits_per_step,
             arrival_rate,
             tx_rate,
             ..PointResult::new(point.clone(), metrics, started.elapsed().as_secs_f64())
@@ -369,18 +376,7 @@ impl Evaluator<'_> {
         } else {
             VersusUc::default()
         };
-        // The cost ratio reached: the row's L3 over the uncompressed loop's
-        // on the same rounds (its row's L3); the bound is read at that ratio
-        // times J_LQG.
-        let uc_cost = uc
-            .per_round
-            .as_ref()
-            .and_then(|r| mean(estimate(r.lqr_cost.iter().flatten().copied())));
-        let reached = mean(metrics.lqr_cost).zip(uc_cost).map(|(own, uc)| own / uc);
-        let bound_bits_per_step = reached
-            .filter(|&r| r > 1.0)
-            .map(|r| design.rate.bits_at(r * design.rate.j_lqg))
-            .transpose()?;
+        let bound_bits_per_step = bound_at_cost_reached(&design.rate, &metrics, &uc);
         Ok(PointResult {
             search,
             vs_uc,
@@ -390,6 +386,27 @@ impl Evaluator<'_> {
             ..PointResult::new(point.clone(), metrics, started.elapsed().as_secs_f64())
         })
     }
+}
+
+/// Rows whose cost ratio reached is above this get no bound: far above
+/// J_LQG the bound sits at its floor, and the conic solver slows and may
+/// not converge there.
+pub const BOUND_RATIO_MAX: f64 = 10.0;
+
+/// The rate bound at the cost ratio a row reaches: its L3 over the
+/// uncompressed loop's on the same rounds (`uc`'s), times J_LQG. `None`
+/// when the row is not above the uncompressed loop (no finite rate is
+/// needed there) or above [`BOUND_RATIO_MAX`] times it, when either cost
+/// is missing, and when the conic solver does not converge.
+fn bound_at_cost_reached(rate: &LqgRate, metrics: &PointMetrics, uc: &UcReference) -> Option<f64> {
+    let uc_cost = uc
+        .per_round
+        .as_ref()
+        .and_then(|r| mean(estimate(r.lqr_cost.iter().flatten().copied())));
+    let reached = mean(metrics.lqr_cost).zip(uc_cost).map(|(own, uc)| own / uc)?;
+    (reached > 1.0 && reached <= BOUND_RATIO_MAX)
+        .then(|| rate.bits_at(reached * rate.j_lqg).ok())
+        .flatten()
 }
 
 /// The coded streams' length of a point's test rounds, in bits per step

@@ -389,7 +389,7 @@ fn fit_one(
     let mut snapshots = Vec::new();
     let c: Arc<dyn Compressor> = match key.method {
         Method::Pca => Arc::new(Pca::fit(&recs[s], k)?),
-        Method::Uc | Method::Task | Method::Innovation => {
+        Method::Uc | Method::Task | Method::Innovation | Method::InnovationPerSensor => {
             unreachable!("{} is not fitted to recordings", key.method.name())
         }
         Method::Ae => {

@@ -8,11 +8,12 @@
 //! posterior x^_{t|t} is the source the code describes.
 
 use crate::base::error::{Error, Result};
-use crate::base::point::Point;
+use crate::base::point::{Method, Point};
 use crate::compress::{Compressor, Identity};
 use crate::config::Experiment;
 use crate::experiment::bound::LqgRate;
 use crate::model::innovation::InnovationCode;
+use crate::model::per_sensor_innovation::{SensorRows, Target};
 use crate::simulation::link::Link;
 use crate::system::System;
 
@@ -38,8 +39,32 @@ pub fn design(exp: &Experiment, system: &System, point: &Point, links: &[Link<'_
         .ok_or_else(|| Error::Numerical(format!("{}: an innovation point needs a cost ratio", point.label())))?
         .get();
     let rate = LqgRate::of(system, &point.obs_dims)?;
-    let solution = rate.problem.min_bits((ratio - 1.0) * rate.j_lqg)?;
-    let sources = system.innovation_sources(exp, links)?;
-    let code = InnovationCode::design(&rate.problem.a, &rate.problem.w, &solution.posterior, &sources)?;
+    let code = if point.method == Method::InnovationPerSensor {
+        // Each sensor's rows of the stacked model, and the cost it is held to.
+        let model = system.uncompressed_model(&point.obs_dims);
+        let mut blocks = Vec::new();
+        let mut row = 0;
+        for &o in &point.obs_dims {
+            blocks.push((
+                model.c.rows(row, o).into_owned(),
+                model.r.view((row, row), (o, o)).into_owned(),
+            ));
+            row += o;
+        }
+        let sensors: Vec<SensorRows> = blocks.iter().map(|(c, r)| SensorRows { c, r }).collect();
+        let theta = system.lqr.error_weight(&system.plant);
+        let target = Target {
+            theta: &theta,
+            j_lqg: rate.j_lqg,
+            posterior: &rate.posterior,
+            ratio,
+        };
+        let (sigma0, steps) = (exp.plant().initial_covariance, exp.simulation().steps);
+        InnovationCode::per_sensor(&system.plant, &sensors, &target, sigma0, steps)?
+    } else {
+        let solution = rate.problem.min_bits((ratio - 1.0) * rate.j_lqg)?;
+        let sources = system.innovation_sources(exp, links)?;
+        InnovationCode::design(&rate.problem.a, &rate.problem.w, &solution.posterior, &sources)?
+    };
     Ok(Design { rate, code })
 }

@@ -166,7 +166,7 @@ impl CostModel<'_> {
             Method::Pca => 4.0 * (o * k) as f64,
             Method::Task => 4.0 * (o * k) as f64,
             // The sensor's own filter, the coded directions and the fusion centre's update.
-            Method::Innovation => 4.0 * (o * self.exp.nx()) as f64,
+            Method::Innovation | Method::InnovationPerSensor => 4.0 * (o * self.exp.nx()) as f64,
             Method::Ae => autoencoder::forward_flops(o, k, &self.exp.raw.autoencoder.hidden),
         }
     }

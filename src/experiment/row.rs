@@ -37,11 +37,12 @@
 //! links. `threshold` is event-triggered sending's innovation threshold and
 //! `tx_rate` the fraction of steps at which each sensor sent (simulated
 //! rows); both empty when every step sends. `cost_ratio` is the innovation
-//! code's target J / J_LQG, `coded_bits_per_step` the length of its coded
-//! streams per step (every round's stream, sealed, over rounds times
-//! steps), and `bound_bits_per_step` the rate bound at the cost the row
-//! reaches (J_LQG times its L3 over the uncompressed loop's on the same
-//! rounds); all three empty for other methods.
+//! code's target J / J_LQG (empty for other methods), `coded_bits_per_step`
+//! the length of the coded streams per step (every round's stream, sealed,
+//! over rounds times steps), and `bound_bits_per_step` the rate bound at the
+//! cost the row reaches (J_LQG times its L3 over the uncompressed loop's on
+//! the same rounds); both empty but on innovation rows and entropy-coded
+//! links (`[link] coding`).
 //! `point_id` is the row's identity
 //! ([`crate::experiment::plan`]); `check` is a BLAKE3 checksum of every
 //! other field but `seconds`, so a row edited by hand is detected when the
@@ -187,9 +188,11 @@ pub struct PointResult {
     /// Simulated rows of event-triggered sending: per sensor, the fraction
     /// of steps at which it sent (CSV `tx_rate`).
     pub tx_rate: Option<Vec<Option<f64>>>,
-    /// Innovation rows: the coded streams' bits per step (CSV `coded_bits_per_step`).
+    /// Innovation rows and entropy-coded links: the coded streams' bits per
+    /// step (CSV `coded_bits_per_step`).
     pub coded_bits_per_step: Option<f64>,
-    /// Innovation rows: the rate bound at the cost reached (CSV `bound_bits_per_step`).
+    /// Innovation rows and entropy-coded links: the rate bound at the cost
+    /// reached (CSV `bound_bits_per_step`).
     pub bound_bits_per_step: Option<f64>,
 }
 

@@ -42,11 +42,24 @@ use crate::base::error::{Error, Result};
 /// leaves such s_i at round-off).
 pub const RANK_TOLERANCE: f64 = 1e-6;
 
+/// What an innovation code's directions act on.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CodeSource {
+    /// The encoder's Kalman estimate against the fusion centre's
+    /// prediction, x^_{t|t} - x~^-_t (one encoder that sees every sensor).
+    Estimate,
+    /// Each sensor's observation against the fusion centre's prediction of
+    /// it, y_t - C x~^-_t (one encoder per sensor,
+    /// [`crate::model::per_sensor_innovation`]).
+    Observations,
+}
+
 /// The innovation code of one design: its coded directions, its quantiser
 /// steps, and per step the fusion centre's gain and each symbol's model.
 #[derive(Clone, Debug)]
 pub struct InnovationCode {
-    /// The coded directions C~ (`r x N_x`).
+    /// The coded directions C~ (`r x N_x` on the estimate, `r x m` on the
+    /// stacked observations).
     pub c: DMatrix<f64>,
     /// Quantiser step Delta_i = sqrt(12 / s_i) of each coded component.
     pub step: Vec<f64>,
@@ -58,8 +71,11 @@ pub struct InnovationCode {
     /// component of the innovation, sqrt((C~ Pi_t C~')_ii), both ends' model
     /// of its symbol.
     pub sd: Vec<Vec<f64>>,
-    /// Per step t (index t - 1): the covariance P_t of x~_t - x^_t.
+    /// Per step t (index t - 1): the covariance P_t of x~_t - x^_t (of
+    /// x~_t - x_t for a code on the observations).
     pub posterior: Vec<DMatrix<f64>>,
+    /// What the directions act on.
+    pub source: CodeSource,
 }
 
 impl InnovationCode {
@@ -134,6 +150,7 @@ impl InnovationCode {
             gains,
             sd,
             posterior,
+            source: CodeSource::Estimate,
         })
     }
 

@@ -12,6 +12,7 @@ pub mod intermittent;
 pub mod kalman;
 pub mod lapack;
 pub mod lqr;
+pub mod per_sensor_innovation;
 pub mod plant;
 pub mod sdp;
 pub mod sensor;

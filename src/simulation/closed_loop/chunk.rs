@@ -538,7 +538,15 @@ impl Chunk {
         // The innovation code: the fusion centre's estimate drives the
         // controller and is the one L2 measures.
         if let (Some(code), Some(state)) = (spec.innovation, self.innovation.as_mut()) {
-            state.step(spec, code, &self.xh, &self.u, t, (self.backend, self.first_round));
+            state.step(
+                spec,
+                code,
+                &self.xh,
+                &self.y,
+                &self.u,
+                t,
+                (self.backend, self.first_round),
+            );
         }
         let estimate = self.innovation.as_ref().map_or(&self.xh, |s| &s.xc);
         let drive = if offline { &self.xh_ref } else { estimate };

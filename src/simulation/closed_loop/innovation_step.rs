@@ -11,7 +11,7 @@
 use super::*;
 
 use crate::compress::entropy_coder::{RoundStreams, SymbolModel};
-use crate::model::innovation::InnovationCode;
+use crate::model::innovation::{CodeSource, InnovationCode};
 
 /// The largest |symbol| of a coded component: a quantised innovation
 /// beyond SUPPORT steps is clipped (both ends use the clipped symbol).
@@ -40,7 +40,7 @@ impl Innovating {
         Innovating {
             xc: spec.x0.iter().flat_map(|&v| std::iter::repeat_n(v, n)).collect(),
             pred: vec![0.0; spec.plant.nx() * n],
-            diff: vec![0.0; spec.plant.nx() * n],
+            diff: vec![0.0; code.c.ncols() * n],
             q: vec![0.0; code.rank() * n],
             dither,
             u: [vec![0.0; n], vec![0.0; n]],
@@ -48,14 +48,17 @@ impl Innovating {
         }
     }
 
-    /// Step t: code x^_{t|t} (`xh`) against the prediction from x~_{t-1} and
+    /// Step t: code x^_{t|t} (`xh`), or with one encoder per sensor each
+    /// link's observation (`y`), against the prediction from x~_{t-1} and
     /// u_{t-1} (`u`), and update x~_t.
     #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
     pub(super) fn step(
         &mut self,
         spec: &LoopSpec<'_>,
         code: &InnovationCode,
         xh: &[f64],
+        y: &[Batch],
         u: &[f64],
         t: usize,
         at: (Backend, u64),
@@ -64,9 +67,25 @@ impl Innovating {
         let nx = spec.plant.nx();
         self.pred.fill(0.0);
         predict(spec.plant, &self.xc, u, &mut self.pred, n);
-        for ((d, &x), &p) in self.diff.iter_mut().zip(xh).zip(&self.pred) {
-            *d = x - p;
+        match code.source {
+            CodeSource::Estimate => {
+                for ((d, &x), &p) in self.diff.iter_mut().zip(xh).zip(&self.pred) {
+                    *d = x - p;
+                }
+            }
+            CodeSource::Observations => {
+                // e^s = y^s - C^s x~^-, link after link.
+                let mut row = 0;
+                for (link, y) in spec.links.iter().zip(y) {
+                    let o = link.obs_dim();
+                    let e = &mut self.diff[row * n..(row + o) * n];
+                    e.copy_from_slice(y.as_slice());
+                    add_c_times(&link.c, &self.pred, e, n, -1.0);
+                    row += o;
+                }
+            }
         }
+        let d = code.c.ncols();
         for i in 0..code.rank() {
             if i % 2 == 0 {
                 let [u1, u2] = &mut self.u;
@@ -74,7 +93,7 @@ impl Innovating {
             }
             let q = &mut self.q[i * n..(i + 1) * n];
             q.fill(0.0);
-            with_coeffs!(nx, |k| code.c[(i, k)], |c| lincomb(q, c, &self.diff, n));
+            with_coeffs!(d, |k| code.c[(i, k)], |c| lincomb(q, c, &self.diff, n));
             let (step, uniform) = (code.step[i], &self.u[i % 2]);
             let sd = code.sd[t - 1][i] / step;
             let top = f64::from(SUPPORT);
