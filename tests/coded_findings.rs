@@ -113,3 +113,48 @@ fn the_coded_bits_table_is_the_committed_rows() {
         "docs/quantised-links.md lacks the table:\n{table}"
     );
 }
+
+#[test]
+fn against_the_limit_at_the_cost_reached_the_innovation_code_is_closest() {
+    // docs/quantised-links.md, "Against the limit at the cost reached":
+    // the gaps of the coded table in results/figures/bits.md (held to the
+    // committed rows by tests/docs.rs), and why the innovation code's
+    // cheapest row within 5% is the one designed for 1.02.
+    let figure = std::fs::read_to_string(Dir::repo().join("results/figures/bits.md")).unwrap();
+    let coded = figure.split("\n\n").nth(1).expect("bits.md's coded table");
+    let gap = |scheme: &str, within: &str| -> (String, String) {
+        let line = coded
+            .lines()
+            .find(|l| l.starts_with(&format!("| {scheme} | {within} |")))
+            .unwrap_or_else(|| panic!("no {scheme} at {within}"));
+        let cells: Vec<&str> = line.split('|').map(str::trim).collect();
+        (cells[4].to_string(), cells[7].to_string())
+    };
+    for (scheme, within, sends, gap_bits) in [
+        ("task", "5%", "2 x 3", "1.28"),
+        ("task", "1%", "2 x 4", "1.78"),
+        ("pca", "5%", "4 x 3", "5.26"),
+        ("pca", "1%", "4 x 4", "7.18"),
+        ("innovation", "5%", "design 1.02", "0.60"),
+        ("innovation", "1%", "design 1.01", "0.56"),
+    ] {
+        assert_eq!(
+            gap(scheme, within),
+            (sends.to_string(), gap_bits.to_string()),
+            "{scheme} {within}"
+        );
+    }
+    for within in ["5%", "1%"] {
+        assert!(coded.contains(&format!("| ae | {within} | not reached |")));
+    }
+    let uc = committed("fig3")
+        .into_iter()
+        .find(|r| r["method"] == "uc" && r["mode"] == "online" && r["obs_dims"] == "20")
+        .map(|r| num(&r, "lqr_cost"))
+        .unwrap();
+    let designed = committed("innovation")
+        .into_iter()
+        .find(|r| r["method"] == "innovation" && r["obs_dims"] == "20" && r["cost_ratio"] == "1.05")
+        .unwrap();
+    assert_eq!(format!("{:.4}", num(&designed, "lqr_cost") / uc), "1.0509");
+}

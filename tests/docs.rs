@@ -138,9 +138,9 @@ fn the_bound_table_is_the_committed_bound_manifests() {
 
 #[test]
 fn the_bits_table_is_computed_from_the_committed_rows_and_bound() {
-    // README, "Quantised links": the table `isac plot` writes to
+    // README, "Quantised links": the tables `isac plot` writes to
     // results/figures/bits.md, from results/bits.json, the quantiser-trained
-    // autoencoders' runs and the Fig. 3 bound.
+    // autoencoders' runs, the coded rows and the Fig. 3 bound.
     let root = Dir::repo();
     let mut runs = vec![manifest(&root.join("results/bits.json"))];
     for name in ["bits_ae_noise", "bits_ae_straight"] {
@@ -159,7 +159,19 @@ fn the_bits_table_is_computed_from_the_committed_rows_and_bound() {
         page.contains(&text),
         "docs/quantised-links.md's bits table is not\n{text}"
     );
-    assert_eq!(root.read("results/figures/bits.md"), text);
+    // Its second table: the coded rows (entropy-coded links and the
+    // innovation code) against the bound at the cost each reaches.
+    let mut coded = Vec::new();
+    for name in ["bits_coded", "innovation"] {
+        coded.extend(isac::experiment::row::read(&root.join(format!("results/{name}.csv"))).unwrap());
+    }
+    let coded = isac::output::rate::CodedTable::of(&coded, &bound, &[20]).expect("coded rows at obs 20");
+    let coded = coded.markdown();
+    assert!(
+        page.contains(&coded),
+        "docs/quantised-links.md's coded table is not\n{coded}"
+    );
+    assert_eq!(root.read("results/figures/bits.md"), format!("{text}\n{coded}"));
 }
 
 /// Minutes or seconds as the docs print a duration: whole seconds below two
@@ -514,4 +526,46 @@ fn numeric_tokens_are_the_printed_measurements() {
         .collect();
     assert_eq!(got, ["31.79", "0.1971", "−0.25", "3.5e4", "+4.72"]);
     assert_eq!(without_code("a `1.5` b 2.5"), "a   b 2.5");
+}
+
+#[test]
+fn the_ekf_cost_claims_are_the_bench_log() {
+    // docs/nonlinear-ekf.md, "Cost": the per-pair speed-up of the EKF loop
+    // across rounds, and the profile's shares.
+    let log = Dir::repo().read("results/logs/bench/ekf-lanes-vs-per-round-epyc-zen4.log");
+    let ns: Vec<f64> = log
+        .lines()
+        .filter(|l| l.contains("ekf array"))
+        .map(|l| {
+            let at = l.find(" ns per round-step").unwrap();
+            l[..at].rsplit('(').next().unwrap().trim().parse().unwrap()
+        })
+        .collect();
+    assert_eq!(ns.len(), 6, "3 pairs, A then B");
+    let ratios: Vec<f64> = ns.chunks(2).map(|p| p[0] / p[1]).collect();
+    let (lo, hi) = (
+        ratios.iter().copied().fold(f64::INFINITY, f64::min),
+        ratios.iter().copied().fold(0.0, f64::max),
+    );
+    assert_eq!((format!("{lo:.2}"), format!("{hi:.2}")), ("1.29".into(), "1.32".into()));
+    let share = |symbols: &[&str]| -> f64 {
+        log.lines()
+            .filter(|l| symbols.iter().any(|s| l.ends_with(s)))
+            .map(|l| l.trim().split('%').next().unwrap().parse::<f64>().unwrap())
+            .sum()
+    };
+    let trig = share(&["__sincos_fma", "__sin_fma", "__cos_fma"]);
+    let entries = share(&["ArraySensor::entries"]);
+    let update = share(&[
+        "lanes::mul",
+        "EkfModel>::update_lanes",
+        "lanes::inverse",
+        "lanes::cholesky",
+    ]);
+    assert_eq!(
+        (format!("{trig:.1}"), format!("{entries:.1}"), format!("{update:.1}")),
+        ("30.6".into(), "8.3".into(), "27.3".into())
+    );
+    let page = doc("nonlinear-ekf.md");
+    assert!(page.contains("1.29 to 1.32 times") && page.contains("30.6%") && page.contains("27.3%"));
 }

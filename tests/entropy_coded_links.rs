@@ -46,11 +46,18 @@ fn coded_links_keep_their_rows_and_send_what_the_model_predicts() {
     for (c, f) in coded.iter().zip(&fixed) {
         let what = format!("{} {} {} bits", c["method"], c["mode"], c["bits"]);
         for (key, value) in f {
-            if !["experiment", "seconds", "coded_bits_per_step", "point_id", "check"].contains(&key.as_str()) {
+            let coded_only = ["coded_bits_per_step", "bound_bits_per_step"];
+            if !["experiment", "seconds", "point_id", "check"].contains(&key.as_str())
+                && !coded_only.contains(&key.as_str())
+            {
                 assert_eq!(&c[key], value, "{what}: {key}");
             }
         }
         assert_eq!(f["coded_bits_per_step"], "", "{what}");
+        assert_eq!(
+            f["bound_bits_per_step"], "",
+            "{what}: a bound only where the symbols are coded"
+        );
         if c["bits"].is_empty() {
             // The uncompressed reference sends real numbers: nothing coded.
             assert_eq!(c["coded_bits_per_step"], "", "{what}");
@@ -75,6 +82,18 @@ fn coded_links_keep_their_rows_and_send_what_the_model_predicts() {
             "{what}: {got} coded bits per step, the model gives {lo}..{hi}"
         );
         assert!(got < fixed_rate, "{what}: {got} coded against {fixed_rate} fixed");
+        // The bound at the cost the row reaches, where it is above the
+        // unquantised loop's (online: offline rows run that loop): no
+        // scheme codes below it.
+        let online = c["mode"] == "online";
+        let ratio = || num(c, "lqr_cost") / (num(c, "lqr_cost") - num(c, "lqr_cost_vs_uc"));
+        if online && ratio() > 1.0 && ratio() <= 10.0 {
+            let bound = num(c, "bound_bits_per_step");
+            assert!(
+                bound > 0.0 && bound < got,
+                "{what}: {got} coded against the bound {bound}"
+            );
+        }
     }
     assert_eq!(
         quantised, 15,

@@ -22,10 +22,14 @@ pub struct PlotArgs {
 }
 
 /// `isac plot`: draws every figure the folder's results allow; Table I is
-/// printed as well as written.
+/// printed as well as written (not with `--quiet`, which prints nothing
+/// but errors).
 pub fn command(args: &PlotArgs, progress: &Progress) -> Result<()> {
     let out = args.out.clone().unwrap_or_else(|| args.results.join("figures"));
     let written = plot::run(&args.results, &out, &|m| progress.log(m))?;
+    if progress.quiet() {
+        return Ok(());
+    }
     if let Some(table) = written.iter().find(|p| p.extension().is_some_and(|e| e == "txt")) {
         print(&std::fs::read_to_string(table).map_err(|e| Error::io(table, "cannot read", e))?);
     }

@@ -127,22 +127,13 @@ impl InnovationCode {
         let step: Vec<f64> = snr.iter().map(|s| (12.0 / s).sqrt()).collect();
         let v = DMatrix::from_diagonal(&nalgebra::DVector::from_iterator(r, snr.iter().map(|s| 1.0 / s)));
 
-        let (mut gains, mut sd, mut posterior) = (Vec::new(), Vec::new(), Vec::new());
-        let mut cov = DMatrix::<f64>::zeros(n, n);
-        for w_t in w_steps {
-            let prior = sym(a * &cov * a.transpose() + w_t);
-            let cpc = &c * &prior * c.transpose();
-            let s = &cpc + &v;
-            let chol = s
-                .cholesky()
-                .ok_or_else(|| Error::Numerical("innovation code: singular innovation covariance".into()))?;
-            let k = chol.solve(&(&c * &prior)).transpose();
-            let ikc = DMatrix::identity(n, n) - &k * &c;
-            cov = sym(&ikc * &prior * ikc.transpose() + &k * &v * k.transpose());
-            sd.push((0..r).map(|i| cpc[(i, i)].max(0.0).sqrt()).collect());
-            gains.push(k);
-            posterior.push(cov.clone());
-        }
+        let fusion = FusionFilter {
+            a,
+            h: &c,
+            v: &v,
+            added: 0.0,
+        };
+        let (gains, sd, posterior) = fusion.run(DMatrix::zeros(n, n), w_steps.iter())?;
         Ok(InnovationCode {
             c,
             step,
@@ -163,6 +154,53 @@ impl InnovationCode {
     /// program's value at its optimum P.
     pub fn design_bits(&self) -> f64 {
         self.snr.iter().map(|s| 0.5 * (1.0 + s).log2()).sum()
+    }
+}
+
+/// The fusion centre's filter of a code's measurements q_t = H s_t + noise
+/// (covariance `v`) of a source s_t = A s_{t-1} + (drive of covariance
+/// W_t): per step its gain K_t, each coded component's prior standard
+/// deviation sqrt((H Pi_t H')_ii + added), and its posterior P_t.
+pub(crate) struct FusionFilter<'m> {
+    /// The source's dynamics A.
+    pub a: &'m DMatrix<f64>,
+    /// The coded rows H.
+    pub h: &'m DMatrix<f64>,
+    /// The measurement noise covariance V.
+    pub v: &'m DMatrix<f64>,
+    /// Variance each component's prior has beyond H Pi_t H' (its sensor
+    /// noise, for a code on the observations).
+    pub added: f64,
+}
+
+/// Per step: the gains, the components' prior sds, the posteriors.
+type Recursion = (Vec<DMatrix<f64>>, Vec<Vec<f64>>, Vec<DMatrix<f64>>);
+
+impl FusionFilter<'_> {
+    /// The Riccati recursion from P_0 = `cov` over the steps' driving
+    /// covariances `drives` (Joseph form, symmetrised).
+    pub(crate) fn run<'w>(
+        &self,
+        mut cov: DMatrix<f64>,
+        drives: impl Iterator<Item = &'w DMatrix<f64>>,
+    ) -> Result<Recursion> {
+        let (n, r) = (self.a.nrows(), self.h.nrows());
+        let sym = |m: DMatrix<f64>| (&m + m.transpose()) * 0.5;
+        let (mut gains, mut sd, mut posterior) = (Vec::new(), Vec::new(), Vec::new());
+        for w_t in drives {
+            let prior = sym(self.a * &cov * self.a.transpose() + w_t);
+            let hph = self.h * &prior * self.h.transpose();
+            let chol = (&hph + self.v)
+                .cholesky()
+                .ok_or_else(|| Error::Numerical("innovation code: singular innovation covariance".into()))?;
+            let k = chol.solve(&(self.h * &prior)).transpose();
+            let ikh = DMatrix::identity(n, n) - &k * self.h;
+            cov = sym(&ikh * &prior * ikh.transpose() + &k * self.v * k.transpose());
+            sd.push((0..r).map(|i| (hph[(i, i)].max(0.0) + self.added).sqrt()).collect());
+            gains.push(k);
+            posterior.push(cov.clone());
+        }
+        Ok((gains, sd, posterior))
     }
 }
 

@@ -39,7 +39,7 @@
 use nalgebra::{DMatrix, DVector, SymmetricEigen};
 
 use crate::base::error::{Error, Result};
-use crate::model::innovation::{CodeSource, InnovationCode, RANK_TOLERANCE};
+use crate::model::innovation::{CodeSource, FusionFilter, InnovationCode, RANK_TOLERANCE};
 use crate::model::kalman::{self, MeasurementModel};
 use crate::model::Plant;
 
@@ -226,26 +226,17 @@ impl InnovationCode {
         }
         let step: Vec<f64> = rows.iter().map(|&(_, _, v)| (12.0 * v).sqrt()).collect();
         let snr: Vec<f64> = rows.iter().map(|&(s, i, v)| (1.0 + dirs[s].lambda[i]) / v).collect();
-        // The fusion centre's filter over the horizon from Sigma_0.
+        // The fusion centre's filter over the horizon from Sigma_0; each
+        // component's prior adds its unit sensor noise to (H Pi_t H')_ii.
         let q = plant.q_matrix();
         let rq = DMatrix::from_diagonal(&DVector::from_vec(var));
-        let sym = |m: DMatrix<f64>| (&m + m.transpose()) * 0.5;
-        let (mut gains, mut sd, mut posterior) = (Vec::new(), Vec::new(), Vec::new());
-        let mut cov = plant.eye() * sigma0;
-        for _ in 0..steps {
-            let prior = sym(&plant.a * &cov * plant.a.transpose() + &q);
-            let hph = &h * &prior * h.transpose();
-            let chol = (&hph + &rq)
-                .cholesky()
-                .ok_or_else(|| Error::Numerical("per-sensor innovation code: singular innovation covariance".into()))?;
-            let k = chol.solve(&(&h * &prior)).transpose();
-            let ikh = DMatrix::identity(nx, nx) - &k * &h;
-            cov = sym(&ikh * &prior * ikh.transpose() + &k * &rq * k.transpose());
-            // A coded component's prior: (H Pi_t H')_ii plus its unit sensor noise.
-            sd.push((0..r).map(|i| (hph[(i, i)].max(0.0) + 1.0).sqrt()).collect());
-            gains.push(k);
-            posterior.push(cov.clone());
-        }
+        let fusion = FusionFilter {
+            a: &plant.a,
+            h: &h,
+            v: &rq,
+            added: 1.0,
+        };
+        let (gains, sd, posterior) = fusion.run(plant.eye() * sigma0, std::iter::repeat_n(&q, steps))?;
         Ok(InnovationCode {
             c,
             step,
@@ -285,7 +276,10 @@ mod tests {
     use crate::model::sensor::Sensor;
     use crate::model::NX;
 
-    fn two_sensors() -> (Plant, Vec<(DMatrix<f64>, DMatrix<f64>)>) {
+    /// Each sensor's (C, R).
+    type Rows = Vec<(DMatrix<f64>, DMatrix<f64>)>;
+
+    fn two_sensors() -> (Plant, Rows) {
         let plant = Plant::double_integrator(0.1, 1.0);
         let s1 = Sensor::draw(1, 0, 20, NX, 0.02, 1.0);
         let s2 = Sensor::draw(1, 1, 20, NX, 0.02, 10.0);

@@ -13,9 +13,15 @@
 //! the predictor's stationary L3 of each linear scheme (`outlook`); the
 //! simulated rows (finite horizon, from x_0) are compared with the
 //! unquantised UC loop on the same rounds (`lqr_cost_vs_uc`).
+//!
+//! Coded rows (`[link] coding = "entropy"`, `configs/beyond/bits_coded.toml`,
+//! and the innovation code, `configs/beyond/innovation.toml`) carry the
+//! bound at the cost they reach, so [`CodedTable`] gives each scheme's gap
+//! to the limit in bits per step.
 
-use crate::base::point::{Method, Mode};
+use crate::base::point::{join, Method, Mode};
 use crate::experiment::bound::BoundManifest;
+use crate::experiment::row::PointResult;
 use crate::output::manifest::{Manifest, PointRecord};
 
 /// The cost ratios a scheme is measured at: within 5% and within 1%.
@@ -149,14 +155,7 @@ impl RateTable {
     /// rows there).
     pub fn of(runs: &[&Manifest], bound: &BoundManifest, obs_dims: &[usize]) -> Option<RateTable> {
         let curve = bound.curves.iter().find(|c| c.obs_dims == obs_dims)?;
-        let milestone = |tol: f64| {
-            curve
-                .milestones
-                .iter()
-                .find(|m| (m.cost_ratio - (1.0 + tol)).abs() < 1e-9)
-                .map(|m| m.bits_per_step)
-        };
-        let bound_bits = [milestone(TOLERANCES[0])?, milestone(TOLERANCES[1])?];
+        let bound_bits = milestones(bound, obs_dims)?;
         let schemes = schemes(runs, obs_dims);
         if schemes.is_empty() {
             return None;
@@ -244,4 +243,146 @@ fn fmt_bits(b: f64) -> String {
     } else {
         format!("{b:.2}")
     }
+}
+
+/// One entropy-coded row against the limit: its coded rate, the cost
+/// ratio it reaches and the bound at that cost (CSV
+/// `coded_bits_per_step`, `bound_bits_per_step`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct CodedRow {
+    /// The coded streams' bits per step.
+    pub coded_bits_per_step: f64,
+    /// Its L3 over the unquantised UC loop's on the same rounds.
+    pub cost_ratio: f64,
+    /// The rate bound at that cost ratio times J_LQG (`None` at or below 1).
+    pub bound_bits_per_step: Option<f64>,
+    /// What the row sends: `k x b` on a quantised link, the design cost
+    /// ratio for the innovation code (`design 1.05`).
+    pub label: String,
+}
+
+impl CodedRow {
+    /// The row of `r`, when it is an online row at `obs_dims` with coded
+    /// streams and a paired L3.
+    pub fn of(r: &PointResult, obs_dims: &[usize]) -> Option<CodedRow> {
+        if r.point.obs_dims != obs_dims || r.point.mode != Mode::Online {
+            return None;
+        }
+        let own = r.metrics.lqr_cost?.mean;
+        let uc = own - r.vs_uc.lqr_cost?.mean;
+        let label = match r.point.cost_ratio {
+            Some(ratio) => format!("design {}", ratio.get()),
+            None => format!("{} x {}", join(&r.point.comp_dims), join(&r.point.bits)),
+        };
+        Some(CodedRow {
+            coded_bits_per_step: r.coded_bits_per_step?,
+            cost_ratio: own / uc,
+            bound_bits_per_step: r.bound_bits_per_step,
+            label,
+        })
+    }
+
+    /// Coded minus bound, bits per step: the row's gap to the limit.
+    pub fn gap(&self) -> Option<f64> {
+        self.bound_bits_per_step.map(|b| self.coded_bits_per_step - b)
+    }
+}
+
+/// Every method's coded rows at some obs dims, in [`Method`] order.
+pub fn coded_schemes(rows: &[PointResult], obs_dims: &[usize]) -> Vec<(Method, Vec<CodedRow>)> {
+    let mut methods: Vec<Method> = rows.iter().map(|r| r.point.method).collect();
+    methods.sort();
+    methods.dedup();
+    methods
+        .into_iter()
+        .map(|m| {
+            let coded = rows
+                .iter()
+                .filter(|r| r.point.method == m)
+                .filter_map(|r| CodedRow::of(r, obs_dims))
+                .collect();
+            (m, coded)
+        })
+        .filter(|(_, c): &(Method, Vec<CodedRow>)| !c.is_empty())
+        .collect()
+}
+
+/// The coded rates against the bound: per method, the fewest coded bits
+/// per step among the rows within each of [`TOLERANCES`] of UC on the same
+/// rounds, with the bound at the cost each reaches.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CodedTable {
+    /// The bound's bits per step at each tolerance.
+    pub bound: [f64; 2],
+    /// Per method, its cheapest coded row at each tolerance.
+    pub schemes: Vec<(Method, [Option<CodedRow>; 2])>,
+}
+
+impl CodedTable {
+    /// The table of the coded rows of `rows` (any number of runs' CSV rows)
+    /// at the bound curve of `bound` with the same obs dims (`None` when the
+    /// bound has no such curve or no row is coded there).
+    pub fn of(rows: &[PointResult], bound: &BoundManifest, obs_dims: &[usize]) -> Option<CodedTable> {
+        let bound = milestones(bound, obs_dims)?;
+        let cheapest = |coded: &[CodedRow], tol: f64| {
+            coded
+                .iter()
+                .filter(|c| c.cost_ratio <= 1.0 + tol)
+                .min_by(|a, b| a.coded_bits_per_step.total_cmp(&b.coded_bits_per_step))
+                .cloned()
+        };
+        let schemes: Vec<_> = coded_schemes(rows, obs_dims)
+            .into_iter()
+            .map(|(m, coded)| (m, [cheapest(&coded, TOLERANCES[0]), cheapest(&coded, TOLERANCES[1])]))
+            .collect();
+        (!schemes.is_empty()).then_some(CodedTable { bound, schemes })
+    }
+
+    /// The table as Markdown (the second table of `bits.md`): per method
+    /// and tolerance, the cheapest coded row, the cost ratio it reaches,
+    /// the bound there and the gap.
+    pub fn markdown(&self) -> String {
+        let mut out = String::from(
+            "| scheme | within | coded, bits per step | sends | cost ratio reached | bound at that cost | gap (bits) |\n\
+             |---|---|---|---|---|---|---|\n",
+        );
+        let opt = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.2}"));
+        for (i, tol) in TOLERANCES.iter().enumerate() {
+            out += &format!(
+                "| bound | {:.0}% | {} | | {:.2} | | 0 |\n",
+                tol * 100.0,
+                fmt_bits(self.bound[i]),
+                1.0 + tol
+            );
+            for (method, rows) in &self.schemes {
+                out += &match &rows[i] {
+                    Some(c) => format!(
+                        "| {} | {:.0}% | {:.2} | {} | {:.4} | {} | {} |\n",
+                        method.name(),
+                        tol * 100.0,
+                        c.coded_bits_per_step,
+                        c.label,
+                        c.cost_ratio,
+                        opt(c.bound_bits_per_step),
+                        opt(c.gap())
+                    ),
+                    None => format!("| {} | {:.0}% | not reached | | | | |\n", method.name(), tol * 100.0),
+                };
+            }
+        }
+        out
+    }
+}
+
+/// The bound's bits per step at each of [`TOLERANCES`], on its curve at `obs_dims`.
+fn milestones(bound: &BoundManifest, obs_dims: &[usize]) -> Option<[f64; 2]> {
+    let curve = bound.curves.iter().find(|c| c.obs_dims == obs_dims)?;
+    let at = |tol: f64| {
+        curve
+            .milestones
+            .iter()
+            .find(|m| (m.cost_ratio - (1.0 + tol)).abs() < 1e-9)
+            .map(|m| m.bits_per_step)
+    };
+    Some([at(TOLERANCES[0])?, at(TOLERANCES[1])?])
 }

@@ -115,7 +115,7 @@ fn mul(out: &mut Lanes, a: &Lanes, ta: bool, b: &Lanes, tb: bool) {
             }
             for k in 1..ac {
                 for ((y, &x), &c) in y.iter_mut().zip(ea(i, k)).zip(eb(k, j)) {
-                    *y = x * c + *y;
+                    *y += x * c;
                 }
             }
         }
@@ -179,14 +179,14 @@ fn cholesky(m: &mut Lanes, failed: &mut [bool]) {
                 let (src, dst) = m.data.split_at_mut((i * d + j) * n);
                 let src = &src[(i * d + k) * n..][..n];
                 for ((y, &x), &f) in dst[..n].iter_mut().zip(src).zip(&factor) {
-                    *y = f * x + *y;
+                    *y += f * x;
                 }
             }
         }
         let diag = (j * d + j) * n;
         for (v, failed) in m.data[diag..diag + n].iter_mut().zip(failed.iter_mut()) {
             // f64::try_sqrt: none for a negative or NaN pivot, nor for zero.
-            if *v == 0.0 || !(*v >= 0.0) {
+            if *v == 0.0 || v.is_nan() || *v < 0.0 {
                 *failed = true;
                 *v = 1.0;
             } else {
@@ -221,7 +221,7 @@ fn inverse(out: &mut Lanes, l: &Lanes) {
             }
             for r in i + 1..d {
                 for ((y, &cf), &x) in out.at_mut(r, c).iter_mut().zip(&coeff).zip(l.at(r, i)) {
-                    *y = -cf * x + *y;
+                    *y += -cf * x;
                 }
             }
         }
@@ -309,9 +309,9 @@ impl EkfModel {
                 s.w.shape(mz, nx, n);
                 for i in 0..mz {
                     for k in 0..nx {
-                        let (src, o) = (g.at(i, k), (i * nx + k) * n);
-                        for l in 0..n {
-                            s.w.data[o + l] = d[i] * src[l];
+                        let o = (i * nx + k) * n;
+                        for (w, &x) in s.w.data[o..o + n].iter_mut().zip(g.at(i, k)) {
+                            *w = d[i] * x;
                         }
                     }
                 }
@@ -371,9 +371,9 @@ impl EkfModel {
             Some(d) => {
                 s.weighted.shape(mz, 1, n);
                 for i in 0..mz {
-                    let (src, o) = (ez.at(i, 0), i * n);
-                    for l in 0..n {
-                        s.weighted.data[o + l] = src[l] * d[i];
+                    let o = i * n;
+                    for (w, &x) in s.weighted.data[o..o + n].iter_mut().zip(ez.at(i, 0)) {
+                        *w = x * d[i];
                     }
                 }
             }
@@ -383,9 +383,9 @@ impl EkfModel {
         s.bdx.resize(n, 0.0);
         dot(&mut s.nis, &mut s.acc, mz, |i| ez.at(i, 0), |i| s.weighted.at(i, 0));
         dot(&mut s.bdx, &mut s.acc, nx, |i| s.b.at(i, 0), |i| s.dx.at(i, 0));
-        for j in 0..n {
+        for (j, lost) in lost.iter_mut().enumerate().take(n) {
             let nis = s.nis[j] - s.bdx[j];
-            lost[j] = s.failed[j] || nis.is_nan() || nis > self.lost_above;
+            *lost = s.failed[j] || nis.is_nan() || nis > self.lost_above;
         }
         for i in 0..nx {
             let (src, out) = (s.dx.at(i, 0), &mut dx_out[i * n..(i + 1) * n]);
@@ -433,7 +433,7 @@ mod tests {
         };
         for t in 0..steps {
             let mut per_round = Vec::new();
-            for j in 0..n {
+            for (j, cov) in covs.iter_mut().enumerate() {
                 let hj = DMatrix::from_fn(m, NX, |_, _| next());
                 // Some rounds far off their covariance: they lose track.
                 let scale = if j % 5 == 0 && t % 3 == 0 { 1e3 } else { 1.0 };
@@ -442,7 +442,7 @@ mod tests {
                 e.set_lane(j, &ej);
                 let mut g = DMatrix::zeros(NX, m);
                 let ev = DVector::from_column_slice(ej.as_slice());
-                let (d, l) = ekf.update_with_gain(&mut covs[j], &hj, &ev, Some(&mut g), None);
+                let (d, l) = ekf.update_with_gain(cov, &hj, &ev, Some(&mut g), None);
                 per_round.push((d, l, g));
             }
             ekf.update_lanes(&mut lanes, &h, &e, &mut scratch, &mut dx, &mut lost, Some(&mut gains));

@@ -423,6 +423,10 @@ pub(super) fn frontier(mut points: Vec<(f64, f64)>) -> Vec<(f64, f64)> {
 /// (`configs/bits_ae_*.toml`) that the bits figure and table add to `bits.json`'s schemes.
 pub(super) const QUANTISER_TRAINED: [&str; 2] = ["bits_ae_noise", "bits_ae_straight"];
 
+/// The runs with coded streams (entropy-coded links, the innovation code)
+/// that the bits figure's coded panel and `bits.md`'s second table read.
+pub(super) const CODED: [&str; 2] = ["bits_coded", "innovation"];
+
 /// The bits figure's x range: rates above this are off the panel.
 pub(super) const BITS_SHOWN: f64 = 64.0;
 
@@ -535,6 +539,55 @@ pub(super) fn bits_figure(runs: &[&Manifest], bound: &[BoundRow], obs: &[usize])
     });
     panels
 }
+
+/// The coded panel of `bits.png`: each coded scheme's cost ratio reached
+/// (L3 over the unquantised UC loop's on the same rounds) against the
+/// coded streams' bits per step (`bits_coded.csv`, `innovation.csv`;
+/// [`rate::coded_schemes`]), as the lower envelope, with the bound's
+/// J / J_LQG against its bits: the horizontal distance from a scheme's
+/// curve to the bound's is its gap to the limit.
+pub(super) fn coded_panel(coded: &[row::PointResult], bound: &[BoundRow], obs: &[usize]) -> Panel {
+    let label = join(obs);
+    let mut series: Vec<Series> = rate::coded_schemes(coded, obs)
+        .into_iter()
+        .map(|(method, rows)| Series {
+            // A quantised link's scheme keeps its colour of the other panels.
+            name: match method.is_innovation() {
+                true => method.name().to_string(),
+                false => format!("{}-dithered", method.name()),
+            },
+            points: frontier(
+                rows.iter()
+                    .map(|c| (c.coded_bits_per_step, c.cost_ratio))
+                    .filter(|p| p.0 <= BITS_SHOWN && p.1 <= CODED_RATIO_SHOWN)
+                    .collect(),
+            ),
+            ..Series::default()
+        })
+        .collect();
+    let curve: Vec<&BoundRow> = bound.iter().filter(|b| b.obs_dims == label).collect();
+    let j_lqg = curve.iter().map(|b| b.lqr_cost).fold(f64::INFINITY, f64::min);
+    series.push(Series {
+        name: "bound".into(),
+        points: curve
+            .iter()
+            .map(|b| (b.bits_per_step, b.lqr_cost / j_lqg))
+            .filter(|p| p.0 <= BITS_SHOWN && p.1 <= CODED_RATIO_SHOWN)
+            .collect(),
+        ..Series::default()
+    });
+    Panel {
+        title: format!("cost ratio, coded, obs {label} (simulated)"),
+        linear: true,
+        metric: "cost_ratio",
+        x_label: "bits per step (range-coded streams)",
+        y_label: "L3 / L3 of the unquantised loop",
+        series,
+    }
+}
+
+/// The coded panel's y range: cost ratios above it are off the panel.
+pub(super) const CODED_RATIO_SHOWN: f64 = 1.3;
 
 /// One x axis of the lossy figure: its rows, its label, and each row's x.
 type Axis<'r> = (&'r [Row], &'static str, fn(&Row) -> f64);

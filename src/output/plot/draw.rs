@@ -17,7 +17,7 @@ pub(super) fn tick(y: f64) -> String {
 
 /// The colour of the i-th series name of a figure.
 pub(super) fn colour(i: usize) -> RGBColor {
-    const PALETTE: [RGBColor; 8] = [
+    const PALETTE: [RGBColor; 10] = [
         RGBColor(31, 119, 180),
         RGBColor(214, 39, 40),
         RGBColor(44, 160, 44),
@@ -26,6 +26,8 @@ pub(super) fn colour(i: usize) -> RGBColor {
         RGBColor(140, 86, 75),
         RGBColor(227, 119, 194),
         RGBColor(23, 190, 207),
+        RGBColor(127, 127, 127),
+        RGBColor(188, 189, 34),
     ];
     PALETTE[i % PALETTE.len()]
 }

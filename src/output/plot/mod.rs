@@ -2,8 +2,9 @@
 //! axes and log scales, drawn from the CSVs `isac run` wrote, and the
 //! task-aware comparison (`task.png`, from `task.csv` and `task_aware.csv`),
 //! nonlinear ISAC sensing with the EKF (`nonlinear.png`, from `nonlinear*.csv`),
-//! and the rate in bits (`bits.png` and the table `bits.md`, from `bits.json`
-//! and `bound/fig3_bound.*`), and budgets that change over time
+//! and the rate in bits (`bits.png` and the tables of `bits.md`, from
+//! `bits.json`, `bound/fig3_bound.*` and the coded rows of `bits_coded.csv`
+//! and `innovation.csv`), and budgets that change over time
 //! (`allocation_time.png`, from `fig7_markov_schedule.*` and
 //! `alloc8_markov_schedule.*`), and links that lose and delay packets
 //! (`lossy.png`, from `lossy.csv` and `lossy_delay.csv`). Our series are
@@ -29,7 +30,7 @@ use crate::experiment::schedule::{PolicyRecord, ScheduleManifest, ScheduleRow};
 use crate::experiment::training_curve::EpochRow;
 use crate::model::budget::Policy;
 use crate::output::manifest::{Manifest, PointRecord};
-use crate::output::rate::{self, RateTable};
+use crate::output::rate::{self, CodedTable, RateTable};
 use crate::output::{paper, summary};
 
 mod beyond_figures;
@@ -136,11 +137,28 @@ pub fn run(results: &Path, out: &Path, log: &dyn Fn(&str)) -> Result<Vec<PathBuf
         }
         let runs: Vec<&Manifest> = runs.iter().collect();
         let curve = read_bound(&bound_csv)?;
-        figures.push(("bits", bits_figure(&runs, &curve, &[20])));
-        let table = RateTable::of(&runs, &BoundManifest::read(&bound.with_extension("json"))?, &[20]);
-        if let Some(table) = table {
+        // The entropy-coded links and the innovation code, where committed.
+        let mut coded = Vec::new();
+        for name in CODED {
+            let path = results.join(format!("{name}.csv"));
+            if path.exists() {
+                coded.extend(row::read(&path)?);
+            }
+        }
+        let mut panels = bits_figure(&runs, &curve, &[20]);
+        if !coded.is_empty() {
+            panels.push(coded_panel(&coded, &curve, &[20]));
+        }
+        figures.push(("bits", panels));
+        let bound = BoundManifest::read(&bound.with_extension("json"))?;
+        if let Some(table) = RateTable::of(&runs, &bound, &[20]) {
+            let mut text = table.markdown();
+            if let Some(coded) = CodedTable::of(&coded, &bound, &[20]) {
+                text += "\n";
+                text += &coded.markdown();
+            }
             let path = out.join("bits.md");
-            crate::base::files::write_atomic(&path, table.markdown().as_bytes())?;
+            crate::base::files::write_atomic(&path, text.as_bytes())?;
             log(&format!("bits: {}", path.display()));
             written.push(path);
         }
