@@ -85,9 +85,11 @@ fn coded_links_keep_their_rows_and_send_what_the_model_predicts() {
         // The bound at the cost the row reaches, where it is above the
         // unquantised loop's (online: offline rows run that loop): no
         // scheme codes below it.
-        let online = c["mode"] == "online";
-        let ratio = || num(c, "lqr_cost") / (num(c, "lqr_cost") - num(c, "lqr_cost_vs_uc"));
-        if online && ratio() > 1.0 && ratio() <= 10.0 {
+        let bounded = c["mode"] == "online" && {
+            let ratio = cost_ratio_reached(c);
+            ratio > 1.0 && ratio <= 10.0
+        };
+        if bounded {
             let bound = num(c, "bound_bits_per_step");
             assert!(
                 bound > 0.0 && bound < got,

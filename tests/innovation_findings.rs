@@ -68,11 +68,6 @@ fn the_innovation_code_comes_within_a_bit_of_the_bound_at_every_committed_cost()
     );
 }
 
-/// L3 over the unquantised UC loop's on the same rounds.
-fn ratio(r: &Row) -> f64 {
-    num(r, "lqr_cost") / (num(r, "lqr_cost") - num(r, "lqr_cost_vs_uc"))
-}
-
 /// docs/innovation-coding.md's table "One encoder per sensor": per cost
 /// ratio, the per-sensor code's L3, coded bits and the bound at the cost
 /// it reaches, beside the one-encoder code's coded bits at the same ratio.
@@ -92,7 +87,7 @@ fn per_sensor_table() -> String {
             "| {} | {:.2} | {:.4} | {:.3} | {:.3} | {joint} |",
             r["cost_ratio"],
             num(r, "lqr_cost"),
-            ratio(r),
+            cost_ratio_reached(r),
             num(r, "coded_bits_per_step"),
             num(r, "bound_bits_per_step")
         ));
@@ -111,9 +106,13 @@ fn split_table() -> String {
         let r = rows
             .iter()
             .filter(|r| r["method"] == method)
-            .min_by(|a, b| (ratio(a) - target).abs().total_cmp(&(ratio(b) - target).abs()))
+            .min_by(|a, b| {
+                (cost_ratio_reached(a) - target)
+                    .abs()
+                    .total_cmp(&(cost_ratio_reached(b) - target).abs())
+            })
             .unwrap();
-        (num(r, "coded_bits_per_step"), ratio(r))
+        (num(r, "coded_bits_per_step"), cost_ratio_reached(r))
     };
     let mut out = vec![
         "| budget (fixed-rate bits) | best split, PCA | coded | reached | per sensor: coded | reached | one encoder: coded | reached |"
@@ -125,7 +124,7 @@ fn split_table() -> String {
             .iter()
             .find(|r| r["best"].split(';').any(|b| b == format!("lqr_cost@{budget}bits")))
             .unwrap_or_else(|| panic!("a best split of {budget} bits"));
-        let target = ratio(best);
+        let target = cost_ratio_reached(best);
         let (p, o) = (
             nearest(&per, "innovation-per-sensor", target),
             nearest(&one, "innovation", target),
@@ -171,9 +170,9 @@ fn one_encoder_per_sensor_pays_for_each_sensors_noise_and_beats_the_best_split()
     for r in &rows {
         let designed = num(r, "cost_ratio");
         assert!(
-            (ratio(r) / designed - 1.0).abs() < 0.011,
+            (cost_ratio_reached(r) / designed - 1.0).abs() < 0.011,
             "{designed}: reached {}",
-            ratio(r)
+            cost_ratio_reached(r)
         );
         assert!(num(r, "coded_bits_per_step") > num(r, "bound_bits_per_step") + 0.5);
         if let Some(j) = one
@@ -208,14 +207,14 @@ fn one_encoder_per_sensor_pays_for_each_sensors_noise_and_beats_the_best_split()
         let near = rows
             .iter()
             .min_by(|a, b| {
-                (ratio(a) - ratio(best))
+                (cost_ratio_reached(a) - cost_ratio_reached(best))
                     .abs()
-                    .total_cmp(&(ratio(b) - ratio(best)).abs())
+                    .total_cmp(&(cost_ratio_reached(b) - cost_ratio_reached(best)).abs())
             })
             .unwrap();
         let less = num(best, "coded_bits_per_step") - num(near, "coded_bits_per_step");
         assert_eq!(format!("{less:.1}"), saved, "{budget} bits");
-        let above = ratio(near) - ratio(best);
+        let above = cost_ratio_reached(near) - cost_ratio_reached(best);
         assert!(above > 0.0 && above <= 0.00225, "{budget} bits: {above}");
     }
 }

@@ -7,6 +7,8 @@
 //! the bound): its Kalman filter is the uncompressed loop's, and its
 //! posterior x^_{t|t} is the source the code describes.
 
+use nalgebra::DMatrix;
+
 use crate::base::error::{Error, Result};
 use crate::base::point::{Method, Point};
 use crate::compress::{Compressor, Identity};
@@ -40,22 +42,19 @@ pub fn design(exp: &Experiment, system: &System, point: &Point, links: &[Link<'_
         .get();
     let rate = LqgRate::of(system, &point.obs_dims)?;
     let code = if point.method == Method::InnovationPerSensor {
-        // Each sensor's rows of the stacked model, and the cost it is held to.
-        let model = system.uncompressed_model(&point.obs_dims);
-        let mut blocks = Vec::new();
-        let mut row = 0;
-        for &o in &point.obs_dims {
-            blocks.push((
-                model.c.rows(row, o).into_owned(),
-                model.r.view((row, row), (o, o)).into_owned(),
-            ));
-            row += o;
-        }
+        // Each sensor's rows and noise, and the cost it is held to.
+        let blocks: Vec<_> = system
+            .sensors
+            .iter()
+            .zip(&point.obs_dims)
+            .map(|(s, &o)| (s.c_rows(o), DMatrix::identity(o, o) * s.noise))
+            .collect();
         let sensors: Vec<SensorRows> = blocks.iter().map(|(c, r)| SensorRows { c, r }).collect();
         let theta = system.lqr.error_weight(&system.plant);
         let target = Target {
             theta: &theta,
             j_lqg: rate.j_lqg,
+            prior: &rate.prior,
             posterior: &rate.posterior,
             ratio,
         };

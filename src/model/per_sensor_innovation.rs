@@ -63,6 +63,8 @@ pub struct Target<'a> {
     pub theta: &'a DMatrix<f64>,
     /// J_LQG, the uncompressed loop's stationary cost.
     pub j_lqg: f64,
+    /// The uncompressed filter's stationary prior Sigma^- (the first Pi).
+    pub prior: &'a DMatrix<f64>,
     /// The uncompressed filter's stationary posterior Sigma^+.
     pub posterior: &'a DMatrix<f64>,
     /// The cost to reach, J = ratio x J_LQG.
@@ -171,8 +173,7 @@ impl InnovationCode {
         let nx = plant.nx();
         let want = target.ratio * target.j_lqg;
         // The uncompressed filter's prior is the first Pi.
-        let stacked = stack(sensors);
-        let mut pi = kalman::steady(plant, &stacked)?.prior;
+        let mut pi = target.prior.clone();
         let mut best = None;
         for _ in 0..PASSES {
             let dirs = directions(sensors, &pi)?;
@@ -249,32 +250,32 @@ impl InnovationCode {
     }
 }
 
-/// The stacked uncompressed model of `sensors` (block-diagonal noise).
-fn stack(sensors: &[SensorRows<'_>]) -> MeasurementModel {
-    let m: usize = sensors.iter().map(|s| s.c.nrows()).sum();
-    let nx = sensors.first().map_or(0, |s| s.c.ncols());
-    let (mut c, mut r) = (DMatrix::zeros(m, nx), DMatrix::zeros(m, m));
-    let mut row = 0;
-    for s in sensors {
-        let o = s.c.nrows();
-        c.rows_mut(row, o).copy_from(s.c);
-        r.view_mut((row, row), (o, o)).copy_from(s.r);
-        row += o;
-    }
-    MeasurementModel {
-        c,
-        r,
-        project: None,
-        added: None,
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::model::lqr::Lqr;
     use crate::model::sensor::Sensor;
     use crate::model::NX;
+
+    /// The stacked uncompressed model of `sensors` (block-diagonal noise).
+    fn stack(sensors: &[SensorRows<'_>]) -> MeasurementModel {
+        let m: usize = sensors.iter().map(|s| s.c.nrows()).sum();
+        let nx = sensors.first().map_or(0, |s| s.c.ncols());
+        let (mut c, mut r) = (DMatrix::zeros(m, nx), DMatrix::zeros(m, m));
+        let mut row = 0;
+        for s in sensors {
+            let o = s.c.nrows();
+            c.rows_mut(row, o).copy_from(s.c);
+            r.view_mut((row, row), (o, o)).copy_from(s.r);
+            row += o;
+        }
+        MeasurementModel {
+            c,
+            r,
+            project: None,
+            added: None,
+        }
+    }
 
     /// Each sensor's (C, R).
     type Rows = Vec<(DMatrix<f64>, DMatrix<f64>)>;
@@ -303,6 +304,7 @@ mod tests {
             let target = Target {
                 theta: &theta,
                 j_lqg,
+                prior: &steady.prior,
                 posterior: &steady.posterior,
                 ratio,
             };

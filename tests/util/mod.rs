@@ -456,6 +456,12 @@ pub fn num(row: &Row, col: &str) -> f64 {
     row[col].parse().unwrap_or_else(|_| panic!("{col} = {:?}", row[col]))
 }
 
+/// The cost ratio a paired row reaches: its L3 over the unquantised UC
+/// loop's on the same rounds (its L3 less `lqr_cost_vs_uc`).
+pub fn cost_ratio_reached(row: &Row) -> f64 {
+    num(row, "lqr_cost") / (num(row, "lqr_cost") - num(row, "lqr_cost_vs_uc"))
+}
+
 /// The row of `rows` in `mode` that agrees with `row` on every column of
 /// `same` (a simulated row's predicted partner, say).
 pub fn partner<'a>(rows: &'a [Row], row: &Row, mode: &str, same: &[&str]) -> &'a Row {

@@ -54,11 +54,6 @@ impl Lanes {
         self.data.resize(rows * cols * n, 0.0);
     }
 
-    /// Rows.
-    pub fn nrows(&self) -> usize {
-        self.rows
-    }
-
     /// Entry (r, c) of every lane.
     #[inline(always)]
     pub fn at(&self, r: usize, c: usize) -> &[f64] {
@@ -74,6 +69,7 @@ impl Lanes {
     }
 
     /// Lane j as a matrix.
+    #[cfg(test)]
     pub fn lane(&self, j: usize) -> DMatrix<f64> {
         DMatrix::from_fn(self.rows, self.cols, |r, c| self.at(r, c)[j])
     }
@@ -86,6 +82,7 @@ impl Lanes {
     }
 
     /// Writes `m` into lane j.
+    #[cfg(test)]
     pub fn set_lane(&mut self, j: usize, m: &DMatrix<f64>) {
         for r in 0..self.rows {
             for c in 0..self.cols {
