@@ -42,6 +42,23 @@ fn same_rows_where_both_have_them(committed: &[Row], fresh: &[Row], name: &str) 
 }
 
 #[test]
+fn every_committed_manifest_names_a_config_of_the_repository() {
+    // A clean clone reruns each committed manifest from its config_file, so
+    // that path must be a committed config, relative to the repository.
+    let root = Dir::repo();
+    for path in committed_manifests() {
+        let m = manifest(&path);
+        let file = config_file(&m);
+        assert!(
+            file.starts_with("configs/") && file.ends_with(".toml"),
+            "{}: config_file {file} is not a path under configs/",
+            path.display()
+        );
+        assert!(root.join(&file).is_file(), "{}: {file} is not in the repository", path.display());
+    }
+}
+
+#[test]
 fn committed_results_are_what_the_committed_configs_produce() {
     // Every committed results/<name>.json names the config and overrides
     // its CSV came from. Each UC, PCA and task row is rerun from them at full
