@@ -226,17 +226,19 @@ fn autoencoder_cases(train: &crate::compress::Batch, obs_dim: usize) -> Result<(
         );
         last = Some(ae);
     }
-    let [fwd_s, bwd_s, upd_s] = autoencoder::step_profile(obs_dim, k, &settings.hidden, 1024, 20);
-    let step = fwd_s + bwd_s + upd_s;
-    println!(
-        "ae step profile batch 1024       forward+loss {:.1} ms ({:.0} GFLOP/s), backward {:.1} ms ({:.0} GFLOP/s), adam {:.1} ms; {:.0} samples/s",
-        fwd_s * 1e3,
-        1024.0 * fwd / fwd_s / 1e9,
-        bwd_s * 1e3,
-        1024.0 * 2.0 * fwd / bwd_s / 1e9,
-        upd_s * 1e3,
-        1024.0 / step
-    );
+    for (fused, name) in [(false, "burn graph"), (true, "fused     ")] {
+        let [fwd_s, bwd_s, upd_s] = autoencoder::step_profile(obs_dim, k, &settings.hidden, 1024, 20, fused);
+        let step = fwd_s + bwd_s + upd_s;
+        println!(
+            "ae step profile batch 1024 {name} forward+loss {:.1} ms ({:.0} GFLOP/s), backward {:.1} ms ({:.0} GFLOP/s), adam {:.1} ms; {:.0} samples/s",
+            fwd_s * 1e3,
+            1024.0 * fwd / fwd_s / 1e9,
+            bwd_s * 1e3,
+            1024.0 * 2.0 * fwd / bwd_s / 1e9,
+            upd_s * 1e3,
+            1024.0 / step
+        );
+    }
     let n_val = ((train.nrows() as f64 * 0.01).round() as usize).clamp(1, train.nrows() - 1);
     println!(
         "ae vs PyTorch (same sitting):    python3 src/bench/ae_torch.py --obs {obs_dim} --k {k} --samples {} --threads {}",

@@ -54,7 +54,11 @@ fn every_committed_manifest_names_a_config_of_the_repository() {
             "{}: config_file {file} is not a path under configs/",
             path.display()
         );
-        assert!(root.join(&file).is_file(), "{}: {file} is not in the repository", path.display());
+        assert!(
+            root.join(&file).is_file(),
+            "{}: {file} is not in the repository",
+            path.display()
+        );
     }
 }
 

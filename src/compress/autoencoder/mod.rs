@@ -37,11 +37,13 @@ use crate::random::streams::{self, Purpose};
 use nalgebra::DMatrix;
 
 mod format;
+mod fused_step;
 mod net;
 mod profile;
 mod train;
 mod train_for;
 
+use self::fused_step::*;
 pub use self::net::parameter_count;
 use self::net::*;
 pub use self::profile::*;

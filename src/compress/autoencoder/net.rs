@@ -29,25 +29,25 @@ pub fn parameter_count(obs_dim: usize, k: usize, hidden: &[usize]) -> usize {
 }
 
 /// One layer's parameters, row-major: weight `[d_in, d_out]`, bias `[d_out]`.
-type LayerParams = (Vec<f32>, Vec<f32>);
+pub(super) type LayerParams = (Vec<f32>, Vec<f32>);
+
+/// Fresh parameters for `widths`, drawn from `rng`: every weight and bias of
+/// a layer U(-1/sqrt(d_in), 1/sqrt(d_in)), weights first.
+pub(super) fn init_params(widths: &[usize], rng: &mut streams::Stream) -> Vec<LayerParams> {
+    widths
+        .windows(2)
+        .map(|w| {
+            let (din, dout) = (w[0], w[1]);
+            let bound = 1.0 / (din as f32).sqrt();
+            let u = Uniform::new(-bound, bound).expect("valid bounds");
+            let weight: Vec<f32> = (0..din * dout).map(|_| u.sample(rng)).collect();
+            let bias: Vec<f32> = (0..dout).map(|_| u.sample(rng)).collect();
+            (weight, bias)
+        })
+        .collect()
+}
 
 impl Net {
-    /// A fresh network for `widths`, weights drawn from `rng`.
-    pub(super) fn new(widths: &[usize], rng: &mut streams::Stream, device: &Device) -> Self {
-        let params = widths
-            .windows(2)
-            .map(|w| {
-                let (din, dout) = (w[0], w[1]);
-                let bound = 1.0 / (din as f32).sqrt();
-                let u = Uniform::new(-bound, bound).expect("valid bounds");
-                let weight: Vec<f32> = (0..din * dout).map(|_| u.sample(rng)).collect();
-                let bias: Vec<f32> = (0..dout).map(|_| u.sample(rng)).collect();
-                (weight, bias)
-            })
-            .collect();
-        Net::from_params(widths, params, device)
-    }
-
     /// The network for `widths` with the given parameters.
     pub(super) fn from_params(widths: &[usize], params: Vec<LayerParams>, device: &Device) -> Self {
         let layers = widths

@@ -7,27 +7,45 @@ use super::*;
 /// Where a training step's time goes: mean seconds per step of the forward
 /// pass with the loss, the backward pass, and the Adam update, over `steps`
 /// steps at `batch` random standardised rows of width `obs_dim` (after one
-/// warm-up step). The backend is eager, so the phases time separately.
-pub fn step_profile(obs_dim: usize, k: usize, hidden: &[usize], batch: usize, steps: usize) -> [f64; 3] {
-    let ad = cpu_device().autodiff();
+/// warm-up step), by burn's autodiff graph or, with `fused`, by the fused
+/// step training takes for the plain MSE (the same bits). The backends are
+/// eager, so the phases time separately.
+pub fn step_profile(obs_dim: usize, k: usize, hidden: &[usize], batch: usize, steps: usize, fused: bool) -> [f64; 3] {
+    let device = cpu_device();
+    let ad = device.clone().autodiff();
     let mut rng = streams::stream(1, Purpose::ModelInit, &[]);
-    let mut model = Net::new(&widths(obs_dim, k, hidden), &mut rng, &ad);
+    let net_widths = widths(obs_dim, k, hidden);
+    let params = init_params(&net_widths, &mut rng);
+    let mut fused = fused.then(|| FusedStep::new(&net_widths, params.clone()));
+    let mut model = Net::from_params(&net_widths, params, &ad);
     let mut optim = AdamConfig::new().with_epsilon(1e-8).init();
     let u = Uniform::new(-1.0f32, 1.0).expect("valid bounds");
     let rows: Vec<f32> = (0..batch * obs_dim).map(|_| u.sample(&mut rng)).collect();
     let mut total = [0.0f64; 3];
     for i in 0..=steps {
         let t = Instant::now();
-        let x = Tensor::<2>::from_data(TensorData::new(rows.clone(), [batch, obs_dim]), &ad);
-        let loss = MseLoss::new().forward(model.forward(x.clone()), x, Reduction::Mean);
-        let _ = loss.clone().into_scalar::<f32>();
-        let forward = t.elapsed().as_secs_f64();
-        let grads = GradientsParams::from_grads(loss.backward(), &model);
-        let backward = t.elapsed().as_secs_f64() - forward;
-        model = optim.step(1e-3, model, grads);
-        // Reading one weight waits for the update to finish.
-        let _ = model.layers[0].weight.val().slice([0..1, 0..1]).into_data();
-        let update = t.elapsed().as_secs_f64() - forward - backward;
+        let [forward, backward, update] = match fused.as_mut() {
+            Some(f) => {
+                let _ = f.forward(&rows, batch, &device);
+                let forward = t.elapsed().as_secs_f64();
+                f.backward(&rows, batch);
+                let backward = t.elapsed().as_secs_f64() - forward;
+                f.adam(1e-3);
+                [forward, backward, t.elapsed().as_secs_f64() - forward - backward]
+            }
+            None => {
+                let x = Tensor::<2>::from_data(TensorData::new(rows.clone(), [batch, obs_dim]), &ad);
+                let loss = MseLoss::new().forward(model.forward(x.clone()), x, Reduction::Mean);
+                let _ = loss.clone().into_scalar::<f32>();
+                let forward = t.elapsed().as_secs_f64();
+                let grads = GradientsParams::from_grads(loss.backward(), &model);
+                let backward = t.elapsed().as_secs_f64() - forward;
+                model = optim.step(1e-3, model, grads);
+                // Reading one weight waits for the update to finish.
+                let _ = model.layers[0].weight.val().slice([0..1, 0..1]).into_data();
+                [forward, backward, t.elapsed().as_secs_f64() - forward - backward]
+            }
+        };
         if i > 0 {
             for (acc, v) in total.iter_mut().zip([forward, backward, update]) {
                 *acc += v / steps as f64;

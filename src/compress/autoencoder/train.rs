@@ -90,7 +90,14 @@ impl Autoencoder {
         let device = cpu_device();
         let ad = device.clone().autodiff();
         let mut init_rng = streams::stream(seed, Purpose::ModelInit, &[]);
-        let mut model = Net::new(&widths(o, k, &settings.hidden), &mut init_rng, &ad);
+        let net_widths = widths(o, k, &settings.hidden);
+        let params = init_params(&net_widths, &mut init_rng);
+        // The plain reconstruction MSE trains by the fused step, burn's bits
+        // in fewer passes; the task loss, the link in training and weight
+        // decay by burn's graph.
+        let mut fused = (link.is_none() && task.is_none() && settings.weight_decay == 0.0 && FUSED)
+            .then(|| FusedStep::new(&net_widths, params.clone()));
+        let mut model = Net::from_params(&net_widths, params, &ad);
         let mut optim = AdamConfig::new()
             .with_epsilon(1e-8)
             .with_weight_decay(
@@ -129,6 +136,18 @@ impl Autoencoder {
                     if crate::base::interrupt::requested() {
                         return Err(Error::Interrupted("training stopped before it finished".into()));
                     }
+                    let rate = settings.rate_at((epoch - cycle_start - 1) * steps + step, total_steps);
+                    if let Some(f) = fused.as_mut() {
+                        let value = f.step(&gather(batch), batch.len(), rate, &device) as f64;
+                        loss_sum += value * batch.len() as f64;
+                        observe(TrainEvent::Step {
+                            epoch,
+                            step: step + 1,
+                            steps,
+                            loss: value,
+                        });
+                        continue;
+                    }
                     let x = Tensor::<2>::from_data(TensorData::new(gather(batch), [batch.len(), o]), &ad);
                     let y = match link.as_ref().filter(|_| batch.len() > 1) {
                         None => model.forward(x.clone()),
@@ -158,7 +177,6 @@ impl Autoencoder {
                     let value = loss.clone().into_scalar::<f32>() as f64;
                     loss_sum += value * batch.len() as f64;
                     let grads = GradientsParams::from_grads(loss.backward(), &model);
-                    let rate = settings.rate_at((epoch - cycle_start - 1) * steps + step, total_steps);
                     model = optim.step(rate, model, grads);
                     observe(TrainEvent::Step {
                         epoch,
@@ -168,7 +186,10 @@ impl Autoencoder {
                     });
                 }
                 let samples_per_second = train_idx.len() as f64 / epoch_started.elapsed().as_secs_f64();
-                let plain = model.valid();
+                let plain = match &fused {
+                    Some(f) => Net::from_params(&net_widths, f.params(), &device),
+                    None => model.valid(),
+                };
                 let val = match &task {
                     None => validation_mse(&plain, &val_data, o, &scale, &device, through),
                     Some(t) => t.value(val_idx, &errors(&plain, &val_data, o, &device, through)),

@@ -1,0 +1,366 @@
+//! The plain reconstruction-MSE training step written out by hand, with
+//! burn's bits: the same gemm calls burn-flex makes (same shapes, strides
+//! and parallelism), and every element-wise operation of burn's autodiff
+//! graph and Adam in burn's order and precision, but fused into fewer
+//! passes over buffers that live across steps: bias and ReLU in one pass
+//! after each forward product, the loss, its gradient and the output error
+//! in one pass, the ReLU mask and the bias gradient (a sum over the batch,
+//! row after row from zero as burn-flex's scatter-add) in one pass, and
+//! Adam's moments and update in one pass per parameter. Unit tests hold the
+//! parameters and losses of several steps to the bit against burn's step.
+
+#[allow(unused_imports)]
+use super::*;
+
+/// Whether training may take the fused step: it mirrors burn-flex, so not
+/// with the `ndarray` backend.
+pub(super) const FUSED: bool = !cfg!(feature = "ndarray");
+
+/// Products at least this large (m n k) run on every thread, as burn-flex's
+/// matmul decides.
+const PARALLEL_THRESHOLD: usize = 192 * 192 * 192;
+
+/// Adam's constants, burn's defaults but the epsilon (`AdamConfig` in training).
+const BETA_1: f32 = 0.9;
+const BETA_2: f32 = 0.999;
+const EPSILON: f32 = 1e-8;
+
+/// A network in training by the fused step: parameters, Adam's moments and
+/// the activation and gradient buffers of the widest batch.
+pub(super) struct FusedStep {
+    widths: Vec<usize>,
+    encoder_layers: usize,
+    weights: Vec<Vec<f32>>,
+    biases: Vec<Vec<f32>>,
+    moments: Vec<[Vec<f32>; 4]>,
+    grads_w: Vec<Vec<f32>>,
+    grads_b: Vec<Vec<f32>>,
+    /// Outputs of each layer, after its ReLU where it has one.
+    acts: Vec<Vec<f32>>,
+    /// The gradient at a layer's output and the one below it.
+    delta: [Vec<f32>; 2],
+    squares: Vec<f32>,
+    time: i32,
+}
+
+/// `dst = lhs rhs` for row-major `lhs` `[m, k]` and `rhs` `[k, n]` given by
+/// their (row, column) strides, as burn-flex's 2-D matmul calls gemm.
+#[allow(clippy::too_many_arguments)]
+fn product(
+    m: usize,
+    n: usize,
+    k: usize,
+    dst: &mut [f32],
+    lhs: &[f32],
+    lhs_rc: (isize, isize),
+    rhs: &[f32],
+    rhs_rc: (isize, isize),
+) {
+    assert!(dst.len() >= m * n);
+    let parallelism = if m.saturating_mul(n).saturating_mul(k) >= PARALLEL_THRESHOLD {
+        gemm::Parallelism::Rayon(0)
+    } else {
+        gemm::Parallelism::None
+    };
+    // SAFETY: dst holds m n elements at (n, 1); lhs and rhs are the caller's
+    // buffers of at least the elements their strides reach.
+    unsafe {
+        gemm::gemm(
+            m,
+            n,
+            k,
+            dst.as_mut_ptr(),
+            1,
+            n as isize,
+            false,
+            lhs.as_ptr(),
+            lhs_rc.1,
+            lhs_rc.0,
+            rhs.as_ptr(),
+            rhs_rc.1,
+            rhs_rc.0,
+            0.0f32,
+            1.0f32,
+            false,
+            false,
+            false,
+            parallelism,
+        );
+    }
+}
+
+/// burn-flex's ReLU: NaN passes, anything not above zero becomes zero.
+fn relu(x: f32) -> f32 {
+    if x.is_nan() || x > 0.0 {
+        x
+    } else {
+        0.0
+    }
+}
+
+/// burn-flex's ReLU backward: the gradient where the output is above zero (or NaN).
+fn relu_mask(out: f32, g: f32) -> f32 {
+    if out.is_nan() || out > 0.0 {
+        g
+    } else {
+        0.0
+    }
+}
+
+impl FusedStep {
+    /// A network of `widths` with parameters `params` (row-major weights
+    /// `[d_in, d_out]` and biases), Adam not started.
+    pub(super) fn new(widths: &[usize], params: Vec<LayerParams>) -> Self {
+        let (weights, biases): (Vec<_>, Vec<_>) = params.into_iter().unzip();
+        let layers = widths.len() - 1;
+        FusedStep {
+            widths: widths.to_vec(),
+            encoder_layers: widths.len() / 2,
+            moments: (0..layers)
+                .map(|l| {
+                    let (w, b) = (weights[l].len(), biases[l].len());
+                    [vec![0.0; w], vec![0.0; w], vec![0.0; b], vec![0.0; b]]
+                })
+                .collect(),
+            grads_w: weights.iter().map(|w| vec![0.0; w.len()]).collect(),
+            grads_b: biases.iter().map(|b| vec![0.0; b.len()]).collect(),
+            weights,
+            biases,
+            acts: vec![Vec::new(); layers],
+            delta: [Vec::new(), Vec::new()],
+            squares: Vec::new(),
+            time: 0,
+        }
+    }
+
+    /// Whether layer `l` is followed by a ReLU: every layer but the latent and the output one.
+    fn has_relu(&self, l: usize) -> bool {
+        l != self.encoder_layers - 1 && l != self.widths.len() - 2
+    }
+
+    /// The parameters, layer by layer.
+    pub(super) fn params(&self) -> Vec<LayerParams> {
+        self.weights.iter().cloned().zip(self.biases.iter().cloned()).collect()
+    }
+
+    /// One step on the standardised rows `x` (`rows x widths[0]`, row-major)
+    /// at learning rate `rate`: the forward pass, the batch MSE (returned, as
+    /// burn's `MseLoss` with `Reduction::Mean` gives it), its gradient and
+    /// Adam's update.
+    pub(super) fn step(&mut self, x: &[f32], rows: usize, rate: f64, device: &Device) -> f32 {
+        let loss = self.forward(x, rows, device);
+        self.backward(x, rows);
+        self.adam(rate);
+        loss
+    }
+
+    /// The forward pass and the loss on `x`, leaving the loss's gradient at
+    /// the output in `delta[0]`.
+    pub(super) fn forward(&mut self, x: &[f32], rows: usize, device: &Device) -> f32 {
+        let layers = self.widths.len() - 1;
+        let o = self.widths[0];
+        assert_eq!(x.len(), rows * o);
+        let relus: Vec<bool> = (0..layers).map(|l| self.has_relu(l)).collect();
+        for l in 0..layers {
+            let (din, dout) = (self.widths[l], self.widths[l + 1]);
+            let (below, here) = self.acts.split_at_mut(l);
+            let input: &[f32] = if l == 0 { x } else { &below[l - 1] };
+            let out = &mut here[0];
+            out.resize(rows * dout, 0.0);
+            product(
+                rows,
+                dout,
+                din,
+                out,
+                input,
+                (din as isize, 1),
+                &self.weights[l],
+                (dout as isize, 1),
+            );
+            let bias = &self.biases[l];
+            if relus[l] {
+                for row in out.chunks_exact_mut(dout) {
+                    row.iter_mut().zip(bias).for_each(|(v, b)| *v = relu(*v + b));
+                }
+            } else {
+                for row in out.chunks_exact_mut(dout) {
+                    row.iter_mut().zip(bias).for_each(|(v, b)| *v += b);
+                }
+            }
+        }
+        // MSE: mean of (y - x)^2, through burn's own mean so the value is its
+        // to the bit; its gradient per element, as burn's graph forms it:
+        // d(mean)/d(square) = (1 / n) in f32, then the square's product rule
+        // registers grad d twice and sums the two.
+        let n = rows * o;
+        let c = (1.0f64 / n as f64) as f32;
+        let y = &self.acts[layers - 1];
+        self.squares.resize(n, 0.0);
+        let dy = &mut self.delta[0];
+        dy.resize(n, 0.0);
+        for (((s, g), &yv), &xv) in self.squares.iter_mut().zip(dy.iter_mut()).zip(y).zip(x) {
+            let d = yv - xv;
+            *s = d * d;
+            let half = c * d;
+            *g = half + half;
+        }
+        Tensor::<1>::from_data(TensorData::new(self.squares.clone(), [n]), device)
+            .mean()
+            .into_scalar::<f32>()
+    }
+
+    /// The gradients of every parameter, from the loss's gradient that
+    /// [`FusedStep::forward`] on the same `x` left.
+    pub(super) fn backward(&mut self, x: &[f32], rows: usize) {
+        let layers = self.widths.len() - 1;
+        let relus: Vec<bool> = (0..layers).map(|l| self.has_relu(l)).collect();
+        // Backward, output layer first: delta[0] holds the gradient at the
+        // layer's output (after its ReLU mask), delta[1] receives the one below.
+        for l in (0..layers).rev() {
+            let (din, dout) = (self.widths[l], self.widths[l + 1]);
+            let [dz, below] = &mut self.delta;
+            let input: &[f32] = if l == 0 { x } else { &self.acts[l - 1] };
+            product(
+                din,
+                dout,
+                rows,
+                &mut self.grads_w[l],
+                input,
+                (1, din as isize),
+                dz,
+                (dout as isize, 1),
+            );
+            if l > 0 {
+                below.resize(rows * din, 0.0);
+                product(
+                    rows,
+                    din,
+                    dout,
+                    below,
+                    dz,
+                    (dout as isize, 1),
+                    &self.weights[l],
+                    (1, dout as isize),
+                );
+            }
+            // Bias gradient: the rows of dz summed in order from zero.
+            let gb = &mut self.grads_b[l];
+            gb.iter_mut().for_each(|g| *g = 0.0);
+            for row in dz[..rows * dout].chunks_exact(dout) {
+                gb.iter_mut().zip(row).for_each(|(g, v)| *g += v);
+            }
+            if l > 0 {
+                if relus[l - 1] {
+                    let out = &self.acts[l - 1];
+                    below.iter_mut().zip(out).for_each(|(g, &a)| *g = relu_mask(a, *g));
+                }
+                self.delta.swap(0, 1);
+            }
+        }
+    }
+
+    /// burn's Adam (no weight decay, no AMSGrad) on every parameter, each
+    /// element in one pass: the moments, then `p - (m cf / (sqrt(v) + eps
+    /// sqrt(1 - b2^t))) lr` with `cf = sqrt(1 - b2^t) / (1 - b1^t)`.
+    pub(super) fn adam(&mut self, rate: f64) {
+        self.time += 1;
+        let first = self.time == 1;
+        let bc2 = (1.0 - BETA_2.powi(self.time)).sqrt();
+        let cf = bc2 / (1.0 - BETA_1.powi(self.time));
+        let eps = EPSILON * bc2;
+        let lr = rate as f32;
+        let (f1, f2) = (1.0 - BETA_1, 1.0 - BETA_2);
+        // Two loops rather than a test per element, so that each vectorises.
+        let update = |p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32]| {
+            let elements = p.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut());
+            if first {
+                for (((p, &g), m), v) in elements {
+                    *m = g * f1;
+                    *v = (g * g) * f2;
+                    *p -= ((*m * cf) / (v.sqrt() + eps)) * lr;
+                }
+            } else {
+                for (((p, &g), m), v) in elements {
+                    *m = *m * BETA_1 + g * f1;
+                    *v = *v * BETA_2 + (g * g) * f2;
+                    *p -= ((*m * cf) / (v.sqrt() + eps)) * lr;
+                }
+            }
+        };
+        for l in 0..self.weights.len() {
+            let [mw, vw, mb, vb] = &mut self.moments[l];
+            update(&mut self.weights[l], &self.grads_w[l], mw, vw);
+            update(&mut self.biases[l], &self.grads_b[l], mb, vb);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Burn's step as training runs it (`train.rs`): forward, MSE, backward, Adam.
+    fn burn_steps(widths: &[usize], batches: &[(Vec<f32>, usize)], rates: &[f64]) -> (Vec<LayerParams>, Vec<f32>) {
+        let ad = cpu_device().autodiff();
+        let mut rng = streams::stream(7, Purpose::ModelInit, &[]);
+        let mut model = Net::from_params(widths, init_params(widths, &mut rng), &ad);
+        let mut optim = AdamConfig::new().with_epsilon(1e-8).with_weight_decay(None).init();
+        let mut losses = Vec::new();
+        for ((x, rows), &rate) in batches.iter().zip(rates) {
+            let x = Tensor::<2>::from_data(TensorData::new(x.clone(), [*rows, widths[0]]), &ad);
+            let loss = MseLoss::new().forward(model.forward(x.clone()), x, Reduction::Mean);
+            losses.push(loss.clone().into_scalar::<f32>());
+            let grads = GradientsParams::from_grads(loss.backward(), &model);
+            model = optim.step(rate, model, grads);
+        }
+        (model.valid().params(), losses)
+    }
+
+    fn fused_steps(widths: &[usize], batches: &[(Vec<f32>, usize)], rates: &[f64]) -> (Vec<LayerParams>, Vec<f32>) {
+        let device = cpu_device();
+        let mut rng = streams::stream(7, Purpose::ModelInit, &[]);
+        let mut step = FusedStep::new(widths, init_params(widths, &mut rng));
+        let losses = batches
+            .iter()
+            .zip(rates)
+            .map(|((x, rows), &rate)| step.step(x, *rows, rate, &device))
+            .collect();
+        (step.params(), losses)
+    }
+
+    fn bits(params: &[LayerParams]) -> Vec<u32> {
+        params
+            .iter()
+            .flat_map(|(w, b)| w.iter().chain(b).map(|v| v.to_bits()))
+            .collect()
+    }
+
+    #[test]
+    fn the_fused_step_gives_burns_parameters_and_losses_to_the_bit() {
+        // Two shapes: a small one with a latent of 1 and a ragged last batch,
+        // and one whose products are large enough to run on every thread.
+        for (widths, rows) in [
+            (widths(6, 1, &[9, 5]), vec![13, 13, 13, 7]),
+            (widths(20, 4, &[256, 128]), vec![300, 300, 300, 57]),
+        ] {
+            let mut rng = streams::stream(3, Purpose::ModelShuffle, &[]);
+            let u = Uniform::new(-2.0f32, 2.0).expect("valid bounds");
+            let batches: Vec<(Vec<f32>, usize)> = rows
+                .iter()
+                .map(|&r| ((0..r * widths[0]).map(|_| u.sample(&mut rng)).collect(), r))
+                .collect();
+            let rates = [1e-3, 3e-3, 2e-3, 5e-4];
+            let (burn_params, burn_losses) = burn_steps(&widths, &batches, &rates);
+            let (fused_params, fused_losses) = fused_steps(&widths, &batches, &rates);
+            let lb: Vec<u32> = burn_losses.iter().map(|v| v.to_bits()).collect();
+            let lf: Vec<u32> = fused_losses.iter().map(|v| v.to_bits()).collect();
+            assert_eq!(lb, lf, "{widths:?}: losses {burn_losses:?} against {fused_losses:?}");
+            let (pb, pf) = (bits(&burn_params), bits(&fused_params));
+            let differ = pb.iter().zip(&pf).filter(|(a, b)| a != b).count();
+            assert_eq!(differ, 0, "{widths:?}: {differ} of {} parameters differ", pb.len());
+            // The steps moved the parameters.
+            let start = init_params(&widths, &mut streams::stream(7, Purpose::ModelInit, &[]));
+            assert_ne!(pb, bits(&start));
+        }
+    }
+}
