@@ -226,8 +226,8 @@ fn autoencoder_cases(train: &crate::compress::Batch, obs_dim: usize) -> Result<(
         );
         last = Some(ae);
     }
-    for (fused, name) in [(false, "burn graph"), (true, "fused     ")] {
-        let [fwd_s, bwd_s, upd_s] = autoencoder::step_profile(obs_dim, k, &settings.hidden, 1024, 20, fused);
+    let profiles = autoencoder::step_profiles(obs_dim, k, &settings.hidden, 1024, 20);
+    for (name, [fwd_s, bwd_s, upd_s]) in [("burn graph", profiles.graph), ("fused     ", profiles.fused)] {
         let step = fwd_s + bwd_s + upd_s;
         println!(
             "ae step profile batch 1024 {name} forward+loss {:.1} ms ({:.0} GFLOP/s), backward {:.1} ms ({:.0} GFLOP/s), adam {:.1} ms; {:.0} samples/s",
@@ -239,6 +239,10 @@ fn autoencoder_cases(train: &crate::compress::Batch, obs_dim: usize) -> Result<(
             1024.0 / step
         );
     }
+    println!(
+        "ae step fused vs burn graph      {:.2}x (median over 20 steps taken in turn, one of each; the same bits)",
+        profiles.median_ratio
+    );
     let n_val = ((train.nrows() as f64 * 0.01).round() as usize).clamp(1, train.nrows() - 1);
     println!(
         "ae vs PyTorch (same sitting):    python3 src/bench/ae_torch.py --obs {obs_dim} --k {k} --samples {} --threads {}",

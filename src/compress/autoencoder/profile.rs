@@ -4,55 +4,79 @@
 #[allow(unused_imports)]
 use super::*;
 
-/// Where a training step's time goes: mean seconds per step of the forward
-/// pass with the loss, the backward pass, and the Adam update, over `steps`
-/// steps at `batch` random standardised rows of width `obs_dim` (after one
-/// warm-up step), by burn's autodiff graph or, with `fused`, by the fused
-/// step training takes for the plain MSE (the same bits). The backends are
-/// eager, so the phases time separately.
-pub fn step_profile(obs_dim: usize, k: usize, hidden: &[usize], batch: usize, steps: usize, fused: bool) -> [f64; 3] {
+/// Where a training step's time goes, by burn's autodiff graph and by the
+/// fused step that training on the plain MSE takes (the same bits): mean
+/// seconds per step of the forward pass with the loss, the backward pass and
+/// the Adam update, each at `batch` random standardised rows of width
+/// `obs_dim`. The two run in turn, one step each, `steps` times after one
+/// warm-up step each, so that a drift of the machine's speed meets both.
+/// The backends are eager, so the phases time separately.
+#[derive(Debug, Clone)]
+pub struct StepProfiles {
+    /// Forward with loss, backward, Adam: seconds per step on burn's graph.
+    pub graph: [f64; 3],
+    /// The same for the fused step.
+    pub fused: [f64; 3],
+    /// Median over the steps of the graph's step time over the fused step's
+    /// next to it.
+    pub median_ratio: f64,
+}
+
+/// Measures [`StepProfiles`] (`steps` pairs after one warm-up pair).
+pub fn step_profiles(obs_dim: usize, k: usize, hidden: &[usize], batch: usize, steps: usize) -> StepProfiles {
     let device = cpu_device();
     let ad = device.clone().autodiff();
     let mut rng = streams::stream(1, Purpose::ModelInit, &[]);
     let net_widths = widths(obs_dim, k, hidden);
     let params = init_params(&net_widths, &mut rng);
-    let mut fused = fused.then(|| FusedStep::new(&net_widths, params.clone()));
+    let mut fused = FusedStep::new(&net_widths, params.clone());
     let mut model = Net::from_params(&net_widths, params, &ad);
     let mut optim = AdamConfig::new().with_epsilon(1e-8).init();
     let u = Uniform::new(-1.0f32, 1.0).expect("valid bounds");
     let rows: Vec<f32> = (0..batch * obs_dim).map(|_| u.sample(&mut rng)).collect();
-    let mut total = [0.0f64; 3];
+    let mut graph = [0.0f64; 3];
+    let mut fused_total = [0.0f64; 3];
+    let mut ratios = Vec::with_capacity(steps);
     for i in 0..=steps {
         let t = Instant::now();
-        let [forward, backward, update] = match fused.as_mut() {
-            Some(f) => {
-                let _ = f.forward(&rows, batch, &device);
-                let forward = t.elapsed().as_secs_f64();
-                f.backward(&rows, batch);
-                let backward = t.elapsed().as_secs_f64() - forward;
-                f.adam(1e-3);
-                [forward, backward, t.elapsed().as_secs_f64() - forward - backward]
-            }
-            None => {
-                let x = Tensor::<2>::from_data(TensorData::new(rows.clone(), [batch, obs_dim]), &ad);
-                let loss = MseLoss::new().forward(model.forward(x.clone()), x, Reduction::Mean);
-                let _ = loss.clone().into_scalar::<f32>();
-                let forward = t.elapsed().as_secs_f64();
-                let grads = GradientsParams::from_grads(loss.backward(), &model);
-                let backward = t.elapsed().as_secs_f64() - forward;
-                model = optim.step(1e-3, model, grads);
-                // Reading one weight waits for the update to finish.
-                let _ = model.layers[0].weight.val().slice([0..1, 0..1]).into_data();
-                [forward, backward, t.elapsed().as_secs_f64() - forward - backward]
-            }
-        };
+        let x = Tensor::<2>::from_data(TensorData::new(rows.clone(), [batch, obs_dim]), &ad);
+        let loss = MseLoss::new().forward(model.forward(x.clone()), x, Reduction::Mean);
+        let _ = loss.clone().into_scalar::<f32>();
+        let forward = t.elapsed().as_secs_f64();
+        let grads = GradientsParams::from_grads(loss.backward(), &model);
+        let backward = t.elapsed().as_secs_f64() - forward;
+        model = optim.step(1e-3, model, grads);
+        // Reading one weight waits for the update to finish.
+        let _ = model.layers[0].weight.val().slice([0..1, 0..1]).into_data();
+        let g = [forward, backward, t.elapsed().as_secs_f64() - forward - backward];
+        let t = Instant::now();
+        let _ = fused.forward(&rows, batch, &device);
+        let forward = t.elapsed().as_secs_f64();
+        fused.backward(&rows, batch);
+        let backward = t.elapsed().as_secs_f64() - forward;
+        fused.adam(1e-3);
+        let f = [forward, backward, t.elapsed().as_secs_f64() - forward - backward];
         if i > 0 {
-            for (acc, v) in total.iter_mut().zip([forward, backward, update]) {
+            for (acc, v) in graph.iter_mut().zip(g) {
                 *acc += v / steps as f64;
             }
+            for (acc, v) in fused_total.iter_mut().zip(f) {
+                *acc += v / steps as f64;
+            }
+            ratios.push(g.iter().sum::<f64>() / f.iter().sum::<f64>());
         }
     }
-    total
+    ratios.sort_by(f64::total_cmp);
+    let median_ratio = match ratios.len() {
+        0 => f64::NAN,
+        n if n % 2 == 1 => ratios[n / 2],
+        n => 0.5 * (ratios[n / 2 - 1] + ratios[n / 2]),
+    };
+    StepProfiles {
+        graph,
+        fused: fused_total,
+        median_ratio,
+    }
 }
 
 /// Floating-point operations of one forward pass per sample: 2 * sum of d_in * d_out.
