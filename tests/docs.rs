@@ -569,3 +569,49 @@ fn the_ekf_cost_claims_are_the_bench_log() {
     let page = doc("nonlinear-ekf.md");
     assert!(page.contains("1.29 to 1.32 times") && page.contains("30.6%") && page.contains("27.3%"));
 }
+
+#[test]
+fn the_fused_step_claims_are_the_bench_log() {
+    // docs/performance.md, "The fused training step against burn's graph":
+    // run by run (sitting 3's counted runs), the fused step's share of the
+    // graph's forward and Adam times, and the median per-step ratios.
+    let log = Dir::repo().read("results/logs/bench/ae-fused-step-epyc-zen4.log");
+    let sitting = &log[log.find("## sitting 3").unwrap()..];
+    let counted = &sitting[sitting.find("# run 1").unwrap()..];
+    let ms = |line: &str, phase: &str| -> f64 {
+        let at = line.find(phase).unwrap() + phase.len();
+        line[at..].split_whitespace().next().unwrap().parse().unwrap()
+    };
+    let profile = |step: &str| -> Vec<(f64, f64)> {
+        counted
+            .lines()
+            .filter(|l| l.starts_with(&format!("ae step profile batch 1024 {step}")))
+            .map(|l| (ms(l, "forward+loss "), ms(l, "adam ")))
+            .collect()
+    };
+    let (graph, fused) = (profile("burn graph"), profile("fused"));
+    assert_eq!((graph.len(), fused.len()), (3, 3), "three counted runs");
+    let range = |v: Vec<f64>| {
+        let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = v.iter().copied().fold(0.0, f64::max);
+        format!("{lo:.0}-{hi:.0}%")
+    };
+    let forward = range(graph.iter().zip(&fused).map(|(g, f)| 100.0 * f.0 / g.0).collect());
+    let adam = range(graph.iter().zip(&fused).map(|(g, f)| 100.0 * f.1 / g.1).collect());
+    let ratios: Vec<String> = counted
+        .lines()
+        .filter(|l| l.starts_with("ae step fused vs burn graph"))
+        .map(|l| l.split_whitespace().nth(6).unwrap().trim_end_matches('x').to_string())
+        .collect();
+    let mut sorted: Vec<f64> = ratios.iter().map(|r| r.parse().unwrap()).collect();
+    sorted.sort_by(f64::total_cmp);
+    let steps = format!("{:.2}-{:.2}×", sorted[0], sorted[sorted.len() - 1]);
+    let page = doc("performance.md").replace('\n', " ");
+    for claim in [
+        format!("{forward} of the graph's time on the forward pass"),
+        format!("{adam} of its time on Adam"),
+        format!("runs {steps} as fast"),
+    ] {
+        assert!(page.contains(&claim), "performance.md does not say \"{claim}\"");
+    }
+}
