@@ -315,7 +315,7 @@ fn the_configs_readme_lists_every_config_with_its_manifests_cost() {
     let listing = root.read("configs/README.md");
     let rows = table(&listing, "| config | what it computes |");
     // The configs `isac reproduce` runs, in its order.
-    let configs: Vec<String> = isac::app::reproduce::config_files(&root.join("configs"))
+    let configs: Vec<String> = isac::app::reproduce::config_files(&root.join("configs"), true)
         .unwrap()
         .into_iter()
         .map(|p| {

@@ -22,6 +22,21 @@ fn reproduce_runs_every_config_then_draws_the_figures() {
         .ok();
     assert!(out.stdout.starts_with("reproduced 2 configs in "), "{out}");
     assert_eq!(d.csv("res/fig3.csv").len(), 7 + 10);
+    // The log: the command, the CPU and the commit, a line per config, and
+    // the closing line the command printed.
+    let log = d.read("res/reproduce.log");
+    let lines: Vec<&str> = log.lines().collect();
+    assert!(
+        lines[0].starts_with("# experiment: isac reproduce --configs cfg --out res --no-cache (2 configs)"),
+        "{log}"
+    );
+    assert!(lines[1].starts_with("# cpu: ") && lines[1].contains("threads"), "{log}");
+    assert!(lines[2].starts_with("# commit: "), "{log}");
+    assert!(
+        lines[3].starts_with("fig3: 17 points in ") && lines[4].starts_with("fig6: "),
+        "{log}"
+    );
+    assert_eq!(lines.last().copied(), out.stdout.lines().last(), "{log}");
     for fig in ["fig3", "fig6"] {
         let png = d.read_bytes(&format!("res/figures/{fig}.png"));
         assert_eq!(&png[1..4], b"PNG", "{fig}.png is a PNG");
@@ -32,6 +47,16 @@ fn reproduce_runs_every_config_then_draws_the_figures() {
         assert!(svg.contains("(paper)"), "{fig}: the paper's values are overlaid");
     }
     assert!(!d.exists("res/figures/fig4.png"), "no fig4.csv, no fig4");
+    // --paper runs the configs of the folder itself, not of its subfolders.
+    d.create(
+        "cfg/beyond/fig4.toml",
+        edit(SMALL, "name = \"small\"", "name = \"fig4\""),
+    );
+    let out = d
+        .isac(&["reproduce", "--configs", "cfg", "--out", "res", "--no-cache", "--paper"])
+        .ok();
+    assert!(out.stdout.starts_with("reproduced 2 configs in "), "{out}");
+    assert!(!d.exists("res/fig4.csv"), "--paper leaves cfg/beyond/ out");
     // A missing results folder skips every figure, saying which file is missing.
     let out = d.isac(&["plot", "nowhere"]).ok(); // missing figures are skipped, not fatal
     assert!(out.stderr.contains("nowhere/fig3.csv: not found"), "{out}");

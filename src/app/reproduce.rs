@@ -28,13 +28,20 @@ pub struct ReproduceArgs {
     /// Recompute every point (default: keep the rows already in the results files).
     #[arg(long)]
     pub fresh: bool,
+    /// Only the configs directly in the configs folder, not its subfolders
+    /// (in `configs/`: the paper's Figs. 3-7 and Table I).
+    #[arg(long)]
+    pub paper: bool,
 }
+
+/// The log `isac reproduce` writes beside the results.
+pub const LOG: &str = "reproduce.log";
 
 /// `isac reproduce`: every config of a folder, then the figures, and the wall time.
 pub fn command(args: &ReproduceArgs, progress: &Progress) -> Result<()> {
     interrupt::install();
     let started = std::time::Instant::now();
-    let files = config_files(&args.configs)?;
+    let files = config_files(&args.configs, !args.paper)?;
     let exps = files.iter().map(|p| config::load(p, &[])).collect::<Result<Vec<_>>>()?;
     let opts = run::RunOptions {
         shard: None,
@@ -46,17 +53,12 @@ pub fn command(args: &ReproduceArgs, progress: &Progress) -> Result<()> {
     let figures = args.out.join("figures");
     plot::run(&args.out, &figures, &|m| progress.log(m))?;
     let total = started.elapsed().as_secs_f64();
-    let trained: Vec<f64> = reports
-        .iter()
-        .flat_map(|r| &r.fits)
-        .filter(|f| f.cache.as_ref().is_some_and(|c| !c.loaded()))
-        .filter_map(|f| f.training.as_ref().map(|t| t.seconds))
-        .collect();
+    let trained: Vec<f64> = reports.iter().flat_map(|r| trained_seconds(r)).collect();
     // fold from +0.0: an empty f64 `sum` is -0.0, which would print as "-0.0 s".
     let total_of = |v: &mut dyn Iterator<Item = f64>| v.fold(0.0, |a, b| a + b);
     let recording = total_of(&mut reports.iter().map(|r| r.recording_seconds));
     let evaluating = total_of(&mut reports.iter().flat_map(|r| &r.results).map(|r| r.seconds));
-    println!(
+    let last = format!(
         "reproduced {} configs in {total:.1} s: {} models trained in {:.1} s, recordings {recording:.1} s, \
          point evaluations {evaluating:.1} s (summed over threads); figures in {}",
         exps.len(),
@@ -64,12 +66,79 @@ pub fn command(args: &ReproduceArgs, progress: &Progress) -> Result<()> {
         total_of(&mut trained.iter().copied()),
         figures.display()
     );
+    let mut log = header(args, &files);
+    for r in &reports {
+        let models = trained_seconds(r);
+        log.push_str(&format!(
+            "{}: {} points in {:.1} s, {} models trained in {:.1} s, {} rows kept from the results file\n",
+            r.name,
+            r.results.len(),
+            r.total_seconds,
+            models.len(),
+            total_of(&mut models.iter().copied()),
+            r.reused
+        ));
+    }
+    log.push_str(&last);
+    log.push('\n');
+    crate::base::files::write_atomic(&args.out.join(LOG), log.as_bytes())?;
+    println!("{last}");
     Ok(())
 }
 
-/// Every `*.toml` in `dir` and in its subfolders (one level), in path
-/// order: the configs `isac reproduce` runs.
-pub fn config_files(dir: &Path) -> Result<Vec<PathBuf>> {
+/// The training seconds of each model `report`'s run trained (not read from the cache).
+fn trained_seconds(report: &run::RunReport) -> Vec<f64> {
+    report
+        .fits
+        .iter()
+        .filter(|f| f.cache.as_ref().is_some_and(|c| !c.loaded()))
+        .filter_map(|f| f.training.as_ref().map(|t| t.seconds))
+        .collect()
+}
+
+/// The log's header: the command, the CPU and its code paths, the commit.
+fn header(args: &ReproduceArgs, files: &[PathBuf]) -> String {
+    let cpu = crate::experiment::provenance::CpuRecord::this();
+    let mut command = format!(
+        "isac reproduce --configs {} --out {}",
+        args.configs.display(),
+        args.out.display()
+    );
+    for (on, flag) in [
+        (args.paper, "--paper"),
+        (args.fresh, "--fresh"),
+        (args.models.no_cache, "--no-cache"),
+    ] {
+        if on {
+            command.push(' ');
+            command.push_str(flag);
+        }
+    }
+    if let Some(c) = &args.models.cache {
+        command.push_str(&format!(" --cache {}", c.display()));
+    }
+    let gemm = if crate::compress::autoencoder::gemm_runs_avx512() {
+        "avx512f"
+    } else {
+        "avx2 or narrower"
+    };
+    format!(
+        "# experiment: {command} ({} configs)\n# cpu: {}, {} (features {}; loop kernels and noise {}; gemm's kernels {gemm}); {} threads\n\
+         # commit: {} (isac {})\n",
+        files.len(),
+        cpu.model,
+        crate::base::isa::cpu_family_model(),
+        cpu.features.join(" "),
+        cpu.simd,
+        rayon::current_num_threads(),
+        env!("ISAC_GIT_COMMIT"),
+        env!("CARGO_PKG_VERSION")
+    )
+}
+
+/// Every `*.toml` in `dir` and, with `subfolders`, in its subfolders (one
+/// level), in path order: the configs `isac reproduce` runs.
+pub fn config_files(dir: &Path, subfolders: bool) -> Result<Vec<PathBuf>> {
     let list = |d: &Path| -> Result<Vec<PathBuf>> {
         Ok(std::fs::read_dir(d)
             .map_err(|e| Error::io(d, "cannot list configs", e))?
@@ -78,7 +147,7 @@ pub fn config_files(dir: &Path) -> Result<Vec<PathBuf>> {
     };
     let mut files = Vec::new();
     for p in list(dir)? {
-        if p.is_dir() {
+        if p.is_dir() && subfolders {
             files.extend(
                 list(&p)?
                     .into_iter()

@@ -178,13 +178,25 @@ pub fn cpu_features() -> Vec<&'static str> {
     }
 }
 
+/// The first value of `key` in `/proc/cpuinfo`.
+fn cpuinfo(key: &str) -> Option<String> {
+    let text = std::fs::read_to_string("/proc/cpuinfo").ok()?;
+    let line = text
+        .lines()
+        .find(|l| l.split_once(':').is_some_and(|(k, _)| k.trim() == key))?;
+    Some(line.split_once(':')?.1.trim().to_string())
+}
+
 /// The CPU's model name (`/proc/cpuinfo`), or `unknown`.
 pub fn cpu_model() -> String {
-    std::fs::read_to_string("/proc/cpuinfo")
-        .ok()
-        .and_then(|t| {
-            let line = t.lines().find(|l| l.starts_with("model name"))?;
-            Some(line.split_once(':')?.1.trim().to_string())
-        })
-        .unwrap_or_else(|| "unknown".into())
+    cpuinfo("model name").unwrap_or_else(|| "unknown".into())
+}
+
+/// The CPU's family and model numbers (`/proc/cpuinfo`), e.g. `family 25
+/// model 17`, or `unknown`: what tells CPU generations apart under one model name.
+pub fn cpu_family_model() -> String {
+    match (cpuinfo("cpu family"), cpuinfo("model")) {
+        (Some(f), Some(m)) => format!("family {f} model {m}"),
+        _ => "unknown".into(),
+    }
 }
