@@ -240,8 +240,13 @@ fn autoencoder_cases(train: &crate::compress::Batch, obs_dim: usize) -> Result<(
         );
     }
     println!(
-        "ae step fused vs burn graph      {:.2}x (median over 20 steps taken in turn, one of each; the same bits)",
-        profiles.median_ratio
+        "ae step fused vs burn graph      {:.2}x (median over 20 steps taken in turn, one of each; {})",
+        profiles.median_ratio,
+        if autoencoder::BACKEND == "flex" {
+            "the same bits"
+        } else {
+            "the fused step mirrors flex, not this backend"
+        }
     );
     let n_val = ((train.nrows() as f64 * 0.01).round() as usize).clamp(1, train.nrows() - 1);
     println!(

@@ -16,7 +16,8 @@ use crate::output::plot;
 /// Arguments of `isac reproduce`.
 #[derive(Debug, Args)]
 pub struct ReproduceArgs {
-    /// Folder of configs: every `*.toml` in it and its subfolders is run, in path order.
+    /// Folder of configs: every `*.toml` in it and its subfolders (only in it
+    /// with `--paper`) is run, in path order.
     #[arg(long, default_value = "configs", value_name = "DIR")]
     pub configs: PathBuf,
     /// Output folder (figures go to DIR/figures).

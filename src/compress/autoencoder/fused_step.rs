@@ -3,10 +3,12 @@
 //! and parallelism), and every element-wise operation of burn's autodiff
 //! graph and Adam in burn's order and precision, but fused into fewer
 //! passes over buffers that live across steps: bias and ReLU in one pass
-//! after each forward product, the loss, its gradient and the output error
-//! in one pass, the ReLU mask and the bias gradient (a sum over the batch,
-//! row after row from zero as burn-flex's scatter-add) in one pass, and
-//! Adam's moments and update in one pass per parameter. Unit tests hold the
+//! after each forward product; the squared errors, the loss's gradient and
+//! the output layer's bias gradient in one pass (the loss itself through
+//! burn's own mean, so that its value is burn's to the bit); the ReLU mask
+//! and the bias gradient of each layer below (a sum over the batch, row
+//! after row from zero, as burn-flex's scatter-add) in one pass; Adam's
+//! moments and update in one pass per parameter. Unit tests hold the
 //! parameters and losses of several steps to the bit against burn's step.
 
 #[allow(unused_imports)]
@@ -40,6 +42,8 @@ pub(super) struct FusedStep {
     /// The gradient at a layer's output and the one below it.
     delta: [Vec<f32>; 2],
     squares: Vec<f32>,
+    /// The rows of the batch the last forward pass ran on.
+    rows: usize,
     time: i32,
 }
 
@@ -56,14 +60,22 @@ fn product(
     rhs: &[f32],
     rhs_rc: (isize, isize),
 ) {
-    assert!(dst.len() >= m * n);
+    // The last element each operand's strides reach, plus one.
+    let reach = |(rs, cs): (isize, isize), r: usize, c: usize| -> usize {
+        assert!(rs > 0 && cs > 0, "positive strides");
+        match (r, c) {
+            (0, _) | (_, 0) => 0,
+            _ => (r - 1) * rs as usize + (c - 1) * cs as usize + 1,
+        }
+    };
+    assert!(dst.len() >= m * n && lhs.len() >= reach(lhs_rc, m, k) && rhs.len() >= reach(rhs_rc, k, n));
     let parallelism = if m.saturating_mul(n).saturating_mul(k) >= PARALLEL_THRESHOLD {
         gemm::Parallelism::Rayon(0)
     } else {
         gemm::Parallelism::None
     };
-    // SAFETY: dst holds m n elements at (n, 1); lhs and rhs are the caller's
-    // buffers of at least the elements their strides reach.
+    // SAFETY: dst holds the m n elements (n, 1) reaches, and lhs and rhs
+    // every element their strides reach (asserted above).
     unsafe {
         gemm::gemm(
             m,
@@ -113,6 +125,10 @@ impl FusedStep {
     pub(super) fn new(widths: &[usize], params: Vec<LayerParams>) -> Self {
         let (weights, biases): (Vec<_>, Vec<_>) = params.into_iter().unzip();
         let layers = widths.len() - 1;
+        assert_eq!(weights.len(), layers, "one weight and bias per layer");
+        for (l, w) in widths.windows(2).enumerate() {
+            assert_eq!((weights[l].len(), biases[l].len()), (w[0] * w[1], w[1]), "layer {l}");
+        }
         FusedStep {
             widths: widths.to_vec(),
             encoder_layers: widths.len() / 2,
@@ -129,6 +145,7 @@ impl FusedStep {
             acts: vec![Vec::new(); layers],
             delta: [Vec::new(), Vec::new()],
             squares: Vec::new(),
+            rows: 0,
             time: 0,
         }
     }
@@ -149,20 +166,21 @@ impl FusedStep {
     /// Adam's update.
     pub(super) fn step(&mut self, x: &[f32], rows: usize, rate: f64, device: &Device) -> f32 {
         let loss = self.forward(x, rows, device);
-        self.backward(x, rows);
+        self.backward(x);
         self.adam(rate);
         loss
     }
 
     /// The forward pass and the loss on `x`, leaving the loss's gradient at
-    /// the output in `delta[0]`.
+    /// the output in `delta[0]` and the output layer's bias gradient.
     pub(super) fn forward(&mut self, x: &[f32], rows: usize, device: &Device) -> f32 {
         let layers = self.widths.len() - 1;
         let o = self.widths[0];
         assert_eq!(x.len(), rows * o);
-        let relus: Vec<bool> = (0..layers).map(|l| self.has_relu(l)).collect();
+        self.rows = rows;
         for l in 0..layers {
             let (din, dout) = (self.widths[l], self.widths[l + 1]);
+            let relu_after = self.has_relu(l);
             let (below, here) = self.acts.split_at_mut(l);
             let input: &[f32] = if l == 0 { x } else { &below[l - 1] };
             let out = &mut here[0];
@@ -178,12 +196,10 @@ impl FusedStep {
                 (dout as isize, 1),
             );
             let bias = &self.biases[l];
-            if relus[l] {
-                for row in out.chunks_exact_mut(dout) {
+            for row in out.chunks_exact_mut(dout) {
+                if relu_after {
                     row.iter_mut().zip(bias).for_each(|(v, b)| *v = relu(*v + b));
-                }
-            } else {
-                for row in out.chunks_exact_mut(dout) {
+                } else {
                     row.iter_mut().zip(bias).for_each(|(v, b)| *v += b);
                 }
             }
@@ -191,33 +207,42 @@ impl FusedStep {
         // MSE: mean of (y - x)^2, through burn's own mean so the value is its
         // to the bit; its gradient per element, as burn's graph forms it:
         // d(mean)/d(square) = (1 / n) in f32, then the square's product rule
-        // registers grad d twice and sums the two.
+        // registers grad d twice and sums the two. The same pass sums the
+        // output layer's bias gradient, row after row.
         let n = rows * o;
         let c = (1.0f64 / n as f64) as f32;
         let y = &self.acts[layers - 1];
         self.squares.resize(n, 0.0);
         let dy = &mut self.delta[0];
         dy.resize(n, 0.0);
-        for (((s, g), &yv), &xv) in self.squares.iter_mut().zip(dy.iter_mut()).zip(y).zip(x) {
-            let d = yv - xv;
-            *s = d * d;
-            let half = c * d;
-            *g = half + half;
+        let gb = &mut self.grads_b[layers - 1];
+        gb.iter_mut().for_each(|g| *g = 0.0);
+        let rows_of = self.squares.chunks_exact_mut(o).zip(dy.chunks_exact_mut(o));
+        for (((s, g), yr), xr) in rows_of.zip(y.chunks_exact(o)).zip(x.chunks_exact(o)) {
+            for j in 0..o {
+                let d = yr[j] - xr[j];
+                s[j] = d * d;
+                let half = c * d;
+                g[j] = half + half;
+                gb[j] += g[j];
+            }
         }
         Tensor::<1>::from_data(TensorData::new(self.squares.clone(), [n]), device)
             .mean()
             .into_scalar::<f32>()
     }
 
-    /// The gradients of every parameter, from the loss's gradient that
-    /// [`FusedStep::forward`] on the same `x` left.
-    pub(super) fn backward(&mut self, x: &[f32], rows: usize) {
+    /// The gradients of every parameter, from what [`FusedStep::forward`]
+    /// on the same `x` left.
+    pub(super) fn backward(&mut self, x: &[f32]) {
         let layers = self.widths.len() - 1;
-        let relus: Vec<bool> = (0..layers).map(|l| self.has_relu(l)).collect();
-        // Backward, output layer first: delta[0] holds the gradient at the
-        // layer's output (after its ReLU mask), delta[1] receives the one below.
+        let rows = self.rows;
+        assert_eq!(x.len(), rows * self.widths[0], "the rows of the last forward pass");
+        // Output layer first: delta[0] holds the gradient at the layer's
+        // output (after its ReLU mask), delta[1] receives the one below.
         for l in (0..layers).rev() {
             let (din, dout) = (self.widths[l], self.widths[l + 1]);
+            let relu_below = l > 0 && self.has_relu(l - 1);
             let [dz, below] = &mut self.delta;
             let input: &[f32] = if l == 0 { x } else { &self.acts[l - 1] };
             product(
@@ -230,32 +255,33 @@ impl FusedStep {
                 dz,
                 (dout as isize, 1),
             );
-            if l > 0 {
-                below.resize(rows * din, 0.0);
-                product(
-                    rows,
-                    din,
-                    dout,
-                    below,
-                    dz,
-                    (dout as isize, 1),
-                    &self.weights[l],
-                    (1, dout as isize),
-                );
+            if l == 0 {
+                break;
             }
-            // Bias gradient: the rows of dz summed in order from zero.
-            let gb = &mut self.grads_b[l];
+            below.resize(rows * din, 0.0);
+            product(
+                rows,
+                din,
+                dout,
+                below,
+                dz,
+                (dout as isize, 1),
+                &self.weights[l],
+                (1, dout as isize),
+            );
+            // The gradient at layer l - 1's output: its ReLU mask, and its
+            // bias gradient (the rows summed in order from zero), in one pass.
+            let gb = &mut self.grads_b[l - 1];
             gb.iter_mut().for_each(|g| *g = 0.0);
-            for row in dz[..rows * dout].chunks_exact(dout) {
-                gb.iter_mut().zip(row).for_each(|(g, v)| *g += v);
-            }
-            if l > 0 {
-                if relus[l - 1] {
-                    let out = &self.acts[l - 1];
-                    below.iter_mut().zip(out).for_each(|(g, &a)| *g = relu_mask(a, *g));
+            for (row, out) in below.chunks_exact_mut(din).zip(self.acts[l - 1].chunks_exact(din)) {
+                for ((g, &a), b) in row.iter_mut().zip(out).zip(gb.iter_mut()) {
+                    if relu_below {
+                        *g = relu_mask(a, *g);
+                    }
+                    *b += *g;
                 }
-                self.delta.swap(0, 1);
             }
+            self.delta.swap(0, 1);
         }
     }
 
@@ -295,7 +321,8 @@ impl FusedStep {
     }
 }
 
-#[cfg(test)]
+// The fused step mirrors burn-flex; burn-ndarray's graph has other bits.
+#[cfg(all(test, not(feature = "ndarray")))]
 mod tests {
     use super::*;
 
@@ -337,11 +364,13 @@ mod tests {
 
     #[test]
     fn the_fused_step_gives_burns_parameters_and_losses_to_the_bit() {
-        // Two shapes: a small one with a latent of 1 and a ragged last batch,
-        // and one whose products are large enough to run on every thread.
+        // Three shapes: a latent of 1 with a ragged batch; no hidden layer,
+        // with batches of one row; products large enough to run on every
+        // thread. Six steps each.
         for (widths, rows) in [
-            (widths(6, 1, &[9, 5]), vec![13, 13, 13, 7]),
-            (widths(20, 4, &[256, 128]), vec![300, 300, 300, 57]),
+            (widths(6, 1, &[9, 5]), vec![13, 13, 13, 7, 13, 13]),
+            (widths(5, 2, &[]), vec![4, 1, 4, 4, 1, 4]),
+            (widths(20, 4, &[256, 128]), vec![300, 300, 300, 57, 300, 300]),
         ] {
             let mut rng = streams::stream(3, Purpose::ModelShuffle, &[]);
             let u = Uniform::new(-2.0f32, 2.0).expect("valid bounds");
@@ -349,7 +378,7 @@ mod tests {
                 .iter()
                 .map(|&r| ((0..r * widths[0]).map(|_| u.sample(&mut rng)).collect(), r))
                 .collect();
-            let rates = [1e-3, 3e-3, 2e-3, 5e-4];
+            let rates = [1e-3, 3e-3, 2e-3, 5e-4, 1e-3, 2e-4];
             let (burn_params, burn_losses) = burn_steps(&widths, &batches, &rates);
             let (fused_params, fused_losses) = fused_steps(&widths, &batches, &rates);
             let lb: Vec<u32> = burn_losses.iter().map(|v| v.to_bits()).collect();

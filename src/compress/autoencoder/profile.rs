@@ -52,7 +52,7 @@ pub fn step_profiles(obs_dim: usize, k: usize, hidden: &[usize], batch: usize, s
         let t = Instant::now();
         let _ = fused.forward(&rows, batch, &device);
         let forward = t.elapsed().as_secs_f64();
-        fused.backward(&rows, batch);
+        fused.backward(&rows);
         let backward = t.elapsed().as_secs_f64() - forward;
         fused.adam(1e-3);
         let f = [forward, backward, t.elapsed().as_secs_f64() - forward - backward];

@@ -137,47 +137,43 @@ impl Autoencoder {
                         return Err(Error::Interrupted("training stopped before it finished".into()));
                     }
                     let rate = settings.rate_at((epoch - cycle_start - 1) * steps + step, total_steps);
-                    if let Some(f) = fused.as_mut() {
-                        let value = f.step(&gather(batch), batch.len(), rate, &device) as f64;
-                        loss_sum += value * batch.len() as f64;
-                        observe(TrainEvent::Step {
-                            epoch,
-                            step: step + 1,
-                            steps,
-                            loss: value,
-                        });
-                        continue;
-                    }
-                    let x = Tensor::<2>::from_data(TensorData::new(gather(batch), [batch.len(), o]), &ad);
-                    let y = match link.as_ref().filter(|_| batch.len() > 1) {
-                        None => model.forward(x.clone()),
-                        Some(l) => {
-                            let z = model.encode(x.clone());
-                            let shape = [batch.len(), k];
-                            let constant = |v: Vec<f32>| Tensor::<2>::from_data(TensorData::new(v, shape), &ad);
-                            // z + e sd(z): e a constant of the graph, the batch's sd differentiable.
-                            let e = match settings.quantizer_training {
-                                QuantizerTraining::Noise => l.noise(shape[0] * k, &mut link_rng),
-                                QuantizerTraining::StraightThrough => {
-                                    let values = z.clone().into_data().try_into_vec::<f32>().expect("f32 latents");
-                                    l.straight_through(&values, k, &mut link_rng)
-                                }
-                                QuantizerTraining::None => {
-                                    unreachable!("a link is modelled only when training with it")
+                    let value = match fused.as_mut() {
+                        Some(f) => f.step(&gather(batch), batch.len(), rate, &device) as f64,
+                        None => {
+                            let x = Tensor::<2>::from_data(TensorData::new(gather(batch), [batch.len(), o]), &ad);
+                            let y = match link.as_ref().filter(|_| batch.len() > 1) {
+                                None => model.forward(x.clone()),
+                                Some(l) => {
+                                    let z = model.encode(x.clone());
+                                    let shape = [batch.len(), k];
+                                    let constant = |v: Vec<f32>| Tensor::<2>::from_data(TensorData::new(v, shape), &ad);
+                                    // z + e sd(z): e a constant of the graph, the batch's sd differentiable.
+                                    let e = match settings.quantizer_training {
+                                        QuantizerTraining::Noise => l.noise(shape[0] * k, &mut link_rng),
+                                        QuantizerTraining::StraightThrough => {
+                                            let values =
+                                                z.clone().into_data().try_into_vec::<f32>().expect("f32 latents");
+                                            l.straight_through(&values, k, &mut link_rng)
+                                        }
+                                        QuantizerTraining::None => {
+                                            unreachable!("a link is modelled only when training with it")
+                                        }
+                                    };
+                                    let sd = z.clone().var(0).add_scalar(1e-12).sqrt().expand(shape);
+                                    model.decode(z + constant(e) * sd)
                                 }
                             };
-                            let sd = z.clone().var(0).add_scalar(1e-12).sqrt().expand(shape);
-                            model.decode(z + constant(e) * sd)
+                            let loss = match &task {
+                                None => mse.forward(y, x, Reduction::Mean),
+                                Some(t) => t.batch(batch, y - x, &ad),
+                            };
+                            let value = loss.clone().into_scalar::<f32>() as f64;
+                            let grads = GradientsParams::from_grads(loss.backward(), &model);
+                            model = optim.step(rate, model, grads);
+                            value
                         }
                     };
-                    let loss = match &task {
-                        None => mse.forward(y, x, Reduction::Mean),
-                        Some(t) => t.batch(batch, y - x, &ad),
-                    };
-                    let value = loss.clone().into_scalar::<f32>() as f64;
                     loss_sum += value * batch.len() as f64;
-                    let grads = GradientsParams::from_grads(loss.backward(), &model);
-                    model = optim.step(rate, model, grads);
                     observe(TrainEvent::Step {
                         epoch,
                         step: step + 1,
