@@ -614,4 +614,23 @@ fn the_fused_step_claims_are_the_bench_log() {
     ] {
         assert!(page.contains(&claim), "performance.md does not say \"{claim}\"");
     }
+    // The profile's shares: gemm's micro-kernels, its packing, the fused passes.
+    let profile = &log[log.find("## perf:").unwrap()..];
+    let share = |symbol: &str| -> f64 {
+        profile
+            .lines()
+            .filter(|l| l.contains(symbol))
+            .map(|l| l.trim().split('%').next().unwrap().parse::<f64>().unwrap())
+            .sum()
+    };
+    let shares = [
+        share("gemm_f32::microkernel::"),
+        share("gemm_common::simd::x86::V4::vectorize"),
+        share("fused_step::FusedStep::"),
+    ];
+    let claim = format!(
+        "micro-kernels take {:.2}% of the samples and its packing {:.2}%, the fused step's own passes {:.2}%",
+        shares[0], shares[1], shares[2]
+    );
+    assert!(page.contains(&claim), "performance.md does not say \"{claim}\"");
 }
