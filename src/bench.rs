@@ -13,6 +13,7 @@ use crate::base::point::Mode;
 use crate::compress::{Compressor, Identity, Pca};
 use crate::config;
 use crate::simulation::closed_loop::DataSet;
+use crate::simulation::metrics::Quantiles;
 use crate::system::System;
 
 /// Options of `isac bench`.
@@ -241,7 +242,7 @@ fn autoencoder_cases(train: &crate::compress::Batch, obs_dim: usize) -> Result<(
     }
     println!(
         "ae step fused vs burn graph      {:.2}x (median over 20 steps taken in turn, one of each; {})",
-        profiles.median_ratio,
+        Quantiles::of(profiles.ratios.iter().copied()).map_or(f64::NAN, |q| q.median),
         if autoencoder::BACKEND == "flex" {
             "the same bits"
         } else {

@@ -47,35 +47,64 @@ pub(super) struct FusedStep {
     time: i32,
 }
 
-/// `dst = lhs rhs` for row-major `lhs` `[m, k]` and `rhs` `[k, n]` given by
-/// their (row, column) strides, as burn-flex's 2-D matmul calls gemm.
-#[allow(clippy::too_many_arguments)]
-fn product(
-    m: usize,
-    n: usize,
-    k: usize,
-    dst: &mut [f32],
-    lhs: &[f32],
-    lhs_rc: (isize, isize),
-    rhs: &[f32],
-    rhs_rc: (isize, isize),
-) {
-    // The last element each operand's strides reach, plus one.
-    let reach = |(rs, cs): (isize, isize), r: usize, c: usize| -> usize {
-        assert!(rs > 0 && cs > 0, "positive strides");
-        match (r, c) {
-            (0, _) | (_, 0) => 0,
-            _ => (r - 1) * rs as usize + (c - 1) * cs as usize + 1,
+/// A matrix operand of [`product`]: a row-major buffer of `cols` columns,
+/// read as it is or transposed (burn-flex's `swap_dims`: the same buffer
+/// with its strides swapped).
+#[derive(Clone, Copy)]
+struct Operand<'a> {
+    data: &'a [f32],
+    cols: usize,
+    transposed: bool,
+}
+
+impl<'a> Operand<'a> {
+    /// The row-major matrix `data` of `cols` columns.
+    fn plain(data: &'a [f32], cols: usize) -> Self {
+        Operand {
+            data,
+            cols,
+            transposed: false,
         }
-    };
-    assert!(dst.len() >= m * n && lhs.len() >= reach(lhs_rc, m, k) && rhs.len() >= reach(rhs_rc, k, n));
+    }
+
+    /// The transpose of the row-major matrix `data` of `cols` columns.
+    fn transposed(data: &'a [f32], cols: usize) -> Self {
+        Operand {
+            data,
+            cols,
+            transposed: true,
+        }
+    }
+
+    /// The (row, column) strides of the matrix as read.
+    fn strides(&self) -> (isize, isize) {
+        let c = self.cols as isize;
+        if self.transposed {
+            (1, c)
+        } else {
+            (c, 1)
+        }
+    }
+
+    /// Whether the buffer holds every element of an `r x c` matrix as read.
+    fn holds(&self, r: usize, c: usize) -> bool {
+        let (rs, cs) = self.strides();
+        r == 0 || c == 0 || self.data.len() > (r - 1) * rs as usize + (c - 1) * cs as usize
+    }
+}
+
+/// `dst = lhs rhs` for `lhs` `[m, k]` and `rhs` `[k, n]` (`dst` row-major),
+/// as burn-flex's 2-D matmul calls gemm.
+fn product(m: usize, n: usize, k: usize, dst: &mut [f32], lhs: Operand<'_>, rhs: Operand<'_>) {
+    assert!(dst.len() >= m * n && lhs.holds(m, k) && rhs.holds(k, n));
+    let (lhs_rc, rhs_rc) = (lhs.strides(), rhs.strides());
     let parallelism = if m.saturating_mul(n).saturating_mul(k) >= PARALLEL_THRESHOLD {
         gemm::Parallelism::Rayon(0)
     } else {
         gemm::Parallelism::None
     };
     // SAFETY: dst holds the m n elements (n, 1) reaches, and lhs and rhs
-    // every element their strides reach (asserted above).
+    // every element their strides reach (asserted above); strides are positive.
     unsafe {
         gemm::gemm(
             m,
@@ -85,10 +114,10 @@ fn product(
             1,
             n as isize,
             false,
-            lhs.as_ptr(),
+            lhs.data.as_ptr(),
             lhs_rc.1,
             lhs_rc.0,
-            rhs.as_ptr(),
+            rhs.data.as_ptr(),
             rhs_rc.1,
             rhs_rc.0,
             0.0f32,
@@ -185,16 +214,8 @@ impl FusedStep {
             let input: &[f32] = if l == 0 { x } else { &below[l - 1] };
             let out = &mut here[0];
             out.resize(rows * dout, 0.0);
-            product(
-                rows,
-                dout,
-                din,
-                out,
-                input,
-                (din as isize, 1),
-                &self.weights[l],
-                (dout as isize, 1),
-            );
+            let (x_in, w) = (Operand::plain(input, din), Operand::plain(&self.weights[l], dout));
+            product(rows, dout, din, out, x_in, w);
             let bias = &self.biases[l];
             for row in out.chunks_exact_mut(dout) {
                 if relu_after {
@@ -245,16 +266,9 @@ impl FusedStep {
             let relu_below = l > 0 && self.has_relu(l - 1);
             let [dz, below] = &mut self.delta;
             let input: &[f32] = if l == 0 { x } else { &self.acts[l - 1] };
-            product(
-                din,
-                dout,
-                rows,
-                &mut self.grads_w[l],
-                input,
-                (1, din as isize),
-                dz,
-                (dout as isize, 1),
-            );
+            // dW = input' dz and, below the first layer, dz W'.
+            let (input_t, dz_in) = (Operand::transposed(input, din), Operand::plain(dz, dout));
+            product(din, dout, rows, &mut self.grads_w[l], input_t, dz_in);
             if l == 0 {
                 break;
             }
@@ -264,10 +278,8 @@ impl FusedStep {
                 din,
                 dout,
                 below,
-                dz,
-                (dout as isize, 1),
-                &self.weights[l],
-                (1, dout as isize),
+                dz_in,
+                Operand::transposed(&self.weights[l], dout),
             );
             // The gradient at layer l - 1's output: its ReLU mask, and its
             // bias gradient (the rows summed in order from zero), in one pass.

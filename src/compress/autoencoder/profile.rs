@@ -17,9 +17,8 @@ pub struct StepProfiles {
     pub graph: [f64; 3],
     /// The same for the fused step.
     pub fused: [f64; 3],
-    /// Median over the steps of the graph's step time over the fused step's
-    /// next to it.
-    pub median_ratio: f64,
+    /// Per step, the graph's step time over the fused step's next to it.
+    pub ratios: Vec<f64>,
 }
 
 /// Measures [`StepProfiles`] (`steps` pairs after one warm-up pair).
@@ -66,16 +65,10 @@ pub fn step_profiles(obs_dim: usize, k: usize, hidden: &[usize], batch: usize, s
             ratios.push(g.iter().sum::<f64>() / f.iter().sum::<f64>());
         }
     }
-    ratios.sort_by(f64::total_cmp);
-    let median_ratio = match ratios.len() {
-        0 => f64::NAN,
-        n if n % 2 == 1 => ratios[n / 2],
-        n => 0.5 * (ratios[n / 2 - 1] + ratios[n / 2]),
-    };
     StepProfiles {
         graph,
         fused: fused_total,
-        median_ratio,
+        ratios,
     }
 }
 
