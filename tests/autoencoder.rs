@@ -279,6 +279,37 @@ fn a_model_below_pcas_bar_trains_on_in_warm_restarts_and_one_above_it_does_not()
 }
 
 #[test]
+fn autoencoders_trained_side_by_side_are_the_ones_trained_one_at_a_time() {
+    // Three models: on two threads two train side by side, one thread each,
+    // and the third after them on both; on one thread, one after another.
+    let d = Dir::new();
+    d.create(
+        "ae.toml",
+        &edit(SMALL_AE, "comp_dims = [2, 4]", "comp_dims = [1, 2, 4]"),
+    );
+    let run = |out: &str, threads: &str| {
+        d.isac(&["run", "ae.toml", "--out", out, "--no-cache", "--threads", threads])
+            .ok()
+            .stderr
+    };
+    let (one, two) = (run("one", "1"), run("two", "2"));
+    assert!(!one.contains("at a time"), "{one}");
+    assert!(two.contains("fitting 3 autoencoders 2 at a time on 2 threads"), "{two}");
+    assert_eq!(d.rows("one/small_ae.csv"), d.rows("two/small_ae.csv"));
+    let histories = |out: &str| -> Vec<String> {
+        d.manifest(&format!("{out}/small_ae.json"))
+            .fits
+            .iter()
+            .map(|f| serde_json::to_string(&f.training.as_ref().expect("a trained fit").history).unwrap())
+            .collect()
+    };
+    let trained = histories("one");
+    assert_eq!(trained.len(), 3);
+    assert!(trained.iter().all(|h| h.contains("validation_mse")), "{trained:?}");
+    assert_eq!(trained, histories("two"), "every epoch's losses, to the bit");
+}
+
+#[test]
 fn cached_models_are_reused_and_damaged_ones_retrained() {
     let d = Dir::new();
     d.create("ae.toml", SMALL_AE);

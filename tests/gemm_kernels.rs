@@ -59,6 +59,7 @@ fn products_match_a_double_precision_reference() {
                     let (rhs_cs, rhs_rs) = if layout & 2 == 0 { (1, n) } else { (k, 1) };
                     let (dst_cs, dst_rs) = if layout & 4 == 0 { (1, n) } else { (m, 1) };
                     for (read_dst, alpha, beta) in [(false, 0.0f32, 1.0f32), (true, 0.5, -1.5)] {
+                        let mut serial: Option<Vec<f32>> = None;
                         for parallelism in [gemm_common::Parallelism::None, gemm_common::Parallelism::Rayon(2)] {
                             let mut dst = init.clone();
                             // SAFETY: every stride pair addresses its m x k,
@@ -87,21 +88,34 @@ fn products_match_a_double_precision_reference() {
                                 );
                             }
                             hashes += &format!("{m} {n} {k} {layout} {read_dst} {:016x}\n", hash(&dst));
-                            if matches!(parallelism, gemm_common::Parallelism::Rayon(_)) || m * n * k > 1 << 20 {
+                            // Threads split the output, never a sum: the
+                            // product on two threads is the serial one's bits
+                            // (which lets trainings run side by side, one
+                            // thread each, and give the models of one on many).
+                            if let Some(serial) = &serial {
+                                assert!(
+                                    serial.iter().zip(&dst).all(|(a, b)| a.to_bits() == b.to_bits()),
+                                    "{m} x {n} x {k}, layout {layout}: two threads differ from one"
+                                );
                                 continue;
                             }
-                            for i in 0..m {
-                                for j in 0..n {
-                                    let dot: f64 = (0..k)
-                                        .map(|p| {
-                                            lhs[i * lhs_rs + p * lhs_cs] as f64 * rhs[p * rhs_rs + j * rhs_cs] as f64
-                                        })
-                                        .sum();
-                                    let want = alpha as f64 * init[i * dst_rs + j * dst_cs] as f64 + beta as f64 * dot;
-                                    let err = (dst[i * dst_rs + j * dst_cs] as f64 - want).abs() / (k as f64 + 1.0);
-                                    worst = worst.max(err);
+                            if m * n * k <= 1 << 20 {
+                                for i in 0..m {
+                                    for j in 0..n {
+                                        let dot: f64 = (0..k)
+                                            .map(|p| {
+                                                lhs[i * lhs_rs + p * lhs_cs] as f64
+                                                    * rhs[p * rhs_rs + j * rhs_cs] as f64
+                                            })
+                                            .sum();
+                                        let want =
+                                            alpha as f64 * init[i * dst_rs + j * dst_cs] as f64 + beta as f64 * dot;
+                                        let err = (dst[i * dst_rs + j * dst_cs] as f64 - want).abs() / (k as f64 + 1.0);
+                                        worst = worst.max(err);
+                                    }
                                 }
                             }
+                            serial = Some(dst);
                         }
                     }
                 }

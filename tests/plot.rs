@@ -36,6 +36,13 @@ fn reproduce_runs_every_config_then_draws_the_figures() {
         lines[3].starts_with("fig3: 17 points in ") && lines[4].starts_with("fig6: "),
         "{log}"
     );
+    // Neither trains an autoencoder.
+    assert!(lines[3].contains(", 0 models trained in 0.0 s (0.0 TFLOP), "), "{log}");
+    assert!(
+        out.stdout
+            .contains(": 0 models trained in 0.0 s (0.0 TFLOP), recordings "),
+        "{out}"
+    );
     assert_eq!(lines.last().copied(), out.stdout.lines().last(), "{log}");
     for fig in ["fig3", "fig6"] {
         let png = d.read_bytes(&format!("res/figures/{fig}.png"));

@@ -10,6 +10,7 @@ use crate::app::ModelArgs;
 use crate::base::error::{Error, Result};
 use crate::base::interrupt;
 use crate::base::progress::Progress;
+use crate::compress::autoencoder;
 use crate::config;
 use crate::output::plot;
 
@@ -50,33 +51,42 @@ pub fn command(args: &ReproduceArgs, progress: &Progress) -> Result<()> {
         rounds: false,
     };
     let ran = run_all(&exps, &args.out, &args.models, opts, progress)?;
-    let reports: Vec<&run::RunReport> = ran.iter().filter_map(|r| r.sweep.as_ref()).collect();
+    let reports: Vec<(&config::Experiment, &run::RunReport)> = exps
+        .iter()
+        .zip(&ran)
+        .filter_map(|(e, r)| r.sweep.as_ref().map(|s| (e, s)))
+        .collect();
     let figures = args.out.join("figures");
     plot::run(&args.out, &figures, &|m| progress.log(m))?;
     let total = started.elapsed().as_secs_f64();
-    let trained: Vec<f64> = reports.iter().flat_map(|r| trained_seconds(r)).collect();
+    let all: Vec<Training> = reports.iter().flat_map(|(e, r)| trained(e, r)).collect();
     // fold from +0.0: an empty f64 `sum` is -0.0, which would print as "-0.0 s".
     let total_of = |v: &mut dyn Iterator<Item = f64>| v.fold(0.0, |a, b| a + b);
-    let recording = total_of(&mut reports.iter().map(|r| r.recording_seconds));
-    let evaluating = total_of(&mut reports.iter().flat_map(|r| &r.results).map(|r| r.seconds));
+    let recording = total_of(&mut reports.iter().map(|(_, r)| r.recording_seconds));
+    let evaluating = total_of(&mut reports.iter().flat_map(|(_, r)| &r.results).map(|r| r.seconds));
+    let models = |t: &[Training]| {
+        format!(
+            "{} models trained in {:.1} s ({:.1} TFLOP)",
+            t.len(),
+            total_of(&mut t.iter().map(|t| t.seconds)),
+            total_of(&mut t.iter().map(|t| t.flops)) / 1e12
+        )
+    };
     let last = format!(
-        "reproduced {} configs in {total:.1} s: {} models trained in {:.1} s, recordings {recording:.1} s, \
+        "reproduced {} configs in {total:.1} s: {}, recordings {recording:.1} s, \
          point evaluations {evaluating:.1} s (summed over threads); figures in {}",
         exps.len(),
-        trained.len(),
-        total_of(&mut trained.iter().copied()),
+        models(&all),
         figures.display()
     );
     let mut log = header(args, &files);
-    for r in &reports {
-        let models = trained_seconds(r);
+    for (e, r) in &reports {
         log.push_str(&format!(
-            "{}: {} points in {:.1} s, {} models trained in {:.1} s, {} rows kept from the results file\n",
+            "{}: {} points in {:.1} s, {}, {} rows kept from the results file\n",
             r.name,
             r.results.len(),
             r.total_seconds,
-            models.len(),
-            total_of(&mut models.iter().copied()),
+            models(&trained(e, r)),
             r.reused
         ));
     }
@@ -87,13 +97,27 @@ pub fn command(args: &ReproduceArgs, progress: &Progress) -> Result<()> {
     Ok(())
 }
 
-/// The training seconds of each model `report`'s run trained (not read from the cache).
-fn trained_seconds(report: &run::RunReport) -> Vec<f64> {
+/// One model a run trained: its training's seconds (trainings side by side
+/// each count their own) and floating-point operations.
+struct Training {
+    seconds: f64,
+    flops: f64,
+}
+
+/// The models `report`'s run of `exp` trained (not read from the cache).
+fn trained(exp: &config::Experiment, report: &run::RunReport) -> Vec<Training> {
     report
         .fits
         .iter()
         .filter(|f| f.cache.as_ref().is_some_and(|c| !c.loaded()))
-        .filter_map(|f| f.training.as_ref().map(|t| t.seconds))
+        .filter_map(|f| {
+            let t = f.training.as_ref()?;
+            let (obs, k) = (f.key.obs_dims[f.key.sensor], f.key.comp_dim);
+            Some(Training {
+                seconds: t.seconds,
+                flops: autoencoder::training_flops(obs, k, &exp.raw.autoencoder.hidden, t),
+            })
+        })
         .collect()
 }
 
@@ -118,7 +142,7 @@ fn header(args: &ReproduceArgs, files: &[PathBuf]) -> String {
     if let Some(c) = &args.models.cache {
         command.push_str(&format!(" --cache {}", c.display()));
     }
-    let gemm = if crate::compress::autoencoder::gemm_runs_avx512() {
+    let gemm = if autoencoder::gemm_runs_avx512() {
         "avx512f"
     } else {
         "avx2 or narrower"

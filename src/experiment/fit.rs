@@ -17,6 +17,7 @@ use nalgebra::DMatrix;
 use crate::base::error::{Error, Result};
 use crate::base::point::{join, Method};
 use crate::base::progress::Progress;
+use crate::base::side_by_side;
 use crate::compress::autoencoder::{self, Snapshot, TaskData, TrainEvent, TrainFor, TrainReport};
 use crate::compress::cache::{self, Lookup, ModelCache};
 use crate::compress::quantised_training::{LinkModel, QuantizerTraining};
@@ -449,8 +450,9 @@ pub fn by_sensor_set(keys: &[FitKey]) -> BTreeMap<&[usize], Vec<&FitKey>> {
 /// among `keys` and `quantised` and fits each key's compressor (repeats
 /// fitted once); for the sets of `quantised`, the moments of every
 /// sensor's training observations too. Cheap fits run in parallel;
-/// trainings run one after another, each on every core (two trainings side
-/// by side run ~35% slower in total).
+/// autoencoders train side by side, one per thread, longest first, each on a
+/// rayon pool of its own ([`side_by_side`]: its bits do not depend on the
+/// pool's size).
 pub fn fit_all(
     exp: &Experiment,
     system: &System,
@@ -491,14 +493,26 @@ pub fn fit_all(
         .flat_map(|(i, (_, keys))| keys.iter().map(move |&k| (i, k)))
         .collect();
     let run = |&(i, key): &(usize, &FitKey)| fit_one(exp, key, &recorded[i], &weight, env);
-    let (trained, cheap): (Vec<usize>, Vec<usize>) = (0..jobs.len()).partition(|&n| jobs[n].1.method == Method::Ae);
+    let (mut trained, cheap): (Vec<usize>, Vec<usize>) = (0..jobs.len()).partition(|&n| jobs[n].1.method == Method::Ae);
     let mut done = cheap
         .par_iter()
         .map(|&n| Ok((n, run(&jobs[n])?)))
         .collect::<Result<Vec<_>>>()?;
-    for n in trained {
-        done.push((n, run(&jobs[n])?));
+    // The longest trainings first, so that the last to finish are short.
+    let work = |n: usize| {
+        let key = jobs[n].1;
+        autoencoder::forward_flops(key.obs_dims[key.sensor], key.comp_dim, &exp.raw.autoencoder.hidden)
+    };
+    trained.sort_by(|&a, &b| work(b).total_cmp(&work(a)));
+    let threads = rayon::current_num_threads();
+    let at_once = side_by_side::workers(threads, trained.len());
+    if at_once > 1 {
+        env.progress.log(&format!(
+            "fitting {} autoencoders {at_once} at a time on {threads} threads",
+            trained.len()
+        ));
     }
+    done.extend(side_by_side::run(&trained, threads, |&n| Ok((n, run(&jobs[n])?)))?);
     // Reports in job order, whatever order the fits ran in.
     done.sort_by_key(|(n, _)| *n);
     let mut fits = Fits {

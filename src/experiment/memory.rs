@@ -10,11 +10,12 @@
 //!   x steps x sum of its obs dims` numbers (twice, while a recording is
 //!   assembled from its chunks); it grows with `train_rounds` and `steps`;
 //! - the autoencoders' weights: every fitted model stays loaded, with a copy
-//!   per `[autoencoder] snapshots` epoch, and one training's gradients and
-//!   Adam moments (three more copies of the largest model);
-//! - one autoencoder training at a time: its single-precision copy of the data
-//!   (twice, standardised and shuffled) and, at inference, the network's
-//!   activations for all test rounds at once;
+//!   per `[autoencoder] snapshots` epoch, and each training's gradients and
+//!   Adam moments (three more copies of the largest model per training);
+//! - the autoencoder trainings side by side (one per thread, at most one per
+//!   model): each one's single-precision copy of the data (twice, standardised
+//!   and shuffled) and, at inference, the network's activations for all test
+//!   rounds at once;
 //! - each point being evaluated (one per thread): its per-round sums (`test_rounds`
 //!   of them) and the state of one chunk of 128 rounds, which grows with the
 //!   sensors' obs dims, and the Kalman gain schedule (a gain per step, twice
@@ -27,6 +28,7 @@
 
 use crate::base::error::{Error, Result};
 use crate::base::point::Method;
+use crate::base::side_by_side;
 use crate::compress::autoencoder::parameter_count;
 use crate::config::Experiment;
 use crate::experiment::plan::{Plan, Unit};
@@ -142,7 +144,7 @@ impl MemoryEstimate {
             .map(|k| k.obs_dims[k.sensor] as f64)
             .fold(0.0, f64::max);
         // Every fitted autoencoder stays loaded for the run, with a copy of
-        // its weights per snapshot; one training at a time adds its
+        // its weights per snapshot; each training side by side adds its
         // gradients and Adam's two moments.
         let mut models: Vec<_> = fits.iter().filter(|k| k.method == Method::Ae).collect();
         models.sort();
@@ -153,10 +155,12 @@ impl MemoryEstimate {
             .collect();
         let stored: f64 = sizes.iter().sum();
         let largest = sizes.iter().cloned().fold(0.0, f64::max);
+        let at_once = side_by_side::workers(threads, models.len()) as f64;
         if !models.is_empty() {
             let copies = 1.0 + ae.snapshots.len() as f64;
             parts.push(MemoryPart {
-                what: "autoencoder weights (every model, its snapshots, one training's optimiser state)".into(),
+                what: "autoencoder weights (every model, its snapshots, the optimiser state of each training side by side)"
+                    .into(),
                 key: if ae.snapshots.is_empty() {
                     "autoencoder.hidden"
                 } else {
@@ -164,16 +168,16 @@ impl MemoryEstimate {
                 }
                 .into(),
                 also: None,
-                bytes: (copies * stored + 3.0 * largest) * F32,
+                bytes: (copies * stored + 3.0 * largest * at_once) * F32,
             });
         }
         if trained > 0.0 {
             let hidden: f64 = ae.hidden.iter().map(|&h| h as f64).sum();
             parts.push(MemoryPart {
-                what: "autoencoder training data".into(),
+                what: "autoencoder training data (each training side by side)".into(),
                 key: "simulation.train_rounds".into(),
                 also: None,
-                bytes: 2.0 * train * steps * trained * F32,
+                bytes: 2.0 * train * steps * trained * F32 * at_once,
             });
             parts.push(MemoryPart {
                 what: "autoencoder activations (all test rounds at once)".into(),
@@ -408,25 +412,39 @@ mod tests {
     #[test]
     fn autoencoder_weights_count_every_model_and_each_snapshot() {
         let ae = TEXT.replace("\"uc\", \"pca\"", "\"ae\"");
-        let part = |sets: &[String]| {
+        let part = |sets: &[String], threads: usize, what: &str| {
             let exp = parse(&ae, "t.toml", "t", sets).unwrap();
             let plan = Plan::new(&exp);
-            let m = MemoryEstimate::of(&exp, &plan, &vec![true; plan.units.len()], 2);
-            m.parts
-                .into_iter()
-                .find(|p| p.what.starts_with("autoencoder weights"))
-                .unwrap()
+            let m = MemoryEstimate::of(&exp, &plan, &vec![true; plan.units.len()], threads);
+            m.parts.into_iter().find(|p| p.what.starts_with(what)).unwrap()
         };
         // obs 20 and 50 at k = 4 through one hidden layer of 8:
         // 20-8-4-8-20 and 50-8-4-8-50.
         let w = |o: f64| (o * 8.0 + 8.0) + (8.0 * 4.0 + 4.0) + (4.0 * 8.0 + 8.0) + (8.0 * o + o);
         let (w20, w50) = (w(20.0), w(50.0));
-        let plain = part(&["autoencoder.hidden=[8]".into()]);
-        assert_eq!(plain.key, "autoencoder.hidden");
-        assert_eq!(plain.bytes, (w20 + w50 + 3.0 * w50) * 4.0);
-        let snaps = part(&["autoencoder.hidden=[8]".into(), "autoencoder.snapshots=[1, 2]".into()]);
+        let hidden = ["autoencoder.hidden=[8]".to_string()];
+        // On one thread one training at a time holds gradients and Adam's
+        // moments; on two (or more), the two models train side by side.
+        let one = part(&hidden, 1, "autoencoder weights");
+        assert_eq!(one.key, "autoencoder.hidden");
+        assert_eq!(one.bytes, (w20 + w50 + 3.0 * w50) * 4.0);
+        for threads in [2, 8] {
+            let plain = part(&hidden, threads, "autoencoder weights");
+            assert_eq!(plain.bytes, (w20 + w50 + 2.0 * 3.0 * w50) * 4.0, "{threads} threads");
+        }
+        let snaps = part(
+            &[hidden[0].clone(), "autoencoder.snapshots=[1, 2]".into()],
+            2,
+            "autoencoder weights",
+        );
         assert_eq!(snaps.key, "autoencoder.snapshots");
-        assert_eq!(snaps.bytes, (3.0 * (w20 + w50) + 3.0 * w50) * 4.0);
+        assert_eq!(snaps.bytes, (3.0 * (w20 + w50) + 2.0 * 3.0 * w50) * 4.0);
+        // Each training side by side holds its copy of the data (twice), of
+        // the widest sensor trained: train_rounds x steps x 50 f32.
+        let sim = parse(&ae, "t.toml", "t", &hidden).unwrap().simulation().clone();
+        let data = 2.0 * (sim.train_rounds * sim.steps) as f64 * 50.0 * 4.0;
+        assert_eq!(part(&hidden, 1, "autoencoder training data").bytes, data);
+        assert_eq!(part(&hidden, 2, "autoencoder training data").bytes, 2.0 * data);
     }
 
     #[test]

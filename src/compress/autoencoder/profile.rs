@@ -80,6 +80,15 @@ pub fn forward_flops(obs_dim: usize, k: usize, hidden: &[usize]) -> f64 {
         .sum()
 }
 
+/// Floating-point operations of the training `report` describes, for a
+/// network of `obs_dim`, `k` and `hidden`: three forward passes' worth
+/// (forward, backward, weight gradients) per training sample of every epoch
+/// run, restarts included.
+pub fn training_flops(obs_dim: usize, k: usize, hidden: &[usize], report: &TrainReport) -> f64 {
+    let samples = (report.samples_per_second * report.seconds).round();
+    3.0 * forward_flops(obs_dim, k, hidden) * samples
+}
+
 /// Achieved GFLOP/s of a square f32 matrix product of side `n` on the CPU
 /// backend, best of `reps` (the peak the training throughput is compared to).
 pub fn gemm_gflops(n: usize, reps: usize) -> f64 {
@@ -104,4 +113,27 @@ pub fn gemm_gflops(n: usize, reps: usize) -> f64 {
 /// The products are bit-identical either way (vendor/gemm-common/README.md).
 pub fn gemm_runs_avx512() -> bool {
     crate::base::isa::Backend::avx512().is_some() && gemm_common::wide_kernels_allowed()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_trainings_flops_are_three_forward_passes_per_sample_seen() {
+        // 20-8-4-8-20: 2 (160 + 32 + 32 + 160) = 768 flops per forward pass.
+        assert_eq!(forward_flops(20, 4, &[8]), 768.0);
+        let report = TrainReport {
+            epochs_run: 2,
+            best_epoch: 2,
+            best_validation_mse: 1.0,
+            pca_validation_mse: 1.0,
+            seconds: 4.0,
+            samples_per_second: 250.0,
+            task_loss_uncompressed: None,
+            history: Vec::new(),
+        };
+        // 1000 samples seen (two epochs of 500).
+        assert_eq!(training_flops(20, 4, &[8], &report), 3.0 * 768.0 * 1000.0);
+    }
 }

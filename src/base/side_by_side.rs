@@ -1,0 +1,154 @@
+//! Long jobs side by side, each on its own share of the threads: one worker
+//! per thread (at most one per job), each with a rayon pool of its own, takes
+//! the next job in the order given until none is left. Autoencoder trainings
+//! run so: a training's matrix products split the output, never a sum, over
+//! the threads of its pool, so its bits do not depend on the pool's size,
+//! and on two cores two single-threaded trainings get through more work than
+//! one training on both (no thread waits for the other at every product).
+
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::Mutex;
+
+use crate::base::error::Result;
+
+/// How many of `jobs` jobs run at once on `threads` threads: one per thread,
+/// no more than there are jobs, at least one.
+pub fn workers(threads: usize, jobs: usize) -> usize {
+    threads.min(jobs).max(1)
+}
+
+/// Runs `run` on every job of `jobs`, up to [`workers`] of them at once, each
+/// inside a rayon pool of its share of `threads` (the shares differ by at most
+/// one thread); with one worker, in the caller's pool, one job after another.
+/// Jobs start in the order given; when they do not divide evenly among the
+/// workers, the last few run after all the others, on larger shares (so two
+/// threads never wait on one job while the other thread idles). Returns the
+/// results in job order, or the error of the first job (in that order) that
+/// failed: once a job has failed no worker takes a new one, and the jobs
+/// already running finish first.
+pub fn run<J: Sync, T: Send>(jobs: &[J], threads: usize, run: impl Fn(&J) -> Result<T> + Sync) -> Result<Vec<T>> {
+    run_all(jobs, threads, &run)
+}
+
+fn run_all<J: Sync, T: Send>(jobs: &[J], threads: usize, run: &(dyn Fn(&J) -> Result<T> + Sync)) -> Result<Vec<T>> {
+    let w = workers(threads, jobs.len());
+    let even = jobs.len() - jobs.len() % w;
+    if even < jobs.len() && even > 0 {
+        let mut out = run_all(&jobs[..even], threads, run)?;
+        out.extend(run_all(&jobs[even..], threads, run)?);
+        return Ok(out);
+    }
+    let pools: Option<Vec<rayon::ThreadPool>> = (w > 1)
+        .then(|| {
+            (0..w)
+                .map(|i| {
+                    rayon::ThreadPoolBuilder::new()
+                        .num_threads(threads / w + usize::from(i < threads % w))
+                        .build()
+                        .ok()
+                })
+                .collect()
+        })
+        .flatten();
+    // A pool the system refuses to build leaves the jobs to run one after another.
+    let Some(pools) = pools else {
+        return jobs.iter().map(run).collect();
+    };
+    let next = AtomicUsize::new(0);
+    let failed = AtomicBool::new(false);
+    let slots: Vec<Mutex<Option<Result<T>>>> = jobs.iter().map(|_| Mutex::new(None)).collect();
+    std::thread::scope(|s| {
+        for pool in &pools {
+            s.spawn(|| {
+                while !failed.load(Ordering::SeqCst) {
+                    let i = next.fetch_add(1, Ordering::SeqCst);
+                    let Some(job) = jobs.get(i) else { break };
+                    let result = pool.install(|| run(job));
+                    if result.is_err() {
+                        failed.store(true, Ordering::SeqCst);
+                    }
+                    *slots[i].lock().unwrap_or_else(|e| e.into_inner()) = Some(result);
+                }
+            });
+        }
+    });
+    // Jobs start in order, so every job before a failed one has its result
+    // and none after the last started one has.
+    let mut out = Vec::with_capacity(jobs.len());
+    for slot in slots {
+        match slot.into_inner().unwrap_or_else(|e| e.into_inner()) {
+            Some(result) => out.push(result?),
+            None => break,
+        }
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::base::error::Error;
+
+    #[test]
+    fn workers_are_one_per_thread_and_at_most_one_per_job() {
+        assert_eq!(workers(2, 6), 2);
+        assert_eq!(workers(2, 1), 1);
+        assert_eq!(workers(8, 3), 3);
+        assert_eq!(workers(1, 5), 1);
+        assert_eq!(workers(4, 0), 1);
+    }
+
+    #[test]
+    fn results_come_back_in_job_order_each_run_on_its_share_of_the_threads() {
+        let jobs: Vec<u64> = (0..7).collect();
+        for threads in [1, 2, 3, 5] {
+            // Called from a pool of `threads`, as the fits are.
+            let caller = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            let out = caller
+                .install(|| {
+                    run(&jobs, threads, |&j| {
+                        // Uneven lengths, so that the jobs finish out of order.
+                        std::thread::sleep(std::time::Duration::from_millis(10 * (7 - j)));
+                        Ok((j, rayon::current_num_threads()))
+                    })
+                })
+                .unwrap();
+            assert_eq!(out.iter().map(|r| r.0).collect::<Vec<_>>(), jobs, "threads {threads}");
+            // 7 jobs on 2 threads: six side by side on one thread each, the
+            // seventh on both; on 3: six on one each, the seventh on all
+            // three; on 5: five on one each, the last two on three and two
+            // (whichever worker takes which).
+            let mut pools: Vec<usize> = out.iter().map(|r| r.1).collect();
+            pools[5..].sort();
+            let want = match threads {
+                1 => vec![1; 7],
+                2 => vec![1, 1, 1, 1, 1, 1, 2],
+                3 => vec![1, 1, 1, 1, 1, 1, 3],
+                _ => vec![1, 1, 1, 1, 1, 2, 3],
+            };
+            assert_eq!(pools, want, "threads {threads}");
+        }
+    }
+
+    #[test]
+    fn the_first_failure_in_job_order_is_returned_and_later_jobs_do_not_start() {
+        let started = AtomicUsize::new(0);
+        let jobs: Vec<usize> = (0..50).collect();
+        let err = run(&jobs, 2, |&j| {
+            started.fetch_add(1, Ordering::SeqCst);
+            std::thread::sleep(std::time::Duration::from_millis(5));
+            if j == 3 || j == 4 {
+                Err(Error::Numerical(format!("job {j}")))
+            } else {
+                Ok(j)
+            }
+        })
+        .unwrap_err();
+        assert_eq!(err.to_string(), "numerical failure: job 3");
+        assert!(
+            started.load(Ordering::SeqCst) < 10,
+            "{} jobs started",
+            started.load(Ordering::SeqCst)
+        );
+    }
+}
