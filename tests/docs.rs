@@ -634,3 +634,59 @@ fn the_fused_step_claims_are_the_bench_log() {
     );
     assert!(page.contains(&claim), "performance.md does not say \"{claim}\"");
 }
+
+#[test]
+fn the_whole_paper_claims_are_the_committed_manifests_and_the_torch_log() {
+    // docs/performance.md, "The whole paper on two cores": the distinct
+    // models of the paper's manifests (by model file) and their training
+    // flops, and the least time that takes at the log's FMA peaks;
+    // "Autoencoder training against PyTorch": 1.5x PyTorch on Zen 4.
+    let mut models: std::collections::HashMap<String, f64> = Default::default();
+    for fig in ["fig3", "fig4", "fig5", "fig6", "fig7", "table1"] {
+        let m = manifest(&Dir::repo().join(format!("results/{fig}.json")));
+        let hidden = &m.provenance.config.autoencoder.hidden;
+        for f in &m.fits {
+            let (Some(t), Some(file)) = (&f.training, f.cache.as_ref().and_then(|c| c.file.as_ref())) else {
+                continue;
+            };
+            let name = file.file_name().unwrap().to_string_lossy().into_owned();
+            let (obs, k) = (f.key.obs_dims[f.key.sensor], f.key.comp_dim);
+            models.insert(name, isac::compress::autoencoder::training_flops(obs, k, hidden, t));
+        }
+    }
+    let tflop = models.values().sum::<f64>() / 1e12;
+    let log = Dir::repo().read("results/logs/bench/ae-vs-torch-epyc-zen4-fused.log");
+    let last = log.lines().last().unwrap();
+    let after = |what: &str| -> Vec<f64> {
+        let at = last.find(what).unwrap_or_else(|| panic!("{what} not in {last}")) + what.len();
+        last[at..]
+            .split_whitespace()
+            .next()
+            .unwrap()
+            .split('-')
+            .map(|v| v.parse().unwrap())
+            .collect()
+    };
+    let peak = after("2-thread AVX-512 FMA peak ");
+    let minutes = |gflops: f64| tflop * 1e3 / gflops / 60.0;
+    let page = doc("performance.md").replace('\n', " ");
+    let needed = after("samples/s = ")[0];
+    let gemm = after("1024^3 gemm ");
+    for claim in [
+        format!("train {} distinct autoencoders", models.len()),
+        format!("is {tflop:.0} TFLOP"),
+        format!("{:.1}-{:.1} GFLOP/s (`isac bench --ae`", peak[0], peak[1]),
+        format!(
+            "arithmetic alone takes {:.0}-{:.0} min",
+            minutes(peak[1]),
+            minutes(peak[0])
+        ),
+        format!("that needs {:.0} GFLOP/s sustained", tflop * 1e3 / 3600.0),
+        format!("{needed:.1} GFLOP/s at {:.2} MFLOP per sample", after("GFLOP/s at ")[0]),
+        format!("1.5 × {:.0} = {:.0} samples/s", after("1.5 x ")[0], after("= ")[0]),
+        format!("same runs ({:.1}-{:.1} GFLOP/s)", gemm[0], gemm[1]),
+    ] {
+        assert!(page.contains(&claim), "performance.md does not say \"{claim}\"");
+    }
+    assert_eq!(models.len(), 38);
+}

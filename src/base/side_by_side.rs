@@ -1,15 +1,45 @@
-//! Long jobs side by side, each on its own share of the threads: one worker
-//! per thread (at most one per job), each with a rayon pool of its own, takes
-//! the next job in the order given until none is left. Autoencoder trainings
-//! run so: a training's matrix products split the output, never a sum, over
-//! the threads of its pool, so its bits do not depend on the pool's size,
-//! and on two cores two single-threaded trainings get through more work than
-//! one training on both (no thread waits for the other at every product).
+//! Long jobs side by side: one worker per thread (at most one per job),
+//! each with a rayon pool of its own, takes the next job in the order given
+//! until none is left. Autoencoder trainings run so: a training's matrix
+//! products split the output, never a sum, over the threads of its pool,
+//! so its bits do not depend on how many threads it gets, and on two cores
+//! two single-threaded trainings get through more work than one training on
+//! both (no thread waits for the other at every product).
+//!
+//! Two ways to share the threads ([`Sharing`]): fixed shares, each worker's
+//! pool a fixed part of the threads; or shares that follow the jobs running,
+//! each pool as large as all the threads and the jobs asking [`share`] how
+//! many they may use now, so that the last job running gets every thread.
 
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::Mutex;
 
 use crate::base::error::Result;
+
+/// How the workers of [`run`] share the threads.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Sharing {
+    /// Each worker's pool has a fixed share; jobs that do not divide evenly
+    /// among the workers run last, on larger shares. For jobs whose parallel
+    /// work cannot ask [`share`].
+    Fixed,
+    /// Each worker's pool has every thread, and the jobs' parallel work takes
+    /// [`share`] of them: the threads over the jobs running now.
+    Following,
+}
+
+/// The threads of a [`Sharing::Following`] run (0: none is running).
+static THREADS: AtomicUsize = AtomicUsize::new(0);
+/// The jobs of that run running now.
+static RUNNING: AtomicUsize = AtomicUsize::new(0);
+
+/// Inside a [`Sharing::Following`] run, how many threads a job's next piece of
+/// parallel work may use: the run's threads over the jobs running now, at
+/// least one; `None` outside such a run (use the pool's).
+pub fn share() -> Option<usize> {
+    let threads = THREADS.load(Ordering::SeqCst);
+    (threads > 0).then(|| (threads / RUNNING.load(Ordering::SeqCst).max(1)).max(1))
+}
 
 /// How many of `jobs` jobs run at once on `threads` threads: one per thread,
 /// no more than there are jobs, at least one.
@@ -18,35 +48,42 @@ pub fn workers(threads: usize, jobs: usize) -> usize {
 }
 
 /// Runs `run` on every job of `jobs`, up to [`workers`] of them at once, each
-/// inside a rayon pool of its share of `threads` (the shares differ by at most
-/// one thread); with one worker, in the caller's pool, one job after another.
-/// Jobs start in the order given; when they do not divide evenly among the
-/// workers, the last few run after all the others, on larger shares (so two
-/// threads never wait on one job while the other thread idles). Returns the
-/// results in job order, or the error of the first job (in that order) that
-/// failed: once a job has failed no worker takes a new one, and the jobs
-/// already running finish first.
-pub fn run<J: Sync, T: Send>(jobs: &[J], threads: usize, run: impl Fn(&J) -> Result<T> + Sync) -> Result<Vec<T>> {
-    run_all(jobs, threads, &run)
+/// inside a rayon pool of its own, the threads shared as `sharing` says
+/// (fixed shares differ by at most one thread); with one worker, in the
+/// caller's pool, one job after another. Jobs start in the order given.
+/// Returns the results in job order, or the error of the first job (in that
+/// order) that failed: once a job has failed no worker takes a new one, and
+/// the jobs already running finish first.
+pub fn run<J: Sync, T: Send>(
+    jobs: &[J],
+    threads: usize,
+    sharing: Sharing,
+    run: impl Fn(&J) -> Result<T> + Sync,
+) -> Result<Vec<T>> {
+    run_all(jobs, threads, sharing, &run)
 }
 
-fn run_all<J: Sync, T: Send>(jobs: &[J], threads: usize, run: &(dyn Fn(&J) -> Result<T> + Sync)) -> Result<Vec<T>> {
+fn run_all<J: Sync, T: Send>(
+    jobs: &[J],
+    threads: usize,
+    sharing: Sharing,
+    run: &(dyn Fn(&J) -> Result<T> + Sync),
+) -> Result<Vec<T>> {
     let w = workers(threads, jobs.len());
     let even = jobs.len() - jobs.len() % w;
-    if even < jobs.len() && even > 0 {
-        let mut out = run_all(&jobs[..even], threads, run)?;
-        out.extend(run_all(&jobs[even..], threads, run)?);
+    if sharing == Sharing::Fixed && even < jobs.len() && even > 0 {
+        let mut out = run_all(&jobs[..even], threads, sharing, run)?;
+        out.extend(run_all(&jobs[even..], threads, sharing, run)?);
         return Ok(out);
     }
+    let size = |i: usize| match sharing {
+        Sharing::Fixed => threads / w + usize::from(i < threads % w),
+        Sharing::Following => threads,
+    };
     let pools: Option<Vec<rayon::ThreadPool>> = (w > 1)
         .then(|| {
             (0..w)
-                .map(|i| {
-                    rayon::ThreadPoolBuilder::new()
-                        .num_threads(threads / w + usize::from(i < threads % w))
-                        .build()
-                        .ok()
-                })
+                .map(|i| rayon::ThreadPoolBuilder::new().num_threads(size(i)).build().ok())
                 .collect()
         })
         .flatten();
@@ -57,13 +94,23 @@ fn run_all<J: Sync, T: Send>(jobs: &[J], threads: usize, run: &(dyn Fn(&J) -> Re
     let next = AtomicUsize::new(0);
     let failed = AtomicBool::new(false);
     let slots: Vec<Mutex<Option<Result<T>>>> = jobs.iter().map(|_| Mutex::new(None)).collect();
+    let following = sharing == Sharing::Following;
+    if following {
+        THREADS.store(threads, Ordering::SeqCst);
+    }
     std::thread::scope(|s| {
         for pool in &pools {
             s.spawn(|| {
                 while !failed.load(Ordering::SeqCst) {
                     let i = next.fetch_add(1, Ordering::SeqCst);
                     let Some(job) = jobs.get(i) else { break };
+                    if following {
+                        RUNNING.fetch_add(1, Ordering::SeqCst);
+                    }
                     let result = pool.install(|| run(job));
+                    if following {
+                        RUNNING.fetch_sub(1, Ordering::SeqCst);
+                    }
                     if result.is_err() {
                         failed.store(true, Ordering::SeqCst);
                     }
@@ -72,6 +119,9 @@ fn run_all<J: Sync, T: Send>(jobs: &[J], threads: usize, run: &(dyn Fn(&J) -> Re
             });
         }
     });
+    if following {
+        THREADS.store(0, Ordering::SeqCst);
+    }
     // Jobs start in order, so every job before a failed one has its result
     // and none after the last started one has.
     let mut out = Vec::with_capacity(jobs.len());
@@ -106,7 +156,7 @@ mod tests {
             let caller = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
             let out = caller
                 .install(|| {
-                    run(&jobs, threads, |&j| {
+                    run(&jobs, threads, Sharing::Fixed, |&j| {
                         // Uneven lengths, so that the jobs finish out of order.
                         std::thread::sleep(std::time::Duration::from_millis(10 * (7 - j)));
                         Ok((j, rayon::current_num_threads()))
@@ -131,10 +181,34 @@ mod tests {
     }
 
     #[test]
+    fn following_shares_give_the_last_job_running_every_thread() {
+        // Three jobs on two threads: each sees a share of one thread while
+        // another runs beside it, and the last, alone, both (its pool has
+        // every thread). Job 0 is long, so jobs 1 and 2 run beside it in
+        // turn; job 0 then finishes alone.
+        let jobs: Vec<u64> = vec![0, 1, 2];
+        let ms = |n| std::thread::sleep(std::time::Duration::from_millis(n));
+        let seen = run(&jobs, 2, Sharing::Following, |&j| {
+            // Both workers have taken their first job by then.
+            ms(20);
+            let mut shares = vec![(share(), rayon::current_num_threads())];
+            let wait = if j == 0 { 400 } else { 100 };
+            ms(wait);
+            shares.push((share(), rayon::current_num_threads()));
+            Ok(shares)
+        })
+        .unwrap();
+        assert_eq!(seen[0][0], (Some(1), 2), "{seen:?}");
+        assert_eq!(seen[0][1], (Some(2), 2), "job 0 ends alone: {seen:?}");
+        assert_eq!(seen[1][0], (Some(1), 2), "{seen:?}");
+        assert_eq!(share(), None, "outside a run");
+    }
+
+    #[test]
     fn the_first_failure_in_job_order_is_returned_and_later_jobs_do_not_start() {
         let started = AtomicUsize::new(0);
         let jobs: Vec<usize> = (0..50).collect();
-        let err = run(&jobs, 2, |&j| {
+        let err = run(&jobs, 2, Sharing::Fixed, |&j| {
             started.fetch_add(1, Ordering::SeqCst);
             std::thread::sleep(std::time::Duration::from_millis(5));
             if j == 3 || j == 4 {

@@ -452,7 +452,8 @@ pub fn by_sensor_set(keys: &[FitKey]) -> BTreeMap<&[usize], Vec<&FitKey>> {
 /// sensor's training observations too. Cheap fits run in parallel;
 /// autoencoders train side by side, one per thread, longest first, each on a
 /// rayon pool of its own ([`side_by_side`]: its bits do not depend on the
-/// pool's size).
+/// threads it gets); those the fused step trains share the threads as the
+/// trainings running ask, the others in fixed shares.
 pub fn fit_all(
     exp: &Experiment,
     system: &System,
@@ -512,7 +513,21 @@ pub fn fit_all(
             trained.len()
         ));
     }
-    done.extend(side_by_side::run(&trained, threads, |&n| Ok((n, run(&jobs[n])?)))?);
+    // The fused step's products take the threads the trainings beside them
+    // leave; burn's graph takes its pool's, so those pools get fixed shares.
+    let settings = &exp.raw.autoencoder;
+    let fused = |n: &usize| {
+        let task = objective.is_some();
+        autoencoder::trains_fused(settings, task, jobs[*n].1.bits.is_some())
+    };
+    let sharing = if trained.iter().all(fused) {
+        side_by_side::Sharing::Following
+    } else {
+        side_by_side::Sharing::Fixed
+    };
+    done.extend(side_by_side::run(&trained, threads, sharing, |&n| {
+        Ok((n, run(&jobs[n])?))
+    })?);
     // Reports in job order, whatever order the fits ran in.
     done.sort_by_key(|(n, _)| *n);
     let mut fits = Fits {

@@ -16,7 +16,14 @@ use super::*;
 
 /// Whether training may take the fused step: it mirrors burn-flex, so not
 /// with the `ndarray` backend.
-pub(super) const FUSED: bool = !cfg!(feature = "ndarray");
+const FUSED: bool = !cfg!(feature = "ndarray");
+
+/// Whether a training with `settings`, a task loss (`task`) and the link in
+/// training (`link`) takes the fused step: the plain reconstruction MSE
+/// without weight decay does; the rest trains by burn's graph.
+pub fn trains_fused(settings: &AeSettings, task: bool, link: bool) -> bool {
+    FUSED && !task && !link && settings.weight_decay == 0.0
+}
 
 /// Products at least this large (m n k) run on every thread, as burn-flex's
 /// matmul decides.
@@ -98,10 +105,13 @@ impl<'a> Operand<'a> {
 fn product(m: usize, n: usize, k: usize, dst: &mut [f32], lhs: Operand<'_>, rhs: Operand<'_>) {
     assert!(dst.len() >= m * n && lhs.holds(m, k) && rhs.holds(k, n));
     let (lhs_rc, rhs_rc) = (lhs.strides(), rhs.strides());
-    let parallelism = if m.saturating_mul(n).saturating_mul(k) >= PARALLEL_THRESHOLD {
-        gemm::Parallelism::Rayon(0)
-    } else {
-        gemm::Parallelism::None
+    // Trainings side by side share the threads: a product takes as many as
+    // the trainings running now leave it (the bits are the same on any number).
+    let parallelism = match crate::base::side_by_side::share() {
+        _ if m.saturating_mul(n).saturating_mul(k) < PARALLEL_THRESHOLD => gemm::Parallelism::None,
+        Some(1) => gemm::Parallelism::None,
+        Some(threads) => gemm::Parallelism::Rayon(threads),
+        None => gemm::Parallelism::Rayon(0),
     };
     // SAFETY: dst holds the m n elements (n, 1) reaches, and lhs and rhs
     // every element their strides reach (asserted above); strides are positive.

@@ -43,6 +43,7 @@ mod profile;
 mod train;
 mod train_for;
 
+pub use self::fused_step::trains_fused;
 use self::fused_step::*;
 pub use self::net::parameter_count;
 use self::net::*;

@@ -95,8 +95,8 @@ impl Autoencoder {
         // The plain reconstruction MSE trains by the fused step, burn's bits
         // in fewer passes; the task loss, the link in training and weight
         // decay by burn's graph.
-        let mut fused = (link.is_none() && task.is_none() && settings.weight_decay == 0.0 && FUSED)
-            .then(|| FusedStep::new(&net_widths, params.clone()));
+        let mut fused =
+            trains_fused(settings, task.is_some(), link.is_some()).then(|| FusedStep::new(&net_widths, params.clone()));
         let mut model = Net::from_params(&net_widths, params, &ad);
         let mut optim = AdamConfig::new()
             .with_epsilon(1e-8)
