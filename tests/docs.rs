@@ -690,3 +690,44 @@ fn the_whole_paper_claims_are_the_committed_manifests_and_the_torch_log() {
     }
     assert_eq!(models.len(), 38);
 }
+
+#[test]
+fn the_side_by_side_claims_are_the_bench_log() {
+    // docs/performance.md, "Trainings side by side": the models' training
+    // seconds over the counted runs of each binary, and the median wall ratio.
+    let log = Dir::repo().read("results/logs/bench/ae-side-by-side-epyc-zen3.log");
+    let seconds = |binary: &str| -> Vec<f64> {
+        let runs: Vec<&str> = log
+            .lines()
+            .filter(|l| l.starts_with(&format!("{binary} total ")))
+            .collect();
+        assert_eq!(runs.len(), 4, "a warm-up and three counted runs of {binary}");
+        runs[1..]
+            .iter()
+            .flat_map(|l| {
+                let at = l.find("trainings ").unwrap() + "trainings ".len();
+                l[at..]
+                    .split(" s")
+                    .next()
+                    .unwrap()
+                    .split_whitespace()
+                    .map(|v| v.parse::<f64>().unwrap())
+            })
+            .collect()
+    };
+    let range = |v: Vec<f64>| {
+        let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = v.iter().copied().fold(0.0, f64::max);
+        format!("{lo:.0}-{hi:.0} s")
+    };
+    let wall = log.lines().find(|l| l.starts_with("A/B wall")).unwrap();
+    let median: f64 = wall.split_whitespace().nth(3).unwrap().parse().unwrap();
+    let page = doc("performance.md").replace('\n', " ");
+    for claim in [
+        format!("each model trains {} on one thread's products", range(seconds("A"))),
+        format!("it trains {} on two", range(seconds("B"))),
+        format!("finish in {median:.2}× the time"),
+    ] {
+        assert!(page.contains(&claim), "performance.md does not say \"{claim}\"");
+    }
+}

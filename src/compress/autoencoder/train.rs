@@ -94,10 +94,12 @@ impl Autoencoder {
         let params = init_params(&net_widths, &mut init_rng);
         // The plain reconstruction MSE trains by the fused step, burn's bits
         // in fewer passes; the task loss, the link in training and weight
-        // decay by burn's graph.
-        let mut fused =
-            trains_fused(settings, task.is_some(), link.is_some()).then(|| FusedStep::new(&net_widths, params.clone()));
-        let mut model = Net::from_params(&net_widths, params, &ad);
+        // decay by burn's graph. Only the one that trains holds the weights.
+        let (mut fused, mut model) = if trains_fused(settings, task.is_some(), link.is_some()) {
+            (Some(FusedStep::new(&net_widths, params)), None)
+        } else {
+            (None, Some(Net::from_params(&net_widths, params, &ad)))
+        };
         let mut optim = AdamConfig::new()
             .with_epsilon(1e-8)
             .with_weight_decay(
@@ -140,11 +142,12 @@ impl Autoencoder {
                     let value = match fused.as_mut() {
                         Some(f) => f.step(&gather(batch), batch.len(), rate, &device) as f64,
                         None => {
+                            let net = model.take().expect("burn's graph trains when the fused step does not");
                             let x = Tensor::<2>::from_data(TensorData::new(gather(batch), [batch.len(), o]), &ad);
                             let y = match link.as_ref().filter(|_| batch.len() > 1) {
-                                None => model.forward(x.clone()),
+                                None => net.forward(x.clone()),
                                 Some(l) => {
-                                    let z = model.encode(x.clone());
+                                    let z = net.encode(x.clone());
                                     let shape = [batch.len(), k];
                                     let constant = |v: Vec<f32>| Tensor::<2>::from_data(TensorData::new(v, shape), &ad);
                                     // z + e sd(z): e a constant of the graph, the batch's sd differentiable.
@@ -160,7 +163,7 @@ impl Autoencoder {
                                         }
                                     };
                                     let sd = z.clone().var(0).add_scalar(1e-12).sqrt().expand(shape);
-                                    model.decode(z + constant(e) * sd)
+                                    net.decode(z + constant(e) * sd)
                                 }
                             };
                             let loss = match &task {
@@ -168,8 +171,8 @@ impl Autoencoder {
                                 Some(t) => t.batch(batch, y - x, &ad),
                             };
                             let value = loss.clone().into_scalar::<f32>() as f64;
-                            let grads = GradientsParams::from_grads(loss.backward(), &model);
-                            model = optim.step(rate, model, grads);
+                            let grads = GradientsParams::from_grads(loss.backward(), &net);
+                            model = Some(optim.step(rate, net, grads));
                             value
                         }
                     };
@@ -184,7 +187,7 @@ impl Autoencoder {
                 let samples_per_second = train_idx.len() as f64 / epoch_started.elapsed().as_secs_f64();
                 let plain = match &fused {
                     Some(f) => Net::from_params(&net_widths, f.params(), &device),
-                    None => model.valid(),
+                    None => model.as_ref().expect("a model trains").valid(),
                 };
                 let val = match &task {
                     None => validation_mse(&plain, &val_data, o, &scale, &device, through),
