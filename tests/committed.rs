@@ -10,4 +10,5 @@ mod coded_findings;
 mod docs;
 mod findings;
 mod innovation_findings;
+mod performance_claims;
 mod regression;

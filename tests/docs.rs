@@ -176,7 +176,7 @@ fn the_bits_table_is_computed_from_the_committed_rows_and_bound() {
 
 /// Minutes or seconds as the docs print a duration: whole seconds below two
 /// minutes, whole minutes above.
-fn duration(seconds: f64) -> String {
+pub fn duration(seconds: f64) -> String {
     if seconds < 120.0 {
         format!("{seconds:.0} s")
     } else {
@@ -184,10 +184,17 @@ fn duration(seconds: f64) -> String {
     }
 }
 
-/// The seconds a log records: its `clean_env: WHAT N s` line, or with no
-/// `what` its closing `rc=0 wall=NNNs` line.
+/// The seconds a log records: its `clean_env: WHAT N s` line, the closing
+/// `reproduced N configs in T s: ...` line of `isac reproduce`'s log (`what`
+/// = `reproduced`), or with no `what` its closing `rc=0 wall=NNNs` line.
 fn logged_seconds(path: &str, what: Option<&str>) -> f64 {
     let text = Dir::repo().read(path);
+    if what == Some("reproduced") {
+        let last = text.lines().last().unwrap_or_default();
+        assert!(last.starts_with("reproduced "), "{path}: its last line is {last}");
+        let (_, after) = last.split_once(" configs in ").unwrap();
+        return after.split_once(" s").unwrap().0.parse().unwrap();
+    }
     if let Some(what) = what {
         let prefix = format!("clean_env: {what} ");
         let line = text
@@ -354,7 +361,7 @@ fn the_configs_readme_lists_every_config_with_its_manifests_cost() {
 /// `measured`, only tokens that stand alone (not inside a word or a
 /// version, not followed by `%`) and carry a fraction or an exponent: the
 /// measured values of a table, not its dims and counts.
-fn numeric_tokens(text: &str, measured: bool) -> Vec<(String, f64)> {
+pub fn numeric_tokens(text: &str, measured: bool) -> Vec<(String, f64)> {
     let chars: Vec<char> = text.chars().collect();
     let word = |c: char| c.is_alphanumeric() || c == '_' || c == '.';
     let mut out = Vec::new();
@@ -526,208 +533,4 @@ fn numeric_tokens_are_the_printed_measurements() {
         .collect();
     assert_eq!(got, ["31.79", "0.1971", "−0.25", "3.5e4", "+4.72"]);
     assert_eq!(without_code("a `1.5` b 2.5"), "a   b 2.5");
-}
-
-#[test]
-fn the_ekf_cost_claims_are_the_bench_log() {
-    // docs/nonlinear-ekf.md, "Cost": the per-pair speed-up of the EKF loop
-    // across rounds, and the profile's shares.
-    let log = Dir::repo().read("results/logs/bench/ekf-lanes-vs-per-round-epyc-zen4.log");
-    let ns: Vec<f64> = log
-        .lines()
-        .filter(|l| l.contains("ekf array"))
-        .map(|l| {
-            let at = l.find(" ns per round-step").unwrap();
-            l[..at].rsplit('(').next().unwrap().trim().parse().unwrap()
-        })
-        .collect();
-    assert_eq!(ns.len(), 6, "3 pairs, A then B");
-    let ratios: Vec<f64> = ns.chunks(2).map(|p| p[0] / p[1]).collect();
-    let (lo, hi) = (
-        ratios.iter().copied().fold(f64::INFINITY, f64::min),
-        ratios.iter().copied().fold(0.0, f64::max),
-    );
-    assert_eq!((format!("{lo:.2}"), format!("{hi:.2}")), ("1.29".into(), "1.32".into()));
-    let share = |symbols: &[&str]| -> f64 {
-        log.lines()
-            .filter(|l| symbols.iter().any(|s| l.ends_with(s)))
-            .map(|l| l.trim().split('%').next().unwrap().parse::<f64>().unwrap())
-            .sum()
-    };
-    let trig = share(&["__sincos_fma", "__sin_fma", "__cos_fma"]);
-    let entries = share(&["ArraySensor::entries"]);
-    let update = share(&[
-        "lanes::mul",
-        "EkfModel>::update_lanes",
-        "lanes::inverse",
-        "lanes::cholesky",
-    ]);
-    assert_eq!(
-        (format!("{trig:.1}"), format!("{entries:.1}"), format!("{update:.1}")),
-        ("30.6".into(), "8.3".into(), "27.3".into())
-    );
-    let page = doc("nonlinear-ekf.md");
-    assert!(page.contains("1.29 to 1.32 times") && page.contains("30.6%") && page.contains("27.3%"));
-}
-
-#[test]
-fn the_fused_step_claims_are_the_bench_log() {
-    // docs/performance.md, "The fused training step against burn's graph":
-    // run by run (sitting 3's counted runs), the fused step's share of the
-    // graph's forward and Adam times, and the median per-step ratios.
-    let log = Dir::repo().read("results/logs/bench/ae-fused-step-epyc-zen4.log");
-    let sitting = &log[log.find("## sitting 3").unwrap()..];
-    let counted = &sitting[sitting.find("# run 1").unwrap()..];
-    let ms = |line: &str, phase: &str| -> f64 {
-        let at = line.find(phase).unwrap() + phase.len();
-        line[at..].split_whitespace().next().unwrap().parse().unwrap()
-    };
-    let profile = |step: &str| -> Vec<(f64, f64)> {
-        counted
-            .lines()
-            .filter(|l| l.starts_with(&format!("ae step profile batch 1024 {step}")))
-            .map(|l| (ms(l, "forward+loss "), ms(l, "adam ")))
-            .collect()
-    };
-    let (graph, fused) = (profile("burn graph"), profile("fused"));
-    assert_eq!((graph.len(), fused.len()), (3, 3), "three counted runs");
-    let range = |v: Vec<f64>| {
-        let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
-        let hi = v.iter().copied().fold(0.0, f64::max);
-        format!("{lo:.0}-{hi:.0}%")
-    };
-    let forward = range(graph.iter().zip(&fused).map(|(g, f)| 100.0 * f.0 / g.0).collect());
-    let adam = range(graph.iter().zip(&fused).map(|(g, f)| 100.0 * f.1 / g.1).collect());
-    let ratios: Vec<String> = counted
-        .lines()
-        .filter(|l| l.starts_with("ae step fused vs burn graph"))
-        .map(|l| l.split_whitespace().nth(6).unwrap().trim_end_matches('x').to_string())
-        .collect();
-    let mut sorted: Vec<f64> = ratios.iter().map(|r| r.parse().unwrap()).collect();
-    sorted.sort_by(f64::total_cmp);
-    let steps = format!("{:.2}-{:.2}×", sorted[0], sorted[sorted.len() - 1]);
-    let page = doc("performance.md").replace('\n', " ");
-    for claim in [
-        format!("{forward} of the graph's time on the forward pass"),
-        format!("{adam} of its time on Adam"),
-        format!("runs {steps} as fast"),
-    ] {
-        assert!(page.contains(&claim), "performance.md does not say \"{claim}\"");
-    }
-    // The profile's shares: gemm's micro-kernels, its packing, the fused passes.
-    let profile = &log[log.find("## perf:").unwrap()..];
-    let share = |symbol: &str| -> f64 {
-        profile
-            .lines()
-            .filter(|l| l.contains(symbol))
-            .map(|l| l.trim().split('%').next().unwrap().parse::<f64>().unwrap())
-            .sum()
-    };
-    let shares = [
-        share("gemm_f32::microkernel::"),
-        share("gemm_common::simd::x86::V4::vectorize"),
-        share("fused_step::FusedStep::"),
-    ];
-    let claim = format!(
-        "micro-kernels take {:.2}% of the samples and its packing {:.2}%, the fused step's own passes {:.2}%",
-        shares[0], shares[1], shares[2]
-    );
-    assert!(page.contains(&claim), "performance.md does not say \"{claim}\"");
-}
-
-#[test]
-fn the_whole_paper_claims_are_the_committed_manifests_and_the_torch_log() {
-    // docs/performance.md, "The whole paper on two cores": the distinct
-    // models of the paper's manifests (by model file) and their training
-    // flops, and the least time that takes at the log's FMA peaks;
-    // "Autoencoder training against PyTorch": 1.5x PyTorch on Zen 4.
-    let mut models: std::collections::HashMap<String, f64> = Default::default();
-    for fig in ["fig3", "fig4", "fig5", "fig6", "fig7", "table1"] {
-        let m = manifest(&Dir::repo().join(format!("results/{fig}.json")));
-        let hidden = &m.provenance.config.autoencoder.hidden;
-        for f in &m.fits {
-            let (Some(t), Some(file)) = (&f.training, f.cache.as_ref().and_then(|c| c.file.as_ref())) else {
-                continue;
-            };
-            let name = file.file_name().unwrap().to_string_lossy().into_owned();
-            let (obs, k) = (f.key.obs_dims[f.key.sensor], f.key.comp_dim);
-            models.insert(name, isac::compress::autoencoder::training_flops(obs, k, hidden, t));
-        }
-    }
-    let tflop = models.values().sum::<f64>() / 1e12;
-    let log = Dir::repo().read("results/logs/bench/ae-vs-torch-epyc-zen4-fused.log");
-    let last = log.lines().last().unwrap();
-    let after = |what: &str| -> Vec<f64> {
-        let at = last.find(what).unwrap_or_else(|| panic!("{what} not in {last}")) + what.len();
-        last[at..]
-            .split_whitespace()
-            .next()
-            .unwrap()
-            .split('-')
-            .map(|v| v.parse().unwrap())
-            .collect()
-    };
-    let peak = after("2-thread AVX-512 FMA peak ");
-    let minutes = |gflops: f64| tflop * 1e3 / gflops / 60.0;
-    let page = doc("performance.md").replace('\n', " ");
-    let needed = after("samples/s = ")[0];
-    let gemm = after("1024^3 gemm ");
-    for claim in [
-        format!("train {} distinct autoencoders", models.len()),
-        format!("is {tflop:.0} TFLOP"),
-        format!("{:.1}-{:.1} GFLOP/s (`isac bench --ae`", peak[0], peak[1]),
-        format!(
-            "arithmetic alone takes {:.0}-{:.0} min",
-            minutes(peak[1]),
-            minutes(peak[0])
-        ),
-        format!("that needs {:.0} GFLOP/s sustained", tflop * 1e3 / 3600.0),
-        format!("{needed:.1} GFLOP/s at {:.2} MFLOP per sample", after("GFLOP/s at ")[0]),
-        format!("1.5 × {:.0} = {:.0} samples/s", after("1.5 x ")[0], after("= ")[0]),
-        format!("same runs ({:.1}-{:.1} GFLOP/s)", gemm[0], gemm[1]),
-    ] {
-        assert!(page.contains(&claim), "performance.md does not say \"{claim}\"");
-    }
-    assert_eq!(models.len(), 38);
-}
-
-#[test]
-fn the_side_by_side_claims_are_the_bench_log() {
-    // docs/performance.md, "Trainings side by side": the models' training
-    // seconds over the counted runs of each binary, and the median wall ratio.
-    let log = Dir::repo().read("results/logs/bench/ae-side-by-side-epyc-zen3.log");
-    let seconds = |binary: &str| -> Vec<f64> {
-        let runs: Vec<&str> = log
-            .lines()
-            .filter(|l| l.starts_with(&format!("{binary} total ")))
-            .collect();
-        assert_eq!(runs.len(), 4, "a warm-up and three counted runs of {binary}");
-        runs[1..]
-            .iter()
-            .flat_map(|l| {
-                let at = l.find("trainings ").unwrap() + "trainings ".len();
-                l[at..]
-                    .split(" s")
-                    .next()
-                    .unwrap()
-                    .split_whitespace()
-                    .map(|v| v.parse::<f64>().unwrap())
-            })
-            .collect()
-    };
-    let range = |v: Vec<f64>| {
-        let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
-        let hi = v.iter().copied().fold(0.0, f64::max);
-        format!("{lo:.0}-{hi:.0} s")
-    };
-    let wall = log.lines().find(|l| l.starts_with("A/B wall")).unwrap();
-    let median: f64 = wall.split_whitespace().nth(3).unwrap().parse().unwrap();
-    let page = doc("performance.md").replace('\n', " ");
-    for claim in [
-        format!("each model trains {} on one thread's products", range(seconds("A"))),
-        format!("it trains {} on two", range(seconds("B"))),
-        format!("finish in {median:.2}× the time"),
-    ] {
-        assert!(page.contains(&claim), "performance.md does not say \"{claim}\"");
-    }
 }

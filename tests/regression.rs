@@ -161,3 +161,48 @@ fn fig3s_committed_model_at_k4_starts_training_to_the_bit_as_it_was_trained() {
     assert_eq!(fresh.history[..], committed.history[..1], "the first epoch");
     assert_eq!(fresh.pca_validation_mse, committed.pca_validation_mse, "PCA's bar");
 }
+
+/// The paper reproduced whole from an empty model cache on an AVX-512 CPU
+/// (`isac reproduce --paper --fresh`, its log and results in this folder).
+const PAPER_RERUN: &str = "results/logs/runs/paper-epyc-zen5";
+
+#[test]
+fn the_paper_reproduced_from_an_empty_cache_has_the_committed_rows_and_models() {
+    // Every row of the paper's six results files, field for field but the
+    // seconds, and every recorded training history to the bit: the models
+    // trained on this CPU are the committed ones.
+    let root = Dir::repo();
+    let log = root.read(&format!("{PAPER_RERUN}/reproduce.log"));
+    assert!(log.contains("--paper --fresh"), "{log}");
+    for name in ["fig3", "fig4", "fig5", "fig6", "fig7", "table1"] {
+        let committed = root.csv(&format!("results/{name}.csv"));
+        let rerun = root.csv(&format!("{PAPER_RERUN}/{name}.csv"));
+        assert_eq!(committed.len(), rerun.len(), "{name}: row count");
+        for c in &committed {
+            let r = rerun
+                .iter()
+                .find(|r| r["point_id"] == c["point_id"])
+                .unwrap_or_else(|| panic!("{name}: row {} not rerun", c["point_id"]));
+            for (k, v) in c {
+                if k != "seconds" {
+                    assert_eq!(&r[k], v, "{name} {}: {k}", c["point_id"]);
+                }
+            }
+        }
+        let (m, fresh) = (
+            manifest(&root.join(format!("results/{name}.json"))),
+            manifest(&root.join(format!("{PAPER_RERUN}/{name}.json"))),
+        );
+        let mut compared = 0;
+        for f in &m.fits {
+            let Some(t) = f.training.as_ref().filter(|t| !t.history.is_empty()) else {
+                continue;
+            };
+            let g = fresh.fits.iter().find(|g| g.key == f.key).expect("the same fits");
+            let u = g.training.as_ref().expect("every model trained");
+            assert_eq!(u.history, t.history, "{name} {:?}: training history", f.key);
+            compared += 1;
+        }
+        assert!(compared > 0, "{name}: no training history compared");
+    }
+}

@@ -1,0 +1,316 @@
+//! The performance claims of the documentation held to the logs that
+//! measured them: the EKF's cost (docs/nonlinear-ekf.md), and in
+//! docs/performance.md the fused step against burn's graph, trainings side
+//! by side, training against PyTorch and the whole paper on two cores.
+
+use crate::docs::{duration, numeric_tokens};
+use crate::util::*;
+
+#[test]
+fn the_ekf_cost_claims_are_the_bench_log() {
+    // docs/nonlinear-ekf.md, "Cost": the per-pair speed-up of the EKF loop
+    // across rounds, and the profile's shares.
+    let log = Dir::repo().read("results/logs/bench/ekf-lanes-vs-per-round-epyc-zen4.log");
+    let ns: Vec<f64> = log
+        .lines()
+        .filter(|l| l.contains("ekf array"))
+        .map(|l| {
+            let at = l.find(" ns per round-step").unwrap();
+            l[..at].rsplit('(').next().unwrap().trim().parse().unwrap()
+        })
+        .collect();
+    assert_eq!(ns.len(), 6, "3 pairs, A then B");
+    let ratios: Vec<f64> = ns.chunks(2).map(|p| p[0] / p[1]).collect();
+    let (lo, hi) = (
+        ratios.iter().copied().fold(f64::INFINITY, f64::min),
+        ratios.iter().copied().fold(0.0, f64::max),
+    );
+    assert_eq!((format!("{lo:.2}"), format!("{hi:.2}")), ("1.29".into(), "1.32".into()));
+    let share = |symbols: &[&str]| -> f64 {
+        log.lines()
+            .filter(|l| symbols.iter().any(|s| l.ends_with(s)))
+            .map(|l| l.trim().split('%').next().unwrap().parse::<f64>().unwrap())
+            .sum()
+    };
+    let trig = share(&["__sincos_fma", "__sin_fma", "__cos_fma"]);
+    let entries = share(&["ArraySensor::entries"]);
+    let update = share(&[
+        "lanes::mul",
+        "EkfModel>::update_lanes",
+        "lanes::inverse",
+        "lanes::cholesky",
+    ]);
+    assert_eq!(
+        (format!("{trig:.1}"), format!("{entries:.1}"), format!("{update:.1}")),
+        ("30.6".into(), "8.3".into(), "27.3".into())
+    );
+    let page = doc("nonlinear-ekf.md");
+    assert!(page.contains("1.29 to 1.32 times") && page.contains("30.6%") && page.contains("27.3%"));
+}
+
+#[test]
+fn the_fused_step_claims_are_the_bench_log() {
+    // docs/performance.md, "The fused training step against burn's graph":
+    // run by run (sitting 3's counted runs), the fused step's share of the
+    // graph's forward and Adam times, and the median per-step ratios.
+    let log = Dir::repo().read("results/logs/bench/ae-fused-step-epyc-zen4.log");
+    let sitting = &log[log.find("## sitting 3").unwrap()..];
+    let counted = &sitting[sitting.find("# run 1").unwrap()..];
+    let ms = |line: &str, phase: &str| -> f64 {
+        let at = line.find(phase).unwrap() + phase.len();
+        line[at..].split_whitespace().next().unwrap().parse().unwrap()
+    };
+    let profile = |step: &str| -> Vec<(f64, f64)> {
+        counted
+            .lines()
+            .filter(|l| l.starts_with(&format!("ae step profile batch 1024 {step}")))
+            .map(|l| (ms(l, "forward+loss "), ms(l, "adam ")))
+            .collect()
+    };
+    let (graph, fused) = (profile("burn graph"), profile("fused"));
+    assert_eq!((graph.len(), fused.len()), (3, 3), "three counted runs");
+    let range = |v: Vec<f64>| {
+        let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = v.iter().copied().fold(0.0, f64::max);
+        format!("{lo:.0}-{hi:.0}%")
+    };
+    let forward = range(graph.iter().zip(&fused).map(|(g, f)| 100.0 * f.0 / g.0).collect());
+    let adam = range(graph.iter().zip(&fused).map(|(g, f)| 100.0 * f.1 / g.1).collect());
+    let ratios: Vec<String> = counted
+        .lines()
+        .filter(|l| l.starts_with("ae step fused vs burn graph"))
+        .map(|l| l.split_whitespace().nth(6).unwrap().trim_end_matches('x').to_string())
+        .collect();
+    let mut sorted: Vec<f64> = ratios.iter().map(|r| r.parse().unwrap()).collect();
+    sorted.sort_by(f64::total_cmp);
+    let steps = format!("{:.2}-{:.2}×", sorted[0], sorted[sorted.len() - 1]);
+    let page = doc("performance.md").replace('\n', " ");
+    for claim in [
+        format!("{forward} of the graph's time on the forward pass"),
+        format!("{adam} of its time on Adam"),
+        format!("runs {steps} as fast"),
+    ] {
+        assert!(page.contains(&claim), "performance.md does not say \"{claim}\"");
+    }
+    // The profile's shares: gemm's micro-kernels, its packing, the fused passes.
+    let profile = &log[log.find("## perf:").unwrap()..];
+    let share = |symbol: &str| -> f64 {
+        profile
+            .lines()
+            .filter(|l| l.contains(symbol))
+            .map(|l| l.trim().split('%').next().unwrap().parse::<f64>().unwrap())
+            .sum()
+    };
+    let shares = [
+        share("gemm_f32::microkernel::"),
+        share("gemm_common::simd::x86::V4::vectorize"),
+        share("fused_step::FusedStep::"),
+    ];
+    let claim = format!(
+        "micro-kernels take {:.2}% of the samples and its packing {:.2}%, the fused step's own passes {:.2}%",
+        shares[0], shares[1], shares[2]
+    );
+    assert!(page.contains(&claim), "performance.md does not say \"{claim}\"");
+}
+
+#[test]
+fn the_whole_paper_claims_are_the_committed_manifests_and_the_torch_log() {
+    // docs/performance.md, "The whole paper on two cores": the distinct
+    // models of the paper's manifests (by model file) and their training
+    // flops, and the least time that takes at the log's FMA peaks;
+    // "Autoencoder training against PyTorch": 1.5x PyTorch on Zen 4.
+    let mut models: std::collections::HashMap<String, f64> = Default::default();
+    for fig in ["fig3", "fig4", "fig5", "fig6", "fig7", "table1"] {
+        let m = manifest(&Dir::repo().join(format!("results/{fig}.json")));
+        let hidden = &m.provenance.config.autoencoder.hidden;
+        for f in &m.fits {
+            let (Some(t), Some(file)) = (&f.training, f.cache.as_ref().and_then(|c| c.file.as_ref())) else {
+                continue;
+            };
+            let name = file.file_name().unwrap().to_string_lossy().into_owned();
+            let (obs, k) = (f.key.obs_dims[f.key.sensor], f.key.comp_dim);
+            models.insert(name, isac::compress::autoencoder::training_flops(obs, k, hidden, t));
+        }
+    }
+    let tflop = models.values().sum::<f64>() / 1e12;
+    let log = Dir::repo().read("results/logs/bench/ae-vs-torch-epyc-zen4-fused.log");
+    let last = log.lines().last().unwrap();
+    let after = |what: &str| -> Vec<f64> {
+        let at = last.find(what).unwrap_or_else(|| panic!("{what} not in {last}")) + what.len();
+        last[at..]
+            .split_whitespace()
+            .next()
+            .unwrap()
+            .split('-')
+            .map(|v| v.parse().unwrap())
+            .collect()
+    };
+    let peak = after("2-thread AVX-512 FMA peak ");
+    let minutes = |gflops: f64| tflop * 1e3 / gflops / 60.0;
+    let page = doc("performance.md").replace('\n', " ");
+    let needed = after("samples/s = ")[0];
+    let gemm = after("1024^3 gemm ");
+    for claim in [
+        format!("train {} distinct autoencoders", models.len()),
+        format!("is {tflop:.0} TFLOP"),
+        format!("{:.1}-{:.1} GFLOP/s (`isac bench --ae`", peak[0], peak[1]),
+        format!(
+            "arithmetic alone takes {:.0}-{:.0} min",
+            minutes(peak[1]),
+            minutes(peak[0])
+        ),
+        format!("that needs {:.0} GFLOP/s sustained", tflop * 1e3 / 3600.0),
+        format!("{needed:.1} GFLOP/s at {:.2} MFLOP per sample", after("GFLOP/s at ")[0]),
+        format!("1.5 × {:.0} = {:.0} samples/s", after("1.5 x ")[0], after("= ")[0]),
+        format!("same runs ({:.1}-{:.1} GFLOP/s)", gemm[0], gemm[1]),
+    ] {
+        assert!(page.contains(&claim), "performance.md does not say \"{claim}\"");
+    }
+    assert_eq!(models.len(), 38);
+}
+
+#[test]
+fn the_side_by_side_claims_are_the_bench_log() {
+    // docs/performance.md, "Trainings side by side": the models' training
+    // seconds over the counted runs of each binary, and the median wall ratio.
+    let log = Dir::repo().read("results/logs/bench/ae-side-by-side-epyc-zen3.log");
+    let seconds = |binary: &str| -> Vec<f64> {
+        let runs: Vec<&str> = log
+            .lines()
+            .filter(|l| l.starts_with(&format!("{binary} total ")))
+            .collect();
+        assert_eq!(runs.len(), 4, "a warm-up and three counted runs of {binary}");
+        runs[1..]
+            .iter()
+            .flat_map(|l| {
+                let at = l.find("trainings ").unwrap() + "trainings ".len();
+                l[at..]
+                    .split(" s")
+                    .next()
+                    .unwrap()
+                    .split_whitespace()
+                    .map(|v| v.parse::<f64>().unwrap())
+            })
+            .collect()
+    };
+    let range = |v: Vec<f64>| {
+        let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = v.iter().copied().fold(0.0, f64::max);
+        format!("{lo:.0}-{hi:.0} s")
+    };
+    let wall = log.lines().find(|l| l.starts_with("A/B wall")).unwrap();
+    let median: f64 = wall.split_whitespace().nth(3).unwrap().parse().unwrap();
+    let page = doc("performance.md").replace('\n', " ");
+    for claim in [
+        format!("each model trains {} on one thread's products", range(seconds("A"))),
+        format!("it trains {} on two", range(seconds("B"))),
+        format!("finish in {median:.2}× the time"),
+    ] {
+        assert!(page.contains(&claim), "performance.md does not say \"{claim}\"");
+    }
+}
+
+#[test]
+fn the_zen5_torch_claims_are_the_bench_log() {
+    // docs/performance.md, "Autoencoder training against PyTorch": the
+    // medians of the per-pair ratios, and the counted runs' GFLOP/s at
+    // batch 1024 with their share of the AVX-512 FMA peak.
+    let log = Dir::repo().read("results/logs/bench/ae-vs-torch-epyc-zen5.log");
+    let counted = |prefix: &str| -> Vec<Vec<f64>> {
+        let runs: Vec<Vec<f64>> = log
+            .lines()
+            .filter(|l| l.starts_with(prefix))
+            .map(|l| {
+                numeric_tokens(&l[prefix.len()..], false)
+                    .into_iter()
+                    .map(|(_, v)| v)
+                    .collect()
+            })
+            .collect();
+        assert_eq!(runs.len(), 6, "a warm-up and five counted runs of {prefix}");
+        runs[1..].to_vec()
+    };
+    let range = |v: Vec<f64>, digits: usize| {
+        let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = v.iter().copied().fold(0.0, f64::max);
+        format!("{lo:.digits$}-{hi:.digits$}")
+    };
+    // "ae train batch 1024  N samples/s  G GFLOP/s  P% of the gemm peak, Q% of the avx512f fma peak"
+    let isac = counted("ae train batch 1024 ");
+    let torch = counted("torch train batch 1024 ");
+    let last = log.lines().last().unwrap();
+    let median = |batch: &str| -> String {
+        let part = &last[last.find(&format!("batch {batch}:")).unwrap()..];
+        let at = part.find("(median ").unwrap() + "(median ".len();
+        part[at..].split(')').next().unwrap().to_string()
+    };
+    let page = doc("performance.md").replace('\n', " ");
+    for claim in [
+        format!("trains at {}× PyTorch at batch 1024", median("1024")),
+        format!("and {}× at batch 256", median("256")),
+        format!(
+            "runs at {} GFLOP/s, {}% of the 2-thread AVX-512 FMA peak",
+            range(isac.iter().map(|r| r[1]).collect(), 1),
+            range(isac.iter().map(|r| r[3]).collect(), 0)
+        ),
+        format!(
+            "PyTorch's at {} GFLOP/s",
+            range(torch.iter().map(|r| r[1]).collect(), 1)
+        ),
+    ] {
+        assert!(page.contains(&claim), "performance.md does not say \"{claim}\"");
+    }
+}
+
+#[test]
+fn the_whole_paper_rerun_claims_are_its_log_and_the_zen5_bench_log() {
+    // docs/performance.md, "The whole paper on two cores": the run's minutes,
+    // the training's sustained rate (its work over half the training
+    // seconds: two trainings side by side), that rate and the rate an hour
+    // needs as shares of the FMA peaks measured on the same host.
+    let log = Dir::repo().read("results/logs/runs/paper-epyc-zen5/reproduce.log");
+    let last = log.lines().last().unwrap();
+    let after = |what: &str| -> f64 {
+        let at = last.find(what).unwrap_or_else(|| panic!("{what} not in {last}")) + what.len();
+        last[at..]
+            .split_whitespace()
+            .next()
+            .unwrap()
+            .trim_start_matches('(')
+            .parse()
+            .unwrap()
+    };
+    let (whole, training, tflop) = (after(" configs in "), after(" models trained in "), after(" s ("));
+    let bench = Dir::repo().read("results/logs/bench/ae-vs-torch-epyc-zen5.log");
+    let peaks: Vec<f64> = bench
+        .lines()
+        .filter(|l| l.starts_with("fma f32 peak avx512f  2 threads"))
+        .skip(1)
+        .map(|l| l.split_whitespace().nth(6).unwrap().parse().unwrap())
+        .collect();
+    assert_eq!(peaks.len(), 5, "five counted runs");
+    let lo = peaks.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = peaks.iter().copied().fold(0.0, f64::max);
+    let sustained = tflop * 1e3 / (training / 2.0);
+    let rest = whole - training / 2.0;
+    let needed = tflop * 1e3 / (3600.0 - rest);
+    let page = doc("performance.md").replace('\n', " ");
+    for claim in [
+        format!("takes {}", duration(whole)),
+        format!("about {sustained:.0} GFLOP/s over the two threads"),
+        format!(
+            "{:.0}-{:.0}% of the 2-thread AVX-512 FMA peak",
+            100.0 * sustained / hi,
+            100.0 * sustained / lo
+        ),
+        format!("({lo:.1}-{hi:.1} GFLOP/s,"),
+        format!("(about {rest:.0} s of points"),
+        format!(
+            "need {needed:.0} GFLOP/s through every training, {:.0}-{:.0}%",
+            100.0 * needed / hi,
+            100.0 * needed / lo
+        ),
+    ] {
+        assert!(page.contains(&claim), "performance.md does not say \"{claim}\"");
+    }
+}
