@@ -283,10 +283,7 @@ fn autoencoders_trained_side_by_side_are_the_ones_trained_one_at_a_time() {
     // Three models: on two threads two train side by side, one thread each,
     // and the third after them on both; on one thread, one after another.
     let d = Dir::new();
-    d.create(
-        "ae.toml",
-        &edit(SMALL_AE, "comp_dims = [2, 4]", "comp_dims = [1, 2, 4]"),
-    );
+    d.create("ae.toml", edit(SMALL_AE, "comp_dims = [2, 4]", "comp_dims = [1, 2, 4]"));
     let run = |out: &str, threads: &str| {
         d.isac(&["run", "ae.toml", "--out", out, "--no-cache", "--threads", threads])
             .ok()
