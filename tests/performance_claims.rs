@@ -6,6 +6,19 @@
 use crate::docs::{duration, numeric_tokens};
 use crate::util::*;
 
+/// The least and the largest of `values`.
+fn span(values: &[f64]) -> (f64, f64) {
+    let lo = values.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    (lo, hi)
+}
+
+/// `values`' span as the docs print a range, `lo-hi` to `digits` places.
+fn range(values: &[f64], digits: usize) -> String {
+    let (lo, hi) = span(values);
+    format!("{lo:.digits$}-{hi:.digits$}")
+}
+
 #[test]
 fn the_ekf_cost_claims_are_the_bench_log() {
     // docs/nonlinear-ekf.md, "Cost": the per-pair speed-up of the EKF loop
@@ -21,10 +34,7 @@ fn the_ekf_cost_claims_are_the_bench_log() {
         .collect();
     assert_eq!(ns.len(), 6, "3 pairs, A then B");
     let ratios: Vec<f64> = ns.chunks(2).map(|p| p[0] / p[1]).collect();
-    let (lo, hi) = (
-        ratios.iter().copied().fold(f64::INFINITY, f64::min),
-        ratios.iter().copied().fold(0.0, f64::max),
-    );
+    let (lo, hi) = span(&ratios);
     assert_eq!((format!("{lo:.2}"), format!("{hi:.2}")), ("1.29".into(), "1.32".into()));
     let share = |symbols: &[&str]| -> f64 {
         log.lines()
@@ -69,13 +79,16 @@ fn the_fused_step_claims_are_the_bench_log() {
     };
     let (graph, fused) = (profile("burn graph"), profile("fused"));
     assert_eq!((graph.len(), fused.len()), (3, 3), "three counted runs");
-    let range = |v: Vec<f64>| {
-        let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
-        let hi = v.iter().copied().fold(0.0, f64::max);
-        format!("{lo:.0}-{hi:.0}%")
+    let share_of_graph = |phase: fn(&(f64, f64)) -> f64| -> String {
+        let shares: Vec<f64> = graph
+            .iter()
+            .zip(&fused)
+            .map(|(g, f)| 100.0 * phase(f) / phase(g))
+            .collect();
+        format!("{}%", range(&shares, 0))
     };
-    let forward = range(graph.iter().zip(&fused).map(|(g, f)| 100.0 * f.0 / g.0).collect());
-    let adam = range(graph.iter().zip(&fused).map(|(g, f)| 100.0 * f.1 / g.1).collect());
+    let forward = share_of_graph(|p| p.0);
+    let adam = share_of_graph(|p| p.1);
     let ratios: Vec<String> = counted
         .lines()
         .filter(|l| l.starts_with("ae step fused vs burn graph"))
@@ -193,17 +206,15 @@ fn the_side_by_side_claims_are_the_bench_log() {
             })
             .collect()
     };
-    let range = |v: Vec<f64>| {
-        let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
-        let hi = v.iter().copied().fold(0.0, f64::max);
-        format!("{lo:.0}-{hi:.0} s")
-    };
     let wall = log.lines().find(|l| l.starts_with("A/B wall")).unwrap();
     let median: f64 = wall.split_whitespace().nth(3).unwrap().parse().unwrap();
     let page = doc("performance.md").replace('\n', " ");
     for claim in [
-        format!("each model trains {} on one thread's products", range(seconds("A"))),
-        format!("it trains {} on two", range(seconds("B"))),
+        format!(
+            "each model trains {} s on one thread's products",
+            range(&seconds("A"), 0)
+        ),
+        format!("it trains {} s on two", range(&seconds("B"), 0)),
         format!("finish in {median:.2}× the time"),
     ] {
         assert!(page.contains(&claim), "performance.md does not say \"{claim}\"");
@@ -230,11 +241,6 @@ fn the_zen5_torch_claims_are_the_bench_log() {
         assert_eq!(runs.len(), 6, "a warm-up and five counted runs of {prefix}");
         runs[1..].to_vec()
     };
-    let range = |v: Vec<f64>, digits: usize| {
-        let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
-        let hi = v.iter().copied().fold(0.0, f64::max);
-        format!("{lo:.digits$}-{hi:.digits$}")
-    };
     // "ae train batch 1024  N samples/s  G GFLOP/s  P% of the gemm peak, Q% of the avx512f fma peak"
     let isac = counted("ae train batch 1024 ");
     let torch = counted("torch train batch 1024 ");
@@ -250,12 +256,12 @@ fn the_zen5_torch_claims_are_the_bench_log() {
         format!("and {}× at batch 256", median("256")),
         format!(
             "runs at {} GFLOP/s, {}% of the 2-thread AVX-512 FMA peak",
-            range(isac.iter().map(|r| r[1]).collect(), 1),
-            range(isac.iter().map(|r| r[3]).collect(), 0)
+            range(&isac.iter().map(|r| r[1]).collect::<Vec<_>>(), 1),
+            range(&isac.iter().map(|r| r[3]).collect::<Vec<_>>(), 0)
         ),
         format!(
             "PyTorch's at {} GFLOP/s",
-            range(torch.iter().map(|r| r[1]).collect(), 1)
+            range(&torch.iter().map(|r| r[1]).collect::<Vec<_>>(), 1)
         ),
     ] {
         assert!(page.contains(&claim), "performance.md does not say \"{claim}\"");
@@ -289,8 +295,7 @@ fn the_whole_paper_rerun_claims_are_its_log_and_the_zen5_bench_log() {
         .map(|l| l.split_whitespace().nth(6).unwrap().parse().unwrap())
         .collect();
     assert_eq!(peaks.len(), 5, "five counted runs");
-    let lo = peaks.iter().copied().fold(f64::INFINITY, f64::min);
-    let hi = peaks.iter().copied().fold(0.0, f64::max);
+    let (lo, hi) = span(&peaks);
     let sustained = tflop * 1e3 / (training / 2.0);
     let rest = whole - training / 2.0;
     let needed = tflop * 1e3 / (3600.0 - rest);
