@@ -1,11 +1,13 @@
-//! gemm's AVX-512 kernel gives the AVX2 kernel's bits. The training's
-//! matrix products run on gemm's AVX-512 micro-kernel where the CPU has
-//! AVX-512F and on its AVX2 one elsewhere (or under `ISAC_SIMD=avx2`); the
-//! patched gemm-common hands every product whose sums would reduce across
-//! SIMD lanes to the AVX2 kernel (vendor/gemm-common/README.md). Each test
-//! compares the two kernels in two processes of the same binary, so it needs
-//! a CPU with AVX-512F; on one without it prints why and passes (both
-//! processes would run the AVX2 kernel).
+//! gemm's AVX-512 kernel gives the AVX2 kernel's bits, and a product's
+//! bits do not depend on how its operands are laid out in memory. The
+//! training's matrix products run on gemm's AVX-512 micro-kernel where the
+//! CPU has AVX-512F and on its AVX2 one elsewhere (or under
+//! `ISAC_SIMD=avx2`); the patched gemm-common hands every product whose sums
+//! would reduce across SIMD lanes to the AVX2 kernel, and packs strided
+//! operands a cache line at a time (vendor/gemm-common/README.md). The
+//! tests that compare the two kernels run them in two processes of the same
+//! binary, so they need a CPU with AVX-512F; on one without it they print
+//! why and pass (both processes would run the AVX2 kernel).
 
 use crate::util::*;
 use crate::vector_units::{assert_same_wide_runs, wide_run, WIDE};
@@ -125,6 +127,89 @@ fn products_match_a_double_precision_reference() {
     assert!(worst < 1e-6, "a product is off by {worst} per multiply-add");
     if let Some(path) = std::env::var_os(HASHES_TO) {
         std::fs::write(path, hashes).unwrap();
+    }
+}
+
+#[test]
+fn packed_products_do_not_depend_on_the_operands_layout() {
+    // Shapes that take the packed micro-kernels (no lane-reducing path):
+    // every element is one FMA chain over k in order, so the eight layouts,
+    // whose operands gemm packs by different copies (contiguous, strided
+    // gathers along k, or read in place), give the same bits. Among them
+    // the weight gradients' layout: a row-major operand of 512 and 1024
+    // columns gathered across rows.
+    let gemm = gemm_f32::gemm::f32::get_gemm_fn();
+    let mut seed = 3;
+    for (m, n, k) in [
+        (64, 64, 64),
+        (97, 130, 257),
+        (200, 65, 520),
+        (1024, 70, 512),
+        (64, 200, 1024),
+    ] {
+        let lhs: Vec<f32> = (0..m * k).map(|_| next(&mut seed)).collect();
+        let rhs: Vec<f32> = (0..k * n).map(|_| next(&mut seed)).collect();
+        let mut first: Option<Vec<f32>> = None;
+        for layout in 0..8 {
+            // The same matrices, stored row- or column-major.
+            let (lhs_cs, lhs_rs) = if layout & 1 == 0 { (1, k) } else { (m, 1) };
+            let (rhs_cs, rhs_rs) = if layout & 2 == 0 { (1, n) } else { (k, 1) };
+            let (dst_cs, dst_rs) = if layout & 4 == 0 { (1, n) } else { (m, 1) };
+            let stored = |v: &[f32], rows: usize, cols: usize, rs: usize, cs: usize| {
+                let mut out = vec![0.0f32; rows * cols];
+                for i in 0..rows {
+                    for j in 0..cols {
+                        out[i * rs + j * cs] = v[i * cols + j];
+                    }
+                }
+                out
+            };
+            let (a, b) = (stored(&lhs, m, k, lhs_rs, lhs_cs), stored(&rhs, k, n, rhs_rs, rhs_cs));
+            for parallelism in [gemm_common::Parallelism::None, gemm_common::Parallelism::Rayon(2)] {
+                let mut dst = vec![0.0f32; m * n];
+                // SAFETY: every stride pair addresses its m x k, k x n or
+                // m x n buffer within bounds.
+                unsafe {
+                    gemm(
+                        m,
+                        n,
+                        k,
+                        dst.as_mut_ptr(),
+                        dst_cs as isize,
+                        dst_rs as isize,
+                        false,
+                        a.as_ptr(),
+                        lhs_cs as isize,
+                        lhs_rs as isize,
+                        b.as_ptr(),
+                        rhs_cs as isize,
+                        rhs_rs as isize,
+                        0.0,
+                        1.0,
+                        false,
+                        false,
+                        false,
+                        parallelism,
+                    );
+                }
+                // Back to row-major, to compare.
+                let dst: Vec<f32> = (0..m * n).map(|e| dst[(e / n) * dst_rs + (e % n) * dst_cs]).collect();
+                match &first {
+                    None => first = Some(dst),
+                    Some(want) => {
+                        let differ = want
+                            .iter()
+                            .zip(&dst)
+                            .filter(|(a, b)| a.to_bits() != b.to_bits())
+                            .count();
+                        assert_eq!(
+                            differ, 0,
+                            "{m} x {n} x {k}, layout {layout}: {differ} elements differ from layout 0"
+                        );
+                    }
+                }
+            }
+        }
     }
 }
 
