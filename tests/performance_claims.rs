@@ -274,26 +274,9 @@ fn the_whole_paper_rerun_claims_are_its_log_and_the_zen5_bench_log() {
     // the training's sustained rate (its work over half the training
     // seconds: two trainings side by side), that rate and the rate an hour
     // needs as shares of the FMA peaks measured on the same host.
-    let log = Dir::repo().read("results/logs/runs/paper-epyc-zen5/reproduce.log");
-    let last = log.lines().last().unwrap();
-    let after = |what: &str| -> f64 {
-        let at = last.find(what).unwrap_or_else(|| panic!("{what} not in {last}")) + what.len();
-        last[at..]
-            .split_whitespace()
-            .next()
-            .unwrap()
-            .trim_start_matches('(')
-            .parse()
-            .unwrap()
-    };
-    let (whole, training, tflop) = (after(" configs in "), after(" models trained in "), after(" s ("));
-    let bench = Dir::repo().read("results/logs/bench/ae-vs-torch-epyc-zen5.log");
-    let peaks: Vec<f64> = bench
-        .lines()
-        .filter(|l| l.starts_with("fma f32 peak avx512f  2 threads"))
-        .skip(1)
-        .map(|l| l.split_whitespace().nth(6).unwrap().parse().unwrap())
-        .collect();
+    let (whole, training, tflop) = rerun_totals("results/logs/runs/paper-epyc-zen5/reproduce.log");
+    // The first of the log's six runs is the warm-up.
+    let peaks = fma_peaks("results/logs/bench/ae-vs-torch-epyc-zen5.log", 1);
     assert_eq!(peaks.len(), 5, "five counted runs");
     let (lo, hi) = span(&peaks);
     let sustained = tflop * 1e3 / (training / 2.0);
@@ -318,4 +301,64 @@ fn the_whole_paper_rerun_claims_are_its_log_and_the_zen5_bench_log() {
     ] {
         assert!(page.contains(&claim), "performance.md does not say \"{claim}\"");
     }
+}
+
+#[test]
+fn the_second_whole_paper_rerun_claims_are_its_log_and_the_bench_after_it() {
+    // docs/performance.md, "The whole paper on two cores": the rerun with
+    // the binary of 2192303, its minutes, the training's sustained rate, and
+    // that rate and the rate an hour needs as shares of the FMA peak
+    // measured right after it.
+    let (whole, training, tflop) = rerun_totals("results/logs/runs/paper-epyc-zen5-2192303/reproduce.log");
+    let peaks = fma_peaks("results/logs/bench/ae-epyc-zen5-after-paper-rerun.log", 0);
+    assert_eq!(peaks.len(), 1, "one run");
+    let peak = peaks[0];
+    let sustained = tflop * 1e3 / (training / 2.0);
+    let rest = whole - training / 2.0;
+    let needed = tflop * 1e3 / (3600.0 - rest);
+    let page = doc("performance.md").replace('\n', " ");
+    for claim in [
+        format!("takes {} on the same host class", duration(whole)),
+        format!("ran at about {sustained:.0} GFLOP/s over the two threads"),
+        format!(
+            "{:.0}% of the 2-thread AVX-512 FMA peak `isac bench --ae` measured right after it ({peak:.1} GFLOP/s,",
+            100.0 * sustained / peak
+        ),
+        format!(
+            "(about {rest:.0} s of points, recordings and figures), an hour would need {needed:.0} GFLOP/s through every training, {:.0}% of that peak",
+            100.0 * needed / peak
+        ),
+    ] {
+        assert!(page.contains(&claim), "performance.md does not say \"{claim}\"");
+    }
+}
+
+/// The whole run's seconds, the training seconds and the training TFLOP of
+/// the closing line of `isac reproduce`'s log at `path`.
+fn rerun_totals(path: &str) -> (f64, f64, f64) {
+    let log = Dir::repo().read(path);
+    let last = log.lines().last().unwrap();
+    let after = |what: &str| -> f64 {
+        let at = last.find(what).unwrap_or_else(|| panic!("{what} not in {last}")) + what.len();
+        last[at..]
+            .split_whitespace()
+            .next()
+            .unwrap()
+            .trim_start_matches('(')
+            .parse()
+            .unwrap()
+    };
+    (after(" configs in "), after(" models trained in "), after(" s ("))
+}
+
+/// The 2-thread AVX-512 FMA peaks `isac bench --ae` printed into the log at
+/// `path`, the first `skip` (warm-up runs) left out.
+fn fma_peaks(path: &str, skip: usize) -> Vec<f64> {
+    Dir::repo()
+        .read(path)
+        .lines()
+        .filter(|l| l.starts_with("fma f32 peak avx512f  2 threads"))
+        .skip(skip)
+        .map(|l| l.split_whitespace().nth(6).unwrap().parse().unwrap())
+        .collect()
 }

@@ -162,22 +162,40 @@ fn fig3s_committed_model_at_k4_starts_training_to_the_bit_as_it_was_trained() {
     assert_eq!(fresh.pca_validation_mse, committed.pca_validation_mse, "PCA's bar");
 }
 
-/// The paper reproduced whole from an empty model cache on an AVX-512 CPU
-/// (`isac reproduce --paper --fresh`, its log and results in this folder).
-const PAPER_RERUN: &str = "results/logs/runs/paper-epyc-zen5";
+/// The folders of the paper reproduced whole from an empty model cache
+/// (`isac reproduce --paper --fresh`, each with its log and results):
+/// `results/logs/runs/paper-*`.
+fn paper_reruns() -> Vec<String> {
+    let mut dirs: Vec<String> = std::fs::read_dir(Dir::repo().join("results/logs/runs"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with("paper-"))
+        .map(|n| format!("results/logs/runs/{n}"))
+        .collect();
+    dirs.sort();
+    dirs
+}
 
 #[test]
 fn the_paper_reproduced_from_an_empty_cache_has_the_committed_rows_and_models() {
     // Every row of the paper's six results files, field for field but the
     // seconds, and every recorded training history to the bit: the models
-    // trained on this CPU are the committed ones.
+    // trained on those CPUs are the committed ones.
+    let reruns = paper_reruns();
+    assert!(!reruns.is_empty(), "no paper rerun committed");
+    for rerun in &reruns {
+        same_rows_and_models_as_committed(rerun);
+    }
+}
+
+fn same_rows_and_models_as_committed(rerun_dir: &str) {
     let root = Dir::repo();
-    let log = root.read(&format!("{PAPER_RERUN}/reproduce.log"));
+    let log = root.read(&format!("{rerun_dir}/reproduce.log"));
     assert!(log.contains("--paper --fresh"), "{log}");
     for name in ["fig3", "fig4", "fig5", "fig6", "fig7", "table1"] {
         let committed = root.csv(&format!("results/{name}.csv"));
-        let rerun = root.csv(&format!("{PAPER_RERUN}/{name}.csv"));
-        assert_eq!(committed.len(), rerun.len(), "{name}: row count");
+        let rerun = root.csv(&format!("{rerun_dir}/{name}.csv"));
+        assert_eq!(committed.len(), rerun.len(), "{rerun_dir} {name}: row count");
         for c in &committed {
             let r = rerun
                 .iter()
@@ -191,7 +209,7 @@ fn the_paper_reproduced_from_an_empty_cache_has_the_committed_rows_and_models() 
         }
         let (m, fresh) = (
             manifest(&root.join(format!("results/{name}.json"))),
-            manifest(&root.join(format!("{PAPER_RERUN}/{name}.json"))),
+            manifest(&root.join(format!("{rerun_dir}/{name}.json"))),
         );
         let mut compared = 0;
         for f in &m.fits {

@@ -11,8 +11,9 @@
 //! each pool as large as all the threads and the jobs asking [`share`] how
 //! many they may use now, so that the last job running gets every thread.
 
+use std::cell::RefCell;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
-use std::sync::Mutex;
+use std::sync::{Arc, Mutex};
 
 use crate::base::error::Result;
 
@@ -28,17 +29,27 @@ pub enum Sharing {
     Following,
 }
 
-/// The threads of a [`Sharing::Following`] run (0: none is running).
-static THREADS: AtomicUsize = AtomicUsize::new(0);
-/// The jobs of that run running now.
-static RUNNING: AtomicUsize = AtomicUsize::new(0);
+/// The threads of one [`Sharing::Following`] run and its jobs running now.
+struct Shares {
+    threads: usize,
+    running: AtomicUsize,
+}
 
-/// Inside a [`Sharing::Following`] run, how many threads a job's next piece of
-/// parallel work may use: the run's threads over the jobs running now, at
-/// least one; `None` outside such a run (use the pool's).
+thread_local! {
+    /// The [`Sharing::Following`] run whose job this thread is running, if any.
+    static CURRENT: RefCell<Option<Arc<Shares>>> = const { RefCell::new(None) };
+}
+
+/// Inside a job of a [`Sharing::Following`] run, how many threads its next
+/// piece of parallel work may use: the run's threads over the run's jobs
+/// running now, at least one; `None` outside such a job (use the pool's).
+/// Each run counts its own jobs, so runs side by side do not share counts.
 pub fn share() -> Option<usize> {
-    let threads = THREADS.load(Ordering::SeqCst);
-    (threads > 0).then(|| (threads / RUNNING.load(Ordering::SeqCst).max(1)).max(1))
+    CURRENT.with(|c| {
+        c.borrow()
+            .as_ref()
+            .map(|s| (s.threads / s.running.load(Ordering::SeqCst).max(1)).max(1))
+    })
 }
 
 /// How many of `jobs` jobs run at once on `threads` threads: one per thread,
@@ -94,22 +105,31 @@ fn run_all<J: Sync, T: Send>(
     let next = AtomicUsize::new(0);
     let failed = AtomicBool::new(false);
     let slots: Vec<Mutex<Option<Result<T>>>> = jobs.iter().map(|_| Mutex::new(None)).collect();
-    let following = sharing == Sharing::Following;
-    if following {
-        THREADS.store(threads, Ordering::SeqCst);
-    }
+    let shares = (sharing == Sharing::Following).then(|| {
+        Arc::new(Shares {
+            threads,
+            running: AtomicUsize::new(0),
+        })
+    });
     std::thread::scope(|s| {
         for pool in &pools {
             s.spawn(|| {
                 while !failed.load(Ordering::SeqCst) {
                     let i = next.fetch_add(1, Ordering::SeqCst);
                     let Some(job) = jobs.get(i) else { break };
-                    if following {
-                        RUNNING.fetch_add(1, Ordering::SeqCst);
+                    if let Some(sh) = &shares {
+                        sh.running.fetch_add(1, Ordering::SeqCst);
                     }
-                    let result = pool.install(|| run(job));
-                    if following {
-                        RUNNING.fetch_sub(1, Ordering::SeqCst);
+                    // The job runs on one of its pool's threads, which knows
+                    // the run it belongs to while the job runs.
+                    let result = pool.install(|| {
+                        let before = CURRENT.with(|c| c.replace(shares.clone()));
+                        let result = run(job);
+                        CURRENT.with(|c| *c.borrow_mut() = before);
+                        result
+                    });
+                    if let Some(sh) = &shares {
+                        sh.running.fetch_sub(1, Ordering::SeqCst);
                     }
                     if result.is_err() {
                         failed.store(true, Ordering::SeqCst);
@@ -119,9 +139,6 @@ fn run_all<J: Sync, T: Send>(
             });
         }
     });
-    if following {
-        THREADS.store(0, Ordering::SeqCst);
-    }
     // Jobs start in order, so every job before a failed one has its result
     // and none after the last started one has.
     let mut out = Vec::with_capacity(jobs.len());
@@ -201,6 +218,36 @@ mod tests {
         assert_eq!(seen[0][0], (Some(1), 2), "{seen:?}");
         assert_eq!(seen[0][1], (Some(2), 2), "job 0 ends alone: {seen:?}");
         assert_eq!(seen[1][0], (Some(1), 2), "{seen:?}");
+        assert_eq!(share(), None, "outside a run");
+    }
+
+    #[test]
+    fn two_following_runs_at_once_count_only_their_own_jobs() {
+        // Two runs of two jobs on four threads, started together from two
+        // threads: each job sees a share of two threads (its run's four over
+        // its two jobs), not of one (four over the four jobs of both runs),
+        // and neither run's end takes the other's shares away.
+        let one = || {
+            run(&[0u64, 1], 4, Sharing::Following, |_| {
+                let ms = |n| std::thread::sleep(std::time::Duration::from_millis(n));
+                ms(30);
+                let during = share();
+                ms(60);
+                Ok((during, share(), rayon::current_num_threads()))
+            })
+            .unwrap()
+        };
+        let (a, b) = std::thread::scope(|s| {
+            let a = s.spawn(one);
+            let b = s.spawn(one);
+            (a.join().unwrap(), b.join().unwrap())
+        });
+        for seen in [&a, &b] {
+            for &(during, after, pool) in seen {
+                assert_eq!((during, pool), (Some(2), 4), "{a:?} {b:?}");
+                assert!(after.is_some(), "{a:?} {b:?}");
+            }
+        }
         assert_eq!(share(), None, "outside a run");
     }
 

@@ -158,6 +158,39 @@ fn relu_mask(out: f32, g: f32) -> f32 {
     }
 }
 
+/// Layer `l` of a network of `widths` (weights `w`, bias `b`, a ReLU after
+/// it when `relu_after`) on `rows` rows of `input`, into `out`: the product,
+/// then bias and ReLU in one pass, as burn's `Linear` and `Relu` compute them.
+#[allow(clippy::too_many_arguments)]
+fn layer(
+    widths: &[usize],
+    w: &[f32],
+    b: &[f32],
+    l: usize,
+    relu_after: bool,
+    input: &[f32],
+    rows: usize,
+    out: &mut Vec<f32>,
+) {
+    let (din, dout) = (widths[l], widths[l + 1]);
+    out.resize(rows * dout, 0.0);
+    product(
+        rows,
+        dout,
+        din,
+        out,
+        Operand::plain(input, din),
+        Operand::plain(w, dout),
+    );
+    for row in out.chunks_exact_mut(dout) {
+        if relu_after {
+            row.iter_mut().zip(b).for_each(|(v, b)| *v = relu(*v + b));
+        } else {
+            row.iter_mut().zip(b).for_each(|(v, b)| *v += b);
+        }
+    }
+}
+
 impl FusedStep {
     /// A network of `widths` with parameters `params` (row-major weights
     /// `[d_in, d_out]` and biases), Adam not started.
@@ -218,22 +251,19 @@ impl FusedStep {
         assert_eq!(x.len(), rows * o);
         self.rows = rows;
         for l in 0..layers {
-            let (din, dout) = (self.widths[l], self.widths[l + 1]);
             let relu_after = self.has_relu(l);
             let (below, here) = self.acts.split_at_mut(l);
             let input: &[f32] = if l == 0 { x } else { &below[l - 1] };
-            let out = &mut here[0];
-            out.resize(rows * dout, 0.0);
-            let (x_in, w) = (Operand::plain(input, din), Operand::plain(&self.weights[l], dout));
-            product(rows, dout, din, out, x_in, w);
-            let bias = &self.biases[l];
-            for row in out.chunks_exact_mut(dout) {
-                if relu_after {
-                    row.iter_mut().zip(bias).for_each(|(v, b)| *v = relu(*v + b));
-                } else {
-                    row.iter_mut().zip(bias).for_each(|(v, b)| *v += b);
-                }
-            }
+            layer(
+                &self.widths,
+                &self.weights[l],
+                &self.biases[l],
+                l,
+                relu_after,
+                input,
+                rows,
+                &mut here[0],
+            );
         }
         // MSE: mean of (y - x)^2, through burn's own mean so the value is its
         // to the bit; its gradient per element, as burn's graph forms it:
@@ -261,6 +291,40 @@ impl FusedStep {
         Tensor::<1>::from_data(TensorData::new(self.squares.clone(), [n]), device)
             .mean()
             .into_scalar::<f32>()
+    }
+
+    /// The network's outputs for the rows `x` (row-major, `widths[0]` per
+    /// row), in chunks of 8192 rows as validation runs them through burn
+    /// (the same bits: a product's elements do not depend on its rows);
+    /// the training's buffers are left as they are.
+    pub(super) fn outputs(&self, x: &[f32]) -> Vec<f32> {
+        let (o, layers) = (self.widths[0], self.widths.len() - 1);
+        let n = x.len() / o;
+        let mut out = Vec::with_capacity(x.len());
+        let (mut here, mut next) = (Vec::new(), Vec::new());
+        for start in (0..n).step_by(8192) {
+            let len = 8192.min(n - start);
+            for l in 0..layers {
+                let input: &[f32] = if l == 0 {
+                    &x[start * o..(start + len) * o]
+                } else {
+                    &here
+                };
+                layer(
+                    &self.widths,
+                    &self.weights[l],
+                    &self.biases[l],
+                    l,
+                    self.has_relu(l),
+                    input,
+                    len,
+                    &mut next,
+                );
+                std::mem::swap(&mut here, &mut next);
+            }
+            out.extend_from_slice(&here);
+        }
+        out
     }
 
     /// The gradients of every parameter, from what [`FusedStep::forward`]
@@ -382,6 +446,39 @@ mod tests {
             .iter()
             .flat_map(|(w, b)| w.iter().chain(b).map(|v| v.to_bits()))
             .collect()
+    }
+
+    #[test]
+    fn the_fused_forward_pass_gives_burns_validation_outputs_to_the_bit() {
+        // Validation's outputs, through burn's network in chunks of 8192
+        // rows and through the fused step's own pass: the same bits, over a
+        // chunk boundary, before training and after two steps.
+        let device = cpu_device();
+        for (widths, rows) in [(widths(6, 1, &[9, 5]), 8200), (widths(20, 4, &[256, 128]), 300)] {
+            let mut rng = streams::stream(5, Purpose::ModelShuffle, &[]);
+            let u = Uniform::new(-2.0f32, 2.0).expect("valid bounds");
+            let x: Vec<f32> = (0..rows * widths[0]).map(|_| u.sample(&mut rng)).collect();
+            let mut step = FusedStep::new(
+                &widths,
+                init_params(&widths, &mut streams::stream(7, Purpose::ModelInit, &[])),
+            );
+            for trained in [false, true] {
+                if trained {
+                    step.step(&x[..64 * widths[0]], 64, 1e-3, &device);
+                    step.step(&x[..64 * widths[0]], 64, 1e-3, &device);
+                }
+                let net = Net::from_params(&widths, step.params(), &device);
+                let burn = outputs(&net, &x, widths[0], &device, None);
+                let fused = step.outputs(&x);
+                assert_eq!(burn.len(), fused.len());
+                let differ = burn
+                    .iter()
+                    .zip(&fused)
+                    .filter(|(a, b)| a.to_bits() != b.to_bits())
+                    .count();
+                assert_eq!(differ, 0, "{widths:?}, trained {trained}: {differ} outputs differ");
+            }
+        }
     }
 
     #[test]

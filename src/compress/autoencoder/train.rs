@@ -190,7 +190,12 @@ impl Autoencoder {
                     None => model.as_ref().expect("a model trains").valid(),
                 };
                 let val = match &task {
-                    None => validation_mse(&plain, &val_data, o, &scale, &device, through),
+                    // The fused step's own forward pass: burn's bits, without
+                    // its allocations per operation.
+                    None => match &fused {
+                        Some(f) => validation_mse(&f.outputs(&val_data), &val_data, o, &scale),
+                        None => validation_mse(&outputs(&plain, &val_data, o, &device, through), &val_data, o, &scale),
+                    },
                     Some(t) => t.value(val_idx, &errors(&plain, &val_data, o, &device, through)),
                 };
                 let train_loss = loss_sum / train_idx.len() as f64;
@@ -398,16 +403,9 @@ pub(super) fn errors(net: &Net, val: &[f32], o: usize, device: &Device, through:
         .collect()
 }
 
-/// Validation MSE in observation units (standardised error times scale^2).
-pub(super) fn validation_mse(
-    net: &Net,
-    val: &[f32],
-    o: usize,
-    scale: &[f64],
-    device: &Device,
-    through: Option<Through<'_>>,
-) -> f64 {
-    let y = outputs(net, val, o, device, through);
+/// Validation MSE in observation units (standardised error times scale^2)
+/// of the network's outputs `y` for the rows `val` (row-major, `o` per row).
+pub(super) fn validation_mse(y: &[f32], val: &[f32], o: usize, scale: &[f64]) -> f64 {
     let mut total = 0.0f64;
     for (i, (a, b)) in y.iter().zip(val).enumerate() {
         let d = (*a as f64 - *b as f64) * scale[i % o];
