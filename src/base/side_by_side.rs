@@ -40,6 +40,24 @@ thread_local! {
     static CURRENT: RefCell<Option<Arc<Shares>>> = const { RefCell::new(None) };
 }
 
+/// While alive, this thread's jobs belong to a run (`None`: to no
+/// [`Sharing::Following`] run); dropped, even by a panicking job, the
+/// thread's run is what it was before.
+struct InRun(Option<Arc<Shares>>);
+
+impl InRun {
+    fn enter(shares: Option<Arc<Shares>>) -> Self {
+        InRun(CURRENT.with(|c| c.replace(shares)))
+    }
+}
+
+impl Drop for InRun {
+    fn drop(&mut self) {
+        let before = self.0.take();
+        CURRENT.with(|c| *c.borrow_mut() = before);
+    }
+}
+
 /// Inside a job of a [`Sharing::Following`] run, how many threads its next
 /// piece of parallel work may use: the run's threads over the run's jobs
 /// running now, at least one; `None` outside such a job (use the pool's).
@@ -123,10 +141,8 @@ fn run_all<J: Sync, T: Send>(
                     // The job runs on one of its pool's threads, which knows
                     // the run it belongs to while the job runs.
                     let result = pool.install(|| {
-                        let before = CURRENT.with(|c| c.replace(shares.clone()));
-                        let result = run(job);
-                        CURRENT.with(|c| *c.borrow_mut() = before);
-                        result
+                        let _in_run = InRun::enter(shares.clone());
+                        run(job)
                     });
                     if let Some(sh) = &shares {
                         sh.running.fetch_sub(1, Ordering::SeqCst);

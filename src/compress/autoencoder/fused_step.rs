@@ -294,9 +294,9 @@ impl FusedStep {
     }
 
     /// The network's outputs for the rows `x` (row-major, `widths[0]` per
-    /// row), in chunks of 8192 rows as validation runs them through burn
-    /// (the same bits: a product's elements do not depend on its rows);
-    /// the training's buffers are left as they are.
+    /// row), in chunks of 8192 rows as validation runs them through burn,
+    /// so that every product has the shape burn gives it; the training's
+    /// buffers are left as they are.
     pub(super) fn outputs(&self, x: &[f32]) -> Vec<f32> {
         let (o, layers) = (self.widths[0], self.widths.len() - 1);
         let n = x.len() / o;
