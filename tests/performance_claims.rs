@@ -97,14 +97,11 @@ fn the_fused_step_claims_are_the_bench_log() {
     let mut sorted: Vec<f64> = ratios.iter().map(|r| r.parse().unwrap()).collect();
     sorted.sort_by(f64::total_cmp);
     let steps = format!("{:.2}-{:.2}×", sorted[0], sorted[sorted.len() - 1]);
-    let page = doc("performance.md").replace('\n', " ");
-    for claim in [
+    performance_says([
         format!("{forward} of the graph's time on the forward pass"),
         format!("{adam} of its time on Adam"),
         format!("runs {steps} as fast"),
-    ] {
-        assert!(page.contains(&claim), "performance.md does not say \"{claim}\"");
-    }
+    ]);
     // The profile's shares: gemm's micro-kernels, its packing, the fused passes.
     let profile = &log[log.find("## perf:").unwrap()..];
     let share = |symbol: &str| -> f64 {
@@ -123,7 +120,7 @@ fn the_fused_step_claims_are_the_bench_log() {
         "micro-kernels take {:.2}% of the samples and its packing {:.2}%, the fused step's own passes {:.2}%",
         shares[0], shares[1], shares[2]
     );
-    assert!(page.contains(&claim), "performance.md does not say \"{claim}\"");
+    performance_says([claim]);
 }
 
 #[test]
@@ -160,10 +157,9 @@ fn the_whole_paper_claims_are_the_committed_manifests_and_the_torch_log() {
     };
     let peak = after("2-thread AVX-512 FMA peak ");
     let minutes = |gflops: f64| tflop * 1e3 / gflops / 60.0;
-    let page = doc("performance.md").replace('\n', " ");
     let needed = after("samples/s = ")[0];
     let gemm = after("1024^3 gemm ");
-    for claim in [
+    performance_says([
         format!("train {} distinct autoencoders", models.len()),
         format!("is {tflop:.0} TFLOP"),
         format!("{:.1}-{:.1} GFLOP/s (`isac bench --ae`", peak[0], peak[1]),
@@ -176,9 +172,7 @@ fn the_whole_paper_claims_are_the_committed_manifests_and_the_torch_log() {
         format!("{needed:.1} GFLOP/s at {:.2} MFLOP per sample", after("GFLOP/s at ")[0]),
         format!("1.5 × {:.0} = {:.0} samples/s", after("1.5 x ")[0], after("= ")[0]),
         format!("same runs ({:.1}-{:.1} GFLOP/s)", gemm[0], gemm[1]),
-    ] {
-        assert!(page.contains(&claim), "performance.md does not say \"{claim}\"");
-    }
+    ]);
     assert_eq!(models.len(), 38);
 }
 
@@ -208,17 +202,14 @@ fn the_side_by_side_claims_are_the_bench_log() {
     };
     let wall = log.lines().find(|l| l.starts_with("A/B wall")).unwrap();
     let median: f64 = wall.split_whitespace().nth(3).unwrap().parse().unwrap();
-    let page = doc("performance.md").replace('\n', " ");
-    for claim in [
+    performance_says([
         format!(
             "each model trains {} s on one thread's products",
             range(&seconds("A"), 0)
         ),
         format!("it trains {} s on two", range(&seconds("B"), 0)),
         format!("finish in {median:.2}× the time"),
-    ] {
-        assert!(page.contains(&claim), "performance.md does not say \"{claim}\"");
-    }
+    ]);
 }
 
 #[test]
@@ -250,8 +241,7 @@ fn the_zen5_torch_claims_are_the_bench_log() {
         let at = part.find("(median ").unwrap() + "(median ".len();
         part[at..].split(')').next().unwrap().to_string()
     };
-    let page = doc("performance.md").replace('\n', " ");
-    for claim in [
+    performance_says([
         format!("trains at {}× PyTorch at batch 1024", median("1024")),
         format!("and {}× at batch 256", median("256")),
         format!(
@@ -263,9 +253,7 @@ fn the_zen5_torch_claims_are_the_bench_log() {
             "PyTorch's at {} GFLOP/s",
             range(&torch.iter().map(|r| r[1]).collect::<Vec<_>>(), 1)
         ),
-    ] {
-        assert!(page.contains(&claim), "performance.md does not say \"{claim}\"");
-    }
+    ]);
 }
 
 #[test]
@@ -274,16 +262,17 @@ fn the_whole_paper_rerun_claims_are_its_log_and_the_zen5_bench_log() {
     // the training's sustained rate (its work over half the training
     // seconds: two trainings side by side), that rate and the rate an hour
     // needs as shares of the FMA peaks measured on the same host.
-    let (whole, training, tflop) = rerun_totals("results/logs/runs/paper-epyc-zen5/reproduce.log");
+    let Rerun {
+        whole,
+        sustained,
+        rest,
+        needed,
+    } = rerun("results/logs/runs/paper-epyc-zen5/reproduce.log");
     // The first of the log's six runs is the warm-up.
     let peaks = fma_peaks("results/logs/bench/ae-vs-torch-epyc-zen5.log", 1);
     assert_eq!(peaks.len(), 5, "five counted runs");
     let (lo, hi) = span(&peaks);
-    let sustained = tflop * 1e3 / (training / 2.0);
-    let rest = whole - training / 2.0;
-    let needed = tflop * 1e3 / (3600.0 - rest);
-    let page = doc("performance.md").replace('\n', " ");
-    for claim in [
+    performance_says([
         format!("takes {}", duration(whole)),
         format!("about {sustained:.0} GFLOP/s over the two threads"),
         format!(
@@ -298,9 +287,7 @@ fn the_whole_paper_rerun_claims_are_its_log_and_the_zen5_bench_log() {
             100.0 * needed / hi,
             100.0 * needed / lo
         ),
-    ] {
-        assert!(page.contains(&claim), "performance.md does not say \"{claim}\"");
-    }
+    ]);
 }
 
 #[test]
@@ -309,15 +296,16 @@ fn the_second_whole_paper_rerun_claims_are_its_log_and_the_bench_after_it() {
     // the binary of 2192303, its minutes, the training's sustained rate, and
     // that rate and the rate an hour needs as shares of the FMA peak
     // measured right after it.
-    let (whole, training, tflop) = rerun_totals("results/logs/runs/paper-epyc-zen5-2192303/reproduce.log");
+    let Rerun {
+        whole,
+        sustained,
+        rest,
+        needed,
+    } = rerun("results/logs/runs/paper-epyc-zen5-2192303/reproduce.log");
     let peaks = fma_peaks("results/logs/bench/ae-epyc-zen5-after-paper-rerun.log", 0);
     assert_eq!(peaks.len(), 1, "one run");
     let peak = peaks[0];
-    let sustained = tflop * 1e3 / (training / 2.0);
-    let rest = whole - training / 2.0;
-    let needed = tflop * 1e3 / (3600.0 - rest);
-    let page = doc("performance.md").replace('\n', " ");
-    for claim in [
+    performance_says([
         format!("takes {} on the same host class", duration(whole)),
         format!("ran at about {sustained:.0} GFLOP/s over the two threads"),
         format!(
@@ -328,14 +316,22 @@ fn the_second_whole_paper_rerun_claims_are_its_log_and_the_bench_after_it() {
             "(about {rest:.0} s of points, recordings and figures), an hour would need {needed:.0} GFLOP/s through every training, {:.0}% of that peak",
             100.0 * needed / peak
         ),
-    ] {
-        assert!(page.contains(&claim), "performance.md does not say \"{claim}\"");
-    }
+    ]);
 }
 
-/// The whole run's seconds, the training seconds and the training TFLOP of
-/// the closing line of `isac reproduce`'s log at `path`.
-fn rerun_totals(path: &str) -> (f64, f64, f64) {
+/// What the docs say of a whole-paper rerun, from the closing line of
+/// `isac reproduce`'s log: the whole run's seconds, the training's
+/// sustained GFLOP/s (its work over half the training seconds: two
+/// trainings side by side), the seconds of everything else, and the
+/// GFLOP/s every training would need for the whole run to take an hour.
+struct Rerun {
+    whole: f64,
+    sustained: f64,
+    rest: f64,
+    needed: f64,
+}
+
+fn rerun(path: &str) -> Rerun {
     let log = Dir::repo().read(path);
     let last = log.lines().last().unwrap();
     let after = |what: &str| -> f64 {
@@ -348,7 +344,22 @@ fn rerun_totals(path: &str) -> (f64, f64, f64) {
             .parse()
             .unwrap()
     };
-    (after(" configs in "), after(" models trained in "), after(" s ("))
+    let (whole, training, tflop) = (after(" configs in "), after(" models trained in "), after(" s ("));
+    let rest = whole - training / 2.0;
+    Rerun {
+        whole,
+        sustained: tflop * 1e3 / (training / 2.0),
+        rest,
+        needed: tflop * 1e3 / (3600.0 - rest),
+    }
+}
+
+/// Asserts that docs/performance.md (its lines joined) says every claim.
+fn performance_says(claims: impl IntoIterator<Item = String>) {
+    let page = doc("performance.md").replace('\n', " ");
+    for claim in claims {
+        assert!(page.contains(&claim), "performance.md does not say \"{claim}\"");
+    }
 }
 
 /// The 2-thread AVX-512 FMA peaks `isac bench --ae` printed into the log at

@@ -158,21 +158,13 @@ fn relu_mask(out: f32, g: f32) -> f32 {
     }
 }
 
-/// Layer `l` of a network of `widths` (weights `w`, bias `b`, a ReLU after
-/// it when `relu_after`) on `rows` rows of `input`, into `out`: the product,
-/// then bias and ReLU in one pass, as burn's `Linear` and `Relu` compute them.
-#[allow(clippy::too_many_arguments)]
-fn layer(
-    widths: &[usize],
-    w: &[f32],
-    b: &[f32],
-    l: usize,
-    relu_after: bool,
-    input: &[f32],
-    rows: usize,
-    out: &mut Vec<f32>,
-) {
-    let (din, dout) = (widths[l], widths[l + 1]);
+/// One layer (weights `w` row-major `[d_in, d_out]`, bias `b` of `d_out`,
+/// a ReLU after it when `relu_after`) on `rows` rows of `input`, into
+/// `out`: the product, then bias and ReLU in one pass, as burn's `Linear`
+/// and `Relu` compute them.
+fn layer(w: &[f32], b: &[f32], relu_after: bool, input: &[f32], rows: usize, out: &mut Vec<f32>) {
+    let dout = b.len();
+    let din = w.len() / dout;
     out.resize(rows * dout, 0.0);
     product(
         rows,
@@ -254,16 +246,7 @@ impl FusedStep {
             let relu_after = self.has_relu(l);
             let (below, here) = self.acts.split_at_mut(l);
             let input: &[f32] = if l == 0 { x } else { &below[l - 1] };
-            layer(
-                &self.widths,
-                &self.weights[l],
-                &self.biases[l],
-                l,
-                relu_after,
-                input,
-                rows,
-                &mut here[0],
-            );
+            layer(&self.weights[l], &self.biases[l], relu_after, input, rows, &mut here[0]);
         }
         // MSE: mean of (y - x)^2, through burn's own mean so the value is its
         // to the bit; its gradient per element, as burn's graph forms it:
@@ -311,10 +294,8 @@ impl FusedStep {
                     &here
                 };
                 layer(
-                    &self.widths,
                     &self.weights[l],
                     &self.biases[l],
-                    l,
                     self.has_relu(l),
                     input,
                     len,
