@@ -23,6 +23,7 @@ mod run;
 mod schedule;
 mod sensors;
 mod shards;
+mod shared_rows;
 mod snapshots;
 mod task;
 mod training_curve;

@@ -292,6 +292,7 @@ pub fn merge(prefix: &Path) -> Result<MergeReport> {
         recording_seconds: finished().map(|m| m.recording_seconds).sum(),
         total_seconds: finished().map(|m| m.total_seconds).sum(),
         reused_rows: finished().map(|m| m.reused_rows).sum(),
+        shared_rows: finished().map(|m| m.shared_rows).sum(),
         merged_from: shards.iter().map(|s| s.csv.display().to_string()).collect(),
         ..reference.clone()
     };
@@ -356,6 +357,7 @@ mod tests {
             progress: &progress,
             cache: None,
             trained: None,
+            rows: None,
         };
         let whole = dir.path().join("whole");
         run(&exp, &whole, env, RunOptions::default()).unwrap();

@@ -63,7 +63,9 @@ pub fn command(args: &ReproduceArgs, progress: &Progress) -> Result<()> {
     // fold from +0.0: an empty f64 `sum` is -0.0, which would print as "-0.0 s".
     let total_of = |v: &mut dyn Iterator<Item = f64>| v.fold(0.0, |a, b| a + b);
     let recording = total_of(&mut reports.iter().map(|(_, r)| r.recording_seconds));
-    let evaluating = total_of(&mut reports.iter().flat_map(|(_, r)| &r.results).map(|r| r.seconds));
+    // A row shared with an earlier config counts where it was evaluated.
+    let evaluating = total_of(&mut reports.iter().flat_map(|(_, r)| &r.results).map(|r| r.seconds))
+        - total_of(&mut reports.iter().map(|(_, r)| r.shared.1));
     let models = |t: &[Training]| {
         format!(
             "{} models trained in {:.1} s ({:.1} TFLOP)",
@@ -82,12 +84,13 @@ pub fn command(args: &ReproduceArgs, progress: &Progress) -> Result<()> {
     let mut log = header(args, &files);
     for (e, r) in &reports {
         log.push_str(&format!(
-            "{}: {} points in {:.1} s, {}, {} rows kept from the results file\n",
+            "{}: {} points in {:.1} s, {}, {} rows kept from the results file, {} shared with an earlier config\n",
             r.name,
             r.results.len(),
             r.total_seconds,
             models(&trained(e, r)),
-            r.reused
+            r.reused,
+            r.shared.0
         ));
     }
     log.push_str(&last);

@@ -29,6 +29,7 @@ use crate::experiment::memory::{self, MemoryEstimate};
 use crate::experiment::plan::{Plan, Shard, Unit};
 use crate::experiment::row::{self, PointResult, RowContext};
 use crate::experiment::search;
+use crate::experiment::shared_rows::SharedRows;
 use crate::experiment::{schedule, training_curve};
 use crate::output::manifest::{Manifest, Runs, ShardRecord};
 use crate::output::rounds;
@@ -107,10 +108,12 @@ pub(crate) fn run_all(
 ) -> Result<Vec<Ran>> {
     let cache = (!models.no_cache).then(|| ModelCache::resolve(models.cache.as_deref()));
     let trained = crate::experiment::fit::Trained::default();
+    let rows = SharedRows::default();
     let env = crate::experiment::fit::RunEnv {
         progress,
         cache: cache.as_ref(),
         trained: Some(&trained),
+        rows: Some(&rows),
     };
     let mut reports = Vec::new();
     for exp in exps {
@@ -190,6 +193,9 @@ pub struct RunReport {
     pub manifest_path: PathBuf,
     /// Rows kept from an earlier, interrupted run of the same config.
     pub reused: usize,
+    /// Rows taken from an earlier config of this invocation with the same
+    /// fingerprint ([`SharedRows`]), and the seconds their evaluation took there.
+    pub shared: (usize, f64),
     /// The experiment's name.
     pub name: String,
     /// The rows computed by this invocation, in sweep order (none when
@@ -319,8 +325,10 @@ struct Units<'a> {
 
 impl Units<'_> {
     /// Evaluates the point units of `todo` in parallel, appending each row to
-    /// the journal as it finishes. Stops taking new points when a stop is asked for.
-    fn points(&self, todo: &[usize]) -> Result<Vec<(usize, PointResult)>> {
+    /// the journal as it finishes; a point an earlier config of this
+    /// invocation evaluated is taken from [`SharedRows`] (and marked `true`).
+    /// Stops taking new points when a stop is asked for.
+    fn points(&self, todo: &[usize]) -> Result<Vec<(usize, PointResult, bool)>> {
         let plan = self.eval.plan;
         let units: Vec<usize> = todo
             .iter()
@@ -335,13 +343,25 @@ impl Units<'_> {
         let computed = units
             .par_iter()
             .map(|&u| {
-                let Unit::Point { point: p, groups, .. } = &plan.units[u] else {
+                let Unit::Point { point: p, groups, id } = &plan.units[u] else {
                     unreachable!("point units only")
                 };
                 if interrupt::requested() {
                     return Ok(None);
                 }
-                let mut r = self.eval.evaluate(p, None, !groups.is_empty())?;
+                let selecting = !groups.is_empty();
+                let earlier = self.env.rows.and_then(|rows| rows.get(id, selecting));
+                let shared = earlier.is_some();
+                let mut r = match earlier {
+                    Some(r) => r,
+                    None => {
+                        let r = self.eval.evaluate(p, None, selecting)?;
+                        if let Some(rows) = self.env.rows {
+                            rows.keep(id, selecting, &r);
+                        }
+                        r
+                    }
+                };
                 // Per-round values serve the paired differences to a budget's
                 // choice (manifest) only: kept for the rows that compete, and
                 // for every row with `--rounds`.
@@ -350,11 +370,16 @@ impl Units<'_> {
                 }
                 self.journal.append(&[(self.record)(&r)])?;
                 let k = done.fetch_add(1, Ordering::Relaxed) + 1;
+                let took = if shared {
+                    "shared with an earlier config".to_string()
+                } else {
+                    format!("{:.2} s", r.seconds)
+                };
                 self.env
                     .progress
-                    .detail(&format!("[{k}/{}] {} ({:.2} s)", units.len(), p.label(), r.seconds));
+                    .detail(&format!("[{k}/{}] {} ({took})", units.len(), p.label()));
                 bar.inc(1);
-                Ok(Some((u, r)))
+                Ok(Some((u, r, shared)))
             })
             .collect::<Result<Vec<_>>>()?;
         bar.finish_and_clear();
@@ -413,19 +438,24 @@ pub fn run(exp: &Experiment, out_dir: &Path, env: RunEnv<'_>, opts: RunOptions) 
     let csv_path = out_dir.join(format!("{stem}.csv"));
     let manifest_path = out_dir.join(format!("{stem}.json"));
     let rounds_path = out_dir.join(format!("{stem}_rounds.csv"));
-    let report =
-        |results: Vec<PointResult>, fits: Vec<FitReport>, recording_seconds: f64, reused, computed, rounds| RunReport {
-            results,
-            fits,
-            recording_seconds,
-            total_seconds: started.elapsed().as_secs_f64(),
-            csv_path: csv_path.clone(),
-            manifest_path: manifest_path.clone(),
-            reused,
-            name: exp.name().to_string(),
-            computed,
-            rounds,
-        };
+    let report = |results: Vec<PointResult>,
+                  fits: Vec<FitReport>,
+                  recording_seconds: f64,
+                  (reused, shared),
+                  computed,
+                  rounds| RunReport {
+        results,
+        fits,
+        recording_seconds,
+        total_seconds: started.elapsed().as_secs_f64(),
+        csv_path: csv_path.clone(),
+        manifest_path: manifest_path.clone(),
+        reused,
+        shared,
+        name: exp.name().to_string(),
+        computed,
+        rounds,
+    };
 
     // 1. Resume state.
     let tracked = exp.sensors.iter().any(|s| s.array.is_some());
@@ -438,7 +468,7 @@ pub fn run(exp: &Experiment, out_dir: &Path, env: RunEnv<'_>, opts: RunOptions) 
             results.len(),
             csv_path.display()
         ));
-        return Ok(report(results, Vec::new(), 0.0, reused, Vec::new(), None));
+        return Ok(report(results, Vec::new(), 0.0, (reused, (0, 0.0)), Vec::new(), None));
     }
     if reused > 0 {
         env.progress.log(&format!(
@@ -468,7 +498,11 @@ pub fn run(exp: &Experiment, out_dir: &Path, env: RunEnv<'_>, opts: RunOptions) 
         env,
         keep_rounds: opts.rounds,
     };
-    for (u, r) in units.points(&resume.todo)? {
+    let mut shared = (0, 0.0);
+    for (u, r, from_earlier) in units.points(&resume.todo)? {
+        if from_earlier {
+            shared = (shared.0 + 1, shared.1 + r.seconds);
+        }
         resume.rows_of[u].push(r);
     }
     for (u, rows) in units.searches(&resume.todo)? {
@@ -498,6 +532,7 @@ pub fn run(exp: &Experiment, out_dir: &Path, env: RunEnv<'_>, opts: RunOptions) 
         recording_seconds: fits.recording_seconds,
         total_seconds: started.elapsed().as_secs_f64(),
         reused,
+        shared: shared.0,
     };
     let manifest = Manifest::new(exp, &system, &plan, shard, &results, &runs);
     crate::base::files::write_atomic(&csv_path, &csv)?;
@@ -522,7 +557,7 @@ pub fn run(exp: &Experiment, out_dir: &Path, env: RunEnv<'_>, opts: RunOptions) 
         results,
         fits.reports,
         fits.recording_seconds,
-        reused,
+        (reused, shared),
         computed,
         rounds,
     ))

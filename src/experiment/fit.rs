@@ -140,6 +140,10 @@ pub struct RunEnv<'a> {
     /// that its budget schedules and training snapshots use the sweep's
     /// models instead of training them again (`None`: keep none).
     pub trained: Option<&'a Trained>,
+    /// The point results computed so far in this invocation, which later
+    /// configs of the same fingerprint take instead of computing them again
+    /// (`None`: share none).
+    pub rows: Option<&'a crate::experiment::shared_rows::SharedRows>,
 }
 
 /// The autoencoders trained in one invocation without a model cache

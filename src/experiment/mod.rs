@@ -14,4 +14,5 @@ pub mod provenance;
 pub mod row;
 pub mod schedule;
 pub mod search;
+pub mod shared_rows;
 pub mod training_curve;

@@ -48,6 +48,11 @@ pub struct Manifest {
     pub budget_choices: Vec<BudgetChoice>,
     /// Rows kept from an earlier run of the same config (resume).
     pub reused_rows: usize,
+    /// Rows taken from an earlier config of the same invocation with the
+    /// same fingerprint, which computed the same point (0 when read from a
+    /// manifest without the field).
+    #[serde(default)]
+    pub shared_rows: usize,
     /// The estimated peak memory of the sweep and its parts (optional when
     /// read: a manifest without it still parses).
     #[serde(default)]
@@ -271,6 +276,8 @@ pub struct Runs<'a> {
     pub total_seconds: f64,
     /// Rows kept from an earlier run.
     pub reused: usize,
+    /// Rows taken from an earlier config of the same invocation.
+    pub shared: usize,
 }
 
 impl Manifest {
@@ -291,6 +298,7 @@ impl Manifest {
             points: points(results, plan),
             budget_choices: budget_choices(results, plan),
             reused_rows: runs.reused,
+            shared_rows: runs.shared,
             memory: Some(runs.memory.clone()),
             fits: runs.fits.to_vec(),
             recording_seconds: runs.recording_seconds,
