@@ -155,6 +155,7 @@ impl Autoencoder {
             linearised: None,
             latent_spread: None,
             snapshots: Vec::new(),
+            fused: Default::default(),
         };
         ae.snapshots = h
             .snapshots

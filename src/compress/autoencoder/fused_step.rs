@@ -11,12 +11,15 @@
 //! moments and update in one pass per parameter. Unit tests hold the
 //! parameters and losses of several steps to the bit against burn's step.
 
+use std::ops::Range;
+
 #[allow(unused_imports)]
 use super::*;
 
-/// Whether training may take the fused step: it mirrors burn-flex, so not
-/// with the `ndarray` backend.
-const FUSED: bool = !cfg!(feature = "ndarray");
+/// Whether training may take the fused step, and inference the fused
+/// forward pass ([`Layers`]): they mirror burn-flex, so not with the
+/// `ndarray` backend.
+pub(super) const FUSED: bool = !cfg!(feature = "ndarray");
 
 /// Whether a training with `settings`, a task loss (`task`) and the link in
 /// training (`link`) takes the fused step: the plain reconstruction MSE
@@ -183,6 +186,80 @@ fn layer(w: &[f32], b: &[f32], relu_after: bool, input: &[f32], rows: usize, out
     }
 }
 
+/// Whether layer `l` of a network of `layers` layers, `encoder_layers` of
+/// them in the encoder, is followed by a ReLU: every layer but the latent
+/// and the output one.
+fn relu_after(l: usize, encoder_layers: usize, layers: usize) -> bool {
+    l != encoder_layers - 1 && l != layers - 1
+}
+
+/// The layers `range` of a network (`weights`, `biases`, `encoder_layers`
+/// layers in the encoder) on the `rows` rows of `x`: one product per layer
+/// over every row, then bias and ReLU in one pass ([`layer`]), as burn's
+/// forward pass on a tensor of those rows computes them.
+fn forward(
+    weights: &[Vec<f32>],
+    biases: &[Vec<f32>],
+    encoder_layers: usize,
+    range: Range<usize>,
+    x: &[f32],
+    rows: usize,
+) -> Vec<f32> {
+    let (mut here, mut next) = (Vec::new(), Vec::new());
+    for l in range.clone() {
+        let input: &[f32] = if l == range.start { x } else { &here };
+        let relu = relu_after(l, encoder_layers, weights.len());
+        layer(&weights[l], &biases[l], relu, input, rows, &mut next);
+        std::mem::swap(&mut here, &mut next);
+    }
+    here
+}
+
+/// A trained network as inference runs it without burn: its parameters,
+/// read once, and the fused forward pass, whose outputs are burn's to the
+/// bit (one product per layer over the whole batch, as burn's) without
+/// burn's allocation and separate bias and ReLU passes per layer.
+#[derive(Debug)]
+pub(super) struct Layers {
+    weights: Vec<Vec<f32>>,
+    biases: Vec<Vec<f32>>,
+    encoder_layers: usize,
+}
+
+impl Layers {
+    /// The network of parameters `params` (row-major weights `[d_in,
+    /// d_out]` and biases, layer by layer), `encoder_layers` of them in the encoder.
+    pub(super) fn new(params: Vec<LayerParams>, encoder_layers: usize) -> Self {
+        let (weights, biases) = params.into_iter().unzip();
+        Layers {
+            weights,
+            biases,
+            encoder_layers,
+        }
+    }
+
+    /// The encoder's layers.
+    pub(super) fn encoder(&self) -> Range<usize> {
+        0..self.encoder_layers
+    }
+
+    /// The decoder's layers.
+    pub(super) fn decoder(&self) -> Range<usize> {
+        self.encoder_layers..self.weights.len()
+    }
+
+    /// Every layer.
+    pub(super) fn all(&self) -> Range<usize> {
+        0..self.weights.len()
+    }
+
+    /// The layers `range` on the `rows` rows of `x` (row-major, the first
+    /// layer's input width per row), as burn's network on the same tensor.
+    pub(super) fn run(&self, range: Range<usize>, x: &[f32], rows: usize) -> Vec<f32> {
+        forward(&self.weights, &self.biases, self.encoder_layers, range, x, rows)
+    }
+}
+
 impl FusedStep {
     /// A network of `widths` with parameters `params` (row-major weights
     /// `[d_in, d_out]` and biases), Adam not started.
@@ -216,7 +293,7 @@ impl FusedStep {
 
     /// Whether layer `l` is followed by a ReLU: every layer but the latent and the output one.
     fn has_relu(&self, l: usize) -> bool {
-        l != self.encoder_layers - 1 && l != self.widths.len() - 2
+        relu_after(l, self.encoder_layers, self.widths.len() - 1)
     }
 
     /// The parameters, layer by layer.
@@ -284,26 +361,17 @@ impl FusedStep {
         let (o, layers) = (self.widths[0], self.widths.len() - 1);
         let n = x.len() / o;
         let mut out = Vec::with_capacity(x.len());
-        let (mut here, mut next) = (Vec::new(), Vec::new());
         for start in (0..n).step_by(8192) {
             let len = 8192.min(n - start);
-            for l in 0..layers {
-                let input: &[f32] = if l == 0 {
-                    &x[start * o..(start + len) * o]
-                } else {
-                    &here
-                };
-                layer(
-                    &self.weights[l],
-                    &self.biases[l],
-                    self.has_relu(l),
-                    input,
-                    len,
-                    &mut next,
-                );
-                std::mem::swap(&mut here, &mut next);
-            }
-            out.extend_from_slice(&here);
+            let rows = &x[start * o..(start + len) * o];
+            out.extend(forward(
+                &self.weights,
+                &self.biases,
+                self.encoder_layers,
+                0..layers,
+                rows,
+                len,
+            ));
         }
         out
     }
@@ -458,6 +526,48 @@ mod tests {
                     .filter(|(a, b)| a.to_bits() != b.to_bits())
                     .count();
                 assert_eq!(differ, 0, "{widths:?}, trained {trained}: {differ} outputs differ");
+            }
+        }
+    }
+
+    #[test]
+    fn inference_by_the_fused_layers_gives_burns_outputs_to_the_bit() {
+        // Encoder, decoder and the whole network on one batch, as inference
+        // runs them: through burn's network on one tensor of every row and
+        // through Layers, for a single row (gemm's vector path), a few rows
+        // and a closed loop's batch of rounds.
+        let device = cpu_device();
+        for widths in [widths(6, 1, &[9, 5]), widths(20, 4, &[512, 256])] {
+            let params = init_params(&widths, &mut streams::stream(7, Purpose::ModelInit, &[]));
+            let net = Net::from_params(&widths, params.clone(), &device);
+            let layers = Layers::new(params, net.encoder_layers);
+            for rows in [1, 7, 1000] {
+                let mut rng = streams::stream(5, Purpose::ModelShuffle, &[]);
+                let u = Uniform::new(-2.0f32, 2.0).expect("valid bounds");
+                let x: Vec<f32> = (0..rows * widths[0]).map(|_| u.sample(&mut rng)).collect();
+                let burn = |x: &[f32], width: usize, f: &dyn Fn(Tensor<2>) -> Tensor<2>| -> Vec<u32> {
+                    let t = Tensor::<2>::from_data(TensorData::new(x.to_vec(), [rows, width]), &device);
+                    let out = f(t).into_data().try_into_vec::<f32>().expect("f32 output");
+                    out.iter().map(|v| v.to_bits()).collect()
+                };
+                let bits = |v: Vec<f32>| -> Vec<u32> { v.iter().map(|v| v.to_bits()).collect() };
+                let z = layers.run(layers.encoder(), &x, rows);
+                let k = widths[widths.len() / 2];
+                assert_eq!(
+                    bits(z.clone()),
+                    burn(&x, widths[0], &|t| net.encode(t)),
+                    "{widths:?} encode {rows}"
+                );
+                assert_eq!(
+                    bits(layers.run(layers.decoder(), &z, rows)),
+                    burn(&z, k, &|t| net.decode(t)),
+                    "{widths:?} decode {rows}"
+                );
+                assert_eq!(
+                    bits(layers.run(layers.all(), &x, rows)),
+                    burn(&x, widths[0], &|t| net.forward(t)),
+                    "{widths:?} forward {rows}"
+                );
             }
         }
     }

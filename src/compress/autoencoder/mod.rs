@@ -166,6 +166,9 @@ pub struct Autoencoder {
     linearised: Option<Linearised>,
     latent_spread: Option<Spread>,
     snapshots: Vec<Snapshot>,
+    /// The network as the fused forward pass runs it, read from `net` at
+    /// the first inference.
+    fused: std::sync::OnceLock<Layers>,
 }
 
 /// The weights at one epoch of a training (`[autoencoder] snapshots`): a
@@ -197,18 +200,30 @@ impl Compressor for Autoencoder {
     }
     fn encode(&self, y: &Batch) -> Batch {
         let (n, o) = y.shape();
-        let z = self.forward_rows(standardise(y, &self.mean, &self.scale), n, |net, x| net.encode(x), o);
+        let x = standardise(y, &self.mean, &self.scale);
+        let z = match self.layers() {
+            Some(l) => l.run(l.encoder(), &x, n),
+            None => self.forward_rows(x, n, |net, x| net.encode(x), o),
+        };
         Batch::from_row_iterator(n, self.k, z.iter().map(|&v| v as f64))
     }
     fn decode(&self, z: &Batch) -> Batch {
         let n = z.nrows();
-        let y = self.forward_rows(row_major_f32(z), n, |net, x| net.decode(x), self.k);
+        let x = row_major_f32(z);
+        let y = match self.layers() {
+            Some(l) => l.run(l.decoder(), &x, n),
+            None => self.forward_rows(x, n, |net, x| net.decode(x), self.k),
+        };
         let o = self.obs_dim();
         Batch::from_fn(n, o, |j, r| y[j * o + r] as f64 * self.scale[r] + self.mean[r])
     }
     fn reconstruct(&self, y: &Batch, out: &mut Batch) {
         let (n, o) = y.shape();
-        let yh = self.forward_rows(standardise(y, &self.mean, &self.scale), n, |net, x| net.forward(x), o);
+        let x = standardise(y, &self.mean, &self.scale);
+        let yh = match self.layers() {
+            Some(l) => l.run(l.all(), &x, n),
+            None => self.forward_rows(x, n, |net, x| net.forward(x), o),
+        };
         for (r, col) in out.column_iter_mut().enumerate() {
             for (j, v) in col.into_iter().enumerate() {
                 *v = yh[j * o + r] as f64 * self.scale[r] + self.mean[r];
@@ -230,6 +245,15 @@ impl Compressor for Autoencoder {
 }
 
 impl Autoencoder {
+    /// The network for the fused forward pass (burn's bits without burn's
+    /// tensors); `None` with a backend it does not mirror.
+    fn layers(&self) -> Option<&Layers> {
+        FUSED.then(|| {
+            self.fused
+                .get_or_init(|| Layers::new(self.net.params(), self.net.encoder_layers))
+        })
+    }
+
     /// Measures the covariance of the reconstruction error y^ - y over the
     /// rows of `train` (for the distortion-aware filter).
     pub fn measure_residuals(&mut self, train: &Batch) {

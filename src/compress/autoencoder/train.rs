@@ -259,6 +259,7 @@ impl Autoencoder {
             linearised: None,
             latent_spread: None,
             snapshots: Vec::new(),
+            fused: Default::default(),
         };
         ae.snapshots = kept
             .into_iter()
@@ -281,6 +282,7 @@ impl Autoencoder {
             linearised: None,
             latent_spread: None,
             snapshots: Vec::new(),
+            fused: Default::default(),
         };
         Snapshot {
             epoch,
