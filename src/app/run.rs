@@ -350,14 +350,14 @@ impl Units<'_> {
                     return Ok(None);
                 }
                 let selecting = !groups.is_empty();
-                let earlier = self.env.rows.and_then(|rows| rows.get(id, selecting));
+                let earlier = self.env.rows.and_then(|rows| rows.get(id, p, selecting));
                 let shared = earlier.is_some();
                 let mut r = match earlier {
                     Some(r) => r,
                     None => {
                         let r = self.eval.evaluate(p, None, selecting)?;
                         if let Some(rows) = self.env.rows {
-                            rows.keep(id, selecting, &r);
+                            rows.keep(id, p, selecting, &r);
                         }
                         r
                     }
