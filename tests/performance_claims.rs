@@ -319,6 +319,101 @@ fn the_second_whole_paper_rerun_claims_are_its_log_and_the_bench_after_it() {
     ]);
 }
 
+#[test]
+fn the_third_whole_paper_rerun_claims_are_its_log_its_rows_and_the_bench_after_it() {
+    // docs/performance.md, "The whole paper on two cores": the rerun with
+    // the binary of 2476183, the rows its configs shared, its minutes, the
+    // training's sustained rate and the rate an hour needs as shares of the
+    // FMA peak measured right after it, and two configs' training seconds
+    // against the second rerun's.
+    let dir = "results/logs/runs/paper-epyc-zen5-2476183";
+    let Rerun {
+        whole,
+        sustained,
+        rest,
+        needed,
+    } = rerun(&format!("{dir}/reproduce.log"));
+    let peaks = fma_peaks("results/logs/bench/ae-epyc-zen5-after-paper-rerun-2476183.log", 0);
+    assert_eq!(peaks.len(), 1, "one run");
+    let peak = peaks[0];
+    let this = config_lines(&format!("{dir}/reproduce.log"));
+    let second = config_lines("results/logs/runs/paper-epyc-zen5-2192303/reproduce.log");
+    // Table I's shared rows are Fig. 7's: their row ids are among Fig. 7's.
+    let ids = |name: &str| -> std::collections::BTreeSet<String> {
+        Dir::repo()
+            .csv(&format!("{dir}/{name}.csv"))
+            .into_iter()
+            .map(|r| r["point_id"].clone())
+            .collect()
+    };
+    let table1 = &this["table1"];
+    assert_eq!(ids("table1").intersection(&ids("fig7")).count(), table1.shared);
+    performance_says([
+        format!("Table I takes {} of its {} rows from Fig. 7", table1.shared, table1.points),
+        format!(
+            "Figs. 4 and 5 take {} and {} rows from the figures before them",
+            this["fig4"].shared, this["fig5"].shared
+        ),
+        format!("the whole paper takes {} on the same host class", duration(whole)),
+        format!(
+            "about {sustained:.0} GFLOP/s over the two threads, {:.0}% of the 2-thread AVX-512 FMA peak `isac bench --ae` measured right after it ({peak:.1} GFLOP/s,",
+            100.0 * sustained / peak
+        ),
+        format!(
+            "about {rest:.0} s: an hour would need {needed:.0} GFLOP/s through every training, {:.0}% of that peak",
+            100.0 * needed / peak
+        ),
+        format!(
+            "Fig. 3's six models trained in {:.1} s against {:.1} s",
+            this["fig3"].training, second["fig3"].training
+        ),
+        format!(
+            "Fig. 7's six in {:.1} s against {:.1} s",
+            this["fig7"].training, second["fig7"].training
+        ),
+    ]);
+    assert_eq!((this["fig3"].models, this["fig7"].models), (6, 6));
+}
+
+/// A config's line of `isac reproduce`'s log: its points, the models it
+/// trained and their training seconds, and the rows it took from an
+/// earlier config (0 where the line does not say).
+struct ConfigLine {
+    points: usize,
+    models: usize,
+    training: f64,
+    shared: usize,
+}
+
+/// The config lines of the log at `path`, by config name.
+fn config_lines(path: &str) -> std::collections::HashMap<String, ConfigLine> {
+    let log = Dir::repo().read(path);
+    let word_before = |line: &str, what: &str| -> Option<f64> {
+        let (head, _) = line.split_once(what)?;
+        head.split_whitespace().last()?.parse().ok()
+    };
+    log.lines()
+        .filter(|l| !l.starts_with('#') && !l.starts_with("reproduced "))
+        .map(|l| {
+            let (name, rest) = l.split_once(": ").unwrap_or_else(|| panic!("{path}: {l}"));
+            let models_at = rest.find(" models trained in ").unwrap();
+            let training = rest[models_at + " models trained in ".len()..]
+                .split_whitespace()
+                .next()
+                .unwrap()
+                .parse()
+                .unwrap();
+            let line = ConfigLine {
+                points: word_before(rest, " points in ").unwrap() as usize,
+                models: word_before(rest, " models trained in ").unwrap() as usize,
+                training,
+                shared: word_before(rest, " shared with an earlier config").unwrap_or(0.0) as usize,
+            };
+            (name.to_string(), line)
+        })
+        .collect()
+}
+
 /// What the docs say of a whole-paper rerun, from the closing line of
 /// `isac reproduce`'s log: the whole run's seconds, the training's
 /// sustained GFLOP/s (its work over half the training seconds: two
