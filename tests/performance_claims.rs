@@ -302,9 +302,7 @@ fn the_second_whole_paper_rerun_claims_are_its_log_and_the_bench_after_it() {
         rest,
         needed,
     } = rerun("results/logs/runs/paper-epyc-zen5-2192303/reproduce.log");
-    let peaks = fma_peaks("results/logs/bench/ae-epyc-zen5-after-paper-rerun.log", 0);
-    assert_eq!(peaks.len(), 1, "one run");
-    let peak = peaks[0];
+    let peak = fma_peak_of_one_run("results/logs/bench/ae-epyc-zen5-after-paper-rerun.log");
     performance_says([
         format!("takes {} on the same host class", duration(whole)),
         format!("ran at about {sustained:.0} GFLOP/s over the two threads"),
@@ -333,9 +331,7 @@ fn the_third_whole_paper_rerun_claims_are_its_log_its_rows_and_the_bench_after_i
         rest,
         needed,
     } = rerun(&format!("{dir}/reproduce.log"));
-    let peaks = fma_peaks("results/logs/bench/ae-epyc-zen5-after-paper-rerun-2476183.log", 0);
-    assert_eq!(peaks.len(), 1, "one run");
-    let peak = peaks[0];
+    let peak = fma_peak_of_one_run("results/logs/bench/ae-epyc-zen5-after-paper-rerun-2476183.log");
     let this = config_lines(&format!("{dir}/reproduce.log"));
     let second = config_lines("results/logs/runs/paper-epyc-zen5-2192303/reproduce.log");
     // Table I's shared rows are Fig. 7's: their row ids are among Fig. 7's.
@@ -455,6 +451,14 @@ fn performance_says(claims: impl IntoIterator<Item = String>) {
     for claim in claims {
         assert!(page.contains(&claim), "performance.md does not say \"{claim}\"");
     }
+}
+
+/// The 2-thread AVX-512 FMA peak of the log at `path`, which holds one run
+/// of `isac bench --ae`.
+fn fma_peak_of_one_run(path: &str) -> f64 {
+    let peaks = fma_peaks(path, 0);
+    assert_eq!(peaks.len(), 1, "{path}: one run");
+    peaks[0]
 }
 
 /// The 2-thread AVX-512 FMA peaks `isac bench --ae` printed into the log at

@@ -41,9 +41,8 @@ const EPSILON: f32 = 1e-8;
 /// the activation and gradient buffers of the widest batch.
 pub(super) struct FusedStep {
     widths: Vec<usize>,
-    encoder_layers: usize,
-    weights: Vec<Vec<f32>>,
-    biases: Vec<Vec<f32>>,
+    /// The parameters in training and the forward pass over them.
+    net: Layers,
     moments: Vec<[Vec<f32>; 4]>,
     grads_w: Vec<Vec<f32>>,
     grads_b: Vec<Vec<f32>>,
@@ -186,39 +185,11 @@ fn layer(w: &[f32], b: &[f32], relu_after: bool, input: &[f32], rows: usize, out
     }
 }
 
-/// Whether layer `l` of a network of `layers` layers, `encoder_layers` of
-/// them in the encoder, is followed by a ReLU: every layer but the latent
-/// and the output one.
-fn relu_after(l: usize, encoder_layers: usize, layers: usize) -> bool {
-    l != encoder_layers - 1 && l != layers - 1
-}
-
-/// The layers `range` of a network (`weights`, `biases`, `encoder_layers`
-/// layers in the encoder) on the `rows` rows of `x`: one product per layer
-/// over every row, then bias and ReLU in one pass ([`layer`]), as burn's
-/// forward pass on a tensor of those rows computes them.
-fn forward(
-    weights: &[Vec<f32>],
-    biases: &[Vec<f32>],
-    encoder_layers: usize,
-    range: Range<usize>,
-    x: &[f32],
-    rows: usize,
-) -> Vec<f32> {
-    let (mut here, mut next) = (Vec::new(), Vec::new());
-    for l in range.clone() {
-        let input: &[f32] = if l == range.start { x } else { &here };
-        let relu = relu_after(l, encoder_layers, weights.len());
-        layer(&weights[l], &biases[l], relu, input, rows, &mut next);
-        std::mem::swap(&mut here, &mut next);
-    }
-    here
-}
-
-/// A trained network as inference runs it without burn: its parameters,
-/// read once, and the fused forward pass, whose outputs are burn's to the
-/// bit (one product per layer over the whole batch, as burn's) without
-/// burn's allocation and separate bias and ReLU passes per layer.
+/// A network's parameters and the fused forward pass over them, whose
+/// outputs are burn's to the bit (one product per layer over the whole
+/// batch, as burn's) without burn's allocation and separate bias and ReLU
+/// passes per layer: what inference runs (read from burn's network once)
+/// and what the fused step trains.
 #[derive(Debug)]
 pub(super) struct Layers {
     weights: Vec<Vec<f32>>,
@@ -253,10 +224,28 @@ impl Layers {
         0..self.weights.len()
     }
 
+    /// Whether layer `l` is followed by a ReLU: every layer but the latent and the output one.
+    fn has_relu(&self, l: usize) -> bool {
+        l != self.encoder_layers - 1 && l != self.weights.len() - 1
+    }
+
+    /// Layer `l` on `rows` rows of `input`, into `out` ([`layer`], with its ReLU where it has one).
+    fn apply(&self, l: usize, input: &[f32], rows: usize, out: &mut Vec<f32>) {
+        layer(&self.weights[l], &self.biases[l], self.has_relu(l), input, rows, out);
+    }
+
     /// The layers `range` on the `rows` rows of `x` (row-major, the first
-    /// layer's input width per row), as burn's network on the same tensor.
+    /// layer's input width per row): one product per layer over every row,
+    /// then bias and ReLU in one pass ([`layer`]), as burn's network on the
+    /// same tensor.
     pub(super) fn run(&self, range: Range<usize>, x: &[f32], rows: usize) -> Vec<f32> {
-        forward(&self.weights, &self.biases, self.encoder_layers, range, x, rows)
+        let (mut here, mut next) = (Vec::new(), Vec::new());
+        for l in range.clone() {
+            let input: &[f32] = if l == range.start { x } else { &here };
+            self.apply(l, input, rows, &mut next);
+            std::mem::swap(&mut here, &mut next);
+        }
+        here
     }
 }
 
@@ -272,7 +261,6 @@ impl FusedStep {
         }
         FusedStep {
             widths: widths.to_vec(),
-            encoder_layers: widths.len() / 2,
             moments: (0..layers)
                 .map(|l| {
                     let (w, b) = (weights[l].len(), biases[l].len());
@@ -281,8 +269,11 @@ impl FusedStep {
                 .collect(),
             grads_w: weights.iter().map(|w| vec![0.0; w.len()]).collect(),
             grads_b: biases.iter().map(|b| vec![0.0; b.len()]).collect(),
-            weights,
-            biases,
+            net: Layers {
+                weights,
+                biases,
+                encoder_layers: widths.len() / 2,
+            },
             acts: vec![Vec::new(); layers],
             delta: [Vec::new(), Vec::new()],
             squares: Vec::new(),
@@ -291,14 +282,10 @@ impl FusedStep {
         }
     }
 
-    /// Whether layer `l` is followed by a ReLU: every layer but the latent and the output one.
-    fn has_relu(&self, l: usize) -> bool {
-        relu_after(l, self.encoder_layers, self.widths.len() - 1)
-    }
-
     /// The parameters, layer by layer.
     pub(super) fn params(&self) -> Vec<LayerParams> {
-        self.weights.iter().cloned().zip(self.biases.iter().cloned()).collect()
+        let net = &self.net;
+        net.weights.iter().cloned().zip(net.biases.iter().cloned()).collect()
     }
 
     /// One step on the standardised rows `x` (`rows x widths[0]`, row-major)
@@ -320,10 +307,9 @@ impl FusedStep {
         assert_eq!(x.len(), rows * o);
         self.rows = rows;
         for l in 0..layers {
-            let relu_after = self.has_relu(l);
             let (below, here) = self.acts.split_at_mut(l);
             let input: &[f32] = if l == 0 { x } else { &below[l - 1] };
-            layer(&self.weights[l], &self.biases[l], relu_after, input, rows, &mut here[0]);
+            self.net.apply(l, input, rows, &mut here[0]);
         }
         // MSE: mean of (y - x)^2, through burn's own mean so the value is its
         // to the bit; its gradient per element, as burn's graph forms it:
@@ -364,14 +350,7 @@ impl FusedStep {
         for start in (0..n).step_by(8192) {
             let len = 8192.min(n - start);
             let rows = &x[start * o..(start + len) * o];
-            out.extend(forward(
-                &self.weights,
-                &self.biases,
-                self.encoder_layers,
-                0..layers,
-                rows,
-                len,
-            ));
+            out.extend(self.net.run(0..layers, rows, len));
         }
         out
     }
@@ -386,7 +365,7 @@ impl FusedStep {
         // output (after its ReLU mask), delta[1] receives the one below.
         for l in (0..layers).rev() {
             let (din, dout) = (self.widths[l], self.widths[l + 1]);
-            let relu_below = l > 0 && self.has_relu(l - 1);
+            let relu_below = l > 0 && self.net.has_relu(l - 1);
             let [dz, below] = &mut self.delta;
             let input: &[f32] = if l == 0 { x } else { &self.acts[l - 1] };
             // dW = input' dz and, below the first layer, dz W'.
@@ -402,7 +381,7 @@ impl FusedStep {
                 dout,
                 below,
                 dz_in,
-                Operand::transposed(&self.weights[l], dout),
+                Operand::transposed(&self.net.weights[l], dout),
             );
             // The gradient at layer l - 1's output: its ReLU mask, and its
             // bias gradient (the rows summed in order from zero), in one pass.
@@ -448,10 +427,10 @@ impl FusedStep {
                 }
             }
         };
-        for l in 0..self.weights.len() {
+        for l in self.net.all() {
             let [mw, vw, mb, vb] = &mut self.moments[l];
-            update(&mut self.weights[l], &self.grads_w[l], mw, vw);
-            update(&mut self.biases[l], &self.grads_b[l], mb, vb);
+            update(&mut self.net.weights[l], &self.grads_w[l], mw, vw);
+            update(&mut self.net.biases[l], &self.grads_b[l], mb, vb);
         }
     }
 }

@@ -201,29 +201,19 @@ impl Compressor for Autoencoder {
     fn encode(&self, y: &Batch) -> Batch {
         let (n, o) = y.shape();
         let x = standardise(y, &self.mean, &self.scale);
-        let z = match self.layers() {
-            Some(l) => l.run(l.encoder(), &x, n),
-            None => self.forward_rows(x, n, |net, x| net.encode(x), o),
-        };
+        let z = self.infer(x, n, o, Layers::encoder, |net, x| net.encode(x));
         Batch::from_row_iterator(n, self.k, z.iter().map(|&v| v as f64))
     }
     fn decode(&self, z: &Batch) -> Batch {
         let n = z.nrows();
-        let x = row_major_f32(z);
-        let y = match self.layers() {
-            Some(l) => l.run(l.decoder(), &x, n),
-            None => self.forward_rows(x, n, |net, x| net.decode(x), self.k),
-        };
+        let y = self.infer(row_major_f32(z), n, self.k, Layers::decoder, |net, x| net.decode(x));
         let o = self.obs_dim();
         Batch::from_fn(n, o, |j, r| y[j * o + r] as f64 * self.scale[r] + self.mean[r])
     }
     fn reconstruct(&self, y: &Batch, out: &mut Batch) {
         let (n, o) = y.shape();
         let x = standardise(y, &self.mean, &self.scale);
-        let yh = match self.layers() {
-            Some(l) => l.run(l.all(), &x, n),
-            None => self.forward_rows(x, n, |net, x| net.forward(x), o),
-        };
+        let yh = self.infer(x, n, o, Layers::all, |net, x| net.forward(x));
         for (r, col) in out.column_iter_mut().enumerate() {
             for (j, v) in col.into_iter().enumerate() {
                 *v = yh[j * o + r] as f64 * self.scale[r] + self.mean[r];
@@ -245,13 +235,25 @@ impl Compressor for Autoencoder {
 }
 
 impl Autoencoder {
-    /// The network for the fused forward pass (burn's bits without burn's
-    /// tensors); `None` with a backend it does not mirror.
-    fn layers(&self) -> Option<&Layers> {
-        FUSED.then(|| {
-            self.fused
-                .get_or_init(|| Layers::new(self.net.params(), self.net.encoder_layers))
-        })
+    /// The layers `part` picks (the encoder, the decoder or all) on the `n`
+    /// rows `x` (row-major, `width` per row): by the fused forward pass,
+    /// burn's bits without burn's tensors, or by burn's network (`burn`)
+    /// with a backend the fused pass does not mirror.
+    fn infer(
+        &self,
+        x: Vec<f32>,
+        n: usize,
+        width: usize,
+        part: fn(&Layers) -> std::ops::Range<usize>,
+        burn: impl Fn(&Net, Tensor<2>) -> Tensor<2>,
+    ) -> Vec<f32> {
+        if !FUSED {
+            return self.forward_rows(x, n, burn, width);
+        }
+        let layers = self
+            .fused
+            .get_or_init(|| Layers::new(self.net.params(), self.net.encoder_layers));
+        layers.run(part(layers), &x, n)
     }
 
     /// Measures the covariance of the reconstruction error y^ - y over the
