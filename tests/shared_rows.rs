@@ -50,3 +50,61 @@ fn a_later_config_takes_the_rows_an_earlier_one_computed_and_they_are_its_own() 
         .ok();
     assert_eq!(d.manifest("apart/table.json").shared_rows, 0);
 }
+
+#[test]
+fn a_config_that_needs_selection_rounds_takes_the_test_rounds_an_earlier_one_evaluated_without_them() {
+    let d = Dir::new();
+    d.create("split.toml", TWO_SENSORS);
+    // The same config under another name whose PCA points are allocations:
+    // evaluated on the test rounds only. Three of them are splits that
+    // split's budgets choose among, on the selection rounds too.
+    let first = edit(TWO_SENSORS, "name = \"split\"", "name = \"first\"");
+    let first = edit(&first, "budgets = [3, 6]", "allocations = [[1, 2], [2, 1], [3, 3]]");
+    d.create("first.toml", &first);
+    let out = d
+        .isac(&["run", "first.toml", "split.toml", "--out", "both", "--no-cache"])
+        .ok();
+    assert!(
+        out.stderr.contains("test rounds shared with an earlier config"),
+        "{out}"
+    );
+    d.isac(&["run", "split.toml", "--out", "alone", "--no-cache", "-q"])
+        .ok();
+
+    // Every row, selection means and best marks included, and every budget
+    // choice is the one split computes on its own.
+    assert_eq!(
+        rows_without_time(&d.join("both/split.csv")),
+        rows_without_time(&d.join("alone/split.csv"))
+    );
+    let (both, alone) = (d.manifest("both/split.json"), d.manifest("alone/split.json"));
+    let choices = |m: &Manifest| serde_json::to_value(&m.budget_choices).unwrap();
+    assert_eq!(choices(&both), choices(&alone));
+
+    // The three UC rows are first's whole; the three PCA splits take their
+    // test rounds from first and add the selection rounds' seconds.
+    assert_eq!(both.shared_rows, 6, "{out}");
+    let (rows, earlier) = (d.csv("both/split.csv"), d.csv("both/first.csv"));
+    let seconds = |r: &Row| r["seconds"].parse::<f64>().unwrap();
+    let mut partly = 0;
+    for r in &rows {
+        let Some(e) = earlier.iter().find(|e| e["point_id"] == r["point_id"]) else {
+            assert_eq!(r["method"], "pca", "{}", r["point_id"]);
+            continue;
+        };
+        if r["method"] == "uc" {
+            assert_eq!(r["seconds"], e["seconds"], "{}", r["point_id"]);
+        } else {
+            assert!(!r["selection_lqr_cost"].is_empty() && e["selection_lqr_cost"].is_empty());
+            assert!(
+                seconds(r) > seconds(e),
+                "{} took {} here, {} in first",
+                r["point_id"],
+                r["seconds"],
+                e["seconds"]
+            );
+            partly += 1;
+        }
+    }
+    assert_eq!(partly, 3);
+}

@@ -193,8 +193,9 @@ pub struct RunReport {
     pub manifest_path: PathBuf,
     /// Rows kept from an earlier, interrupted run of the same config.
     pub reused: usize,
-    /// Rows taken from an earlier config of this invocation with the same
-    /// fingerprint ([`SharedRows`]), and the seconds their evaluation took there.
+    /// Rows taken, wholly or for their test rounds, from an earlier config
+    /// of this invocation with the same fingerprint ([`SharedRows`]), and
+    /// the seconds the shared part took there.
     pub shared: (usize, f64),
     /// The experiment's name.
     pub name: String,
@@ -326,9 +327,12 @@ struct Units<'a> {
 impl Units<'_> {
     /// Evaluates the point units of `todo` in parallel, appending each row to
     /// the journal as it finishes; a point an earlier config of this
-    /// invocation evaluated is taken from [`SharedRows`] (and marked `true`).
+    /// invocation evaluated is taken from [`SharedRows`], and one it
+    /// evaluated without the selection rounds this config needs takes the
+    /// test rounds' result from there and simulates the selection rounds
+    /// only (each marked with the seconds the shared part took there).
     /// Stops taking new points when a stop is asked for.
-    fn points(&self, todo: &[usize]) -> Result<Vec<(usize, PointResult, bool)>> {
+    fn points(&self, todo: &[usize]) -> Result<Vec<(usize, PointResult, Option<f64>)>> {
         let plan = self.eval.plan;
         let units: Vec<usize> = todo
             .iter()
@@ -350,13 +354,23 @@ impl Units<'_> {
                     return Ok(None);
                 }
                 let selecting = !groups.is_empty();
-                let earlier = self.env.rows.and_then(|rows| rows.get(id, p, selecting));
-                let shared = earlier.is_some();
-                let mut r = match earlier {
-                    Some(r) => r,
-                    None => {
-                        let r = self.eval.evaluate(p, None, selecting)?;
-                        if let Some(rows) = self.env.rows {
+                let rows = self.env.rows;
+                let earlier = rows.and_then(|rows| rows.get(id, p, selecting));
+                // Without it, the test rounds an earlier config evaluated
+                // without selection rounds, to which only those are added.
+                let tested = match earlier {
+                    None if selecting => rows.and_then(|rows| rows.get(id, p, false)),
+                    _ => None,
+                };
+                let shared = earlier.as_ref().or(tested.as_ref()).map(|r| r.seconds);
+                let mut r = match (earlier, tested) {
+                    (Some(r), _) => r,
+                    (None, tested) => {
+                        let r = match tested {
+                            Some(t) => self.eval.add_selection(t)?,
+                            None => self.eval.evaluate(p, None, selecting)?,
+                        };
+                        if let Some(rows) = rows {
                             rows.keep(id, p, selecting, &r);
                         }
                         r
@@ -370,10 +384,10 @@ impl Units<'_> {
                 }
                 self.journal.append(&[(self.record)(&r)])?;
                 let k = done.fetch_add(1, Ordering::Relaxed) + 1;
-                let took = if shared {
-                    "shared with an earlier config".to_string()
-                } else {
-                    format!("{:.2} s", r.seconds)
+                let took = match shared {
+                    Some(s) if s == r.seconds => "shared with an earlier config".to_string(),
+                    Some(s) => format!("test rounds shared with an earlier config, {:.2} s", r.seconds - s),
+                    None => format!("{:.2} s", r.seconds),
                 };
                 self.env
                     .progress
@@ -500,8 +514,8 @@ pub fn run(exp: &Experiment, out_dir: &Path, env: RunEnv<'_>, opts: RunOptions) 
     };
     let mut shared = (0, 0.0);
     for (u, r, from_earlier) in units.points(&resume.todo)? {
-        if from_earlier {
-            shared = (shared.0 + 1, shared.1 + r.seconds);
+        if let Some(seconds) = from_earlier {
+            shared = (shared.0 + 1, shared.1 + seconds);
         }
         resume.rows_of[u].push(r);
     }

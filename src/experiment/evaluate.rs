@@ -243,16 +243,7 @@ impl Evaluator<'_> {
         }
         let (exp, system) = (self.exp, self.system);
         let started = Instant::now();
-        let compressors = Compressors {
-            designed: match point.method {
-                Method::Task => system.task_encoders(exp, point)?,
-                _ => Vec::new(),
-            },
-            identities: point.obs_dims.iter().map(|&o| Identity::new(o)).collect(),
-            point,
-            fits: self.fits,
-            training: exp.raw.autoencoder.quantizer_training,
-        };
+        let compressors = self.compressors(point)?;
         let all = compressors.all();
         let quantizers = self.quantizers(point, &all)?;
         let links = || self.links(point, &all, &quantizers);
@@ -298,21 +289,9 @@ impl Evaluator<'_> {
             recon[s] = metrics.recon_mse[i];
         }
         metrics.recon_mse = recon;
-        let selection = match (selecting, point.mode) {
-            (false, _) => None,
-            // An exact prediction needs no rounds: it is its own selection value.
-            (true, Mode::Predicted) => Some(Selection {
-                state_mse: mean(metrics.state_mse),
-                lqr_cost: mean(metrics.lqr_cost),
-            }),
-            (true, _) => {
-                let out = system.simulate_seeded(exp, links(), DataSet::Selection, point.mode, false, seed)?;
-                let m = PointMetrics::from_rounds(&out.rounds, steps, exp.nx(), &active_obs, online);
-                Some(Selection {
-                    state_mse: mean(m.state_mse),
-                    lqr_cost: mean(m.lqr_cost),
-                })
-            }
+        let selection = match selecting {
+            false => None,
+            true => Some(self.selection(point, &metrics, links(), &active_obs, seed)?),
         };
         let paired_rows = exp.simulation().common_noise && !Self::is_reference(point);
         let needs_uc = paired_rows || (point.method.is_linear() && point.mode == Mode::Offline);
@@ -354,6 +333,82 @@ impl Evaluator<'_> {
 }
 
 impl Evaluator<'_> {
+    /// A point's compressors: designed (task encoders), fitted, or the
+    /// identity of a sensor that sends everything or nothing.
+    fn compressors<'p>(&'p self, point: &'p Point) -> Result<Compressors<'p>> {
+        let (exp, system) = (self.exp, self.system);
+        Ok(Compressors {
+            designed: match point.method {
+                Method::Task => system.task_encoders(exp, point)?,
+                _ => Vec::new(),
+            },
+            identities: point.obs_dims.iter().map(|&o| Identity::new(o)).collect(),
+            point,
+            fits: self.fits,
+            training: exp.raw.autoencoder.quantizer_training,
+        })
+    }
+
+    /// A point's means on the selection rounds: its own test levels for an
+    /// exact prediction, which needs no rounds, else the loop over `links`
+    /// on [`DataSet::Selection`] (`active_obs`, the obs dims of the sensors
+    /// that send).
+    fn selection(
+        &self,
+        point: &Point,
+        metrics: &PointMetrics,
+        links: Vec<Link<'_>>,
+        active_obs: &[usize],
+        seed: u64,
+    ) -> Result<Selection> {
+        let (exp, steps) = (self.exp, self.exp.simulation().steps);
+        let m = match point.mode {
+            Mode::Predicted => None,
+            mode => {
+                let out = self
+                    .system
+                    .simulate_seeded(exp, links, DataSet::Selection, mode, false, seed)?;
+                Some(PointMetrics::from_rounds(
+                    &out.rounds,
+                    steps,
+                    exp.nx(),
+                    active_obs,
+                    mode == Mode::Online,
+                ))
+            }
+        };
+        let m = m.as_ref().unwrap_or(metrics);
+        Ok(Selection {
+            state_mse: mean(m.state_mse),
+            lqr_cost: mean(m.lqr_cost),
+        })
+    }
+
+    /// Adds the selection rounds to `result`, a sweep point evaluated on the
+    /// test rounds only (by [`Evaluator::evaluate`] with `selecting` false):
+    /// the result `evaluate` gives with `selecting`, its seconds the sum of
+    /// both parts'. Innovation points have no selection rounds.
+    pub fn add_selection(&self, mut result: PointResult) -> Result<PointResult> {
+        let point = result.point.clone();
+        if point.method.is_innovation() {
+            return Ok(result);
+        }
+        let started = Instant::now();
+        let compressors = self.compressors(&point)?;
+        let all = compressors.all();
+        let quantizers = self.quantizers(&point, &all)?;
+        let links = self.links(&point, &all, &quantizers);
+        let active_obs: Vec<usize> = (0..point.obs_dims.len())
+            .filter(|&s| compressors.sends(s))
+            .map(|s| point.obs_dims[s])
+            .collect();
+        let seed = self.seed(&point, result.search);
+        let selection = self.selection(&point, &result.metrics, links, &active_obs, seed)?;
+        result.selection = Some(selection);
+        result.seconds += started.elapsed().as_secs_f64();
+        Ok(result)
+    }
+
     /// Evaluates an innovation point on the test rounds: its design, its
     /// loop, the coded streams' bits per step, the paired difference to the
     /// uncompressed loop, and the bound at the cost ratio it reaches.

@@ -159,7 +159,7 @@ pub struct PointResult {
     pub point: Point,
     /// Its error levels.
     pub metrics: PointMetrics,
-    /// Wall time of its evaluation (test rounds only; fitting is reported separately).
+    /// Wall time of its evaluation (test and selection rounds; fitting is reported separately).
     pub seconds: f64,
     /// The budgets (and metrics) for which it is the chosen split.
     pub best: Vec<Best>,
