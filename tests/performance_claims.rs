@@ -335,13 +335,7 @@ fn the_third_whole_paper_rerun_claims_are_its_log_its_rows_and_the_bench_after_i
     let this = config_lines(&format!("{dir}/reproduce.log"));
     let second = config_lines("results/logs/runs/paper-epyc-zen5-2192303/reproduce.log");
     // Table I's shared rows are Fig. 7's: their row ids are among Fig. 7's.
-    let ids = |name: &str| -> std::collections::BTreeSet<String> {
-        Dir::repo()
-            .csv(&format!("{dir}/{name}.csv"))
-            .into_iter()
-            .map(|r| r["point_id"].clone())
-            .collect()
-    };
+    let ids = |name: &str| row_ids(&format!("{dir}/{name}.csv"));
     let table1 = &this["table1"];
     assert_eq!(ids("table1").intersection(&ids("fig7")).count(), table1.shared);
     performance_says([
@@ -369,6 +363,61 @@ fn the_third_whole_paper_rerun_claims_are_its_log_its_rows_and_the_bench_after_i
         ),
     ]);
     assert_eq!((this["fig3"].models, this["fig7"].models), (6, 6));
+}
+
+#[test]
+fn the_fourth_whole_paper_rerun_claims_are_its_log_its_rows_and_the_bench_after_it() {
+    // docs/performance.md, "The whole paper on two cores": the rerun with
+    // the binary of 86621b5, the rows Fig. 7 took from Fig. 6, its minutes,
+    // the FMA peak measured right after it, the training's sustained rate
+    // and the rate an hour needs as shares of that peak, and Fig. 3's
+    // training seconds against the third rerun's.
+    let dir = "results/logs/runs/paper-epyc-zen5-86621b5";
+    let Rerun {
+        whole,
+        sustained,
+        rest,
+        needed,
+    } = rerun(&format!("{dir}/reproduce.log"));
+    let peak = fma_peak_of_one_run("results/logs/bench/ae-epyc-zen5-after-paper-rerun-86621b5.log");
+    let this = config_lines(&format!("{dir}/reproduce.log"));
+    let third = config_lines("results/logs/runs/paper-epyc-zen5-2476183/reproduce.log");
+    // Fig. 7's shared rows are Fig. 6's, each of which Fig. 7 also
+    // evaluates on its selection rounds.
+    let ids = |name: &str| row_ids(&format!("{dir}/{name}.csv"));
+    let fig7 = &this["fig7"];
+    assert_eq!(ids("fig6").intersection(&ids("fig7")).count(), fig7.shared);
+    let rows = Dir::repo().csv(&format!("{dir}/fig7.csv"));
+    for id in ids("fig6") {
+        let r = rows.iter().find(|r| r["point_id"] == id).unwrap();
+        assert!(!r["selection_lqr_cost"].is_empty(), "fig7 {id}: no selection rounds");
+    }
+    performance_says([
+        format!(
+            "Fig. 7 takes the test rounds of the {} splits it has in common with Fig. 6",
+            fig7.shared
+        ),
+        format!("Its run (the table's fourth row) took {}", duration(whole)),
+        format!("a 2-thread AVX-512 FMA peak of {peak:.1} GFLOP/s right after it"),
+        format!(
+            "Fig. 3's six models trained in {:.1} s against {:.1} s",
+            this["fig3"].training, third["fig3"].training
+        ),
+        format!(
+            "about {sustained:.0} GFLOP/s over the two threads, {:.0}% of that peak",
+            100.0 * sustained / peak
+        ),
+        format!(
+            "about {rest:.0} s: an hour would have needed {needed:.0} GFLOP/s through every training, {:.0}% of that peak",
+            100.0 * needed / peak
+        ),
+    ]);
+    assert!(whole > 3600.0, "the claim is that this run missed the hour");
+}
+
+/// The row ids (`point_id`) of the results file at `path`.
+fn row_ids(path: &str) -> std::collections::BTreeSet<String> {
+    Dir::repo().csv(path).into_iter().map(|r| r["point_id"].clone()).collect()
 }
 
 /// A config's line of `isac reproduce`'s log: its points, the models it
