@@ -417,7 +417,11 @@ fn the_fourth_whole_paper_rerun_claims_are_its_log_its_rows_and_the_bench_after_
 
 /// The row ids (`point_id`) of the results file at `path`.
 fn row_ids(path: &str) -> std::collections::BTreeSet<String> {
-    Dir::repo().csv(path).into_iter().map(|r| r["point_id"].clone()).collect()
+    Dir::repo()
+        .csv(path)
+        .into_iter()
+        .map(|r| r["point_id"].clone())
+        .collect()
 }
 
 /// A config's line of `isac reproduce`'s log: its points, the models it
