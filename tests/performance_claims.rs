@@ -324,15 +324,13 @@ fn the_third_whole_paper_rerun_claims_are_its_log_its_rows_and_the_bench_after_i
     // training's sustained rate and the rate an hour needs as shares of the
     // FMA peak measured right after it, and two configs' training seconds
     // against the second rerun's.
-    let dir = "results/logs/runs/paper-epyc-zen5-2476183";
+    let (dir, this, peak) = zen5_rerun("2476183");
     let Rerun {
         whole,
         sustained,
         rest,
         needed,
     } = rerun(&format!("{dir}/reproduce.log"));
-    let peak = fma_peak_of_one_run("results/logs/bench/ae-epyc-zen5-after-paper-rerun-2476183.log");
-    let this = config_lines(&format!("{dir}/reproduce.log"));
     let second = config_lines("results/logs/runs/paper-epyc-zen5-2192303/reproduce.log");
     // Table I's shared rows are Fig. 7's: their row ids are among Fig. 7's.
     let ids = |name: &str| row_ids(&format!("{dir}/{name}.csv"));
@@ -372,15 +370,13 @@ fn the_fourth_whole_paper_rerun_claims_are_its_log_its_rows_and_the_bench_after_
     // the FMA peak measured right after it, the training's sustained rate
     // and the rate an hour needs as shares of that peak, and Fig. 3's
     // training seconds against the third rerun's.
-    let dir = "results/logs/runs/paper-epyc-zen5-86621b5";
+    let (dir, this, peak) = zen5_rerun("86621b5");
     let Rerun {
         whole,
         sustained,
         rest,
         needed,
     } = rerun(&format!("{dir}/reproduce.log"));
-    let peak = fma_peak_of_one_run("results/logs/bench/ae-epyc-zen5-after-paper-rerun-86621b5.log");
-    let this = config_lines(&format!("{dir}/reproduce.log"));
     let third = config_lines("results/logs/runs/paper-epyc-zen5-2476183/reproduce.log");
     // Fig. 7's shared rows are Fig. 6's, each of which Fig. 7 also
     // evaluates on its selection rounds.
@@ -413,6 +409,18 @@ fn the_fourth_whole_paper_rerun_claims_are_its_log_its_rows_and_the_bench_after_
         ),
     ]);
     assert!(whole > 3600.0, "the claim is that this run missed the hour");
+}
+
+/// The Zen 5 paper rerun with the binary of `commit`: its folder, its
+/// config lines, and the 2-thread AVX-512 FMA peak of the one-run
+/// `isac bench --ae` log taken right after it.
+fn zen5_rerun(commit: &str) -> (String, std::collections::HashMap<String, ConfigLine>, f64) {
+    let dir = format!("results/logs/runs/paper-epyc-zen5-{commit}");
+    let lines = config_lines(&format!("{dir}/reproduce.log"));
+    let peak = fma_peak_of_one_run(&format!(
+        "results/logs/bench/ae-epyc-zen5-after-paper-rerun-{commit}.log"
+    ));
+    (dir, lines, peak)
 }
 
 /// The row ids (`point_id`) of the results file at `path`.

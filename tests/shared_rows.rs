@@ -22,14 +22,8 @@ fn a_later_config_takes_the_rows_an_earlier_one_computed_and_they_are_its_own() 
 
     // Every row is the one table computes on its own (best marks included),
     // and so are the budget choices with their paired differences.
-    assert_eq!(
-        rows_without_time(&d.join("both/table.csv")),
-        rows_without_time(&d.join("alone/table.csv"))
-    );
-    let (both, alone) = (d.manifest("both/table.json"), d.manifest("alone/table.json"));
-    let choices = |m: &Manifest| serde_json::to_value(&m.budget_choices).unwrap();
+    let (both, alone) = same_as_alone(&d, "table");
     assert!(!alone.budget_choices.is_empty());
-    assert_eq!(choices(&both), choices(&alone));
 
     // Every row of table was split's; each keeps the seconds its evaluation took there.
     let rows = d.csv("both/table.csv");
@@ -73,13 +67,7 @@ fn a_config_that_needs_selection_rounds_takes_the_test_rounds_an_earlier_one_eva
 
     // Every row, selection means and best marks included, and every budget
     // choice is the one split computes on its own.
-    assert_eq!(
-        rows_without_time(&d.join("both/split.csv")),
-        rows_without_time(&d.join("alone/split.csv"))
-    );
-    let (both, alone) = (d.manifest("both/split.json"), d.manifest("alone/split.json"));
-    let choices = |m: &Manifest| serde_json::to_value(&m.budget_choices).unwrap();
-    assert_eq!(choices(&both), choices(&alone));
+    let (both, _) = same_as_alone(&d, "split");
 
     // The three UC rows are first's whole; the three PCA splits take their
     // test rounds from first and add the selection rounds' seconds.
@@ -107,4 +95,21 @@ fn a_config_that_needs_selection_rounds_takes_the_test_rounds_an_earlier_one_eva
         }
     }
     assert_eq!(partly, 3);
+}
+
+/// The manifests of `name` in `both/` (run after another config) and in
+/// `alone/`, after asserting that their rows (but the seconds) and their
+/// budget choices, paired differences and all, are the same.
+fn same_as_alone(d: &Dir, name: &str) -> (Manifest, Manifest) {
+    assert_eq!(
+        rows_without_time(&d.join(format!("both/{name}.csv"))),
+        rows_without_time(&d.join(format!("alone/{name}.csv")))
+    );
+    let (both, alone) = (
+        d.manifest(&format!("both/{name}.json")),
+        d.manifest(&format!("alone/{name}.json")),
+    );
+    let choices = |m: &Manifest| serde_json::to_value(&m.budget_choices).unwrap();
+    assert_eq!(choices(&both), choices(&alone));
+    (both, alone)
 }

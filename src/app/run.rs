@@ -363,6 +363,7 @@ impl Units<'_> {
                     _ => None,
                 };
                 let shared = earlier.as_ref().or(tested.as_ref()).map(|r| r.seconds);
+                let partly = tested.is_some();
                 let mut r = match (earlier, tested) {
                     (Some(r), _) => r,
                     (None, tested) => {
@@ -385,8 +386,8 @@ impl Units<'_> {
                 self.journal.append(&[(self.record)(&r)])?;
                 let k = done.fetch_add(1, Ordering::Relaxed) + 1;
                 let took = match shared {
-                    Some(s) if s == r.seconds => "shared with an earlier config".to_string(),
-                    Some(s) => format!("test rounds shared with an earlier config, {:.2} s", r.seconds - s),
+                    Some(s) if partly => format!("test rounds shared with an earlier config, {:.2} s", r.seconds - s),
+                    Some(_) => "shared with an earlier config".to_string(),
                     None => format!("{:.2} s", r.seconds),
                 };
                 self.env

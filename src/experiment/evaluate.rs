@@ -91,6 +91,16 @@ impl Compressors<'_> {
         self.point.comp_dims[s] > 0
     }
 
+    /// The sensors that send, in sensor order.
+    fn active(&self) -> Vec<usize> {
+        (0..self.point.obs_dims.len()).filter(|&s| self.sends(s)).collect()
+    }
+
+    /// The obs dims of the sensors that send.
+    fn active_obs(&self) -> Vec<usize> {
+        self.active().into_iter().map(|s| self.point.obs_dims[s]).collect()
+    }
+
     fn all(&self) -> Vec<&dyn Compressor> {
         let p = self.point;
         (0..p.obs_dims.len())
@@ -247,8 +257,7 @@ impl Evaluator<'_> {
         let all = compressors.all();
         let quantizers = self.quantizers(point, &all)?;
         let links = || self.links(point, &all, &quantizers);
-        let active: Vec<usize> = (0..point.obs_dims.len()).filter(|&s| compressors.sends(s)).collect();
-        let active_obs: Vec<usize> = active.iter().map(|&s| point.obs_dims[s]).collect();
+        let (active, active_obs) = (compressors.active(), compressors.active_obs());
         let steps = exp.simulation().steps;
         let online = point.mode == Mode::Online;
         let seed = self.seed(point, search);
@@ -398,10 +407,7 @@ impl Evaluator<'_> {
         let all = compressors.all();
         let quantizers = self.quantizers(&point, &all)?;
         let links = self.links(&point, &all, &quantizers);
-        let active_obs: Vec<usize> = (0..point.obs_dims.len())
-            .filter(|&s| compressors.sends(s))
-            .map(|s| point.obs_dims[s])
-            .collect();
+        let active_obs = compressors.active_obs();
         let seed = self.seed(&point, result.search);
         let selection = self.selection(&point, &result.metrics, links, &active_obs, seed)?;
         result.selection = Some(selection);
