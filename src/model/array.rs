@@ -25,6 +25,28 @@
 
 use std::f64::consts::PI;
 
+/// Targets per block of [`ArraySensor::observe_block`]: one AVX-512 vector of `f64`.
+pub const BLOCK: usize = 8;
+
+/// sin x and cos x by the C library's `sincos`, one call with the bits of
+/// its `sin` and `cos` (which [`f64::sin_cos`] calls one after the other).
+#[cfg(all(target_os = "linux", target_env = "gnu"))]
+fn sincos(x: f64) -> (f64, f64) {
+    extern "C" {
+        fn sincos(x: f64, sin: *mut f64, cos: *mut f64);
+    }
+    let (mut s, mut c) = (0.0, 0.0);
+    // SAFETY: glibc's sincos writes one f64 through each pointer, both valid.
+    unsafe { sincos(x, &mut s, &mut c) };
+    (s, c)
+}
+
+/// sin x and cos x ([`f64::sin_cos`]) where the C library is not glibc.
+#[cfg(not(all(target_os = "linux", target_env = "gnu")))]
+fn sincos(x: f64) -> (f64, f64) {
+    x.sin_cos()
+}
+
 /// One array node, its geometry validated.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ArraySensor {
@@ -79,8 +101,6 @@ struct Geometry {
     r: f64,
     s: f64,
     cos: f64,
-    /// Unit vector from the node to p.
-    u: [f64; 2],
 }
 
 impl ArraySensor {
@@ -98,7 +118,6 @@ impl ArraySensor {
             r,
             s: b[0] * u[1] - b[1] * u[0],
             cos: b[0] * u[0] + b[1] * u[1],
-            u,
         }
     }
 
@@ -106,11 +125,6 @@ impl ArraySensor {
     fn gain(&self, r: f64) -> f64 {
         let q = self.reference_distance / r;
         self.amplitude * q * q
-    }
-
-    /// The phase of entry (n, m): 2 pi (d n s - m r / r_u).
-    fn phase(&self, n: usize, m: usize, g: &Geometry) -> f64 {
-        2.0 * PI * (self.spacing * n as f64 * g.s - m as f64 * g.r / self.max_range)
     }
 
     /// The noiseless observation h(p) (`obs_dim` values) of the target at `p`.
@@ -133,29 +147,98 @@ impl ArraySensor {
     }
 
     /// One pass over the entries (n, m): h(p) into `h` and the Jacobian into
-    /// `jac`, each when given.
+    /// `jac`, each when given ([`ArraySensor::observe_block`] of one target).
     fn entries(&self, p: [f64; 2], mut h: Option<&mut [f64]>, mut jac: Option<&mut [f64]>) {
-        let g = self.geometry(p);
-        let amp = self.gain(g.r);
-        let (u, b) = (g.u, self.boresight);
+        let with_jacobian = jac.is_some();
+        let mut emit = |c: usize, v: &[f64; BLOCK], d: &[[f64; BLOCK]; 2]| {
+            if let Some(h) = h.as_deref_mut() {
+                h[c] = v[0];
+            }
+            if let Some(out) = jac.as_deref_mut() {
+                out[2 * c] = d[0][0];
+                out[2 * c + 1] = d[1][0];
+            }
+        };
+        if with_jacobian {
+            self.observe_block::<true>(&[p[0]], &[p[1]], &mut emit);
+        } else {
+            self.observe_block::<false>(&[p[0]], &[p[1]], &mut emit);
+        }
+    }
+
+    /// h and, with `JAC`, its Jacobian for up to [`BLOCK`] targets at once,
+    /// target l at (`px[l]`, `py[l]`): `emit(c, v, d)` receives component c
+    /// of every target (`v[l]`) and its derivatives by px and py (`d[0][l]`,
+    /// `d[1][l]`; zeros without `JAC`). Each target's values are computed
+    /// by the same operations in the same order as one target's, so they
+    /// are the same to the bit; the element-wise work runs as vectors and
+    /// the C library's `sincos` per target.
+    pub fn observe_block<const JAC: bool>(
+        &self,
+        px: &[f64],
+        py: &[f64],
+        mut emit: impl FnMut(usize, &[f64; BLOCK], &[[f64; BLOCK]; 2]),
+    ) {
+        let len = px.len();
+        assert!(
+            (1..=BLOCK).contains(&len) && py.len() == len,
+            "array: 1..={BLOCK} targets per block"
+        );
+        // Lanes past `len` repeat the last target (finite values, never emitted as theirs).
+        let lane = |v: &[f64], l: usize| v[l.min(len - 1)];
+        let (n0, n1) = (self.node[0], self.node[1]);
+        let d0: [f64; BLOCK] = std::array::from_fn(|l| lane(px, l) - n0);
+        let d1: [f64; BLOCK] = std::array::from_fn(|l| lane(py, l) - n1);
+        let mut r = [0.0; BLOCK];
+        for l in 0..len {
+            r[l] = d0[l].hypot(d1[l]);
+        }
+        for l in len..BLOCK {
+            r[l] = r[len - 1];
+        }
+        let b = self.boresight;
+        let u0: [f64; BLOCK] = std::array::from_fn(|l| d0[l] / r[l]);
+        let u1: [f64; BLOCK] = std::array::from_fn(|l| d1[l] / r[l]);
+        let s: [f64; BLOCK] = std::array::from_fn(|l| b[0] * u1[l] - b[1] * u0[l]);
+        let amp: [f64; BLOCK] = std::array::from_fn(|l| self.gain(r[l]));
         // ds/dp = (b_perp - s u) / r, b_perp = (-b_y, b_x); dg/dp = -2 g u / r.
-        let ds = [(-b[1] - g.s * u[0]) / g.r, (b[0] - g.s * u[1]) / g.r];
-        let dg = [-2.0 * amp * u[0] / g.r, -2.0 * amp * u[1] / g.r];
+        let ds: [[f64; BLOCK]; 2] = [
+            std::array::from_fn(|l| (-b[1] - s[l] * u0[l]) / r[l]),
+            std::array::from_fn(|l| (b[0] - s[l] * u1[l]) / r[l]),
+        ];
+        let dg: [[f64; BLOCK]; 2] = [
+            std::array::from_fn(|l| -2.0 * amp[l] * u0[l] / r[l]),
+            std::array::from_fn(|l| -2.0 * amp[l] * u1[l] / r[l]),
+        ];
+        let u = [u0, u1];
+        let (mut sin, mut cos) = ([0.0; BLOCK], [0.0; BLOCK]);
+        let (mut re, mut im) = ([0.0; BLOCK], [0.0; BLOCK]);
+        let (mut d_re, mut d_im) = ([[0.0; BLOCK]; 2], [[0.0; BLOCK]; 2]);
         for n in 0..self.antennas {
             for m in 0..self.subcarriers {
-                let (sin, cos) = self.phase(n, m, &g).sin_cos();
-                let k = n * self.subcarriers + m;
-                if let Some(h) = h.as_deref_mut() {
-                    h[2 * k] = amp * cos;
-                    h[2 * k + 1] = amp * sin;
+                let (nf, mf) = (n as f64, m as f64);
+                // The phase of entry (n, m): 2 pi (d n s - m r / r_u).
+                let phase: [f64; BLOCK] =
+                    std::array::from_fn(|l| 2.0 * PI * (self.spacing * nf * s[l] - mf * r[l] / self.max_range));
+                for l in 0..len {
+                    (sin[l], cos[l]) = sincos(phase[l]);
                 }
-                if let Some(out) = jac.as_deref_mut() {
+                for l in 0..BLOCK {
+                    re[l] = amp[l] * cos[l];
+                    im[l] = amp[l] * sin[l];
+                }
+                if JAC {
                     for i in 0..2 {
-                        let dpsi = 2.0 * PI * (self.spacing * n as f64 * ds[i] - m as f64 * u[i] / self.max_range);
-                        out[2 * (2 * k) + i] = cos * dg[i] - amp * sin * dpsi;
-                        out[2 * (2 * k + 1) + i] = sin * dg[i] + amp * cos * dpsi;
+                        for l in 0..BLOCK {
+                            let dpsi = 2.0 * PI * (self.spacing * nf * ds[i][l] - mf * u[i][l] / self.max_range);
+                            d_re[i][l] = cos[l] * dg[i][l] - amp[l] * sin[l] * dpsi;
+                            d_im[i][l] = sin[l] * dg[i][l] + amp[l] * cos[l] * dpsi;
+                        }
                     }
                 }
+                let k = n * self.subcarriers + m;
+                emit(2 * k, &re, &d_re);
+                emit(2 * k + 1, &im, &d_im);
             }
         }
     }
@@ -313,5 +396,85 @@ mod tests {
         assert_eq!(wide.check_region(&ok).unwrap_err().0, "spacing");
         let short = ArraySensor { max_range: 35.0, ..a };
         assert_eq!(short.check_region(&ok).unwrap_err().0, "max_range");
+    }
+
+    /// The entries of one target by the formulas term by term, with the
+    /// standard library's sine and cosine.
+    fn reference(a: &ArraySensor, p: [f64; 2]) -> (Vec<f64>, Vec<f64>) {
+        let o = a.obs_dim();
+        let (mut h, mut jac) = (vec![0.0; o], vec![0.0; 2 * o]);
+        let g = a.geometry(p);
+        let amp = a.gain(g.r);
+        let d = [p[0] - a.node[0], p[1] - a.node[1]];
+        let (u, b) = ([d[0] / g.r, d[1] / g.r], a.boresight);
+        let ds = [(-b[1] - g.s * u[0]) / g.r, (b[0] - g.s * u[1]) / g.r];
+        let dg = [-2.0 * amp * u[0] / g.r, -2.0 * amp * u[1] / g.r];
+        for n in 0..a.antennas {
+            for m in 0..a.subcarriers {
+                let psi = 2.0 * PI * (a.spacing * n as f64 * g.s - m as f64 * g.r / a.max_range);
+                let (sin, cos) = (psi.sin(), psi.cos());
+                let k = n * a.subcarriers + m;
+                h[2 * k] = amp * cos;
+                h[2 * k + 1] = amp * sin;
+                for i in 0..2 {
+                    let dpsi = 2.0 * PI * (a.spacing * n as f64 * ds[i] - m as f64 * u[i] / a.max_range);
+                    jac[2 * (2 * k) + i] = cos * dg[i] - amp * sin * dpsi;
+                    jac[2 * (2 * k + 1) + i] = sin * dg[i] + amp * cos * dpsi;
+                }
+            }
+        }
+        (h, jac)
+    }
+
+    #[test]
+    fn a_block_of_targets_gives_each_the_bits_of_the_formulas_for_one() {
+        let a = sensor();
+        let o = a.obs_dim();
+        let targets: Vec<[f64; 2]> = (0..13)
+            .map(|i| [-9.0 + 1.37 * i as f64, 8.0 - 1.11 * i as f64])
+            .collect();
+        for len in [1, 5, BLOCK] {
+            for block in targets.chunks(len) {
+                let px: Vec<f64> = block.iter().map(|p| p[0]).collect();
+                let py: Vec<f64> = block.iter().map(|p| p[1]).collect();
+                let (mut h, mut jac) = (vec![0.0; o * block.len()], vec![0.0; 2 * o * block.len()]);
+                a.observe_block::<true>(&px, &py, |c, v, d| {
+                    for l in 0..block.len() {
+                        h[l * o + c] = v[l];
+                        jac[l * 2 * o + 2 * c] = d[0][l];
+                        jac[l * 2 * o + 2 * c + 1] = d[1][l];
+                    }
+                });
+                for (l, &p) in block.iter().enumerate() {
+                    let (rh, rj) = reference(&a, p);
+                    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                    assert_eq!(bits(&h[l * o..(l + 1) * o]), bits(&rh), "h at {p:?}, block of {len}");
+                    assert_eq!(
+                        bits(&jac[l * 2 * o..(l + 1) * 2 * o]),
+                        bits(&rj),
+                        "jacobian at {p:?}, block of {len}"
+                    );
+                    let mut alone = vec![0.0; o];
+                    a.observe(p, &mut alone);
+                    assert_eq!(bits(&alone), bits(&rh), "observe at {p:?}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn one_sincos_call_has_the_bits_of_sin_and_cos() {
+        // Phases of every size the array produces and beyond (|x| up to 1e4).
+        let mut x = 0.123_456_789_f64;
+        for i in 0..200_000 {
+            x = (x * 3.987_654_321 + 0.5).fract();
+            let v = (x - 0.5) * [6.0, 60.0, 2e4][i % 3];
+            let (s, c) = sincos(v);
+            assert_eq!(
+                (s.to_bits(), c.to_bits()),
+                (v.sin().to_bits(), v.cos().to_bits()),
+                "x = {v:e}"
+            );
+        }
     }
 }

@@ -26,6 +26,8 @@ pub(super) struct Tracking {
     pub(super) jac: DMatrix<f64>,
     pub(super) innov: DVector<f64>,
     pub(super) buf: Vec<f64>,
+    /// Scratch: a linear link's C x^ of one row, every lane.
+    pub(super) hx: Vec<f64>,
 }
 
 /// A quantised link's state in a chunk: its dither key, the dither of the
@@ -110,8 +112,6 @@ pub(super) struct Chunk {
     pub(super) backend: Backend,
     /// The EKF's state (`None`: the Kalman filter's shared gains).
     pub(super) tracking: Option<Tracking>,
-    /// Scratch of the array observations (`o` values).
-    pub(super) h: Vec<f64>,
     /// Per link, the recorded gains and posterior errors (`record_targets`).
     pub(super) targets: Vec<Targets>,
     /// With the EKF and `record_targets`: every round's gain on y^ this
@@ -244,8 +244,8 @@ impl Chunk {
                 jac: constant_jacobian(&spec.links),
                 innov: DVector::zeros(m),
                 buf: vec![0.0; 3 * spec.links.iter().map(|l| l.obs_dim()).max().unwrap_or(0)],
+                hx: vec![0.0; n],
             }),
-            h: vec![0.0; spec.links.iter().map(|l| l.obs_dim()).max().unwrap_or(0)],
             targets: if spec.record && spec.record_targets {
                 spec.links
                     .iter()
@@ -428,11 +428,14 @@ impl Chunk {
             match &link.array {
                 None => add_c_times(&link.c, &self.x, y, n, 1.0),
                 Some(a) => {
-                    for j in 0..n {
-                        a.observe([self.x[j], self.x[n + j]], &mut self.h);
-                        for (r, h) in self.h[..link.obs_dim()].iter().enumerate() {
-                            y[r * n + j] += h;
-                        }
+                    let (px, py) = (&self.x[..n], &self.x[n..2 * n]);
+                    for j0 in (0..n).step_by(BLOCK) {
+                        let lanes = j0..n.min(j0 + BLOCK);
+                        a.observe_block::<false>(&px[lanes.clone()], &py[lanes.clone()], |c, h, _| {
+                            for (y, h) in y[c * n..][lanes.clone()].iter_mut().zip(h) {
+                                *y += h;
+                            }
+                        });
                     }
                 }
             }

@@ -25,27 +25,12 @@ impl EkfStep<'_, '_> {
         self.pred.fill(0.0);
         predict(self.spec.plant, xh, self.u, self.pred, n);
         let t = &mut *self.track;
-        let mut xp = vec![0.0; nx];
-        for j in 0..n {
-            for (i, v) in xp.iter_mut().enumerate() {
-                *v = self.pred[i * n + j];
-            }
-            let mut row = 0;
-            for (link, y) in self.spec.links.iter().zip(received) {
-                // The rows that do not change were set once ([`constant_jacobian`]),
-                // in every lane: only an array's position columns move.
-                let y = y.as_slice();
-                observe_link(link, &xp, |r| y[r * n + j], row, false, t);
-                let o = link.obs_dim();
-                if link.array.is_some() {
-                    for r in row..row + o {
-                        t.jac_lanes.at_mut(r, 0)[j] = t.jac[(r, 0)];
-                        t.jac_lanes.at_mut(r, 1)[j] = t.jac[(r, 1)];
-                    }
-                }
-                row += o;
-            }
-            t.innov_lanes.set_vector_lane(j, t.innov.as_slice());
+        let mut row = 0;
+        for (link, y) in self.spec.links.iter().zip(received) {
+            // The rows that do not change were set once ([`constant_jacobian`]),
+            // in every lane: only an array's position columns move.
+            observe_lanes(link, self.pred, y.as_slice(), row, t);
+            row += link.obs_dim();
         }
         let (cov, scratch) = if reference {
             (&mut t.cov_ref, &mut t.scratch_ref)
@@ -72,6 +57,48 @@ impl EkfStep<'_, '_> {
         if !reference {
             for (l, &now) in t.lost.iter_mut().zip(&t.lost_now) {
                 *l |= now;
+            }
+        }
+    }
+}
+
+/// Rows `row..row + o` of every lane's stacked Jacobian and innovation
+/// (`t.jac_lanes`, `t.innov_lanes`) for one link, linearised at each lane's
+/// prediction (`pred`, `N_x` runs of n) with its observation (`y`, `o` runs
+/// of n): each lane's values are [`observe_link`]'s for that round, to the
+/// bit, computed for all lanes at once (an array's in blocks of [`BLOCK`]).
+fn observe_lanes(link: &Link<'_>, pred: &[f64], y: &[f64], row: usize, t: &mut Tracking) {
+    let n = t.hx.len();
+    let nx = pred.len() / n;
+    match &link.array {
+        None => {
+            for r in 0..link.obs_dim() {
+                t.hx.fill(0.0);
+                for k in 0..nx {
+                    let c = link.c[(r, k)];
+                    for (h, &x) in t.hx.iter_mut().zip(&pred[k * n..(k + 1) * n]) {
+                        *h += c * x;
+                    }
+                }
+                let innov = t.innov_lanes.at_mut(row + r, 0);
+                for ((e, &y), &h) in innov.iter_mut().zip(&y[r * n..(r + 1) * n]).zip(&t.hx) {
+                    *e = y - h;
+                }
+            }
+        }
+        Some(a) => {
+            let (px, py) = (&pred[..n], &pred[n..2 * n]);
+            for j0 in (0..n).step_by(BLOCK) {
+                let lanes = j0..n.min(j0 + BLOCK);
+                a.observe_block::<true>(&px[lanes.clone()], &py[lanes.clone()], |c, h, d| {
+                    let innov = &mut t.innov_lanes.at_mut(row + c, 0)[lanes.clone()];
+                    for ((e, &y), h) in innov.iter_mut().zip(&y[c * n..][lanes.clone()]).zip(h) {
+                        *e = y - h;
+                    }
+                    for (i, d) in d.iter().enumerate() {
+                        t.jac_lanes.at_mut(row + c, i)[lanes.clone()].copy_from_slice(&d[..lanes.len()]);
+                    }
+                });
             }
         }
     }
