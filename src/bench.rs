@@ -163,7 +163,41 @@ fn ekf_cases(opts: &BenchOptions, time: &Timer<'_>) -> Result<()> {
         "closed_loop uc obs=32 the EKF costs {:.1}x the Kalman filter's shared gains",
         seconds[1] / seconds[0]
     );
+    // What the C library's trigonometry alone costs the EKF loop: one sincos
+    // per entry (16 at obs 32) for the sensor and again for the filter.
+    let (calls, threads) = (32, rayon::current_num_threads());
+    let ns = sincos_ns(opts.repeat);
+    let kalman = seconds[0] * 1e9 / (opts.rounds * opts.steps) as f64;
+    let floor = calls as f64 * ns / threads as f64;
+    println!(
+        "closed_loop uc obs=32 sincos alone: {calls} calls per round-step at {ns:.1} ns, {floor:.0} ns per round-step on {threads} threads ({:.1}x the Kalman filter's)",
+        floor / kalman
+    );
     Ok(())
+}
+
+/// Nanoseconds per call of the C library's sincos on phases of the array
+/// node's range (|x| < 28), one thread, best of `repeat` timed passes.
+fn sincos_ns(repeat: usize) -> f64 {
+    use crate::model::array::sincos;
+    let phases: Vec<f64> = (0..4096)
+        .map(|i| -28.0 + 56.0 * ((i as f64 * 0.618_034) % 1.0))
+        .collect();
+    let passes = 64;
+    let mut best = f64::INFINITY;
+    for _ in 0..repeat.max(1) + 1 {
+        let t = Instant::now();
+        let mut acc = 0.0;
+        for _ in 0..passes {
+            for &x in &phases {
+                let (s, c) = sincos(std::hint::black_box(x));
+                acc += s + c;
+            }
+        }
+        std::hint::black_box(acc);
+        best = best.min(t.elapsed().as_secs_f64());
+    }
+    best * 1e9 / (passes * phases.len()) as f64
 }
 
 /// Training throughput of the paper's network (k = 4) at batch 256 and

@@ -31,7 +31,7 @@ pub const BLOCK: usize = 8;
 /// sin x and cos x by the C library's `sincos`, one call with the bits of
 /// its `sin` and `cos` (which [`f64::sin_cos`] calls one after the other).
 #[cfg(all(target_os = "linux", target_env = "gnu"))]
-fn sincos(x: f64) -> (f64, f64) {
+pub fn sincos(x: f64) -> (f64, f64) {
     extern "C" {
         fn sincos(x: f64, sin: *mut f64, cos: *mut f64);
     }
@@ -43,7 +43,7 @@ fn sincos(x: f64) -> (f64, f64) {
 
 /// sin x and cos x ([`f64::sin_cos`]) where the C library is not glibc.
 #[cfg(not(all(target_os = "linux", target_env = "gnu")))]
-fn sincos(x: f64) -> (f64, f64) {
+pub fn sincos(x: f64) -> (f64, f64) {
     x.sin_cos()
 }
 
