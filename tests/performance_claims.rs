@@ -19,43 +19,117 @@ fn range(values: &[f64], digits: usize) -> String {
     format!("{lo:.digits$}-{hi:.digits$}")
 }
 
+/// The ns per round-step of `case`'s bench lines in `log`, in order.
+fn ns_per_round_step(log: &str, case: &str) -> Vec<f64> {
+    log.lines()
+        .filter(|l| l.contains(case) && l.contains(" ns per round-step"))
+        .map(|l| {
+            let at = l.find(" ns per round-step").unwrap();
+            l[..at].rsplit('(').next().unwrap().trim().parse().unwrap()
+        })
+        .collect()
+}
+
+/// The summed shares of the profile lines of `log` that end with one of `symbols`.
+fn profile_share(log: &str, symbols: &[&str]) -> f64 {
+    log.lines()
+        .filter(|l| symbols.iter().any(|s| l.ends_with(s)))
+        .map(|l| l.trim().split('%').next().unwrap().parse::<f64>().unwrap())
+        .sum()
+}
+
+/// The symbols of the EKF update's lane loops in a profile.
+const UPDATE: &[&str] = &[
+    "lanes::mul",
+    "EkfModel>::update_lanes",
+    "lanes::inverse",
+    "lanes::cholesky",
+];
+
+/// The C library's trigonometry in a profile.
+const TRIG: &[&str] = &["__sincos_fma", "__sin_fma", "__cos_fma"];
+
+/// A's over B's value in each A B pair of `values` (A, B, A, B, ...).
+fn pair_ratios(values: &[f64]) -> Vec<f64> {
+    values.chunks(2).map(|p| p[0] / p[1]).collect()
+}
+
 #[test]
 fn the_ekf_cost_claims_are_the_bench_log() {
     // docs/nonlinear-ekf.md, "Cost": the per-pair speed-up of the EKF loop
     // across rounds, and the profile's shares.
     let log = Dir::repo().read("results/logs/bench/ekf-lanes-vs-per-round-epyc-zen4.log");
-    let ns: Vec<f64> = log
-        .lines()
-        .filter(|l| l.contains("ekf array"))
-        .map(|l| {
-            let at = l.find(" ns per round-step").unwrap();
-            l[..at].rsplit('(').next().unwrap().trim().parse().unwrap()
-        })
-        .collect();
+    let ns = ns_per_round_step(&log, "ekf array");
     assert_eq!(ns.len(), 6, "3 pairs, A then B");
-    let ratios: Vec<f64> = ns.chunks(2).map(|p| p[0] / p[1]).collect();
-    let (lo, hi) = span(&ratios);
-    assert_eq!((format!("{lo:.2}"), format!("{hi:.2}")), ("1.29".into(), "1.32".into()));
-    let share = |symbols: &[&str]| -> f64 {
-        log.lines()
-            .filter(|l| symbols.iter().any(|s| l.ends_with(s)))
-            .map(|l| l.trim().split('%').next().unwrap().parse::<f64>().unwrap())
-            .sum()
-    };
-    let trig = share(&["__sincos_fma", "__sin_fma", "__cos_fma"]);
-    let entries = share(&["ArraySensor::entries"]);
-    let update = share(&[
-        "lanes::mul",
-        "EkfModel>::update_lanes",
-        "lanes::inverse",
-        "lanes::cholesky",
-    ]);
+    assert_eq!(range(&pair_ratios(&ns), 2), "1.29-1.32");
+    let trig = profile_share(&log, TRIG);
+    let entries = profile_share(&log, &["ArraySensor::entries"]);
+    let update = profile_share(&log, UPDATE);
     assert_eq!(
         (format!("{trig:.1}"), format!("{entries:.1}"), format!("{update:.1}")),
         ("30.6".into(), "8.3".into(), "27.3".into())
     );
     let page = doc("nonlinear-ekf.md");
     assert!(page.contains("1.29 to 1.32 times") && page.contains("30.6%") && page.contains("27.3%"));
+}
+
+#[test]
+fn the_ekf_entries_in_blocks_claims_are_the_zen5_bench_log() {
+    // docs/nonlinear-ekf.md, "Cost": the Zen 5 rows of the table, the
+    // per-pair speed-up of the entries eight rounds at once, the profile's
+    // shares and what sincos alone costs against the Kalman filter.
+    let log = Dir::repo().read("results/logs/bench/ekf-blocks-vs-lanes-epyc-zen5.log");
+    let (pairs, rest) = log.split_at(log.find("## where").unwrap());
+    let (profile, alone) = rest.split_at(rest.find("## the C library's sincos alone").unwrap());
+    let ekf = ns_per_round_step(pairs, "ekf array");
+    let kalman = ns_per_round_step(pairs, "kalman linear");
+    assert_eq!((ekf.len(), kalman.len()), (6, 6), "3 pairs, A then B");
+    let side = |v: &[f64], b: usize| -> Vec<f64> { v.iter().skip(b).step_by(2).copied().collect() };
+    let costs: Vec<f64> = pairs
+        .lines()
+        .filter_map(|l| l.split("the EKF costs ").nth(1))
+        .map(|t| t.split('x').next().unwrap().parse().unwrap())
+        .collect();
+    let ratio = |b: usize| side(&costs, b);
+    let page = doc("nonlinear-ekf.md");
+    for (b, how) in [
+        (0, "the entries round by round"),
+        (1, "the entries eight rounds at once"),
+    ] {
+        let row = format!(
+            "| AMD EPYC (Zen 5) with AVX-512F | across rounds, {how} | {} ns | {} ns | {}× |",
+            range(&side(&ekf, b), 0),
+            range(&side(&kalman, b), 0),
+            range(&ratio(b), 1)
+        );
+        assert!(page.contains(&row), "{row}");
+    }
+    let speedup = range(&pair_ratios(&ekf), 2).replace('-', " to ");
+    assert!(page.contains(&format!("{speedup} times as fast")), "{speedup}");
+    let trig = profile_share(profile, TRIG);
+    let entries = profile_share(profile, &["ArraySensor::observe_block"]);
+    let update = profile_share(profile, UPDATE);
+    for (share, what) in [(trig, "`sincos` takes"), (entries, "entries"), (update, "update")] {
+        assert!(page.contains(&format!("{what} {share:.1}%")), "{what} {share:.1}%");
+    }
+    let times: Vec<f64> = alone
+        .lines()
+        .filter_map(|l| l.split(" threads (").nth(1))
+        .map(|t| t.split('x').next().unwrap().parse().unwrap())
+        .collect();
+    let per_call: Vec<f64> = alone
+        .lines()
+        .filter_map(|l| l.split("per round-step at ").nth(1))
+        .map(|t| t.split(" ns").next().unwrap().parse().unwrap())
+        .collect();
+    assert_eq!((times.len(), per_call.len()), (3, 3));
+    let (lo, hi) = span(&times);
+    assert!(
+        page.contains(&format!(
+            "{lo:.1} to {hi:.1} times the Kalman filter's whole round-step"
+        )) && page.contains(&format!("at {} ns per call", range(&per_call, 1))),
+        "{lo} {hi} {per_call:?}"
+    );
 }
 
 #[test]
