@@ -173,6 +173,7 @@ impl ArraySensor {
     /// by the same operations in the same order as one target's, so they
     /// are the same to the bit; the element-wise work runs as vectors and
     /// the C library's `sincos` per target.
+    #[inline(always)]
     pub fn observe_block<const JAC: bool>(
         &self,
         px: &[f64],

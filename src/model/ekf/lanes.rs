@@ -95,6 +95,7 @@ impl Lanes {
 /// `out = a b` lane by lane, with `a` read transposed when `ta` and `b`
 /// when `tb`: out_ij = a_i0 b_0j, then out_ij = a_ik b_kj + out_ij for
 /// k = 1.. (nalgebra's order for a product with a side of at most 5).
+#[inline(always)]
 fn mul(out: &mut Lanes, a: &Lanes, ta: bool, b: &Lanes, tb: bool) {
     let n = a.n;
     let (ar, ac) = if ta { (a.cols, a.rows) } else { (a.rows, a.cols) };
@@ -123,6 +124,7 @@ fn mul(out: &mut Lanes, a: &Lanes, ta: bool, b: &Lanes, tb: bool) {
 /// `y(i)`), lane by lane: eight accumulators over whole blocks of eight,
 /// folded as (a0 + a4), (a1 + a5), (a2 + a6), (a3 + a7), then the rest one
 /// by one.
+#[inline(always)]
 fn dot<'v>(
     out: &mut [f64],
     acc: &mut Vec<f64>,
@@ -163,6 +165,7 @@ fn dot<'v>(
 /// nalgebra's Cholesky factorisation of every lane of the square `m`, in
 /// place (the factor in the lower triangle); `failed[l]` is set for a lane
 /// whose factorisation stops (a pivot that is zero, negative or NaN).
+#[inline(always)]
 fn cholesky(m: &mut Lanes, failed: &mut [bool]) {
     let (d, n) = (m.rows, m.n);
     let mut factor = vec![0.0; n];
@@ -201,6 +204,7 @@ fn cholesky(m: &mut Lanes, failed: &mut [bool]) {
 
 /// nalgebra's `Cholesky::inverse` of every lane: the identity solved with
 /// the factor `l` (lower triangle), forward then with its transpose.
+#[inline(always)]
 fn inverse(out: &mut Lanes, l: &Lanes) {
     let (d, n) = (l.rows, l.n);
     out.shape(d, d, n);
@@ -270,6 +274,7 @@ impl EkfModel {
     /// gain on y^ (`N_x x m`, row-major, lane after lane) into `gain` when
     /// given. Each lane's results equal the per-round update's to the bit.
     #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
     pub fn update_lanes(
         &self,
         cov: &mut Lanes,
@@ -305,10 +310,11 @@ impl EkfModel {
             Some(d) => {
                 s.w.shape(mz, nx, n);
                 for i in 0..mz {
+                    let di = d[i];
                     for k in 0..nx {
                         let o = (i * nx + k) * n;
                         for (w, &x) in s.w.data[o..o + n].iter_mut().zip(g.at(i, k)) {
-                            *w = d[i] * x;
+                            *w = di * x;
                         }
                     }
                 }
@@ -368,9 +374,9 @@ impl EkfModel {
             Some(d) => {
                 s.weighted.shape(mz, 1, n);
                 for i in 0..mz {
-                    let o = i * n;
+                    let (o, di) = (i * n, d[i]);
                     for (w, &x) in s.weighted.data[o..o + n].iter_mut().zip(ez.at(i, 0)) {
-                        *w = x * d[i];
+                        *w = x * di;
                     }
                 }
             }
@@ -391,13 +397,14 @@ impl EkfModel {
             }
         }
         // The posterior, or where a factorisation failed, the prior.
-        for (k, (c, (p, pr))) in cov
+        for (c, (p, pr)) in cov
             .data
-            .iter_mut()
-            .zip(s.post.data.iter().zip(&s.prior.data))
-            .enumerate()
+            .chunks_exact_mut(n)
+            .zip(s.post.data.chunks_exact(n).zip(s.prior.data.chunks_exact(n)))
         {
-            *c = if s.failed[k % n] { *pr } else { *p };
+            for (((c, &p), &pr), &failed) in c.iter_mut().zip(p).zip(pr).zip(&s.failed) {
+                *c = if failed { pr } else { p };
+            }
         }
     }
 }

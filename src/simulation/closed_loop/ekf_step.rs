@@ -19,6 +19,7 @@ impl EkfStep<'_, '_> {
     /// prediction; `reference`: the offline reference filter (its own
     /// covariances; its losses of track are not counted); `gains`: every
     /// round's gain on y^ (`N_x x m`, row-major, round after round).
+    #[inline(always)]
     pub(super) fn update(&mut self, xh: &mut [f64], received: &[&Batch], reference: bool, gains: Option<&mut [f64]>) {
         let nx = self.spec.plant.nx();
         let n = xh.len() / nx;
@@ -67,6 +68,7 @@ impl EkfStep<'_, '_> {
 /// prediction (`pred`, `N_x` runs of n) with its observation (`y`, `o` runs
 /// of n): each lane's values are [`observe_link`]'s for that round, to the
 /// bit, computed for all lanes at once (an array's in blocks of [`BLOCK`]).
+#[inline(always)]
 fn observe_lanes(link: &Link<'_>, pred: &[f64], y: &[f64], row: usize, t: &mut Tracking) {
     let n = t.hx.len();
     let nx = pred.len() / n;
