@@ -76,8 +76,9 @@ fn the_ekf_cost_claims_are_the_bench_log() {
 #[test]
 fn the_ekf_entries_in_blocks_claims_are_the_zen5_bench_log() {
     // docs/nonlinear-ekf.md, "Cost": the Zen 5 rows of the table, the
-    // per-pair speed-up of the entries eight rounds at once, the profile's
-    // shares and what sincos alone costs against the Kalman filter.
+    // per-pair speed-up of the entries eight rounds at once in the loop's
+    // AVX-512 copy, the profile's shares and what sincos alone costs
+    // against the Kalman filter.
     let log = Dir::repo().read("results/logs/bench/ekf-blocks-vs-lanes-epyc-zen5.log");
     let (pairs, rest) = log.split_at(log.find("## where").unwrap());
     let (profile, alone) = rest.split_at(rest.find("## the C library's sincos alone").unwrap());
@@ -107,9 +108,8 @@ fn the_ekf_entries_in_blocks_claims_are_the_zen5_bench_log() {
     let speedup = range(&pair_ratios(&ekf), 2).replace('-', " to ");
     assert!(page.contains(&format!("{speedup} times as fast")), "{speedup}");
     let trig = profile_share(profile, TRIG);
-    let entries = profile_share(profile, &["ArraySensor::observe_block"]);
-    let update = profile_share(profile, UPDATE);
-    for (share, what) in [(trig, "`sincos` takes"), (entries, "entries"), (update, "update")] {
+    let rest = profile_share(profile, &["Chunk::run::avx512"]);
+    for (share, what) in [(trig, "`sincos` takes"), (rest, "among it,")] {
         assert!(page.contains(&format!("{what} {share:.1}%")), "{what} {share:.1}%");
     }
     let times: Vec<f64> = alone
