@@ -70,6 +70,16 @@ fn array_runs_are_deterministic_and_count_lost_tracks() {
         rows_without_time(&d.join("a/array.csv")),
         rows_without_time(&d.join("b/array.csv"))
     );
+    // The EKF's lane loops and the array's entries run in the loop's
+    // AVX-512, AVX2 or portable copy: the same rows on each.
+    for (out, var, value) in [("p", "ISAC_PORTABLE", "1"), ("v", "ISAC_SIMD", "avx2")] {
+        d.isac(&["run", "array.toml", "--out", out, "-q"]).env(var, value).ok();
+        assert_eq!(
+            rows_without_time(&d.join("a/array.csv")),
+            rows_without_time(&d.join(format!("{out}/array.csv"))),
+            "{var}={value}"
+        );
+    }
     let m = d.manifest("a/array.json");
     let rows = d.csv("a/array.csv");
     for (p, r) in m.points.iter().zip(&rows) {
