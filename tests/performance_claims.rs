@@ -398,16 +398,16 @@ fn the_third_whole_paper_rerun_claims_are_its_log_its_rows_and_the_bench_after_i
     // training's sustained rate and the rate an hour needs as shares of the
     // FMA peak measured right after it, and two configs' training seconds
     // against the second rerun's.
-    let (dir, this, peak) = zen5_rerun("2476183");
+    let z = zen5_rerun("2476183");
+    let (this, peak, ids) = (&z.configs, z.peak, |name: &str| z.ids(name));
     let Rerun {
         whole,
         sustained,
         rest,
         needed,
-    } = rerun(&format!("{dir}/reproduce.log"));
+    } = z.totals;
     let second = config_lines("results/logs/runs/paper-epyc-zen5-2192303/reproduce.log");
     // Table I's shared rows are Fig. 7's: their row ids are among Fig. 7's.
-    let ids = |name: &str| row_ids(&format!("{dir}/{name}.csv"));
     let table1 = &this["table1"];
     assert_eq!(ids("table1").intersection(&ids("fig7")).count(), table1.shared);
     performance_says([
@@ -444,20 +444,20 @@ fn the_fourth_whole_paper_rerun_claims_are_its_log_its_rows_and_the_bench_after_
     // the FMA peak measured right after it, the training's sustained rate
     // and the rate an hour needs as shares of that peak, and Fig. 3's
     // training seconds against the third rerun's.
-    let (dir, this, peak) = zen5_rerun("86621b5");
+    let z = zen5_rerun("86621b5");
+    let (this, peak, ids) = (&z.configs, z.peak, |name: &str| z.ids(name));
     let Rerun {
         whole,
         sustained,
         rest,
         needed,
-    } = rerun(&format!("{dir}/reproduce.log"));
+    } = z.totals;
     let third = config_lines("results/logs/runs/paper-epyc-zen5-2476183/reproduce.log");
     // Fig. 7's shared rows are Fig. 6's, each of which Fig. 7 also
     // evaluates on its selection rounds.
-    let ids = |name: &str| row_ids(&format!("{dir}/{name}.csv"));
     let fig7 = &this["fig7"];
     assert_eq!(ids("fig6").intersection(&ids("fig7")).count(), fig7.shared);
-    let rows = Dir::repo().csv(&format!("{dir}/fig7.csv"));
+    let rows = Dir::repo().csv(&format!("{}/fig7.csv", z.dir));
     for id in ids("fig6") {
         let r = rows.iter().find(|r| r["point_id"] == id).unwrap();
         assert!(!r["selection_lqr_cost"].is_empty(), "fig7 {id}: no selection rounds");
@@ -485,16 +485,36 @@ fn the_fourth_whole_paper_rerun_claims_are_its_log_its_rows_and_the_bench_after_
     assert!(whole > 3600.0, "the claim is that this run missed the hour");
 }
 
-/// The Zen 5 paper rerun with the binary of `commit`: its folder, its
-/// config lines, and the 2-thread AVX-512 FMA peak of the one-run
-/// `isac bench --ae` log taken right after it.
-fn zen5_rerun(commit: &str) -> (String, std::collections::HashMap<String, ConfigLine>, f64) {
+/// A Zen 5 paper rerun: its folder, its config lines, the 2-thread
+/// AVX-512 FMA peak of the one-run `isac bench --ae` log taken right after
+/// it, and its log's totals.
+struct Zen5Rerun {
+    dir: String,
+    configs: std::collections::HashMap<String, ConfigLine>,
+    peak: f64,
+    totals: Rerun,
+}
+
+impl Zen5Rerun {
+    /// The row ids of the rerun's results file of config `name`.
+    fn ids(&self, name: &str) -> std::collections::BTreeSet<String> {
+        row_ids(&format!("{}/{name}.csv", self.dir))
+    }
+}
+
+/// The Zen 5 paper rerun with the binary of `commit`.
+fn zen5_rerun(commit: &str) -> Zen5Rerun {
     let dir = format!("results/logs/runs/paper-epyc-zen5-{commit}");
-    let lines = config_lines(&format!("{dir}/reproduce.log"));
+    let log = format!("{dir}/reproduce.log");
     let peak = fma_peak_of_one_run(&format!(
         "results/logs/bench/ae-epyc-zen5-after-paper-rerun-{commit}.log"
     ));
-    (dir, lines, peak)
+    Zen5Rerun {
+        configs: config_lines(&log),
+        totals: rerun(&log),
+        dir,
+        peak,
+    }
 }
 
 /// The row ids (`point_id`) of the results file at `path`.
