@@ -166,6 +166,25 @@ impl ArraySensor {
         }
     }
 
+    /// [`ArraySensor::observe_block`] over any number of targets, block
+    /// after block of [`BLOCK`]: `emit(lanes, c, v, d)` receives component c
+    /// of the targets `lanes` (`v[l]`, `d[i][l]` for target `lanes.start + l`).
+    #[inline(always)]
+    pub fn observe_lanes<const JAC: bool>(
+        &self,
+        px: &[f64],
+        py: &[f64],
+        mut emit: impl FnMut(std::ops::Range<usize>, usize, &[f64; BLOCK], &[[f64; BLOCK]; 2]),
+    ) {
+        let n = px.len();
+        for j0 in (0..n).step_by(BLOCK) {
+            let lanes = j0..n.min(j0 + BLOCK);
+            self.observe_block::<JAC>(&px[lanes.clone()], &py[lanes.clone()], |c, v, d| {
+                emit(lanes.clone(), c, v, d)
+            });
+        }
+    }
+
     /// h and, with `JAC`, its Jacobian for up to [`BLOCK`] targets at once,
     /// target l at (`px[l]`, `py[l]`): `emit(c, v, d)` receives component c
     /// of every target (`v[l]`) and its derivatives by px and py (`d[0][l]`,

@@ -428,15 +428,11 @@ impl Chunk {
             match &link.array {
                 None => add_c_times(&link.c, &self.x, y, n, 1.0),
                 Some(a) => {
-                    let (px, py) = (&self.x[..n], &self.x[n..2 * n]);
-                    for j0 in (0..n).step_by(BLOCK) {
-                        let lanes = j0..n.min(j0 + BLOCK);
-                        a.observe_block::<false>(&px[lanes.clone()], &py[lanes.clone()], |c, h, _| {
-                            for (y, h) in y[c * n..][lanes.clone()].iter_mut().zip(h) {
-                                *y += h;
-                            }
-                        });
-                    }
+                    a.observe_lanes::<false>(&self.x[..n], &self.x[n..2 * n], |lanes, c, h, _| {
+                        for (y, h) in y[c * n..][lanes].iter_mut().zip(h) {
+                            *y += h;
+                        }
+                    });
                 }
             }
         }

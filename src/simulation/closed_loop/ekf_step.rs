@@ -67,7 +67,7 @@ impl EkfStep<'_, '_> {
 /// (`t.jac_lanes`, `t.innov_lanes`) for one link, linearised at each lane's
 /// prediction (`pred`, `N_x` runs of n) with its observation (`y`, `o` runs
 /// of n): each lane's values are [`observe_link`]'s for that round, to the
-/// bit, computed for all lanes at once (an array's in blocks of [`BLOCK`]).
+/// bit, computed for all lanes at once ([`crate::model::array::ArraySensor::observe_lanes`] for an array).
 #[inline(always)]
 fn observe_lanes(link: &Link<'_>, pred: &[f64], y: &[f64], row: usize, t: &mut Tracking) {
     let n = t.hx.len();
@@ -89,19 +89,15 @@ fn observe_lanes(link: &Link<'_>, pred: &[f64], y: &[f64], row: usize, t: &mut T
             }
         }
         Some(a) => {
-            let (px, py) = (&pred[..n], &pred[n..2 * n]);
-            for j0 in (0..n).step_by(BLOCK) {
-                let lanes = j0..n.min(j0 + BLOCK);
-                a.observe_block::<true>(&px[lanes.clone()], &py[lanes.clone()], |c, h, d| {
-                    let innov = &mut t.innov_lanes.at_mut(row + c, 0)[lanes.clone()];
-                    for ((e, &y), h) in innov.iter_mut().zip(&y[c * n..][lanes.clone()]).zip(h) {
-                        *e = y - h;
-                    }
-                    for (i, d) in d.iter().enumerate() {
-                        t.jac_lanes.at_mut(row + c, i)[lanes.clone()].copy_from_slice(&d[..lanes.len()]);
-                    }
-                });
-            }
+            a.observe_lanes::<true>(&pred[..n], &pred[n..2 * n], |lanes, c, h, d| {
+                let innov = &mut t.innov_lanes.at_mut(row + c, 0)[lanes.clone()];
+                for ((e, &y), h) in innov.iter_mut().zip(&y[c * n..][lanes.clone()]).zip(h) {
+                    *e = y - h;
+                }
+                for (i, d) in d.iter().enumerate() {
+                    t.jac_lanes.at_mut(row + c, i)[lanes.clone()].copy_from_slice(&d[..lanes.len()]);
+                }
+            });
         }
     }
 }

@@ -35,7 +35,6 @@ use crate::compress::entropy_coder::RoundStreams;
 use crate::compress::quantizer::Quantizer;
 use crate::compress::Targets;
 use crate::compress::{Batch, Compressor};
-use crate::model::array::BLOCK;
 use crate::model::channel::LinkChannel;
 use crate::model::ekf::{EkfModel, LaneScratch, Lanes};
 use crate::model::innovation::InnovationCode;
